@@ -1,0 +1,290 @@
+"""The exact clamped-quadratic least-squares kernel (variable projection).
+
+For a fixed clamp point theta_c the model
+
+    y = flop + D * phi(theta),     phi = max(0, 1 - theta * u)^2,  u = 1 / theta_c
+
+is linear in (flop, D), so the residual sum of squares can be minimised over
+them in closed form, leaving the *profile* RSS(u). Between two consecutive
+distinct angles the set of points with theta < theta_c is fixed and phi is a
+quadratic polynomial in u, so with centred values y~ (weights w, W = sum w)
+
+    s(u)  = sum w phi            (degree 2)
+    Q(u)  = sum w phi y~         (degree 2)
+    P(u)  = sum w phi^2 - s^2/W  (degree 4)
+    RSS(u) = sum w y~^2 - Q(u)^2 / P(u).
+
+Its stationary points solve 2 Q' P - Q P' = 0, whose degree-5 terms cancel: a
+quartic. The global minimum over theta_c in (0, theta_max] is therefore the best
+of: the quartic's real roots in every interval, every interval end (the data
+angles and theta_max), and the constant fit. Each candidate is scored by its
+explicit weighted residuals, not by the cancelling profile formula.
+
+With one theta_c shared by L*, a*, b* (weights proportional across channels,
+w_k = lambda_k w), RSS = sum_k lambda_k (Syy_k - Q_k^2 / P) and the stationary
+points are the roots of S' P - S P' with S = sum_k lambda_k Q_k^2, a sextic.
+
+Arrays are laid out with the batch axis last: points ``(n, B)``, breakpoints
+``(m, B)`` (B may be 1 when shared by the batch).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from ._roots import quartic_root_candidates, sextic_root_candidates
+
+STATUS_OK, STATUS_FLAT, STATUS_NON_UNIQUE, STATUS_AT_BOUND = 0, 1, 2, 3
+
+_EPS = jnp.finfo(jnp.float64).eps
+
+
+def _group_structure(theta: Array, w: Array) -> tuple[Array, Array]:
+    """Per point (sorted by angle): does it open a new distinct positive-weight angle,
+    and the second distinct positive-weight angle of each curve."""
+    same = theta[:, None, :] == theta[None, :, :]  # (n, n, B)
+    group_w = jnp.sum(jnp.where(same, w[None, :, :], 0.0), axis=1)  # (n, B)
+    first_of_group = jnp.concatenate(
+        [jnp.ones_like(theta[:1], dtype=bool), theta[1:] != theta[:-1]], axis=0
+    )
+    new = first_of_group & (group_w > 0)
+    rank = jnp.cumsum(new, axis=0)
+    second = jnp.min(jnp.where(new & (rank == 2), theta, jnp.inf), axis=0)
+    return new, second
+
+
+def _interval_geometry(bp: Array, theta_max: Array) -> tuple[Array, Array, Array]:
+    """Intervals (bp_j, bp_{j+1}] of theta_c, cut at theta_max: lo, hi, valid."""
+    hi_next = jnp.concatenate([bp[1:], jnp.broadcast_to(theta_max, bp[:1].shape)], axis=0)
+    hi = jnp.minimum(hi_next, theta_max)
+    lo = bp
+    valid = (hi > lo) & (lo < theta_max)
+    return lo, hi, valid
+
+
+def _score(u: Array, theta: Array, yc: Array, w: Array, W: Array) -> tuple[Array, Array, Array]:
+    """Explicit weighted LS in (flop, D) at clamp parameters u (K, B).
+
+    Returns RSS, D and the centred flop (K, B)."""
+    phi = jnp.maximum(0.0, 1.0 - theta[None] * u[:, None]) ** 2  # (K, n, B)
+    wphi = w[None] * phi
+    phibar = jnp.sum(wphi, axis=1) / W
+    dev = phi - phibar[:, None]
+    wdev = w[None] * dev
+    sdd = jnp.sum(wdev * dev, axis=1)
+    sdy = jnp.sum(wdev * yc[None], axis=1)
+    ok = sdd > 1e-300
+    D = jnp.where(ok, sdy / jnp.where(ok, sdd, 1.0), 0.0)
+    res = yc[None] - D[:, None] * dev
+    rss = jnp.sum(w[None] * res * res, axis=1)
+    return rss, D, -D * phibar
+
+
+def _interval_moments(theta: Array, lo: Array, hi: Array, active_w: Array):
+    """alpha, beta and weights per (interval, point): phi = (alpha - beta v)^2, v in [0,1]."""
+    safe_lo = jnp.where(lo > 0, lo, 1.0)
+    t = theta[None]  # (1, n, B)
+    alpha = 1.0 - t / hi[:, None]
+    beta = t / safe_lo[:, None] - t / hi[:, None]
+    return alpha, beta, active_w
+
+
+def _poly_pieces(alpha, beta, aw, W):
+    """Coefficient stacks (lowest first) of s(v), P(v), and the weights times phi^k sums."""
+    a2, ab, b2 = alpha * alpha, alpha * beta, beta * beta
+    s = jnp.stack([jnp.sum(aw * a2, 1), -2.0 * jnp.sum(aw * ab, 1), jnp.sum(aw * b2, 1)])
+    f = jnp.stack(
+        [
+            jnp.sum(aw * a2 * a2, 1),
+            -4.0 * jnp.sum(aw * a2 * ab, 1),
+            6.0 * jnp.sum(aw * a2 * b2, 1),
+            -4.0 * jnp.sum(aw * ab * b2, 1),
+            jnp.sum(aw * b2 * b2, 1),
+        ]
+    )
+    P = jnp.stack(
+        [
+            f[0] - s[0] * s[0] / W,
+            f[1] - 2.0 * s[0] * s[1] / W,
+            f[2] - (s[1] * s[1] + 2.0 * s[0] * s[2]) / W,
+            f[3] - 2.0 * s[1] * s[2] / W,
+            f[4] - s[2] * s[2] / W,
+        ]
+    )
+    return (a2, ab, b2), P
+
+
+def _q_poly(parts, aw, yc):
+    a2, ab, b2 = parts
+    awy = aw * yc[None]
+    return jnp.stack([jnp.sum(awy * a2, 1), -2.0 * jnp.sum(awy * ab, 1), jnp.sum(awy * b2, 1)])
+
+
+def _stationary_quartic(q: Array, p: Array) -> Array:
+    """Coefficients of 2 Q' P - Q P' (degree-5 terms cancel)."""
+    q0, q1, q2 = q
+    p0, p1, p2, p3, p4 = p
+    return jnp.stack(
+        [
+            2.0 * q1 * p0 - q0 * p1,
+            q1 * p1 + 4.0 * q2 * p0 - 2.0 * q0 * p2,
+            3.0 * q2 * p1 - 3.0 * q0 * p3,
+            2.0 * q2 * p2 - q1 * p3 - 4.0 * q0 * p4,
+            q2 * p3 - 2.0 * q1 * p4,
+        ]
+    )
+
+
+def _polymul(a: Array, b: Array) -> Array:
+    out = [0.0] * (a.shape[0] + b.shape[0] - 1)
+    for i in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            out[i + j] = out[i + j] + a[i] * b[j]
+    return jnp.stack(out)
+
+
+def _polyder(a: Array) -> Array:
+    return jnp.stack([(k + 1) * a[k + 1] for k in range(a.shape[0] - 1)])
+
+
+def _choose(rss, D, flop_c, u, valid, rss_flat, yscale, W):
+    """Best candidate; the constant fit wins ties (smallest |face - flop|)."""
+    rss = jnp.where(valid, rss, jnp.inf)
+    k = jnp.argmin(rss, axis=0)
+    take = lambda a: jnp.take_along_axis(a, k[None], axis=0)[0]  # noqa: E731
+    best, D_b, f_b, u_b = take(rss), take(D), take(flop_c), take(u)
+    tie = 1e-12 * rss_flat + W * (16.0 * _EPS * yscale) ** 2
+    flat = ~(best < rss_flat - tie)
+    return flat, D_b, f_b, u_b
+
+
+def _finish(flat, D, flop_c, u, theta, y, w, ybar, new, second, theta_max, yc, W):
+    """Status, plateau rule, and the final explicit RSS from the returned curve."""
+    theta_c = jnp.where(flat, 0.0, 1.0 / jnp.where(u > 0, u, 1.0))
+    n_active = jnp.sum(new & (theta < theta_c[None]), axis=0)
+    plateau = (~flat) & (n_active == 1)
+    # On the one-active-angle plateau RSS does not depend on theta_c; the largest
+    # theta_c there (the second distinct angle) gives the smallest |face - flop|.
+    tc_plateau = jnp.minimum(second, theta_max)
+    u_pl = 1.0 / tc_plateau
+    _, D_pl, f_pl = _score(u_pl[None], theta, yc, w, W)
+    D = jnp.where(plateau, D_pl[0], D)
+    flop_c = jnp.where(plateau, f_pl[0], flop_c)
+    theta_c = jnp.where(plateau, tc_plateau, theta_c)
+    D = jnp.where(flat, 0.0, D)
+    flop_c = jnp.where(flat, 0.0, flop_c)
+    at_bound = (~flat) & (~plateau) & (theta_c >= theta_max * (1.0 - 1e-12))
+    theta_c = jnp.where(at_bound, theta_max, theta_c)
+    status = jnp.where(
+        flat,
+        STATUS_FLAT,
+        jnp.where(plateau, STATUS_NON_UNIQUE, jnp.where(at_bound, STATUS_AT_BOUND, STATUS_OK)),
+    )
+    flop = ybar + flop_c
+    face = flop + D
+    s = jnp.maximum(0.0, 1.0 - theta / jnp.where(theta_c > 0, theta_c, 1.0)[None])
+    model = flop[None] + D[None] * s * s
+    model = jnp.where(flat[None], flop[None], model)
+    r = y - model
+    rss = jnp.sum(w * r * r, axis=0)
+    return face, flop, theta_c, rss, status
+
+
+def _prepare(theta, y, w):
+    W = jnp.sum(w, axis=0)
+    ybar = jnp.sum(w * y, axis=0) / W
+    yc = y - ybar[None]
+    yscale = jnp.max(jnp.abs(jnp.where(w > 0, y, 0.0)), axis=0)
+    rss_flat = jnp.sum(w * yc * yc, axis=0)
+    new, second = _group_structure(theta, w)
+    return W, ybar, yc, yscale, rss_flat, new, second
+
+
+def _candidates(lo, hi, valid, v, n_roots):
+    """u for root candidates (k, m, B) and interval ends (m, B), flattened to (K, B)."""
+    u_lo = 1.0 / hi
+    u_hi = 1.0 / jnp.where(lo > 0, lo, 1.0)
+    u_roots = u_lo[None] + v * (u_hi - u_lo)[None]
+    return u_roots.reshape((-1, *u_roots.shape[2:])), u_lo
+
+
+@jax.jit
+def fit_per_channel(theta: Array, y: Array, w: Array, bp: Array, theta_max: Array):
+    """Exact fit of independent curves. theta (n, B|1) sorted, y and w (n, B), bp (m, B|1)."""
+    theta = jnp.broadcast_to(theta, y.shape)
+    W, ybar, yc, yscale, rss_flat, new, second = _prepare(theta, y, w)
+    lo, hi, valid = _interval_geometry(jnp.broadcast_to(bp, (bp.shape[0], y.shape[1])), theta_max)
+    active = theta[None] <= lo[:, None]  # (m, n, B)
+    aw = jnp.where(active, w[None], 0.0)
+    n_distinct = jnp.sum(jnp.where(active, new[None], False), axis=1)  # (m, B)
+    alpha, beta, aw = _interval_moments(theta, lo, hi, aw)
+    parts, P = _poly_pieces(alpha, beta, aw, W)
+    Q = _q_poly(parts, aw, yc)
+    R = _stationary_quartic(Q, P)  # (5, m, B)
+    v = quartic_root_candidates(R)  # (4, m, B)
+    u_roots, u_ends = _candidates(lo, hi, valid, v, 4)
+    root_ok = jnp.broadcast_to((valid & (n_distinct >= 2))[None], v.shape).reshape(u_roots.shape)
+    u = jnp.concatenate([u_roots, u_ends], axis=0)
+    ok = jnp.concatenate([root_ok, valid], axis=0)
+    rss, D, flop_c = _score(u, theta, yc, w, W)
+    flat, D, flop_c, u_b = _choose(rss, D, flop_c, u, ok, rss_flat, yscale, W)
+    return _finish(flat, D, flop_c, u_b, theta, y, w, ybar, new, second, theta_max, yc, W)
+
+
+@jax.jit
+def fit_shared(theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_max: Array):
+    """Exact fit with one theta_c for 3 channels.
+
+    theta (n, B|1) sorted; y (3, n, B); w (n, B) the common weight pattern and lam
+    (3, B) the per-channel factors (channel k is weighted lam_k * w).
+    """
+    nb = y.shape[-1]
+    theta = jnp.broadcast_to(theta, y.shape[1:])
+    W = jnp.sum(w, axis=0)
+    ybar = jnp.sum(w[None] * y, axis=1) / W  # (3, B)
+    yc = y - ybar[:, None]
+    new, second = _group_structure(theta, w)
+    lo, hi, valid = _interval_geometry(jnp.broadcast_to(bp, (bp.shape[0], nb)), theta_max)
+    active = theta[None] <= lo[:, None]
+    aw = jnp.where(active, w[None], 0.0)
+    n_distinct = jnp.sum(jnp.where(active, new[None], False), axis=1)
+    alpha, beta, aw = _interval_moments(theta, lo, hi, aw)
+    parts, P = _poly_pieces(alpha, beta, aw, W)
+    S = 0.0
+    for k in range(3):
+        Qk = _q_poly(parts, aw, yc[k])
+        S = S + lam[k][None, None] * _polymul(Qk, Qk)
+    R = _polymul(_polyder(S), P) - _polymul(S, _polyder(P))  # degree 7, leading cancels
+    v = sextic_root_candidates(R[:7])  # (6, m, B)
+    u_roots, u_ends = _candidates(lo, hi, valid, v, 6)
+    root_ok = jnp.broadcast_to((valid & (n_distinct >= 2))[None], v.shape).reshape(u_roots.shape)
+    u = jnp.concatenate([u_roots, u_ends], axis=0)
+    ok = jnp.concatenate([root_ok, valid], axis=0)
+
+    total = 0.0
+    scored = []
+    for k in range(3):
+        scored.append(_score(u, theta, yc[k], w, W))
+        total = total + lam[k][None] * scored[k][0]
+    total = jnp.where(ok, total, jnp.inf)
+    kbest = jnp.argmin(total, axis=0)
+    take = lambda a: jnp.take_along_axis(a, kbest[None], axis=0)[0]  # noqa: E731
+    u_b = take(u)
+    rss_flat = [jnp.sum(w * yc[k] ** 2, axis=0) for k in range(3)]
+    total_flat = sum(lam[k] * rss_flat[k] for k in range(3))
+    yscale = jnp.max(jnp.abs(jnp.where(w[None] > 0, y, 0.0)), axis=(0, 1))
+    tie = 1e-12 * total_flat + jnp.sum(lam, 0) * W * (16.0 * _EPS * yscale) ** 2
+    flat = ~(take(total) < total_flat - tie)
+    outs = []
+    for k in range(3):
+        outs.append(
+            _finish(flat, take(scored[k][1]), take(scored[k][2]), u_b, theta, y[k], w,
+                    ybar[k], new, second, theta_max, yc[k], W)
+        )
+    face, flop, tc, rss, status = (jnp.stack(parts) for parts in zip(*outs, strict=True))
+    # A channel that is exactly constant has no travel of its own.
+    constant = jnp.stack([rss_flat[k] <= W * (16.0 * _EPS * yscale) ** 2 for k in range(3)])
+    status = jnp.where(constant, STATUS_FLAT, status)
+    return face, flop, tc, rss, status

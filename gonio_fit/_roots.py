@@ -1,0 +1,191 @@
+"""Candidate real roots of low-degree polynomials on [0, 1], batched and jittable.
+
+Used by the exact fitter: the stationary points of the profile RSS on one interval
+are the real roots of a quartic (per-channel clamp) or a sextic (shared clamp).
+What matters there is that no real root in [0, 1] is missed; spurious candidates
+only cost an extra evaluation. So every solver returns *all* roots' real parts
+(a near-real complex pair still lands next to the double root it approximates),
+polishes them with Newton steps on the original polynomial and clips to [0, 1].
+
+Coefficients are given lowest degree first, ``c[k]`` multiplying ``v**k``, with
+any batch shape after the leading coefficient axis.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jax import Array
+
+__all__ = ["polish", "polyval", "quartic_root_candidates", "sextic_root_candidates"]
+
+# Below this (relative to the largest coefficient) the leading coefficient is
+# dropped and the polynomial solved one degree lower; the Newton polish on the
+# full polynomial then recovers the roots that move by O(_DROP).
+_DROP = 1e-3
+_TINY = 1e-300
+
+
+def polyval(c: Array, v: Array) -> Array:
+    """Horner; ``c`` has shape (d + 1, ...), ``v`` broadcasts against c[0]."""
+    out = c[-1] + 0.0 * v
+    for k in range(c.shape[0] - 2, -1, -1):
+        out = out * v + c[k]
+    return out
+
+
+def polish(c: Array, v: Array, steps: int) -> Array:
+    """Newton steps on the polynomial ``c``, clipped to [0, 1]; ``v``: (k, ...)."""
+    d = c.shape[0] - 1
+    dc = jnp.stack([(k + 1) * c[k + 1] for k in range(d)])
+    cb, dcb = c[:, None], dc[:, None]
+    scale = jnp.max(jnp.abs(c), axis=0)[None] + _TINY
+    v = jnp.clip(v, 0.0, 1.0)
+    for _ in range(steps):
+        f = polyval(cb, v)
+        df = polyval(dcb, v)
+        ok = jnp.abs(df) > 1e-14 * scale
+        step = jnp.where(ok, f / jnp.where(ok, df, 1.0), 0.0)
+        v = jnp.clip(v - step, 0.0, 1.0)
+    return v
+
+
+def _monic_quadratic(b: Array, c: Array) -> tuple[Array, Array]:
+    """Roots (real parts) of x^2 + b x + c, without cancellation."""
+    disc = b * b - 4.0 * c
+    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
+    q = -0.5 * (b + jnp.where(b >= 0, sq, -sq))
+    r1 = q
+    r2 = jnp.where(q != 0, c / jnp.where(q != 0, q, 1.0), 0.0)
+    cplx = disc < 0
+    return jnp.where(cplx, -0.5 * b, r1), jnp.where(cplx, -0.5 * b, r2)
+
+
+def _depressed_cubic(P: Array, Q: Array) -> tuple[Array, Array, Array, Array]:
+    """z^3 + P z + Q = 0: three candidate roots (largest first) and the real-root flag."""
+    h = (0.5 * Q) ** 2 + (P / 3.0) ** 3
+    three_real = h <= 0
+    # Trigonometric form for three real roots.
+    rr = jnp.sqrt(jnp.maximum(-P / 3.0, 0.0))
+    rr3 = jnp.maximum(rr * rr * rr, _TINY)
+    phi = jnp.arccos(jnp.clip(-0.5 * Q / rr3, -1.0, 1.0))
+    t0 = 2.0 * rr * jnp.cos(phi / 3.0)
+    t1 = 2.0 * rr * jnp.cos((phi - 2.0 * jnp.pi) / 3.0)
+    t2 = 2.0 * rr * jnp.cos((phi + 2.0 * jnp.pi) / 3.0)
+    # Cardano for one real root, in the form that does not cancel.
+    sgn = jnp.where(Q >= 0, 1.0, -1.0)
+    A = -sgn * jnp.cbrt(0.5 * jnp.abs(Q) + jnp.sqrt(jnp.maximum(h, 0.0)))
+    Bc = jnp.where(A != 0, -P / (3.0 * jnp.where(A != 0, A, 1.0)), 0.0)
+    z1 = A + Bc
+    return (
+        jnp.where(three_real, t0, z1),
+        jnp.where(three_real, t1, -0.5 * z1),
+        jnp.where(three_real, t2, -0.5 * z1),
+        three_real,
+    )
+
+
+def _monic_cubic(a2: Array, a1: Array, a0: Array) -> tuple[Array, Array, Array]:
+    """All three roots (real parts) of x^3 + a2 x^2 + a1 x + a0."""
+    shift = a2 / 3.0
+    P = a1 - a2 * shift
+    Q = 2.0 * shift**3 - shift * a1 + a0
+    z0, z1, z2, _ = _depressed_cubic(P, Q)
+    return z0 - shift, z1 - shift, z2 - shift
+
+
+def _monic_quartic(b: Array, c: Array, d: Array, e: Array) -> tuple[Array, ...]:
+    """All four roots (real parts) of x^4 + b x^3 + c x^2 + d x + e (Ferrari)."""
+    b4 = 0.25 * b
+    p = c - 6.0 * b4 * b4
+    q = d - 2.0 * b4 * c + 8.0 * b4**3
+    r = e - b4 * d + b4 * b4 * c - 3.0 * b4**4
+    # Largest root m of the resolvent m^3 - (p/2) m^2 - r m + (p r / 2 - q^2 / 8).
+    a2, a1, a0 = -0.5 * p, -r, 0.5 * p * r - 0.125 * q * q
+    shift = a2 / 3.0
+    m, _, _, _ = _depressed_cubic(a1 - a2 * shift, 2.0 * shift**3 - shift * a1 + a0)
+    m = m - shift
+    m = jnp.maximum(m, 0.5 * p)  # the largest root is never below p/2
+    for _ in range(2):
+        g = ((m + a2) * m + a1) * m + a0
+        dg = (3.0 * m + 2.0 * a2) * m + a1
+        ok = jnp.abs(dg) > 1e-12 * (jnp.abs(m) ** 2 + jnp.abs(a2 * m) + jnp.abs(a1) + _TINY)
+        m = jnp.where(ok, m - g / jnp.where(ok, dg, 1.0), m)
+        m = jnp.maximum(m, 0.5 * p)
+    s2 = jnp.maximum(2.0 * m - p, 0.0)
+    s = jnp.sqrt(s2)
+    big = s2 > 1e-8 * jnp.maximum(1.0, jnp.maximum(jnp.abs(p), jnp.abs(m)))
+    t_div = 0.5 * q / jnp.where(big, s, 1.0)
+    t_sqrt = jnp.where(q >= 0, 1.0, -1.0) * jnp.sqrt(jnp.maximum(m * m - r, 0.0))
+    t = jnp.where(big, t_div, t_sqrt)
+    y1, y2 = _monic_quadratic(-s, m + t)
+    y3, y4 = _monic_quadratic(s, m - t)
+    return y1 - b4, y2 - b4, y3 - b4, y4 - b4
+
+
+def _cascade(c: Array) -> Array:
+    """Root candidates (4, ...) of the polynomial c (5, ...) of degree <= 4."""
+    scale = jnp.max(jnp.abs(c), axis=0) + _TINY
+    n = c / scale
+    lead4 = jnp.abs(n[4]) >= _DROP
+    lead3 = jnp.abs(n[3]) >= _DROP
+    lead2 = jnp.abs(n[2]) >= _DROP
+    lead1 = jnp.abs(n[1]) >= _DROP
+
+    d4 = jnp.where(lead4, n[4], 1.0)
+    q4 = _monic_quartic(n[3] / d4, n[2] / d4, n[1] / d4, n[0] / d4)
+    d3 = jnp.where(lead3, n[3], 1.0)
+    q3 = _monic_cubic(n[2] / d3, n[1] / d3, n[0] / d3)
+    d2 = jnp.where(lead2, n[2], 1.0)
+    q2 = _monic_quadratic(n[1] / d2, n[0] / d2)
+    d1 = jnp.where(lead1, n[1], 1.0)
+    lin = jnp.where(lead1, -n[0] / d1, 0.5)
+
+    mid = jnp.full_like(lin, 0.5)
+    cubic = (q3[0], q3[1], q3[2], mid)
+    quad = (q2[0], q2[1], mid, mid)
+    line = (lin, mid, mid, mid)
+    out = []
+    for k in range(4):
+        v = jnp.where(lead2, quad[k], line[k])
+        v = jnp.where(lead3, cubic[k], v)
+        v = jnp.where(lead4, q4[k], v)
+        out.append(v)
+    return jnp.stack(out)
+
+
+def quartic_root_candidates(c: Array, polish_steps: int = 4) -> Array:
+    """Candidates (4, ...) in [0, 1] for the real roots in [0, 1] of ``c`` (5, ...)."""
+    return polish(c, _cascade(c), polish_steps)
+
+
+def sextic_root_candidates(c: Array, polish_steps: int = 3) -> Array:
+    """Candidates (6, ...) in [0, 1] for the real roots of ``c`` (7, ...), degree <= 6.
+
+    Companion-matrix eigenvalues (LAPACK on CPU). A vanishing leading coefficient is
+    handled by the same drop-and-polish rule as the quartic.
+    """
+    scale = jnp.max(jnp.abs(c), axis=0) + _TINY
+    n = c / scale
+    batch = n.shape[1:]
+    nb = jnp.moveaxis(n, 0, -1).reshape(-1, 7)
+    # Degree actually used: drop leading coefficients below _DROP (down to 4, then
+    # the quartic cascade takes over).
+    lead6 = jnp.abs(nb[:, 6]) >= _DROP
+    lead5 = jnp.abs(nb[:, 5]) >= _DROP
+
+    def companion(coef: Array, deg: int) -> Array:
+        lead = coef[:, deg]
+        safe = jnp.where(lead != 0, lead, 1.0)
+        mat = jnp.zeros((coef.shape[0], deg, deg), coef.dtype)
+        mat = mat.at[:, 1:, :-1].set(jnp.eye(deg - 1, dtype=coef.dtype))
+        mat = mat.at[:, :, -1].set(-coef[:, :deg] / safe[:, None])
+        return mat
+
+    r6 = jnp.real(jnp.linalg.eigvals(companion(nb, 6)))
+    r5 = jnp.real(jnp.linalg.eigvals(companion(nb, 5)))
+    r5 = jnp.concatenate([r5, jnp.full_like(r5[:, :1], 0.5)], axis=1)
+    r4 = jnp.moveaxis(_cascade(jnp.moveaxis(nb[:, :5], -1, 0)), 0, -1)
+    r4 = jnp.concatenate([r4, jnp.full_like(r4[:, :2], 0.5)], axis=1)
+    roots = jnp.where(lead6[:, None], r6, jnp.where(lead5[:, None], r5, r4))
+    roots = jnp.moveaxis(roots, -1, 0).reshape((6, *batch))
+    return polish(c, roots, polish_steps)

@@ -1,0 +1,348 @@
+"""Exact least-squares fit of the clamped quadratic (the contract other modules rely on).
+
+``fit(angles_deg, values, *, weights=None, clamp="per-channel", theta_max_deg=180.0)``
+returns the global minimum of the weighted residual sum of squares over
+(face, flop, theta_c) with theta_c in (0, theta_max_deg], found by variable
+projection and the real roots of a quartic per interval between data angles
+(see :mod:`gonio_fit._exact`). No starting point, no local minima.
+
+Status values (a numpy array of str, one per curve):
+
+``ok``
+    unique minimiser with 0 < theta_c < theta_max.
+``flat``
+    the constant fit is optimal (or ties): face = flop = weighted mean; theta_c
+    is reported as 0 (the model's "no travel"). Also a channel that is exactly
+    constant inside a shared-clamp fit.
+``non_unique``
+    the optimum lies where only one distinct angle is below theta_c (between the
+    first and second distinct angle): the RSS does not depend on theta_c there,
+    and the minimiser with the smallest |face - flop| is returned, theta_c = the
+    second distinct angle.
+``at_bound``
+    theta_c = theta_max_deg.
+
+Precedence when several apply: flat, non_unique, at_bound, ok.
+
+Inputs are upcast to float64 (float32 input is accepted; the fit is always done
+in float64). Negative aspecular angles, NaN/inf and curves with fewer than three
+distinct positive-weight angles raise ``ValueError``: the caller (the importer)
+decides what to do with them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import jax
+import numpy as np
+from jaxtyping import ArrayLike
+
+from . import _exact
+from .model import control_to_coefficients
+
+__all__ = ["STATUS_VALUES", "FitResult", "fit", "fit_one"]
+
+STATUS_VALUES = ("ok", "flat", "non_unique", "at_bound")
+_STATUS_CODES = np.array(STATUS_VALUES)
+
+# Curves are fitted in chunks of this many (and smaller batches padded up to a
+# power of two) so that XLA compiles a handful of shapes, not one per batch size.
+_CHUNK = 32768
+_MIN_PAD = 4
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Exact clamped-quadratic fit; every array has the batch shape of the input.
+
+    For ``clamp="shared"`` the batch shape includes the channel axis (..., 3) and
+    ``theta_c_deg`` is the same along it; ``bic_shared`` and ``bic_per_channel``
+    (shape (...)) compare the two clamp choices (Gaussian BIC with one unknown
+    noise variance, 7 against 9 parameters).
+    """
+
+    face: np.ndarray
+    flop: np.ndarray
+    theta_c_deg: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    rss: np.ndarray
+    status: np.ndarray
+    clamp: str = "per-channel"
+    theta_max_deg: float = 180.0
+    bic_shared: np.ndarray | None = field(default=None)
+    bic_per_channel: np.ndarray | None = field(default=None)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.face.shape
+
+    def __getitem__(self, index) -> FitResult:
+        """Index the batch axes, e.g. ``result[3]`` or ``result[..., 0]``."""
+        pick = lambda a: None if a is None else _frozen(np.asarray(a)[index])  # noqa: E731
+        bic_index = index
+        if self.clamp == "shared" and self.bic_shared is not None:
+            bic_index = None
+        return FitResult(
+            face=pick(self.face),
+            flop=pick(self.flop),
+            theta_c_deg=pick(self.theta_c_deg),
+            A=pick(self.A),
+            B=pick(self.B),
+            C=pick(self.C),
+            rss=pick(self.rss),
+            status=pick(self.status),
+            clamp=self.clamp,
+            theta_max_deg=self.theta_max_deg,
+            bic_shared=None if bic_index is None else pick(self.bic_shared),
+            bic_per_channel=None if bic_index is None else pick(self.bic_per_channel),
+        )
+
+
+def _validate(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, theta_max: float):
+    if not math.isfinite(theta_max) or theta_max <= 0:
+        raise ValueError(f"theta_max_deg must be a positive finite number, got {theta_max!r}")
+    if not np.all(np.isfinite(angles)):
+        raise ValueError("angles_deg contains NaN or inf")
+    if np.any(angles < 0):
+        bad = np.unique(angles[angles < 0])
+        raise ValueError(
+            f"negative aspecular angles {bad.tolist()} cannot be fitted by the clamped model; "
+            "leave them out (or fold them) before calling fit()"
+        )
+    if not np.all(np.isfinite(values)):
+        idx = np.argwhere(~np.isfinite(values))[0]
+        raise ValueError(f"values contain NaN or inf (first at index {tuple(idx.tolist())})")
+    if not np.all(np.isfinite(weights)):
+        raise ValueError("weights contain NaN or inf")
+    if np.any(weights < 0):
+        raise ValueError("weights must be >= 0")
+
+
+def _distinct_counts(theta: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Distinct positive-weight angles per curve; theta, w (n, B) sorted along axis 0."""
+    n, nb = theta.shape
+    new = np.ones(theta.shape, bool)
+    new[1:] = theta[1:] != theta[:-1]
+    # A tie group counts when any member has positive weight.
+    group = np.cumsum(new, axis=0) - 1 + np.arange(nb)[None] * n
+    group_w = np.bincount(group.ravel(), weights=w.ravel(), minlength=n * nb)
+    return np.count_nonzero(group_w.reshape(nb, n) > 0, axis=1)
+
+
+def _layout(angles, values, weights, channel_axis: bool):
+    """Sort by angle and move the batch axis last: theta (n, 1|B), y/w (..., n, B)."""
+    n = values.shape[-1]
+    lead = values.shape[:-2] if channel_axis else values.shape[:-1]
+    nb = math.prod(lead)
+    if angles.ndim == 1:
+        order = np.argsort(angles, kind="stable")
+        theta = angles[order][:, None]
+        y = values[..., order]
+        w = weights[..., order]
+        bp = np.unique(theta[:, 0])[:, None]
+        shared_angles = True
+    else:
+        a = np.broadcast_to(angles, (*lead, n))
+        order = np.argsort(a, axis=-1, kind="stable")
+        theta = np.take_along_axis(a, order, -1).reshape(nb, n).T
+        if channel_axis:
+            y = np.take_along_axis(values, order[..., None, :], -1)
+            w = np.take_along_axis(weights, order[..., None, :], -1)
+        else:
+            y = np.take_along_axis(values, order, -1)
+            w = np.take_along_axis(weights, order, -1)
+        bp = theta
+        shared_angles = False
+    if channel_axis:
+        y = np.moveaxis(y.reshape(nb, 3, n), 0, -1)  # (3, n, B)
+        w = np.moveaxis(w.reshape(nb, 3, n), 0, -1)
+    else:
+        y = y.reshape(nb, n).T
+        w = w.reshape(nb, n).T
+    return (
+        np.ascontiguousarray(theta),
+        np.ascontiguousarray(y),
+        np.ascontiguousarray(w),
+        np.ascontiguousarray(bp),
+        shared_angles,
+        lead,
+    )
+
+
+def _padded_size(b: int) -> int:
+    return max(_MIN_PAD, 1 << (b - 1).bit_length()) if b <= _CHUNK else _CHUNK
+
+
+def _run_chunks(kernel, args: list[np.ndarray], nb: int):
+    """Call ``kernel(*args)`` in fixed-size chunks of the batch (last) axis.
+
+    Arguments whose last axis is 1 (or scalars) are shared by the whole batch."""
+    outs: list[list[np.ndarray]] = []
+    for start in range(0, nb, _CHUNK):
+        stop = min(nb, start + _CHUNK)
+        size = _padded_size(stop - start)
+        chunk = []
+        for a in args:
+            if a.ndim == 0 or a.shape[-1] == 1:
+                chunk.append(a)
+                continue
+            part = a[..., start:stop]
+            if part.shape[-1] < size:
+                # Pad with copies of the chunk's first curve (always a valid fit).
+                fill = np.repeat(part[..., :1], size - part.shape[-1], axis=-1)
+                part = np.concatenate([part, fill], axis=-1)
+            chunk.append(part)
+        res = kernel(*chunk)
+        outs.append([np.asarray(r)[..., : stop - start] for r in res])
+    return [np.concatenate(parts, axis=-1) for parts in zip(*outs, strict=True)]
+
+
+def _bic(rss: np.ndarray, n_obs: np.ndarray, k: int) -> np.ndarray:
+    floor = np.finfo(float).tiny
+    return n_obs * np.log(np.maximum(rss, floor) / n_obs) + k * np.log(n_obs)
+
+
+def fit(
+    angles_deg: ArrayLike,
+    values: ArrayLike,
+    *,
+    weights: ArrayLike | None = None,
+    clamp: Literal["per-channel", "shared"] = "per-channel",
+    theta_max_deg: float = 180.0,
+) -> FitResult:
+    """Exact weighted least-squares fit of the clamped quadratic.
+
+    Parameters
+    ----------
+    angles_deg
+        Aspecular angles, shape ``(n,)`` or broadcastable to ``values`` without the
+        channel axis. Any order; repeated angles are replicates.
+    values
+        ``(..., n)`` independent curves, or ``(..., 3, n)`` L*, a*, b* for
+        ``clamp="shared"``.
+    weights
+        Broadcastable to ``values``, >= 0; 0 ignores a point (pad ragged batches).
+        For ``clamp="shared"`` the three channels' weights must be proportional
+        (w_k = lambda_k w, e.g. 1/sigma_k^2 for one measurement pattern).
+    clamp
+        ``"per-channel"``: one theta_c per curve. ``"shared"``: one theta_c for L*,
+        a*, b* minimising their summed (weighted) RSS.
+    theta_max_deg
+        Upper end of the admissible theta_c range (0, theta_max_deg].
+    """
+    theta_max = float(theta_max_deg)
+    angles = np.asarray(angles_deg, dtype=np.float64)
+    vals = np.asarray(values, dtype=np.float64)
+    if vals.ndim == 0:
+        raise ValueError("values must have an angle axis")
+    if angles.ndim == 0:
+        raise ValueError("angles_deg must be an array of angles")
+    if clamp not in ("per-channel", "shared"):
+        raise ValueError(f"clamp must be 'per-channel' or 'shared', got {clamp!r}")
+    channel_axis = clamp == "shared"
+    if channel_axis and (vals.ndim < 2 or vals.shape[-2] != 3):
+        raise ValueError(f"clamp='shared' needs values of shape (..., 3, n), got {vals.shape}")
+    n = vals.shape[-1]
+    if angles.shape[-1] != n:
+        raise ValueError(f"angles_deg has {angles.shape[-1]} angles but values have {n}")
+    w = np.ones_like(vals) if weights is None else np.asarray(weights, dtype=np.float64)
+    try:
+        w = np.broadcast_to(w, vals.shape)
+    except ValueError:
+        raise ValueError(f"weights of shape {w.shape} do not broadcast to {vals.shape}") from None
+    if angles.ndim > 1:
+        try:
+            target = vals.shape[:-2] + (n,) if channel_axis else vals.shape
+            angles = np.broadcast_to(angles, target)
+        except ValueError:
+            raise ValueError(
+                f"angles_deg of shape {angles.shape} does not broadcast to the curves"
+            ) from None
+    _validate(angles, vals, w, theta_max)
+
+    theta, y, wl, bp, _, lead = _layout(angles, vals, w, channel_axis)
+    nb = math.prod(lead)
+    if nb == 0:
+        empty = np.zeros(vals.shape[:-1])
+        return FitResult(
+            *(_frozen(empty.copy()) for _ in range(7)),
+            status=_frozen(np.zeros(vals.shape[:-1], dtype="<U10")),
+            clamp=clamp,
+            theta_max_deg=theta_max,
+        )
+
+    if channel_axis:
+        lam = wl.max(axis=1)  # (3, B)
+        lam_safe = np.where(lam > 0, lam, 1.0)
+        base = wl / lam_safe[:, None, :]
+        if not np.allclose(base, base[0:1], rtol=1e-12, atol=0):
+            raise ValueError(
+                "clamp='shared' needs weights proportional across L*, a*, b* "
+                "(w_k = lambda_k * w at every angle)"
+            )
+        w_common = base[0]
+    else:
+        w_common = wl
+    theta_full = np.broadcast_to(theta, w_common.shape)
+    counts = _distinct_counts(theta_full, w_common)
+    if np.any(counts < 3):
+        bad = int(np.argmax(counts < 3))
+        where = np.unravel_index(bad, lead) if lead else ()
+        raise ValueError(
+            f"curve {tuple(int(i) for i in where)} has {int(counts[bad])} distinct angle(s) "
+            "with positive weight; the clamped quadratic needs at least 3"
+        )
+
+    tmax = np.asarray(theta_max)
+    if channel_axis:
+        face, flop, tc, rss, code = _run_chunks(
+            _exact.fit_shared, [theta, y, w_common, lam, bp, tmax], nb
+        )
+        # (3, B) -> (..., 3)
+        reshape = lambda a: np.moveaxis(a, 0, -1).reshape(*lead, 3)  # noqa: E731
+    else:
+        face, flop, tc, rss, code = _run_chunks(_exact.fit_per_channel, [theta, y, wl, bp, tmax], nb)
+        reshape = lambda a: a.reshape(lead)  # noqa: E731
+    face, flop, tc, rss, code = (reshape(a) for a in (face, flop, tc, rss, code))
+    A, B, C = (np.asarray(c) for c in control_to_coefficients(face, flop, tc))
+    bic_s = bic_p = None
+    if channel_axis:
+        n_obs = np.count_nonzero(w > 0, axis=(-1, -2)).astype(float)
+        per = fit(angles, vals, weights=w, clamp="per-channel", theta_max_deg=theta_max)
+        weighted = lambda r: np.sum(r * lam.T.reshape(*lead, 3), axis=-1)  # noqa: E731
+        bic_s = _frozen(_bic(weighted(rss), n_obs, 7))
+        bic_p = _frozen(_bic(weighted(per.rss), n_obs, 9))
+    return FitResult(
+        face=_frozen(face),
+        flop=_frozen(flop),
+        theta_c_deg=_frozen(tc),
+        A=_frozen(A),
+        B=_frozen(B),
+        C=_frozen(C),
+        rss=_frozen(rss),
+        status=_frozen(_STATUS_CODES[code]),
+        clamp=clamp,
+        theta_max_deg=theta_max,
+        bic_shared=bic_s,
+        bic_per_channel=bic_p,
+    )
+
+
+def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180.0) -> FitResult:
+    """Fast path for one colour: ``lab`` (3, n) L*, a*, b* at ``angles_deg`` (n,).
+
+    Same result as ``fit`` (per-channel); one small compiled call, for live refits.
+    """
+    return fit(angles_deg, lab, theta_max_deg=theta_max_deg)
+
