@@ -1,0 +1,288 @@
+"""Design state of the viewer (gonio_fit.viewer.design), tested without Qt."""
+
+from __future__ import annotations
+
+import itertools
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from gonio_fit.viewer import design as D
+
+from gonio_fit import document, fit_one
+
+ANGLES = (15.0, 25.0, 45.0, 75.0, 110.0)
+# A red metallic: L* falls steeply, chroma falls, hue slightly turns.
+RED = np.array([[70.0, 12.0, 60.0], [45.0, 28.0, 95.0], [24.0, 18.0, 110.0]])
+
+
+def red(**kw) -> D.Design:
+    return D.design_from_control("red", RED, ANGLES, **kw)
+
+
+def distance(x: D.Design, y: D.Design) -> float:
+    return float(
+        np.abs(x.control_points() - y.control_points()).sum() + abs(x.gloss_gu - y.gloss_gu)
+    )
+
+
+def pairwise(points: np.ndarray) -> np.ndarray:
+    return np.array([np.linalg.norm(p - q) for p, q in itertools.combinations(points, 2)])
+
+
+def test_design_module_imports_no_qt():
+    # In a fresh interpreter: pytest-qt has already loaded Qt into this one.
+    code = (
+        "import sys, gonio_fit.viewer.design; "
+        "bad = [m for m in ('PySide6', 'pyqtgraph', 'moderngl') if m in sys.modules]; "
+        "assert not bad, bad"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_three_representations_in_sync():
+    d = red()
+    lab = d.lab_array()
+    # data points lie on the curve of the control points
+    np.testing.assert_allclose(lab, d.curve(ANGLES), atol=1e-12)
+    np.testing.assert_allclose(d.control_points(), RED)
+    # coefficients reproduce the curve (paper eq. 1-3), below the apex
+    A, B, C = d.coefficients().T
+    t = np.array(ANGLES)[:, None]
+    q = A * np.minimum(t, RED[:, 2]) ** 2 + B * np.minimum(t, RED[:, 2]) + C
+    np.testing.assert_allclose(q, lab, atol=1e-9)
+    assert d.status == ("ok", "ok", "ok")
+
+
+def test_move_point_refits_with_exact_fitter():
+    d = red()
+    moved = D.move_point(d, 1, 0, 50.0)
+    assert moved.lab_array()[1, 0] == 50.0
+    np.testing.assert_array_equal(moved.lab_array()[[0, 2, 3, 4]], d.lab_array()[[0, 2, 3, 4]])
+    expected = fit_one(np.array(ANGLES), moved.lab_array().T)
+    np.testing.assert_allclose(moved.control_points()[:, 0], expected.face)
+    np.testing.assert_allclose(moved.control_points()[:, 2], expected.theta_c_deg)
+    assert not np.allclose(moved.control_points()[0], d.control_points()[0])
+    assert moved.kind == "designed"
+    # the original is untouched (immutable states)
+    np.testing.assert_allclose(d.control_points(), RED)
+
+
+def test_move_point_ab_and_clamping():
+    d = red()
+    m = D.move_point_ab(d, 0, 30.0, 40.0)
+    np.testing.assert_allclose(m.lab_array()[0], [d.lab_array()[0, 0], 30.0, 40.0])
+    assert "lab_clamped" not in m.flags
+    far = D.move_point(d, 0, 0, 1e6)
+    assert far.lab_array()[0, 0] == D.L_MAX and "lab_clamped" in far.flags
+    neg = D.move_point(d, 0, 0, -5.0)
+    assert neg.lab_array()[0, 0] == 0.0 and "lab_clamped" in neg.flags
+    nan = D.move_point(d, 0, 1, float("nan"))
+    assert np.all(np.isfinite(nan.control_points()))
+
+
+def test_hsb_rotation_keeps_spacing():
+    d = red()
+    ab = d.lab_array()[:, 1:]
+    r = D.hsb_transform(d, hue_deg=90.0)
+    ab_r = r.lab_array()[:, 1:]
+    np.testing.assert_allclose(pairwise(ab_r), pairwise(ab), rtol=1e-12)
+    # a quarter turn: (a, b) -> (-b, a)
+    np.testing.assert_allclose(ab_r, np.stack([-ab[:, 1], ab[:, 0]], 1), atol=1e-12)
+    np.testing.assert_allclose(r.lab_array()[:, 0], d.lab_array()[:, 0])
+    # saturation scales distances by the same factor (their ratios are kept)
+    s = D.hsb_transform(d, saturation=1.5)
+    np.testing.assert_allclose(pairwise(s.lab_array()[:, 1:]), 1.5 * pairwise(ab), rtol=1e-12)
+    # brightness shifts every L* equally
+    b = D.shift_lightness(d, 7.0)
+    np.testing.assert_allclose(b.lab_array()[:, 0], d.lab_array()[:, 0] + 7.0)
+
+
+def test_hsb_handle_drag():
+    d = red()
+    a0, b0, L0 = D.hsb_handle(d)
+    np.testing.assert_allclose([a0, b0, L0], d.lab_array().mean(0)[[1, 2, 0]])
+    # drag the handle a quarter turn and twice as far out
+    h = np.arctan2(b0, a0) + np.pi / 2
+    c = 2 * np.hypot(a0, b0)
+    m = D.move_hsb_handle(d, c * np.cos(h), c * np.sin(h))
+    a1, b1, _ = D.hsb_handle(m)
+    np.testing.assert_allclose([a1, b1], [c * np.cos(h), c * np.sin(h)], atol=1e-9)
+    np.testing.assert_allclose(pairwise(m.lab_array()[:, 1:]), 2 * pairwise(d.lab_array()[:, 1:]))
+
+
+def test_hsb_handle_on_neutral_colour_translates():
+    grey = D.design_from_control("grey", [[80, 30, 50], [0, 0, 40], [0, 0, 40]], ANGLES)
+    m = D.move_hsb_handle(grey, 10.0, -5.0)
+    np.testing.assert_allclose(m.lab_array()[:, 1:], np.tile([10.0, -5.0], (5, 1)), atol=1e-12)
+    assert "neutral_hue" in m.flags
+
+
+def test_face_flop_arrow_regenerates_data_points():
+    d = red()
+    f = D.set_face_ab(d, -20.0, 30.0)
+    np.testing.assert_allclose(f.control_points()[1:, 0], [-20.0, 30.0])
+    np.testing.assert_allclose(f.control_points()[1:, 1], RED[1:, 1])
+    np.testing.assert_allclose(f.lab_array(), f.curve(ANGLES), atol=1e-12)
+    t = D.set_flop_ab(d, 5.0, -6.0)
+    np.testing.assert_allclose(t.control_points()[1:, 1], [5.0, -6.0])
+    np.testing.assert_allclose(t.control_points()[1:, 0], RED[1:, 0])
+    w = D.move_arrow(d, 3.0, -4.0)
+    np.testing.assert_allclose(w.control_points()[1:, :2], RED[1:, :2] + [[3.0, 3.0], [-4, -4]])
+    np.testing.assert_allclose(w.control_points()[:, 2], RED[:, 2])
+
+
+def test_set_control_and_travel():
+    d = red()
+    c = D.set_control(d, 0, theta_c_deg=40.0)
+    assert c.control_points()[0, 2] == 40.0
+    np.testing.assert_allclose(c.lab_array()[:, 0], c.curve(ANGLES)[:, 0])
+    # the exact fit of regenerated points returns the control points
+    back = fit_one(np.array(ANGLES), c.lab_array().T)
+    np.testing.assert_allclose(back.theta_c_deg, c.control_points()[:, 2], rtol=1e-6)
+    t = D.set_travel(d, 50.0)
+    np.testing.assert_allclose(t.control_points()[:, 2], 50.0)
+
+
+@pytest.mark.parametrize("tc", [0.0, -30.0, 250.0, float("inf")])
+def test_degenerate_travel_is_clamped_and_flagged(tc):
+    d = D.set_control(red(), 0, theta_c_deg=tc)
+    got = d.control_points()[0, 2]
+    assert D.TRAVEL_MIN_DEG <= got <= D.TRAVEL_MAX_DEG
+    if np.isfinite(tc):
+        assert "travel_clamped" in d.flags
+    assert np.all(np.isfinite(d.lab_array()))
+    assert any("travel" in m for m in d.messages()) or not np.isfinite(tc)
+
+
+def test_face_equals_flop_flagged_and_flat():
+    d = D.set_face_ab(red(), RED[1, 1], RED[2, 1])
+    assert "face_equals_flop" in d.flags
+    assert d.status[1:] == ("flat", "flat")
+    assert "a*" in " ".join(d.messages())
+    np.testing.assert_allclose(d.lab_array()[:, 1], RED[1, 1])
+    # refitting the flat data is fine too
+    m = D.move_point(d, 0, 0, 60.0)
+    assert np.all(np.isfinite(m.control_points()))
+
+
+def test_out_of_gamut_flag():
+    inside = D.design_from_control("grey", [[60, 40, 50], [0, 0, 40], [0, 0, 40]], ANGLES)
+    assert "out_of_gamut" not in inside.flags
+    vivid = D.design_from_control("g", [[50, 40, 50], [-120, -100, 40], [0, 0, 40]], ANGLES)
+    assert "out_of_gamut" in vivid.flags
+    assert D.out_of_srgb_gamut(np.array([[50.0, 0.0, 0.0]])) is False
+    assert D.out_of_srgb_gamut(np.array([[50.0, -120.0, 0.0]])) is True
+
+
+def test_gloss_clamped():
+    d = red()
+    assert D.set_gloss(d, 30.0).gloss_gu == 30.0
+    g = D.set_gloss(d, 140.0)
+    assert g.gloss_gu == 100.0 and "gloss_clamped" in g.flags
+    assert D.set_gloss(d, -1.0).gloss_gu == 0.0
+    assert "gloss_clamped" not in D.set_gloss(g, 50.0).flags
+
+
+@pytest.mark.parametrize("category", D.VARIATION_CATEGORIES)
+def test_variations_grid(category):
+    d = red(gloss_gu=50.0)
+    grid = D.variations(d, category)
+    cells = {(v.row, v.col) for v in grid}
+    assert len(cells) == len(grid)
+    centre = [v for v in grid if v.row == 1 and v.col == 1]
+    assert centre[0].is_current and centre[0].design == d
+    others = [v for v in grid if not v.is_current]
+    assert len(others) == (10 if category != "travel_gloss" else 8)
+    assert all(v.design != d for v in others)
+    assert len(set(others_designs := [v.design for v in others])) == len(others_designs)
+    # a bigger step moves further from the current design
+    big = D.variations(d, category, D.VariationSteps().scaled(2.0))
+    for v, w in zip(grid, big, strict=True):
+        assert (v.row, v.col) == (w.row, w.col)
+        if not v.is_current:
+            assert distance(w.design, d) > distance(v.design, d)
+
+
+def test_variation_contents():
+    d = red(gloss_gu=50.0)
+    s = D.VariationSteps(colour=5.0, travel_pct=20.0, gloss_gu=10.0)
+    face = {(v.row, v.col): v for v in D.variations(d, "face", s)}
+    redder = face[(1, 2)].design
+    np.testing.assert_allclose(redder.control_points()[1, 0], RED[1, 0] + 5.0)
+    np.testing.assert_allclose(redder.control_points()[1:, 1], RED[1:, 1])
+    assert "redder" in face[(1, 2)].label
+    np.testing.assert_allclose(face[(0, 3)].design.control_points()[0, 0], RED[0, 0] + 5.0)
+    flop = {(v.row, v.col): v for v in D.variations(d, "flop", s)}
+    np.testing.assert_allclose(flop[(0, 1)].design.control_points()[2, 1], RED[2, 1] + 5.0)
+    np.testing.assert_allclose(flop[(0, 1)].design.control_points()[:, 0], RED[:, 0])
+    tg = {(v.row, v.col): v for v in D.variations(d, "travel_gloss", s)}
+    np.testing.assert_allclose(tg[(1, 2)].design.control_points()[:, 2], RED[:, 2] * 1.2)
+    assert tg[(0, 1)].design.gloss_gu == 60.0 and tg[(2, 1)].design.gloss_gu == 40.0
+    with pytest.raises(ValueError):
+        D.variations(d, "nope")
+
+
+def test_history_undo_redo():
+    d0 = red()
+    h = D.History(d0)
+    assert not h.can_undo
+    d1 = D.set_gloss(d0, 20.0)
+    d2 = D.set_travel(d1, 60.0)
+    h = h.commit(d1).commit(d2)
+    assert h.commit(d2) is h
+    assert h.undo().present == d1 and h.undo().undo().present == d0
+    assert h.undo().undo().undo().present == d0
+    assert h.undo().redo().present == d2
+    # a new edit after undo drops the redo branch
+    h2 = h.undo().commit(D.set_gloss(d1, 70.0))
+    assert not h2.can_redo and h2.undo().present == d1
+
+
+def test_save_load_roundtrip(tmp_path):
+    d = D.set_gloss(D.set_face_ab(red(), -10.0, 20.0), 42.0)
+    path = tmp_path / "design.json"
+    D.save_designs(path, [d])
+    raw = document.load(path)
+    assert raw[0].extra["kind"] == "designed" and raw[0].extra["gloss_gu"] == 42.0
+    assert raw[0].fit_rms_delta_e00 == pytest.approx(0.0, abs=1e-9)
+    back = D.load_designs(path)[0]
+    np.testing.assert_array_equal(back.control_points(), d.control_points())
+    np.testing.assert_array_equal(back.lab_array(), d.lab_array())
+    assert back.gloss_gu == 42.0 and back.kind == "designed"
+
+
+def test_measured_sample_to_design_keeps_document_fit():
+    angles = np.array([-15.0, 15, 15, 25, 25, 45, 45, 75, 75, 110, 110])
+    truth = D.design_from_control("x", RED, ANGLES)
+    lab = np.concatenate([[[80.0, 20.0, 20.0]], np.repeat(truth.lab_array(), 2, axis=0)])
+    lab[1::2] += 0.3
+    lab[2::2] -= 0.3
+    result = fit_one(angles[1:], lab[1:].T)
+    s = document.sample_from_fit(
+        name="m", angles_deg=angles, lab=lab, fit_result=result, excluded_angles_deg=[-15.0],
+        kind="measured", gloss_gu=75.0,
+    )
+    d = D.design_from_sample(s)
+    assert d.angles_deg == ANGLES and d.kind == "measured" and d.gloss_gu == 75.0
+    np.testing.assert_allclose(d.lab_array(), truth.lab_array(), atol=1e-12)
+    np.testing.assert_array_equal(d.control_points(), s.control_points())
+
+
+def test_export_for_manufacture():
+    d = D.design_from_control("r", RED, (10.0, 20.0, 30.0), gloss_gu=60.0)
+    e = D.export_for_manufacture(d)
+    assert e.angles_deg == D.MANUFACTURE_ANGLES_DEG
+    np.testing.assert_allclose(e.lab_array(), d.curve(D.MANUFACTURE_ANGLES_DEG))
+    np.testing.assert_array_equal(e.control_points(), d.control_points())
+
+
+def test_palette(tmp_path):
+    a, b = red(), D.set_gloss(red(), 10.0)
+    p = D.Palette().add(a).add(b).add(a)
+    assert len(p) == 2
+    p.save(tmp_path / "pal.json")
+    q = D.Palette.load(tmp_path / "pal.json")
+    assert [e.gloss_gu for e in q.entries] == [a.gloss_gu, 10.0]
+    assert len(q.remove(0)) == 1
