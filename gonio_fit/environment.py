@@ -1,0 +1,353 @@
+"""Environment maps: a procedural light booth, HDR file loading, Phong prefiltering, a disk cache.
+
+Equirectangular convention (used by the shaders too): y is up; row j of an
+(H, W, 3) image is at polar angle (j + 0.5) / H * pi from +y (row 0 is the top);
+column i is at longitude phi = ((i + 0.5) / W - 0.5) * 2 pi with the direction
+``(sin(theta) sin(phi), cos(theta), -sin(theta) cos(phi))``, so the image centre
+looks along -z (away from the default camera, which sits on +z).
+
+Prefiltering (Shimizu, Meyer & Wingard section 4; Akenine-Möller & Haines 2002,
+"Real-Time Rendering" 2nd ed. section 8.5): the map is convolved with the
+normalised Phong lobe of :mod:`gonio_fit.gloss`,
+
+    P_n(r) = integral L(w) (n + 1) / (2 pi) max(w . r, 0)^n dw,
+
+by filtered importance sampling (Křivánek & Colbert 2008): K lobe samples per
+texel, each read from a box-filtered mip level whose texel matches the sample's
+solid angle. A constant map is reproduced exactly (white furnace). Exponents are
+prefiltered on a ladder n = 2^k, k = 0..12, at a resolution of about one texel per
+lobe width 1/sqrt(n); the renderer blends the two levels bracketing the design's
+exponent (in log2 n) and treats the unfiltered map as level 2^13 ("mirror"), so
+only the two levels in use are made. Results are cached on disk as EXR files
+keyed by a content hash of the source map and the filter parameters, in
+``$GONIO_FIT_CACHE`` or ``~/.cache/gonio-fit``.
+
+OpenImageIO is imported inside the functions that read or write files, so
+``import gonio_fit`` stays light.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_path
+
+__all__ = [
+    "LADDER_TOP",
+    "MIRROR_LEVEL",
+    "Environment",
+    "booth",
+    "cache_dir",
+    "content_hash",
+    "directions",
+    "ladder",
+    "load_image",
+    "prefilter",
+    "save_image",
+]
+
+#: Highest prefiltered ladder exponent (2^12); above it the map itself is the mirror level.
+LADDER_TOP = 12
+MIRROR_LEVEL = LADDER_TOP + 1
+_ALGORITHM = "phong-fis-v1"
+_BOOTH_VERSION = "booth-v1"
+
+
+def cache_dir() -> Path:
+    """``$GONIO_FIT_CACHE`` if set, else ``~/.cache/gonio-fit`` (created on demand)."""
+    root = os.environ.get("GONIO_FIT_CACHE")
+    path = Path(root) if root else Path.home() / ".cache" / "gonio-fit"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def content_hash(image: np.ndarray, *parts: object) -> str:
+    """SHA-256 of the image's shape and float32 bytes plus extra key parts (hex)."""
+    h = hashlib.sha256()
+    a = np.ascontiguousarray(image, dtype=np.float32)
+    h.update(repr(a.shape).encode())
+    h.update(a.tobytes())
+    for p in parts:
+        h.update(repr(p).encode())
+    return h.hexdigest()
+
+
+class _Progress:
+    """A one-line progress note on stderr, only on a terminal and only after 1 s."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.start = time.monotonic()
+        self.shown = False
+        self.enabled = sys.stderr.isatty()
+
+    def update(self, fraction: float) -> None:
+        if not self.enabled or time.monotonic() - self.start < 1.0:
+            return
+        self.shown = True
+        bar = "#" * int(30 * fraction)
+        sys.stderr.write(f"\r{self.label} [{bar:<30}] {100 * fraction:3.0f}%")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def directions(height: int, width: int) -> np.ndarray:
+    """(H, W, 3) unit directions of the texel centres (module docstring convention)."""
+    theta = (np.arange(height) + 0.5) / height * np.pi
+    phi = ((np.arange(width) + 0.5) / width - 0.5) * 2.0 * np.pi
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    return np.stack([np.sin(t) * np.sin(p), np.cos(t), -np.sin(t) * np.cos(p)], -1)
+
+
+def _to_uv(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    u = np.arctan2(d[..., 0], -d[..., 2]) / (2.0 * np.pi) + 0.5
+    v = np.arccos(np.clip(d[..., 1], -1.0, 1.0)) / np.pi
+    return u, v
+
+
+def _soft_box(x: np.ndarray, half: float, edge: np.ndarray) -> np.ndarray:
+    """1 inside |x| < half, 0 outside, with a smooth edge of width ``edge``."""
+    t = np.clip((half - np.abs(x)) / edge + 0.5, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def _booth_radiance(d: np.ndarray) -> np.ndarray:
+    """Radiance of the light booth in directions d (..., 3): linear RGB, D65 white."""
+    y = d[..., 1]
+    studio = 0.012 + 0.05 * np.clip((y + 0.2) / 1.2, 0.0, 1.0) ** 1.5
+    out = np.repeat(studio[..., None], 3, axis=-1) * np.array([1.0, 0.98, 0.95])
+    # Ceiling (y = 1.2 above the object): five strip lights along z.
+    up = y > 1e-3
+    s = np.where(up, 1.2 / np.maximum(y, 1e-3), 0.0)
+    px, pz = d[..., 0] * s, d[..., 2] * s
+    edge = np.maximum(0.004 * s, 0.004)
+    strips = sum(_soft_box(px - x0, 0.06, edge) for x0 in (-1.0, -0.5, 0.0, 0.5, 1.0))
+    ceiling = strips * _soft_box(pz, 1.6, edge) * up
+    # Side walls (x = +-1.8): one horizontal strip each at y = 0.35, for the flanks.
+    ax = np.abs(d[..., 0])
+    side = ax > 1e-3
+    w = np.where(side, 1.8 / np.maximum(ax, 1e-3), 0.0)
+    wedge = np.maximum(0.004 * w, 0.004)
+    walls = _soft_box(d[..., 1] * w - 0.35, 0.04, wedge) * _soft_box(d[..., 2] * w, 1.3, wedge)
+    walls = walls * side
+    return out + (14.0 * ceiling + 8.0 * walls)[..., None]
+
+
+def _generate_booth(width: int) -> np.ndarray:
+    height = width // 2
+    acc = np.zeros((height, width, 3), dtype=np.float64)
+    offsets = ((0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75))  # 2 x 2 supersampling
+    for oy, ox in offsets:
+        theta = (np.arange(height) + oy) / height * np.pi
+        phi = ((np.arange(width) + ox) / width - 0.5) * 2.0 * np.pi
+        t, p = np.meshgrid(theta, phi, indexing="ij")
+        d = np.stack([np.sin(t) * np.sin(p), np.cos(t), -np.sin(t) * np.cos(p)], -1)
+        acc += _booth_radiance(d)
+    return (acc / len(offsets)).astype(np.float32)
+
+
+def booth(width: int = 1024, *, use_cache: bool = True) -> np.ndarray:
+    """The procedural paint-inspection light booth, (width/2, width, 3) float32 linear RGB.
+
+    Five ceiling strip lights (radiance 14) along the viewing axis and a strip on
+    each side wall (radiance 8) over a dim grey studio (0.01 floor to 0.06 ceiling).
+    Made by the project and cached as EXR.
+    """
+    if width < 16 or width % 2:
+        raise ValueError(f"booth width must be an even number >= 16, not {width}")
+    key = hashlib.sha256(f"{_BOOTH_VERSION}:{width}".encode()).hexdigest()[:16]
+    path = cache_dir() / f"booth-{width}-{key}.exr" if use_cache else None
+    if path is not None and path.exists():
+        try:
+            return load_image(path)
+        except (OSError, ValueError):
+            pass  # a damaged cache file is remade below
+    image = _generate_booth(width)
+    if path is not None:
+        save_image(path, image)
+    return image
+
+
+def load_image(path: str | os.PathLike) -> np.ndarray:
+    """Read an image (.hdr, .exr, .png, ...) as (H, W, 3) float32 with OpenImageIO."""
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(os.fspath(path))
+    if buf.has_error:
+        raise ValueError(f"{path}: cannot read image: {buf.geterror()}")
+    pixels = buf.get_pixels(oiio.FLOAT)
+    if buf.has_error or pixels is None or pixels.size == 0:
+        raise ValueError(f"{path}: cannot read image: {buf.geterror()}")
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim == 2:
+        pixels = pixels[..., None]
+    if pixels.shape[-1] == 1:
+        pixels = np.repeat(pixels, 3, axis=-1)
+    return np.ascontiguousarray(pixels[..., :3])
+
+
+def save_image(path: str | os.PathLike, image: np.ndarray) -> None:
+    """Write (H, W, 3) float32 (EXR: half float) or uint8 (PNG) atomically with OpenImageIO."""
+    import OpenImageIO as oiio
+
+    image = np.ascontiguousarray(image)
+    h, w, c = image.shape
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None:
+            raise ValueError(f"{path}: no image writer for this file type")
+        if image.dtype == np.uint8:
+            spec = oiio.ImageSpec(w, h, c, oiio.UINT8)
+        else:
+            spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
+            image = image.astype(np.float32)
+        ok = out.open(str(tmp), spec) and out.write_image(image)
+        out.close()
+        if not ok:
+            raise OSError(f"{path}: cannot write image: {out.geterror()}")
+
+
+def _downsample(image: np.ndarray) -> np.ndarray:
+    h, w = image.shape[:2]
+    return image[: h // 2 * 2, : w // 2 * 2].reshape(h // 2, 2, w // 2, 2, 3).mean(axis=(1, 3))
+
+
+def _bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Bilinear lookup, wrapping in u (longitude) and clamping in v."""
+    h, w = image.shape[:2]
+    x = u * w - 0.5
+    y = np.clip(v * h - 0.5, 0.0, h - 1.0)
+    x0 = np.floor(x)
+    y0 = np.minimum(np.floor(y), h - 2) if h > 1 else np.zeros_like(y)
+    fx = (x - x0)[..., None].astype(image.dtype)
+    fy = (y - y0)[..., None].astype(image.dtype)
+    x0 = x0.astype(np.int64) % w
+    x1 = (x0 + 1) % w
+    y0 = y0.astype(np.int64)
+    y1 = np.minimum(y0 + 1, h - 1)
+    top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
+    bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def _level_width(exponent: float, base_width: int) -> int:
+    """About one output texel per lobe width 1/sqrt(n + 1); a multiple of 32, 32..base."""
+    wanted = 2.0 * math.pi * math.sqrt(exponent + 1.0)
+    return int(min(max(32, 32 * math.ceil(wanted / 32)), base_width))
+
+
+def _samples_for(exponent: float) -> int:
+    return 96 if exponent < 64 else 32
+
+
+def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: int) -> np.ndarray:
+    height = width // 2
+    pyramid = [np.asarray(image, dtype=np.float32)]
+    while pyramid[-1].shape[1] > 8 and pyramid[-1].shape[0] > 4:
+        pyramid.append(_downsample(pyramid[-1]))
+    h0, w0 = pyramid[0].shape[:2]
+    texel0 = (2.0 * np.pi / w0) * (np.pi / h0)
+    r = directions(height, width).astype(np.float32)
+    # Orthonormal frame around each output direction r.
+    helper = np.where(np.abs(r[..., 1:2]) < 0.999, [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
+    helper = helper.astype(np.float32)
+    t1 = np.cross(helper, r)
+    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
+    t2 = np.cross(r, t1)
+    acc = np.zeros((height, width, 3), dtype=np.float64)
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    progress = _Progress(f"prefiltering environment for Phong exponent {exponent:g}")
+    for k in range(samples):
+        # Deterministic stratified lobe samples: cos(alpha) = u^(1/(n+1)) (Phong CDF).
+        u = (k + 0.5) / samples
+        cos_a = u ** (1.0 / (exponent + 1.0))
+        sin_a = math.sqrt(max(0.0, 1.0 - cos_a * cos_a))
+        phi = 2.0 * math.pi * ((k * golden) % 1.0)
+        d = cos_a * r + sin_a * (math.cos(phi) * t1 + math.sin(phi) * t2)
+        pdf = (exponent + 1.0) / (2.0 * math.pi) * cos_a**exponent
+        lod = max(0.0, 0.5 * math.log2(1.0 / (samples * pdf) / texel0) + 0.5)
+        lod = min(lod, len(pyramid) - 1.0)
+        l0 = int(math.floor(lod))
+        frac = lod - l0
+        uu, vv = _to_uv(d)
+        value = _bilinear(pyramid[l0], uu, vv)
+        if frac > 0 and l0 + 1 < len(pyramid):
+            value = (1 - frac) * value + frac * _bilinear(pyramid[l0 + 1], uu, vv)
+        acc += value
+        progress.update((k + 1) / samples)
+    progress.done()
+    return (acc / samples).astype(np.float32)
+
+
+def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True) -> np.ndarray:
+    """The map convolved with the normalised Phong lobe of ``exponent`` (cached on disk)."""
+    image = np.asarray(image, dtype=np.float32)
+    width = _level_width(float(exponent), image.shape[1])
+    samples = _samples_for(float(exponent))
+    path = None
+    if use_cache:
+        key = content_hash(image, _ALGORITHM, float(exponent), width, samples)[:24]
+        path = cache_dir() / f"prefilter-{key}.exr"
+        if path.exists():
+            try:
+                return load_image(path)
+            except (OSError, ValueError):
+                pass
+    result = _prefilter_compute(image, float(exponent), width, samples)
+    if path is not None:
+        save_image(path, result)
+    return result
+
+
+def ladder(exponent: float) -> tuple[int, int, float]:
+    """Ladder levels (k_lo, k_hi) bracketing log2(exponent) and the blend weight of k_hi.
+
+    Level k is the map prefiltered with n = 2^k for k <= :data:`LADDER_TOP`, and the
+    unfiltered map for k = :data:`MIRROR_LEVEL`.
+    """
+    x = min(max(math.log2(max(exponent, 1.0)), 0.0), float(MIRROR_LEVEL))
+    lo = min(int(math.floor(x)), MIRROR_LEVEL - 1)
+    return lo, lo + 1, x - lo
+
+
+class Environment:
+    """A source map plus its prefiltered ladder levels, made on demand and kept in memory."""
+
+    def __init__(self, image: np.ndarray, name: str = "environment") -> None:
+        self.image = np.ascontiguousarray(image, dtype=np.float32)
+        self.name = name
+        self.key = content_hash(self.image)[:16]
+        self._levels: dict[int, np.ndarray] = {}
+
+    @classmethod
+    def from_spec(cls, spec: str | os.PathLike) -> Environment:
+        """``"booth"`` (the procedural default) or a path to an .hdr/.exr equirect map."""
+        if str(spec) == "booth":
+            return cls(booth(), "booth")
+        return cls(load_image(spec), os.fspath(spec))
+
+    @classmethod
+    def constant(cls, value: float, width: int = 64) -> Environment:
+        """A uniform map (white furnace when value = 1)."""
+        return cls(np.full((width // 2, width, 3), value, dtype=np.float32), f"constant {value}")
+
+    def level(self, k: int, *, use_cache: bool = True) -> np.ndarray:
+        """Ladder level k (see :func:`ladder`)."""
+        if k not in self._levels:
+            if k >= MIRROR_LEVEL:
+                self._levels[k] = self.image
+            else:
+                self._levels[k] = prefilter(self.image, float(2**k), use_cache=use_cache)
+        return self._levels[k]
