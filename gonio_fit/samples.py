@@ -19,6 +19,14 @@ negative aspecular angles (45as-15, on the far side of the specular direction)
 the curve is evaluated at |θ| + 10° as a plausible stand-in; the fit leaves
 those readings out.
 
+The X-Rite style exports also carry readings at 15° illumination (MA-T12
+geometries 15as-45, 15as-30, 15as-15, 15as15, 15as45, 15as80), drawn from the same
+curves of the aspecular angle -- a stand-in: real panels differ between
+illumination angles -- and, in the .xlsx, a "Spectral Data" sheet of smooth
+reflectance spectra (400-700 nm, 10 nm) made for every reading so that their
+CIELAB (ASTM E308, D65, CIE 1964 10°) is close to the reported one
+(:func:`reading_spectra`).
+
 Replicate noise: independent Gaussian, σ = (0.12, 0.08, 0.08) for (L*, a*, b*),
 a typical short-term repeatability of handheld multi-angle instruments, from a
 fixed seed (:data:`SEED`). Regenerate the bundled files with
@@ -29,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import re
 from pathlib import Path
 
 import numpy as np
@@ -42,8 +51,17 @@ __all__ = [
     "SIGMA_LAB",
     "Panel",
     "Reading",
+    "bundled_files",
+    "iqc_csv_bytes",
+    "iqc_semicolon_bytes",
+    "iqc_xlsx_bytes",
     "long_csv_text",
+    "qc_job_rows",
+    "reading_spectra",
     "readings",
+    "readings_15",
+    "wide_csv_text",
+    "write_bundled",
 ]
 
 SEED = 20261213
@@ -52,6 +70,11 @@ SIGMA_LAB = (0.12, 0.08, 0.08)
 ILLUMINATION_DEG = 45
 ANGLES_DEG = (-15.0, 15.0, 25.0, 45.0, 75.0, 110.0)
 GEOMETRIES = tuple(f"{ILLUMINATION_DEG}as{int(a)}" for a in ANGLES_DEG)
+ANGLES_15_DEG = (-45.0, -30.0, -15.0, 15.0, 45.0, 80.0)
+GEOMETRIES_15 = tuple(f"15as{int(a)}" for a in ANGLES_15_DEG)
+WAVELENGTHS_NM = tuple(range(400, 701, 10))
+#: X-Rite QC job preamble of the bundled exports
+QC_JOB, STANDARD = "Sample panels", "(none)"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,10 +107,12 @@ class Panel:
 PANELS: tuple[Panel, ...] = (
     # L* 61, 40, 19, 7, 4 at 15..110 deg: the issue's blue metallic.
     Panel("Blue Metallic", "metallic", 98.0, 3.6, 26.8, 1.2, 26.0, 30.0, 40.0, 262.0, 268.0, 60.0),
-    Panel("Silver Metallic", "metallic", 150.0, 31.0, 24.0, 0.9, 1.5, 1.2, 30.0, 250.0, 260.0, 40.0),
+    Panel("Silver Metallic", "metallic",
+          150.0, 31.0, 24.0, 0.9, 1.5, 1.2, 30.0, 250.0, 260.0, 40.0),
     Panel("Red Metallic", "metallic", 70.0, 9.0, 28.0, 1.0, 55.0, 34.0, 45.0, 28.0, 38.0, 50.0),
     Panel("White Pearl", "pearlescent", 97.0, 83.0, 35.0, 1.2, 5.0, 2.5, 30.0, 95.0, 250.0, 35.0),
-    Panel("Green-Purple Shift", "colour-shifting", 62.0, 18.0, 32.0, 1.1, 48.0, 30.0, 50.0, 150.0, 320.0, 40.0),
+    Panel("Green-Purple Shift", "colour-shifting",
+          62.0, 18.0, 32.0, 1.1, 48.0, 30.0, 50.0, 150.0, 320.0, 40.0),
     Panel("Copper Pearl", "pearlescent", 78.0, 35.0, 40.0, 1.0, 38.0, 26.0, 60.0, 55.0, 30.0, 45.0),
     # Nearly flat: a solid (non-effect) black, a hard case for the fitter.
     Panel("Jet Black Solid", "solid", 25.6, 25.2, 30.0, 1.0, 0.6, 0.5, 30.0, 250.0, 255.0, 30.0),
@@ -134,13 +159,186 @@ def long_csv_text(rows: list[Reading] | None = None) -> str:
     return buf.getvalue()
 
 
+def readings_15(panels: tuple[Panel, ...] = PANELS, seed: int = SEED + 15) -> list[Reading]:
+    """Readings at 15° illumination (MA-T12 geometries), same curves, own noise stream."""
+    rng = np.random.default_rng(seed)
+    out = []
+    angles = np.array(ANGLES_15_DEG)
+    for panel in panels:
+        truth = panel.lab(angles)
+        for rep in range(1, REPLICATES + 1):
+            noisy = truth + rng.normal(0.0, SIGMA_LAB, size=truth.shape)
+            for geo, ang, lab in zip(GEOMETRIES_15, ANGLES_15_DEG, noisy, strict=True):
+                vals = tuple(float(round(v, 2)) for v in lab)
+                out.append(Reading(panel.name, rep, geo, 15.0, ang, vals))
+    return out
+
+
+def _timestamp(panel_index: int, replicate: int) -> str:
+    """Deterministic measurement time: one instrument reading per panel x replicate
+    (all geometries of an MA-T12 reading share it)."""
+    minutes = 9 * 60 + 5 * (panel_index * REPLICATES + replicate - 1)
+    return f"2026-03-02 {minutes // 60:02d}:{minutes % 60:02d}:00"
+
+
+def qc_job_rows() -> list[tuple[str, str, str, float, float, float]]:
+    """(Name, Date/Time, Geometry, L*, a*, b*) of the X-Rite style exports: per
+    panel and replicate the 45° geometries, then the 15° ones."""
+    index = {p.name: i for i, p in enumerate(PANELS)}
+    by_key: dict[tuple[str, int], list[Reading]] = {}
+    for r in readings() + readings_15():
+        by_key.setdefault((r.name, r.replicate), []).append(r)
+    rows = []
+    for (name, rep), group in by_key.items():
+        stamp = _timestamp(index[name], rep)
+        rows.extend((name, stamp, r.geometry, *r.lab) for r in group)
+    return rows
+
+
+def _qc_job_text(delimiter: str, decimal: str) -> str:
+    def num(x: float) -> str:
+        return f"{x:.2f}".replace(".", decimal)
+
+    d = delimiter
+    lines = [f"QC JOB:{d}{QC_JOB}", f"STANDARD:{d}{STANDARD}", f"ILLUMINANT/OBSERVER:{d}D65/10", "",
+             d.join(["Name", "Date/Time", "Geometry", "L* (D65/10)", "a* (D65/10)",
+                     "b* (D65/10)"])]
+    for name, stamp, geo, L, a, b in qc_job_rows():
+        lines.append(d.join([name, stamp, geo, num(L), num(a), num(b)]))
+    # Instrument software on Windows writes CRLF line ends.
+    return "\r\n".join(lines) + "\r\n"
+
+
+def iqc_csv_bytes() -> bytes:
+    """X-Rite Color iQC QC job export as text: comma-delimited, UTF-8 with BOM, CRLF."""
+    return b"\xef\xbb\xbf" + _qc_job_text(",", ".").encode("utf-8")
+
+
+def iqc_semicolon_bytes() -> bytes:
+    """The same export from a decimal-comma locale: semicolons, decimal commas, UTF-16 LE
+    with BOM (as Windows software writes "Unicode text")."""
+    return b"\xff\xfe" + _qc_job_text(";", ",").encode("utf-16-le")
+
+
+def wide_csv_text(rows: list[Reading] | None = None) -> str:
+    """Generic wide CSV: one row per panel x replicate, columns L*-15, a*-15, b*-15, L*15 ..."""
+    rows = readings() if rows is None else rows
+    head = ["sample", "replicate"] + [f"{c}*{a:g}" for a in ANGLES_DEG for c in "Lab"]
+    by_key: dict[tuple[str, int], dict[float, tuple]] = {}
+    for r in rows:
+        by_key.setdefault((r.name, r.replicate), {})[r.aspecular_deg] = r.lab
+    lines = [",".join(head)]
+    for (name, rep), labs in by_key.items():
+        cells = [f"{v:.2f}" for a in ANGLES_DEG for v in labs[a]]
+        lines.append(",".join([name, str(rep), *cells]))
+    return "\n".join(lines) + "\n"
+
+
+def _astm_weights() -> np.ndarray:
+    """(n_wavelengths, 3) ASTM E308 weights, D65 / CIE 1964 10°: XYZ = R @ W (the
+    method is linear in the reflectance), from colour-science."""
+    import colour
+
+    wl = np.array(WAVELENGTHS_NM, float)
+    cmfs = colour.MSDS_CMFS["CIE 1964 10 Degree Standard Observer"]
+    msds = colour.MultiSpectralDistributions(np.eye(len(wl)), wl)
+    return np.asarray(colour.sd_to_XYZ(msds, cmfs, colour.SDS_ILLUMINANTS["D65"]))
+
+
+def _lab(xyz: np.ndarray, white: np.ndarray) -> np.ndarray:
+    """CIELAB of XYZ relative to ``white`` (CIE 015:2018, eq. 8.1-8.3)."""
+    t = xyz / white
+    delta = 6.0 / 29.0
+    f = np.where(t > delta**3, np.cbrt(t), t / (3 * delta**2) + 4.0 / 29.0)
+    return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
+
+
+def reading_spectra(labs: np.ndarray) -> np.ndarray:
+    """Smooth reflectance spectra (n, 31) at :data:`WAVELENGTHS_NM` whose CIELAB
+    (ASTM E308, D65, 10°) matches ``labs`` (n, 3) as closely as a smooth curve can.
+
+    log R(λ) is a quartic in x = (λ - 550 nm) / 150 nm, fitted by nonlinear least
+    squares (scipy) with a weak penalty on the cubic and quartic terms; rounded to
+    4 decimals (the readers then report how far the two agree).
+    """
+    from scipy.optimize import least_squares
+
+    W = _astm_weights()
+    white = W.sum(axis=0)
+    x = (np.array(WAVELENGTHS_NM, float) - 550.0) / 150.0
+    basis = np.stack([np.ones_like(x), x, x**2, x**3, x**4], axis=1)
+
+    def residual(c, target):
+        return np.concatenate([_lab(np.exp(basis @ c) @ W, white) - target, 0.05 * c[3:]])
+
+    out = []
+    for target in np.asarray(labs, float):
+        y = ((target[0] + 16) / 116) ** 3
+        c0 = np.array([np.log(max(y, 1e-4)), 0.0, 0.0, 0.0, 0.0])
+        res = least_squares(residual, c0, args=(target,), method="lm", xtol=1e-12, ftol=1e-12)
+        out.append(np.exp(basis @ res.x))
+    return np.round(np.array(out), 4)
+
+
+def iqc_xlsx_bytes() -> bytes:
+    """X-Rite QC job workbook: "Color Data" (preamble + Lab) and "Spectral Data".
+
+    Deterministic bytes for a given openpyxl and zlib: fixed document times and zip
+    entry times (tests compare the unzipped members with the bundled file)."""
+    import datetime as dt
+    import zipfile
+
+    import openpyxl
+
+    rows = qc_job_rows()
+    spectra = reading_spectra(np.array([r[3:] for r in rows]))
+    wb = openpyxl.Workbook()
+    fixed = dt.datetime(2026, 3, 2, 12, 0, 0)
+    wb.properties.created = fixed
+    wb.properties.modified = fixed
+    wb.properties.creator = "gonio-fit sample generator"
+    color = wb.active
+    color.title = "Color Data"
+    color.append(["QC JOB:", QC_JOB])
+    color.append(["STANDARD:", STANDARD])
+    color.append(["ILLUMINANT/OBSERVER:", "D65/10"])
+    color.append([])
+    color.append(["Name", "Date/Time", "Geometry", "L* (D65/10)", "a* (D65/10)", "b* (D65/10)"])
+    for name, stamp, geo, L, a, b in rows:
+        color.append([name, dt.datetime.fromisoformat(stamp), geo, L, a, b])
+    spectral = wb.create_sheet("Spectral Data")
+    spectral.append(["Name", "Date/Time", "Geometry", *WAVELENGTHS_NM])
+    for (name, stamp, geo, *_), refl in zip(rows, spectra, strict=True):
+        spectral.append([name, dt.datetime.fromisoformat(stamp), geo, *refl.tolist()])
+    raw = io.BytesIO()
+    wb.save(raw)
+    out = io.BytesIO()
+    with zipfile.ZipFile(raw) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            entry = zipfile.ZipInfo(info.filename, date_time=(2026, 3, 2, 12, 0, 0))
+            entry.compress_type = zipfile.ZIP_DEFLATED
+            content = src.read(info.filename)
+            if info.filename == "docProps/core.xml":
+                # openpyxl stamps the save time into "modified"; pin it.
+                content = re.sub(rb"(<dcterms:modified[^>]*>)[^<]*", rb"\g<1>2026-03-02T12:00:00Z",
+                                 content)
+            dst.writestr(entry, content)
+    return out.getvalue()
+
+
 def data_dir() -> Path:
     return Path(__file__).resolve().parent.parent / "data"
 
 
 def bundled_files() -> dict[str, bytes]:
     """File name -> content of every generated file in data/."""
-    return {"sample_panels_long.csv": long_csv_text().encode("utf-8")}
+    return {
+        "sample_panels_long.csv": long_csv_text().encode("utf-8"),
+        "sample_panels_wide.csv": wide_csv_text().encode("utf-8"),
+        "sample_panels_iqc.csv": iqc_csv_bytes(),
+        "sample_panels_iqc_semicolon.csv": iqc_semicolon_bytes(),
+        "sample_panels_iqc.xlsx": iqc_xlsx_bytes(),
+    }
 
 
 def write_bundled(directory: Path | None = None) -> list[Path]:
@@ -150,6 +348,8 @@ def write_bundled(directory: Path | None = None) -> list[Path]:
     written = []
     for name, content in bundled_files().items():
         write_bytes(directory / name, content)
+        # Package data must be readable by everyone (the atomic writer's temp file is 0600).
+        (directory / name).chmod(0o644)
         written.append(directory / name)
     return written
 

@@ -1,0 +1,116 @@
+"""Readers of multi-angle spectrophotometer exports -> :class:`Measurement` lists.
+
+Formats (auto-detected from the content, not the file name; ``format=`` forces one):
+
+``xrite``
+    X-Rite Color iQC / MA-T "QC job" exports: preamble rows (``QC JOB:,<job>``,
+    ``STANDARD:,<name>``, ``ILLUMINANT/OBSERVER:,D65/10``), then
+    ``Name,Date/Time,Geometry,L* (D65/10),a* (D65/10),b* (D65/10)``, one row per
+    sample x geometry; as delimited text or .xlsx (sheet "Color Data", and a
+    "Spectral Data" sheet ``Name,Date/Time,Geometry,400,...,700``).
+``long``
+    generic long CSV: one row per sample x angle (name, geometry or aspecular
+    angle, L*, a*, b*; header synonyms in :mod:`.columns`).
+``wide``
+    generic wide CSV: one row per sample reading, columns ``L15, a15, b15, L25 ...``.
+``spectral``
+    reflectance factors per sample x geometry, one column per wavelength, turned
+    into CIELAB with colour-science (:mod:`.spectral`); forcing it on a file
+    that also holds L*, a*, b* fits the spectra's Lab instead of the reported one.
+
+Text dialects (delimiter, decimal separator, encoding) are detected by
+:mod:`.dialect`. Geometry strings are ``<illumination>as<aspecular>`` (``45as15``,
+``15as-45``); aspecular angles are measured from the specular direction,
+positive towards the illuminator, and read with the sign as given. Several
+illumination angles in one file give separate measurements. Rows with the same
+name and illumination are one sample; repeated readings at one angle are
+replicates (numbered by the ``replicate`` column, else by order of appearance).
+
+All problems raise :class:`gonio_fit.errors.InputError` naming the file and the
+line and field (or sheet and cell). With ``keep_going=True`` a sample with a bad
+row is left out and reported through ``on_skip(message)`` instead.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["FORMATS", "Measurement", "read"]
+
+FORMATS = ("xrite", "long", "wide", "spectral")
+ASPECULAR_RANGE_DEG = (-90.0, 180.0)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Measurement:
+    """All readings of one sample at one illumination angle, from one file.
+
+    Arrays are parallel, one entry per reading (angle x replicate), in file order.
+    """
+
+    name: str
+    source: str
+    illumination_deg: float | None
+    illuminant: str
+    observer: str
+    aspecular_deg: np.ndarray  # (n,)
+    lab: np.ndarray  # (n, 3)
+    replicate: np.ndarray  # (n,) int, 1-based
+    timestamps: tuple[str, ...]  # "" where the file has none
+    source_rows: tuple[str, ...]  # "line 12" or "Color Data!A12"
+    #: where to point at when the sample as a whole is rejected (first row, angle cell)
+    location: Mapping[str, object] = dataclasses.field(default_factory=dict)
+    metadata: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    #: CIEDE2000 between reported Lab and the file's spectra, per reading (NaN: no spectrum)
+    spectral_delta_e00: np.ndarray | None = None
+
+    def error(self, message: str) -> InputError:
+        return InputError(message, **self.location)
+
+
+def read(
+    path: str | os.PathLike,
+    format: str | None = None,
+    *,
+    illuminant: str | None = None,
+    observer: str | None = None,
+    keep_going: bool = False,
+    on_skip: Callable[[str], None] | None = None,
+) -> list[Measurement]:
+    """Read one export file into measurements (see the module docstring).
+
+    ``illuminant``/``observer`` (e.g. ``"D65"``, ``"10"``) choose the conditions
+    for spectral input; by default they come from the file (``ILLUMINANT/OBSERVER``
+    preamble or ``L* (D65/10)`` headers), else D65 and the CIE 1964 10° observer.
+    """
+    from . import generic, xrite
+
+    if format is not None and format not in FORMATS:
+        raise InputError(f"unknown format {format!r} (choose from {', '.join(FORMATS)})")
+    p = Path(path)
+    file = str(path)
+    try:
+        data = p.read_bytes()
+    except IsADirectoryError:
+        raise InputError("is a directory, not an export file", file=file) from None
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror or exc}", file=file) from None
+    options = generic.Options(
+        format=format, illuminant=illuminant, observer=observer, keep_going=keep_going,
+        on_skip=on_skip,
+    )
+    if data.startswith(b"PK\x03\x04"):
+        return xrite.read_xlsx(data, file, options)
+    if data.startswith(b"\xd0\xcf\x11\xe0"):
+        raise InputError(
+            "legacy Excel .xls (or another OLE file) is not read; save it as .xlsx or CSV",
+            file=file, line=1, column=1,
+        )
+    return generic.read_text(data, file, options)

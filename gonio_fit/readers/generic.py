@@ -1,0 +1,497 @@
+"""Long and wide tables (generic CSV, X-Rite QC job text and sheets) -> measurements.
+
+The same table logic serves delimited text and spreadsheet sheets: a
+:class:`~.dialect.Table` of strings, columns found by :mod:`.columns`, numbers
+parsed column-wise in one vectorised step (:meth:`Table.numbers`), rows grouped
+into samples with dictionaries and numpy index arithmetic, so a 50,000-row file
+does not become 50,000 Python objects.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from . import ASPECULAR_RANGE_DEG, Measurement
+from .columns import Columns, classify, is_header
+from .dialect import Table, cell_name, decode, split_table
+
+__all__ = ["Options", "parse_conditions", "read_table", "read_text"]
+
+_GEOMETRY = re.compile(r"\s*(\d+(?:\.\d+)?)\s*as\s*([+-]?\d+(?:\.\d+)?)\s*", re.IGNORECASE)
+_CONDITIONS = re.compile(r"\s*([A-Za-z][A-Za-z0-9]*)\s*[/\- ]\s*(2|10)\s*(?:°|deg)?\s*")
+DEFAULT_ILLUMINANT, DEFAULT_OBSERVER = "D65", "10"
+
+
+@dataclasses.dataclass
+class Options:
+    format: str | None = None
+    illuminant: str | None = None
+    observer: str | None = None
+    keep_going: bool = False
+    on_skip: Callable[[str], None] | None = None
+
+
+def parse_conditions(text: str) -> tuple[str, str] | None:
+    """'D65/10' -> ('D65', '10'); None when not recognisable."""
+    m = _CONDITIONS.fullmatch(text)
+    return (m[1].upper(), m[2]) if m else None
+
+
+def read_text(data: bytes, file: str, options: Options) -> list[Measurement]:
+    text, encoding = decode(data, file)
+    table = split_table(text, file, is_header, encoding=encoding)
+    return read_table(table, options)
+
+
+def preamble_metadata(table: Table) -> dict[str, str]:
+    """``KEY:,value`` rows above the header (X-Rite QC job exports)."""
+    meta = {}
+    for row in table.preamble:
+        cells = [c.strip() for c in row]
+        if cells and cells[0].endswith(":"):
+            key = cells[0][:-1].strip().lower().replace(" ", "_").replace("/", "_")
+            meta[key] = next((c for c in cells[1:] if c), "")
+    return meta
+
+
+def _table_conditions(table: Table, cols: Columns, meta: dict[str, str]) -> tuple[str, str] | None:
+    """Illuminant/observer stated by the file (header suffixes or preamble); they must agree."""
+    stated: list[tuple[tuple[str, str], int, int | None]] = []
+    for ch, cond in cols.lab_conditions.items():
+        parsed = parse_conditions(cond)
+        if parsed is None:
+            raise table.error(f"unknown illuminant/observer {cond!r} in column header",
+                              table.header_line, cols.lab[ch] + 1)
+        stated.append((parsed, table.header_line, cols.lab[ch] + 1))
+    for cond in cols.wide_conditions:
+        parsed = parse_conditions(cond)
+        if parsed is None:
+            raise table.error(f"unknown illuminant/observer {cond!r} in column header",
+                              table.header_line, 1)
+        stated.append((parsed, table.header_line, None))
+    if "illuminant_observer" in meta:
+        parsed = parse_conditions(meta["illuminant_observer"])
+        if parsed is None:
+            raise table.error(
+                f"unknown illuminant/observer {meta['illuminant_observer']!r} in the preamble",
+                None)
+        stated.append((parsed, None, None))
+    if not stated:
+        return None
+    first = stated[0][0]
+    for cond, line, col in stated[1:]:
+        if cond != first:
+            raise table.error(
+                f"illuminant/observer {'/'.join(cond)} disagrees with {'/'.join(first)} stated "
+                "elsewhere in the file", line, col)
+    return first
+
+
+@dataclasses.dataclass
+class _Records:
+    """Readings flattened to parallel arrays (one per row of a long table, or per
+    row x angle of a wide one)."""
+
+    row: np.ndarray  # index into table.rows
+    name: list[str]
+    illumination: np.ndarray  # NaN = unknown
+    aspecular: np.ndarray
+    lab: np.ndarray  # (n, 3)
+    replicate: np.ndarray | None
+    timestamp: list[str]
+    angle_column: np.ndarray  # 1-based field of the angle (or first Lab) cell
+
+
+def read_table(
+    table: Table,
+    options: Options,
+    *,
+    spectra: Table | None = None,
+    metadata: dict[str, str] | None = None,
+) -> list[Measurement]:
+    """Measurements of one table; ``spectra`` is a separate spectral table
+    (xlsx "Spectral Data") matched to the rows by name, timestamp and geometry."""
+    cols = classify(table.header)
+    if cols.duplicate is not None:
+        col, label = cols.duplicate
+        raise table.error(f"second column for {label} ({table.header[col]!r})", table.header_line,
+                          col + 1)
+    meta = dict(metadata or {})
+    meta.update(preamble_metadata(table))
+    stated = _table_conditions(table, cols, meta)
+    kind = _layout(table, cols, options.format)
+    errors: list[InputError | None] = [None] * len(table.rows)
+
+    def note(i: int, err: InputError) -> None:
+        if errors[i] is None:
+            errors[i] = err
+
+    if kind == "wide":
+        rec = _wide_records(table, cols, note)
+    else:
+        rec = _long_records(table, cols, note, spectral=kind == "spectral")
+    spectral_de = None
+    conditions = stated or (DEFAULT_ILLUMINANT, DEFAULT_OBSERVER)
+    if kind == "spectral" or cols.wavelengths and kind == "long" or spectra is not None:
+        from .spectral import spectra_to_lab, table_spectra
+
+        illuminant = options.illuminant or conditions[0]
+        observer = options.observer or conditions[1]
+        if kind == "spectral":
+            wl, refl = table_spectra(table, cols, note)
+            rec.lab = spectra_to_lab(wl, refl[rec.row], illuminant, observer)
+            conditions = (illuminant, observer)
+        else:
+            if spectra is not None:
+                wl, refl, have = _matched_spectra(table, cols, spectra, rec, note)
+            else:
+                wl, refl = table_spectra(table, cols, note)
+                refl, have = refl[rec.row], np.ones(len(rec.row), bool)
+            spectral_de = np.full(len(rec.row), np.nan)
+            if have.any():
+                import colour
+
+                lab_s = spectra_to_lab(wl, refl[have], illuminant, observer)
+                spectral_de[have] = colour.delta_E(rec.lab[have], lab_s, method="CIE 2000")
+            meta["spectral_conditions"] = f"{illuminant}/{observer}"
+    _check_values(table, cols, rec, note)
+    keep = _resolve_errors(table, errors, rec, options)
+    meta["layout"] = kind
+    return _group(table, rec, keep, conditions, meta, spectral_de, cols)
+
+
+def _layout(table: Table, cols: Columns, forced: str | None) -> str:
+    has_long = bool(cols.lab)
+    has_wide = bool(cols.wide)
+    has_spectra = len(cols.wavelengths) >= 3
+    line = table.header_line
+    if forced == "spectral":
+        if not has_spectra:
+            raise table.error("--format spectral: no wavelength columns in the header", line, 1)
+        return "spectral"
+    if forced == "wide":
+        if not has_wide:
+            raise table.error("--format wide: no columns like L15, a15, b15 in the header", line, 1)
+        return "wide"
+    if forced in ("long", "xrite"):
+        if not has_long:
+            raise table.error(f"--format {forced}: no L*, a*, b* columns in the header", line, 1)
+        if forced == "xrite" and "geometry" not in cols.roles:
+            raise table.error("--format xrite: no Geometry column in the header", line, 1)
+        return "long"
+    if has_long and has_wide:
+        raise table.error("header has both long (L*) and wide (L15 ...) colour columns; use "
+                          "--format long or --format wide", line, 1)
+    if has_long:
+        return "long"
+    if has_wide:
+        return "wide"
+    return "spectral"
+
+
+def _require(table: Table, cols: Columns, roles: Sequence[str], what: str) -> None:
+    for role in roles:
+        if role not in cols.roles:
+            raise table.error(f"missing column: {what[role]}", table.header_line, 1)
+
+
+_MISSING = {
+    "name": "sample name (a 'name' or 'sample' column)",
+    "angle": "geometry (e.g. 45as15) or aspecular angle (an 'aspecular_deg' or 'angle' column)",
+}
+
+
+def _short_rows(table: Table, needed_cols: Sequence[int], note) -> None:
+    needed = max(needed_cols) + 1
+    for i in table.short_rows(needed):
+        n = int(table.row_lengths[i])
+        note(i, table.error(f"short row: {n} field(s), the header has {len(table.header)}",
+                            int(table.row_lines[i]), n + 1))
+
+
+def _geometry_angles(table: Table, column: int, note) -> tuple[np.ndarray, np.ndarray]:
+    """Parse geometry strings of a column: (illumination, aspecular) per row."""
+    cells = table.column(column)
+    uniq, inverse = np.unique(np.array(cells, dtype=object).astype(str), return_inverse=True)
+    parsed = np.full((len(uniq), 2), np.nan)
+    bad = np.zeros(len(uniq), bool)
+    for k, s in enumerate(uniq):
+        m = _GEOMETRY.fullmatch(s)
+        if m:
+            parsed[k] = float(m[1]), float(m[2])
+        else:
+            bad[k] = True
+    for i in np.flatnonzero(bad[inverse]):
+        if column < table.row_lengths[i]:
+            s = cells[i].strip()
+            msg = (f"unknown geometry {s!r} (expected <illumination>as<aspecular>, e.g. 45as15 "
+                   "or 15as-45)") if s else "empty geometry cell"
+            note(i, table.error(msg, int(table.row_lines[i]), column + 1))
+    return parsed[inverse, 0], parsed[inverse, 1]
+
+
+def _long_records(table: Table, cols: Columns, note, *, spectral: bool) -> _Records:
+    r = cols.roles
+    _require(table, cols, ["name"], _MISSING)
+    if "geometry" not in r and "aspecular" not in r:
+        raise table.error(f"missing column: {_MISSING['angle']}", table.header_line, 1)
+    lab_cols = []
+    if not spectral:
+        for ch in ("L", "a", "b"):
+            if ch not in cols.lab:
+                raise table.error(f"missing column: {ch}* (e.g. '{ch}', '{ch}*' or "
+                                  f"'{ch}* (D65/10)')", table.header_line, 1)
+        lab_cols = [cols.lab[c] for c in ("L", "a", "b")]
+    used = [r[k] for k in ("name", "geometry", "aspecular", "illumination", "replicate",
+                           "timestamp") if k in r] + lab_cols
+    if spectral:
+        used += list(cols.wavelengths.values())
+    _short_rows(table, used, note)
+    numeric = lab_cols + [r[k] for k in ("aspecular", "illumination", "replicate") if k in r]
+    values, errs = table.numbers(numeric) if numeric else (np.zeros((len(table.rows), 0)), [])
+    for i, e in enumerate(errs):
+        if e is not None:
+            note(i, e)
+    n = len(table.rows)
+    pos = {c: j for j, c in enumerate(numeric)}
+    lab = values[:, :3] if not spectral else np.zeros((n, 3))
+    ill = np.full(n, np.nan)
+    asp = np.full(n, np.nan)
+    if "geometry" in r:
+        ill, asp = _geometry_angles(table, r["geometry"], note)
+    if "aspecular" in r:
+        given = values[:, pos[r["aspecular"]]]
+        if "geometry" in r:
+            clash = np.flatnonzero(np.isfinite(given) & np.isfinite(asp) & (given != asp))
+            for i in clash:
+                note(i, table.error(
+                    f"aspecular angle {given[i]:g} disagrees with geometry "
+                    f"{table.rows[i][r['geometry']].strip()!r}", int(table.row_lines[i]),
+                    r["aspecular"] + 1))
+        else:
+            asp = given
+    if "illumination" in r:
+        given = values[:, pos[r["illumination"]]]
+        if "geometry" in r:
+            clash = np.flatnonzero(np.isfinite(given) & np.isfinite(ill) & (given != ill))
+            for i in clash:
+                note(i, table.error(
+                    f"illumination angle {given[i]:g} disagrees with geometry "
+                    f"{table.rows[i][r['geometry']].strip()!r}", int(table.row_lines[i]),
+                    r["illumination"] + 1))
+        else:
+            ill = given
+    angle_col = r.get("geometry", r.get("aspecular"))
+    return _Records(
+        row=np.arange(n), name=[s.strip() for s in table.column(r["name"])], illumination=ill,
+        aspecular=asp, lab=lab,
+        replicate=values[:, pos[r["replicate"]]] if "replicate" in r else None,
+        timestamp=[s.strip() for s in table.column(r["timestamp"])] if "timestamp" in r
+        else [""] * n,
+        angle_column=np.full(n, angle_col + 1),
+    )
+
+
+def _wide_records(table: Table, cols: Columns, note) -> _Records:
+    r = cols.roles
+    _require(table, cols, ["name"], _MISSING)
+    angles = sorted({(ill, asp) for (_, ill, asp) in cols.wide},
+                    key=lambda k: (-1.0 if k[0] is None else k[0], k[1]))
+    numeric = []
+    for ill, asp in angles:
+        for ch in ("L", "a", "b"):
+            if (ch, ill, asp) not in cols.wide:
+                label = f"{ch}*{'' if ill is None else f'{ill:g}as'}{asp:g}"
+                raise table.error(f"missing column: {label} (the other channels at this angle "
+                                  "are present)", table.header_line, 1)
+            numeric.append(cols.wide[(ch, ill, asp)])
+    extra = [r[k] for k in ("replicate", "illumination") if k in r]
+    used = [r[k] for k in ("name", "replicate", "timestamp", "illumination") if k in r] + numeric
+    _short_rows(table, used, note)
+    values, errs = table.numbers(numeric + extra)
+    for i, e in enumerate(errs):
+        if e is not None:
+            note(i, e)
+    n, m = len(table.rows), len(angles)
+    lab = values[:, : 3 * m].reshape(n, m, 3).reshape(n * m, 3)
+    ill_col = np.array([np.nan if ill is None else ill for ill, _ in angles])
+    if "illumination" in r:
+        given = values[:, 3 * m + extra.index(r["illumination"])]
+        ill_col = np.where(np.isnan(ill_col)[None], given[:, None], ill_col[None])
+    ill_arr = np.broadcast_to(ill_col, (n, m)).reshape(-1)
+    rep = None
+    if "replicate" in r:
+        rep = np.repeat(values[:, 3 * m + extra.index(r["replicate"])], m)
+    names = [s.strip() for s in table.column(r["name"])]
+    stamps = [s.strip() for s in table.column(r["timestamp"])] if "timestamp" in r else [""] * n
+    return _Records(
+        row=np.repeat(np.arange(n), m),
+        name=[s for s in names for _ in range(m)],
+        illumination=np.asarray(ill_arr, float),
+        aspecular=np.tile(np.array([a for _, a in angles]), n),
+        lab=lab, replicate=rep,
+        timestamp=[s for s in stamps for _ in range(m)],
+        angle_column=np.tile(np.array([cols.wide[("L", ill, a)] + 1 for ill, a in angles]), n),
+    )
+
+
+def _check_values(table: Table, cols: Columns, rec: _Records, note) -> None:
+    lo, hi = ASPECULAR_RANGE_DEG
+    lines = table.row_lines[rec.row]
+    bad = np.flatnonzero(np.isfinite(rec.aspecular) & ((rec.aspecular < lo) | (rec.aspecular > hi)))
+    for k in bad:
+        note(int(rec.row[k]), table.error(
+            f"aspecular angle {rec.aspecular[k]:g}° outside [{lo:g}, {hi:g}]", int(lines[k]),
+            int(rec.angle_column[k])))
+    bad = np.flatnonzero(np.isfinite(rec.illumination)
+                         & ((rec.illumination < 0) | (rec.illumination > 90)))
+    for k in bad:
+        note(int(rec.row[k]), table.error(
+            f"illumination angle {rec.illumination[k]:g}° outside [0, 90]", int(lines[k]),
+            int(rec.angle_column[k])))
+    if rec.replicate is not None:
+        rc = cols.roles["replicate"] + 1
+        rep = rec.replicate
+        bad = np.flatnonzero(np.isfinite(rep) & ((rep < 1) | (rep != np.round(rep))))
+        for k in bad:
+            note(int(rec.row[k]), table.error(
+                f"replicate index {rep[k]:g} is not a positive integer", int(lines[k]), rc))
+    nc = cols.roles["name"] + 1
+    for k, name in enumerate(rec.name):
+        if not name and cols.roles["name"] < table.row_lengths[rec.row[k]]:
+            note(int(rec.row[k]), table.error("empty sample name", int(lines[k]), nc))
+
+
+def _resolve_errors(table: Table, errors: list[InputError | None], rec: _Records,
+                    options: Options) -> np.ndarray:
+    """Strict: raise the first error in file order. Keep going: drop bad samples."""
+    bad_rows = [i for i, e in enumerate(errors) if e is not None]
+    keep = np.ones(len(rec.row), bool)
+    if not bad_rows:
+        return keep
+    if not options.keep_going:
+        raise errors[bad_rows[0]]
+    name_of_row = {}
+    for k, row in enumerate(rec.row.tolist()):
+        name_of_row.setdefault(row, rec.name[k])
+    bad_names: dict[str, InputError] = {}
+    for i in bad_rows:
+        name = name_of_row.get(i, "")
+        if name:
+            bad_names.setdefault(name, errors[i])
+        elif options.on_skip is not None:
+            options.on_skip(f"skipped row: {errors[i]}")
+    for name, err in bad_names.items():
+        if options.on_skip is not None:
+            options.on_skip(f"skipped sample {name!r}: {err}")
+    bad_set = set(bad_names)
+    bad_row_set = set(bad_rows)
+    keep &= np.fromiter((n not in bad_set for n in rec.name), bool, count=len(rec.name))
+    keep &= np.fromiter((r not in bad_row_set for r in rec.row.tolist()), bool,
+                        count=len(rec.row))
+    return keep
+
+
+def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str, str],
+           meta: dict[str, str], spectral_de: np.ndarray | None,
+           cols: Columns) -> list[Measurement]:
+    idx = np.flatnonzero(keep)
+    ill = rec.illumination[idx]
+    ill_key = [None if x != x else x for x in ill.tolist()]
+    names = [rec.name[i] for i in idx]
+    groups: dict[tuple, int] = {}
+    gid = np.fromiter((groups.setdefault(k, len(groups)) for k in zip(names, ill_key, strict=True)),
+                      np.int64, count=len(idx))
+    asp = rec.aspecular[idx]
+    lines = table.row_lines[rec.row[idx]]
+    if rec.replicate is None:
+        seen: dict[tuple, int] = {}
+        rep_list = []
+        for k in zip(gid.tolist(), asp.tolist(), strict=True):
+            seen[k] = seen.get(k, 0) + 1
+            rep_list.append(seen[k])
+        rep = np.array(rep_list, dtype=np.int64)
+    else:
+        rep = rec.replicate[idx].astype(np.int64)
+        seen_set: set[tuple] = set()
+        rc = cols.roles["replicate"] + 1
+        for k, key in enumerate(zip(gid.tolist(), asp.tolist(), rep.tolist(), strict=True)):
+            if key in seen_set:
+                raise table.error(
+                    f"duplicate reading: sample {names[k]!r} at {key[1]:g}° replicate {key[2]}",
+                    int(lines[k]), rc)
+            seen_set.add(key)
+    order = np.argsort(gid, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(gid, minlength=len(groups)))])
+    lab = rec.lab[idx]
+    stamps = [rec.timestamp[i] for i in idx]
+    if table.sheet is not None:
+        where = [f"{table.sheet}!row {ln}" for ln in lines.tolist()]
+    else:
+        where = [f"line {ln}" for ln in lines.tolist()]
+    angle_col = rec.angle_column[idx]
+    de = None if spectral_de is None else spectral_de[idx]
+    out = []
+    illuminant, observer = conditions
+    for g, (name, ill_g) in enumerate(groups):
+        sel = order[bounds[g]:bounds[g + 1]]
+        first = int(sel[0])
+        if table.sheet is not None:
+            cell = cell_name(int(lines[first]), int(angle_col[first]))
+            location = {"file": table.file, "where": f"{table.sheet}!{cell}"}
+        else:
+            location = {"file": table.file, "line": int(lines[first]),
+                        "column": int(angle_col[first])}
+        out.append(Measurement(
+            name=name, source=table.file, illumination_deg=ill_g, illuminant=illuminant,
+            observer=observer, aspecular_deg=asp[sel], lab=lab[sel], replicate=rep[sel],
+            timestamps=tuple(stamps[i] for i in sel), source_rows=tuple(where[i] for i in sel),
+            location=location, metadata=meta, spectral_delta_e00=None if de is None else de[sel],
+        ))
+    return out
+
+
+def _matched_spectra(table: Table, cols: Columns, spectra: Table, rec: _Records, note):
+    """Spectra of a separate sheet matched to the colour rows by (name, timestamp,
+    geometry, occurrence)."""
+    from .spectral import table_spectra
+
+    scols = classify(spectra.header)
+    errors: list[InputError | None] = [None] * len(spectra.rows)
+
+    def snote(i, e):
+        if errors[i] is None:
+            errors[i] = e
+
+    wl, refl = table_spectra(spectra, scols, snote)
+    first_bad = next((e for e in errors if e is not None), None)
+    if first_bad is not None:
+        raise first_bad
+    if "name" not in scols.roles or "geometry" not in scols.roles:
+        raise spectra.error("missing column: Name or Geometry in the spectral sheet",
+                            spectra.header_line, 1)
+
+    def keys(t: Table, c: Columns) -> list[tuple]:
+        out, seen = [], {}
+        ts = t.column(c.roles["timestamp"]) if "timestamp" in c.roles else [""] * len(t.rows)
+        for n, s, g in zip(t.column(c.roles["name"]), ts, t.column(c.roles["geometry"]),
+                           strict=True):
+            k = (n.strip(), s.strip(), g.strip().lower())
+            seen[k] = seen.get(k, 0) + 1
+            out.append((*k, seen[k]))
+        return out
+
+    if "geometry" not in cols.roles:
+        raise table.error("spectra can be matched only by a Geometry column", table.header_line, 1)
+    index = {k: i for i, k in enumerate(keys(spectra, scols))}
+    row_keys = keys(table, cols)
+    match = np.array([index.get(row_keys[r], -1) for r in rec.row.tolist()], dtype=np.int64)
+    have = match >= 0
+    out = np.zeros((len(match), refl.shape[1]))
+    out[have] = refl[match[have]]
+    return wl, out, have

@@ -1,0 +1,79 @@
+"""Reflectance spectra -> CIELAB with colour-science (ASTM E308 weights).
+
+Tristimulus values are ``colour.sd_to_XYZ`` with its default method, ASTM
+E308-15 (tables of weights for the measurement interval, with the standard's
+handling of the range ends), for the chosen CIE illuminant and observer --
+by default D65 and the CIE 1964 10° observer, as multi-angle instruments
+report. CIELAB (CIE 015:2018) uses the white point of the perfect reflecting
+diffuser computed the same way, so a spectrum of ones is exactly L* = 100,
+a* = b* = 0. Reflectance factors are read as given (0-1; above 1 near the
+specular direction of effect finishes), never rescaled from percent.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from .columns import Columns
+from .dialect import Table
+
+__all__ = ["OBSERVERS", "spectra_to_lab", "table_spectra"]
+
+OBSERVERS = {
+    "2": "CIE 1931 2 Degree Standard Observer",
+    "10": "CIE 1964 10 Degree Standard Observer",
+}
+
+
+def _conditions(illuminant: str, observer: str):
+    import colour
+
+    if observer not in OBSERVERS:
+        raise InputError(f"unknown observer {observer!r} (choose 2 or 10)")
+    names = {k.upper(): k for k in colour.SDS_ILLUMINANTS}
+    key = names.get(str(illuminant).upper())
+    if key is None:
+        raise InputError(f"unknown illuminant {illuminant!r} (e.g. D65, D50, A, F11)")
+    return colour.MSDS_CMFS[OBSERVERS[observer]], colour.SDS_ILLUMINANTS[key]
+
+
+def spectra_to_lab(wavelengths_nm: np.ndarray, reflectance: np.ndarray, illuminant: str = "D65",
+                   observer: str = "10") -> np.ndarray:
+    """CIELAB of reflectance spectra ``(n, n_wavelengths)`` -> ``(n, 3)``."""
+    import colour
+
+    cmfs, illum = _conditions(illuminant, observer)
+    refl = np.atleast_2d(np.asarray(reflectance, dtype=float))
+    if refl.shape[0] == 0:
+        return np.zeros((0, 3))
+    wl = np.asarray(wavelengths_nm, dtype=float)
+    # One extra column of ones: the perfect reflecting diffuser, integrated identically.
+    values = np.column_stack([refl.T, np.ones(len(wl))])
+    msds = colour.MultiSpectralDistributions(values, wl)
+    xyz = np.atleast_2d(colour.sd_to_XYZ(msds, cmfs, illum))
+    white = xyz[-1]
+    return np.asarray(colour.XYZ_to_Lab(xyz[:-1] / white[1], colour.XYZ_to_xy(white)))
+
+
+def table_spectra(table: Table, cols: Columns, note) -> tuple[np.ndarray, np.ndarray]:
+    """Wavelengths (sorted, uniformly spaced) and reflectances (n_rows, n_wl) of a table."""
+    if len(cols.wavelengths) < 3:
+        raise table.error("no wavelength columns (e.g. 400, 410, ..., 700)", table.header_line, 1)
+    items = sorted(cols.wavelengths.items())
+    wl = np.array([w for w, _ in items])
+    steps = np.diff(wl)
+    if not np.allclose(steps, steps[0]):
+        k = int(np.argmax(~np.isclose(steps, steps[0]))) + 1
+        raise table.error(
+            f"wavelengths are not evenly spaced ({wl[k - 1]:g} -> {wl[k]:g} nm, expected a "
+            f"{steps[0]:g} nm interval)", table.header_line, items[k][1] + 1)
+    values, errs = table.numbers([c for _, c in items])
+    for i, e in enumerate(errs):
+        if e is not None:
+            note(i, e)
+    neg = np.argwhere(values < 0)
+    for i, j in neg:
+        note(int(i), table.error(f"negative reflectance {values[i, j]:g}",
+                                 int(table.row_lines[i]), items[j][1] + 1))
+    return wl, np.nan_to_num(values)
