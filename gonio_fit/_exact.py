@@ -202,39 +202,75 @@ def _prepare(theta, y, w):
     return W, ybar, yc, yscale, rss_flat, new, second
 
 
-def _candidates(lo, hi, valid, v, n_roots):
-    """u for root candidates (k, m, B) and interval ends (m, B), flattened to (K, B)."""
+def _root_u(lo, hi, v):
+    """u = 1/theta_c of root candidates v (k, m, B) in [0, 1] on each interval, as (k m, B)."""
     u_lo = 1.0 / hi
     u_hi = 1.0 / jnp.where(lo > 0, lo, 1.0)
     u_roots = u_lo[None] + v * (u_hi - u_lo)[None]
-    return u_roots.reshape((-1, *u_roots.shape[2:])), u_lo
+    return u_roots.reshape((-1, *u_roots.shape[2:]))
 
 
-@jax.jit
-def fit_per_channel(theta: Array, y: Array, w: Array, bp: Array, theta_max: Array):
+# The kernel's intermediates are (candidates, points, batch) arrays; XLA on CPU
+# materialises many of them, so a large batch is streamed through the cache in
+# tiles of this many curves (measured 3-5x faster than one pass over 16k curves).
+TILE = 32
+
+
+def _tiled(kernel, batch_axes: tuple[int | None, ...]):
+    """Run ``kernel`` over tiles of TILE curves of the batch (last) axis with lax.map.
+
+    ``batch_axes[i]`` is None for an argument shared by the whole batch."""
+
+    def run(*args):
+        nb = max(a.shape[-1] for a, ax in zip(args, batch_axes, strict=True) if ax is not None)
+        if nb <= TILE or nb % TILE:
+            return kernel(*args)
+        split = []
+        for a, ax in zip(args, batch_axes, strict=True):
+            if ax is None or a.shape[-1] == 1:
+                split.append(None)
+            else:
+                split.append(jnp.moveaxis(a.reshape(*a.shape[:-1], nb // TILE, TILE), -2, 0))
+        tiled_args = [s for s in split if s is not None]
+
+        def one(parts):
+            it = iter(parts)
+            full = [a if s is None else next(it) for a, s in zip(args, split, strict=True)]
+            return kernel(*full)
+
+        outs = jax.lax.map(one, tiled_args)
+        return tuple(jnp.moveaxis(o, 0, -2).reshape(*o.shape[1:-1], nb) for o in outs)
+
+    return jax.jit(run)
+
+
+def _fit_per_channel(theta: Array, y: Array, w: Array, bp: Array, theta_max: Array):
     """Exact fit of independent curves. theta (n, B|1) sorted, y and w (n, B), bp (m, B|1)."""
     theta = jnp.broadcast_to(theta, y.shape)
     W, ybar, yc, yscale, rss_flat, new, second = _prepare(theta, y, w)
     lo, hi, valid = _interval_geometry(jnp.broadcast_to(bp, (bp.shape[0], y.shape[1])), theta_max)
-    active = theta[None] <= lo[:, None]  # (m, n, B)
+    u_ends, valid_ends = 1.0 / hi, valid
+    # The first interval (bp_0, bp_1] has one active angle at most: no interior
+    # stationary point to look for (its plateau is handled by the interval ends).
+    lo, hi, valid = lo[1:], hi[1:], valid[1:]
+    active = theta[None] <= lo[:, None]  # (m - 1, n, B)
     aw = jnp.where(active, w[None], 0.0)
-    n_distinct = jnp.sum(jnp.where(active, new[None], False), axis=1)  # (m, B)
+    n_distinct = jnp.sum(jnp.where(active, new[None], False), axis=1)  # (m - 1, B)
     alpha, beta, aw = _interval_moments(theta, lo, hi, aw)
     parts, P = _poly_pieces(alpha, beta, aw, W)
     Q = _q_poly(parts, aw, yc)
     R = _stationary_quartic(Q, P)  # (5, m, B)
     v = quartic_root_candidates(R)  # (4, m, B)
-    u_roots, u_ends = _candidates(lo, hi, valid, v, 4)
+    u_roots = _root_u(lo, hi, v)
     root_ok = jnp.broadcast_to((valid & (n_distinct >= 2))[None], v.shape).reshape(u_roots.shape)
     u = jnp.concatenate([u_roots, u_ends], axis=0)
-    ok = jnp.concatenate([root_ok, valid], axis=0)
+    ok = jnp.concatenate([root_ok, valid_ends], axis=0)
     rss, D, flop_c = _score(u, theta, yc, w, W)
     flat, D, flop_c, u_b = _choose(rss, D, flop_c, u, ok, rss_flat, yscale, W)
     return _finish(flat, D, flop_c, u_b, theta, y, w, ybar, new, second, theta_max, yc, W)
 
 
-@jax.jit
-def fit_shared(theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_max: Array):
+def _fit_shared(theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_max: Array):
     """Exact fit with one theta_c for 3 channels.
 
     theta (n, B|1) sorted; y (3, n, B); w (n, B) the common weight pattern and lam
@@ -247,6 +283,10 @@ def fit_shared(theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_ma
     yc = y - ybar[:, None]
     new, second = _group_structure(theta, w)
     lo, hi, valid = _interval_geometry(jnp.broadcast_to(bp, (bp.shape[0], nb)), theta_max)
+    u_ends, valid_ends = 1.0 / hi, valid
+    # The first interval (bp_0, bp_1] has one active angle at most: no interior
+    # stationary point to look for (its plateau is handled by the interval ends).
+    lo, hi, valid = lo[1:], hi[1:], valid[1:]
     active = theta[None] <= lo[:, None]
     aw = jnp.where(active, w[None], 0.0)
     n_distinct = jnp.sum(jnp.where(active, new[None], False), axis=1)
@@ -258,10 +298,10 @@ def fit_shared(theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_ma
         S = S + lam[k][None, None] * _polymul(Qk, Qk)
     R = _polymul(_polyder(S), P) - _polymul(S, _polyder(P))  # degree 7, leading cancels
     v = sextic_root_candidates(R[:7])  # (6, m, B)
-    u_roots, u_ends = _candidates(lo, hi, valid, v, 6)
+    u_roots = _root_u(lo, hi, v)
     root_ok = jnp.broadcast_to((valid & (n_distinct >= 2))[None], v.shape).reshape(u_roots.shape)
     u = jnp.concatenate([u_roots, u_ends], axis=0)
-    ok = jnp.concatenate([root_ok, valid], axis=0)
+    ok = jnp.concatenate([root_ok, valid_ends], axis=0)
 
     total = 0.0
     scored = []
@@ -288,3 +328,7 @@ def fit_shared(theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_ma
     constant = jnp.stack([rss_flat[k] <= W * (16.0 * _EPS * yscale) ** 2 for k in range(3)])
     status = jnp.where(constant, STATUS_FLAT, status)
     return face, flop, tc, rss, status
+
+
+fit_per_channel = _tiled(_fit_per_channel, (0, 0, 0, 0, None))
+fit_shared = _tiled(_fit_shared, (0, 0, 0, 0, 0, None))

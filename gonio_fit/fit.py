@@ -50,7 +50,7 @@ _STATUS_CODES = np.array(STATUS_VALUES)
 
 # Curves are fitted in chunks of this many (and smaller batches padded up to a
 # power of two) so that XLA compiles a handful of shapes, not one per batch size.
-_CHUNK = 32768
+_CHUNK = 8192
 _MIN_PAD = 4
 
 

@@ -12,27 +12,36 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 
-def _profile(theta_c: float, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> tuple[float, float, float]:
-    phi = np.maximum(0.0, 1.0 - x / theta_c) ** 2
+def _profile_many(theta_c: np.ndarray, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """RSS of the best (flop, D) at each theta_c; y may be (k, n) channels summed."""
+    phi = np.maximum(0.0, 1.0 - x[None, :] / np.asarray(theta_c, float)[:, None]) ** 2  # (g, n)
     W = w.sum()
-    pb = (w * phi).sum() / W
-    yb = (w * y).sum() / W
-    d = phi - pb
-    sdd = (w * d * d).sum()
-    D = (w * d * (y - yb)).sum() / sdd if sdd > 1e-300 else 0.0
-    flop = yb - D * pb
-    r = y - flop - D * phi
-    return float((w * r * r).sum()), float(flop), float(D)
+    pb = phi @ w / W
+    d = phi - pb[:, None]
+    sdd = (d * d) @ w
+    y2 = np.atleast_2d(y)
+    total = np.zeros(len(phi))
+    for yk in y2:
+        yb = (w * yk).sum() / W
+        yc = yk - yb
+        sdy = (d * yc[None]) @ w
+        D = np.where(sdd > 1e-300, sdy / np.where(sdd > 1e-300, sdd, 1.0), 0.0)
+        r = yc[None] - D[:, None] * d
+        total += (r * r) @ w
+    return total
 
 
 def brute_force_rss(x, y, w=None, theta_max: float = 180.0, grid: int = 4000) -> float:
-    """Minimum RSS over theta_c in (0, theta_max] and the constant fit."""
+    """Minimum RSS over theta_c in (0, theta_max] and the constant fit.
+
+    ``y`` (n,) for one curve or (k, n) for k channels sharing theta_c (summed RSS)."""
     x, y = np.asarray(x, float), np.asarray(y, float)
-    w = np.ones_like(y) if w is None else np.asarray(w, float)
+    w = np.ones(x.shape) if w is None else np.asarray(w, float)
     W = w.sum()
-    yb = (w * y).sum() / W
-    best = float((w * (y - yb) ** 2).sum())
-    lo = max(1e-6, 0.5 * np.min(x[x > 0]) if np.any(x > 0) else 1e-6)
+    y2 = np.atleast_2d(y)
+    best = float(sum((w * (yk - (w * yk).sum() / W) ** 2).sum() for yk in y2))
+    xp = x[(x > 0) & (w > 0)]
+    lo = max(1e-6, 0.5 * xp.min()) if xp.size else 1e-6
     grid_tc = np.unique(
         np.concatenate(
             [
@@ -43,7 +52,7 @@ def brute_force_rss(x, y, w=None, theta_max: float = 180.0, grid: int = 4000) ->
             ]
         )
     )
-    vals = np.array([_profile(t, x, y, w)[0] for t in grid_tc])
+    vals = _profile_many(grid_tc, x, y, w)
     best = min(best, float(vals.min()))
     for i in np.argsort(vals)[:12]:
         a = grid_tc[max(i - 1, 0)]
@@ -51,7 +60,9 @@ def brute_force_rss(x, y, w=None, theta_max: float = 180.0, grid: int = 4000) ->
         if b <= a:
             continue
         res = minimize_scalar(
-            lambda t: _profile(t, x, y, w)[0], bounds=(a, b), method="bounded",
+            lambda t: float(_profile_many(np.array([t]), x, y, w)[0]),
+            bounds=(a, b),
+            method="bounded",
             options={"xatol": 1e-13 * b, "maxiter": 500},
         )
         best = min(best, float(res.fun))
