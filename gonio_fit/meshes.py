@@ -70,7 +70,7 @@ def vertex_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
     return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-20)
 
 
-def sphere(radius: float = 1.0, n_lat: int = 96, n_lon: int = 192) -> Mesh:
+def sphere(radius: float = 1.0, n_lat: int = 48, n_lon: int = 96) -> Mesh:
     """UV sphere with analytic normals (poles duplicated per longitude)."""
     lat = np.linspace(0.0, np.pi, n_lat + 1)
     lon = np.linspace(0.0, 2.0 * np.pi, n_lon + 1)

@@ -1,0 +1,82 @@
+// Shared functions of the metallic reflection model (Shimizu, Meyer & Wingard 2.2, 4;
+// Westlund & Meyer 2001). Included by scene_vert.glsl and scene_frag.glsl.
+
+const float PI = 3.14159265358979323846;
+
+// Paper eq. 4: the aspecular angle (degrees) between the view direction V and the
+// mirror direction of the light L about the normal N (all unit, pointing away from
+// the surface).
+float aspecular_deg(vec3 N, vec3 L, vec3 V) {
+    vec3 mirror = reflect(-L, N);
+    return degrees(acos(clamp(dot(mirror, V), -1.0, 1.0)));
+}
+
+// Unpolarised Fresnel reflectance of a dielectric of index n from air (Born & Wolf);
+// the same formula as gonio_fit.gloss.fresnel.
+float fresnel_dielectric(float cos_i, float n) {
+    float c = clamp(cos_i, 0.0, 1.0);
+    float ct = sqrt(max(1.0 - (1.0 - c * c) / (n * n), 0.0));
+    float rs = (c - n * ct) / (c + n * ct);
+    float rp = (ct - n * c) / (ct + n * c);
+    return 0.5 * (rs * rs + rp * rp);
+}
+
+// The normalised Phong lobe (n + 1) / (2 pi) max(c, 0)^n (integral over the sphere 1).
+float phong_lobe(float c, float n) {
+    return (n + 1.0) / (2.0 * PI) * pow(max(c, 0.0), n);
+}
+
+// Exact per-pixel subsurface colour: the clamped quadratics (paper eqs. 1-3) in CIELAB,
+// converted to linear display RGB with the matrix of gonio_fit.colour.display_matrix.
+// u_control: columns (face, flop, theta_c) per row L, a, b -> passed as three vec3.
+uniform vec3 u_face_lab;
+uniform vec3 u_flop_lab;
+uniform vec3 u_theta_c;
+uniform vec3 u_white_xyz;
+uniform mat3 u_xyz_to_rgb;
+
+vec3 lab_curve(float theta) {
+    vec3 lab;
+    for (int i = 0; i < 3; ++i) {
+        float tc = u_theta_c[i];
+        if (tc <= 0.0) {
+            lab[i] = u_flop_lab[i];
+        } else {
+            float s = max(0.0, 1.0 - abs(theta) / tc);
+            lab[i] = u_flop_lab[i] + (u_face_lab[i] - u_flop_lab[i]) * s * s;
+        }
+    }
+    return lab;
+}
+
+vec3 lab_to_linear_rgb(vec3 lab) {
+    float fy = (lab.x + 16.0) / 116.0;
+    vec3 f = vec3(fy + lab.y / 500.0, fy, fy - lab.z / 200.0);
+    const float delta = 6.0 / 29.0;
+    vec3 t;
+    for (int i = 0; i < 3; ++i) {
+        t[i] = f[i] > delta ? f[i] * f[i] * f[i] : 3.0 * delta * delta * (f[i] - 4.0 / 29.0);
+    }
+    return u_xyz_to_rgb * (t * u_white_xyz);
+}
+
+vec3 subsurface_exact(float theta) {
+    return lab_to_linear_rgb(lab_curve(theta));
+}
+
+// The baked curve: a (size x 1) RGB32F texture, texel i at theta = i / (size - 1) * max.
+uniform sampler2D u_lut;
+uniform float u_lut_size;
+uniform float u_lut_max_deg;
+
+vec3 subsurface_lut(float theta) {
+    float x = clamp(theta / u_lut_max_deg, 0.0, 1.0) * (u_lut_size - 1.0);
+    return textureLod(u_lut, vec2((x + 0.5) / u_lut_size, 0.5), 0.0).rgb;
+}
+
+// Equirectangular lookup (convention of gonio_fit.environment): y up, centre along -z.
+vec2 equirect_uv(vec3 d) {
+    float u = atan(d.x, -d.z) / (2.0 * PI) + 0.5;
+    float v = acos(clamp(d.y, -1.0, 1.0)) / PI;
+    return vec2(u, v);
+}
