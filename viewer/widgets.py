@@ -1,0 +1,184 @@
+"""Qt pieces of the viewer window: draggable handles, the scene image, image buttons.
+
+Imports PySide6 and pyqtgraph; :mod:`gonio_fit.viewer.design` holds the logic.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6 import QtCore, QtGui, QtWidgets
+
+__all__ = [
+    "Handle",
+    "ImageButton",
+    "SceneView",
+    "colour_wheel",
+    "lab_to_srgb8",
+    "qimage_from_array",
+]
+
+
+def qimage_from_array(img: np.ndarray) -> QtGui.QImage:
+    """(H, W, 3) uint8, row 0 at the top -> a QImage that owns its pixels."""
+    a = np.ascontiguousarray(img[..., :3], dtype=np.uint8)
+    h, w, _ = a.shape
+    return QtGui.QImage(a.data, w, h, 3 * w, QtGui.QImage.Format.Format_RGB888).copy()
+
+
+def lab_to_srgb8(lab: np.ndarray, illuminant: str = "D65", observer: str = "10") -> np.ndarray:
+    """CIELAB -> 8-bit sRGB for swatches and the colour wheel (clipped, no tone map)."""
+    from gonio_fit.colour import lab_to_display_linear, srgb_encode
+
+    lin = lab_to_display_linear(np.asarray(lab, dtype=float), illuminant, observer, "srgb")
+    return np.asarray(np.round(np.asarray(srgb_encode(lin)) * 255.0), dtype=np.uint8)
+
+
+@functools.lru_cache(maxsize=64)
+def colour_wheel(L: float, extent: float, size: int = 96) -> np.ndarray:
+    """The a*-b* plane at lightness ``L`` as an (size, size, 3) uint8 image.
+
+    Index [i, j] is a* = -extent + (i + 0.5) * 2 extent / size (first axis, as
+    pyqtgraph's ImageItem reads it) and b* likewise along j. Colours outside the
+    sRGB gamut are dimmed so the wheel shows where the gamut ends.
+    """
+    from gonio_fit.colour import lab_to_display_linear, srgb_encode
+
+    c = -extent + (np.arange(size) + 0.5) * (2 * extent / size)
+    a, b = np.meshgrid(c, c, indexing="ij")
+    lab = np.stack([np.full_like(a, L), a, b], axis=-1)
+    lin = np.asarray(lab_to_display_linear(lab))
+    outside = np.any((lin < -2e-3) | (lin > 1 + 2e-3), axis=-1)
+    rgb = np.asarray(srgb_encode(lin))
+    rgb = np.where(outside[..., None], 0.35 * rgb + 0.65 * 0.5, rgb)
+    return np.asarray(np.round(rgb * 255), dtype=np.uint8)
+
+
+class Handle(pg.TargetItem):
+    """A draggable marker: ``axis`` "y" (vertical only), "x" or "xy".
+
+    Emits ``dragStarted``, ``dragged(x, y)`` and ``dragFinished`` only for mouse
+    drags, never for :meth:`place` (the window moves handles when the design
+    changes without that being taken for an edit).
+    """
+
+    dragStarted = QtCore.Signal()
+    dragged = QtCore.Signal(float, float)
+    dragFinished = QtCore.Signal()
+
+    def __init__(self, axis: str = "xy", tip: str = "", **kwargs) -> None:
+        kwargs.setdefault("size", 11)
+        super().__init__(movable=True, **kwargs)
+        self.axis = axis
+        if tip:
+            self.setToolTip(tip)
+        self._anchor = None
+
+    def place(self, x: float, y: float) -> None:
+        if not self.moving:
+            self.setPos(float(x), float(y))
+
+    def mouseDragEvent(self, ev) -> None:  # noqa: N802 (Qt naming)
+        if not self.movable or ev.button() != QtCore.Qt.MouseButton.LeftButton:
+            return
+        ev.accept()
+        if ev.isStart():
+            self._anchor = (self.pos(), self.pos() - self.mapToView(ev.buttonDownPos()))
+            self.moving = True
+            self.dragStarted.emit()
+        if not self.moving or self._anchor is None:
+            return
+        start, offset = self._anchor
+        p = offset + self.mapToView(ev.pos())
+        x = p.x() if "x" in self.axis else start.x()
+        y = p.y() if "y" in self.axis else start.y()
+        self.setPos(x, y)
+        self.dragged.emit(float(x), float(y))
+        if ev.isFinish():
+            self.moving = False
+            self._anchor = None
+            self.dragFinished.emit()
+
+
+class SceneView(QtWidgets.QLabel):
+    """Shows the rendered scene; left-drag orbits, right-drag moves the light, wheel zooms."""
+
+    orbited = QtCore.Signal(float, float)  # d yaw, d pitch (degrees)
+    lightMoved = QtCore.Signal(float, float)  # d azimuth, d elevation (degrees)
+    zoomed = QtCore.Signal(float)  # distance factor
+    resized = QtCore.Signal(int, int)
+
+    def __init__(self, parent=None) -> None:
+        super().__init__(parent)
+        self.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
+        self.setMinimumSize(240, 240)
+        # Ignored: the pixmap must not drive the layout (it is re-rendered at our size).
+        self.setSizePolicy(
+            QtWidgets.QSizePolicy.Policy.Ignored, QtWidgets.QSizePolicy.Policy.Ignored
+        )
+        self.setStyleSheet("background: #202020;")
+        self.setToolTip(
+            "3-D view of the design. Left-drag: orbit; right-drag: move the light; "
+            "wheel: zoom."
+        )
+        self._last: QtCore.QPointF | None = None
+        self._button = QtCore.Qt.MouseButton.NoButton
+        self.image: np.ndarray | None = None
+
+    def show_image(self, img: np.ndarray) -> None:
+        self.image = img
+        pix = QtGui.QPixmap.fromImage(qimage_from_array(img))
+        if pix.width() > self.width() or pix.height() > self.height():
+            pix = pix.scaled(self.size(), QtCore.Qt.AspectRatioMode.KeepAspectRatio,
+                             QtCore.Qt.TransformationMode.SmoothTransformation)
+        self.setPixmap(pix)
+
+    def mousePressEvent(self, ev: QtGui.QMouseEvent) -> None:  # noqa: N802
+        self._last = ev.position()
+        self._button = ev.button()
+
+    def mouseMoveEvent(self, ev: QtGui.QMouseEvent) -> None:  # noqa: N802
+        if self._last is None:
+            return
+        d = ev.position() - self._last
+        self._last = ev.position()
+        if self._button == QtCore.Qt.MouseButton.RightButton:
+            self.lightMoved.emit(0.5 * d.x(), -0.5 * d.y())
+        else:
+            self.orbited.emit(0.5 * d.x(), 0.5 * d.y())
+
+    def mouseReleaseEvent(self, ev: QtGui.QMouseEvent) -> None:  # noqa: N802
+        self._last = None
+
+    def wheelEvent(self, ev: QtGui.QWheelEvent) -> None:  # noqa: N802
+        steps = ev.angleDelta().y() / 120.0
+        self.zoomed.emit(0.9**steps)
+
+    def resizeEvent(self, ev: QtGui.QResizeEvent) -> None:  # noqa: N802
+        super().resizeEvent(ev)
+        self.resized.emit(ev.size().width(), ev.size().height())
+
+
+class ImageButton(QtWidgets.QToolButton):
+    """A flat button showing an image (variation thumbnails, palette bars)."""
+
+    def __init__(self, tip: str = "", parent=None) -> None:
+        super().__init__(parent)
+        self.setToolTip(tip)
+        self.setAutoRaise(True)
+        self.image: np.ndarray | None = None
+
+    def set_image(self, img: np.ndarray, border: QtGui.QColor | None = None) -> None:
+        self.image = img
+        pix = QtGui.QPixmap.fromImage(qimage_from_array(img))
+        if border is not None:
+            painter = QtGui.QPainter(pix)
+            pen = QtGui.QPen(border)
+            pen.setWidth(3)
+            painter.setPen(pen)
+            painter.drawRect(1, 1, pix.width() - 3, pix.height() - 3)
+            painter.end()
+        self.setIcon(QtGui.QIcon(pix))
+        self.setIconSize(pix.size())
