@@ -35,6 +35,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from ._roots import quartic_root_candidates, sextic_root_candidates
+from .model import control_to_coefficients
 
 STATUS_OK, STATUS_FLAT, STATUS_NON_UNIQUE, STATUS_AT_BOUND = 0, 1, 2, 3
 
@@ -330,5 +331,17 @@ def _fit_shared(theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_m
     return face, flop, tc, rss, status
 
 
-fit_per_channel = _tiled(_fit_per_channel, (0, 0, 0, 0, None))
-fit_shared = _tiled(_fit_shared, (0, 0, 0, 0, 0, None))
+def _with_coefficients(kernel):
+    """Return (face, flop, theta_c, A, B, C, rss, status): coefficients computed in
+    the same compiled call (one dispatch less on the interactive path)."""
+
+    def run(*args):
+        face, flop, tc, rss, status = kernel(*args)
+        A, B, C = control_to_coefficients(face, flop, tc)
+        return face, flop, tc, A, B, C, rss, status
+
+    return run
+
+
+fit_per_channel = _tiled(_with_coefficients(_fit_per_channel), (0, 0, 0, 0, None))
+fit_shared = _tiled(_with_coefficients(_fit_shared), (0, 0, 0, 0, 0, None))

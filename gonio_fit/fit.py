@@ -36,12 +36,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-import jax
 import numpy as np
 from jaxtyping import ArrayLike
 
 from . import _exact
-from .model import control_to_coefficients
 
 __all__ = ["STATUS_VALUES", "FitResult", "fit", "fit_one"]
 
@@ -306,16 +304,19 @@ def fit(
 
     tmax = np.asarray(theta_max)
     if channel_axis:
-        face, flop, tc, rss, code = _run_chunks(
+        face, flop, tc, A, B, C, rss, code = _run_chunks(
             _exact.fit_shared, [theta, y, w_common, lam, bp, tmax], nb
         )
         # (3, B) -> (..., 3)
         reshape = lambda a: np.moveaxis(a, 0, -1).reshape(*lead, 3)  # noqa: E731
     else:
-        face, flop, tc, rss, code = _run_chunks(_exact.fit_per_channel, [theta, y, wl, bp, tmax], nb)
+        face, flop, tc, A, B, C, rss, code = _run_chunks(
+            _exact.fit_per_channel, [theta, y, wl, bp, tmax], nb
+        )
         reshape = lambda a: a.reshape(lead)  # noqa: E731
-    face, flop, tc, rss, code = (reshape(a) for a in (face, flop, tc, rss, code))
-    A, B, C = (np.asarray(c) for c in control_to_coefficients(face, flop, tc))
+    face, flop, tc, A, B, C, rss, code = (
+        reshape(a) for a in (face, flop, tc, A, B, C, rss, code)
+    )
     bic_s = bic_p = None
     if channel_axis:
         n_obs = np.count_nonzero(w > 0, axis=(-1, -2)).astype(float)
@@ -342,7 +343,34 @@ def fit(
 def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180.0) -> FitResult:
     """Fast path for one colour: ``lab`` (3, n) L*, a*, b* at ``angles_deg`` (n,).
 
-    Same result as ``fit`` (per-channel); one small compiled call, for live refits.
+    Same result as ``fit`` (per-channel, unit weights), with the Python around the
+    compiled kernel cut to the minimum: this is the viewer's live refit.
     """
-    return fit(angles_deg, lab, theta_max_deg=theta_max_deg)
-
+    angles = np.asarray(angles_deg, dtype=np.float64)
+    vals = np.asarray(lab, dtype=np.float64)
+    if angles.ndim != 1 or vals.shape != (3, angles.size):
+        return fit(angles_deg, lab, theta_max_deg=theta_max_deg)
+    theta_max = float(theta_max_deg)
+    _validate(angles, vals, np.ones(1), theta_max)
+    order = np.argsort(angles, kind="stable")
+    theta = angles[order]
+    bp = np.unique(theta)
+    if bp.size < 3:
+        raise ValueError(
+            f"{bp.size} distinct angle(s); the clamped quadratic needs at least 3"
+        )
+    # Channels on the batch axis, padded to the kernel's smallest compiled width.
+    y = np.empty((theta.size, _MIN_PAD))
+    y[:, :3] = vals[:, order].T
+    y[:, 3:] = y[:, :1]
+    face, flop, tc, A, B, C, rss, code = (
+        np.asarray(a)[:3]
+        for a in _exact.fit_per_channel(
+            theta[:, None], y, np.ones_like(y), bp[:, None], np.asarray(theta_max)
+        )
+    )
+    return FitResult(
+        face=_frozen(face), flop=_frozen(flop), theta_c_deg=_frozen(tc), A=_frozen(A),
+        B=_frozen(B), C=_frozen(C), rss=_frozen(rss), status=_frozen(_STATUS_CODES[code]),
+        clamp="per-channel", theta_max_deg=theta_max,
+    )

@@ -1,0 +1,63 @@
+"""The package layout the developers' brief asks for: dependencies point inward."""
+
+from __future__ import annotations
+
+import pkgutil
+import subprocess
+import sys
+from pathlib import Path
+
+import gonio_fit
+
+HEAVY = ("PySide6", "moderngl", "typer", "pyqtgraph", "OpenImageIO")
+
+
+def _core_modules() -> list[str]:
+    names = []
+    for info in pkgutil.iter_modules(gonio_fit.__path__):
+        if info.name in ("cli", "viewer", "shaders", "data"):
+            continue
+        names.append(f"gonio_fit.{info.name}")
+    return names
+
+
+def test_importing_the_core_loads_no_gui_gl_or_cli():
+    code = (
+        "import sys, importlib\n"
+        f"mods = {_core_modules()!r}\n"
+        "for m in mods: importlib.import_module(m)\n"
+        f"bad = [h for h in {HEAVY!r} if h in sys.modules]\n"
+        "print(','.join(bad))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", f"core imports loaded: {out.stdout.strip()}"
+
+
+def test_core_never_imports_cli_or_viewer():
+    root = Path(gonio_fit.__file__).parent
+    for path in root.glob("*.py"):
+        text = path.read_text()
+        for bad in ("gonio_fit.cli", "gonio_fit.viewer", "from .cli", "from .viewer"):
+            assert bad not in text, f"{path.name} imports {bad}"
+
+
+def test_mapped_folders_are_subpackages():
+    import gonio_fit.cli
+    import gonio_fit.data
+    import gonio_fit.shaders
+    import gonio_fit.viewer
+
+    repo = Path(gonio_fit.__file__).resolve().parent.parent
+    for pkg, folder in [
+        (gonio_fit.cli, "cli"),
+        (gonio_fit.viewer, "viewer"),
+        (gonio_fit.shaders, "shaders"),
+        (gonio_fit.data, "data"),
+    ]:
+        assert Path(pkg.__file__).resolve() == (repo / folder / "__init__.py").resolve()
+
+
+def test_x64_is_on():
+    import jax.numpy as jnp
+
+    assert jnp.zeros(1).dtype == jnp.float64
