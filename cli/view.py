@@ -99,7 +99,10 @@ def register(app: typer.Typer) -> None:
             raise fail(f"--shape must be sphere, panel or car, not {shape!r}")
         if mode not in ("data", "hsb", "fft", "variations"):
             raise fail(f"--mode must be data, hsb, fft or variations, not {mode!r}")
-        designs = load_designs_any(file)
+        try:
+            designs = load_designs_any(file)
+        except InputError as exc:
+            raise fail(str(exc)) from None
         if sample is not None:
             names = [d.name for d in designs]
             if sample not in names:

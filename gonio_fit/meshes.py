@@ -122,14 +122,14 @@ def car_body(n_length: int = 160, n_around: int = 128) -> Mesh:
     x = -np.cos(s)  # denser stations at the rounded ends
     v = np.linspace(0.0, 2.0 * np.pi, n_around, endpoint=False)
     X, V = np.meshgrid(x, v, indexing="ij")
-    end = np.clip(1.0 - np.abs(X) ** 2.6, 0.0, 1.0)
-    half_width = 0.42 * end ** (1 / 2.6) * (1.0 - 0.08 * X)
-    floor = -0.30 + 0.10 * _smoothstep(0.55, 1.0, np.abs(X))
-    hood = 0.02 - 0.10 * _smoothstep(0.35, 1.0, X) - 0.04 * _smoothstep(0.5, 1.0, -X)
-    cabin = _smoothstep(0.45, 0.05, X) * _smoothstep(-0.75, -0.15, X)
-    roof = hood + 0.30 * cabin
+    end = np.clip(1.0 - np.abs(X) ** 3.0, 0.0, 1.0)
+    half_width = 0.44 * end ** (1 / 3.0) * (1.0 - 0.06 * X)
+    floor = -0.26 + 0.07 * _smoothstep(0.6, 1.0, np.abs(X))
+    hood = 0.07 - 0.09 * _smoothstep(0.4, 1.0, X) - 0.03 * _smoothstep(0.6, 1.0, -X)
+    cabin = _smoothstep(0.42, 0.08, X) * _smoothstep(-0.8, -0.2, X)
+    roof = hood + 0.27 * cabin
     mid = 0.5 * (floor + roof)
-    half_height = 0.5 * (roof - floor) * end ** (1 / 4.0)
+    half_height = 0.5 * (roof - floor) * end ** (1 / 6.0)
     cv, sv = np.cos(V), np.sin(V)
     upper = sv > 0
     exp = np.where(upper, 3.5, 2.6)

@@ -110,17 +110,17 @@ def fit_measurements(
     prepared = []
     for m in measurements:
         asp = m.aspecular_deg
-        used = np.ones(len(asp), bool) if negative == "fold" else asp >= 0
-        angles = np.abs(asp[used])
-        distinct = np.unique(angles)
+        used = None if negative == "fold" or asp.min() >= 0 else asp >= 0
+        angles = np.abs(asp) if used is None else asp[used]
+        distinct = sorted(set(angles.tolist()))
         if len(distinct) < MIN_ANGLES:
-            left_out = " after leaving out negative aspecular angles" if not used.all() else ""
+            left_out = " after leaving out negative aspecular angles" if used is not None else ""
             ill = "" if m.illumination_deg is None else f" at {m.illumination_deg:g}° illumination"
             err = m.error(
                 f"sample {m.name!r}{ill} has {len(distinct)} usable distinct angle(s)"
                 f"{left_out} ({', '.join(f'{a:g}' for a in distinct) or 'none'}); the clamped "
                 f"quadratic needs at least {MIN_ANGLES}"
-                + (" (try --negative fold)" if not used.all() else ""))
+                + (" (try --negative fold)" if used is not None else ""))
             if not keep_going:
                 raise err
             if on_skip is not None:
@@ -132,57 +132,63 @@ def fit_measurements(
     n_max = max(len(a) for _, _, a in prepared)
     S = len(prepared)
     theta = np.empty((S, n_max))
-    lab = np.empty((S, 3, n_max))
+    lab = np.empty((S, n_max, 3))
     weight = np.zeros((S, n_max))
     for s, (m, used, angles) in enumerate(prepared):
         k = len(angles)
         theta[s, :k] = angles
         theta[s, k:] = angles[0]
-        lab[s, :, :k] = m.lab[used].T
-        lab[s, :, k:] = m.lab[used][0][:, None]
+        lab[s, :k] = m.lab if used is None else m.lab[used]
+        lab[s, k:] = lab[s, 0]
         weight[s, :k] = 1.0
-    w3 = np.broadcast_to(weight[:, None, :], lab.shape)
+    lab_t = np.moveaxis(lab, 1, 2)  # (S, 3, n)
+    w3 = np.broadcast_to(weight[:, None, :], lab_t.shape)
     if clamp == "shared":
-        result = fit(theta, lab, weights=w3, clamp="shared", theta_max_deg=theta_max_deg)
+        result = fit(theta, lab_t, weights=w3, clamp="shared", theta_max_deg=theta_max_deg)
     else:
-        result = fit(theta[:, None, :], lab, weights=w3, theta_max_deg=theta_max_deg)
+        result = fit(theta[:, None, :], lab_t, weights=w3, theta_max_deg=theta_max_deg)
     # (S, 3) arrays; the fitted curves at the fitted angles, all samples in one call.
     fitted = np.asarray(evaluate(theta[:, :, None], result.face[:, None, :],
                                  result.flop[:, None, :], result.theta_c_deg[:, None, :]))
-    de = delta_e00(np.moveaxis(lab, 1, 2), fitted)
+    de = delta_e00(lab, fitted)
     rms = np.sqrt(np.sum(de**2 * weight, axis=1) / np.sum(weight, axis=1))
-    cols = {k: np.asarray(getattr(result, k)).tolist()
-            for k in ("face", "flop", "theta_c_deg", "A", "B", "C", "rss", "status")}
-    rms_list = rms.tolist()
+    keys = ("face", "flop", "theta_c_deg", "A", "B", "C", "rss", "status")
+    per_sample = list(zip(*(np.asarray(getattr(result, k)).tolist() for k in keys), strict=True))
+    theta_l, lab_l, rms_l = theta.tolist(), lab.tolist(), rms.tolist()
     out = []
     for s, (m, used, angles) in enumerate(prepared):
-        channels = {
-            c: ChannelFit(*(cols[k][s][j] for k in ("face", "flop", "theta_c_deg", "A", "B", "C",
-                                                     "rss", "status")))
-            for j, c in enumerate(("L", "a", "b"))
-        }
-        out.append(_sample(m, used, angles, channels, rms_list[s], clamp, negative))
+        values = per_sample[s]  # 8 lists of 3
+        channels = {c: ChannelFit(*(v[j] for v in values)) for j, c in enumerate(("L", "a", "b"))}
+        k = len(angles)
+        out.append(_sample(m, used, theta_l[s][:k], lab_l[s][:k], channels, rms_l[s], clamp,
+                           negative))
     return out
 
 
-def _sample(m: Measurement, used: np.ndarray, angles: np.ndarray, channels, rms: float,
-            clamp: str, negative: str) -> Sample:
-    idx = np.flatnonzero(used)
-    out_idx = np.flatnonzero(~used)
-    stamps = m.timestamps
-    extra = {
-        "kind": "measured",
-        "replicate": m.replicate[idx].tolist(),
-        "timestamps": [stamps[i] or None for i in idx],
-        "source_rows": [m.source_rows[i] for i in idx],
-        "negative": negative,
-    }
-    if len(out_idx):
-        extra["excluded_lab"] = m.lab[out_idx].tolist()
-        extra["excluded_replicate"] = m.replicate[out_idx].tolist()
-        extra["excluded_source_rows"] = [m.source_rows[i] for i in out_idx]
-    if negative == "fold" and np.any(m.aspecular_deg < 0):
-        extra["measured_angles_deg"] = m.aspecular_deg[idx].tolist()
+def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, channels,
+            rms: float, clamp: str, negative: str) -> Sample:
+    """A Sample of one measurement; ``used`` None: every reading was fitted."""
+    if used is None:
+        stamps = [t or None for t in m.timestamps]
+        extra = {"kind": "measured", "replicate": m.replicate.tolist(), "timestamps": stamps,
+                 "source_rows": list(m.source_rows), "negative": negative}
+        excluded = ()
+        if negative == "fold" and m.aspecular_deg.min() < 0:
+            extra["measured_angles_deg"] = m.aspecular_deg.tolist()
+    else:
+        idx = np.flatnonzero(used).tolist()
+        out_idx = np.flatnonzero(~used).tolist()
+        extra = {
+            "kind": "measured",
+            "replicate": m.replicate[used].tolist(),
+            "timestamps": [m.timestamps[i] or None for i in idx],
+            "source_rows": [m.source_rows[i] for i in idx],
+            "negative": negative,
+            "excluded_lab": m.lab[~used].tolist(),
+            "excluded_replicate": m.replicate[~used].tolist(),
+            "excluded_source_rows": [m.source_rows[i] for i in out_idx],
+        }
+        excluded = tuple(m.aspecular_deg[~used].tolist())
     for key in ("qc_job", "standard"):
         if key in m.metadata:
             extra[key] = m.metadata[key]
@@ -198,9 +204,8 @@ def _sample(m: Measurement, used: np.ndarray, angles: np.ndarray, channels, rms:
         }
     return Sample(
         name=m.name, source=m.source, illumination_deg=m.illumination_deg,
-        illuminant=m.illuminant, observer=m.observer, angles_deg=tuple(angles.tolist()),
-        lab=tuple(map(tuple, m.lab[idx].tolist())),
-        excluded_angles_deg=tuple(m.aspecular_deg[out_idx].tolist()),
+        illuminant=m.illuminant, observer=m.observer, angles_deg=tuple(angles),
+        lab=tuple(map(tuple, lab)), excluded_angles_deg=excluded,
         clamp=clamp, channels=channels, fit_rms_delta_e00=rms, extra=extra,
     )
 

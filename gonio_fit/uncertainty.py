@@ -77,6 +77,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Sequence
+from functools import partial
 from typing import Any
 
 import emcee
@@ -251,39 +252,48 @@ class _Block:
         return np.where(ok, lp, -np.inf)
 
     def jax_log_prob(self):
-        """The same log posterior as a jitted JAX function (for the speed comparison)."""
-        C, fit_sigma, n = self.C, self.fit_sigma, self.theta.shape[0]
-        theta, y = jnp.asarray(self.theta), jnp.asarray(self.y)
-        mu, scale, sigma = jnp.asarray(self.mu), jnp.asarray(self.scale), jnp.asarray(self.sigma)
-        theta_max = self.theta_max
+        """The same log posterior with a jitted JAX kernel (for the speed comparison).
 
-        @jax.jit
-        def lp_fn(P):
-            face, flop, tc = P[:, :C], P[:, C : 2 * C], P[:, 2 * C]
-            ok = (tc > 0) & (tc <= theta_max)
-            tcs = jnp.where(tc > 0, tc, 1.0)
-            s = jnp.maximum(0.0, 1.0 - theta[None, :] / tcs[:, None])[:, None, :]
-            m = flop[..., None] + (face - flop)[..., None] * (s * s)
-            rss = jnp.sum((y[None] - m) ** 2, axis=-1)
-            lp = -0.5 * jnp.sum(((face - mu) / scale) ** 2 + ((flop - mu) / scale) ** 2, axis=1)
-            if fit_sigma:
-                ls = P[:, 2 * C + 1 :]
-                ls0 = jnp.log(sigma)
-                ok &= jnp.all(jnp.abs(ls - ls0) < 20.0, axis=1)
-                ls = jnp.where(ok[:, None], ls, ls0)
-                lp += jnp.sum(-0.5 * rss * jnp.exp(-2.0 * ls) - n * ls, axis=1)
-                lp += -0.5 * jnp.sum(((ls - ls0) / LOG_SIGMA_PRIOR_SD) ** 2, axis=1)
-            else:
-                lp += -0.5 * jnp.sum(rss / sigma**2, axis=1)
-            return jnp.where(ok, lp, -jnp.inf)
+        The kernel is compiled once per (walkers, C, n, fit_sigma) shape; data are
+        arguments, so a new block does not recompile."""
+        args = tuple(jnp.asarray(a) for a in (self.theta, self.y, self.mu, self.scale,
+                                               self.sigma))
+        tmax = jnp.asarray(self.theta_max)
 
-        return lambda P: np.asarray(lp_fn(jnp.asarray(P)))
+        def call(P):
+            return np.asarray(_jax_log_prob(jnp.asarray(P), *args, tmax, self.fit_sigma))
+
+        return call
 
     def control_points(self, P: np.ndarray) -> np.ndarray:
         """(W, C, 3) face, flop, theta_c per channel."""
         C = self.C
         tc = np.repeat(P[:, 2 * C : 2 * C + 1], C, axis=1)
         return np.stack([P[:, :C], P[:, C : 2 * C], tc], axis=-1)
+
+
+@partial(jax.jit, static_argnames=("fit_sigma",))
+def _jax_log_prob(P, theta, y, mu, scale, sigma, theta_max, fit_sigma: bool):
+    """JAX twin of :meth:`_Block.log_prob`."""
+    C = y.shape[0]
+    n = theta.shape[0]
+    face, flop, tc = P[:, :C], P[:, C : 2 * C], P[:, 2 * C]
+    ok = (tc > 0) & (tc <= theta_max)
+    tcs = jnp.where(tc > 0, tc, 1.0)
+    s = jnp.maximum(0.0, 1.0 - theta[None, :] / tcs[:, None])[:, None, :]
+    m = flop[..., None] + (face - flop)[..., None] * (s * s)
+    rss = jnp.sum((y[None] - m) ** 2, axis=-1)
+    lp = -0.5 * jnp.sum(((face - mu) / scale) ** 2 + ((flop - mu) / scale) ** 2, axis=1)
+    if fit_sigma:
+        ls = P[:, 2 * C + 1 :]
+        ls0 = jnp.log(sigma)
+        ok &= jnp.all(jnp.abs(ls - ls0) < 20.0, axis=1)
+        ls = jnp.where(ok[:, None], ls, ls0)
+        lp += jnp.sum(-0.5 * rss * jnp.exp(-2.0 * ls) - n * ls, axis=1)
+        lp += -0.5 * jnp.sum(((ls - ls0) / LOG_SIGMA_PRIOR_SD) ** 2, axis=1)
+    else:
+        lp += -0.5 * jnp.sum(rss / sigma**2, axis=1)
+    return jnp.where(ok, lp, -jnp.inf)
 
 
 # --------------------------------------------------------------------------- Laplace

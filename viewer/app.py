@@ -416,8 +416,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         ab.setAspectLocked(True)
         ab.setLabel("left", "b*")
         ab.setLabel("bottom", "a*")
-        ab.setXRange(-AB_EXTENT, AB_EXTENT, padding=0)
-        ab.setYRange(-AB_EXTENT, AB_EXTENT, padding=0)
+        ab.getPlotItem().vb.setRange(xRange=(-AB_EXTENT, AB_EXTENT),
+                                     yRange=(-AB_EXTENT, AB_EXTENT), padding=0)
         ab.setToolTip("a*-b* plane at the mean L* of the design, with the locus of colours "
                       "across angles")
         self.wheel_item = pg.ImageItem()
@@ -659,8 +659,9 @@ class ViewerWindow(QtWidgets.QMainWindow):
             reach = float(np.max(np.abs(np.concatenate([lab[:, 1:].ravel(), cp[1:, :2].ravel(),
                                                          locus[:, 1:].ravel()]))))
             extent = next((e for e in AB_EXTENTS if reach * 1.25 <= e), AB_EXTENTS[-1])
-            self.ab_plot.setXRange(-extent, extent, padding=0)
-            self.ab_plot.setYRange(-extent, extent, padding=0)
+            # one call: with the aspect locked, separate x and y calls shrink the other
+            self.ab_plot.getPlotItem().vb.setRange(
+                xRange=(-extent, extent), yRange=(-extent, extent), padding=0)
             key = (float(np.clip(round(L0), 0, 100)), extent)
             if key != self._wheel_key:
                 self._wheel_key = key

@@ -25,6 +25,7 @@ import codecs
 import csv
 import dataclasses
 import io
+import operator
 import re
 from collections.abc import Callable, Sequence
 
@@ -138,6 +139,8 @@ class Table:
         """Cells of one column (``""`` where a short row lacks it)."""
         if index < 0:
             return [""] * len(self.rows)
+        if not self.rows or int(self.row_lengths.min()) > index:
+            return list(map(operator.itemgetter(index), self.rows))
         return [r[index] if index < len(r) else "" for r in self.rows]
 
     def short_rows(self, needed: int) -> np.ndarray:
@@ -226,18 +229,25 @@ class Table:
 
 
 def _rows_with_lines(text: str, delimiter: str) -> tuple[list[list[str]], list[int]]:
+    """Non-blank rows and the 1-based line each starts on."""
     reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter, strict=False)
-    rows, lines = [], []
-    start = 1
     try:
+        if '"' not in text:
+            # No quoting: one row per physical line, so the C reader does all the work.
+            rows = list(reader)
+            keep = [i for i, r in enumerate(rows)
+                    if r and (r[0].strip() or any(c.strip() for c in r))]
+            return [rows[i] for i in keep], [i + 1 for i in keep]
+        rows, lines = [], []
+        start = 1
         for row in reader:
-            # reader.line_num is the line the row ended on; rows start one after the last.
+            # reader.line_num is the line the row ended on (quoted cells may span lines).
             if row and any(c.strip() for c in row):
                 rows.append(row)
                 lines.append(start)
             start = reader.line_num + 1
     except csv.Error as exc:
-        raise InputError(f"malformed delimited text: {exc}", line=start) from None
+        raise InputError(f"malformed delimited text: {exc}", line=reader.line_num) from None
     return rows, lines
 
 

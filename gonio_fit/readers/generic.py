@@ -403,7 +403,7 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
     idx = np.flatnonzero(keep)
     ill = rec.illumination[idx]
     ill_key = [None if x != x else x for x in ill.tolist()]
-    names = [rec.name[i] for i in idx]
+    names = rec.name if len(idx) == len(rec.name) else [rec.name[i] for i in idx.tolist()]
     groups: dict[tuple, int] = {}
     gid = np.fromiter((groups.setdefault(k, len(groups)) for k in zip(names, ill_key, strict=True)),
                       np.int64, count=len(idx))
@@ -426,32 +426,30 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
                     f"duplicate reading: sample {names[k]!r} at {key[1]:g}° replicate {key[2]}",
                     int(lines[k]), rc)
             seen_set.add(key)
+    # Reorder everything once by sample; each sample is then a slice.
     order = np.argsort(gid, kind="stable")
-    bounds = np.concatenate([[0], np.cumsum(np.bincount(gid, minlength=len(groups)))])
-    lab = rec.lab[idx]
-    stamps = [rec.timestamp[i] for i in idx]
-    if table.sheet is not None:
-        where = [f"{table.sheet}!row {ln}" for ln in lines.tolist()]
-    else:
-        where = [f"line {ln}" for ln in lines.tolist()]
-    angle_col = rec.angle_column[idx]
-    de = None if spectral_de is None else spectral_de[idx]
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(gid, minlength=len(groups)))]).tolist()
+    lab = rec.lab[idx][order]
+    asp, rep, lines = asp[order], rep[order], lines[order]
+    stamps = [rec.timestamp[i] for i in idx[order].tolist()]
+    prefix = f"{table.sheet}!row " if table.sheet is not None else "line "
+    where = [f"{prefix}{ln}" for ln in lines.tolist()]
+    angle_col = rec.angle_column[idx][order]
+    de = None if spectral_de is None else spectral_de[idx][order]
     out = []
     illuminant, observer = conditions
     for g, (name, ill_g) in enumerate(groups):
-        sel = order[bounds[g]:bounds[g + 1]]
-        first = int(sel[0])
+        a, b = bounds[g], bounds[g + 1]
         if table.sheet is not None:
-            cell = cell_name(int(lines[first]), int(angle_col[first]))
+            cell = cell_name(int(lines[a]), int(angle_col[a]))
             location = {"file": table.file, "where": f"{table.sheet}!{cell}"}
         else:
-            location = {"file": table.file, "line": int(lines[first]),
-                        "column": int(angle_col[first])}
+            location = {"file": table.file, "line": int(lines[a]), "column": int(angle_col[a])}
         out.append(Measurement(
             name=name, source=table.file, illumination_deg=ill_g, illuminant=illuminant,
-            observer=observer, aspecular_deg=asp[sel], lab=lab[sel], replicate=rep[sel],
-            timestamps=tuple(stamps[i] for i in sel), source_rows=tuple(where[i] for i in sel),
-            location=location, metadata=meta, spectral_delta_e00=None if de is None else de[sel],
+            observer=observer, aspecular_deg=asp[a:b], lab=lab[a:b], replicate=rep[a:b],
+            timestamps=tuple(stamps[a:b]), source_rows=tuple(where[a:b]),
+            location=location, metadata=meta, spectral_delta_e00=None if de is None else de[a:b],
         ))
     return out
 
