@@ -438,10 +438,12 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.arrow_mid = Handle("xy", tip="Drag the whole arrow (face and flop together)",
                                 symbol="+", pen=pg.mkPen("#202020", width=3))
         self.face_ab.dragStarted.connect(lambda: self._begin_drag())
-        self.face_ab.dragged.connect(lambda x, y: self._drag_to(lambda d: D.set_face_ab(d, x, y)))
+        self.face_ab.dragged.connect(lambda x, y: self._drag_to(
+            lambda d: D.set_face_ab(d, *self._snap(x, y, d.control_points()[1:, 1]))))
         self.face_ab.dragFinished.connect(self._end_drag)
         self.flop_ab.dragStarted.connect(lambda: self._begin_drag())
-        self.flop_ab.dragged.connect(lambda x, y: self._drag_to(lambda d: D.set_flop_ab(d, x, y)))
+        self.flop_ab.dragged.connect(lambda x, y: self._drag_to(
+            lambda d: D.set_flop_ab(d, *self._snap(x, y, d.control_points()[1:, 0]))))
         self.flop_ab.dragFinished.connect(self._end_drag)
         self.arrow_mid.dragStarted.connect(self._arrow_drag_started)
         self.arrow_mid.dragged.connect(self._arrow_dragged)
@@ -917,6 +919,14 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.hsb_handle.setVisible(hsb)
         self.hsb_line.setVisible(hsb)
         self.lightness_line.setVisible(hsb)
+
+    def _snap(self, x: float, y: float, target: np.ndarray) -> tuple[float, float]:
+        """Snap an arrow end dropped within ~1.5 % of the plot width onto the other end,
+        so that face = flop (no travel in a*b*) can be made exactly with the mouse."""
+        (x0, x1), _ = self.ab_plot.getPlotItem().vb.viewRange()
+        if math.hypot(x - target[0], y - target[1]) < 0.015 * (x1 - x0):
+            return float(target[0]), float(target[1])
+        return x, y
 
     def _lightness_dragged(self, line) -> None:
         if self._drag_origin is None:
