@@ -29,6 +29,7 @@ __all__ = [
 
 _CONTEXT: moderngl.Context | None = None
 _PROGRAMS: dict[tuple, tuple[moderngl.Context, moderngl.Program]] = {}
+_PARKING: dict[int, tuple[moderngl.Context, moderngl.Framebuffer]] = {}
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
 
 
@@ -51,6 +52,21 @@ def release_standalone_context() -> None:
             _PROGRAMS.pop(key)[1].release()
         _CONTEXT.release()
         _CONTEXT = None
+
+
+def parking_framebuffer(ctx: moderngl.Context) -> moderngl.Framebuffer:
+    """A 1x1 framebuffer to bind before releasing the bound one.
+
+    A standalone context has no default framebuffer; moderngl re-binds the current
+    framebuffer after creating objects, which fails (GL_INVALID_OPERATION) when that
+    framebuffer was deleted.
+    """
+    cached = _PARKING.get(id(ctx))
+    if cached is None or cached[0] is not ctx:
+        fbo = ctx.simple_framebuffer((1, 1))
+        _PARKING[id(ctx)] = (ctx, fbo)
+        return fbo
+    return cached[1]
 
 
 def shader_names() -> list[str]:

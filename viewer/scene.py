@@ -176,7 +176,7 @@ class Scene:
         self._buffers: dict[str, tuple] = {}
         self._environments: dict[str, Environment] = {}
         self._env_textures: dict[tuple[str, int], object] = {}
-        self._fullscreen = None
+        self._fullscreen = self._display_vao = None
         self._fbo = self._display_fbo = None
         self._hdr_tex = self._depth = self._display_tex = None
         self.resize(width, height)
@@ -212,6 +212,7 @@ class Scene:
         width, height = int(width), int(height)
         if width < 1 or height < 1:
             raise ValueError(f"size must be positive, not {width}x{height}")
+        self._gl.parking_framebuffer(self.ctx).use()
         for obj in (self._fbo, self._display_fbo, self._hdr_tex, self._depth, self._display_tex):
             if obj is not None:
                 obj.release()
@@ -225,6 +226,7 @@ class Scene:
 
     def release(self) -> None:
         """Release every GL object this scene made (the shared context stays)."""
+        self._gl.parking_framebuffer(self.ctx).use()
         objs = [
             self._fbo,
             self._display_fbo,
@@ -245,6 +247,7 @@ class Scene:
         self._buffers.clear()
         self._env_textures.clear()
         self._fbo = self._display_fbo = self._lut_tex = self._fullscreen = None
+        self._display_vao = None
         self._hdr_tex = self._depth = self._display_tex = None
 
     # -- resources -----------------------------------------------------------------------
@@ -428,7 +431,7 @@ class Scene:
     def _encode(self) -> None:
         ctx = self.ctx
         prog = self._gl.program(ctx, "fullscreen_vert.glsl", "display_frag.glsl")
-        if not hasattr(self, "_display_vao") or self._display_vao is None:
+        if self._display_vao is None:
             self._display_vao = ctx.vertex_array(prog, [])
         self._display_fbo.use()
         ctx.viewport = (0, 0, self.width, self.height)

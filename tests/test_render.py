@@ -1,0 +1,254 @@
+"""The GL render path against CPU references (issue 6, section 6)."""
+
+from __future__ import annotations
+
+import math
+
+import colour as cs
+import numpy as np
+import pytest
+
+from gonio_fit import colour, gloss, model
+from gonio_fit.environment import Environment
+
+DESIGN = np.array([[60.0, 10.0, 60.0], [-5.0, -2.0, 50.0], [-40.0, -10.0, 70.0]])
+BRIGHT_FACE = np.array([[120.0, 20.0, 40.0], [2.0, 1.0, 40.0], [-30.0, -8.0, 60.0]])
+
+
+@pytest.fixture
+def scene(gl_context, gonio_cache):
+    from gonio_fit.viewer.scene import Scene
+
+    s = Scene(width=48, height=48, ctx=gl_context)
+    for value in (0.0, 0.5, 1.0):
+        s.set_environment(f"constant {value}", Environment.constant(value, width=32))
+    yield s
+    s.release()
+
+
+def panel_settings(angle_deg: float, **kw):
+    from gonio_fit.viewer.scene import SceneSettings
+
+    a = math.radians(angle_deg)
+    base = dict(shape="flat", projection="orthographic", distance=2.0, ambient=0.0,
+                light_radius_deg=0.0, light_dir=(math.sin(a), 0.0, math.cos(a)),
+                env="constant 0.5")
+    base.update(kw)
+    return SceneSettings(**base)
+
+
+def cpu_lab_to_rgb(lab, illuminant="D65", observer="10", space="sRGB"):
+    """colour-science's conversion: Lab (data white) -> XYZ -> Bradford -> linear RGB."""
+    xy = cs.XYZ_to_xy(colour.white_xyz(illuminant, observer))
+    xyz = cs.Lab_to_XYZ(np.asarray(lab, dtype=float), xy)
+    return cs.XYZ_to_RGB(xyz, space, illuminant=xy, chromatic_adaptation_transform="Bradford")
+
+
+def cpu_pixel(cp, gu, angle_deg, env_value):
+    """The model's radiance at a flat panel pixel with aspecular angle = light angle."""
+    lab = np.array([float(model.evaluate(angle_deg, *cp[c])) for c in range(3)])
+    lobe = gloss.lobe_from_gu(gu)
+    cos_a = math.cos(math.radians(angle_deg))
+    sub = cpu_lab_to_rgb(lab) * cos_a
+    lobe_value = (lobe.exponent + 1) / (2 * math.pi) * cos_a**lobe.exponent
+    spec = lobe.weight * float(gloss.fresnel(1.0)) * (lobe_value + env_value)
+    return sub + spec
+
+
+def encode8(linear):
+    return np.round(np.asarray(colour.srgb_encode(colour.tone_map(linear))) * 255.0)
+
+
+def test_every_shader_compiles(gl_context):
+    from gonio_fit.viewer import gl
+    from gonio_fit.viewer.scene import EVALUATIONS
+
+    used = set()
+    for defines in EVALUATIONS.values():
+        gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", defines)
+        used |= {"scene_vert.glsl", "scene_frag.glsl", "common.glsl"}
+    for frag in ("background_frag.glsl", "display_frag.glsl"):
+        gl.program(gl_context, "fullscreen_vert.glsl", frag)
+        used |= {"fullscreen_vert.glsl", frag}
+    assert set(gl.shader_names()) == used  # no shader file left untested
+
+
+def test_program_cache_returns_same_program(gl_context):
+    from gonio_fit.viewer import gl
+
+    a = gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", {"EXACT": 1})
+    b = gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", {"EXACT": 1})
+    c = gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl")
+    assert a is b and a is not c
+
+
+def test_strip_pixels_equal_colour_science():
+    from gonio_fit.viewer.scene import STRIP_BORDER_FRACTION, strip_image
+
+    w, h, top = 120, 30, 110.0
+    img = strip_image(DESIGN, 70.0, w, h, strip_max_deg=top)
+    border = int(STRIP_BORDER_FRACTION * h)
+    assert img.shape == (h, w, 3) and img.dtype == np.uint8
+    assert 1 <= border <= 0.1 * h
+    theta = top * (np.arange(w) + 0.5) / w
+    lab = np.stack([np.asarray(model.evaluate(theta, *DESIGN[c])) for c in range(3)], -1)
+    ref = cs.cctf_encoding(np.clip(cpu_lab_to_rgb(lab), 0, 1), function="sRGB") * 255.0
+    interior = img[border : h - border].astype(float)
+    assert np.all(np.abs(interior - ref[None]) <= 1.0)
+    assert np.all(img[:border] == round(255 * 0.70)) and np.all(img[h - border :] == 178)
+
+
+@pytest.mark.parametrize("evaluation", ["lut", "exact"])
+@pytest.mark.parametrize("angle", [8.0, 25.0, 47.0])
+def test_known_aspecular_pixel_matches_cpu_reference(scene, evaluation, angle):
+    gu = 5.0  # a broad lobe, so the light's first-surface term is visible too
+    scene.set_design(DESIGN, gu)
+    scene.set_settings(panel_settings(angle, evaluation=evaluation))
+    ref = cpu_pixel(DESIGN, gu, angle, 0.5)
+    hdr = scene.render_hdr()[12:36, 12:36]
+    assert np.allclose(hdr, ref, rtol=1e-3, atol=1e-6)
+    img = scene.render()[12:36, 12:36].astype(float)
+    assert np.all(np.abs(img - encode8(ref)) <= 1.0)
+
+
+def test_gloss_zero_leaves_only_subsurface(scene):
+    scene.set_design(DESIGN, 0.0)
+    assert scene.lobe.weight == 0.0
+    images = []
+    for env in ("constant 0.0", "constant 1.0"):
+        scene.set_settings(panel_settings(30.0, env=env, evaluation="exact"))
+        images.append(scene.render_hdr())
+    lab = [float(model.evaluate(30.0, *DESIGN[c])) for c in range(3)]
+    sub = cpu_lab_to_rgb(lab) * math.cos(math.radians(30.0))
+    assert np.allclose(images[0], sub, rtol=1e-3)
+    assert np.array_equal(images[0], images[1])
+
+
+@pytest.mark.parametrize("gu", [20.0, 60.0, 88.0])
+def test_white_furnace_gloss_adds_at_most_fresnel_weight(scene, gu):
+    from gonio_fit.viewer.scene import SceneSettings
+
+    # No key light: only the environment (uniform radiance 1) reaches the coat.
+    furnace = dict(env="constant 1.0", light_intensity=0.0, ambient=0.0, background=0.0)
+    lobe = gloss.lobe_from_gu(gu)
+    for shape, kw in (("flat", dict(projection="orthographic", distance=2.0)),
+                      ("sphere", dict())):
+        scene.set_design(DESIGN, 0.0)
+        scene.set_settings(SceneSettings(shape=shape, **furnace, **kw))
+        bare = scene.render_hdr()
+        scene.set_design(DESIGN, gu)
+        added = scene.render_hdr() - bare
+        assert np.all(added <= lobe.weight * 1.0 + 1e-5)  # F <= 1 even at grazing
+        assert np.all(added >= -1e-6)
+        if shape == "flat":
+            assert np.allclose(added, lobe.weight * gloss.fresnel(1.0), rtol=1e-3)
+        else:
+            centre = added[24, 24]  # N . V = 1 at the sphere's centre
+            assert np.allclose(centre, lobe.weight * gloss.fresnel(1.0), rtol=0.02)
+
+
+def test_metallic_face_above_100_is_not_clipped_in_hdr(scene):
+    scene.set_design(BRIGHT_FACE, 0.0)
+    scene.set_settings(panel_settings(2.0, evaluation="lut"))
+    hdr = scene.render_hdr()
+    lab = [float(model.evaluate(2.0, *BRIGHT_FACE[c])) for c in range(3)]
+    ref = cpu_lab_to_rgb(lab) * math.cos(math.radians(2.0))
+    assert ref.max() > 1.2
+    assert np.allclose(hdr[24, 24], ref, rtol=1e-3)
+    img = scene.render()[24, 24].astype(float)
+    assert np.all(np.abs(img - encode8(ref)) <= 1.0)  # the tone map's shoulder, no wrap
+    assert img.min() > 240
+
+
+def test_lut_rebuilt_only_on_design_change(scene):
+    from gonio_fit.viewer.scene import SceneSettings
+
+    scene.set_design(DESIGN, 30.0)
+    scene.set_settings(SceneSettings(env="constant 0.5"))
+    scene.render()
+    builds = scene.lut_builds
+    for kw in (dict(yaw_deg=30.0), dict(light_dir=(0.0, 1.0, 0.2)), dict(shape="panel"),
+               dict(debug_gamut=True), dict(distance=4.0)):
+        scene.set_settings(SceneSettings(env="constant 0.5", **kw))
+        scene.render()
+    scene.set_design(DESIGN, 70.0)  # gloss only: the LUT stays
+    scene.render()
+    assert scene.lut_builds == builds
+    scene.set_design(DESIGN + np.array([[1.0, 0, 0], [0, 0, 0], [0, 0, 0]]), 70.0)
+    scene.render()
+    assert scene.lut_builds == builds + 1
+    scene.set_settings(SceneSettings(env="constant 0.5", display="p3"))
+    scene.render()
+    assert scene.lut_builds == builds + 2
+
+
+def test_prefiltered_levels_only_for_gloss_in_use(scene):
+    from gonio_fit.environment import MIRROR_LEVEL, ladder
+    from gonio_fit.viewer.scene import SceneSettings
+
+    env = Environment(np.random.default_rng(1).uniform(0, 2, (16, 32, 3)).astype(np.float32))
+    scene.set_environment("noise", env)
+    scene.set_design(DESIGN, 40.0)
+    scene.set_settings(SceneSettings(env="noise"))
+    scene.render()
+    k_lo, k_hi, _ = ladder(scene.lobe.exponent)
+    assert set(env._levels) == {k_lo, k_hi, 100}
+    assert k_hi <= MIRROR_LEVEL
+
+
+def test_image_orientation_row_zero_is_top(scene):
+    from gonio_fit.viewer.scene import SceneSettings
+
+    scene.set_design(DESIGN, 0.0)
+    scene.set_settings(SceneSettings(light_dir=(0.0, 1.0, 0.3), env="constant 0.0",
+                                     ambient=0.0, light_radius_deg=0.0))
+    img = scene.render_hdr().sum(axis=-1)
+    assert img[8:20].mean() > 4 * img[30:42].mean()
+
+
+def test_debug_gamut_marks_out_of_gamut_colours(scene):
+    from gonio_fit.viewer.scene import SceneSettings
+
+    outside = np.array([[50.0, 50.0, 0.0], [-120.0, -120.0, 0.0], [60.0, 60.0, 0.0]])
+    assert np.asarray(colour.lab_to_display_linear([50.0, -120.0, 60.0])).min() < 0
+    settings = SceneSettings(shape="flat", projection="orthographic", distance=2.0,
+                             env="constant 0.5", debug_gamut=True)
+    scene.set_settings(settings)
+    scene.set_design(outside, 30.0)
+    img = scene.render()
+    assert np.any((img[..., 0] > 200) & (img[..., 1] < 30) & (img[..., 2] > 200))
+    scene.set_design(DESIGN, 30.0)
+    img = scene.render().astype(int)
+    assert np.all(img[..., 0] == img[..., 1]) and np.all(img[..., 1] == img[..., 2])
+
+
+def test_p3_display_differs_from_srgb_as_colour_science(scene):
+    scene.set_design(DESIGN, 0.0)
+    scene.set_settings(panel_settings(20.0, display="p3", evaluation="exact"))
+    lab = [float(model.evaluate(20.0, *DESIGN[c])) for c in range(3)]
+    ref = cpu_lab_to_rgb(lab, space="Display P3") * math.cos(math.radians(20.0))
+    assert np.allclose(scene.render_hdr()[24, 24], ref, rtol=1e-3)
+
+
+def test_per_vertex_evaluation_runs_and_is_close_on_a_fine_mesh(scene):
+    from gonio_fit.viewer.scene import SceneSettings
+
+    scene.set_design(DESIGN, 0.0)
+    images = {}
+    for evaluation in ("exact", "per_vertex"):
+        scene.set_settings(SceneSettings(shape="panel", env="constant 0.0", ambient=0.0,
+                                         light_radius_deg=0.0, evaluation=evaluation))
+        images[evaluation] = scene.render_hdr()
+    diff = np.abs(images["exact"] - images["per_vertex"])
+    assert diff.max() < 0.05 and diff.max() > 0  # a different path, close but not equal
+
+
+def test_resize_and_car_render(scene):
+    from gonio_fit.viewer.scene import SceneSettings
+
+    scene.resize(40, 24)
+    scene.set_design(DESIGN, 85.0)
+    scene.set_settings(SceneSettings(shape="car", env="constant 0.5", yaw_deg=30.0))
+    img = scene.render()
+    assert img.shape == (24, 40, 3) and img.dtype == np.uint8
+    assert img.std() > 1.0  # the body is visible against the background
