@@ -183,8 +183,9 @@ def test_lut_rebuilt_only_on_design_change(scene):
 
 
 def test_prefiltered_levels_only_for_gloss_in_use(scene):
-    from gonio_fit.environment import MIRROR_LEVEL, ladder
     from gonio_fit.viewer.scene import SceneSettings
+
+    from gonio_fit.environment import MIRROR_LEVEL, ladder
 
     env = Environment(np.random.default_rng(1).uniform(0, 2, (16, 32, 3)).astype(np.float32))
     scene.set_environment("noise", env)

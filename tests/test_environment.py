@@ -1,0 +1,86 @@
+"""Environment maps: booth generator, prefiltering, cache, image I/O."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gonio_fit import environment as E
+
+
+def linear_map(h=32, w=64):
+    d = E.directions(h, w)
+    return (1.0 + 0.5 * d[..., 1:2] + 0.3 * d[..., 0:1] * np.array([1.0, 0.5, 0.2])).astype(
+        np.float32
+    )
+
+
+def test_booth_is_made_cached_and_has_strip_lights(gonio_cache):
+    img = E.booth(64)
+    assert img.shape == (32, 64, 3) and img.dtype == np.float32 and np.all(img > 0)
+    files = list(gonio_cache.glob("booth-64-*.exr"))
+    assert len(files) == 1
+    assert np.allclose(E.booth(64), img, atol=1e-6)  # read back from the cache
+    top, bottom = img[: 32 // 4].max(), img[-32 // 4 :].max()
+    assert top > 5.0 and bottom < 0.1  # bright strips above a dim floor
+
+
+def test_furnace_is_reproduced_exactly():
+    c = np.full((16, 32, 3), 0.37, dtype=np.float32)
+    for n in (1.0, 16.0, 4096.0):
+        assert np.allclose(E.prefilter(c, n, use_cache=False), 0.37, rtol=1e-6)
+
+
+@pytest.mark.parametrize("n", [2.0, 16.0, 128.0])
+def test_prefilter_of_linear_map_matches_analytic_convolution(n):
+    # For L(w) = a + b . w the normalised Phong lobe gives a + (n+1)/(n+2) b . r.
+    img = linear_map()
+    out = E.prefilter(img, n, use_cache=False)
+    r = E.directions(*out.shape[:2])
+    b_dot_r = 0.5 * r[..., 1:2] + 0.3 * r[..., 0:1] * np.array([1.0, 0.5, 0.2])
+    want = 1.0 + (n + 1) / (n + 2) * b_dot_r
+    assert np.abs(out - want).max() < 0.01
+
+
+def test_prefilter_cache_keyed_by_content(gonio_cache):
+    img = linear_map()
+    a = E.prefilter(img, 8.0)
+    n_files = len(list(gonio_cache.glob("prefilter-*.exr")))
+    b = E.prefilter(img, 8.0)
+    assert np.allclose(a, b, atol=1e-6)
+    assert len(list(gonio_cache.glob("prefilter-*.exr"))) == n_files
+    E.prefilter(img * 2.0, 8.0)
+    assert len(list(gonio_cache.glob("prefilter-*.exr"))) == n_files + 1
+
+
+def test_ladder_brackets_the_exponent():
+    assert E.ladder(1.0) == (0, 1, 0.0)
+    lo, hi, t = E.ladder(48.0)
+    assert (lo, hi) == (5, 6) and 0 < t < 1 and abs(2 ** (lo + t) - 48.0) < 1e-9
+    assert E.ladder(1e6) == (E.MIRROR_LEVEL - 1, E.MIRROR_LEVEL, 1.0)
+
+
+@pytest.mark.parametrize("suffix", [".exr", ".hdr"])
+def test_image_round_trip(tmp_path, suffix):
+    img = linear_map(8, 16) * 3.0
+    path = tmp_path / f"env{suffix}"
+    E.save_image(path, img)
+    back = E.load_image(path)
+    assert back.shape == img.shape
+    assert np.allclose(back, img, rtol=1e-2 if suffix == ".hdr" else 1e-6)
+    env = E.Environment.from_spec(path)
+    assert env.level(E.MIRROR_LEVEL) is env.image
+
+
+def test_load_missing_image_raises(tmp_path):
+    with pytest.raises(ValueError):
+        E.load_image(tmp_path / "missing.exr")
+
+
+def test_environment_module_does_not_import_openimageio_at_import():
+    import subprocess
+    import sys
+
+    code = "import sys, gonio_fit.environment; print('OpenImageIO' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
