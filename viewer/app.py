@@ -41,6 +41,7 @@ LOCUS_ANGLES = np.linspace(0.0, 110.0, 56)
 AB_EXTENT = 100.0
 #: a*-b* plot half-widths: the smallest that holds the design (with a margin) is used.
 AB_EXTENTS = (20.0, 40.0, 60.0, 80.0, 100.0, 150.0)
+AB_LIMIT_VIEW = 255.0
 MODES = ("data", "hsb", "fft")
 MODE_TITLES = {
     "data": "Data points",
@@ -664,12 +665,15 @@ class ViewerWindow(QtWidgets.QMainWindow):
             # one call: with the aspect locked, separate x and y calls shrink the other
             self.ab_plot.getPlotItem().vb.setRange(
                 xRange=(-extent, extent), yRange=(-extent, extent), padding=0)
-            key = (float(np.clip(round(L0), 0, 100)), extent)
+            # The locked aspect widens one axis beyond ``extent``: the wheel covers that too.
+            reach_wheel = min(AB_LIMIT_VIEW, 1.7 * extent)
+            key = (float(np.clip(round(L0), 0, 100)), reach_wheel)
             if key != self._wheel_key:
                 self._wheel_key = key
                 self.wheel_item.setImage(
-                    colour_wheel(*key, size=128), autoLevels=False, levels=(0, 255),
-                    rect=QtCore.QRectF(-extent, -extent, 2 * extent, 2 * extent),
+                    colour_wheel(*key, size=160), autoLevels=False, levels=(0, 255),
+                    rect=QtCore.QRectF(-reach_wheel, -reach_wheel, 2 * reach_wheel,
+                                       2 * reach_wheel),
                 )
 
     def _update_band(self, k: int, d: D.Design) -> None:
