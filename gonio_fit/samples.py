@@ -235,14 +235,10 @@ def wide_csv_text(rows: list[Reading] | None = None) -> str:
 
 
 def _astm_weights() -> np.ndarray:
-    """(n_wavelengths, 3) ASTM E308 weights, D65 / CIE 1964 10°: XYZ = R @ W (the
-    method is linear in the reflectance), from colour-science."""
-    import colour
+    """(n_wavelengths, 3) ASTM E308 weights, D65 / CIE 1964 10°: XYZ = R @ W."""
+    from .readers.spectral import astm_e308_weights
 
-    wl = np.array(WAVELENGTHS_NM, float)
-    cmfs = colour.MSDS_CMFS["CIE 1964 10 Degree Standard Observer"]
-    msds = colour.MultiSpectralDistributions(np.eye(len(wl)), wl)
-    return np.asarray(colour.sd_to_XYZ(msds, cmfs, colour.SDS_ILLUMINANTS["D65"]))
+    return astm_e308_weights(tuple(float(w) for w in WAVELENGTHS_NM), "D65", "10")
 
 
 def _lab(xyz: np.ndarray, white: np.ndarray) -> np.ndarray:

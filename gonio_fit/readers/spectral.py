@@ -12,13 +12,16 @@ specular direction of effect finishes), never rescaled from percent.
 
 from __future__ import annotations
 
+import functools
+import warnings
+
 import numpy as np
 
 from ..errors import InputError
 from .columns import Columns
 from .dialect import Table
 
-__all__ = ["OBSERVERS", "spectra_to_lab", "table_spectra"]
+__all__ = ["OBSERVERS", "astm_e308_weights", "conditions", "spectra_to_lab", "table_spectra"]
 
 OBSERVERS = {
     "2": "CIE 1931 2 Degree Standard Observer",
@@ -26,7 +29,8 @@ OBSERVERS = {
 }
 
 
-def _conditions(illuminant: str, observer: str):
+def conditions(illuminant: str, observer: str):
+    """(CMFS, illuminant SPD aligned to them) of colour-science for e.g. ("D65", "10")."""
     import colour
 
     if observer not in OBSERVERS:
@@ -35,7 +39,36 @@ def _conditions(illuminant: str, observer: str):
     key = names.get(str(illuminant).upper())
     if key is None:
         raise InputError(f"unknown illuminant {illuminant!r} (e.g. D65, D50, A, F11)")
-    return colour.MSDS_CMFS[OBSERVERS[observer]], colour.SDS_ILLUMINANTS[key]
+    from colour.colorimetry import SPECTRAL_SHAPE_ASTME308
+
+    # Both aligned to the ASTM E308 shape (360-780 nm, 1 nm) here, as sd_to_XYZ would
+    # do itself (with runtime warnings); the result is the same.
+    cmfs = colour.MSDS_CMFS[OBSERVERS[observer]].copy().align(SPECTRAL_SHAPE_ASTME308)
+    return cmfs, colour.SDS_ILLUMINANTS[key].copy().align(SPECTRAL_SHAPE_ASTME308)
+
+
+@functools.lru_cache(maxsize=16)
+def astm_e308_weights(wavelengths_nm: tuple[float, ...], illuminant: str = "D65",
+                      observer: str = "10") -> np.ndarray:
+    """(n_wavelengths, 3) weights with XYZ = R @ W of ``colour.sd_to_XYZ`` (ASTM E308).
+
+    The ASTM E308 tristimulus computation is linear in the reflectance, so its
+    weights are the tristimulus values of unit spectra (one call per wavelength);
+    tested against per-spectrum ``sd_to_XYZ`` calls."""
+    import colour
+
+    cmfs, illum = conditions(illuminant, observer)
+    wl = np.asarray(wavelengths_nm, dtype=float)
+    rows = []
+    with warnings.catch_warnings():
+        # colour-science narrates the standard's own steps (trimming the tables to
+        # the measured range, extrapolating its ends) as runtime warnings.
+        warnings.simplefilter("ignore", colour.utilities.ColourRuntimeWarning)
+        for k in range(len(wl)):
+            unit = np.zeros(len(wl))
+            unit[k] = 1.0
+            rows.append(colour.sd_to_XYZ(colour.SpectralDistribution(unit, wl), cmfs, illum))
+    return np.array(rows)
 
 
 def spectra_to_lab(wavelengths_nm: np.ndarray, reflectance: np.ndarray, illuminant: str = "D65",
@@ -43,17 +76,14 @@ def spectra_to_lab(wavelengths_nm: np.ndarray, reflectance: np.ndarray, illumina
     """CIELAB of reflectance spectra ``(n, n_wavelengths)`` -> ``(n, 3)``."""
     import colour
 
-    cmfs, illum = _conditions(illuminant, observer)
     refl = np.atleast_2d(np.asarray(reflectance, dtype=float))
     if refl.shape[0] == 0:
         return np.zeros((0, 3))
-    wl = np.asarray(wavelengths_nm, dtype=float)
-    # One extra column of ones: the perfect reflecting diffuser, integrated identically.
-    values = np.column_stack([refl.T, np.ones(len(wl))])
-    msds = colour.MultiSpectralDistributions(values, wl)
-    xyz = np.atleast_2d(colour.sd_to_XYZ(msds, cmfs, illum))
-    white = xyz[-1]
-    return np.asarray(colour.XYZ_to_Lab(xyz[:-1] / white[1], colour.XYZ_to_xy(white)))
+    weights = astm_e308_weights(tuple(np.asarray(wavelengths_nm, float).tolist()), illuminant,
+                                observer)
+    xyz = refl @ weights
+    white = weights.sum(axis=0)  # the perfect reflecting diffuser
+    return np.asarray(colour.XYZ_to_Lab(xyz / white[1], colour.XYZ_to_xy(white)))
 
 
 def table_spectra(table: Table, cols: Columns, note) -> tuple[np.ndarray, np.ndarray]:

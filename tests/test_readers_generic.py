@@ -1,0 +1,137 @@
+"""Generic long and wide CSV: header synonyms, grouping, replicates, every bad-input class."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gonio_fit.errors import InputError
+from gonio_fit.readers import read
+
+
+def write(tmp_path, text: str, name: str = "x.csv"):
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def fails(tmp_path, text: str) -> str:
+    path = write(tmp_path, text)
+    with pytest.raises(InputError) as err:
+        read(path)
+    msg = str(err.value)
+    assert "\n" not in msg
+    return msg.replace(str(path), "F")
+
+
+def test_long_synonyms_and_free_column_order(tmp_path):
+    text = ("b*,Angle,L,name,a\n"
+            "-27,15,61,P1,-3\n-28,45,19,P1,-2\n-29,110,4,P1,-1\n1,15,50,P2,2\n2,45,40,P2,3\n"
+            "3,75,30,P2,4\n")
+    a, b = read(write(tmp_path, text))
+    assert (a.name, b.name) == ("P1", "P2")
+    assert a.illumination_deg is None
+    np.testing.assert_array_equal(a.aspecular_deg, [15, 45, 110])
+    np.testing.assert_array_equal(a.lab, [[61, -3, -27], [19, -2, -28], [4, -1, -29]])
+    assert a.source_rows == ("line 2", "line 3", "line 4")
+    assert a.illuminant == "D65" and a.observer == "10"
+
+
+def test_replicates_by_order_of_appearance_and_by_column(tmp_path):
+    rows = "".join(f"P1,45as{a},{50 - a / 10 + r},1,2\n" for r in range(2) for a in (15, 45, 75))
+    (m,) = read(write(tmp_path, "name,geometry,L*,a*,b*\n" + rows))
+    np.testing.assert_array_equal(m.replicate, [1, 1, 1, 2, 2, 2])
+    rows = "".join(f"P1,{r + 1},{a},{50 + r},1,2\n" for r in (2, 0) for a in (15, 45, 75))
+    (m,) = read(write(tmp_path, "sample,replicate,aspecular_deg,L*,a*,b*\n" + rows))
+    np.testing.assert_array_equal(m.replicate, [3, 3, 3, 1, 1, 1])
+    dup = "sample,replicate,aspecular_deg,L*,a*,b*\nP1,1,15,1,1,1\nP1,1,15,2,2,2\n"
+    assert fails(tmp_path, dup).startswith("F:3:2: duplicate reading")
+
+
+def test_several_illuminations_give_separate_measurements(tmp_path):
+    rows = "".join(f"P1,{g},{i},1,2\n" for i, g in enumerate(
+        ["45as15", "45as45", "45as110", "15as-15", "15as15", "15as45", "15as80"]))
+    a, b = read(write(tmp_path, "name,geometry,L*,a*,b*\n" + rows))
+    assert (a.illumination_deg, b.illumination_deg) == (45.0, 15.0)
+    np.testing.assert_array_equal(b.aspecular_deg, [-15, 15, 45, 80])
+
+
+def test_wide_layout(tmp_path):
+    text = ("sample,L*15,a*15,b*15,L*45,a*45,b*45,L-15,a-15,b-15,L110,a110,b110\n"
+            "P1,61,-3,-27,19,-2,-28,41,-3,-27,4,-1,-29\n"
+            "P1,62,-3,-27,20,-2,-28,42,-3,-27,5,-1,-29\n")
+    (m,) = read(write(tmp_path, text))
+    np.testing.assert_array_equal(m.aspecular_deg, [-15, 15, 45, 110] * 2)
+    np.testing.assert_array_equal(m.replicate, [1] * 4 + [2] * 4)
+    np.testing.assert_array_equal(m.lab[:4, 0], [41, 61, 19, 4])
+    assert m.metadata["layout"] == "wide"
+
+
+def test_wide_with_geometry_in_header(tmp_path):
+    text = "name,L*45as15,a*45as15,b*45as15,L*45as45,a*45as45,b*45as45,L*45as75,a*45as75,b*45as75\n"
+    (m,) = read(write(tmp_path, text + "P1,1,2,3,4,5,6,7,8,9\n"))
+    assert m.illumination_deg == 45.0
+    np.testing.assert_array_equal(m.lab, [[1, 2, 3], [4, 5, 6], [7, 8, 9]])
+
+
+HEADER = "sample,geometry,L*,a*,b*\n"
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    # missing columns
+    ("sample,geometry,L*,a*\nP1,45as15,1,2\n", "F:1:1: missing column: b*"),
+    ("geometry,L*,a*,b*\n45as15,1,2,3\n", "F:1:1: missing column: sample name"),
+    ("sample,L*,a*,b*\nP1,1,2,3\n", "F:1:1: missing column: geometry"),
+    ("sample,L15,a15,b15,L45,a45\nP1,1,2,3,4,5\n", "F:1:1: missing column: b*45"),
+    # non-numeric cells, NaN, empty cells
+    (HEADER + "P1,45as15,1,2,3\nP1,45as45,1,abc,3\n", "F:3:4: non-numeric value 'abc'"),
+    (HEADER + "P1,45as15,NaN,2,3\n", "F:2:3: not a number ('NaN')"),
+    (HEADER + "P1,45as15,1,inf,3\n", "F:2:4: not a number ('inf')"),
+    (HEADER + "P1,45as15,1,,3\n", "F:2:4: empty cell in column 'a*'"),
+    # unknown geometry strings
+    (HEADER + "P1,45as15,1,2,3\nP1,d/8,1,2,3\n", "F:3:2: unknown geometry 'd/8'"),
+    (HEADER + "P1,45x15,1,2,3\n", "F:2:2: unknown geometry '45x15'"),
+    # angles outside [-90, 180]
+    (HEADER + "P1,45as15,1,2,3\nP1,45as190,1,2,3\n", "F:3:2: aspecular angle 190° outside"),
+    ("sample,angle,L*,a*,b*\nP1,-95,1,2,3\n", "F:2:2: aspecular angle -95° outside"),
+    (HEADER + "P1,95as15,1,2,3\n", "F:2:2: illumination angle 95° outside [0, 90]"),
+    # short rows
+    (HEADER + "P1,45as15,1,2,3\nP1,45as45,1\n", "F:3:4: short row: 3 field(s)"),
+    # a second column for one role
+    ("sample,geometry,L*,L,a*,b*\nP1,45as15,1,1,2,3\n", "F:1:4: second column for L*"),
+    # inconsistent angle information
+    ("sample,geometry,angle,L*,a*,b*\nP1,45as15,25,1,2,3\n", "F:2:3: aspecular angle 25"),
+    # other bad cells
+    (HEADER + ",45as15,1,2,3\n", "F:2:1: empty sample name"),
+    ("sample,rep,angle,L*,a*,b*\nP1,1.5,15,1,2,3\n", "F:2:2: replicate index 1.5"),
+    ("sample,geometry,L* (D65/10),a* (D50/2),b*\nP1,45as15,1,2,3\n",
+     "F:1:4: illuminant/observer D50/2 disagrees"),
+    ("sample,geometry,L* (Z99),a*,b*\nP1,45as15,1,2,3\n", "F:1:3: unknown illuminant/observer"),
+])
+def test_bad_input_names_file_line_and_field(tmp_path, text, expected):
+    assert fails(tmp_path, text).startswith(expected)
+
+
+def test_first_error_in_file_order_is_reported(tmp_path):
+    text = HEADER + "P1,45as15,1,2,3\nP2,45as15,1,x,3\nP1,bad,1,2,3\n"
+    assert fails(tmp_path, text).startswith("F:3:4:")
+
+
+def test_keep_going_skips_only_the_bad_sample(tmp_path):
+    text = (HEADER + "".join(f"P1,45as{a},1,2,3\n" for a in (15, 45, 75))
+            + "P2,45as15,1,2,3\nP2,45as45,oops,2,3\n"
+            + "".join(f"P3,45as{a},1,2,3\n" for a in (15, 45, 75)))
+    path = write(tmp_path, text)
+    skipped = []
+    ms = read(path, keep_going=True, on_skip=skipped.append)
+    assert [m.name for m in ms] == ["P1", "P3"]
+    assert len(skipped) == 1
+    assert skipped[0].startswith(f"skipped sample 'P2': {path}:6:3: non-numeric value 'oops'")
+
+
+def test_forced_format_mismatch(tmp_path):
+    path = write(tmp_path, HEADER + "P1,45as15,1,2,3\n")
+    with pytest.raises(InputError, match="--format wide: no columns like L15"):
+        read(path, "wide")
+    with pytest.raises(InputError, match="unknown format"):
+        read(path, "csv")
