@@ -252,8 +252,11 @@ def lab_to_srgb_encoded(lab, illuminant: str = "D65", observer: str = "10") -> n
 
 
 def gamut_inside(lab, illuminant: str = "D65", observer: str = "10", space: str = "sRGB",
-                 tolerance: float = 1e-6) -> np.ndarray:
-    """Whether each colour is displayable in ``space`` (linear RGB within [0, 1])."""
+                 tolerance: float = 1e-3) -> np.ndarray:
+    """Whether each colour is displayable in ``space`` (linear RGB within [0, 1]).
+
+    ``tolerance`` absorbs the rounding of published RGB matrices (the data white maps
+    to 1 +- 2e-4) -- a 0.1 % margin, far below one 8-bit display step at the top."""
     rgb = lab_to_linear_rgb(lab, illuminant, observer, space)
     return np.all((rgb >= -tolerance) & (rgb <= 1 + tolerance), axis=-1)
 
@@ -718,8 +721,8 @@ def check_sample(sample: Sample, standard: Sample | None = None,
             f"{neighbours[0].difference:.1f} RMS ΔE00 away (> {REACH_WARN_RMS_DE00:g})")
 
     verdict = "fail" if fails else "warn" if warns else "pass"
-    return SampleCheck(sample, indices, comparison, plaus, neighbours, verdict,
-                       fails + warns, notes)
+    reasons = [f"fail: {r}" for r in fails] + [f"warn: {r}" for r in warns]
+    return SampleCheck(sample, indices, comparison, plaus, neighbours, verdict, reasons, notes)
 
 
 def check_document(samples: Iterable[Sample], **kwargs) -> list[SampleCheck]:

@@ -238,3 +238,33 @@ def mdl_module(samples: Sequence[Sample], n: int = MDL_CURVE_POINTS,
             "",
         ]
     return "\n".join(lines)
+
+
+EXAMPLE_SAMPLE = "Blue Metallic"
+
+
+def example_files() -> dict[str, str]:
+    """File name -> content of the example exports in ``docs/examples`` (the bundled
+    Blue Metallic panel, fitted). Regenerate with ``python -m gonio_fit.export``;
+    the tests check the files match."""
+    from .checks import bundled_library
+
+    sample = next(s for s in bundled_library() if s.name == EXAMPLE_SAMPLE)
+    return {
+        "blue_metallic.gltf": gltf_text([sample]),
+        "blue_metallic.mdl": mdl_module([sample]),
+    }
+
+
+def examples_dir():
+    from pathlib import Path
+
+    return Path(__file__).resolve().parent.parent / "docs" / "examples"
+
+
+if __name__ == "__main__":
+    from .atomic import write_text
+
+    for file_name, text in example_files().items():
+        write_text(examples_dir() / file_name, text)
+        print(examples_dir() / file_name)
