@@ -86,7 +86,9 @@ class CurveSet:
 
 
 def _clamped(t, face, flop, tc):
-    s = np.maximum(0.0, 1.0 - t / tc)
+    """Clamped quadratic (paper eq. 3 form); theta_c <= 0 is the constant flop."""
+    travel = tc > 0
+    s = np.where(travel, np.maximum(0.0, 1.0 - t / np.where(travel, tc, 1.0)), 0.0)
     return flop + (face - flop) * s * s
 
 
