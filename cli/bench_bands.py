@@ -59,15 +59,19 @@ def _edges(bands):
     return bands.curve[..., [lv.index(0.05), lv.index(0.95)]]
 
 
-def run_bench(quick: bool, seed: int = 0) -> dict:
+def run_bench(quick: bool, seed: int = 0, *, per_family: int | None = None,
+              ref_steps: int | None = None, lengths: tuple[int, ...] | None = None,
+              reps: int | None = None) -> dict:
+    """The benchmark; the keyword sizes override the --quick / full defaults."""
     import numpy as np
 
     import gonio_fit
     from gonio_fit.uncertainty import bands_for_sample, laplace_batch
 
-    per_family = 2 if quick else 8
-    ref_steps = 600 if quick else 3000
-    lengths = (60, 120) if quick else (40, 80, 160, 320)
+    per_family = per_family or (4 if quick else 12)
+    ref_steps = ref_steps or (800 if quick else 4000)
+    lengths = lengths or ((60, 120) if quick else (40, 80, 160, 320))
+    reps = reps or (25 if quick else 100)
     band_angles = np.array(ANGLES)
     levels = (0.05, 0.5, 0.95)
     data = {f: simulate(f, per_family, seed + k) for k, f in enumerate(FAMILIES)}
@@ -128,7 +132,6 @@ def run_bench(quick: bool, seed: int = 0) -> dict:
 
     # Laplace, batched over many samples (time per sample), errors against the refs.
     allitems = [(fam, truth, s) for fam, items in data.items() for truth, s in items]
-    reps = 50 if quick else 250
     lab = np.stack([np.asarray(s.lab) for _, _, s in allitems] * reps)
     angles = np.asarray(allitems[0][2].angles_deg)
     laplace_batch(angles, lab, sigma=SIGMA, levels=levels, band_angles_deg=band_angles)

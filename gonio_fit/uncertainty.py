@@ -423,8 +423,8 @@ def laplace_batch(
         H9 = np.zeros((B, 9, 9))
         for c in range(3):
             H9[:, 3 * c : 3 * c + 3, 3 * c : 3 * c + 3] = H[:, c]
-        cov_b, singular_b = _inv_psd(np.einsum("ia,bij,jc->bac", M, H9, M))
-        cov9 = np.einsum("ia,bab,jb->bij", M, cov_b, M)
+        cov_b, singular_b = _inv_psd(np.einsum("ia,zij,jc->zac", M, H9, M))
+        cov9 = np.einsum("ia,zab,jb->zij", M, cov_b, M)
         singular = np.repeat(singular_b[:, None], 3, axis=1)
     else:
         cov_c, singular = _inv_psd(H)  # (B, 3, 3, 3), (B, 3)
