@@ -158,7 +158,7 @@ def gltf_text(samples: Sequence[Sample], **kwargs) -> str:
 def mdl_identifier(name: str) -> str:
     """An MDL identifier from a sample name (letters, digits, underscores; no leading
     digit or underscore, no double underscore, not a reserved word)."""
-    ident = re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").lower() or "material"
+    ident = re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").lower() or "paint"
     ident = re.sub(r"_+", "_", ident)
     if ident[0].isdigit():
         ident = "m_" + ident

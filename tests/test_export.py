@@ -1,0 +1,246 @@
+"""Renderer exports: colour table CSV, glTF 2.0 with the curve extension (validated
+against its JSON schema), NVIDIA MDL with df::measured_curve_factor (gonio_fit.export)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+from pathlib import Path
+
+import colour
+import numpy as np
+import pytest
+
+from gonio_fit import export
+from gonio_fit.checks import bundled_library
+
+ROOT = Path(__file__).resolve().parent.parent
+SCHEMA_PATH = ROOT / "docs" / "schema" / f"{export.GLTF_EXTENSION}.schema.json"
+EXAMPLES = ROOT / "docs" / "examples"
+
+
+def validate(instance, schema, root=None, path="$") -> list[str]:
+    """A small JSON Schema validator for the keywords our schema uses (type, required,
+    properties, additionalProperties: false, items, minItems, maxItems, minimum,
+    maximum, enum, minLength, $ref to #/$defs/...). Returns the errors."""
+    root = schema if root is None else root
+    if "$ref" in schema:
+        ref = schema["$ref"]
+        assert ref.startswith("#/$defs/"), ref
+        return validate(instance, root["$defs"][ref.split("/")[-1]], root, path)
+    errors = []
+    types = schema.get("type")
+    if types is not None:
+        types = [types] if isinstance(types, str) else types
+        checks = {
+            "object": lambda v: isinstance(v, dict),
+            "array": lambda v: isinstance(v, list),
+            "string": lambda v: isinstance(v, str),
+            "number": lambda v: isinstance(v, int | float) and not isinstance(v, bool),
+            "null": lambda v: v is None,
+        }
+        if not any(checks[t](instance) for t in types):
+            return [f"{path}: expected {types}, got {type(instance).__name__}"]
+    if "enum" in schema and instance not in schema["enum"]:
+        errors.append(f"{path}: {instance!r} not in {schema['enum']}")
+    if isinstance(instance, int | float) and not isinstance(instance, bool):
+        if "minimum" in schema and instance < schema["minimum"]:
+            errors.append(f"{path}: {instance} < {schema['minimum']}")
+        if "maximum" in schema and instance > schema["maximum"]:
+            errors.append(f"{path}: {instance} > {schema['maximum']}")
+    if isinstance(instance, str) and len(instance) < schema.get("minLength", 0):
+        errors.append(f"{path}: shorter than {schema['minLength']}")
+    if isinstance(instance, list):
+        if len(instance) < schema.get("minItems", 0):
+            errors.append(f"{path}: fewer than {schema['minItems']} items")
+        if "maxItems" in schema and len(instance) > schema["maxItems"]:
+            errors.append(f"{path}: more than {schema['maxItems']} items")
+        if "items" in schema:
+            for i, item in enumerate(instance):
+                errors += validate(item, schema["items"], root, f"{path}[{i}]")
+    if isinstance(instance, dict):
+        for key in schema.get("required", []):
+            if key not in instance:
+                errors.append(f"{path}: missing {key!r}")
+        props = schema.get("properties", {})
+        for key, value in instance.items():
+            if key in props:
+                errors += validate(value, props[key], root, f"{path}.{key}")
+            elif schema.get("additionalProperties") is False:
+                errors.append(f"{path}: unexpected {key!r}")
+    return errors
+
+
+def gltf_core_errors(doc) -> list[str]:
+    """The glTF 2.0 core rules a materials-only document must meet (Khronos glTF 2.0
+    specification: asset.version required; extensions used listed in extensionsUsed;
+    baseColorFactor 4 numbers in [0, 1]; metallic/roughness factors in [0, 1])."""
+    errors = []
+    if doc.get("asset", {}).get("version") != "2.0":
+        errors.append("asset.version must be '2.0'")
+    used = set(doc.get("extensionsUsed", []))
+    for i, m in enumerate(doc.get("materials", [])):
+        for name in m.get("extensions", {}):
+            if name not in used:
+                errors.append(f"materials[{i}]: extension {name} not in extensionsUsed")
+        pbr = m.get("pbrMetallicRoughness", {})
+        base = pbr.get("baseColorFactor", [1, 1, 1, 1])
+        if len(base) != 4 or not all(0 <= v <= 1 for v in base):
+            errors.append(f"materials[{i}]: baseColorFactor out of range")
+        for key in ("metallicFactor", "roughnessFactor"):
+            if not 0 <= pbr.get(key, 1) <= 1:
+                errors.append(f"materials[{i}]: {key} out of range")
+    return errors
+
+
+@pytest.fixture(scope="module")
+def blue():
+    return bundled_library()[0]
+
+
+def test_table_csv_values(blue):
+    text = export.table_csv([blue, bundled_library()[1]])
+    rows = list(csv.reader(io.StringIO(text)))
+    assert rows[0] == ["sample", "aspecular_deg", "L*", "a*", "b*", "r_linear_srgb",
+                       "g_linear_srgb", "b_linear_srgb"]
+    assert len(rows) == 1 + 2 * 181
+    body = [r for r in rows[1:] if r[0] == blue.name]
+    angles = np.array([float(r[1]) for r in body])
+    np.testing.assert_array_equal(angles, np.arange(181.0))
+    lab = np.array([[float(v) for v in r[2:5]] for r in body])
+    np.testing.assert_allclose(lab, blue.evaluate(angles), atol=1e-6)
+    # Linear sRGB by colour-science's own chain: Lab(D65/10) -> XYZ -> sRGB (Bradford).
+    white = colour.CCS_ILLUMINANTS["CIE 1964 10 Degree Standard Observer"]["D65"]
+    ref = colour.XYZ_to_RGB(colour.Lab_to_XYZ(blue.evaluate(angles), white), "sRGB",
+                            illuminant=white, chromatic_adaptation_transform="Bradford")
+    rgb = np.array([[float(v) for v in r[5:8]] for r in body])
+    np.testing.assert_allclose(rgb, ref, atol=1e-6)
+    assert rgb.max() > 1  # the face is brighter than white: unclipped on purpose
+
+
+def test_table_csv_quotes_names(blue):
+    import dataclasses
+
+    text = export.table_csv([dataclasses.replace(blue, name='Blue, "new"')], angles_deg=[45])
+    assert list(csv.reader(io.StringIO(text)))[1][0] == 'Blue, "new"'
+
+
+def test_gltf_example_validates_against_schema():
+    schema = json.loads(SCHEMA_PATH.read_text())
+    doc = json.loads((EXAMPLES / "blue_metallic.gltf").read_text())
+    assert gltf_core_errors(doc) == []
+    ext = doc["materials"][0]["extensions"][export.GLTF_EXTENSION]
+    assert validate(ext, schema) == []
+    try:
+        import jsonschema
+    except ImportError:
+        jsonschema = None
+    if jsonschema is not None:  # the full validator, where installed, agrees
+        jsonschema.Draft202012Validator.check_schema(schema)
+        jsonschema.validate(ext, schema, cls=jsonschema.Draft202012Validator)
+    angles = ext["aspecularAnglesDeg"]
+    assert angles == sorted(angles) and len(angles) == len(ext["color"]) == len(ext["lab"])
+
+
+def test_schema_validator_rejects_broken_extensions():
+    schema = json.loads(SCHEMA_PATH.read_text())
+    ext = json.loads((EXAMPLES / "blue_metallic.gltf").read_text())["materials"][0][
+        "extensions"][export.GLTF_EXTENSION]
+    broken = [
+        {k: v for k, v in ext.items() if k != "lab"},
+        {**ext, "color": [[1.5, 0, 0]] + ext["color"][1:]},
+        {**ext, "labWhite": {"illuminant": "D65", "observer": "5"}},
+        {**ext, "interpolation": "CUBIC"},
+        {**ext, "extra": 1},
+        {**ext, "controlPoints": {**ext["controlPoints"], "L": {"face": 1, "flop": 2}}},
+    ]
+    for b in broken:
+        assert validate(b, schema), b.keys()
+
+
+def test_gltf_document_contents(blue):
+    doc = export.gltf_document([blue])
+    m = doc["materials"][0]
+    ext = m["extensions"][export.GLTF_EXTENSION]
+    i45 = ext["aspecularAnglesDeg"].index(45.0)
+    assert m["pbrMetallicRoughness"]["baseColorFactor"][:3] == pytest.approx(ext["color"][i45],
+                                                                           abs=1e-6)
+    np.testing.assert_allclose(ext["lab"], blue.evaluate(np.array(ext["aspecularAnglesDeg"])),
+                               atol=1e-6)
+    # The control points reproduce the table exactly (the documented formula).
+    t = np.array(ext["aspecularAnglesDeg"])
+    for j, c in enumerate("Lab"):
+        cp = ext["controlPoints"][c]
+        y = cp["flop"] + (cp["face"] - cp["flop"]) * (1 - np.minimum(t, cp["thetaCDeg"])
+                                                       / cp["thetaCDeg"]) ** 2
+        np.testing.assert_allclose(y, np.array(ext["lab"])[:, j], atol=1e-5)
+
+
+def _mdl_colours(text: str) -> list[list[float]]:
+    body = text.split("curve_values: color[](", 1)[1].split("\n                ),", 1)[0]
+    return [[float(v) for v in m.groups()]
+            for m in re.finditer(r"color\(([-\d.]+), ([-\d.]+), ([-\d.]+)\)", body)]
+
+
+def test_mdl_module_structure_and_values(blue):
+    text = export.mdl_module([blue])
+    code = re.sub(r"//[^\n]*", "", text)
+    assert code.startswith("mdl 1.6;")
+    for open_, close in ("()", "[]"):
+        assert code.count(open_) == code.count(close)
+    assert "import ::df::*;" in code and "export material blue_metallic()" in code
+    assert "df::measured_curve_factor(" in code
+    values = np.array(_mdl_colours(text))
+    assert values.shape == (export.MDL_CURVE_POINTS, 3)
+    assert values.min() >= 0 and values.max() <= 1
+    theta_d, aspecular = export.mdl_aspecular_angles(45.0)
+    expected = np.clip(export.linear_srgb(blue, blue.evaluate(aspecular)), 0, 1)
+    np.testing.assert_allclose(values, expected, atol=1e-6)
+
+
+def test_mdl_angle_mapping():
+    # Light at 45°: theta_d 0 (view along the light) is aspecular 90°, theta_d 45° the
+    # specular direction (0°), theta_d 90° folds back to 90° on the far side.
+    theta_d, aspecular = export.mdl_aspecular_angles(45.0, n=5)
+    np.testing.assert_allclose(theta_d, [0, 22.5, 45, 67.5, 90])
+    np.testing.assert_allclose(aspecular, [90, 45, 0, 45, 90])
+    _, aspecular = export.mdl_aspecular_angles(None, n=3)
+    np.testing.assert_allclose(aspecular, [90, 0, 90])
+
+
+def test_mdl_identifiers():
+    assert export.mdl_identifier("Blue Metallic") == "blue_metallic"
+    assert export.mdl_identifier("3-coat pearl") == "m_3_coat_pearl"
+    assert export.mdl_identifier("material") == "material_material"
+    assert export.mdl_identifier("***") == "paint"
+    lib = bundled_library()
+    import dataclasses
+
+    twins = [lib[0], dataclasses.replace(lib[0], name="Blue  Metallic")]
+    text = export.mdl_module(twins)
+    assert "export material blue_metallic()" in text
+    assert "export material blue_metallic_2()" in text
+
+
+def _numbers_close(a, b) -> bool:
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_numbers_close(a[k], b[k]) for k in a)
+    if isinstance(a, list):
+        return len(a) == len(b) and all(_numbers_close(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, float) or isinstance(b, float):
+        return abs(a - b) <= 1e-6 * max(1.0, abs(a))
+    return a == b
+
+
+def test_examples_are_what_the_exporter_makes():
+    made = export.example_files()
+    assert set(made) == {"blue_metallic.gltf", "blue_metallic.mdl"}
+    stored = json.loads((EXAMPLES / "blue_metallic.gltf").read_text())
+    assert _numbers_close(json.loads(made["blue_metallic.gltf"]), stored)
+    stored_mdl = (EXAMPLES / "blue_metallic.mdl").read_text()
+    np.testing.assert_allclose(_mdl_colours(made["blue_metallic.mdl"]),
+                               _mdl_colours(stored_mdl), atol=2e-6)
+    strip = re.compile(r"[-\d.]+")
+    assert strip.sub("#", made["blue_metallic.mdl"]) == strip.sub("#", stored_mdl)
