@@ -447,7 +447,10 @@ def print_table(result: dict) -> None:
 
 
 def write_plot(result: dict, path: Path) -> None:
-    """Time against error, log axes; zero error is drawn at a floor and labelled."""
+    """Time against error on log axes (two panels: excess RMS, % worse than best).
+
+    Values <= the floor (zero error; polyfit's negative excess) are drawn on the
+    floor with a hollow marker; the legend gives the numbers."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -455,25 +458,32 @@ def write_plot(result: dict, path: Path) -> None:
 
     from gonio_fit.atomic import atomic_path
 
-    floor = 1e-6
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
-    for m in result["methods"]:
-        us = m["us_per_curve"]
-        n = max(us, key=int)
-        x = us[n]
-        err = m["mean_excess_rms"]
-        y = err if err is not None and err > floor else floor
-        ax.scatter([x], [y], s=50, marker="o" if m["model"] == "clamped" else "s")
-        label = f"{m['label']} (N={int(n):,})"
-        if err is None or err <= floor:
-            label += f"\nexcess {_fmt(err)}"
-        ax.annotate(label, (x, y), textcoords="offset points", xytext=(6, 4), fontsize=7)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("µs per curve (largest N timed)")
-    ax.set_ylabel(f"mean excess RMS over the best fit (≤ {floor:g} drawn at {floor:g})")
-    ax.set_title("gonio bench fit: speed against error")
-    ax.grid(True, which="both", alpha=0.3)
+    floors = {"mean_excess_rms": 1e-12, "miss_pct": 1e-2}
+    titles = {"mean_excess_rms": "mean excess RMS over the best fit",
+              "miss_pct": "% of curves worse than the best fit"}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5), dpi=110)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, metric in zip(axes, floors, strict=True):
+        floor = floors[metric]
+        for i, m in enumerate(result["methods"]):
+            us = m["us_per_curve"]
+            n = max(us, key=int)
+            v = m[metric]
+            on_floor = v is None or v <= floor
+            marker = "o" if m["model"] == "clamped" else "s"
+            ax.scatter(
+                [us[n]], [floor if on_floor else v], s=60, marker=marker,
+                facecolors="none" if on_floor else colours[i % len(colours)],
+                edgecolors=colours[i % len(colours)],
+                label=f"{SHORT[m['key']]} (N={int(n):,}): {_fmt(v)}",
+            )
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("µs per curve (largest N timed)")
+        ax.set_ylabel(f"{titles[metric]} (≤ {floor:g} drawn at {floor:g}, hollow)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle("gonio bench fit: speed against error (* polyfit is the unclamped model)")
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
