@@ -27,8 +27,9 @@ display encoding (:func:`srgb_encode` after a tone map). The reverse path
 
 Reference whites are the ASTM E308-01 table 5 tristimulus values of the CIE
 illuminants for the 1931 2° and 1964 10° observers (Y = 100 there, 1 here).
-colour-science is the reference these functions are tested against; inside
-``jax.jit`` these (jnp-only) functions are used.
+colour-science is the reference these functions are tested against. Every
+function is jittable: with JAX arrays (or inside ``jax.jit``) it runs in
+jax.numpy; with numpy input it runs in numpy (no per-shape compilation).
 """
 
 from __future__ import annotations
@@ -108,6 +109,17 @@ _EPS = (6.0 / 29.0) ** 3
 _KAPPA = (29.0 / 6.0) ** 2 / 3.0  # slope of the linear segment, 841/108
 
 
+def _xp(*arrays):
+    """jax.numpy when any input is a JAX array (or tracer, inside jit), else numpy.
+
+    The same code then runs jitted on the GPU/CPU through JAX and, for plain numpy
+    input (the renderer's LUT and strip), without JAX's per-shape compilation.
+    """
+    import jax
+
+    return jnp if any(isinstance(a, jax.Array) for a in arrays) else np
+
+
 def _observer_key(observer: str) -> str:
     o = str(observer).strip().rstrip("°").lower().replace("deg", "")
     return {"2": "2", "1931": "2", "10": "10", "1964": "10"}.get(o, o)
@@ -174,24 +186,26 @@ def display_matrix(
 
 def lab_to_xyz(lab: ArrayLike, white: ArrayLike) -> Array:
     """CIELAB -> XYZ relative to ``white`` (CIE 15:2004 section 8.2.1, inverse)."""
-    lab = jnp.asarray(lab)
+    xp = _xp(lab, white)
+    lab = xp.asarray(lab, dtype=float)
     L, a, b = lab[..., 0], lab[..., 1], lab[..., 2]
     fy = (L + 16.0) / 116.0
-    f = jnp.stack([fy + a / 500.0, fy, fy - b / 200.0], axis=-1)
+    f = xp.stack([fy + a / 500.0, fy, fy - b / 200.0], axis=-1)
     delta = 6.0 / 29.0
-    t = jnp.where(f > delta, f**3, (f - 4.0 / 29.0) / _KAPPA)
-    return t * jnp.asarray(white)
+    t = xp.where(f > delta, f**3, (f - 4.0 / 29.0) / _KAPPA)
+    return t * xp.asarray(white)
 
 
 def xyz_to_lab(xyz: ArrayLike, white: ArrayLike) -> Array:
     """XYZ -> CIELAB relative to ``white`` (CIE 15:2004 eq. 8.10-8.11)."""
-    t = jnp.asarray(xyz) / jnp.asarray(white)
-    safe = jnp.maximum(t, _EPS)
-    f = jnp.where(t > _EPS, jnp.cbrt(safe), _KAPPA * t + 4.0 / 29.0)
+    xp = _xp(xyz, white)
+    t = xp.asarray(xyz, dtype=float) / xp.asarray(white)
+    safe = xp.maximum(t, _EPS)
+    f = xp.where(t > _EPS, xp.cbrt(safe), _KAPPA * t + 4.0 / 29.0)
     L = 116.0 * f[..., 1] - 16.0
     a = 500.0 * (f[..., 0] - f[..., 1])
     b = 200.0 * (f[..., 1] - f[..., 2])
-    return jnp.stack([L, a, b], axis=-1)
+    return xp.stack([L, a, b], axis=-1)
 
 
 def lab_to_display_linear(
@@ -201,9 +215,9 @@ def lab_to_display_linear(
     display: str = "srgb",
 ) -> Array:
     """CIELAB (data white) -> linear display RGB, unclipped (white L*=100 -> (1, 1, 1))."""
-    m = jnp.asarray(display_matrix(illuminant, observer, display))
+    m = display_matrix(illuminant, observer, display)
     xyz = lab_to_xyz(lab, white_xyz(illuminant, observer))
-    return xyz @ m.T
+    return xyz @ _xp(xyz).asarray(m.T)
 
 
 def linear_to_lab(
@@ -213,22 +227,25 @@ def linear_to_lab(
     display: str = "srgb",
 ) -> Array:
     """Inverse of :func:`lab_to_display_linear` (for error measurements)."""
-    m_inv = jnp.asarray(np.linalg.inv(display_matrix(illuminant, observer, display)))
-    return xyz_to_lab(jnp.asarray(rgb) @ m_inv.T, white_xyz(illuminant, observer))
+    xp = _xp(rgb)
+    m_inv = xp.asarray(np.linalg.inv(display_matrix(illuminant, observer, display)))
+    return xyz_to_lab(xp.asarray(rgb, dtype=float) @ m_inv.T, white_xyz(illuminant, observer))
 
 
 def srgb_encode(linear: ArrayLike) -> Array:
     """IEC 61966-2-1 sRGB transfer (also Display P3's); input clipped to [0, 1] first."""
-    x = jnp.clip(jnp.asarray(linear), 0.0, 1.0)
-    curve = 1.055 * jnp.power(jnp.maximum(x, 0.0031308), 1 / 2.4) - 0.055
-    return jnp.where(x <= 0.0031308, 12.92 * x, curve)
+    xp = _xp(linear)
+    x = xp.clip(xp.asarray(linear, dtype=float), 0.0, 1.0)
+    curve = 1.055 * xp.power(xp.maximum(x, 0.0031308), 1 / 2.4) - 0.055
+    return xp.where(x <= 0.0031308, 12.92 * x, curve)
 
 
 def srgb_decode(encoded: ArrayLike) -> Array:
     """Inverse of :func:`srgb_encode` on [0, 1]."""
-    v = jnp.asarray(encoded)
-    curve = jnp.power((jnp.maximum(v, 0.04045) + 0.055) / 1.055, 2.4)
-    return jnp.where(v <= 0.04045, v / 12.92, curve)
+    xp = _xp(encoded)
+    v = xp.asarray(encoded, dtype=float)
+    curve = xp.power((xp.maximum(v, 0.04045) + 0.055) / 1.055, 2.4)
+    return xp.where(v <= 0.04045, v / 12.92, curve)
 
 
 #: Tone-map knee: linear values up to this are displayed unchanged.
@@ -244,7 +261,8 @@ def tone_map(linear: ArrayLike, exposure: float = 1.0) -> Array:
     approaches 1 (highlights and L* > 100 faces roll off instead of clipping).
     Negative (out-of-gamut) components are clipped to 0.
     """
-    x = jnp.maximum(jnp.asarray(linear) * exposure, 0.0)
+    xp = _xp(linear)
+    x = xp.maximum(xp.asarray(linear, dtype=float) * exposure, 0.0)
     k = TONE_KNEE
-    shoulder = k + (1.0 - k) * (1.0 - jnp.exp(-(x - k) / (1.0 - k)))
-    return jnp.where(x <= k, x, shoulder)
+    shoulder = k + (1.0 - k) * (1.0 - xp.exp(-(x - k) / (1.0 - k)))
+    return xp.where(x <= k, x, shoulder)

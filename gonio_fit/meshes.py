@@ -5,7 +5,8 @@ uint32 triangle indices (counter-clockwise seen from outside), centred at the
 origin, y up, about unit size (sphere and car inside the unit sphere, the curved
 panel within radius 1.1, the flat 2 x 2 panel larger so it fills an orthographic
 test view) so one camera distance suits every shape. Normals are smooth:
-analytic for the sphere and panels, area-weighted vertex normals of a smooth parametric surface for the car body.
+analytic for the sphere and panels, area-weighted vertex normals of a smooth
+parametric surface for the car body.
 """
 
 from __future__ import annotations

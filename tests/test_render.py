@@ -59,6 +59,15 @@ def encode8(linear):
     return np.round(np.asarray(colour.srgb_encode(colour.tone_map(linear))) * 255.0)
 
 
+def test_numpy_curve_equals_model_evaluate():
+    from gonio_fit.viewer.scene import curve_lab
+
+    theta = np.linspace(0.0, 180.0, 361)
+    for cp in (DESIGN, BRIGHT_FACE, np.array([[50.0, 40.0, 0.0], [1.0, 2.0, -5.0], [3, 3, 1e-12]])):
+        want = np.stack([np.asarray(model.evaluate(theta, *cp[c])) for c in range(3)], -1)
+        assert np.allclose(curve_lab(theta, cp), want, rtol=1e-12, atol=1e-12)
+
+
 def test_every_shader_compiles(gl_context):
     from gonio_fit.viewer import gl
     from gonio_fit.viewer.scene import EVALUATIONS

@@ -12,9 +12,11 @@ normalised Phong first surface from the key light and the prefiltered environmen
   needs (two), cached on disk and kept as textures per (environment, level);
 - meshes and their vertex arrays are made once per shape and program variant.
 
-LUT resolution: :data:`LUT_SIZE` = 256 texels over 0..180°; measured against exact
-per-pixel evaluation over the bundled sample panels, the largest error is below
-ΔE00 0.01 (``gonio bench render`` prints the table; 64 texels already give < 0.1).
+LUT resolution: :data:`LUT_SIZE` = 256 texels over 0..180°, linear filtering.
+Measured (``gonio bench render``) against exact per-pixel evaluation over the seven
+bundled sample panels: max ΔE00 0.009 at 256 texels (0.036 at 128, 0.15 at 64,
+0.60 at 32), in rendered frames and for the curve alone; the paper's per-vertex
+evaluation is off by up to ΔE00 15-35 at silhouettes and highlights (p99 1.4-1.6).
 
 Output: :meth:`Scene.render_hdr` returns the linear HDR target (float32, linear
 display RGB, unclipped); :meth:`Scene.render` applies the display encoding
@@ -44,6 +46,7 @@ __all__ = [
     "Scene",
     "SceneSettings",
     "camera",
+    "curve_lab",
     "lut_rgb",
     "strip_image",
 ]
@@ -89,6 +92,18 @@ class SceneSettings:
     lut_size: int = LUT_SIZE
 
 
+def curve_lab(theta_deg: np.ndarray, control_points: np.ndarray) -> np.ndarray:
+    """(..., 3) L*, a*, b* of the clamped quadratics at theta: the numpy twin of
+    :func:`gonio_fit.model.evaluate` (same formula and conventions; tested equal)."""
+    theta = np.abs(np.asarray(theta_deg, dtype=np.float64))[..., None]
+    cp = np.asarray(control_points, dtype=np.float64).reshape(3, 3)
+    face, flop, tc = cp[:, 0], cp[:, 1], cp[:, 2]
+    constant = tc <= 0
+    tc_safe = np.clip(np.where(constant, 1.0, tc), model.THETA_C_FLOOR_DEG, model.THETA_C_CAP_DEG)
+    s = np.maximum(0.0, 1.0 - theta / tc_safe)
+    return np.where(constant, flop, flop + (face - flop) * s * s)
+
+
 def lut_rgb(
     control_points: np.ndarray,
     size: int = LUT_SIZE,
@@ -97,9 +112,8 @@ def lut_rgb(
     display: str = "srgb",
 ) -> np.ndarray:
     """(size, 3) float32 linear display RGB of the curve at theta = i/(size-1) * 180°."""
-    cp = np.asarray(control_points, dtype=np.float64)
     theta = np.linspace(0.0, LUT_MAX_DEG, int(size))
-    lab = np.stack([np.asarray(model.evaluate(theta, *cp[c])) for c in range(3)], axis=-1)
+    lab = curve_lab(theta, control_points)
     rgb = np.asarray(colour.lab_to_display_linear(lab, illuminant, observer, display))
     return rgb.astype(np.float32)
 
@@ -470,9 +484,8 @@ def strip_image(
         raise ValueError(f"strip size must be positive, not {width}x{height}")
     if not (strip_max_deg > 0 and math.isfinite(strip_max_deg)):
         raise ValueError(f"strip maximum angle must be > 0, not {strip_max_deg}")
-    cp = np.asarray(control_points, dtype=np.float64).reshape(3, 3)
     theta = strip_max_deg * (np.arange(width) + 0.5) / width
-    lab = np.stack([np.asarray(model.evaluate(theta, *cp[c])) for c in range(3)], axis=-1)
+    lab = curve_lab(theta, control_points)
     rgb = np.asarray(colour.lab_to_display_linear(lab, illuminant, observer, display))
     row = np.round(np.asarray(colour.srgb_encode(rgb)) * 255.0).astype(np.uint8)
     img = np.repeat(row[None, :, :], height, axis=0)

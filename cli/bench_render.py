@@ -1,0 +1,180 @@
+"""``gonio bench render``: frame time of the render path, and its colour error.
+
+Two tables, measured side by side in one run on whatever OpenGL the standalone
+context gets (here Mesa llvmpipe, reported in the output):
+
+1. Frame time (ms) for sphere and car at 512x512 and 1280x720: the full frame
+   (draw, display encoding, 8-bit read-back) and the GPU work alone (draw and
+   finish, no read-back).
+2. Error against exact per-pixel evaluation, as CIEDE2000 between the rendered
+   subsurface colour (gloss 0, no ambient) of each variant and the same frame with
+   the curve evaluated exactly in the fragment shader: LUT sizes 16..256 and the
+   paper's per-vertex evaluation. Also the CPU error of the LUT curve itself over
+   0..180° for the bundled sample panels (no rasterisation involved).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Annotated
+
+import typer
+
+from ._common import envelope, print_json
+
+SCHEMA = "gonio-fit.bench-render"
+VERSION = 1
+LUT_SIZES = (16, 32, 64, 128, 256)
+
+
+def _panel_designs():
+    import numpy as np
+
+    import gonio_fit
+    from gonio_fit import samples
+
+    angles = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
+    out = []
+    for panel in samples.PANELS:
+        r = gonio_fit.fit_one(angles, panel.lab(angles).T)
+        out.append((panel.name, np.stack([np.asarray(r.face), np.asarray(r.flop),
+                                          np.asarray(r.theta_c_deg)], axis=1)))
+    return out
+
+
+def _lut_curve_error(designs, sizes):
+    """Max ΔE00 over 0..180° between the linearly interpolated LUT and the exact curve."""
+    import colour as cs
+    import numpy as np
+    from gonio_fit.viewer.scene import LUT_MAX_DEG, curve_lab, lut_rgb
+
+    from gonio_fit import colour
+
+    theta = np.linspace(0.0, LUT_MAX_DEG, 7201)
+    rows = {}
+    for size in sizes:
+        worst = 0.0
+        for _, cp in designs:
+            lab = curve_lab(theta, cp)
+            table = lut_rgb(cp, size)
+            grid = np.linspace(0.0, LUT_MAX_DEG, size)
+            rgb = np.stack([np.interp(theta, grid, table[:, c]) for c in range(3)], -1)
+            de = cs.delta_E(np.asarray(colour.linear_to_lab(rgb)), lab, method="CIE 2000")
+            worst = max(worst, float(np.max(de)))
+        rows[size] = worst
+    return rows
+
+
+def _image_error(scene, designs, shape, variants):
+    """Max and 99th-percentile ΔE00 of each variant's frame against the exact frame."""
+    import colour as cs
+    import numpy as np
+    from gonio_fit.viewer.scene import SceneSettings
+
+    from gonio_fit import colour
+    from gonio_fit.environment import Environment
+
+    scene.set_environment("black", Environment.constant(0.0, 32))
+    base = dict(shape=shape, env="black", ambient=0.0, light_radius_deg=0.0, yaw_deg=25.0,
+                pitch_deg=15.0)
+    result = {name: [0.0, 0.0] for name, _ in variants}
+    for _, cp in designs:
+        scene.set_design(cp, 0.0)
+        scene.set_settings(SceneSettings(evaluation="exact", **base))
+        exact = scene.render_hdr()
+        mask = exact.max(axis=-1) > 1e-4  # lit object pixels
+        lab_exact = np.asarray(colour.linear_to_lab(exact[mask]))
+        for name, kw in variants:
+            scene.set_settings(SceneSettings(**base, **kw))
+            img = scene.render_hdr()
+            de = cs.delta_E(np.asarray(colour.linear_to_lab(img[mask])), lab_exact,
+                            method="CIE 2000")
+            result[name][0] = max(result[name][0], float(np.max(de)))
+            result[name][1] = max(result[name][1], float(np.percentile(de, 99)))
+    return result
+
+
+def _frame_times(scene, shape, frames):
+    import numpy as np
+    from gonio_fit.viewer.scene import SceneSettings
+
+    scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0))
+    for _ in range(2):
+        scene.render()
+    t = time.perf_counter()
+    for _ in range(frames):
+        scene.render()
+    full = (time.perf_counter() - t) / frames
+    t = time.perf_counter()
+    for _ in range(frames):
+        scene._draw()
+        scene.finish()
+    draw = (time.perf_counter() - t) / frames
+    return float(np.round(full * 1e3, 3)), float(np.round(draw * 1e3, 3))
+
+
+def register(bench_app: typer.Typer) -> None:
+    @bench_app.command("render")
+    def bench_render(
+        frames: Annotated[int, typer.Option("--frames", help="Frames timed per case.")] = 20,
+        sizes: Annotated[str, typer.Option(
+            "--sizes", help="Comma-separated WxH frame sizes.")] = "512x512,1280x720",
+        error_size: Annotated[int, typer.Option(
+            "--error-size", help="Square frame size for the error table.")] = 256,
+        gloss_gu: Annotated[float, typer.Option(
+            "--gloss", help="60° gloss of the timed design, GU.")] = 88.0,
+        panels: Annotated[int, typer.Option(
+            "--panels", help="How many bundled sample panels the error table uses.")] = 7,
+        json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
+    ) -> None:
+        """Frame time (sphere, car) and error against exact per-pixel evaluation."""
+        from gonio_fit.viewer.scene import Scene
+
+        from .render import parse_size
+
+        designs = _panel_designs()[: max(1, panels)]
+        frame_sizes = [parse_size(s) for s in sizes.split(",")]
+        scene = Scene(*frame_sizes[0])
+        renderer = scene.ctx.info.get("GL_RENDERER", "unknown")
+        try:
+            scene.set_design(designs[0][1], gloss_gu)
+            timing = []
+            for w, h in frame_sizes:
+                scene.resize(w, h)
+                for shape in ("sphere", "car"):
+                    full, draw = _frame_times(scene, shape, frames)
+                    timing.append({"shape": shape, "width": w, "height": h,
+                                   "frame_ms": full, "draw_ms": draw})
+            scene.resize(error_size, error_size)
+            variants = [(f"lut {n}", {"lut_size": n}) for n in LUT_SIZES]
+            variants.append(("per-vertex (paper)", {"evaluation": "per_vertex"}))
+            errors = []
+            for shape in ("sphere", "car"):
+                res = _image_error(scene, designs, shape, variants)
+                for name, (mx, p99) in res.items():
+                    errors.append({"shape": shape, "variant": name, "max_de00": mx,
+                                   "p99_de00": p99})
+        finally:
+            scene.release()
+        curve = _lut_curve_error(designs, LUT_SIZES)
+        doc = envelope(SCHEMA, VERSION, renderer=renderer, frames=frames, timing=timing,
+                       image_error=errors,
+                       lut_curve_error=[{"lut_size": k, "max_de00": v} for k, v in curve.items()])
+        if json_out:
+            print_json(doc)
+            return
+        typer.echo(f"renderer: {renderer}")
+        typer.echo(f"{'shape':8}{'size':>11}{'frame ms':>10}{'draw ms':>9}{'fps':>8}")
+        for t in timing:
+            typer.echo(f"{t['shape']:8}{t['width']:>6}x{t['height']:<4}{t['frame_ms']:>10.2f}"
+                       f"{t['draw_ms']:>9.2f}{1e3 / t['frame_ms']:>8.1f}")
+        typer.echo("")
+        typer.echo(f"error against exact per-pixel evaluation ({error_size}^2 frame, "
+                   f"{len(designs)} sample panels, gloss 0)")
+        typer.echo(f"{'shape':8}{'variant':20}{'max dE00':>10}{'p99 dE00':>10}")
+        for e in errors:
+            typer.echo(f"{e['shape']:8}{e['variant']:20}{e['max_de00']:>10.4f}"
+                       f"{e['p99_de00']:>10.4f}")
+        typer.echo("")
+        typer.echo("LUT curve alone (CPU, 0..180°): " + ", ".join(
+            f"{k}: {v:.4f}" for k, v in curve.items()) + " (max dE00)")

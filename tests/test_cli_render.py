@@ -1,0 +1,100 @@
+"""`gonio render`, `gonio gloss` and a smoke run of `gonio bench render`."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from gonio_fit.cli.main import app
+from typer.testing import CliRunner
+
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+def test_render_png_and_exr_match_the_scene(tmp_path, design_document, gl_context, gonio_cache):
+    from gonio_fit.viewer.scene import Scene, SceneSettings
+
+    from gonio_fit import document
+    from gonio_fit.environment import Environment, booth, load_image, save_image
+
+    png, exr, env = tmp_path / "out.png", tmp_path / "out.exr", tmp_path / "env.exr"
+    save_image(env, booth(128, use_cache=False))  # a small HDR map loaded from a file
+    common = ["--sample", "Silver Metallic", "--shape", "panel", "--env", env,
+              "--light-dir", "0.2,0.7,0.6", "--size", "40x32", "--gloss", "30"]
+    assert invoke("render", design_document, *common, "-o", png).exit_code == 0
+    assert invoke("render", design_document, *common, "-o", exr).exit_code == 0
+    sample = document.load(design_document)[1]
+    scene = Scene(40, 32, ctx=gl_context)
+    try:
+        scene.set_environment(str(env), Environment.from_spec(env))
+        scene.set_design(sample.control_points(), 30.0, sample.illuminant, sample.observer)
+        scene.set_settings(SceneSettings(shape="panel", env=str(env), light_dir=(0.2, 0.7, 0.6)))
+        hdr, img = scene.render_hdr(), scene.render()
+    finally:
+        scene.release()
+    assert np.allclose(load_image(exr), hdr, rtol=1e-6, atol=1e-7)
+    assert np.array_equal(np.round(load_image(png) * 255).astype(np.uint8), img)
+
+
+def test_render_strip(tmp_path, design_document):
+    from gonio_fit.viewer.scene import strip_image
+
+    from gonio_fit import document
+    from gonio_fit.environment import load_image
+
+    out = tmp_path / "strip.png"
+    r = invoke("render", design_document, "--strip", "--strip-max", "90", "--size", "64x20",
+               "-o", out)
+    assert r.exit_code == 0
+    sample = document.load(design_document)[0]
+    want = strip_image(sample.control_points(), 88.0, 64, 20, 90.0)  # the sample's gloss_gu
+    assert np.array_equal(np.round(load_image(out) * 255).astype(np.uint8), want)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--sample", "Nope"], "no sample named"),
+    (["--size", "12"], "--size"),
+    (["--light-dir", "0,0,0"], "--light-dir"),
+    (["--env", "missing.exr"], "no such file"),
+    (["--shape", "teapot"], "--shape"),
+])
+def test_render_bad_input_is_one_line_exit_2(tmp_path, design_document, args, needle):
+    r = runner.invoke(app, ["render", str(design_document), *args, "-o",
+                            str(tmp_path / "x.png")])
+    assert r.exit_code == 2
+    assert needle in r.output and not (tmp_path / "x.png").exists()
+
+
+def test_gloss_json_keys_and_round_trip():
+    r = invoke("gloss", "60", "--json")
+    doc = json.loads(r.stdout)
+    assert doc["schema"] == "gonio-fit.gloss" and doc["version"] == 1
+    assert {"gloss_60", "exponent", "weight", "gloss_20", "gloss_85"} <= set(doc)
+    assert abs(doc["gloss_60"] - 60.0) < 0.5
+    m = json.loads(invoke("gloss", "--measure", "--exponent", doc["exponent"], "--weight",
+                          doc["weight"], "--json").stdout)
+    assert abs(m["gloss_60"] - 60.0) < 0.5 and m["exponent"] == doc["exponent"]
+
+
+def test_gloss_clamps_above_smooth_coat_and_rejects_bad_weight():
+    r = invoke("gloss", "97", "--json")
+    doc = json.loads(r.stdout)
+    assert doc["clamped"] is True and doc["gloss_60"] < 89.5
+    bad = runner.invoke(app, ["gloss", "--measure", "--exponent", "10", "--weight", "2"])
+    assert bad.exit_code == 2
+
+
+def test_bench_render_smoke(gonio_cache):
+    r = invoke("bench", "render", "--frames", "1", "--sizes", "32x24", "--error-size", "24",
+               "--panels", "1", "--gloss", "5", "--json")
+    assert r.exit_code == 0
+    doc = json.loads(r.stdout)
+    assert doc["schema"] == "gonio-fit.bench-render"
+    assert len(doc["timing"]) == 2 and len(doc["image_error"]) == 12
+    curve = {row["lut_size"]: row["max_de00"] for row in doc["lut_curve_error"]}
+    assert curve[256] < 0.1 and curve[16] > curve[256]
