@@ -320,7 +320,9 @@ def fit(
     bic_s = bic_p = None
     if channel_axis:
         n_obs = np.count_nonzero(w > 0, axis=(-1, -2)).astype(float)
-        per = fit(angles, vals, weights=w, clamp="per-channel", theta_max_deg=theta_max)
+        # Per-sample angles (..., n) need a channel axis for the per-channel fit.
+        per_angles = angles[..., None, :] if angles.ndim > 1 else angles
+        per = fit(per_angles, vals, weights=w, clamp="per-channel", theta_max_deg=theta_max)
         weighted = lambda r: np.sum(r * lam.T.reshape(*lead, 3), axis=-1)  # noqa: E731
         bic_s = _frozen(_bic(weighted(rss), n_obs, 7))
         bic_p = _frozen(_bic(weighted(per.rss), n_obs, 9))

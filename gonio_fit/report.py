@@ -40,7 +40,8 @@ def lab_to_srgb(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     import colour
 
     rgb = np.asarray(colour.XYZ_to_sRGB(colour.Lab_to_XYZ(np.asarray(lab, float))))
-    clipped = np.any((rgb < -1e-6) | (rgb > 1 + 1e-6), axis=-1)
+    # (a 1e-3 tolerance: L* = 100 white maps to sRGB 1 within rounding of the matrices)
+    clipped = np.any((rgb < -1e-3) | (rgb > 1 + 1e-3), axis=-1)
     return np.clip(rgb, 0.0, 1.0), clipped
 
 

@@ -1,0 +1,138 @@
+"""``gonio fit`` and ``gonio bench import``: outputs, exit codes, errors, round trip."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from importlib import resources
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from gonio_fit import document
+from gonio_fit.cli.main import app
+
+DATA = resources.files("gonio_fit.data")
+LONG = str(DATA.joinpath("sample_panels_long.csv"))
+
+
+@pytest.fixture(autouse=True)
+def _no_user_cache(monkeypatch):
+    monkeypatch.setenv("GONIO_FIT_JAX_CACHE", "off")
+
+
+def run(*args):
+    return CliRunner().invoke(app, ["fit", *map(str, args)])
+
+
+def test_table_output_and_document(tmp_path):
+    out = tmp_path / "controls.json"
+    result = run(LONG, "-o", out)
+    assert result.exit_code == 0, result.output
+    assert "Blue Metallic, 45° illumination" in result.stdout
+    assert "fit RMS ΔE00" in result.stdout and "θc" in result.stdout
+    samples = document.load(out)
+    assert len(samples) == 7
+    assert [p.name for p in tmp_path.iterdir()] == ["controls.json"]
+
+
+def test_json_round_trip_reproduces_curves_exactly(tmp_path):
+    result = run(LONG, str(DATA.joinpath("sample_panels_iqc.xlsx")), "--json")
+    assert result.exit_code == 0, result.stderr
+    doc = json.loads(result.stdout)
+    assert (doc["schema"], doc["version"]) == ("gonio-fit.control-points", 1)
+    first = doc["samples"][0]
+    for key in ("name", "source", "illumination_deg", "illuminant", "observer", "angles_deg",
+                "lab", "excluded_angles_deg", "clamp", "channels", "fit_rms_delta_e00"):
+        assert key in first
+    assert set(first["channels"]["L"]) >= {"face", "flop", "theta_c_deg", "A", "B", "C", "rss",
+                                           "status"}
+    loaded = document.loads(result.stdout)
+    from gonio_fit import pipeline
+
+    direct = pipeline.fit_paths([LONG, DATA.joinpath("sample_panels_iqc.xlsx")])
+    grid = np.linspace(0, 180, 181)
+    for a, b in zip(loaded, direct, strict=True):
+        assert a.channels == b.channels
+        np.testing.assert_array_equal(a.evaluate(grid), b.evaluate(grid))
+        assert a.lab == b.lab and a.angles_deg == b.angles_deg
+        assert a.extra["replicate"] == b.extra["replicate"]
+    assert "spectral_check" in loaded[-1].extra
+
+
+@pytest.mark.parametrize(("content", "where"), [
+    ("sample,geometry,L*,a*,b*\nP1,45as15,1,2,3\nP1,45as45,1,abc,3\n", ":3:4: non-numeric"),
+    ("sample,geometry,L*,a*\nP1,45as15,1,2\n", ":1:1: missing column: b*"),
+    ("", ":1:1: empty file"),
+    ("sample,geometry,L*,a*,b*\nP1,45as15,1,2,3\nP1,45as45,1,2,3\nP1,45as75,1\n", ":4:4: short row"),
+])
+def test_bad_input_exit_2_one_line_nothing_written(tmp_path, content, where):
+    bad = tmp_path / "bad.csv"
+    bad.write_text(content)
+    out, rep = tmp_path / "out.json", tmp_path / "report"
+    result = run(LONG, bad, "-o", out, "--report", rep)
+    assert result.exit_code == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"gonio: error: {bad}{where}")
+    assert "Traceback" not in result.output
+    assert not out.exists() and not rep.exists()
+    assert result.stdout == ""
+
+
+def test_keep_going_skips_and_exits_1(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("sample,geometry,L*,a*,b*\nP1,45as15,1,2,3\nP1,45as45,1,abc,3\n")
+    out = tmp_path / "out.json"
+    result = run(LONG, bad, "--keep-going", "-o", out, "-q")
+    assert result.exit_code == 1
+    assert f"gonio: skipped sample 'P1': {bad}:3:4: non-numeric" in result.stderr
+    assert len(document.load(out)) == 7
+
+
+def test_fail_on_status_and_usage_errors(tmp_path):
+    result = run(LONG, "-q", "--fail-on", "non_unique")
+    assert result.exit_code == 1 and "fit problem: Silver Metallic b*: non_unique" in result.stderr
+    for args, message in [
+        ((LONG, "--clamp", "sometimes"), "--clamp: expected one of per-channel, shared"),
+        ((LONG, "--corner"), "--sigma and --corner need --bands"),
+        ((LONG, "--bands", "laplace", "--sigma", "1,2"), "--sigma: expected three positive"),
+        ((LONG, "--fail-on", "bad"), "--fail-on: unknown status"),
+        ((tmp_path / "missing.csv",), "cannot read"),
+    ]:
+        result = run(*args)
+        assert result.exit_code == 2 and message in result.stderr, (args, result.stderr)
+
+
+def test_negative_fold_and_shared_clamp(tmp_path):
+    result = run(LONG, "--negative", "fold", "--clamp", "shared", "--json")
+    assert result.exit_code == 0, result.stderr
+    s = json.loads(result.stdout)["samples"][0]
+    assert s["excluded_angles_deg"] == [] and s["clamp"] == "shared"
+    assert s["measured_angles_deg"][0] == -15.0 and s["angles_deg"][0] == 15.0
+
+
+def test_sample_data_report_and_laplace_bands(tmp_path):
+    out, rep = tmp_path / "controls.json", tmp_path / "report"
+    result = run("--sample-data", "-o", out, "--report", rep, "--bands", "laplace", "-q")
+    assert result.exit_code == 0, result.stderr
+    samples = document.load(out)
+    assert len(samples) == 14
+    bands = samples[0].extra["bands"]
+    assert {"levels", "angles_deg", "L", "a", "b"} <= set(bands)
+    assert "intervals" in samples[0].extra
+    pngs = sorted(p.name for p in rep.glob("*.png"))
+    assert len(pngs) == 14 and (rep / "index.html").exists()
+
+
+def test_bench_import_smoke(tmp_path):
+    env = {**os.environ, "GONIO_FIT_JAX_CACHE": str(tmp_path / "cache")}
+    done = subprocess.run(
+        [sys.executable, "-c", "from gonio_fit.cli.main import run; run()", "bench", "import",
+         "--samples", "40", "--json"], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr
+    doc = json.loads(done.stdout)
+    assert doc["schema"] == "gonio-fit.bench-import" and doc["curves"] == 120
+    assert doc["seconds"]["phase: parse (readers.read)"] > 0
