@@ -105,11 +105,13 @@ class Panel:
 
 
 PANELS: tuple[Panel, ...] = (
-    # L* 61, 40, 19, 7, 4 at 15..110 deg: the blue metallic.
-    Panel("Blue Metallic", "metallic", 98.0, 3.6, 26.8, 1.2, 26.0, 30.0, 40.0, 262.0, 268.0, 60.0),
+    # L* 61, 40, 19, 7, 4 at 15..110 deg: the blue metallic. Metallic chroma
+    # falls with lightness towards the flop, as it must for a real paint: a dark flop
+    # with the face's chroma would lie outside the object-colour solid.
+    Panel("Blue Metallic", "metallic", 98.0, 3.6, 26.8, 1.2, 34.0, 9.0, 30.0, 262.0, 268.0, 60.0),
     Panel("Silver Metallic", "metallic",
           150.0, 31.0, 24.0, 0.9, 1.5, 1.2, 30.0, 250.0, 260.0, 40.0),
-    Panel("Red Metallic", "metallic", 70.0, 9.0, 28.0, 1.0, 55.0, 34.0, 45.0, 28.0, 38.0, 50.0),
+    Panel("Red Metallic", "metallic", 70.0, 9.0, 28.0, 1.0, 62.0, 18.0, 35.0, 28.0, 38.0, 50.0),
     Panel("White Pearl", "pearlescent", 97.0, 83.0, 35.0, 1.2, 5.0, 2.5, 30.0, 95.0, 250.0, 35.0),
     Panel("Green-Purple Shift", "colour-shifting",
           62.0, 18.0, 32.0, 1.1, 48.0, 30.0, 50.0, 150.0, 320.0, 40.0),

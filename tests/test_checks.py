@@ -307,12 +307,19 @@ def test_bundled_library_and_verdicts():
     json.dumps(payload, allow_nan=False)
 
 
-def test_bundled_blue_metallic_flop_is_outside_the_solid():
-    # The bundled Blue Metallic's fitted flop (L* 5.5, b* -29.6 from 70°) needs reflectance
-    # above 1 in the blue: a real finding about the sample generator, reported as a fail.
-    blue = checks.bundled_library()[0]
-    result = checks.check_sample(blue, standard=blue)
-    assert result.comparison.all_pass
+def test_bundled_samples_are_physically_plausible():
+    # The generator lowers metallic chroma with lightness so that every bundled panel's
+    # fitted curve stays inside the object-colour solid from 25° to 110°.
+    for sample in checks.bundled_library():
+        result = checks.check_sample(sample, standard=sample)
+        assert result.comparison.all_pass
+        assert not any("object-colour solid" in r for r in result.reasons), (sample.name, result.reasons)
+
+
+def test_dark_saturated_flop_is_outside_the_solid():
+    # L* 5 with b* -30 needs reflectance above 1 in the blue: no real paint shows it.
+    dark = make_sample("too blue", face=(60.0, -3.0, -28.0), flop=(5.0, -1.5, -30.0),
+                       tc=(70.0, 120.0, 100.0))
+    result = checks.check_sample(dark)
     assert result.verdict == "fail"
     assert any("object-colour solid" in r and "110°" in r for r in result.reasons)
-    assert result.indices.flop_index == pytest.approx(19.56, abs=0.01)
