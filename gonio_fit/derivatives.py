@@ -136,8 +136,29 @@ def _ift_one(p, y, w, theta, fixed_tc):
     return -inv @ M_y, -inv @ M_w, singular
 
 
-_ift_batch = jax.jit(jax.vmap(_ift_one, in_axes=(0, 0, 0, 0, 0)))
-_hessian_batch = jax.jit(jax.vmap(_hessian_one, in_axes=(0, 0, 0, 0)))
+_ift_vmapped = jax.jit(jax.vmap(_ift_one, in_axes=(0, 0, 0, 0, 0)))
+_hessian_vmapped = jax.jit(jax.vmap(_hessian_one, in_axes=(0, 0, 0, 0)))
+
+
+def _padded(kernel, *args):
+    """Call a vmapped kernel with the batch padded to a power of two (>= 4), so that
+    XLA compiles a handful of shapes, not one per batch size."""
+    nb = args[0].shape[0]
+    size = max(4, 1 << (nb - 1).bit_length())
+    if size != nb:
+        args = tuple(np.concatenate([a, np.repeat(a[:1], size - nb, axis=0)]) for a in args)
+    out = kernel(*args)
+    if isinstance(out, tuple):
+        return tuple(np.asarray(o)[:nb] for o in out)
+    return np.asarray(out)[:nb]
+
+
+def _ift_batch(*args):
+    return _padded(_ift_vmapped, *args)
+
+
+def _hessian_batch(*args):
+    return _padded(_hessian_vmapped, *args)
 
 
 def _flatten(angles_deg, values, weights):

@@ -38,22 +38,25 @@ emcee path
 ----------
 ``emcee.EnsembleSampler(vectorize=True)`` (Foreman-Mackey et al. 2013), one
 ensemble per channel (per-channel clamp: the channels are independent a
-posteriori) or one for all three (shared clamp). Walkers start around the exact
-fit (drawn from its Laplace approximation, or from a ball and a stretch-move pilot
-run where that is unreliable). Moves: a mixture of an independence
-Metropolis-Hastings move (multivariate t, nu = 5, 1.5 x the Laplace or pilot
-covariance; exact MH ratio) and the affine-invariant stretch move (Goodman & Weare
-2010); the independence move cuts the integrated autocorrelation time tau from
-~30 steps (stretch alone) to ~4 on interior cases. Burn-in = 2 max tau, thinning =
-max(1, min tau / 2) (emcee documentation, "Autocorrelation analysis"). The chain
-is extended in chunks until it is longer than 50 tau (emcee's criterion for a
-reliable tau) and the effective sample size n_walkers (N - burn) / tau reaches
-the target, or a step limit; status ``short_chain`` / ``low_ess`` otherwise.
+posteriori) or one for all three (shared clamp), 32 walkers, seeded. Moves: a
+mixture (0.7 / 0.3) of an independence Metropolis-Hastings move whose proposal is
+nearly the posterior (:class:`_CollapsedProposal`: theta_c from its marginal
+posterior tabulated on a grid, (face, flop) from their exact conditional Gaussian;
+exact MH ratio) and the affine-invariant stretch move (Goodman & Weare 2010).
+Walkers start around the exact fit (drawn from that proposal). The stretch move
+alone has an integrated autocorrelation time tau of ~30 steps here; the mixture
+has tau ~ 1.5-2.5, also on flat and near-bound channels. Burn-in = 2 max tau,
+thinning = max(1, min tau / 2) (emcee documentation, "Autocorrelation
+analysis"). The chain (>= 120 steps) is extended in chunks of 60 until it is longer
+than 50 tau (emcee's criterion for a reliable tau) and the effective sample size
+n_walkers (N - burn) / tau reaches 1000, or 4000 steps; status ``short_chain`` /
+``low_ess`` otherwise.
 
-The log-probability is numpy-vectorised: measured with ``gonio bench bands`` (one
-run, 32 walkers): numpy ~1.0x vs jitted JAX ~1.3-1.6x the numpy time per chain, because
-emcee calls it twice per step with small batches and the JAX dispatch costs more
-than the arithmetic. Both are kept (``log_prob="jax"``) so the bench can compare.
+The log-probability is numpy-vectorised. Measured side by side in one run of
+``gonio bench bands --quick`` (shared 2-core machine): 0.20 s per sample (three
+channels) with the numpy log-prob against 0.48 s with the jitted JAX one
+(``log_prob="jax"``): emcee calls it twice per step on 16 walkers, and JAX's
+dispatch costs more than the arithmetic.
 
 Laplace path
 ------------
@@ -86,7 +89,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.special import ndtr, ndtri
 
-from .derivatives import model_jacobian, objective_hessian
+from .derivatives import objective_hessian
 from .fit import FitResult
 from .fit import fit as _fit
 
@@ -446,15 +449,20 @@ def laplace_batch(
 
     var9 = np.einsum("bii->bi", cov9).reshape(B, 3, 3)
     sd = np.sqrt(np.maximum(var9, 0.0))
-    J = np.asarray(model_jacobian(band[None, None, :], face[..., None], flop[..., None],
-                                  tc[..., None]))  # (B, 3, M, 3)
+    # dm/dp at the band angles (the numpy twin of derivatives.model_jacobian, which
+    # would compile once per band-angle shape), and the fitted curve itself.
+    tcs = np.where(tc > 0, tc, 1.0)[..., None]
+    sb = np.maximum(0.0, 1.0 - band[None, None, :] / tcs)
+    const = (tc <= 0)[..., None]
+    J = np.stack([
+        np.where(const, 0.0, sb * sb),
+        np.where(const, 1.0, 1.0 - sb * sb),
+        np.where(const, 0.0, 2.0 * (face - flop)[..., None] * sb * band / tcs**2),
+    ], axis=-1)  # (B, 3, M, 3)
     cov_c = np.stack([cov9[:, 3 * c : 3 * c + 3, 3 * c : 3 * c + 3] for c in range(3)], axis=1)
     curve_var = np.einsum("bcmi,bcij,bcmj->bcm", J, cov_c, J)
     curve_sd = np.sqrt(np.maximum(curve_var, 0.0))
-    from .model import evaluate
-
-    centre = np.asarray(evaluate(band[None, None, :], face[..., None], flop[..., None],
-                                 tc[..., None]))
+    centre = np.where(const, flop[..., None], flop[..., None] + (face - flop)[..., None] * sb * sb)
     z = ndtri(lv)
     curve = centre[..., None] + curve_sd[..., None] * z
     intervals = np.empty((B, 3, 3, len(lv)))
