@@ -10,10 +10,10 @@ from importlib import resources
 
 import numpy as np
 import pytest
+from gonio_fit.cli.main import app
 from typer.testing import CliRunner
 
 from gonio_fit import document
-from gonio_fit.cli.main import app
 
 DATA = resources.files("gonio_fit.data")
 LONG = str(DATA.joinpath("sample_panels_long.csv"))
@@ -67,7 +67,8 @@ def test_json_round_trip_reproduces_curves_exactly(tmp_path):
     ("sample,geometry,L*,a*,b*\nP1,45as15,1,2,3\nP1,45as45,1,abc,3\n", ":3:4: non-numeric"),
     ("sample,geometry,L*,a*\nP1,45as15,1,2\n", ":1:1: missing column: b*"),
     ("", ":1:1: empty file"),
-    ("sample,geometry,L*,a*,b*\nP1,45as15,1,2,3\nP1,45as45,1,2,3\nP1,45as75,1\n", ":4:4: short row"),
+    ("sample,geometry,L*,a*,b*\nP1,45as15,1,2,3\nP1,45as45,1,2,3\nP1,45as75,1\n",
+     ":4:4: short row"),
 ])
 def test_bad_input_exit_2_one_line_nothing_written(tmp_path, content, where):
     bad = tmp_path / "bad.csv"
@@ -114,17 +115,25 @@ def test_negative_fold_and_shared_clamp(tmp_path):
     assert s["measured_angles_deg"][0] == -15.0 and s["angles_deg"][0] == 15.0
 
 
-def test_sample_data_report_and_laplace_bands(tmp_path):
-    out, rep = tmp_path / "controls.json", tmp_path / "report"
-    result = run("--sample-data", "-o", out, "--report", rep, "--bands", "laplace", "-q")
+def test_sample_data(tmp_path):
+    out = tmp_path / "controls.json"
+    result = run("--sample-data", "-o", out, "-q")
     assert result.exit_code == 0, result.stderr
     samples = document.load(out)
-    assert len(samples) == 14
-    bands = samples[0].extra["bands"]
-    assert {"levels", "angles_deg", "L", "a", "b"} <= set(bands)
-    assert "intervals" in samples[0].extra
-    pngs = sorted(p.name for p in rep.glob("*.png"))
-    assert len(pngs) == 14 and (rep / "index.html").exists()
+    assert len(samples) == 14 and samples[0].source.endswith("sample_panels_iqc.xlsx")
+
+
+def test_report_with_laplace_bands(tmp_path):
+    one = tmp_path / "blue.csv"
+    lines = DATA.joinpath("sample_panels_long.csv").read_text(encoding="utf-8").splitlines()
+    one.write_text("\n".join([lines[0]] + [x for x in lines if x.startswith("Blue")]) + "\n")
+    out, rep = tmp_path / "controls.json", tmp_path / "report"
+    result = run(one, "-o", out, "--report", rep, "--bands", "laplace", "-q")
+    assert result.exit_code == 0, result.stderr
+    (s,) = document.load(out)
+    assert {"levels", "angles_deg", "L", "a", "b"} <= set(s.extra["bands"])
+    assert "intervals" in s.extra
+    assert sorted(p.name for p in rep.iterdir()) == ["blue-metallic_45.png", "index.html"]
 
 
 def test_bench_import_smoke(tmp_path):
