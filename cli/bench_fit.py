@@ -10,7 +10,9 @@ Side by side in one run, on the fixed-seed synthetic families of
 - ``polyfit``: ``numpy.polyfit`` of an unclamped quadratic (the wrong model).
 
 Speed: microseconds per curve on ``realistic5`` curves at each batch size N
-(the Python loops only at the small "loop" sizes), after a warm-up call; JIT
+(the Python loops only at the small "loop" sizes, LM up to ``lm_max_n``), after a
+warm-up call: the median of repeated calls, for N >= 10,000 the best of up to
+three (a shared machine's noise only ever adds time); JIT
 compile time (first call minus a warm call, or XLA's ahead-of-time compile for
 LM) is reported separately. ``fit_one`` -- one L*, a*, b* refit, warm -- is timed
 on its own.
@@ -72,17 +74,21 @@ def _progress(message: str) -> None:
         sys.stderr.flush()
 
 
-def _per_call_seconds(fn, *, budget_s: float, max_calls: int) -> float:
-    """Median wall time of repeated calls of ``fn`` (already warm)."""
+def _per_call_seconds(fn, *, budget_s: float, max_calls: int, min_calls: int = 3,
+                      best: bool = False) -> float:
+    """Wall time per call of ``fn`` (already warm): the median of repeated calls, or
+    the best of them (``best``, for large batches on a shared machine)."""
     import statistics
 
     times = []
     start = time.perf_counter()
-    while len(times) < max_calls and (len(times) < 3 or time.perf_counter() - start < budget_s):
+    while len(times) < max_calls and (
+        len(times) < min_calls or time.perf_counter() - start < budget_s
+    ):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return min(times) if best else statistics.median(times)
 
 
 # --- the fitters, as (angles, values) -> (face, flop, tc) or polyfit coefficients ---------
@@ -163,10 +169,13 @@ def _time_method(key, angles, values, sizes, budget_s):
         t0 = time.perf_counter()
         run()
         first = time.perf_counter() - t0
-        big = n >= 10_000
-        per_call = _per_call_seconds(
-            run, budget_s=0.0 if big else budget_s, max_calls=1 if big else 200
-        )
+        if n >= 10_000:
+            # Best of up to 3 calls within a few seconds (one call if it is slow).
+            per_call = _per_call_seconds(
+                run, budget_s=min(first, 10 * budget_s), max_calls=3, min_calls=1, best=True
+            )
+        else:
+            per_call = _per_call_seconds(run, budget_s=budget_s, max_calls=200)
         if key in JITTED:
             compile_s[n] = max(0.0, first - per_call)
         us[n] = per_call / n * 1e6

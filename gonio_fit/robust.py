@@ -13,8 +13,9 @@ Losses (scale c = ``delta`` * sigma):
     rho(r) = r^2/2 for |r| <= c, c (|r| - c/2) beyond (Huber 1964). ``delta =
     1.345`` gives 95 % efficiency at Gaussian noise.
 ``soft_l1``
-    rho(r) = c^2 (sqrt(1 + (r/c)^2) - 1), the smooth L1 of
-    ``scipy.optimize.least_squares`` (with its factor 2 folded into c).
+    rho(r) = 2 c^2 (sqrt(1 + (r/c)^2) - 1), the smooth L1 of
+    ``scipy.optimize.least_squares`` with ``f_scale = c`` (rho ~ r^2 near 0,
+    ~ 2 c |r| far out).
 
 Both are written as least-squares residuals psi(r) with psi^2 = 2 rho, odd and
 smooth through r = 0 (Huber: psi = r inside, sign(r) sqrt(c (2|r| - c))
@@ -27,10 +28,16 @@ residual of the exact fit times 1.4826 (normal consistency) times
 sqrt(n / (n - 3)) (three fitted parameters); for flagging, from the robust fit's
 residuals, the same MAD estimate refined to the RMS of the points within
 k sigma (n_in - 3 degrees of freedom, corrected for truncating a normal at
-+-k), iterated to a fixed point. A point is flagged as an outlier when
++-k), iterated to a fixed point; the loss scale is then updated from it and
+the robust fit repeated once (outliers inflate the first, exact-fit estimate).
+A point is flagged as an outlier when
 ``|residual| > k * sigma`` (default ``k = 3``: a Gaussian reading is flagged with
-probability 0.27 %). sigma is floored at ``1e-9 * (1 + max |y|)`` so that an
-exactly fitting curve flags only residuals above round-off.
+probability 0.27 % when sigma is known; with sigma estimated from few residual
+degrees of freedom the residuals are t-distributed and the rate is higher, e.g.
+about 1 % per point for 5 angles x 3 replicates -- pass ``sigma`` when the
+instrument's repeatability is known). sigma is floored at
+``1e-9 * (1 + max |y|)`` so that an exactly fitting curve flags only residuals
+above round-off.
 
 Status values (numpy str array of the batch shape):
 

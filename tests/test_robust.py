@@ -42,8 +42,8 @@ def test_planted_outlier_is_the_flagged_point_and_refit_is_close_to_clean(loss):
     assert res.status == "ok"
 
     # The exact least-squares fit of the data without the planted point.
-    keep = np.arange(ANGLES.size) != planted
-    clean_fit = gonio_fit.fit(ANGLES[keep], y_bad[keep])
+    keep = (np.arange(ANGLES.size) != planted).astype(float)
+    clean_fit = gonio_fit.fit(ANGLES, y_bad, weights=keep)
     got = np.array([res.face, res.flop, res.theta_c_deg])
     ref = np.array([clean_fit.face, clean_fit.flop, clean_fit.theta_c_deg])
     start = np.array([res.start.face, res.start.flop, res.start.theta_c_deg])
