@@ -29,7 +29,7 @@ so narrow lobes (n up to 1e6) are resolved.
 
 GU -> lobe (a monotone, energy-conserving map; paper section 5.5):
 
-- ``weight = 1`` and the exponent solving G60(n) = GU for GU between G60(n=1)
+- ``weight = 1`` and the exponent with G60(n) = GU for GU between G60(n=1)
   (about 0.44 GU) and :data:`GU_MAX`; G60 increases with n, so this is monotone.
 - below G60(n=1): exponent 1 and ``weight = GU / G60(1)`` (G is linear in the
   weight), so 0 GU is no first surface at all.
@@ -38,13 +38,31 @@ GU -> lobe (a monotone, energy-conserving map; paper section 5.5):
   would be needed, which the model does not have; such values are *clamped* to the
   peak lobe and reported as clamped (``clamped=True``); they are not extrapolated
   with weight > 1, which would break energy conservation.
+
+The map is an interpolation in our own table of glossmeter readings, so it costs
+microseconds (the viewer's gloss slider calls it on every move): G20, G60 and G85
+of the weight-1 lobe at log2 n = k/16, k = 0..256, and the exact G60 peak, made by
+:func:`generate_table` with :func:`measure`'s quadrature and bundled as
+``gonio_fit/data/gloss_table.json`` (regenerate with ``python -m gonio_fit.gloss``;
+a test recomputes rows and compares). Between knots the readings are the monotone
+piecewise-cubic Hermite interpolant (PCHIP; Fritsch & Carlson 1980, with the
+slopes of Fritsch & Butland 1984 as in scipy's ``PchipInterpolator``) in log2 n;
+GU -> n inverts the G60 interpolant exactly (it is monotone up to the peak), so
+``lobe.gloss_60`` equals the request and the round trip through the exact
+:func:`measure` is off only by the interpolation error (max 4e-5 GU over 1-89 GU).
+:func:`measure` itself stays the exact integral.
 """
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import functools
+import importlib.resources
+import json
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -57,10 +75,14 @@ __all__ = [
     "exponent_max",
     "Lobe",
     "fresnel",
+    "GlossTable",
+    "generate_table",
     "gloss_table",
     "gu_max",
     "lobe_from_gu",
     "measure",
+    "reading_table",
+    "write_table",
 ]
 
 COAT_INDEX = 1.5
@@ -160,45 +182,268 @@ def measure(exponent: float, weight: float = 1.0, geometry: int = 60) -> float:
     return float(weight) * _measure_unit(float(exponent), int(geometry))
 
 
-@functools.lru_cache(maxsize=1)
-def gloss_table() -> tuple[np.ndarray, np.ndarray]:
-    """Our own table: exponents 2^(k/2), k = 0..32, and their 60° readings (weight 1)."""
-    exponents = 2.0 ** (np.arange(0, 33) / 2.0)
-    readings = np.array([_measure_unit(float(e), 60) for e in exponents])
-    return exponents, readings
+GU_MAX = 89.15  # documented rounded value of gu_max()
+
+# -- the bundled table of readings -----------------------------------------------------
+
+TABLE_SCHEMA = "gonio-fit.gloss-table"
+TABLE_VERSION = 1
+TABLE_FILE = "gloss_table.json"
+#: Table knots: log2 n = k / TABLE_STEPS_PER_OCTAVE for k = 0..TABLE_OCTAVES * steps.
+TABLE_STEPS_PER_OCTAVE = 16
+TABLE_OCTAVES = 16
+GEOMETRIES = (20, 60, 85)
 
 
-@functools.lru_cache(maxsize=1)
-def exponent_max() -> float:
-    """The exponent of the highest 60° reading (G60 peaks near n ≈ 1.4e4, then falls
+def _table_parameters() -> dict:
+    """Everything the readings depend on (a table made with other values is stale)."""
+    return {
+        "coat_index": COAT_INDEX,
+        "glass_index": GLASS_INDEX,
+        "apertures_deg": {str(g): list(v) for g, v in APERTURES_DEG.items()},
+        "source_nodes": _SOURCE_NODES,
+        "panel_nodes": _PANEL_NODES,
+        "width_steps": [float(v) for v in _WIDTH_STEPS],
+        "steps_per_octave": TABLE_STEPS_PER_OCTAVE,
+        "octaves": TABLE_OCTAVES,
+    }
+
+
+def table_grid() -> np.ndarray:
+    """The table's knots in log2 n."""
+    k = np.arange(TABLE_OCTAVES * TABLE_STEPS_PER_OCTAVE + 1)
+    return k / float(TABLE_STEPS_PER_OCTAVE)
+
+
+def table_row(log2_exponent: float) -> dict[int, float]:
+    """Exact readings (GU, weight 1) of the lobe n = 2^log2_exponent at 20, 60, 85°."""
+    n = 2.0 ** float(log2_exponent)
+    return {g: _measure_unit(n, g) for g in GEOMETRIES}
+
+
+def _peak_exact(log2_grid: np.ndarray, g60: np.ndarray) -> tuple[float, float]:
+    """(log2 n, G60) of the highest 60° reading: golden-section search on log2 n in
+    the grid cell pair around the table maximum. G60 peaks near n ≈ 1.4e4, then falls
     by 0.01 GU towards the mirror limit, because F(theta_o) cos(theta_o) is not
-    linear across the receptor); found by golden-section search on log2 n."""
-    exponents, readings = gloss_table()
-    k = int(np.argmax(readings))
-    lo = math.log2(exponents[max(k - 1, 0)])
-    hi = math.log2(exponents[min(k + 1, len(exponents) - 1)])
+    linear across the receptor."""
+    k = int(np.argmax(g60))
+    lo, hi = float(log2_grid[max(k - 1, 0)]), float(log2_grid[min(k + 1, len(g60) - 1)])
     ratio = (math.sqrt(5.0) - 1.0) / 2.0
-    for _ in range(14):
+    for _ in range(40):
         a = hi - ratio * (hi - lo)
         b = lo + ratio * (hi - lo)
         if _measure_unit(2.0**a, 60) >= _measure_unit(2.0**b, 60):
             hi = b
         else:
             lo = a
-    return 2.0 ** (0.5 * (lo + hi))
+    x = 0.5 * (lo + hi)
+    return x, _measure_unit(2.0**x, 60)
+
+
+def generate_table(progress: bool = False) -> dict:
+    """The table document (exact quadrature; about 800 readings, some seconds)."""
+    grid = table_grid()
+    rows = []
+    for i, x in enumerate(grid):
+        rows.append(table_row(float(x)))
+        if progress and sys.stderr.isatty():
+            sys.stderr.write(f"\rglossmeter table {i + 1}/{len(grid)}")
+            sys.stderr.flush()
+    if progress and sys.stderr.isatty():
+        sys.stderr.write("\n")
+    g60 = np.array([r[60] for r in rows])
+    peak_x, peak_g = _peak_exact(grid, g60)
+    return {
+        "schema": TABLE_SCHEMA,
+        "version": TABLE_VERSION,
+        "description": "Virtual ASTM D523 readings (GU) of the weight-1 normalised Phong lobe "
+        "of a n = 1.5 clear coat; made by gonio_fit.gloss.generate_table "
+        "(python -m gonio_fit.gloss).",
+        "parameters": _table_parameters(),
+        "peak": {"log2_exponent": peak_x, "gloss_60": peak_g},
+        "log2_exponent": [float(x) for x in grid],
+        **{f"gloss_{g}": [float(r[g]) for r in rows] for g in GEOMETRIES},
+    }
+
+
+def bundled_table_path() -> Path:
+    return Path(str(importlib.resources.files("gonio_fit.data").joinpath(TABLE_FILE)))
+
+
+def write_table(path: str | Path | None = None, document: dict | None = None) -> Path:
+    """Write the table (default: the bundled file) atomically; returns the path."""
+    from .atomic import write_text
+
+    path = Path(path) if path is not None else bundled_table_path()
+    doc = document if document is not None else generate_table(progress=True)
+    write_text(path, json.dumps(doc, indent=1) + "\n")
+    return path
+
+
+# -- monotone cubic interpolation (PCHIP) ----------------------------------------------
+
+
+def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Knot slopes of the monotone piecewise-cubic Hermite interpolant (Fritsch & Butland
+    1984 weighted harmonic mean inside, the shape-preserving three-point formula at the
+    ends; the slopes of scipy.interpolate.PchipInterpolator)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    h = np.diff(x)
+    delta = np.diff(y) / h
+    m = np.zeros_like(y)
+    if len(x) == 2:
+        m[:] = delta[0]
+        return m
+    w1 = 2.0 * h[1:] + h[:-1]
+    w2 = h[1:] + 2.0 * h[:-1]
+    same = (np.sign(delta[:-1]) * np.sign(delta[1:])) > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        harmonic = (w1 + w2) / (w1 / delta[:-1] + w2 / delta[1:])
+    m[1:-1] = np.where(same, harmonic, 0.0)
+
+    def end(h0, h1, d0, d1):
+        d = ((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1)
+        if np.sign(d) != np.sign(d0):
+            return 0.0
+        if np.sign(d0) != np.sign(d1) and abs(d) > abs(3.0 * d0):
+            return 3.0 * d0
+        return d
+
+    m[0] = end(h[0], h[1], delta[0], delta[1])
+    m[-1] = end(h[-1], h[-2], delta[-1], delta[-2])
+    return m
+
+
+def _hermite(x0, x1, y0, y1, m0, m1, x) -> float:
+    h = x1 - x0
+    t = (x - x0) / h
+    t2 = t * t
+    t3 = t2 * t
+    return ((2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0
+            + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * h * m1)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Curve:
+    """A PCHIP curve y(x) with plain-float knots (evaluation in microseconds)."""
+
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+    m: tuple[float, ...]
+
+    @classmethod
+    def make(cls, x: np.ndarray, y: np.ndarray) -> _Curve:
+        m = pchip_slopes(x, y)
+        return cls(tuple(map(float, x)), tuple(map(float, y)), tuple(map(float, m)))
+
+    def _cell(self, keys: tuple[float, ...], v: float) -> int:
+        return min(max(bisect.bisect_right(keys, v) - 1, 0), len(keys) - 2)
+
+    def __call__(self, v: float) -> float:
+        i = self._cell(self.x, v)
+        return _hermite(self.x[i], self.x[i + 1], self.y[i], self.y[i + 1],
+                        self.m[i], self.m[i + 1], v)
+
+    def inverse(self, target: float) -> float:
+        """x with y(x) = target, for a strictly increasing curve (safeguarded Newton)."""
+        i = self._cell(self.y, target)
+        x0, x1, y0, y1 = self.x[i], self.x[i + 1], self.y[i], self.y[i + 1]
+        m0, m1 = self.m[i], self.m[i + 1]
+        lo, hi = x0, x1
+        x = x0 + (x1 - x0) * (target - y0) / (y1 - y0)
+        for _ in range(60):
+            f = _hermite(x0, x1, y0, y1, m0, m1, x) - target
+            if f > 0:
+                hi = x
+            else:
+                lo = x
+            if abs(f) < 1e-12 or hi - lo < 1e-14:
+                break
+            t = (x - x0) / (x1 - x0)
+            h = x1 - x0
+            slope = ((6 * t * t - 6 * t) * (y0 - y1) / h + (3 * t * t - 4 * t + 1) * m0
+                     + (3 * t * t - 2 * t) * m1)
+            step = x - f / slope if slope > 0 else 0.5 * (lo + hi)
+            x = step if lo < step < hi else 0.5 * (lo + hi)
+        return x
+
+
+@dataclasses.dataclass(frozen=True)
+class GlossTable:
+    """The loaded table: knots, readings per geometry, the 60° peak, interpolants."""
+
+    log2_exponent: np.ndarray
+    readings: dict[int, np.ndarray]
+    peak_log2_exponent: float
+    peak_gloss_60: float
+    parameters: dict
+    curves: dict[int, _Curve]
+    rising_60: _Curve  # G60 on [0, peak], strictly increasing, ending at the peak
+
+    def reading(self, log2_exponent: float, geometry: int) -> float:
+        """Interpolated reading (GU, weight 1) of the lobe n = 2^log2_exponent."""
+        if geometry == 60 and log2_exponent <= self.peak_log2_exponent:
+            return self.rising_60(log2_exponent)
+        return self.curves[geometry](log2_exponent)
+
+
+def table_from_document(doc: dict) -> GlossTable:
+    if doc.get("schema") != TABLE_SCHEMA or doc.get("version") != TABLE_VERSION:
+        raise ValueError(f"not a {TABLE_SCHEMA} v{TABLE_VERSION} document")
+    x = np.asarray(doc["log2_exponent"], dtype=float)
+    readings = {g: np.asarray(doc[f"gloss_{g}"], dtype=float) for g in GEOMETRIES}
+    peak_x = float(doc["peak"]["log2_exponent"])
+    peak_g = float(doc["peak"]["gloss_60"])
+    below = x < peak_x - 1e-9
+    rise_x = np.append(x[below], peak_x)
+    rise_y = np.append(readings[60][below], peak_g)
+    if not np.all(np.diff(rise_y) > 0):
+        raise ValueError("gloss table: G60 is not increasing up to its peak")
+    return GlossTable(
+        log2_exponent=x,
+        readings=readings,
+        peak_log2_exponent=peak_x,
+        peak_gloss_60=peak_g,
+        parameters=doc["parameters"],
+        curves={g: _Curve.make(x, readings[g]) for g in GEOMETRIES},
+        rising_60=_Curve.make(rise_x, rise_y),
+    )
+
+
+@functools.lru_cache(maxsize=1)
+def reading_table() -> GlossTable:
+    """The bundled table (loaded once; about a millisecond)."""
+    doc = json.loads(bundled_table_path().read_text("utf-8"))
+    table = table_from_document(doc)
+    if table.parameters != _table_parameters():
+        raise ValueError(
+            f"{bundled_table_path()} was made with other glossmeter parameters; "
+            "regenerate it with: python -m gonio_fit.gloss"
+        )
+    return table
+
+
+def gloss_table() -> tuple[np.ndarray, np.ndarray]:
+    """Our own table: exponents 2^(k/16), k = 0..256, and their 60° readings (weight 1)."""
+    t = reading_table()
+    return 2.0**t.log2_exponent, t.readings[60]
+
+
+def exponent_max() -> float:
+    """The exponent of the highest 60° reading (≈ 1.4e4; see :func:`_peak_exact`)."""
+    return 2.0 ** reading_table().peak_log2_exponent
 
 
 def gu_max() -> float:
     """The highest reachable 60° reading (weight 1, :func:`exponent_max`): ≈ 89.15 GU."""
-    return _measure_unit(exponent_max(), 60)
-
-
-GU_MAX = 89.15  # documented rounded value of gu_max()
+    return reading_table().peak_gloss_60
 
 
 @dataclasses.dataclass(frozen=True)
 class Lobe:
-    """Phong exponent and weight for a 60° gloss value, with its three readings."""
+    """Phong exponent and weight for a 60° gloss value, with its three readings
+    (interpolated in the table; :func:`measure` gives the exact ones)."""
 
     exponent: float
     weight: float
@@ -209,52 +454,32 @@ class Lobe:
     clamped: bool
 
 
-def _solve_exponent(target: float) -> float:
-    """log2 n with G60(n) = target, by table bracketing then bisection on log2 n."""
-    exponents, readings = gloss_table()
-    peak = int(np.argmax(readings))
-    k = int(np.searchsorted(readings[: peak + 1], target))
-    lo = math.log2(exponents[max(k - 1, 0)])
-    hi = math.log2(exponents[k]) if k <= peak else math.log2(exponent_max())
-    g_lo = _measure_unit(2.0**lo, 60)
-    g_hi = _measure_unit(2.0**hi, 60)
-    for _ in range(40):
-        if hi - lo < 1e-7 or g_hi - g_lo < 1e-6:
-            break
-        # Regula falsi in log n, safeguarded by bisection.
-        t = min(max((target - g_lo) / (g_hi - g_lo), 0.1), 0.9)
-        mid = lo + t * (hi - lo)
-        g_mid = _measure_unit(2.0**mid, 60)
-        if abs(g_mid - target) < 1e-4:
-            return 2.0**mid
-        if g_mid < target:
-            lo, g_lo = mid, g_mid
-        else:
-            hi, g_hi = mid, g_mid
-    return 2.0 ** (0.5 * (lo + hi))
-
-
-@functools.lru_cache(maxsize=1024)
 def lobe_from_gu(gu: float) -> Lobe:
     """The lobe that reads ``gu`` at 60° (module docstring: monotone, clamped above GU max)."""
     gu = float(gu)
     if not math.isfinite(gu) or gu < 0:
         raise ValueError(f"gloss must be a finite value >= 0 GU, not {gu}")
-    g_knee = _measure_unit(EXPONENT_MIN, 60)
-    top = gu_max()
+    table = reading_table()
+    g_knee = float(table.readings[60][0])  # n = 1 = EXPONENT_MIN, the first knot
+    top = table.peak_gloss_60
     clamped = gu > top
     if gu >= top:
-        exponent, weight = exponent_max(), 1.0
+        x, weight = table.peak_log2_exponent, 1.0
     elif gu <= g_knee:
-        exponent, weight = EXPONENT_MIN, float(gu / g_knee)
+        x, weight = math.log2(EXPONENT_MIN), gu / g_knee
     else:
-        exponent, weight = float(_solve_exponent(gu)), 1.0
+        x, weight = table.rising_60.inverse(gu), 1.0
     return Lobe(
-        exponent=exponent,
+        exponent=2.0**x,
         weight=weight,
-        gloss_20=measure(exponent, weight, 20),
-        gloss_60=measure(exponent, weight, 60),
-        gloss_85=measure(exponent, weight, 85),
+        gloss_20=weight * table.reading(x, 20),
+        gloss_60=weight * table.reading(x, 60),
+        gloss_85=weight * table.reading(x, 85),
         requested_gu=gu,
         clamped=bool(clamped),
     )
+
+
+if __name__ == "__main__":
+    written = write_table()
+    print(f"wrote {written}")

@@ -26,17 +26,92 @@ def test_smooth_coat_reads_about_89_gu():
 def test_table_is_monotone_up_to_the_peak():
     exponents, readings = gloss.gloss_table()
     peak = int(np.argmax(readings))
-    assert exponents[peak - 1] <= gloss.exponent_max() <= exponents[min(peak + 1, 32)]
+    assert exponents[peak] <= gloss.exponent_max() <= exponents[peak + 1]
     assert np.all(np.diff(readings[: peak + 1]) > 0)
     assert readings[0] < 1.0  # exponent 1 reads well below 1 GU
+    assert gloss.gu_max() >= readings.max()
 
 
-@pytest.mark.parametrize("gu", [1.0, 3.0, 10.0, 25.0, 45.0, 60.0, 75.0, 85.0, 88.0, 89.0])
-def test_round_trip_gu_lobe_gu_within_half_a_gu(gu):
+def test_bundled_table_equals_generator_output():
+    """The bundled file is what generate_table makes (a subset of rows recomputed;
+    regenerate with python -m gonio_fit.gloss)."""
+    import json
+
+    doc = json.loads(gloss.bundled_table_path().read_text("utf-8"))
+    assert doc["parameters"] == gloss._table_parameters()
+    assert np.array_equal(doc["log2_exponent"], gloss.table_grid())
+    for i in range(0, len(doc["log2_exponent"]), 37):
+        row = gloss.table_row(doc["log2_exponent"][i])
+        for g in gloss.GEOMETRIES:
+            assert doc[f"gloss_{g}"][i] == pytest.approx(row[g], rel=1e-12, abs=1e-12)
+    peak_x, peak_g = doc["peak"]["log2_exponent"], doc["peak"]["gloss_60"]
+    assert gloss.measure(2.0**peak_x) == pytest.approx(peak_g, rel=1e-12)
+    for dx in (-0.02, 0.02):  # it is the maximum
+        assert gloss.measure(2.0 ** (peak_x + dx)) < peak_g
+
+
+def test_stale_table_is_refused(monkeypatch, tmp_path):
+    import json
+
+    doc = json.loads(gloss.bundled_table_path().read_text("utf-8"))
+    doc["parameters"]["panel_nodes"] = 5
+    stale = gloss.write_table(tmp_path / "gloss_table.json", doc)
+    monkeypatch.setattr(gloss, "bundled_table_path", lambda: stale)
+    gloss.reading_table.cache_clear()
+    try:
+        with pytest.raises(ValueError, match="regenerate"):
+            gloss.reading_table()
+    finally:
+        monkeypatch.undo()
+        gloss.reading_table.cache_clear()
+    with pytest.raises(ValueError):
+        gloss.table_from_document({**doc, "version": 99})
+
+
+def test_pchip_equals_scipy():
+    from scipy.interpolate import PchipInterpolator
+
+    rng = np.random.default_rng(3)
+    x = np.cumsum(rng.uniform(0.1, 1.0, 12))
+    y = np.concatenate([np.cumsum(rng.uniform(0, 2, 6)), rng.normal(0, 1, 6)])
+    assert np.allclose(gloss.pchip_slopes(x, y), PchipInterpolator(x, y).derivative()(x),
+                       atol=1e-12)
+    curve = gloss._Curve.make(x, y)
+    at = rng.uniform(x[0], x[-1], 50)
+    assert np.allclose([curve(v) for v in at], PchipInterpolator(x, y)(at), atol=1e-12)
+    rising = gloss._Curve.make(x, np.cumsum(rng.uniform(0.1, 2, 12)))
+    for target in np.linspace(rising.y[0], rising.y[-1], 17):
+        assert rising(rising.inverse(target)) == pytest.approx(target, abs=1e-10)
+
+
+def test_lobe_from_gu_is_a_table_lookup(monkeypatch):
+    """No quadrature on the slider's path: the exact integral is never called."""
+
+    def forbidden(*args):
+        raise AssertionError("lobe_from_gu evaluated the aperture integral")
+
+    monkeypatch.setattr(gloss, "_measure_unit", forbidden)
+    for gu in (0.0, 0.2, 12.345, 60.0, 88.9, 95.0):
+        gloss.lobe_from_gu(gu)
+
+
+def test_round_trip_over_1_to_89_gu():
+    gus = np.linspace(1.0, 89.0, 45) + 0.013  # off the table's knots
+    errors = []
+    for gu in gus:
+        lobe = gloss.lobe_from_gu(gu)
+        assert 0 < lobe.weight <= 1.0 and not lobe.clamped
+        assert lobe.gloss_60 == pytest.approx(gu, abs=1e-9)
+        errors.append(gloss.measure(lobe.exponent, lobe.weight, 60) - gu)
+    assert np.abs(errors).max() < 0.5
+    assert np.abs(errors).max() < 1e-3  # what the table actually achieves (4e-5 GU)
+
+
+@pytest.mark.parametrize("gu", [0.3, 7.7, 50.0, 88.5])
+def test_interpolated_readings_match_exact_measure(gu):
     lobe = gloss.lobe_from_gu(gu)
-    assert 0 < lobe.weight <= 1.0 and not lobe.clamped
-    assert abs(gloss.measure(lobe.exponent, lobe.weight, 60) - gu) < 0.5
-    assert abs(lobe.gloss_60 - gu) < 0.5
+    for g, value in ((20, lobe.gloss_20), (60, lobe.gloss_60), (85, lobe.gloss_85)):
+        assert value == pytest.approx(gloss.measure(lobe.exponent, lobe.weight, g), abs=1e-3)
 
 
 def test_map_is_monotone():
