@@ -190,7 +190,15 @@ def to_dict(samples: Iterable[Sample]) -> dict[str, Any]:
 
 
 def dumps(samples: Iterable[Sample]) -> str:
-    return json.dumps(to_dict(samples), indent=2, allow_nan=False) + "\n"
+    """The document as text: one sample per line.
+
+    Compact lines keep json's fast C encoder (``indent`` would switch to the pure
+    Python one, seconds for a 10,000-sample batch) and still diff line by line."""
+    doc = to_dict(samples)
+    head = json.dumps({k: v for k, v in doc.items() if k != "samples"}, allow_nan=False)
+    lines = [json.dumps(s, allow_nan=False, separators=(",", ":")) for s in doc["samples"]]
+    body = ",\n".join(lines)
+    return head[:-1] + ', "samples": [\n' + body + ("\n" if lines else "") + "]}\n"
 
 
 def save(path: str | os.PathLike, samples: Iterable[Sample]) -> None:
