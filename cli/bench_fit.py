@@ -11,8 +11,8 @@ Side by side in one run, on the fixed-seed synthetic families of
 
 Speed: microseconds per curve on ``realistic5`` curves at each batch size N
 (the Python loops only at the small "loop" sizes, LM up to ``lm_max_n``), after a
-warm-up call: the median of repeated calls, for N >= 10,000 the best of up to
-three (a shared machine's noise only ever adds time); JIT
+warm-up call: the lowest median over blocks of 20 repeated calls, for N >= 10,000
+the best of up to three calls (a shared machine's noise only ever adds time); JIT
 compile time (first call minus a warm call, or XLA's ahead-of-time compile for
 LM) is reported separately. ``fit_one`` -- one L*, a*, b* refit, warm -- is timed
 on its own.
@@ -76,8 +76,8 @@ def _progress(message: str) -> None:
 
 def _per_call_seconds(fn, *, budget_s: float, max_calls: int, min_calls: int = 3,
                       best: bool = False) -> float:
-    """Wall time per call of ``fn`` (already warm): the median of repeated calls, or
-    the best of them (``best``, for large batches on a shared machine)."""
+    """Wall time per call of ``fn`` (already warm): the lowest median of blocks of 20
+    consecutive calls, or the best single call (``best``, for large batches)."""
     import statistics
 
     times = []
@@ -88,7 +88,11 @@ def _per_call_seconds(fn, *, budget_s: float, max_calls: int, min_calls: int = 3
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return min(times) if best else statistics.median(times)
+    if best:
+        return min(times)
+    # The quietest stretch of a shared machine: best median of blocks of 20 calls.
+    blocks = [times[i:i + 20] for i in range(0, len(times) - 19, 20)] or [times]
+    return min(statistics.median(b) for b in blocks)
 
 
 # --- the fitters, as (angles, values) -> (face, flop, tc) or polyfit coefficients ---------
