@@ -118,13 +118,6 @@ class Sample:
         return np.asarray(evaluate(theta, cp[:, 0], cp[:, 1], cp[:, 2]))
 
 
-def _finite(x: float) -> float:
-    x = float(x)
-    if not math.isfinite(x):
-        raise ValueError(f"non-finite value {x!r} cannot be written to a control-point document")
-    return x
-
-
 def sample_from_fit(
     *,
     name: str,
@@ -167,26 +160,38 @@ def sample_from_fit(
     return dataclasses.replace(sample, fit_rms_delta_e00=float(np.sqrt(np.mean(de**2))))
 
 
+def _channel_dict(ch: ChannelFit) -> dict[str, Any]:
+    return {"face": ch.face, "flop": ch.flop, "theta_c_deg": ch.theta_c_deg, "A": ch.A,
+            "B": ch.B, "C": ch.C, "rss": ch.rss, "status": ch.status}
+
+
 def to_dict(samples: Iterable[Sample]) -> dict[str, Any]:
+    """Plain JSON-ready data (values as stored; :func:`dumps` rejects NaN/inf)."""
     out = []
     for s in samples:
         d: dict[str, Any] = dict(s.extra)
         d.update(
             name=s.name, source=s.source, illumination_deg=s.illumination_deg,
             illuminant=s.illuminant, observer=s.observer,
-            angles_deg=[_finite(a) for a in s.angles_deg],
-            lab=[[_finite(v) for v in row] for row in s.lab],
-            excluded_angles_deg=[_finite(a) for a in s.excluded_angles_deg],
+            angles_deg=list(s.angles_deg),
+            lab=[list(row) for row in s.lab],
+            excluded_angles_deg=list(s.excluded_angles_deg),
             clamp=s.clamp,
-            channels={
-                c: {**{k: _finite(getattr(s.channels[c], k)) for k in _CHANNEL_KEYS[:-1]},
-                    "status": s.channels[c].status}
-                for c in CHANNELS
-            },
-            fit_rms_delta_e00=None if s.fit_rms_delta_e00 is None else _finite(s.fit_rms_delta_e00),
+            channels={c: _channel_dict(s.channels[c]) for c in CHANNELS},
+            fit_rms_delta_e00=s.fit_rms_delta_e00,
         )
         out.append(d)
     return {"schema": SCHEMA, "version": VERSION, "samples": out}
+
+
+def _sample_line(sample: dict[str, Any]) -> str:
+    try:
+        return json.dumps(sample, allow_nan=False, separators=(",", ":"))
+    except ValueError:
+        raise ValueError(
+            f"sample {sample.get('name')!r} holds a non-finite number; a control-point "
+            "document holds finite values only"
+        ) from None
 
 
 def dumps(samples: Iterable[Sample]) -> str:
@@ -196,7 +201,7 @@ def dumps(samples: Iterable[Sample]) -> str:
     Python one, seconds for a 10,000-sample batch) and still diff line by line."""
     doc = to_dict(samples)
     head = json.dumps({k: v for k, v in doc.items() if k != "samples"}, allow_nan=False)
-    lines = [json.dumps(s, allow_nan=False, separators=(",", ":")) for s in doc["samples"]]
+    lines = [_sample_line(s) for s in doc["samples"]]
     body = ",\n".join(lines)
     return head[:-1] + ', "samples": [\n' + body + ("\n" if lines else "") + "]}\n"
 
@@ -251,7 +256,9 @@ def from_dict(doc: Any, file: str = "<document>") -> list[Sample]:
             vals = {}
             for k in _CHANNEL_KEYS[:-1]:
                 if k not in ch:
-                    raise InputError(f"missing key {k!r}", file=file, where=f"{at}.channels.{c}.{k}")
+                    raise InputError(
+                        f"missing key {k!r}", file=file, where=f"{at}.channels.{c}.{k}"
+                    )
                 vals[k] = _number(ch[k], file, f"{at}.channels.{c}.{k}")
             channels[c] = ChannelFit(**vals, status=str(ch.get("status", "ok")))
         angles = d["angles_deg"]
