@@ -313,7 +313,8 @@ def test_bundled_samples_are_physically_plausible():
     for sample in checks.bundled_library():
         result = checks.check_sample(sample, standard=sample)
         assert result.comparison.all_pass
-        assert not any("object-colour solid" in r for r in result.reasons), (sample.name, result.reasons)
+        reasons = result.reasons
+        assert not any("object-colour solid" in r for r in reasons), (sample.name, reasons)
 
 
 def test_dark_saturated_flop_is_outside_the_solid():

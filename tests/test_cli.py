@@ -7,10 +7,10 @@ import sys
 
 import click
 import typer
+from gonio_fit.cli.main import app
 from typer.testing import CliRunner
 
 import gonio_fit
-from gonio_fit.cli.main import app
 
 runner = CliRunner()
 

@@ -44,7 +44,9 @@ def family(kind: str, n: int, seed: int):
     return angles, y
 
 
-FAMILIES = ["realistic", "flat", "apex_before_0", "apex_beyond_last", "three_angles", "seven_angles"]
+FAMILIES = [
+    "realistic", "flat", "apex_before_0", "apex_beyond_last", "three_angles", "seven_angles"
+]
 
 
 @pytest.mark.parametrize("kind", FAMILIES)

@@ -104,8 +104,13 @@ def test_sample_shapes_and_jit():
     out = model.sample(np.array([15.0, 45.0, 110.0]), face, 10.0, 60.0)
     assert out.shape == (2, 2, 3)
     jitted = jax.jit(model.evaluate)
-    np.testing.assert_allclose(jitted(ANGLES, 90.0, 10.0, 60.0), model.evaluate(ANGLES, 90.0, 10.0, 60.0))
-    f = jax.jit(lambda a, b, c: model.coefficients_to_control(*model.control_to_coefficients(a, b, c)))
+    np.testing.assert_allclose(
+        jitted(ANGLES, 90.0, 10.0, 60.0), model.evaluate(ANGLES, 90.0, 10.0, 60.0)
+    )
+    def round_trip(a, b, c):
+        return model.coefficients_to_control(*model.control_to_coefficients(a, b, c))
+
+    f = jax.jit(round_trip)
     np.testing.assert_allclose(f(90.0, 10.0, 60.0), [90.0, 10.0, 60.0], rtol=1e-12)
 
 
