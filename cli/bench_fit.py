@@ -179,7 +179,7 @@ def _time_method(key, angles, values, sizes, budget_s):
                 run, budget_s=min(first, 10 * budget_s), max_calls=3, min_calls=1, best=True
             )
         else:
-            per_call = _per_call_seconds(run, budget_s=budget_s, max_calls=200)
+            per_call = _per_call_seconds(run, budget_s=budget_s, max_calls=2000)
         if key in JITTED:
             compile_s[n] = max(0.0, first - per_call)
         us[n] = per_call / n * 1e6
@@ -313,15 +313,24 @@ def run_bench(
     per_method_sizes.update({k: loop_sizes for k in LOOPED})
     per_method_sizes["optimistix-lm"] = lm_sizes
 
-    methods = {}
-    for key, (label, model) in METHODS.items():
-        _progress(f"timing {key}")
-        us, comp = _time_method(key, ang, vals, per_method_sizes[key], budget_s)
-        methods[key] = dict(key=key, label=label, model=model,
-                            us_per_curve={str(n): v for n, v in us.items()},
-                            compile_s={str(n): v for n, v in comp.items()})
-    _progress("timing fit_one")
-    fit_one_us = _time_fit_one(budget_s)
+    methods = {
+        key: dict(key=key, label=label, model=model, us_per_curve={}, compile_s={})
+        for key, (label, model) in METHODS.items()
+    }
+    # Small batches first: right after a large XLA run, small calls are slower for
+    # a while on this 2-core machine (measured: up to 3x for fit_one).
+    for big in (False, True):
+        for key in METHODS:
+            chosen = [n for n in per_method_sizes[key] if (n >= 10_000) == big]
+            if not chosen:
+                continue
+            _progress(f"timing {key} at N = {chosen}")
+            us, comp = _time_method(key, ang, vals, chosen, budget_s)
+            methods[key]["us_per_curve"].update({str(n): v for n, v in us.items()})
+            methods[key]["compile_s"].update({str(n): v for n, v in comp.items()})
+        if not big:
+            _progress("timing fit_one")
+            fit_one_us = _time_fit_one(budget_s)
 
     families = tuple(families or synthetic.FAMILIES)
     acc = _accuracy(families, int(check_n), int(min(loop_check_n, check_n)))
@@ -555,7 +564,7 @@ def register(bench_app: typer.Typer) -> None:
             check_n=check_n or base["check_n"],
             loop_check_n=loop_check_n or base["loop_check_n"],
             families=chosen,
-            budget_s=0.1 if quick else 0.3,
+            budget_s=0.3 if quick else 1.0,
         )
         result["quick"] = bool(quick)
         if plot is not None:
