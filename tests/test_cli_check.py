@@ -44,8 +44,7 @@ def _json(result):
 def test_check_bundled_against_standard_json(controls):
     result = runner.invoke(app, ["check", str(controls), "--standard", "Blue Metallic",
                                  "--json"])
-    # The bundled Blue and Red Metallic flops lie outside the object-colour solid, and
-    # the other panels are far from the Blue standard: some fail -> exit 1.
+    # The other panels are far from the Blue standard: some fail -> exit 1.
     assert result.exit_code == 1, result.output
     doc = _json(result)
     assert doc["schema"] == "gonio-fit.check" and doc["version"] == 1
@@ -61,7 +60,8 @@ def test_check_bundled_against_standard_json(controls):
     assert blue["flop_index"] == pytest.approx(19.56, abs=0.01)
     assert blue["nearest"][0] == {"name": "Blue Metallic", "source": blue["nearest"][0][
         "source"], "difference": 0.0}
-    assert any(not a["inside"] and a["counts"] for a in blue["in_object_colour_solid"])
+    assert all(a["inside"] for a in blue["in_object_colour_solid"] if a["counts"])
+    assert blue["verdict"] == "pass"
     silver = by_name["Silver Metallic"]
     assert not any(p["pass"] for p in silver["per_angle"]) and silver["verdict"] == "fail"
     assert doc["summary"]["fail"] == 7
