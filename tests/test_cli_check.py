@@ -64,7 +64,7 @@ def test_check_bundled_against_standard_json(controls):
     assert blue["verdict"] == "pass"
     silver = by_name["Silver Metallic"]
     assert not any(p["pass"] for p in silver["per_angle"]) and silver["verdict"] == "fail"
-    assert doc["summary"]["fail"] == 7
+    assert doc["summary"]["fail"] == 6  # every panel but the standard itself
 
 
 def test_check_passing_batch_exit_0_and_report(passing, tmp_path):
