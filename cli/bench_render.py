@@ -3,9 +3,11 @@
 Two tables, measured side by side in one run on whatever OpenGL the standalone
 context gets (here Mesa llvmpipe, reported in the output):
 
-1. Frame time (ms) for sphere and car at 512x512 and 1280x720: the full frame
-   (draw, display encoding, 8-bit read-back) and the GPU work alone (draw and
-   finish, no read-back).
+1. Frame time (ms, median of single frames each waited for with ctx.finish) for
+   sphere and car at 512x512 and 1280x720: the full displayed frame (draw with the
+   display encoding in the shading passes, 8-bit read-back) and the draw alone; then
+   the parts of a frame at the first size (clear, surface pass, background pass,
+   read-back), and the load average (the machine may be shared).
 2. Error against exact per-pixel evaluation, as CIEDE2000 between the rendered
    subsurface colour (gloss 0, no ambient) of each variant and the same frame with
    the curve evaluated exactly in the fragment shader: LUT sizes 16..256 and the
@@ -15,6 +17,7 @@ context gets (here Mesa llvmpipe, reported in the output):
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Annotated
 
@@ -94,23 +97,46 @@ def _image_error(scene, designs, shape, variants):
     return result
 
 
+def _median_ms(fn, frames: int, finish) -> float:
+    """Median wall time of single frames, each waited for (ctx.finish), after a warm-up."""
+    import statistics
+
+    fn()
+    finish()
+    times = []
+    for _ in range(frames):
+        t = time.perf_counter()
+        fn()
+        finish()
+        times.append(time.perf_counter() - t)
+    return round(1e3 * statistics.median(times), 3)
+
+
 def _frame_times(scene, shape, frames):
-    import numpy as np
+    """(frame ms: draw + 8-bit read-back, draw ms: draw and wait), medians."""
     from gonio_fit.viewer.scene import SceneSettings
 
     scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0))
-    for _ in range(2):
-        scene.render()
-    t = time.perf_counter()
-    for _ in range(frames):
-        scene.render()
-    full = (time.perf_counter() - t) / frames
-    t = time.perf_counter()
-    for _ in range(frames):
-        scene._draw()
-        scene.finish()
-    draw = (time.perf_counter() - t) / frames
-    return float(np.round(full * 1e3, 3)), float(np.round(draw * 1e3, 3))
+    scene.render()  # warm: programs, LUT, environment levels
+    full = _median_ms(scene.render, frames, scene.finish)
+    draw = _median_ms(scene.draw, frames, scene.finish)
+    return full, draw
+
+
+def _pass_times(scene, shape, frames):
+    """Median ms of each part of a displayed frame (medians do not add up exactly)."""
+    from gonio_fit.viewer.scene import SceneSettings
+
+    scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0))
+    scene.render()
+    fbo = scene._display_fbo
+    parts = {
+        "clear": lambda: scene.draw(surface=False, background=False),
+        "surface pass": lambda: scene.draw(background=False),
+        "background pass": lambda: scene.draw(surface=False),
+        "read-back (8-bit)": lambda: fbo.read(components=3, dtype="f1"),
+    }
+    return {name: _median_ms(fn, frames, scene.finish) for name, fn in parts.items()}
 
 
 def register(bench_app: typer.Typer) -> None:
@@ -145,6 +171,10 @@ def register(bench_app: typer.Typer) -> None:
                     full, draw = _frame_times(scene, shape, frames)
                     timing.append({"shape": shape, "width": w, "height": h,
                                    "frame_ms": full, "draw_ms": draw})
+            scene.resize(*frame_sizes[0])
+            passes = [{"shape": shape, "width": frame_sizes[0][0], "height": frame_sizes[0][1],
+                       **{"pass": k, "ms": v}} for shape in ("sphere", "car")
+                      for k, v in _pass_times(scene, shape, frames).items()]
             scene.resize(error_size, error_size)
             variants = [(f"lut {n}", {"lut_size": n}) for n in LUT_SIZES]
             variants.append(("per-vertex (paper)", {"evaluation": "per_vertex"}))
@@ -158,7 +188,7 @@ def register(bench_app: typer.Typer) -> None:
             scene.release()
         curve = _lut_curve_error(designs, LUT_SIZES)
         doc = envelope(SCHEMA, VERSION, renderer=renderer, frames=frames, timing=timing,
-                       image_error=errors,
+                       passes=passes, load_average=list(os.getloadavg()), image_error=errors,
                        lut_curve_error=[{"lut_size": k, "max_de00": v} for k, v in curve.items()])
         if json_out:
             print_json(doc)
@@ -168,6 +198,12 @@ def register(bench_app: typer.Typer) -> None:
         for t in timing:
             typer.echo(f"{t['shape']:8}{t['width']:>6}x{t['height']:<4}{t['frame_ms']:>10.2f}"
                        f"{t['draw_ms']:>9.2f}{1e3 / t['frame_ms']:>8.1f}")
+        typer.echo("")
+        typer.echo("parts of a displayed frame (median ms)")
+        for p in passes:
+            typer.echo(f"{p['shape']:8}{p['width']:>6}x{p['height']:<4}  {p['pass']:20}"
+                       f"{p['ms']:>8.2f}")
+        typer.echo(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
         typer.echo("")
         typer.echo(f"error against exact per-pixel evaluation ({error_size}^2 frame, "
                    f"{len(designs)} sample panels, gloss 0)")

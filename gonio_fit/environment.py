@@ -15,12 +15,22 @@ normalised Phong lobe of :mod:`gonio_fit.gloss`,
 by filtered importance sampling (Křivánek & Colbert 2008): K lobe samples per
 texel, each read from a box-filtered mip level whose texel matches the sample's
 solid angle. A constant map is reproduced exactly (white furnace). Exponents are
-prefiltered on a ladder n = 2^k, k = 0..12, at a resolution of about one texel per
-lobe width 1/sqrt(n); the renderer blends the two levels bracketing the design's
-exponent (in log2 n) and treats the unfiltered map as level 2^13 ("mirror"), so
-only the two levels in use are made. Results are cached on disk as EXR files
+prefiltered on a ladder n = 2^k, k = 0..12, at a resolution of at least one texel
+per lobe width 1/sqrt(n), and treat the unfiltered map as level 2^13 ("mirror");
+the renderer blends the two levels bracketing the design's exponent (in log2 n),
+so only the two levels in use are made. Results are cached on disk as EXR files
 keyed by a content hash of the source map and the filter parameters, in
 ``$GONIO_FIT_CACHE`` or ``~/.cache/gonio-fit``.
+
+Level widths are taken from the chain 48, 144, 432, 1296 (16 * 3^a; capped at the
+map's width), so the widths of two neighbouring levels differ by an odd factor m
+(1 or 3) and every texel centre of the coarser level is a texel centre of the finer
+one. Bilinear interpolation of the coarse level is then exactly the bilinear
+interpolation of its linear upsampling to the fine grid, and the blend of two levels
+can be made once per gloss change as one map (:meth:`Environment.blend`) that the
+shader reads with a single bilinear fetch, giving the same values as blending two
+fetches. The booth is made 1296 wide for that reason; a pair that does not fit
+(a loaded map's own width next to level 12) is left to two fetches.
 
 OpenImageIO is imported inside the functions that read or write files, so
 ``import gonio_fit`` stays light.
@@ -43,6 +53,7 @@ __all__ = [
     "LADDER_TOP",
     "MIRROR_LEVEL",
     "Environment",
+    "blend_exact",
     "booth",
     "cache_dir",
     "content_hash",
@@ -57,6 +68,7 @@ __all__ = [
 LADDER_TOP = 12
 MIRROR_LEVEL = LADDER_TOP + 1
 _ALGORITHM = "phong-fis-v1"
+BOOTH_WIDTH = 1296  # = 3 x 432, the width of levels 10-12 (exact top-octave blends)
 _BOOTH_VERSION = "booth-v1"
 
 
@@ -157,7 +169,7 @@ def _generate_booth(width: int) -> np.ndarray:
     return (acc / len(offsets)).astype(np.float32)
 
 
-def booth(width: int = 1024, *, use_cache: bool = True) -> np.ndarray:
+def booth(width: int = BOOTH_WIDTH, *, use_cache: bool = True) -> np.ndarray:
     """The procedural paint-inspection light booth, (width/2, width, 3) float32 linear RGB.
 
     Five ceiling strip lights (radiance 14) along the viewing axis and a strip on
@@ -242,10 +254,16 @@ def _bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return top * (1 - fy) + bottom * fy
 
 
+#: Level widths: 16 * 3^a (module docstring: neighbouring levels differ by an odd factor).
+_WIDTH_CHAIN = tuple(16 * 3**a for a in range(1, 9))
+
+
 def _level_width(exponent: float, base_width: int) -> int:
-    """About one output texel per lobe width 1/sqrt(n + 1); a multiple of 32, 32..base."""
+    """At least one output texel per lobe width 1/sqrt(n + 1): the first chain width
+    >= 2 pi sqrt(n + 1), at most the map's own width."""
     wanted = 2.0 * math.pi * math.sqrt(exponent + 1.0)
-    return int(min(max(32, 32 * math.ceil(wanted / 32)), base_width))
+    width = next(w for w in _WIDTH_CHAIN if w >= wanted or w == _WIDTH_CHAIN[-1])
+    return int(min(width, base_width))
 
 
 def _samples_for(exponent: float) -> int:
@@ -322,6 +340,43 @@ def ladder(exponent: float) -> tuple[int, int, float]:
     return lo, lo + 1, x - lo
 
 
+def _odd_ratio(fine: int, coarse: int) -> int | None:
+    if coarse <= 0 or fine % coarse:
+        return None
+    m = fine // coarse
+    return m if m % 2 == 1 else None
+
+
+def _upsample_axis(image: np.ndarray, m: int, axis: int, wrap: bool) -> np.ndarray:
+    """Linear interpolation of texel-centred samples onto an m-times finer centred grid
+    (m odd: the coarse centres are fine centres), wrapping or clamping at the ends."""
+    n = image.shape[axis]
+    x = (np.arange(n * m) + 0.5) / m - 0.5  # fine centres in coarse texel units
+    i0 = np.floor(x).astype(np.int64)
+    f = x - i0
+    if wrap:
+        a, b = i0 % n, (i0 + 1) % n
+    else:
+        a, b = np.clip(i0, 0, n - 1), np.clip(i0 + 1, 0, n - 1)
+    shape = [1] * image.ndim
+    shape[axis] = n * m
+    f = f.reshape(shape)
+    return np.take(image, a, axis=axis) * (1 - f) + np.take(image, b, axis=axis) * f
+
+
+def blend_exact(lo: np.ndarray, hi: np.ndarray, mix: float) -> np.ndarray | None:
+    """(1 - mix) lo + mix hi on hi's grid, such that bilinear lookups of the result
+    equal the blend of bilinear lookups of lo and hi (wrapping in u, clamping in v);
+    None when hi's size is not the same odd multiple of lo's in both directions."""
+    m = _odd_ratio(hi.shape[1], lo.shape[1])
+    if m is None or _odd_ratio(hi.shape[0], lo.shape[0]) != m:
+        return None
+    fine = np.asarray(lo, dtype=np.float64)
+    if m > 1:
+        fine = _upsample_axis(_upsample_axis(fine, m, 1, True), m, 0, False)
+    return ((1.0 - mix) * fine + mix * np.asarray(hi, dtype=np.float64)).astype(np.float32)
+
+
 class Environment:
     """A source map plus its prefiltered ladder levels, made on demand and kept in memory."""
 
@@ -342,6 +397,17 @@ class Environment:
     def constant(cls, value: float, width: int = 64) -> Environment:
         """A uniform map (white furnace when value = 1)."""
         return cls(np.full((width // 2, width, 3), value, dtype=np.float32), f"constant {value}")
+
+    def blend(self, exponent: float) -> tuple[np.ndarray | None, tuple[int, int, float]]:
+        """The one map for ``exponent`` (a level, or its two levels blended exactly,
+        :func:`blend_exact`) and the ladder position; the map is None when the two
+        levels do not share a grid (the renderer then reads both)."""
+        k_lo, k_hi, mix = ladder(exponent)
+        if mix <= 0.0:
+            return self.level(k_lo), (k_lo, k_hi, mix)
+        if mix >= 1.0:
+            return self.level(k_hi), (k_lo, k_hi, mix)
+        return blend_exact(self.level(k_lo), self.level(k_hi), mix), (k_lo, k_hi, mix)
 
     def level(self, k: int, *, use_cache: bool = True) -> np.ndarray:
         """Ladder level k (see :func:`ladder`)."""

@@ -1,26 +1,22 @@
 #version 330 core
-// Background: the unfiltered environment seen along each camera ray (linear HDR).
+// Background: the unfiltered environment seen along each camera ray (linear HDR, or
+// display-encoded with ENCODE). Drawn after the object, behind it (depth LEQUAL 1).
 
 #include "common.glsl"
+#ifdef ENCODE
+#include "display.glsl"
+#endif
 
-in vec2 v_ndc;
-uniform mat4 u_inv_view_proj;
-uniform vec3 u_view_forward;
-uniform bool u_orthographic;
+in vec3 v_ray;
 uniform sampler2D u_env;
-uniform float u_env_intensity;
-uniform float u_background;
+uniform float u_background_scale;  // environment intensity x background brightness
 out vec4 f_color;
 
 void main() {
-    vec3 d;
-    if (u_orthographic) {
-        d = u_view_forward;
-    } else {
-        vec4 near = u_inv_view_proj * vec4(v_ndc, -1.0, 1.0);
-        vec4 far = u_inv_view_proj * vec4(v_ndc, 1.0, 1.0);
-        d = normalize(far.xyz / far.w - near.xyz / near.w);
-    }
-    f_color = vec4(textureLod(u_env, equirect_uv(d), 0.0).rgb * u_env_intensity * u_background,
-                   1.0);
+    vec3 radiance = textureLod(u_env, equirect_uv(normalize(v_ray)), 0.0).rgb
+        * u_background_scale;
+#ifdef ENCODE
+    radiance = display_encode(radiance);
+#endif
+    f_color = vec4(radiance, 1.0);
 }

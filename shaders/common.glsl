@@ -1,5 +1,5 @@
 // Shared functions of the metallic reflection model (Shimizu, Meyer & Wingard 2.2, 4;
-// Westlund & Meyer 2001). Included by scene_vert.glsl and scene_frag.glsl.
+// Westlund & Meyer 2001). Included by the scene and background shaders.
 
 const float PI = 3.14159265358979323846;
 
@@ -19,11 +19,6 @@ float fresnel_dielectric(float cos_i, float n) {
     float rs = (c - n * ct) / (c + n * ct);
     float rp = (ct - n * c) / (ct + n * c);
     return 0.5 * (rs * rs + rp * rp);
-}
-
-// The normalised Phong lobe (n + 1) / (2 pi) max(c, 0)^n (integral over the sphere 1).
-float phong_lobe(float c, float n) {
-    return (n + 1.0) / (2.0 * PI) * pow(max(c, 0.0), n);
 }
 
 // Exact per-pixel subsurface colour: the clamped quadratics (paper eqs. 1-3) in CIELAB,

@@ -84,3 +84,35 @@ def test_environment_module_does_not_import_openimageio_at_import():
     code = "import sys, gonio_fit.environment; print('OpenImageIO' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_neighbouring_levels_share_a_grid():
+    """Level widths differ by an odd factor (1 or 3), also from level 12 to the booth."""
+    widths = [E._level_width(2.0**k, E.BOOTH_WIDTH) for k in range(E.LADDER_TOP + 1)]
+    widths.append(E.BOOTH_WIDTH)
+    for k in range(len(widths) - 1):
+        ratio = widths[k + 1] / widths[k]
+        assert ratio in (1.0, 3.0)
+        assert widths[k] >= 2 * np.pi * np.sqrt(2.0**k + 1) or widths[k] == E.BOOTH_WIDTH
+
+
+def test_blend_exact_equals_blend_of_bilinear_lookups():
+    rng = np.random.default_rng(2)
+    lo = rng.uniform(0, 1, (8, 16, 3)).astype(np.float32)
+    hi = rng.uniform(0, 1, (24, 48, 3)).astype(np.float32)
+    blended = E.blend_exact(lo, hi, 0.3)
+    assert blended.shape == hi.shape
+    u, v = rng.uniform(0, 1, 500), rng.uniform(0, 1, 500)
+    want = 0.7 * E._bilinear(lo, u, v) + 0.3 * E._bilinear(hi, u, v)
+    assert np.allclose(E._bilinear(blended, u, v), want, atol=1e-5)
+    assert np.allclose(E.blend_exact(hi, hi, 0.25), hi, atol=1e-6)
+    assert E.blend_exact(lo, rng.uniform(0, 1, (16, 32, 3)), 0.5) is None  # even ratio
+    assert E.blend_exact(lo, rng.uniform(0, 1, (20, 40, 3)), 0.5) is None
+
+
+def test_environment_blend_picks_levels():
+    env = E.Environment(linear_map(72, 144))
+    one, (k_lo, k_hi, mix) = env.blend(45.0)
+    assert (k_lo, k_hi) == (5, 6) and 0 < mix < 1 and one.shape == env.level(6).shape
+    level, (_, _, t) = env.blend(64.0)
+    assert t == 0.0 and level is env.level(6)

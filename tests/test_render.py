@@ -76,8 +76,13 @@ def test_every_shader_compiles(gl_context):
     for defines in EVALUATIONS.values():
         gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", defines)
         used |= {"scene_vert.glsl", "scene_frag.glsl", "common.glsl"}
-    for frag in ("background_frag.glsl", "display_frag.glsl"):
-        gl.program(gl_context, "fullscreen_vert.glsl", frag)
+    for defines in ({"ENCODE": 1}, {"ENCODE": 1, "NO_COAT": 1}, {"NO_COAT": 1},
+                    {"ENV_PAIR": 1}, {"ENV_PAIR": 1, "EXACT": 1, "ENCODE": 1}):
+        gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", defines)
+        used.add("display.glsl")
+    for frag in ("background_frag.glsl",):
+        for defines in ({}, {"ENCODE": 1}):
+            gl.program(gl_context, "fullscreen_vert.glsl", frag, defines)
         used |= {"fullscreen_vert.glsl", frag}
     assert set(gl.shader_names()) == used  # no shader file left untested
 
@@ -202,7 +207,7 @@ def test_prefiltered_levels_only_for_gloss_in_use(scene):
     scene.set_settings(SceneSettings(env="noise"))
     scene.render()
     k_lo, k_hi, _ = ladder(scene.lobe.exponent)
-    assert set(env._levels) == {k_lo, k_hi, 100}
+    assert set(env._levels) == {k_lo, k_hi, MIRROR_LEVEL}
     assert k_hi <= MIRROR_LEVEL
 
 
@@ -262,3 +267,92 @@ def test_resize_and_car_render(scene):
     img = scene.render()
     assert img.shape == (24, 40, 3) and img.dtype == np.uint8
     assert img.std() > 1.0  # the body is visible against the background
+
+
+def cpu_disk_average(cp, angle_deg, radius_deg, n_r=60, n_phi=120):
+    """Flat panel, orthographic view along the normal: the subsurface term of a uniform
+    disk light of that angular radius centred angle_deg from the normal, by brute
+    force (each disk point: the model at its aspecular angle times its N . L)."""
+    x, w = np.polynomial.legendre.leggauss(n_r)
+    rho = math.radians(radius_deg)
+    cos_r = 0.5 * (1 + math.cos(rho)) + 0.5 * (1 - math.cos(rho)) * x
+    sin_r = np.sqrt(1 - cos_r**2)
+    phi = (np.arange(n_phi) + 0.5) * 2 * math.pi / n_phi
+    a = math.radians(angle_deg)
+    cos_t = (math.cos(a) * cos_r[:, None] + math.sin(a) * sin_r[:, None] * np.cos(phi)[None])
+    theta = np.degrees(np.arccos(np.clip(cos_t, -1, 1)))  # R = N = V here: theta = angle to N
+    lab = np.stack([np.asarray(model.evaluate(theta, *cp[c])) for c in range(3)], -1)
+    rgb = cpu_lab_to_rgb(lab.reshape(-1, 3)).reshape(theta.shape + (3,))
+    weights = (0.5 * w)[:, None] / n_phi * np.maximum(cos_t, 0.0)
+    return np.einsum("rp,rpc->c", weights, rgb)
+
+
+@pytest.mark.parametrize("angle", [1.0, 20.0, 45.0])
+def test_area_light_pixel_matches_cpu_disk_average(scene, angle):
+    radius = 3.0
+    scene.set_design(DESIGN, 0.0)
+    ref = cpu_disk_average(DESIGN, angle, radius)
+    for evaluation, rtol in (("lut", 1.5e-3), ("exact", 3e-3)):
+        scene.set_settings(panel_settings(angle, light_radius_deg=radius, env="constant 0.0",
+                                          evaluation=evaluation))
+        hdr = scene.render_hdr()[12:36, 12:36]
+        assert np.allclose(hdr, ref, rtol=rtol, atol=1e-5), evaluation
+    point = cpu_lab_to_rgb([float(model.evaluate(angle, *DESIGN[c])) for c in range(3)])
+    assert not np.allclose(ref, point * math.cos(math.radians(angle)), rtol=3e-3) or angle > 10
+
+
+def test_area_light_widens_the_highlight_lobe(scene):
+    from gonio_fit.viewer.scene import effective_exponent
+
+    gu, radius, angle = 40.0, 2.0, 3.0
+    scene.set_design(DESIGN, gu)
+    scene.set_settings(panel_settings(angle, light_radius_deg=radius, env="constant 0.5"))
+    lobe = scene.lobe
+    n = effective_exponent(lobe.exponent, radius)
+    assert n < lobe.exponent
+    spec = lobe.weight * float(gloss.fresnel(1.0)) * (
+        (n + 1) / (2 * math.pi) * math.cos(math.radians(angle)) ** n + 0.5)
+    sub = cpu_disk_average(DESIGN, angle, radius)
+    assert np.allclose(scene.render_hdr()[24, 24], sub + spec, rtol=1.5e-3)
+
+
+def test_disk_average_matrix_is_an_average():
+    from gonio_fit.viewer.scene import disk_average_matrix, lut_rgb
+
+    m = disk_average_matrix(64, 2.0)
+    assert m.shape == (64, 4 * 63 + 1) and np.all(m >= 0)
+    assert np.allclose(m.sum(axis=1), 1.0)
+    # A vanishing disk gives back the curve itself.
+    assert np.allclose(lut_rgb(DESIGN, 64, light_radius_deg=1e-6), lut_rgb(DESIGN, 64),
+                       rtol=1e-5, atol=1e-6)
+    # A linear function of cos(theta) averages to cos(theta) (1 + cos rho) / 2 exactly.
+    fine = np.cos(np.radians(np.linspace(0.0, 180.0, m.shape[1])))
+    want = np.cos(np.radians(np.linspace(0.0, 180.0, 64))) * 0.5 * (1 + math.cos(math.radians(2)))
+    assert np.allclose(m @ fine, want, atol=2e-4)
+
+
+@pytest.mark.parametrize("width,pair", [(144, False), (64, True)])
+def test_first_surface_environment_one_map_or_pair_matches_cpu(scene, width, pair):
+    """A flat panel seen along its normal mirrors one environment direction (+z); the
+    pixel's environment term is the ladder blend of bilinear lookups (CPU) whether the
+    renderer blended the two levels into one map (commensurate grids) or reads both."""
+    from gonio_fit.environment import _bilinear, _to_uv, blend_exact, ladder
+
+    rng = np.random.default_rng(7)
+    image = rng.uniform(0.2, 2.0, (width // 2, width, 3)).astype(np.float32)
+    env = Environment(image)
+    scene.set_environment("noise", env)
+    gu = gloss.reading_table().reading(math.log2(45.0), 60)  # n = 45: levels 5 and 6
+    scene.set_design(DESIGN, gu)
+    scene.set_settings(panel_settings(10.0, env="noise", light_intensity=0.0))
+    hdr = scene.render_hdr()[24, 24]
+    k_lo, k_hi, mix = ladder(scene.lobe.exponent)
+    assert (k_lo, k_hi) == (5, 6)
+    lo, hi = env.level(k_lo), env.level(k_hi)
+    assert (blend_exact(lo, hi, mix) is None) == pair
+    assert (scene._blend_result[1] is not None) == pair
+    u, v = _to_uv(np.array([0.0, 0.0, 1.0]))
+    lookup = [_bilinear(m, np.array([u]), np.array([v]))[0] for m in (lo, hi)]
+    env_value = (1 - mix) * lookup[0] + mix * lookup[1]
+    want = scene.lobe.weight * float(gloss.fresnel(1.0)) * env_value
+    assert np.allclose(hdr, want, rtol=2e-3)

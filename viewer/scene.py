@@ -4,13 +4,31 @@ Used by ``gonio render``, the viewer and the tests, so all three show the same
 pixels. Per frame the GPU evaluates, per pixel, the aspecular angle (paper eq. 4),
 looks the subsurface colour up in a baked 1-D texture, and adds the Fresnel-weighted
 normalised Phong first surface from the key light and the prefiltered environment
-(``shaders/scene_frag.glsl``). What does not change is not recomputed:
+(``shaders/scene_frag.glsl``). Model only what a scene needs: what does not change
+per pixel is computed on the CPU once per change, not per pixel per frame:
 
 - the colour LUT (linear display RGB over theta) is rebuilt only when the control
-  points, the reference white or the display change (``lut_builds`` counts it);
-- prefiltered environment levels are made only for the ladder levels the gloss
-  needs (two), cached on disk and kept as textures per (environment, level);
-- meshes and their vertex arrays are made once per shape and program variant.
+  points, the reference white, the display or the area light's radius change
+  (``lut_builds`` counts it). For an area light (a disk of angular radius rho) each
+  texel holds the disk average of the curve (:func:`disk_average_matrix`: the
+  aspecular angles of the disk's points depend only on theta and rho), so the
+  shader needs one LUT fetch instead of a per-pixel disk quadrature;
+- the first-surface environment is one map: the two ladder levels bracketing the
+  gloss's exponent are blended into it on the CPU once per gloss change, exactly
+  (:func:`gonio_fit.environment.blend_exact`; one texture fetch per pixel; two
+  fetches only for level pairs that do not share a grid); prefiltered levels are
+  made only for the levels in use, cached on disk and kept as textures per
+  (environment, level); gloss 0 compiles the shader without the first surface (no
+  environment fetch, no prefiltering);
+- the lobe widening for the area light, the lobe normalisation and the light's
+  disk-averaged cosine are uniforms;
+- meshes (:data:`SHAPE_MESHES`: as fine as the silhouette needs) and their vertex
+  arrays are made once per shape and program variant; back faces of closed meshes
+  are culled;
+- the background is drawn after the object on the far plane, so only uncovered
+  pixels run it (and it is skipped when its brightness is 0); a displayed frame is
+  tone-mapped and sRGB-encoded in the same passes, straight into an 8-bit target
+  (no float target and no extra full-screen pass); no multisampling.
 
 LUT resolution: :data:`LUT_SIZE` = 256 texels over 0..180°, linear filtering.
 Measured (``gonio bench render``) against exact per-pixel evaluation over the seven
@@ -19,10 +37,10 @@ bundled sample panels: max ΔE00 0.009 at 256 texels (0.036 at 128, 0.15 at 64,
 evaluation is off by up to ΔE00 15-35 at silhouettes and highlights (p99 1.4-1.6).
 
 Output: :meth:`Scene.render_hdr` returns the linear HDR target (float32, linear
-display RGB, unclipped); :meth:`Scene.render` applies the display encoding
-(exposure, the tone map of :func:`gonio_fit.colour.tone_map`, sRGB transfer curve).
-With ``debug_gamut`` the subsurface colours outside the display gamut show as
-magenta stripes over a grey luminance image.
+display RGB, unclipped); :meth:`Scene.render` returns the display encoding
+(exposure, the tone map of :func:`gonio_fit.colour.tone_map`, sRGB transfer curve)
+of the same radiance. With ``debug_gamut`` the subsurface colours outside the
+display gamut show as magenta stripes over a grey luminance image.
 
 :func:`strip_image` draws the paper's palette bar (section 5.6) on the CPU.
 """
@@ -30,14 +48,15 @@ magenta stripes over a grey luminance image.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from gonio_fit import colour, gloss, model
-from gonio_fit.environment import Environment, ladder
-from gonio_fit.meshes import Mesh, mesh_by_name
+from gonio_fit.environment import MIRROR_LEVEL, Environment
+from gonio_fit.meshes import Mesh, car_body, mesh_by_name, sphere
 
 __all__ = [
     "LUT_MAX_DEG",
@@ -47,6 +66,7 @@ __all__ = [
     "SceneSettings",
     "camera",
     "curve_lab",
+    "disk_average_matrix",
     "lut_rgb",
     "strip_image",
 ]
@@ -56,6 +76,14 @@ LUT_MAX_DEG = 180.0
 #: Height of the gloss frame above and below the palette bar, as a fraction of the height.
 STRIP_BORDER_FRACTION = 0.08
 CLOSED_SHAPES = ("sphere", "car")
+#: Tessellations drawn for the built-in closed shapes: as fine as the silhouette needs
+#: (sphere: chord error 0.25 px at 512^2, 0.36 px at 1280x720; car: the same
+#: around its sections), not finer: small triangles make llvmpipe shade many
+#: partly covered pixel blocks (about 1.3x faster than the meshes' defaults).
+SHAPE_MESHES = {
+    "sphere": lambda: sphere(n_lat=36, n_lon=72),
+    "car": lambda: car_body(n_length=120, n_around=96),
+}
 EVALUATIONS = {"lut": {}, "exact": {"EXACT": 1}, "per_vertex": {"PER_VERTEX": 1}}
 
 
@@ -104,18 +132,80 @@ def curve_lab(theta_deg: np.ndarray, control_points: np.ndarray) -> np.ndarray:
     return np.where(constant, flop, flop + (face - flop) * s * s)
 
 
+#: Fine curve samples per LUT texel interval, and the disk quadrature (Gauss-Legendre
+#: nodes in cos r, midpoint nodes in azimuth over the symmetric half disk).
+_FINE_PER_TEXEL = 4
+_DISK_RADIAL_NODES = 8
+_DISK_AZIMUTH_NODES = 16
+
+
+@functools.lru_cache(maxsize=16)
+def disk_average_matrix(size: int, radius_deg: float) -> np.ndarray:
+    """(size, 4 (size - 1) + 1) weights: LUT texel i = the average, over a uniform disk
+    of angular radius ``radius_deg`` (a spherical cap) centred at aspecular angle
+    theta_i = i / (size - 1) * 180° from the mirror direction, of the curve sampled
+    on the fine grid (linear interpolation between fine samples).
+
+    A disk point at angular distance r from the centre and azimuth phi lies at
+    cos(theta) = cos(theta_i) cos(r) + sin(theta_i) sin(r) cos(phi) from the mirror
+    direction (spherical law of cosines); uniform on the cap means uniform in cos(r).
+    """
+    size = int(size)
+    fine = _FINE_PER_TEXEL * (size - 1) + 1
+    rho = math.radians(float(radius_deg))
+    x, w = np.polynomial.legendre.leggauss(_DISK_RADIAL_NODES)
+    cos_r = 0.5 * (1.0 + math.cos(rho)) + 0.5 * (1.0 - math.cos(rho)) * x
+    sin_r = np.sqrt(np.maximum(0.0, 1.0 - cos_r * cos_r))
+    phi = (np.arange(_DISK_AZIMUTH_NODES) + 0.5) * math.pi / _DISK_AZIMUTH_NODES
+    weight = np.repeat(0.5 * w, _DISK_AZIMUTH_NODES) / _DISK_AZIMUTH_NODES  # sums to 1
+    cr, sr = np.repeat(cos_r, _DISK_AZIMUTH_NODES), np.repeat(sin_r, _DISK_AZIMUTH_NODES)
+    cp = np.tile(np.cos(phi), _DISK_RADIAL_NODES)
+    theta0 = np.radians(np.linspace(0.0, LUT_MAX_DEG, size))[:, None]
+    cos_t = np.cos(theta0) * cr + np.sin(theta0) * sr * cp
+    theta = np.degrees(np.arccos(np.clip(cos_t, -1.0, 1.0)))  # (size, nodes)
+    pos = theta / LUT_MAX_DEG * (fine - 1)
+    j0 = np.minimum(np.floor(pos).astype(np.int64), fine - 2)
+    frac = pos - j0
+    matrix = np.zeros((size, fine))
+    rows = np.broadcast_to(np.arange(size)[:, None], j0.shape)
+    np.add.at(matrix, (rows, j0), weight * (1.0 - frac))
+    np.add.at(matrix, (rows, j0 + 1), weight * frac)
+    matrix.setflags(write=False)
+    return matrix
+
+
 def lut_rgb(
     control_points: np.ndarray,
     size: int = LUT_SIZE,
     illuminant: str = "D65",
     observer: str = "10",
     display: str = "srgb",
+    light_radius_deg: float = 0.0,
 ) -> np.ndarray:
-    """(size, 3) float32 linear display RGB of the curve at theta = i/(size-1) * 180°."""
-    theta = np.linspace(0.0, LUT_MAX_DEG, int(size))
-    lab = curve_lab(theta, control_points)
-    rgb = np.asarray(colour.lab_to_display_linear(lab, illuminant, observer, display))
-    return rgb.astype(np.float32)
+    """(size, 3) float32 linear display RGB of the curve at theta = i/(size-1) * 180°;
+    with ``light_radius_deg`` > 0, its average over the area light's disk
+    (:func:`disk_average_matrix`)."""
+    if light_radius_deg <= 0.0:
+        theta = np.linspace(0.0, LUT_MAX_DEG, int(size))
+        lab = curve_lab(theta, control_points)
+        rgb = np.asarray(colour.lab_to_display_linear(lab, illuminant, observer, display))
+        return rgb.astype(np.float32)
+    fine = lut_rgb(control_points, _FINE_PER_TEXEL * (int(size) - 1) + 1, illuminant,
+                   observer, display).astype(np.float64)
+    return (disk_average_matrix(int(size), float(light_radius_deg)) @ fine).astype(np.float32)
+
+
+def light_cosine_factor(light_radius_deg: float) -> float:
+    """Average of N . L_k / N . L over a uniform disk (cap) of that angular radius:
+    the cap's mean direction is L (1 + cos rho) / 2 (no horizon clipping)."""
+    return 0.5 * (1.0 + math.cos(math.radians(float(light_radius_deg))))
+
+
+def effective_exponent(exponent: float, light_radius_deg: float) -> float:
+    """The Phong exponent of the lobe widened by the disk light: 1 / (1/n + rho^2 / 4)
+    (the variances of the lobe, about 1/n, and of the disk, rho^2 / 4, add)."""
+    rho = math.radians(float(light_radius_deg))
+    return 1.0 / (1.0 / float(exponent) + 0.25 * rho * rho)
 
 
 def _look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -182,15 +272,19 @@ class Scene:
         self.illuminant, self.observer = "D65", "10"
         self.lobe = gloss.lobe_from_gu(0.0)
         self.lut_builds = 0
+        self.env_blends = 0
         self._lut_key: tuple | None = None
         self._lut_tex = None
-        self._lut_values: np.ndarray | None = None
+        self._flop: np.ndarray | None = None
         self._meshes: dict[str, Mesh] = {}
-        self._vaos: dict[tuple[str, str], object] = {}
+        self._vaos: dict[tuple, object] = {}
         self._buffers: dict[str, tuple] = {}
         self._environments: dict[str, Environment] = {}
         self._env_textures: dict[tuple[str, int], object] = {}
-        self._fullscreen = self._display_vao = None
+        self._blend_key: tuple | None = None
+        self._blend_result: tuple = (None, None, 0.0)
+        self._blend_tex = None
+        self._backgrounds: dict[bool, object] = {}
         self._fbo = self._display_fbo = None
         self._hdr_tex = self._depth = self._display_tex = None
         self.resize(width, height)
@@ -220,6 +314,10 @@ class Scene:
             raise ValueError(f"display must be one of {', '.join(colour.DISPLAYS)}")
         if settings.lut_size < 2:
             raise ValueError("lut_size must be at least 2")
+        if not (0.0 <= settings.light_radius_deg < 90.0):
+            raise ValueError(
+                f"light radius must be in [0, 90) degrees, not {settings.light_radius_deg}"
+            )
         self.settings = settings
 
     def resize(self, width: int, height: int) -> None:
@@ -232,11 +330,15 @@ class Scene:
                 obj.release()
         self.width, self.height = width, height
         ctx = self.ctx
-        self._hdr_tex = ctx.texture((width, height), 4, dtype="f4")
+        # One depth buffer, two colour targets: float HDR (render_hdr) and 8-bit display
+        # (render, encoded in the shading passes). No multisampling.
         self._depth = ctx.depth_renderbuffer((width, height))
+        self._hdr_tex = ctx.texture((width, height), 4, dtype="f4")
         self._fbo = ctx.framebuffer(color_attachments=[self._hdr_tex], depth_attachment=self._depth)
         self._display_tex = ctx.texture((width, height), 4, dtype="f1")
-        self._display_fbo = ctx.framebuffer(color_attachments=[self._display_tex])
+        self._display_fbo = ctx.framebuffer(
+            color_attachments=[self._display_tex], depth_attachment=self._depth
+        )
 
     def release(self) -> None:
         """Release every GL object this scene made (the shared context stays)."""
@@ -248,7 +350,8 @@ class Scene:
             self._depth,
             self._display_tex,
             self._lut_tex,
-            self._fullscreen,
+            self._blend_tex,
+            *self._backgrounds.values(),
             *self._vaos.values(),
             *self._env_textures.values(),
         ]
@@ -260,11 +363,18 @@ class Scene:
         self._vaos.clear()
         self._buffers.clear()
         self._env_textures.clear()
-        self._fbo = self._display_fbo = self._lut_tex = self._fullscreen = None
-        self._display_vao = None
+        self._backgrounds.clear()
+        self._fbo = self._display_fbo = self._lut_tex = None
+        self._blend_tex = self._blend_key = None
+        self._blend_result = (None, None, 0.0)
         self._hdr_tex = self._depth = self._display_tex = None
 
     # -- resources -----------------------------------------------------------------------
+
+    def _lut_radius(self) -> float:
+        """The disk radius baked into the LUT (only the LUT path uses a baked disk)."""
+        s = self.settings
+        return float(s.light_radius_deg) if s.evaluation == "lut" else 0.0
 
     def _lut(self):
         s = self.settings
@@ -274,11 +384,11 @@ class Scene:
             self.observer,
             s.display,
             int(s.lut_size),
+            self._lut_radius(),
         )
         if key != self._lut_key:
-            values = lut_rgb(
-                self.control_points, s.lut_size, self.illuminant, self.observer, s.display
-            )
+            values = lut_rgb(self.control_points, s.lut_size, self.illuminant, self.observer,
+                             s.display, self._lut_radius())
             if self._lut_tex is not None and self._lut_tex.width == s.lut_size:
                 self._lut_tex.write(values.tobytes())
             else:
@@ -289,14 +399,16 @@ class Scene:
                 )
                 self._lut_tex.filter = (self._moderngl.LINEAR, self._moderngl.LINEAR)
                 self._lut_tex.repeat_x = self._lut_tex.repeat_y = False
-            self._lut_values = values
+            lab = curve_lab(np.array([LUT_MAX_DEG]), self.control_points)
+            self._flop = np.asarray(colour.lab_to_display_linear(
+                lab, self.illuminant, self.observer, s.display), dtype=np.float64)[0]
             self._lut_key = key
             self.lut_builds += 1
         return self._lut_tex
 
     def _flop_rgb(self) -> np.ndarray:
         self._lut()
-        return self._lut_values[-1].astype(np.float64)
+        return self._flop
 
     def environment(self) -> Environment:
         spec = str(self.settings.env)
@@ -308,6 +420,8 @@ class Scene:
         """Register an in-memory environment under ``name`` (use it with env=name)."""
         for key in [k for k in self._env_textures if k[0] == name]:
             self._env_textures.pop(key).release()
+        if self._blend_key is not None and self._blend_key[0] == name:
+            self._blend_key = None
         self._environments[name] = environment
 
     def _env_texture(self, k: int):
@@ -323,26 +437,58 @@ class Scene:
             self._env_textures[key] = tex
         return self._env_textures[key]
 
-    def _vao(self, shape: str, evaluation: str):
-        key = (shape, evaluation)
+    def _coat_environment(self) -> tuple[object, object | None, float]:
+        """The first-surface environment of the current gloss: (map, None, 0) when one
+        map serves (a ladder level, or the two bracketing levels blended exactly on
+        the CPU once per gloss change, :meth:`Environment.blend`), else (lo, hi, mix)
+        for the shader to blend two fetches."""
+        env = self.environment()
+        key = (str(self.settings.env), float(self.lobe.exponent))
+        if key == self._blend_key:
+            return self._blend_result
+        blended, (k_lo, k_hi, mix) = env.blend(self.lobe.exponent)
+        if mix <= 0.0 or mix >= 1.0:
+            result = (self._env_texture(k_lo if mix <= 0.0 else k_hi), None, 0.0)
+        elif blended is None:
+            result = (self._env_texture(k_lo), self._env_texture(k_hi), float(mix))
+        else:
+            h, w = blended.shape[:2]
+            data = blended.astype(np.float16).tobytes()
+            if self._blend_tex is not None and self._blend_tex.size == (w, h):
+                self._blend_tex.write(data)
+            else:
+                if self._blend_tex is not None:
+                    self._blend_tex.release()
+                self._blend_tex = self.ctx.texture((w, h), 3, data, dtype="f2")
+                self._blend_tex.filter = (self._moderngl.LINEAR, self._moderngl.LINEAR)
+                self._blend_tex.repeat_x, self._blend_tex.repeat_y = True, False
+            self.env_blends += 1
+            result = (self._blend_tex, None, 0.0)
+        self._blend_key, self._blend_result = key, result
+        return result
+
+    def _fullscreen_vao(self, key: tuple, prog):
+        if key not in self._backgrounds:
+            self._backgrounds[key] = self.ctx.vertex_array(prog, [])
+        return self._backgrounds[key]
+
+    def _vao(self, shape: str, defines: dict):
+        key = (shape, tuple(sorted(defines.items())))
         if key not in self._vaos:
             if shape not in self._buffers:
-                mesh = self._meshes.get(shape) or mesh_by_name(shape)
+                mesh = self._meshes.get(shape)
+                if mesh is None:
+                    mesh = SHAPE_MESHES[shape]() if shape in SHAPE_MESHES else mesh_by_name(shape)
                 self._meshes[shape] = mesh
                 vbo = self.ctx.buffer(mesh.interleaved().tobytes())
                 ibo = self.ctx.buffer(mesh.indices.tobytes())
                 self._buffers[shape] = (vbo, ibo)
             vbo, ibo = self._buffers[shape]
-            prog = self._program(evaluation)
+            prog = self._gl.program(self.ctx, "scene_vert.glsl", "scene_frag.glsl", defines)
             self._vaos[key] = self.ctx.vertex_array(
                 prog, [(vbo, "3f 3f", "in_position", "in_normal")], ibo, index_element_size=4
             )
         return self._vaos[key]
-
-    def _program(self, evaluation: str):
-        return self._gl.program(
-            self.ctx, "scene_vert.glsl", "scene_frag.glsl", EVALUATIONS[evaluation]
-        )
 
     @staticmethod
     def _set(prog, name: str, value) -> None:
@@ -354,106 +500,122 @@ class Scene:
 
     # -- drawing -------------------------------------------------------------------------
 
-    def _draw(self) -> None:
+    def draw(self, encode: bool = True, *, background: bool = True, surface: bool = True) -> None:
+        """Draw a frame into the display (``encode``) or HDR target, without reading it
+        back. ``background``/``surface`` off leave that pass out (for timing passes)."""
         s = self.settings
-        ctx = self.ctx
-        self._fbo.use()
-        ctx.viewport = (0, 0, self.width, self.height)
-        ctx.disable(self._moderngl.BLEND | self._moderngl.CULL_FACE)
-        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-        view_proj, eye, forward = camera(s, self.width / self.height)
-        ortho = s.projection == "orthographic"
-        k_lo, k_hi, mix = ladder(self.lobe.exponent)
-        env_lo, env_hi = self._env_texture(k_lo), self._env_texture(k_hi)
-        env_base = self._env_texture(100)  # >= MIRROR_LEVEL: the unfiltered map
-
-        # Background: the environment along the camera rays.
-        if self._fullscreen is None:
-            bg = self._gl.program(ctx, "fullscreen_vert.glsl", "background_frag.glsl")
-            self._fullscreen = ctx.vertex_array(bg, [])
-        bg = self._fullscreen.program
-        ctx.disable(self._moderngl.DEPTH_TEST)
-        env_base.use(0)
-        self._set(bg, "u_env", 0)
-        self._set(bg, "u_inv_view_proj", _gl_matrix(np.linalg.inv(view_proj)))
-        self._set(bg, "u_view_forward", tuple(forward))
-        self._set(bg, "u_orthographic", ortho)
-        self._set(bg, "u_env_intensity", float(s.env_intensity))
-        self._set(bg, "u_background", float(s.background))
-        self._fullscreen.render(self._moderngl.TRIANGLES, vertices=3)
-
-        ctx.enable(self._moderngl.DEPTH_TEST)
-        if s.shape in CLOSED_SHAPES:
-            # Closed meshes: skip back faces (half the fragments of a sphere).
-            ctx.front_face = "ccw"
-            ctx.enable(self._moderngl.CULL_FACE)
-        vao = self._vao(s.shape, s.evaluation)
-        prog = vao.program
-        cp = self.control_points
+        ctx, mgl = self.ctx, self._moderngl
         light = np.asarray(s.light_dir, dtype=np.float64)
         if not np.all(np.isfinite(light)) or np.linalg.norm(light) == 0:
             raise ValueError(f"light direction must be a non-zero vector, not {s.light_dir}")
-        self._lut().use(1)
-        env_lo.use(2)
-        env_hi.use(3)
-        m = colour.display_matrix(self.illuminant, self.observer, s.display)
-        values = {
-            "u_view_proj": _gl_matrix(view_proj),
-            "u_camera_pos": tuple(eye),
-            "u_view_forward": tuple(forward),
-            "u_orthographic": ortho,
-            "u_light_dir": tuple(light / np.linalg.norm(light)),
-            "u_light_intensity": float(s.light_intensity),
-            "u_light_radius": math.radians(float(s.light_radius_deg)),
-            "u_exponent": float(self.lobe.exponent),
-            "u_weight": float(self.lobe.weight),
-            "u_coat_index": float(gloss.COAT_INDEX),
-            "u_ambient_rgb": tuple(float(s.ambient) * self._flop_rgb()),
-            "u_env_intensity": float(s.env_intensity),
-            "u_env_lo": 2,
-            "u_env_hi": 3,
-            "u_env_mix": float(mix),
-            "u_debug_gamut": bool(s.debug_gamut),
-            "u_lut": 1,
-            "u_lut_size": float(s.lut_size),
-            "u_lut_max_deg": LUT_MAX_DEG,
-            "u_face_lab": tuple(cp[:, 0]),
-            "u_flop_lab": tuple(cp[:, 1]),
-            "u_theta_c": tuple(cp[:, 2]),
-            "u_white_xyz": tuple(colour.white_xyz(self.illuminant, self.observer)),
-            "u_xyz_to_rgb": _gl_matrix(m),
-        }
-        for name, value in values.items():
-            self._set(prog, name, value)
-        vao.render(self._moderngl.TRIANGLES)
+        coat = self.lobe.weight > 0.0
+        lut = self._lut()
+        env_coat, env_hi, env_mix = (
+            self._coat_environment() if coat and surface else (None, None, 0.0))
+        background_scale = float(s.env_intensity) * float(s.background)
+        env_base = self._env_texture(MIRROR_LEVEL) if background_scale > 0 else None
+
+        (self._display_fbo if encode else self._fbo).use()
+        ctx.viewport = (0, 0, self.width, self.height)
+        ctx.disable(mgl.BLEND)
+        ctx.enable(mgl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        view_proj, eye, forward = camera(s, self.width / self.height)
+        ortho = s.projection == "orthographic"
+
+        if surface:
+            if s.shape in CLOSED_SHAPES:
+                # Closed meshes: skip back faces (half the triangles of a sphere).
+                ctx.front_face = "ccw"
+                ctx.enable(mgl.CULL_FACE)
+            else:
+                ctx.disable(mgl.CULL_FACE)
+            defines = dict(EVALUATIONS[s.evaluation])
+            if encode:
+                defines["ENCODE"] = 1
+            if not coat:
+                defines["NO_COAT"] = 1
+            elif env_hi is not None:
+                defines["ENV_PAIR"] = 1
+            vao = self._vao(s.shape, defines)
+            prog = vao.program
+            cp = self.control_points
+            intensity = float(s.light_intensity)
+            radius = float(s.light_radius_deg)
+            n_eff = effective_exponent(self.lobe.exponent, radius)
+            lut.use(1)
+            if env_coat is not None:
+                env_coat.use(2)
+            if env_hi is not None:
+                env_hi.use(3)
+            m = colour.display_matrix(self.illuminant, self.observer, s.display)
+            values = {
+                "u_view_proj": _gl_matrix(view_proj),
+                "u_camera_pos": tuple(eye),
+                "u_view_forward": tuple(forward),
+                "u_orthographic": ortho,
+                "u_light_dir": tuple(light / np.linalg.norm(light)),
+                "u_light_scale": intensity * (
+                    light_cosine_factor(radius) if s.evaluation == "lut" else 1.0),
+                "u_light_radius": math.radians(radius),
+                "u_light_spec": intensity * (n_eff + 1.0) / (2.0 * math.pi),
+                "u_exponent_eff": float(n_eff),
+                "u_weight": float(self.lobe.weight),
+                "u_coat_index": float(gloss.COAT_INDEX),
+                "u_ambient_rgb": tuple(float(s.ambient) * self._flop_rgb()),
+                "u_env_intensity": float(s.env_intensity),
+                "u_env": 2,
+                "u_env_hi": 3,
+                "u_env_mix": float(env_mix),
+                "u_debug_gamut": bool(s.debug_gamut),
+                "u_exposure": float(s.exposure),
+                "u_lut": 1,
+                "u_lut_size": float(s.lut_size),
+                "u_lut_max_deg": LUT_MAX_DEG,
+                "u_face_lab": tuple(cp[:, 0]),
+                "u_flop_lab": tuple(cp[:, 1]),
+                "u_theta_c": tuple(cp[:, 2]),
+                "u_white_xyz": tuple(colour.white_xyz(self.illuminant, self.observer)),
+                "u_xyz_to_rgb": _gl_matrix(m),
+            }
+            for name, value in values.items():
+                self._set(prog, name, value)
+            vao.render(mgl.TRIANGLES)
+
+        if background and env_base is not None:
+            # After the object, on the far plane: only the uncovered pixels are shaded.
+            ctx.disable(mgl.CULL_FACE)
+            ctx.depth_func = "<="
+            bg = self._gl.program(ctx, "fullscreen_vert.glsl", "background_frag.glsl",
+                                  {"ENCODE": 1} if encode else None)
+            vao = self._fullscreen_vao(("background", encode), bg)
+            env_base.use(0)
+            for name, value in {
+                "u_env": 0,
+                "u_inv_view_proj": _gl_matrix(np.linalg.inv(view_proj)),
+                "u_view_forward": tuple(forward),
+                "u_orthographic": ortho,
+                "u_background_scale": background_scale,
+                "u_exposure": float(s.exposure),
+            }.items():
+                self._set(bg, name, value)
+            vao.render(mgl.TRIANGLES, vertices=3)
+            ctx.depth_func = "<"
 
     def render_hdr(self) -> np.ndarray:
         """(H, W, 3) float32 linear HDR display RGB, row 0 = top."""
-        self._draw()
+        self.draw(encode=False)
         data = self._fbo.read(components=3, dtype="f4", attachment=0)
         img = np.frombuffer(data, dtype=np.float32).reshape(self.height, self.width, 3)
         return np.ascontiguousarray(img[::-1])
 
     def render(self) -> np.ndarray:
         """(H, W, 3) uint8 display-encoded (tone-mapped) image, row 0 = top."""
-        self._draw()
-        self._encode()
+        self.draw(encode=True)
         data = self._display_fbo.read(components=3, dtype="f1")
         img = np.frombuffer(data, dtype=np.uint8).reshape(self.height, self.width, 3)
         return np.ascontiguousarray(img[::-1])
-
-    def _encode(self) -> None:
-        ctx = self.ctx
-        prog = self._gl.program(ctx, "fullscreen_vert.glsl", "display_frag.glsl")
-        if self._display_vao is None:
-            self._display_vao = ctx.vertex_array(prog, [])
-        self._display_fbo.use()
-        ctx.viewport = (0, 0, self.width, self.height)
-        ctx.disable(self._moderngl.DEPTH_TEST)
-        self._hdr_tex.use(0)
-        self._set(prog, "u_hdr", 0)
-        self._set(prog, "u_exposure", float(self.settings.exposure))
-        self._display_vao.render(self._moderngl.TRIANGLES, vertices=3)
 
     def finish(self) -> None:
         """Wait for the GPU (for timing)."""
