@@ -97,23 +97,27 @@ def _image_error(scene, designs, shape, variants):
     return result
 
 
-def _median_ms(fn, frames: int, finish) -> float:
-    """Median wall time of single frames, each waited for (ctx.finish), after a warm-up."""
+def _median_ms(fn, frames: int, finish) -> tuple[float, float]:
+    """Median wall and process-CPU ms of single frames, each waited for (ctx.finish),
+    after a warm-up. llvmpipe renders on this process's threads, so CPU time is the
+    work done, whatever else the machine runs; wall time is what a user waits."""
     import statistics
 
     fn()
     finish()
-    times = []
+    wall, cpu = [], []
     for _ in range(frames):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
         finish()
-        times.append(time.perf_counter() - t)
-    return round(1e3 * statistics.median(times), 3)
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return (round(1e3 * statistics.median(wall), 3), round(1e3 * statistics.median(cpu), 3))
 
 
 def _frame_times(scene, shape, frames):
-    """(frame ms: draw + 8-bit read-back, draw ms: draw and wait), medians."""
+    """((wall, cpu) ms of a displayed frame: draw + 8-bit read-back, (wall, cpu) of the
+    draw alone), medians."""
     from gonio_fit.viewer.scene import SceneSettings
 
     scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0))
@@ -124,7 +128,9 @@ def _frame_times(scene, shape, frames):
 
 
 def _pass_times(scene, shape, frames):
-    """Median ms of each part of a displayed frame (medians do not add up exactly)."""
+    """Median (wall, cpu) ms of each part of a displayed frame. The background runs
+    only where the surface left pixels uncovered, so "background alone" (all pixels)
+    is more than it adds to a frame; medians do not add up exactly."""
     from gonio_fit.viewer.scene import SceneSettings
 
     scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0))
@@ -133,7 +139,8 @@ def _pass_times(scene, shape, frames):
     parts = {
         "clear": lambda: scene.draw(surface=False, background=False),
         "surface pass": lambda: scene.draw(background=False),
-        "background pass": lambda: scene.draw(surface=False),
+        "background alone": lambda: scene.draw(surface=False),
+        "surface + background": scene.draw,
         "read-back (8-bit)": lambda: fbo.read(components=3, dtype="f1"),
     }
     return {name: _median_ms(fn, frames, scene.finish) for name, fn in parts.items()}
@@ -168,13 +175,14 @@ def register(bench_app: typer.Typer) -> None:
             for w, h in frame_sizes:
                 scene.resize(w, h)
                 for shape in ("sphere", "car"):
-                    full, draw = _frame_times(scene, shape, frames)
+                    (full, full_cpu), (draw, draw_cpu) = _frame_times(scene, shape, frames)
                     timing.append({"shape": shape, "width": w, "height": h,
-                                   "frame_ms": full, "draw_ms": draw})
+                                   "frame_ms": full, "frame_cpu_ms": full_cpu,
+                                   "draw_ms": draw, "draw_cpu_ms": draw_cpu})
             scene.resize(*frame_sizes[0])
             passes = [{"shape": shape, "width": frame_sizes[0][0], "height": frame_sizes[0][1],
                        **{"pass": k, "ms": v}} for shape in ("sphere", "car")
-                      for k, v in _pass_times(scene, shape, frames).items()]
+                      for k, (v, _) in _pass_times(scene, shape, frames).items()]
             scene.resize(error_size, error_size)
             variants = [(f"lut {n}", {"lut_size": n}) for n in LUT_SIZES]
             variants.append(("per-vertex (paper)", {"evaluation": "per_vertex"}))
@@ -194,10 +202,12 @@ def register(bench_app: typer.Typer) -> None:
             print_json(doc)
             return
         typer.echo(f"renderer: {renderer}")
-        typer.echo(f"{'shape':8}{'size':>11}{'frame ms':>10}{'draw ms':>9}{'fps':>8}")
+        typer.echo(f"{'shape':8}{'size':>11}{'frame ms':>10}{'(cpu)':>8}{'draw ms':>9}"
+                   f"{'(cpu)':>8}{'fps':>8}")
         for t in timing:
             typer.echo(f"{t['shape']:8}{t['width']:>6}x{t['height']:<4}{t['frame_ms']:>10.2f}"
-                       f"{t['draw_ms']:>9.2f}{1e3 / t['frame_ms']:>8.1f}")
+                       f"{t['frame_cpu_ms']:>8.2f}{t['draw_ms']:>9.2f}{t['draw_cpu_ms']:>8.2f}"
+                       f"{1e3 / t['frame_ms']:>8.1f}")
         typer.echo("")
         typer.echo("parts of a displayed frame (median ms)")
         for p in passes:

@@ -59,15 +59,21 @@ vec3 subsurface_exact(float theta) {
     return lab_to_linear_rgb(lab_curve(theta));
 }
 
-// The baked curve: a (size x 1) RGB32F texture, texel i at theta = i / (size - 1) * max.
-uniform sampler2D u_lut;
-uniform float u_lut_size;
+// The baked curve (defined for the LUT evaluation): LUT_SIZE linear display RGB values,
+// value i at theta = i / (LUT_SIZE - 1) * u_lut_max_deg, interpolated linearly. A
+// uniform array rather than a texture: on llvmpipe two indexed loads cost less than
+// a filtered texture fetch, and the interpolation weight is exact (texture filtering
+// quantises it to 8 bits).
+#ifdef LUT_SIZE
+uniform vec3 u_lut[LUT_SIZE];
 uniform float u_lut_max_deg;
 
 vec3 subsurface_lut(float theta) {
-    float x = clamp(theta / u_lut_max_deg, 0.0, 1.0) * (u_lut_size - 1.0);
-    return textureLod(u_lut, vec2((x + 0.5) / u_lut_size, 0.5), 0.0).rgb;
+    float x = clamp(theta / u_lut_max_deg, 0.0, 1.0) * float(LUT_SIZE - 1);
+    int i = min(int(x), LUT_SIZE - 2);
+    return mix(u_lut[i], u_lut[i + 1], x - float(i));
 }
+#endif
 
 // Equirectangular lookup (convention of gonio_fit.environment): y up, centre along -z.
 vec2 equirect_uv(vec3 d) {

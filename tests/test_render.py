@@ -77,9 +77,12 @@ def test_every_shader_compiles(gl_context):
         gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", defines)
         used |= {"scene_vert.glsl", "scene_frag.glsl", "common.glsl"}
     for defines in ({"ENCODE": 1}, {"ENCODE": 1, "NO_COAT": 1}, {"NO_COAT": 1},
-                    {"ENV_PAIR": 1}, {"ENV_PAIR": 1, "EXACT": 1, "ENCODE": 1}):
-        gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", defines)
-        used.add("display.glsl")
+                    {"ENV_PAIR": 1}, {"LUT_SIZE": 16}):
+        gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl",
+                   {**EVALUATIONS["lut"], **defines})
+    gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl",
+               {"ENV_PAIR": 1, "EXACT": 1, "ENCODE": 1})
+    used.add("display.glsl")
     for frag in ("background_frag.glsl",):
         for defines in ({}, {"ENCODE": 1}):
             gl.program(gl_context, "fullscreen_vert.glsl", frag, defines)
@@ -92,7 +95,7 @@ def test_program_cache_returns_same_program(gl_context):
 
     a = gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", {"EXACT": 1})
     b = gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", {"EXACT": 1})
-    c = gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl")
+    c = gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", {"LUT_SIZE": 256})
     assert a is b and a is not c
 
 

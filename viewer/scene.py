@@ -2,7 +2,7 @@
 
 Used by ``gonio render``, the viewer and the tests, so all three show the same
 pixels. Per frame the GPU evaluates, per pixel, the aspecular angle (paper eq. 4),
-looks the subsurface colour up in a baked 1-D texture, and adds the Fresnel-weighted
+looks the subsurface colour up in a baked 1-D table (a uniform array), and adds the Fresnel-weighted
 normalised Phong first surface from the key light and the prefiltered environment
 (``shaders/scene_frag.glsl``). Model only what a scene needs: what does not change
 per pixel is computed on the CPU once per change, not per pixel per frame:
@@ -30,7 +30,7 @@ per pixel is computed on the CPU once per change, not per pixel per frame:
   tone-mapped and sRGB-encoded in the same passes, straight into an 8-bit target
   (no float target and no extra full-screen pass); no multisampling.
 
-LUT resolution: :data:`LUT_SIZE` = 256 texels over 0..180°, linear filtering.
+LUT resolution: :data:`LUT_SIZE` = 256 values over 0..180°, linear interpolation.
 Measured (``gonio bench render``) against exact per-pixel evaluation over the seven
 bundled sample panels: max ΔE00 0.009 at 256 texels (0.036 at 128, 0.15 at 64,
 0.60 at 32), in rendered frames and for the curve alone; the paper's per-vertex
@@ -72,6 +72,9 @@ __all__ = [
 ]
 
 LUT_SIZE = 256
+#: The LUT is a uniform array: 1024 vec3 fit the fragment uniform space of current
+#: GPUs and llvmpipe (4096 vectors); GL 3.3's minimum (256 vectors) holds the default.
+MAX_LUT_SIZE = 1024
 LUT_MAX_DEG = 180.0
 #: Height of the gloss frame above and below the palette bar, as a fraction of the height.
 STRIP_BORDER_FRACTION = 0.08
@@ -84,7 +87,9 @@ SHAPE_MESHES = {
     "sphere": lambda: sphere(n_lat=36, n_lon=72),
     "car": lambda: car_body(n_length=120, n_around=96),
 }
-EVALUATIONS = {"lut": {}, "exact": {"EXACT": 1}, "per_vertex": {"PER_VERTEX": 1}}
+EVALUATIONS = {
+    "lut": {"LUT_SIZE": LUT_SIZE}, "exact": {"EXACT": 1}, "per_vertex": {"PER_VERTEX": 1}
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -274,7 +279,8 @@ class Scene:
         self.lut_builds = 0
         self.env_blends = 0
         self._lut_key: tuple | None = None
-        self._lut_tex = None
+        self._lut_values: np.ndarray | None = None
+        self._lut_uploaded: dict[int, tuple] = {}  # program id -> LUT key last written
         self._flop: np.ndarray | None = None
         self._meshes: dict[str, Mesh] = {}
         self._vaos: dict[tuple, object] = {}
@@ -312,8 +318,8 @@ class Scene:
             raise ValueError(f"evaluation must be one of {', '.join(EVALUATIONS)}")
         if settings.display not in colour.DISPLAYS:
             raise ValueError(f"display must be one of {', '.join(colour.DISPLAYS)}")
-        if settings.lut_size < 2:
-            raise ValueError("lut_size must be at least 2")
+        if not (2 <= settings.lut_size <= MAX_LUT_SIZE):
+            raise ValueError(f"lut_size must be in 2..{MAX_LUT_SIZE}")
         if not (0.0 <= settings.light_radius_deg < 90.0):
             raise ValueError(
                 f"light radius must be in [0, 90) degrees, not {settings.light_radius_deg}"
@@ -349,7 +355,6 @@ class Scene:
             self._hdr_tex,
             self._depth,
             self._display_tex,
-            self._lut_tex,
             self._blend_tex,
             *self._backgrounds.values(),
             *self._vaos.values(),
@@ -364,7 +369,8 @@ class Scene:
         self._buffers.clear()
         self._env_textures.clear()
         self._backgrounds.clear()
-        self._fbo = self._display_fbo = self._lut_tex = None
+        self._fbo = self._display_fbo = None
+        self._lut_uploaded.clear()
         self._blend_tex = self._blend_key = None
         self._blend_result = (None, None, 0.0)
         self._hdr_tex = self._depth = self._display_tex = None
@@ -376,7 +382,8 @@ class Scene:
         s = self.settings
         return float(s.light_radius_deg) if s.evaluation == "lut" else 0.0
 
-    def _lut(self):
+    def _lut(self) -> np.ndarray:
+        """The baked curve (float32 (size, 3)), rebuilt only when its inputs change."""
         s = self.settings
         key = (
             self.control_points.tobytes(),
@@ -387,24 +394,14 @@ class Scene:
             self._lut_radius(),
         )
         if key != self._lut_key:
-            values = lut_rgb(self.control_points, s.lut_size, self.illuminant, self.observer,
-                             s.display, self._lut_radius())
-            if self._lut_tex is not None and self._lut_tex.width == s.lut_size:
-                self._lut_tex.write(values.tobytes())
-            else:
-                if self._lut_tex is not None:
-                    self._lut_tex.release()
-                self._lut_tex = self.ctx.texture(
-                    (int(s.lut_size), 1), 3, values.tobytes(), dtype="f4"
-                )
-                self._lut_tex.filter = (self._moderngl.LINEAR, self._moderngl.LINEAR)
-                self._lut_tex.repeat_x = self._lut_tex.repeat_y = False
+            self._lut_values = lut_rgb(self.control_points, s.lut_size, self.illuminant,
+                                       self.observer, s.display, self._lut_radius())
             lab = curve_lab(np.array([LUT_MAX_DEG]), self.control_points)
             self._flop = np.asarray(colour.lab_to_display_linear(
                 lab, self.illuminant, self.observer, s.display), dtype=np.float64)[0]
             self._lut_key = key
             self.lut_builds += 1
-        return self._lut_tex
+        return self._lut_values
 
     def _flop_rgb(self) -> np.ndarray:
         self._lut()
@@ -532,6 +529,8 @@ class Scene:
             else:
                 ctx.disable(mgl.CULL_FACE)
             defines = dict(EVALUATIONS[s.evaluation])
+            if s.evaluation == "lut":
+                defines["LUT_SIZE"] = int(s.lut_size)
             if encode:
                 defines["ENCODE"] = 1
             if not coat:
@@ -544,7 +543,6 @@ class Scene:
             intensity = float(s.light_intensity)
             radius = float(s.light_radius_deg)
             n_eff = effective_exponent(self.lobe.exponent, radius)
-            lut.use(1)
             if env_coat is not None:
                 env_coat.use(2)
             if env_hi is not None:
@@ -570,8 +568,6 @@ class Scene:
                 "u_env_mix": float(env_mix),
                 "u_debug_gamut": bool(s.debug_gamut),
                 "u_exposure": float(s.exposure),
-                "u_lut": 1,
-                "u_lut_size": float(s.lut_size),
                 "u_lut_max_deg": LUT_MAX_DEG,
                 "u_face_lab": tuple(cp[:, 0]),
                 "u_flop_lab": tuple(cp[:, 1]),
@@ -581,6 +577,9 @@ class Scene:
             }
             for name, value in values.items():
                 self._set(prog, name, value)
+            if "u_lut" in prog and self._lut_uploaded.get(id(prog)) != self._lut_key:
+                prog["u_lut"].write(np.ascontiguousarray(lut, dtype=np.float32).tobytes())
+                self._lut_uploaded[id(prog)] = self._lut_key
             vao.render(mgl.TRIANGLES)
 
         if background and env_base is not None:
