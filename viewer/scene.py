@@ -34,7 +34,8 @@ LUT resolution: :data:`LUT_SIZE` = 256 values over 0..180°, linear interpolatio
 Measured (``gonio bench render``) against exact per-pixel evaluation over the seven
 bundled sample panels: max ΔE00 0.009 at 256 texels (0.036 at 128, 0.15 at 64,
 0.60 at 32), in rendered frames and for the curve alone; the paper's per-vertex
-evaluation is off by up to ΔE00 15-35 at silhouettes and highlights (p99 1.4-1.6).
+evaluation on the drawn meshes is off by up to ΔE00 12-15 at silhouettes and
+highlights (p99 2.4-2.7).
 
 Output: :meth:`Scene.render_hdr` returns the linear HDR target (float32, linear
 display RGB, unclipped); :meth:`Scene.render` returns the display encoding
