@@ -13,6 +13,7 @@ any batch shape after the leading coefficient axis.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jax import Array
 
@@ -23,6 +24,11 @@ __all__ = ["polish", "polyval", "quartic_root_candidates", "sextic_root_candidat
 # full polynomial then recovers the roots that move by O(_DROP).
 _DROP = 1e-3
 _TINY = 1e-300
+
+
+def _coef_max(c: Array) -> Array:
+    """max |c_k| over the coefficient axis."""
+    return jnp.max(jnp.abs(c), axis=0)
 
 
 def polyval(c: Array, v: Array) -> Array:
@@ -153,9 +159,21 @@ def _cascade(c: Array) -> Array:
     return jnp.stack(out)
 
 
+def _quartic_only(c: Array) -> Array:
+    """The cascade's result when every leading coefficient is kept (the common case)."""
+    n = c / (_coef_max(c) + _TINY)
+    return jnp.stack(_monic_quartic(n[3] / n[4], n[2] / n[4], n[1] / n[4], n[0] / n[4]))
+
+
 def quartic_root_candidates(c: Array, polish_steps: int = 4) -> Array:
-    """Candidates (4, ...) in [0, 1] for the real roots in [0, 1] of ``c`` (5, ...)."""
-    return polish(c, _cascade(c), polish_steps)
+    """Candidates (4, ...) in [0, 1] for the real roots in [0, 1] of ``c`` (5, ...).
+
+    The lower-degree solvers of the cascade are evaluated only when some lane of the
+    batch needs them (a ``lax.cond`` on the whole array): in a tile of ordinary curves
+    they would cost as much as the quartic itself."""
+    lead4 = jnp.abs(c[4]) >= _DROP * (_coef_max(c) + _TINY)
+    roots = jax.lax.cond(jnp.all(lead4), _quartic_only, _cascade, c)
+    return polish(c, roots, polish_steps)
 
 
 def sextic_root_candidates(c: Array, polish_steps: int = 3) -> Array:
