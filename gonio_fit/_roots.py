@@ -66,28 +66,47 @@ def _monic_quadratic(b: Array, c: Array) -> tuple[Array, Array]:
     return jnp.where(cplx, -0.5 * b, r1), jnp.where(cplx, -0.5 * b, r2)
 
 
-def _depressed_cubic(P: Array, Q: Array) -> tuple[Array, Array, Array, Array]:
-    """z^3 + P z + Q = 0: three candidate roots (largest first) and the real-root flag."""
-    h = (0.5 * Q) ** 2 + (P / 3.0) ** 3
-    three_real = h <= 0
-    # Trigonometric form for three real roots.
+def _trig_roots(P: Array, Q: Array) -> tuple[Array, Array, Array]:
+    """Three real roots of z^3 + P z + Q (trigonometric form), largest first."""
     rr = jnp.sqrt(jnp.maximum(-P / 3.0, 0.0))
     rr3 = jnp.maximum(rr * rr * rr, _TINY)
     phi = jnp.arccos(jnp.clip(-0.5 * Q / rr3, -1.0, 1.0))
     t0 = 2.0 * rr * jnp.cos(phi / 3.0)
     t1 = 2.0 * rr * jnp.cos((phi - 2.0 * jnp.pi) / 3.0)
     t2 = 2.0 * rr * jnp.cos((phi + 2.0 * jnp.pi) / 3.0)
-    # Cardano for one real root, in the form that does not cancel.
+    return t0, t1, t2
+
+
+def _cardano_roots(P: Array, Q: Array, h: Array) -> tuple[Array, Array, Array]:
+    """The real root of z^3 + P z + Q (one real root), in the form that does not
+    cancel, and the real part of the complex pair."""
     sgn = jnp.where(Q >= 0, 1.0, -1.0)
     A = -sgn * jnp.cbrt(0.5 * jnp.abs(Q) + jnp.sqrt(jnp.maximum(h, 0.0)))
     Bc = jnp.where(A != 0, -P / (3.0 * jnp.where(A != 0, A, 1.0)), 0.0)
     z1 = A + Bc
-    return (
-        jnp.where(three_real, t0, z1),
-        jnp.where(three_real, t1, -0.5 * z1),
-        jnp.where(three_real, t2, -0.5 * z1),
-        three_real,
+    return z1, -0.5 * z1, -0.5 * z1
+
+
+def _depressed_cubic(P: Array, Q: Array) -> tuple[Array, Array, Array, Array]:
+    """z^3 + P z + Q = 0: three candidate roots (largest first) and the real-root flag.
+
+    Both closed forms cost transcendental functions; when a whole batch falls on
+    one side (three real roots or one), only that form is evaluated."""
+    h = (0.5 * Q) ** 2 + (P / 3.0) ** 3
+    three_real = h <= 0
+
+    def mixed(P, Q, h):
+        t = _trig_roots(P, Q)
+        z = _cardano_roots(P, Q, h)
+        return tuple(jnp.where(three_real, a, b) for a, b in zip(t, z, strict=True))
+
+    branch = jnp.where(jnp.all(three_real), 0, jnp.where(jnp.any(three_real), 2, 1))
+    roots = jax.lax.switch(
+        branch,
+        [lambda P, Q, h: _trig_roots(P, Q), _cardano_roots, mixed],
+        P, Q, h,
     )
+    return (*roots, three_real)
 
 
 def _monic_cubic(a2: Array, a1: Array, a0: Array) -> tuple[Array, Array, Array]:
