@@ -359,3 +359,68 @@ def test_first_surface_environment_one_map_or_pair_matches_cpu(scene, width, pai
     env_value = (1 - mix) * lookup[0] + mix * lookup[1]
     want = scene.lobe.weight * float(gloss.fresnel(1.0)) * env_value
     assert np.allclose(hdr, want, rtol=2e-3)
+
+
+def test_background_rendered_once_per_camera_environment_or_exposure(scene):
+    """Model only what a scene needs: a design-only change (curve, gloss) reuses the
+    cached background; camera, environment, brightness and exposure re-render it; the
+    frames equal those of a fresh scene (no stale background or uniforms)."""
+    from gonio_fit.viewer.scene import Scene, SceneSettings
+
+    base = dict(env="constant 0.5", yaw_deg=20.0)
+    scene.set_settings(SceneSettings(**base))
+    scene.set_design(DESIGN, 30.0)
+    scene.render()
+    renders = scene.background_renders
+    for cp, gu in ((DESIGN, 70.0), (BRIGHT_FACE, 70.0), (BRIGHT_FACE, 0.0)):
+        scene.set_design(cp, gu)
+        img = scene.render()
+        assert scene.background_renders == renders
+        fresh = Scene(width=48, height=48, ctx=scene.ctx)
+        try:
+            fresh.set_environment("constant 0.5", Environment.constant(0.5, width=32))
+            fresh.set_settings(SceneSettings(**base))
+            fresh.set_design(cp, gu)
+            assert np.array_equal(img, fresh.render())
+        finally:
+            fresh.release()
+    # Uncovered pixels show the environment (0.5, tone-mapped and encoded).
+    assert np.all(np.abs(img[0, 0].astype(float) - encode8(np.full(3, 0.5))) <= 1.0)
+    scene.set_settings(SceneSettings(**base, light_dir=(0.0, 1.0, 0.3), debug_gamut=True))
+    scene.render()
+    assert scene.background_renders == renders  # the light and debug view: not either
+    for i, kw in enumerate((dict(yaw_deg=40.0), dict(exposure=2.0), dict(background=0.5),
+                            dict(env="constant 1.0")), start=1):
+        scene.set_settings(SceneSettings(**{**base, **kw}))
+        img = scene.render()
+        assert scene.background_renders == renders + i
+    assert np.all(np.abs(img[0, 0].astype(float) - encode8(np.full(3, 1.0))) <= 1.0)
+    scene.set_environment("constant 1.0", Environment.constant(0.25, width=32))
+    img = scene.render()
+    assert scene.background_renders == renders + 5
+    assert np.all(np.abs(img[0, 0].astype(float) - encode8(np.full(3, 0.25))) <= 1.0)
+    scene.set_settings(SceneSettings(**base, background=0.0))
+    assert scene.render()[0, 0].tolist() == [0, 0, 0]  # black: a clear, no background
+    assert scene.background_renders == renders + 5
+
+
+def test_scenes_sharing_programs_keep_their_own_uniforms(scene):
+    """Programs are cached per context and shared (the viewer's main view and
+    thumbnails): each scene's frame uses its own design, never the other's uniforms."""
+    from gonio_fit.viewer.scene import Scene, SceneSettings
+
+    settings = SceneSettings(env="constant 0.5")
+    other = Scene(width=48, height=48, ctx=scene.ctx)
+    try:
+        other.set_environment("constant 0.5", Environment.constant(0.5, width=32))
+        for s, cp in ((scene, DESIGN), (other, BRIGHT_FACE)):
+            s.set_settings(settings)
+            s.set_design(cp, 50.0)
+        first = scene.render()
+        second = other.render()
+        assert not np.array_equal(first, second)
+        assert np.array_equal(scene.render(), first)
+        assert np.array_equal(scene.render_hdr(), scene.render_hdr())
+        assert np.array_equal(other.render(), second)
+    finally:
+        other.release()

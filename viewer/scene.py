@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -88,6 +89,7 @@ SHAPE_MESHES = {
     "sphere": lambda: sphere(n_lat=36, n_lon=72),
     "car": lambda: car_body(n_length=120, n_around=96),
 }
+_SCENE_TOKENS = itertools.count(1)
 EVALUATIONS = {
     "lut": {"LUT_SIZE": LUT_SIZE}, "exact": {"EXACT": 1}, "per_vertex": {"PER_VERTEX": 1}
 }
@@ -281,7 +283,12 @@ class Scene:
         self.env_blends = 0
         self._lut_key: tuple | None = None
         self._lut_values: np.ndarray | None = None
-        self._lut_uploaded: dict[int, tuple] = {}  # program id -> LUT key last written
+        self.background_renders = 0
+        self._token = next(_SCENE_TOKENS)  # marks the uniforms this scene wrote
+        self._env_generation = 0  # bumped by set_environment
+        self._frame_state_key: tuple | None = None
+        self._frame_state_value: dict = {}
+        self._background_cache: dict[bool, tuple] = {}  # encode -> (key, fbo, objects)
         self._flop: np.ndarray | None = None
         self._meshes: dict[str, Mesh] = {}
         self._vaos: dict[tuple, object] = {}
@@ -332,6 +339,8 @@ class Scene:
         if width < 1 or height < 1:
             raise ValueError(f"size must be positive, not {width}x{height}")
         self._gl.parking_framebuffer(self.ctx).use()
+        for encode in list(self._background_cache):
+            self._release_background(encode)
         for obj in (self._fbo, self._display_fbo, self._hdr_tex, self._depth, self._display_tex):
             if obj is not None:
                 obj.release()
@@ -350,6 +359,9 @@ class Scene:
     def release(self) -> None:
         """Release every GL object this scene made (the shared context stays)."""
         self._gl.parking_framebuffer(self.ctx).use()
+        for encode in list(self._background_cache):
+            self._release_background(encode)
+        self._frame_state_key, self._frame_state_value = None, {}
         objs = [
             self._fbo,
             self._display_fbo,
@@ -371,7 +383,6 @@ class Scene:
         self._env_textures.clear()
         self._backgrounds.clear()
         self._fbo = self._display_fbo = None
-        self._lut_uploaded.clear()
         self._blend_tex = self._blend_key = None
         self._blend_result = (None, None, 0.0)
         self._hdr_tex = self._depth = self._display_tex = None
@@ -420,6 +431,7 @@ class Scene:
             self._env_textures.pop(key).release()
         if self._blend_key is not None and self._blend_key[0] == name:
             self._blend_key = None
+        self._env_generation += 1
         self._environments[name] = environment
 
     def _env_texture(self, k: int):
@@ -498,110 +510,195 @@ class Scene:
 
     # -- drawing -------------------------------------------------------------------------
 
-    def draw(self, encode: bool = True, *, background: bool = True, surface: bool = True) -> None:
-        """Draw a frame into the display (``encode``) or HDR target, without reading it
-        back. ``background``/``surface`` off leave that pass out (for timing passes)."""
+    def _frame_key(self, encode: bool) -> tuple:
+        """Everything a frame depends on; equal keys mean equal frames."""
+        return (self.settings, self.control_points.tobytes(), self.illuminant, self.observer,
+                float(self.lobe.exponent), float(self.lobe.weight), self._env_generation,
+                bool(encode), self.width, self.height)
+
+    def _background_key(self, encode: bool) -> tuple | None:
+        """What the background depends on: camera, environment, its brightness, the frame
+        size and (displayed frames) the exposure; None when it is black."""
         s = self.settings
-        ctx, mgl = self.ctx, self._moderngl
+        scale = float(s.env_intensity) * float(s.background)
+        if scale <= 0:
+            return None
+        return (str(s.env), self._env_generation, float(s.yaw_deg), float(s.pitch_deg),
+                float(s.distance), s.projection, float(s.fov_deg), scale,
+                float(s.exposure) if encode else None, bool(encode), self.width, self.height)
+
+    def _frame_state(self, encode: bool) -> dict:
+        """The per-change part of a frame (camera, uniforms, program, textures), made
+        once per change of its inputs and reused by every frame until then."""
+        key = self._frame_key(encode)
+        if key == self._frame_state_key:
+            return self._frame_state_value
+        s = self.settings
         light = np.asarray(s.light_dir, dtype=np.float64)
         if not np.all(np.isfinite(light)) or np.linalg.norm(light) == 0:
             raise ValueError(f"light direction must be a non-zero vector, not {s.light_dir}")
         coat = self.lobe.weight > 0.0
         lut = self._lut()
-        env_coat, env_hi, env_mix = (
-            self._coat_environment() if coat and surface else (None, None, 0.0))
-        background_scale = float(s.env_intensity) * float(s.background)
-        env_base = self._env_texture(MIRROR_LEVEL) if background_scale > 0 else None
+        env_coat, env_hi, env_mix = self._coat_environment() if coat else (None, None, 0.0)
+        view_proj, eye, forward = camera(s, self.width / self.height)
+        defines = dict(EVALUATIONS[s.evaluation])
+        if s.evaluation == "lut":
+            defines["LUT_SIZE"] = int(s.lut_size)
+        if encode:
+            defines["ENCODE"] = 1
+        if not coat:
+            defines["NO_COAT"] = 1
+        elif env_hi is not None:
+            defines["ENV_PAIR"] = 1
+        vao = self._vao(s.shape, defines)
+        cp = self.control_points
+        intensity = float(s.light_intensity)
+        radius = float(s.light_radius_deg)
+        n_eff = effective_exponent(self.lobe.exponent, radius)
+        m = colour.display_matrix(self.illuminant, self.observer, s.display)
+        values = {
+            "u_view_proj": _gl_matrix(view_proj),
+            "u_camera_pos": tuple(eye),
+            "u_view_forward": tuple(forward),
+            "u_orthographic": s.projection == "orthographic",
+            "u_light_dir": tuple(light / np.linalg.norm(light)),
+            "u_light_scale": intensity * (
+                light_cosine_factor(radius) if s.evaluation == "lut" else 1.0),
+            "u_light_radius": math.radians(radius),
+            "u_light_spec": intensity * (n_eff + 1.0) / (2.0 * math.pi),
+            "u_exponent_eff": float(n_eff),
+            "u_weight": float(self.lobe.weight),
+            "u_coat_index": float(gloss.COAT_INDEX),
+            "u_ambient_rgb": tuple(float(s.ambient) * self._flop_rgb()),
+            "u_env_intensity": float(s.env_intensity),
+            "u_env": 2,
+            "u_env_hi": 3,
+            "u_env_mix": float(env_mix),
+            "u_debug_gamut": bool(s.debug_gamut),
+            "u_exposure": float(s.exposure),
+            "u_lut_max_deg": LUT_MAX_DEG,
+            "u_face_lab": tuple(cp[:, 0]),
+            "u_flop_lab": tuple(cp[:, 1]),
+            "u_theta_c": tuple(cp[:, 2]),
+            "u_white_xyz": tuple(colour.white_xyz(self.illuminant, self.observer)),
+            "u_xyz_to_rgb": _gl_matrix(m),
+        }
+        state = {
+            "key": key,
+            "vao": vao,
+            "values": values,
+            "lut": np.ascontiguousarray(lut, dtype=np.float32).tobytes(),
+            "lut_key": self._lut_key,
+            "cull": s.shape in CLOSED_SHAPES,
+            "env_coat": env_coat,
+            "env_hi": env_hi,
+            "view_proj": view_proj,
+            "forward": forward,
+            "background_key": self._background_key(encode),
+        }
+        self._frame_state_key, self._frame_state_value = key, state
+        return state
 
-        (self._display_fbo if encode else self._fbo).use()
+    def _upload(self, prog, state: dict) -> None:
+        """Write the frame's uniforms into the (shared, cached) program only when it last
+        held another frame's: ``prog.extra`` records which scene and frame wrote them
+        (programs are shared by every scene of the context, e.g. the viewer's thumbnails)."""
+        owner = prog.extra if isinstance(prog.extra, tuple) else (None, None, None)
+        if owner[:2] != (self._token, state["key"]):
+            for name, value in state["values"].items():
+                self._set(prog, name, value)
+        lut_key = owner[2] if owner[0] == self._token else None
+        if "u_lut" in prog and lut_key != state["lut_key"]:
+            prog["u_lut"].write(state["lut"])
+            lut_key = state["lut_key"]
+        prog.extra = (self._token, state["key"], lut_key)
+
+    def _background_target(self, encode: bool, state: dict):
+        """The cached background frame (colour + depth cleared to the far plane) for the
+        state, rendered only when its inputs (:meth:`_background_key`) change; None when
+        the background is black."""
+        key = state["background_key"]
+        if key is None:
+            return None
+        cached = self._background_cache.get(encode)
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        ctx, mgl = self.ctx, self._moderngl
+        if cached is None or cached[1].size != (self.width, self.height):
+            if cached is not None:
+                self._release_background(encode)
+            tex = ctx.texture((self.width, self.height), 4, dtype="f1" if encode else "f4")
+            depth = ctx.depth_renderbuffer((self.width, self.height))
+            fbo = ctx.framebuffer(color_attachments=[tex], depth_attachment=depth)
+            objs = (fbo, tex, depth)
+        else:
+            objs = cached[2]
+        fbo = objs[0]
+        fbo.use()
         ctx.viewport = (0, 0, self.width, self.height)
+        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        ctx.disable(mgl.DEPTH_TEST | mgl.CULL_FACE | mgl.BLEND)
+        s = self.settings
+        bg = self._gl.program(ctx, "fullscreen_vert.glsl", "background_frag.glsl",
+                              {"ENCODE": 1} if encode else None)
+        vao = self._fullscreen_vao(("background", encode), bg)
+        self._env_texture(MIRROR_LEVEL).use(0)
+        for name, value in {
+            "u_env": 0,
+            "u_inv_view_proj": _gl_matrix(np.linalg.inv(state["view_proj"])),
+            "u_view_forward": tuple(state["forward"]),
+            "u_orthographic": s.projection == "orthographic",
+            "u_background_scale": float(s.env_intensity) * float(s.background),
+            "u_exposure": float(s.exposure),
+        }.items():
+            self._set(bg, name, value)
+        vao.render(mgl.TRIANGLES, vertices=3)
+        self._background_cache[encode] = (key, fbo, objs)
+        self.background_renders += 1
+        return fbo
+
+    def _release_background(self, encode: bool) -> None:
+        cached = self._background_cache.pop(encode, None)
+        if cached is not None:
+            self._gl.parking_framebuffer(self.ctx).use()
+            for obj in cached[2]:
+                obj.release()
+
+    def draw(self, encode: bool = True, *, background: bool = True, surface: bool = True) -> None:
+        """Draw a frame into the display (``encode``) or HDR target, without reading it
+        back. ``background``/``surface`` off leave that part out (for timing parts).
+
+        A frame starts from a copy of the cached background (colour and far-plane depth,
+        :meth:`_background_target`; a clear when it is black), then draws the object
+        over it; uniforms are written only when the frame's inputs changed."""
+        ctx, mgl = self.ctx, self._moderngl
+        state = self._frame_state(encode)
+        target = self._display_fbo if encode else self._fbo
+        source = self._background_target(encode, state) if background else None
+        target.use()
+        ctx.viewport = (0, 0, self.width, self.height)
+        if source is not None:
+            ctx.copy_framebuffer(target, source)
+        else:
+            ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        if not surface:
+            return
         ctx.disable(mgl.BLEND)
         ctx.enable(mgl.DEPTH_TEST)
         ctx.depth_func = "<"
-        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-        view_proj, eye, forward = camera(s, self.width / self.height)
-        ortho = s.projection == "orthographic"
-
-        if surface:
-            if s.shape in CLOSED_SHAPES:
-                # Closed meshes: skip back faces (half the triangles of a sphere).
-                ctx.front_face = "ccw"
-                ctx.enable(mgl.CULL_FACE)
-            else:
-                ctx.disable(mgl.CULL_FACE)
-            defines = dict(EVALUATIONS[s.evaluation])
-            if s.evaluation == "lut":
-                defines["LUT_SIZE"] = int(s.lut_size)
-            if encode:
-                defines["ENCODE"] = 1
-            if not coat:
-                defines["NO_COAT"] = 1
-            elif env_hi is not None:
-                defines["ENV_PAIR"] = 1
-            vao = self._vao(s.shape, defines)
-            prog = vao.program
-            cp = self.control_points
-            intensity = float(s.light_intensity)
-            radius = float(s.light_radius_deg)
-            n_eff = effective_exponent(self.lobe.exponent, radius)
-            if env_coat is not None:
-                env_coat.use(2)
-            if env_hi is not None:
-                env_hi.use(3)
-            m = colour.display_matrix(self.illuminant, self.observer, s.display)
-            values = {
-                "u_view_proj": _gl_matrix(view_proj),
-                "u_camera_pos": tuple(eye),
-                "u_view_forward": tuple(forward),
-                "u_orthographic": ortho,
-                "u_light_dir": tuple(light / np.linalg.norm(light)),
-                "u_light_scale": intensity * (
-                    light_cosine_factor(radius) if s.evaluation == "lut" else 1.0),
-                "u_light_radius": math.radians(radius),
-                "u_light_spec": intensity * (n_eff + 1.0) / (2.0 * math.pi),
-                "u_exponent_eff": float(n_eff),
-                "u_weight": float(self.lobe.weight),
-                "u_coat_index": float(gloss.COAT_INDEX),
-                "u_ambient_rgb": tuple(float(s.ambient) * self._flop_rgb()),
-                "u_env_intensity": float(s.env_intensity),
-                "u_env": 2,
-                "u_env_hi": 3,
-                "u_env_mix": float(env_mix),
-                "u_debug_gamut": bool(s.debug_gamut),
-                "u_exposure": float(s.exposure),
-                "u_lut_max_deg": LUT_MAX_DEG,
-                "u_face_lab": tuple(cp[:, 0]),
-                "u_flop_lab": tuple(cp[:, 1]),
-                "u_theta_c": tuple(cp[:, 2]),
-                "u_white_xyz": tuple(colour.white_xyz(self.illuminant, self.observer)),
-                "u_xyz_to_rgb": _gl_matrix(m),
-            }
-            for name, value in values.items():
-                self._set(prog, name, value)
-            if "u_lut" in prog and self._lut_uploaded.get(id(prog)) != self._lut_key:
-                prog["u_lut"].write(np.ascontiguousarray(lut, dtype=np.float32).tobytes())
-                self._lut_uploaded[id(prog)] = self._lut_key
-            vao.render(mgl.TRIANGLES)
-
-        if background and env_base is not None:
-            # After the object, on the far plane: only the uncovered pixels are shaded.
+        if state["cull"]:
+            # Closed meshes: skip back faces (half the triangles of a sphere).
+            ctx.front_face = "ccw"
+            ctx.enable(mgl.CULL_FACE)
+        else:
             ctx.disable(mgl.CULL_FACE)
-            ctx.depth_func = "<="
-            bg = self._gl.program(ctx, "fullscreen_vert.glsl", "background_frag.glsl",
-                                  {"ENCODE": 1} if encode else None)
-            vao = self._fullscreen_vao(("background", encode), bg)
-            env_base.use(0)
-            for name, value in {
-                "u_env": 0,
-                "u_inv_view_proj": _gl_matrix(np.linalg.inv(view_proj)),
-                "u_view_forward": tuple(forward),
-                "u_orthographic": ortho,
-                "u_background_scale": background_scale,
-                "u_exposure": float(s.exposure),
-            }.items():
-                self._set(bg, name, value)
-            vao.render(mgl.TRIANGLES, vertices=3)
-            ctx.depth_func = "<"
+        if state["env_coat"] is not None:
+            state["env_coat"].use(2)
+        if state["env_hi"] is not None:
+            state["env_hi"].use(3)
+        vao = state["vao"]
+        self._upload(vao.program, state)
+        vao.render(mgl.TRIANGLES)
 
     def render_hdr(self) -> np.ndarray:
         """(H, W, 3) float32 linear HDR display RGB, row 0 = top."""
