@@ -6,8 +6,9 @@ context gets (here Mesa llvmpipe, reported in the output):
 1. Frame time (ms, median of single frames each waited for with ctx.finish) for
    sphere and car at 512x512 and 1280x720: the full displayed frame (draw with the
    display encoding in the shading passes, 8-bit read-back) and the draw alone; then
-   the parts of a frame at the first size (clear, surface pass, background pass,
-   read-back), and the load average (the machine may be shared).
+   the parts of a frame at the first size (the copy of the cached background, the
+   surface pass, read-back, and the background render a camera, environment or
+   exposure change costs once), and the load average (the machine may be shared).
 2. Error against exact per-pixel evaluation, as CIEDE2000 between the rendered
    subsurface colour (gloss 0, no ambient) of each variant and the same frame with
    the curve evaluated exactly in the fragment shader: LUT sizes 16..256 and the
@@ -128,22 +129,37 @@ def _frame_times(scene, shape, frames):
 
 
 def _pass_times(scene, shape, frames):
-    """Median (wall, cpu) ms of each part of a displayed frame. The background runs
-    only where the surface left pixels uncovered, so "background alone" (all pixels)
-    is more than it adds to a frame; medians do not add up exactly."""
-    from gonio_fit.viewer.scene import SceneSettings
+    """Median (wall, cpu) ms of each part of a displayed frame. A frame starts from a
+    copy of the cached background (rendered only when the camera, environment or
+    exposure change: "background render" times that, by moving the camera a little
+    every frame), then draws the object over it; medians do not add up exactly."""
+    import dataclasses
 
-    scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0))
+    from gonio_fit.viewer.scene import SceneSettings, rgba_to_rgb_top_down
+
+    settings = SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0)
+    scene.set_settings(settings)
     scene.render()
     fbo = scene._display_fbo
+    nudge = [0]
+
+    def background_render():
+        nudge[0] ^= 1
+        scene.set_settings(dataclasses.replace(settings, yaw_deg=30.0 + 1e-3 * nudge[0]))
+        scene.draw(surface=False)
+
     parts = {
-        "clear": lambda: scene.draw(surface=False, background=False),
+        "clear (no background)": lambda: scene.draw(surface=False, background=False),
+        "background copy": lambda: scene.draw(surface=False),
         "surface pass": lambda: scene.draw(background=False),
-        "background alone": lambda: scene.draw(surface=False),
-        "surface + background": scene.draw,
-        "read-back (8-bit)": lambda: fbo.read(components=3, dtype="f1"),
+        "copy + surface": scene.draw,
+        "read-back (8-bit)": lambda: rgba_to_rgb_top_down(
+            fbo.read(components=4, dtype="f1"), scene.width, scene.height),
     }
-    return {name: _median_ms(fn, frames, scene.finish) for name, fn in parts.items()}
+    out = {name: _median_ms(fn, frames, scene.finish) for name, fn in parts.items()}
+    out["background render"] = _median_ms(background_render, frames, scene.finish)
+    scene.set_settings(settings)
+    return out
 
 
 def register(bench_app: typer.Typer) -> None:
@@ -211,8 +227,10 @@ def register(bench_app: typer.Typer) -> None:
         typer.echo("")
         typer.echo("parts of a displayed frame (median ms)")
         for p in passes:
-            typer.echo(f"{p['shape']:8}{p['width']:>6}x{p['height']:<4}  {p['pass']:20}"
+            typer.echo(f"{p['shape']:8}{p['width']:>6}x{p['height']:<4}  {p['pass']:24}"
                        f"{p['ms']:>8.2f}")
+        typer.echo("(the background is rendered once per camera, environment or exposure "
+                   "change, then copied)")
         typer.echo(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
         typer.echo("")
         typer.echo(f"error against exact per-pixel evaluation ({error_size}^2 frame, "

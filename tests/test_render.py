@@ -424,3 +424,16 @@ def test_scenes_sharing_programs_keep_their_own_uniforms(scene):
         assert np.array_equal(other.render(), second)
     finally:
         other.release()
+
+
+@pytest.mark.parametrize("size", [(1, 1), (1, 5), (7, 1), (37, 23), (512, 512)])
+def test_rgba_read_back_to_rgb_top_down(size):
+    from gonio_fit.viewer.scene import rgba_to_rgb_top_down
+
+    w, h = size
+    rgba = np.random.default_rng(w * h).integers(0, 256, (h, w, 4), dtype=np.uint8)
+    rgba[..., 3] = 255  # what the targets hold; any value must vanish
+    rgba[0, 0, 3] = 7
+    img = rgba_to_rgb_top_down(rgba.tobytes(), w, h)
+    assert img.shape == (h, w, 3) and img.dtype == np.uint8
+    assert np.array_equal(img, rgba[::-1, :, :3])
