@@ -1,6 +1,7 @@
 #version 330 core
 // Background: the unfiltered environment seen along each camera ray (linear HDR, or
-// display-encoded with ENCODE). Drawn after the object, behind it (depth LEQUAL 1).
+// display-encoded with ENCODE). Rendered once per camera/environment/exposure change
+// into a cached target that every frame starts from (gonio_fit.viewer.scene).
 
 #include "common.glsl"
 #ifdef ENCODE

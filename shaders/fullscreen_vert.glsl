@@ -1,7 +1,6 @@
 #version 330 core
 // A full-screen triangle (no vertex buffer): gl_VertexID 0, 1, 2, on the far plane
-// (window depth 1), so a background drawn after the object only shades the pixels
-// the object left uncovered (depth test LEQUAL against the cleared depth 1).
+// (window depth 1).
 //
 // v_ray: the camera ray through the pixel (world space, not normalised). For a
 // pinhole camera far(p) - near(p) = (f - n) * dir(p) with dir linear in the NDC

@@ -25,10 +25,20 @@ per pixel is computed on the CPU once per change, not per pixel per frame:
 - meshes (:data:`SHAPE_MESHES`: as fine as the silhouette needs) and their vertex
   arrays are made once per shape and program variant; back faces of closed meshes
   are culled;
-- the background is drawn after the object on the far plane, so only uncovered
-  pixels run it (and it is skipped when its brightness is 0); a displayed frame is
-  tone-mapped and sRGB-encoded in the same passes, straight into an 8-bit target
-  (no float target and no extra full-screen pass); no multisampling.
+- the background (the environment behind the object) depends only on the camera,
+  the environment, its brightness, the exposure and the frame size, not on the design
+  or gloss: it is rendered into a cached target (colour, and depth cleared to the far
+  plane) once per change of those (``background_renders`` counts it), and every
+  frame starts from a copy of it (a blit, about 0.2 ms at 512^2 on llvmpipe, against
+  2-4 ms for the background pass) and draws the object over it; a black background
+  is a clear;
+- per frame, nothing is recomputed that did not change: camera, uniform values,
+  program and textures are kept per frame key, and uniforms are written into the
+  (shared, cached) program only when it last held another frame's (``prog.extra``
+  names the scene and frame, so two scenes on one context never see each other's);
+- a displayed frame is tone-mapped and sRGB-encoded in the shading passes, straight
+  into an 8-bit RGBA target read back as RGBA (no driver format conversion) and
+  packed to RGB in numpy (:func:`rgba_to_rgb_top_down`); no multisampling.
 
 LUT resolution: :data:`LUT_SIZE` = 256 values over 0..180°, linear interpolation.
 Measured (``gonio bench render``) against exact per-pixel evaluation over the seven
