@@ -375,10 +375,15 @@ def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180
     if angles.ndim != 1 or vals.shape != (3, angles.size):
         return fit(angles_deg, lab, theta_max_deg=theta_max_deg)
     theta_max = float(theta_max_deg)
-    _validate(angles, vals, np.ones(1), theta_max)
+    # One cheap test for the common good case; the full check names the problem.
+    if not (
+        np.isfinite(vals).all() and np.isfinite(angles).all() and angles.min() >= 0
+        and 0 < theta_max < math.inf
+    ):
+        _validate(angles, vals, np.ones(1), theta_max)
     order = np.argsort(angles, kind="stable")
     theta = angles[order]
-    bp = np.unique(theta)
+    bp = theta[np.concatenate(([True], theta[1:] != theta[:-1]))]
     if bp.size < 3:
         raise ValueError(
             f"{bp.size} distinct angle(s); the clamped quadratic needs at least 3"
