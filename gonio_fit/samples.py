@@ -133,19 +133,22 @@ class Reading:
     lab: tuple[float, float, float]
 
 
-def readings(panels: tuple[Panel, ...] = PANELS, seed: int = SEED) -> list[Reading]:
-    """All readings, deterministic for a given seed (panel, replicate, geometry order)."""
+def _readings(panels, seed, angles, geometries, illumination) -> list[Reading]:
     rng = np.random.default_rng(seed)
     out = []
-    angles = np.array(ANGLES_DEG)
     for panel in panels:
-        truth = panel.lab(angles)
+        truth = panel.lab(np.array(angles))
         for rep in range(1, REPLICATES + 1):
             noisy = truth + rng.normal(0.0, SIGMA_LAB, size=truth.shape)
-            for geo, ang, lab in zip(GEOMETRIES, ANGLES_DEG, noisy, strict=True):
+            for geo, ang, lab in zip(geometries, angles, noisy, strict=True):
                 vals = tuple(float(round(v, 2)) for v in lab)
-                out.append(Reading(panel.name, rep, geo, ILLUMINATION_DEG, ang, vals))
+                out.append(Reading(panel.name, rep, geo, illumination, ang, vals))
     return out
+
+
+def readings(panels: tuple[Panel, ...] = PANELS, seed: int = SEED) -> list[Reading]:
+    """All readings, deterministic for a given seed (panel, replicate, geometry order)."""
+    return _readings(panels, seed, ANGLES_DEG, GEOMETRIES, ILLUMINATION_DEG)
 
 
 def long_csv_text(rows: list[Reading] | None = None) -> str:
@@ -163,17 +166,7 @@ def long_csv_text(rows: list[Reading] | None = None) -> str:
 
 def readings_15(panels: tuple[Panel, ...] = PANELS, seed: int = SEED + 15) -> list[Reading]:
     """Readings at 15° illumination (MA-T12 geometries), same curves, own noise stream."""
-    rng = np.random.default_rng(seed)
-    out = []
-    angles = np.array(ANGLES_15_DEG)
-    for panel in panels:
-        truth = panel.lab(angles)
-        for rep in range(1, REPLICATES + 1):
-            noisy = truth + rng.normal(0.0, SIGMA_LAB, size=truth.shape)
-            for geo, ang, lab in zip(GEOMETRIES_15, ANGLES_15_DEG, noisy, strict=True):
-                vals = tuple(float(round(v, 2)) for v in lab)
-                out.append(Reading(panel.name, rep, geo, 15.0, ang, vals))
-    return out
+    return _readings(panels, seed, ANGLES_15_DEG, GEOMETRIES_15, 15.0)
 
 
 def _timestamp(panel_index: int, replicate: int) -> str:

@@ -264,28 +264,25 @@ def _long_records(table: Table, cols: Columns, note, *, spectral: bool) -> _Reco
     asp = np.full(n, np.nan)
     if "geometry" in r:
         ill, asp = _geometry_angles(table, r["geometry"], note)
+
+    def given_or_checked(key: str, what: str, from_geometry: np.ndarray) -> np.ndarray:
+        """The column's angles; with a geometry column too, a row where they differ is bad."""
+        given = values[:, pos[r[key]]]
+        if "geometry" not in r:
+            return given
+        clash = np.flatnonzero(np.isfinite(given) & np.isfinite(from_geometry)
+                               & (given != from_geometry))
+        for i in clash:
+            note(i, table.error(
+                f"{what} angle {given[i]:g} disagrees with geometry "
+                f"{table.rows[i][r['geometry']].strip()!r}", int(table.row_lines[i]),
+                r[key] + 1))
+        return from_geometry
+
     if "aspecular" in r:
-        given = values[:, pos[r["aspecular"]]]
-        if "geometry" in r:
-            clash = np.flatnonzero(np.isfinite(given) & np.isfinite(asp) & (given != asp))
-            for i in clash:
-                note(i, table.error(
-                    f"aspecular angle {given[i]:g} disagrees with geometry "
-                    f"{table.rows[i][r['geometry']].strip()!r}", int(table.row_lines[i]),
-                    r["aspecular"] + 1))
-        else:
-            asp = given
+        asp = given_or_checked("aspecular", "aspecular", asp)
     if "illumination" in r:
-        given = values[:, pos[r["illumination"]]]
-        if "geometry" in r:
-            clash = np.flatnonzero(np.isfinite(given) & np.isfinite(ill) & (given != ill))
-            for i in clash:
-                note(i, table.error(
-                    f"illumination angle {given[i]:g} disagrees with geometry "
-                    f"{table.rows[i][r['geometry']].strip()!r}", int(table.row_lines[i]),
-                    r["illumination"] + 1))
-        else:
-            ill = given
+        ill = given_or_checked("illumination", "illumination", ill)
     angle_col = r.get("geometry", r.get("aspecular"))
     return _Records(
         row=np.arange(n), name=[s.strip() for s in table.column(r["name"])], illumination=ill,
