@@ -224,7 +224,8 @@ def _run_chunks(kernel, args: list[np.ndarray], nb: int):
     if len(starts) == 1:
         outs = [run(0)]
     else:
-        outs = list(_pool().map(run, starts))
+        # The first chunk alone: it compiles the kernel once, not once per thread.
+        outs = [run(0), *_pool().map(run, starts[1:])]
     return [np.concatenate(parts, axis=-1) for parts in zip(*outs, strict=True)]
 
 
