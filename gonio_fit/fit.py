@@ -189,6 +189,9 @@ def _padded_size(b: int) -> int:
 # batch run from a thread pool, one thread per core (measured 2.3-2.9x at 32k-100k
 # curves on the project's 2-core machine; splitting batches below one chunk did
 # not pay for its dispatch).
+_COMPILED: set = set()  # (kernel, chunk width) pairs already run once
+
+
 @functools.cache
 def _pool() -> concurrent.futures.ThreadPoolExecutor:
     return concurrent.futures.ThreadPoolExecutor(
@@ -223,9 +226,12 @@ def _run_chunks(kernel, args: list[np.ndarray], nb: int):
     starts = range(0, nb, step)
     if len(starts) == 1:
         outs = [run(0)]
-    else:
-        # The first chunk alone: it compiles the kernel once, not once per thread.
+    elif (kernel, step) not in _COMPILED:
+        # The first chunk alone: the kernel compiles once, not once per thread.
         outs = [run(0), *_pool().map(run, starts[1:])]
+        _COMPILED.add((kernel, step))
+    else:
+        outs = list(_pool().map(run, starts))
     return [np.concatenate(parts, axis=-1) for parts in zip(*outs, strict=True)]
 
 
