@@ -87,24 +87,21 @@ def good_rows(name="P1"):
                                                                           "45as110"])]
 
 
-def test_xlsx_bad_cell_is_named_by_sheet_and_cell(tmp_path):
+@pytest.mark.parametrize(
+    ("row", "col", "value", "expected"),
+    [
+        (1, 4, "n/a", "[Color Data!E5]: not a number ('n/a')"),
+        (2, 2, "45as999x", "[Color Data!C6]: unknown geometry '45as999x'"),
+        (0, 3, "61,5", "[Color Data!D4]: ambiguous number '61,5'"),
+    ],
+)
+def test_xlsx_bad_cell_is_named_by_sheet_and_cell(tmp_path, row, col, value, expected):
     rows = good_rows()
-    rows[1][4] = "n/a"
+    rows[row][col] = value
     path = make_workbook(tmp_path / "job.xlsx", rows)
     with pytest.raises(InputError) as err:
         read(path)
-    assert str(err.value).startswith(f"{path} [Color Data!E5]: not a number ('n/a')")
-    rows = good_rows()
-    rows[2][2] = "45as999x"
-    path = make_workbook(tmp_path / "job2.xlsx", rows)
-    with pytest.raises(InputError) as err:
-        read(path)
-    assert str(err.value).startswith(f"{path} [Color Data!C6]: unknown geometry '45as999x'")
-    rows = good_rows()
-    rows[0][3] = "61,5"
-    path = make_workbook(tmp_path / "job3.xlsx", rows)
-    with pytest.raises(InputError, match=r"\[Color Data!D4\]: ambiguous number '61,5'"):
-        read(path)
+    assert str(err.value).startswith(f"{path} {expected}")
 
 
 def test_xlsx_generic_sheet_and_preamble(tmp_path):
