@@ -13,8 +13,7 @@ from __future__ import annotations
 import time
 
 import typer
-
-from ._common import envelope, print_json
+from gonio_fit.cli._common import envelope, print_json
 
 SIGMA = (0.12, 0.08, 0.08)
 ANGLES = (15.0, 25.0, 45.0, 75.0, 110.0)
@@ -26,7 +25,7 @@ def simulate(family: str, count: int, seed: int):
     import numpy as np
 
     import gonio_fit
-    from gonio_fit.document import sample_from_fit
+    from gonio_fit.io.document import sample_from_fit
 
     rng = np.random.default_rng(seed)
     angles = np.repeat(np.array(ANGLES), 3)

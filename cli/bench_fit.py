@@ -36,8 +36,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-
-from ._common import envelope, fail, print_json, stderr_is_terminal
+from gonio_fit.cli._common import envelope, fail, print_json, stderr_is_terminal
 
 SCHEMA = "gonio-fit.bench-fit"
 VERSION = 1
@@ -122,7 +121,7 @@ def _lm(angles, values):
     LM_CHUNK (the last one padded), so accuracy runs compile once per n."""
     import numpy as np
 
-    from gonio_fit import _baselines
+    from gonio_fit.bench import baselines as _baselines
 
     m = values.shape[0]
     if m <= LM_CHUNK:
@@ -140,14 +139,14 @@ def _lm(angles, values):
 
 
 def _scipy(angles, values):
-    from gonio_fit import _baselines
+    from gonio_fit.bench import baselines as _baselines
 
     r = _baselines.fit_scipy(angles, values)
     return r.face, r.flop, r.theta_c_deg
 
 
 def _polyfit(angles, values):
-    from gonio_fit import _baselines
+    from gonio_fit.bench import baselines as _baselines
 
     return _baselines.fit_polyfit(angles, values)
 
@@ -190,7 +189,7 @@ def _time_fit_one(budget_s):
     import numpy as np
 
     import gonio_fit
-    from gonio_fit import synthetic
+    from gonio_fit.testing import synthetic
 
     cs = synthetic.family("realistic5", 3)
     lab = np.asarray(cs.values)  # (3, 5): three channels of one colour
@@ -207,7 +206,8 @@ def _accuracy(families, check_n, loop_check_n):
     """Per family: SSE of each method per curve, the best clamped SSE, tolerances."""
     import numpy as np
 
-    from gonio_fit import _baselines, synthetic
+    from gonio_fit.bench import baselines as _baselines
+    from gonio_fit.testing import synthetic
 
     out = {}
     for fam in families:
@@ -301,7 +301,7 @@ def run_bench(
     import jax
     import numpy as np
 
-    from gonio_fit import synthetic
+    from gonio_fit.testing import synthetic
 
     sizes = tuple(sorted(set(int(s) for s in sizes)))
     loop_sizes = tuple(sorted(set(int(s) for s in loop_sizes)))
@@ -478,7 +478,7 @@ def write_plot(result: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from gonio_fit.atomic import atomic_path
+    from gonio_fit.io.atomic import atomic_path
 
     floors = {"mean_excess_rms": 1e-12, "miss_pct": 1e-2}
     titles = {"mean_excess_rms": "mean excess RMS over the best fit",
@@ -548,7 +548,7 @@ def register(bench_app: typer.Typer) -> None:
     ) -> None:
         """Exact fitter against optimistix LM, scipy least_squares and numpy.polyfit."""
         import gonio_fit  # noqa: F401  (float64 on)
-        from gonio_fit import synthetic
+        from gonio_fit.testing import synthetic
 
         base = QUICK if quick else FULL
         chosen = None

@@ -22,8 +22,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-
-from ._common import envelope, print_json
+from gonio_fit.cli._common import envelope, print_json
 
 
 def synthetic_long_csv(path: Path, n_samples: int, n_angles: int, seed: int = 0) -> None:
@@ -66,9 +65,9 @@ def register(bench_app: typer.Typer) -> None:
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
         """Read + fit N samples x K angles from a long CSV: whole `gonio fit` process and phases."""
-        from gonio_fit import document
+        from gonio_fit.io import document
+        from gonio_fit.io.readers import read
         from gonio_fit.pipeline import fit_measurements
-        from gonio_fit.readers import read
 
         rows = []
         with tempfile.TemporaryDirectory(prefix="gonio-bench-import-") as tmp:

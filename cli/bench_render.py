@@ -23,8 +23,7 @@ import time
 from typing import Annotated
 
 import typer
-
-from ._common import envelope, print_json
+from gonio_fit.cli._common import envelope, print_json
 
 SCHEMA = "gonio-fit.bench-render"
 VERSION = 1
@@ -35,7 +34,7 @@ def _panel_designs():
     import numpy as np
 
     import gonio_fit
-    from gonio_fit import samples
+    from gonio_fit.testing import samples
 
     angles = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
     out = []
@@ -50,9 +49,9 @@ def _lut_curve_error(designs, sizes):
     """Max ΔE00 over 0..180° between the linearly interpolated LUT and the exact curve."""
     import colour as cs
     import numpy as np
-    from gonio_fit.viewer.scene import LUT_MAX_DEG, curve_lab, lut_rgb
+    from gonio_fit.viewer.render.scene import LUT_MAX_DEG, curve_lab, lut_rgb
 
-    from gonio_fit import colour
+    from gonio_fit import colorimetry as colour
 
     theta = np.linspace(0.0, LUT_MAX_DEG, 7201)
     rows = {}
@@ -73,10 +72,10 @@ def _image_error(scene, designs, shape, variants):
     """Max and 99th-percentile ΔE00 of each variant's frame against the exact frame."""
     import colour as cs
     import numpy as np
-    from gonio_fit.viewer.scene import SceneSettings
+    from gonio_fit.viewer.render.environment import Environment
+    from gonio_fit.viewer.render.scene import SceneSettings
 
-    from gonio_fit import colour
-    from gonio_fit.environment import Environment
+    from gonio_fit import colorimetry as colour
 
     scene.set_environment("black", Environment.constant(0.0, 32))
     base = dict(shape=shape, env="black", ambient=0.0, light_radius_deg=0.0, yaw_deg=25.0,
@@ -119,7 +118,7 @@ def _median_ms(fn, frames: int, finish) -> tuple[float, float]:
 def _frame_times(scene, shape, frames):
     """((wall, cpu) ms of a displayed frame: draw + 8-bit read-back, (wall, cpu) of the
     draw alone), medians."""
-    from gonio_fit.viewer.scene import SceneSettings
+    from gonio_fit.viewer.render.scene import SceneSettings
 
     scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0))
     scene.render()  # warm: programs, LUT, environment levels
@@ -135,7 +134,7 @@ def _pass_times(scene, shape, frames):
     every frame), then draws the object over it; medians do not add up exactly."""
     import dataclasses
 
-    from gonio_fit.viewer.scene import SceneSettings, rgba_to_rgb_top_down
+    from gonio_fit.viewer.render.scene import SceneSettings, rgba_to_rgb_top_down
 
     settings = SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0)
     scene.set_settings(settings)
@@ -177,9 +176,8 @@ def register(bench_app: typer.Typer) -> None:
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
         """Frame time (sphere, car) and error against exact per-pixel evaluation."""
-        from gonio_fit.viewer.scene import Scene
-
-        from .render import parse_size
+        from gonio_fit.cli.render import parse_size
+        from gonio_fit.viewer.render.scene import Scene
 
         designs = _panel_designs()[: max(1, panels)]
         frame_sizes = [parse_size(s) for s in sizes.split(",")]

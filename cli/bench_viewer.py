@@ -15,8 +15,7 @@ import statistics
 import time
 
 import typer
-
-from ._common import envelope, print_json
+from gonio_fit.cli._common import envelope, print_json
 
 
 def _stats(xs: list[float]) -> dict[str, float]:

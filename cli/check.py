@@ -8,8 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-
-from ._common import ExitCode, envelope, fail, print_json
+from gonio_fit.cli._common import ExitCode, envelope, fail, print_json
 
 SCHEMA = "gonio-fit.check"
 VERSION = 1
@@ -44,7 +43,7 @@ or usage (one line naming the file and key).
 def _compilation_cache() -> None:
     # The fit kernel compiles for seconds; `gonio fit` keeps compilations on disk.
     try:
-        from .fit import _compilation_cache as cache
+        from gonio_fit.cli.fit import _compilation_cache as cache
     except ImportError:  # pragma: no cover - gonio fit is part of the package
         return
     cache()
@@ -52,8 +51,8 @@ def _compilation_cache() -> None:
 
 def _resolve_standard(spec: str, samples, library):
     """The standard sample for ``--standard NAME|FILE|FILE#NAME``."""
-    from gonio_fit.checks import bundled_library, load_samples
-    from gonio_fit.errors import InputError
+    from gonio_fit.io.errors import InputError
+    from gonio_fit.qc import bundled_library, load_samples
 
     path_part, _, name_part = spec.partition("#")
     if Path(spec).is_file() or (name_part and Path(path_part).is_file()):
@@ -96,8 +95,8 @@ def write_report(directory: Path, results, standard) -> list[Path]:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from gonio_fit.atomic import atomic_path
-    from gonio_fit.checks import lab_to_srgb_encoded
+    from gonio_fit.io.atomic import atomic_path
+    from gonio_fit.qc import lab_to_srgb_encoded
 
     directory.mkdir(parents=True, exist_ok=True)
     angles = np.linspace(0.0, 110.0, 221)
@@ -225,8 +224,8 @@ def register(app: typer.Typer) -> None:
         report: Annotated[Path | None, typer.Option(
             "--report", help="Write one PNG page per sample to this folder.")] = None,
     ) -> None:
-        from gonio_fit import checks
-        from gonio_fit.errors import InputError
+        from gonio_fit import qc as checks
+        from gonio_fit.io.errors import InputError
 
         if k < 1:
             raise fail(f"--nearest: expected a positive number, got {k}")

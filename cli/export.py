@@ -7,8 +7,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-
-from ._common import fail
+from gonio_fit.cli._common import fail
 
 EXPORT_HELP = """Export the fitted colour curves of FILE for renderers.
 
@@ -43,9 +42,9 @@ def register(app: typer.Typer) -> None:
         sample: Annotated[list[str] | None, typer.Option(
             "--sample", help="Only this sample (repeat for several).")] = None,
     ) -> None:
-        from gonio_fit import export
-        from gonio_fit.checks import load_samples
-        from gonio_fit.errors import InputError
+        from gonio_fit.io import export
+        from gonio_fit.io.errors import InputError
+        from gonio_fit.qc import load_samples
 
         if to not in FORMATS:
             raise fail(f"--to: expected one of {', '.join(FORMATS)}, got {to!r}")
@@ -74,6 +73,6 @@ def register(app: typer.Typer) -> None:
         if output is None:
             sys.stdout.write(text)
         else:
-            from gonio_fit.atomic import write_text
+            from gonio_fit.io.atomic import write_text
 
             write_text(output, text)

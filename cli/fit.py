@@ -9,8 +9,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-
-from ._common import ExitCode, fail, print_json, stderr_is_terminal
+from gonio_fit.cli._common import ExitCode, fail, print_json, stderr_is_terminal
 
 FIT_HELP = """Fit clamped-quadratic control points to multi-angle measurements.
 
@@ -143,7 +142,7 @@ def register(app: typer.Typer) -> None:
         quiet: Annotated[bool, typer.Option("-q", "--quiet", help="No tables on stdout.")] = False,
     ) -> None:
         from gonio_fit import STATUS_VALUES
-        from gonio_fit.errors import InputError
+        from gonio_fit.io.errors import InputError
 
         paths = list(inputs or [])
         if sample_data:
@@ -200,16 +199,16 @@ def register(app: typer.Typer) -> None:
                 withbands.append(dataclasses.replace(s, extra={**s.extra, **b.to_document()}))
             samples = withbands
 
-        from gonio_fit import document
+        from gonio_fit.io import document
 
         if output is not None:
             document.save(output, samples)
         if report is not None:
-            from gonio_fit import report as report_module
+            from gonio_fit.io import report as report_module
 
             report_module.write_report(report, samples, progress=_progress)
             if corner:
-                from gonio_fit.atomic import atomic_path
+                from gonio_fit.io.atomic import atomic_path
                 from gonio_fit.uncertainty import corner_figure
 
                 names = report_module.file_names(samples)

@@ -7,8 +7,7 @@ import sys
 from typing import Annotated
 
 import typer
-
-from ._common import ExitCode, envelope, fail, print_json
+from gonio_fit.cli._common import ExitCode, envelope, fail, print_json
 
 SCHEMA = "gonio-fit.gloss"
 VERSION = 1

@@ -6,11 +6,10 @@ import importlib
 import pkgutil
 
 import typer
+from gonio_fit.cli._common import ExitCode, fail
 
 import gonio_fit
-from gonio_fit.errors import InputError
-
-from ._common import ExitCode, fail
+from gonio_fit.io.errors import InputError
 
 app = typer.Typer(
     name="gonio",

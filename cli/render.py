@@ -7,8 +7,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-
-from ._common import ExitCode, fail
+from gonio_fit.cli._common import ExitCode, fail
 
 RENDER_HELP = """Render a control-point document (or a design saved by the viewer) headless.
 
@@ -46,7 +45,7 @@ def parse_vector(text: str) -> tuple[float, float, float]:
 
 def load_design(path: Path, sample_name: str | None):
     """(sample, control points (3, 3)) from a control-point document."""
-    from gonio_fit import document
+    from gonio_fit.io import document
 
     samples = document.load(path)
     if not samples:
@@ -84,10 +83,10 @@ def register(app: typer.Typer) -> None:
             "--strip-max", help="Strip's largest aspecular angle, degrees.")] = 110.0,
     ) -> None:
         import numpy as np
+        from gonio_fit.viewer.render.environment import save_image
+        from gonio_fit.viewer.render.meshes import SHAPES
 
-        from gonio_fit import colour
-        from gonio_fit.environment import save_image
-        from gonio_fit.meshes import SHAPES
+        from gonio_fit import colorimetry as colour
 
         width, height = parse_size(size)
         design = load_design(file, sample)
@@ -114,7 +113,7 @@ def register(app: typer.Typer) -> None:
                 raise fail(f"--strip-max must be > 0 degrees, not {strip_max}")
             if suffix not in STRIP_SUFFIXES:
                 raise fail(f"the strip is an 8-bit image: use {', '.join(STRIP_SUFFIXES)}")
-            from gonio_fit.viewer.scene import strip_image
+            from gonio_fit.viewer.render.scene import strip_image
 
             img = strip_image(cp, gu, width, height, strip_max, design.illuminant,
                               design.observer, display)
@@ -128,7 +127,7 @@ def register(app: typer.Typer) -> None:
         for path in (shape, env):
             if path.lower().endswith((".obj", ".hdr", ".exr")) and not Path(path).is_file():
                 raise fail(f"{path}: no such file")
-        from gonio_fit.viewer.scene import Scene, SceneSettings
+        from gonio_fit.viewer.render.scene import Scene, SceneSettings
 
         kwargs = {}
         if light_dir is not None:

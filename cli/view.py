@@ -13,10 +13,9 @@ import os
 from pathlib import Path
 
 import typer
+from gonio_fit.cli._common import ExitCode, fail
 
-from gonio_fit.errors import InputError
-
-from ._common import ExitCode, fail
+from gonio_fit.io.errors import InputError
 
 
 def _is_document(path: Path) -> bool:
@@ -43,12 +42,12 @@ def load_designs_any(path: Path | None):
     """
     from gonio_fit.viewer import design as D
 
-    from gonio_fit import document
+    from gonio_fit.io import document
 
     if path is None:
         try:
             from gonio_fit import pipeline
-            from gonio_fit.samples import data_dir
+            from gonio_fit.testing.samples import data_dir
 
             samples = pipeline.fit_paths([data_dir() / "sample_panels_long.csv"])
         except ImportError:

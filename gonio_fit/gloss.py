@@ -272,7 +272,7 @@ def bundled_table_path() -> Path:
 
 def write_table(path: str | Path | None = None, document: dict | None = None) -> Path:
     """Write the table (default: the bundled file) atomically; returns the path."""
-    from .atomic import write_text
+    from gonio_fit.io.atomic import write_text
 
     path = Path(path) if path is not None else bundled_table_path()
     doc = document if document is not None else generate_table(progress=True)

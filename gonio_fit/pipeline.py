@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .document import ChannelFit, Sample
-from .errors import InputError
-from .readers import Measurement, read
+from gonio_fit.io.document import ChannelFit, Sample
+from gonio_fit.io.errors import InputError
+from gonio_fit.io.readers import Measurement, read
 
 __all__ = ["EXPORT_SUFFIXES", "delta_e00", "expand_paths", "fit_measurements", "fit_paths"]
 
@@ -100,8 +100,8 @@ def fit_measurements(
     theta_max_deg: float = 180.0,
 ) -> list[Sample]:
     """Fit measurements with one batched :func:`gonio_fit.fit` call."""
-    from .fit import fit
-    from .model import evaluate
+    from gonio_fit.fit import fit
+    from gonio_fit.model import evaluate
 
     if clamp not in ("per-channel", "shared"):
         raise ValueError(f"clamp must be 'per-channel' or 'shared', got {clamp!r}")

@@ -46,7 +46,8 @@ def gonio_cache(tmp_path_factory):
 def design_document(tmp_path_factory):
     """A control-point document with two samples fitted to bundled panel curves."""
     import gonio_fit
-    from gonio_fit import document, samples
+    from gonio_fit.io import document
+    from gonio_fit.testing import samples
 
     angles = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
     out = []

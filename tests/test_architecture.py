@@ -14,10 +14,10 @@ HEAVY = ("PySide6", "moderngl", "typer", "pyqtgraph", "OpenImageIO")
 
 def _core_modules() -> list[str]:
     names = []
-    for info in pkgutil.iter_modules(gonio_fit.__path__):
-        if info.name in ("cli", "viewer", "shaders", "data"):
+    for info in pkgutil.walk_packages(gonio_fit.__path__, "gonio_fit."):
+        if info.name.split(".")[1] in ("cli", "viewer", "shaders", "data"):
             continue
-        names.append(f"gonio_fit.{info.name}")
+        names.append(info.name)
     return names
 
 
@@ -35,10 +35,25 @@ def test_importing_the_core_loads_no_gui_gl_or_cli():
 
 def test_core_never_imports_cli_or_viewer():
     root = Path(gonio_fit.__file__).parent
-    for path in root.glob("*.py"):
+    paths = sorted(root.rglob("*.py"))
+    assert any(p.parent.name == "readers" for p in paths), "subpackages are not scanned"
+    for path in paths:
         text = path.read_text()
         for bad in ("gonio_fit.cli", "gonio_fit.viewer", "from .cli", "from .viewer"):
-            assert bad not in text, f"{path.name} imports {bad}"
+            assert bad not in text, f"{path.relative_to(root)} imports {bad}"
+
+
+def test_headless_rendering_imports_no_qt():
+    code = (
+        "import sys, importlib, pkgutil\n"
+        "import gonio_fit.viewer.render as r\n"
+        "for i in pkgutil.walk_packages(r.__path__, 'gonio_fit.viewer.render.'):\n"
+        "    importlib.import_module(i.name)\n"
+        "import gonio_fit.cli.render\n"
+        "print(','.join(m for m in ('PySide6', 'pyqtgraph') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", f"headless rendering loaded: {out.stdout.strip()}"
 
 
 def test_mapped_folders_are_subpackages():

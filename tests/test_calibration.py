@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import gonio_fit
-from gonio_fit.document import sample_from_fit
+from gonio_fit.io.document import sample_from_fit
 from gonio_fit.uncertainty import bands_for_sample, laplace_batch
 
 SIGMA = (0.12, 0.08, 0.08)

@@ -1,5 +1,5 @@
 """QC checks: flop index, ΔE00 and the CIELAB differences, tolerances, object-colour
-solid, display gamuts, reachability and verdicts (gonio_fit.checks)."""
+solid, display gamuts, reachability and verdicts (gonio_fit.qc)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import colour
 import numpy as np
 import pytest
 
-from gonio_fit import checks
-from gonio_fit.document import ChannelFit, Sample
-from gonio_fit.errors import InputError
+from gonio_fit import qc as checks
+from gonio_fit.io.document import ChannelFit, Sample
+from gonio_fit.io.errors import InputError
 from gonio_fit.model import control_to_coefficients
 
 ANGLES = (15.0, 25.0, 45.0, 75.0, 110.0)
@@ -278,7 +278,7 @@ def test_curve_difference_is_rms_delta_e00():
 def test_bundled_library_and_verdicts():
     library = checks.bundled_library()
     assert [s.name for s in library] == [p.name for p in __import__(
-        "gonio_fit.samples", fromlist=["PANELS"]).PANELS]
+        "gonio_fit.testing.samples", fromlist=["PANELS"]).PANELS]
     shift = next(s for s in library if s.name == "Green-Purple Shift")
     assert all(shift.channels[c].status == "ok" for c in "Lab")
     # A batch a little off the standard: within tolerance, near a library paint -> pass.

@@ -5,7 +5,6 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import click
 import typer
 from gonio_fit.cli.main import app
 from typer.testing import CliRunner
@@ -15,12 +14,12 @@ import gonio_fit
 runner = CliRunner()
 
 
-def _all_commands(group: click.Group, prefix=()):
-    ctx = click.Context(group)
-    for name in group.list_commands(ctx):
-        cmd = group.get_command(ctx, name)
+def _all_commands(group, prefix=()):
+    # typer ships its own copy of click, so walk the command tree by its ``commands``
+    # mapping rather than by click's classes.
+    for name, cmd in sorted(group.commands.items()):
         yield (*prefix, name), cmd
-        if isinstance(cmd, click.Group):
+        if hasattr(cmd, "commands"):
             yield from _all_commands(cmd, (*prefix, name))
 
 

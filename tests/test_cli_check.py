@@ -10,8 +10,9 @@ import pytest
 from gonio_fit.cli.main import app
 from typer.testing import CliRunner
 
-from gonio_fit import document, samples
-from gonio_fit.checks import bundled_library
+from gonio_fit.io import document
+from gonio_fit.qc import bundled_library
+from gonio_fit.testing import samples
 
 runner = CliRunner()
 

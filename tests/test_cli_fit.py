@@ -13,7 +13,7 @@ import pytest
 from gonio_fit.cli.main import app
 from typer.testing import CliRunner
 
-from gonio_fit import document
+from gonio_fit.io import document
 
 DATA = resources.files("gonio_fit.data")
 LONG = str(DATA.joinpath("sample_panels_long.csv"))

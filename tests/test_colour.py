@@ -1,4 +1,4 @@
-"""gonio_fit.colour against colour-science."""
+"""gonio_fit.colorimetry against colour-science."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from gonio_fit import colour
+from gonio_fit import colorimetry as colour
 
 RNG = np.random.default_rng(6)
 LAB = np.column_stack([RNG.uniform(0, 130, 200), RNG.uniform(-90, 90, 200),

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import gonio_fit
-from gonio_fit.derivatives import clamp_derivatives, model_jacobian, objective_hessian
+from gonio_fit.fit.derivatives import clamp_derivatives, model_jacobian, objective_hessian
 from gonio_fit.model import evaluate
 
 ANGLES = np.array([15.0, 25.0, 45.0, 75.0, 110.0, 15.0, 45.0, 75.0])

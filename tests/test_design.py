@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from gonio_fit.viewer import design as D
 
-from gonio_fit import document, fit_one
+from gonio_fit import fit_one
+from gonio_fit.io import document
 
 ANGLES = (15.0, 25.0, 45.0, 75.0, 110.0)
 # A red metallic: L* falls steeply, chroma falls, hue slightly turns.

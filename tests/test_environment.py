@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from gonio_fit import environment as E
+from gonio_fit.viewer.render import environment as E
 
 
 def linear_map(h=32, w=64):
@@ -81,7 +80,7 @@ def test_environment_module_does_not_import_openimageio_at_import():
     import subprocess
     import sys
 
-    code = "import sys, gonio_fit.environment; print('OpenImageIO' in sys.modules)"
+    code = "import sys, gonio_fit.viewer.render.environment; print('OpenImageIO' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 

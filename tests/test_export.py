@@ -1,5 +1,5 @@
 """Renderer exports: colour table CSV, glTF 2.0 with the curve extension (validated
-against its JSON schema), NVIDIA MDL with df::measured_curve_factor (gonio_fit.export)."""
+against its JSON schema), NVIDIA MDL with df::measured_curve_factor (gonio_fit.io.export)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import colour
 import numpy as np
 import pytest
 
-from gonio_fit import export
-from gonio_fit.checks import bundled_library
+from gonio_fit.io import export
+from gonio_fit.qc import bundled_library
 
 ROOT = Path(__file__).resolve().parent.parent
 SCHEMA_PATH = ROOT / "docs" / "schema" / f"{export.GLTF_EXTENSION}.schema.json"

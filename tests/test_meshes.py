@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from gonio_fit import meshes
+from gonio_fit.viewer.render import meshes
 
 
 @pytest.mark.parametrize("name", ["sphere", "panel", "car", "flat"])

@@ -11,7 +11,7 @@ import pytest
 
 import gonio_fit
 from gonio_fit import pipeline
-from gonio_fit.errors import InputError
+from gonio_fit.io.errors import InputError
 
 IQC = resources.files("gonio_fit.data").joinpath("sample_panels_iqc.csv")
 LONG = resources.files("gonio_fit.data").joinpath("sample_panels_long.csv")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gonio_fit.errors import InputError
-from gonio_fit.readers import read
+from gonio_fit.io.errors import InputError
+from gonio_fit.io.readers import read
 
 LONG = [
     "sample,geometry,L*,a*,b*",

@@ -8,9 +8,9 @@ import colour
 import numpy as np
 import pytest
 
-from gonio_fit.errors import InputError
-from gonio_fit.readers import read
-from gonio_fit.readers.spectral import conditions, spectra_to_lab
+from gonio_fit.io.errors import InputError
+from gonio_fit.io.readers import read
+from gonio_fit.io.readers.spectral import conditions, spectra_to_lab
 
 WL = np.arange(400.0, 701.0, 10.0)
 

@@ -9,9 +9,9 @@ import numpy as np
 import openpyxl
 import pytest
 
-from gonio_fit import samples
-from gonio_fit.errors import InputError
-from gonio_fit.readers import read
+from gonio_fit.io.errors import InputError
+from gonio_fit.io.readers import read
+from gonio_fit.testing import samples
 
 
 def bundled(name: str):

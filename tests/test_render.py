@@ -7,9 +7,10 @@ import math
 import colour as cs
 import numpy as np
 import pytest
+from gonio_fit.viewer.render.environment import Environment
 
-from gonio_fit import colour, gloss, model
-from gonio_fit.environment import Environment
+from gonio_fit import colorimetry as colour
+from gonio_fit import gloss, model
 
 DESIGN = np.array([[60.0, 10.0, 60.0], [-5.0, -2.0, 50.0], [-40.0, -10.0, 70.0]])
 BRIGHT_FACE = np.array([[120.0, 20.0, 40.0], [2.0, 1.0, 40.0], [-30.0, -8.0, 60.0]])
@@ -17,7 +18,7 @@ BRIGHT_FACE = np.array([[120.0, 20.0, 40.0], [2.0, 1.0, 40.0], [-30.0, -8.0, 60.
 
 @pytest.fixture
 def scene(gl_context, gonio_cache):
-    from gonio_fit.viewer.scene import Scene
+    from gonio_fit.viewer.render.scene import Scene
 
     s = Scene(width=48, height=48, ctx=gl_context)
     for value in (0.0, 0.5, 1.0):
@@ -27,7 +28,7 @@ def scene(gl_context, gonio_cache):
 
 
 def panel_settings(angle_deg: float, **kw):
-    from gonio_fit.viewer.scene import SceneSettings
+    from gonio_fit.viewer.render.scene import SceneSettings
 
     a = math.radians(angle_deg)
     base = dict(shape="flat", projection="orthographic", distance=2.0, ambient=0.0,
@@ -60,7 +61,7 @@ def encode8(linear):
 
 
 def test_numpy_curve_equals_model_evaluate():
-    from gonio_fit.viewer.scene import curve_lab
+    from gonio_fit.viewer.render.scene import curve_lab
 
     theta = np.linspace(0.0, 180.0, 361)
     for cp in (DESIGN, BRIGHT_FACE, np.array([[50.0, 40.0, 0.0], [1.0, 2.0, -5.0], [3, 3, 1e-12]])):
@@ -70,7 +71,7 @@ def test_numpy_curve_equals_model_evaluate():
 
 def test_every_shader_compiles(gl_context):
     from gonio_fit.viewer import gl
-    from gonio_fit.viewer.scene import EVALUATIONS
+    from gonio_fit.viewer.render.scene import EVALUATIONS
 
     used = set()
     for defines in EVALUATIONS.values():
@@ -100,7 +101,7 @@ def test_program_cache_returns_same_program(gl_context):
 
 
 def test_strip_pixels_equal_colour_science():
-    from gonio_fit.viewer.scene import STRIP_BORDER_FRACTION, strip_image
+    from gonio_fit.viewer.render.scene import STRIP_BORDER_FRACTION, strip_image
 
     w, h, top = 120, 30, 110.0
     img = strip_image(DESIGN, 70.0, w, h, strip_max_deg=top)
@@ -143,7 +144,7 @@ def test_gloss_zero_leaves_only_subsurface(scene):
 
 @pytest.mark.parametrize("gu", [20.0, 60.0, 88.0])
 def test_white_furnace_gloss_adds_at_most_fresnel_weight(scene, gu):
-    from gonio_fit.viewer.scene import SceneSettings
+    from gonio_fit.viewer.render.scene import SceneSettings
 
     # No key light: only the environment (uniform radiance 1) reaches the coat.
     furnace = dict(env="constant 1.0", light_intensity=0.0, ambient=0.0, background=0.0)
@@ -178,7 +179,7 @@ def test_metallic_face_above_100_is_not_clipped_in_hdr(scene):
 
 
 def test_lut_rebuilt_only_on_design_change(scene):
-    from gonio_fit.viewer.scene import SceneSettings
+    from gonio_fit.viewer.render.scene import SceneSettings
 
     scene.set_design(DESIGN, 30.0)
     scene.set_settings(SceneSettings(env="constant 0.5"))
@@ -200,9 +201,8 @@ def test_lut_rebuilt_only_on_design_change(scene):
 
 
 def test_prefiltered_levels_only_for_gloss_in_use(scene):
-    from gonio_fit.viewer.scene import SceneSettings
-
-    from gonio_fit.environment import MIRROR_LEVEL, ladder
+    from gonio_fit.viewer.render.environment import MIRROR_LEVEL, ladder
+    from gonio_fit.viewer.render.scene import SceneSettings
 
     env = Environment(np.random.default_rng(1).uniform(0, 2, (16, 32, 3)).astype(np.float32))
     scene.set_environment("noise", env)
@@ -215,7 +215,7 @@ def test_prefiltered_levels_only_for_gloss_in_use(scene):
 
 
 def test_image_orientation_row_zero_is_top(scene):
-    from gonio_fit.viewer.scene import SceneSettings
+    from gonio_fit.viewer.render.scene import SceneSettings
 
     scene.set_design(DESIGN, 0.0)
     scene.set_settings(SceneSettings(light_dir=(0.0, 1.0, 0.3), env="constant 0.0",
@@ -225,7 +225,7 @@ def test_image_orientation_row_zero_is_top(scene):
 
 
 def test_debug_gamut_marks_out_of_gamut_colours(scene):
-    from gonio_fit.viewer.scene import SceneSettings
+    from gonio_fit.viewer.render.scene import SceneSettings
 
     outside = np.array([[50.0, 50.0, 0.0], [-120.0, -120.0, 0.0], [60.0, 60.0, 0.0]])
     assert np.asarray(colour.lab_to_display_linear([50.0, -120.0, 60.0])).min() < 0
@@ -249,7 +249,7 @@ def test_p3_display_differs_from_srgb_as_colour_science(scene):
 
 
 def test_per_vertex_evaluation_runs_and_is_close_on_a_fine_mesh(scene):
-    from gonio_fit.viewer.scene import SceneSettings
+    from gonio_fit.viewer.render.scene import SceneSettings
 
     scene.set_design(DESIGN, 0.0)
     images = {}
@@ -262,7 +262,7 @@ def test_per_vertex_evaluation_runs_and_is_close_on_a_fine_mesh(scene):
 
 
 def test_resize_and_car_render(scene):
-    from gonio_fit.viewer.scene import SceneSettings
+    from gonio_fit.viewer.render.scene import SceneSettings
 
     scene.resize(40, 24)
     scene.set_design(DESIGN, 85.0)
@@ -305,7 +305,7 @@ def test_area_light_pixel_matches_cpu_disk_average(scene, angle):
 
 
 def test_area_light_widens_the_highlight_lobe(scene):
-    from gonio_fit.viewer.scene import effective_exponent
+    from gonio_fit.viewer.render.scene import effective_exponent
 
     gu, radius, angle = 40.0, 2.0, 3.0
     scene.set_design(DESIGN, gu)
@@ -320,7 +320,7 @@ def test_area_light_widens_the_highlight_lobe(scene):
 
 
 def test_disk_average_matrix_is_an_average():
-    from gonio_fit.viewer.scene import disk_average_matrix, lut_rgb
+    from gonio_fit.viewer.render.scene import disk_average_matrix, lut_rgb
 
     m = disk_average_matrix(64, 2.0)
     assert m.shape == (64, 4 * 63 + 1) and np.all(m >= 0)
@@ -339,7 +339,7 @@ def test_first_surface_environment_one_map_or_pair_matches_cpu(scene, width, pai
     """A flat panel seen along its normal mirrors one environment direction (+z); the
     pixel's environment term is the ladder blend of bilinear lookups (CPU) whether the
     renderer blended the two levels into one map (commensurate grids) or reads both."""
-    from gonio_fit.environment import _bilinear, _to_uv, blend_exact, ladder
+    from gonio_fit.viewer.render.environment import _bilinear, _to_uv, blend_exact, ladder
 
     rng = np.random.default_rng(7)
     image = rng.uniform(0.2, 2.0, (width // 2, width, 3)).astype(np.float32)
@@ -365,7 +365,7 @@ def test_background_rendered_once_per_camera_environment_or_exposure(scene):
     """Model only what a scene needs: a design-only change (curve, gloss) reuses the
     cached background; camera, environment, brightness and exposure re-render it; the
     frames equal those of a fresh scene (no stale background or uniforms)."""
-    from gonio_fit.viewer.scene import Scene, SceneSettings
+    from gonio_fit.viewer.render.scene import Scene, SceneSettings
 
     base = dict(env="constant 0.5", yaw_deg=20.0)
     scene.set_settings(SceneSettings(**base))
@@ -407,7 +407,7 @@ def test_background_rendered_once_per_camera_environment_or_exposure(scene):
 def test_scenes_sharing_programs_keep_their_own_uniforms(scene):
     """Programs are cached per context and shared (the viewer's main view and
     thumbnails): each scene's frame uses its own design, never the other's uniforms."""
-    from gonio_fit.viewer.scene import Scene, SceneSettings
+    from gonio_fit.viewer.render.scene import Scene, SceneSettings
 
     settings = SceneSettings(env="constant 0.5")
     other = Scene(width=48, height=48, ctx=scene.ctx)
@@ -428,7 +428,7 @@ def test_scenes_sharing_programs_keep_their_own_uniforms(scene):
 
 @pytest.mark.parametrize("size", [(1, 1), (1, 5), (7, 1), (37, 23), (512, 512)])
 def test_rgba_read_back_to_rgb_top_down(size):
-    from gonio_fit.viewer.scene import rgba_to_rgb_top_down
+    from gonio_fit.viewer.render.scene import rgba_to_rgb_top_down
 
     w, h = size
     rgba = np.random.default_rng(w * h).integers(0, 256, (h, w, 4), dtype=np.uint8)

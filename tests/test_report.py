@@ -8,7 +8,8 @@ from importlib import resources
 import numpy as np
 from matplotlib.collections import PolyCollection
 
-from gonio_fit import pipeline, report
+from gonio_fit import pipeline
+from gonio_fit.io import report
 
 
 def fitted(n=2):

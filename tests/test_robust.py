@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import gonio_fit
-from gonio_fit.robust import ROBUST_STATUS_VALUES, RobustFitResult, robust_fit
+from gonio_fit.fit.robust import ROBUST_STATUS_VALUES, RobustFitResult, robust_fit
 
 ANGLES = np.repeat([15.0, 25.0, 45.0, 75.0, 110.0], 3)
 TRUTH = (90.0, 5.0, 100.0)  # face, flop, theta_c: a steep metallic L*

@@ -7,14 +7,14 @@ from importlib import resources
 import numpy as np
 
 import gonio_fit
-from gonio_fit import samples
+from gonio_fit.testing import samples
 
 
 def test_bundled_files_match_generator():
     data = resources.files("gonio_fit.data")
     for name, content in samples.bundled_files().items():
         assert data.joinpath(name).read_bytes() == content, (
-            f"{name} is stale: run python -m gonio_fit.samples"
+            f"{name} is stale: run python -m gonio_fit.testing.samples"
         )
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gonio_fit import synthetic
+from gonio_fit.testing import synthetic
 
 
 @pytest.mark.parametrize("name", synthetic.FAMILIES)

@@ -9,8 +9,8 @@ import pytest
 from typer.testing import CliRunner
 
 import gonio_fit
-from gonio_fit import samples as panels
-from gonio_fit.document import sample_from_fit
+from gonio_fit.io.document import sample_from_fit
+from gonio_fit.testing import samples as panels
 from gonio_fit.uncertainty import (
     DEFAULT_LEVELS,
     DEFAULT_SIGMA_LAB,

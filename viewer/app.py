@@ -24,12 +24,11 @@ from typing import Any
 
 import numpy as np
 import pyqtgraph as pg
+from gonio_fit.viewer import design as D
+from gonio_fit.viewer.widgets import Handle, ImageButton, SceneView, colour_wheel, lab_to_srgb8
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from gonio_fit.atomic import atomic_path
-
-from . import design as D
-from .widgets import Handle, ImageButton, SceneView, colour_wheel, lab_to_srgb8
+from gonio_fit.io.atomic import atomic_path
 
 __all__ = ["ViewerWindow", "ensure_app", "write_exr"]
 
@@ -84,19 +83,19 @@ def write_exr(path: str | Path, hdr: np.ndarray) -> None:
 
 
 def _default_scene_factory(width: int, height: int):
-    from .scene import Scene
+    from gonio_fit.viewer.render.scene import Scene
 
     return Scene(width=width, height=height)
 
 
 def _strip(control: np.ndarray, gloss_gu: float, width: int, height: int) -> np.ndarray:
-    from .scene import strip_image
+    from gonio_fit.viewer.render.scene import strip_image
 
     return strip_image(control, gloss_gu, width, height)
 
 
 def _scene_settings(**kw):
-    from .scene import SceneSettings
+    from gonio_fit.viewer.render.scene import SceneSettings
 
     return SceneSettings(**kw)
 

@@ -30,7 +30,7 @@ def qimage_from_array(img: np.ndarray) -> QtGui.QImage:
 
 def lab_to_srgb8(lab: np.ndarray, illuminant: str = "D65", observer: str = "10") -> np.ndarray:
     """CIELAB -> 8-bit sRGB for swatches and the colour wheel (clipped, no tone map)."""
-    from gonio_fit.colour import lab_to_display_linear, srgb_encode
+    from gonio_fit.colorimetry import lab_to_display_linear, srgb_encode
 
     lin = lab_to_display_linear(np.asarray(lab, dtype=float), illuminant, observer, "srgb")
     return np.asarray(np.round(np.asarray(srgb_encode(lin)) * 255.0), dtype=np.uint8)
@@ -44,7 +44,7 @@ def colour_wheel(L: float, extent: float, size: int = 96) -> np.ndarray:
     pyqtgraph's ImageItem reads it) and b* likewise along j. Colours outside the
     sRGB gamut are dimmed so the wheel shows where the gamut ends.
     """
-    from gonio_fit.colour import lab_to_display_linear, srgb_encode
+    from gonio_fit.colorimetry import lab_to_display_linear, srgb_encode
 
     c = -extent + (np.arange(size) + 0.5) * (2 * extent / size)
     a, b = np.meshgrid(c, c, indexing="ij")

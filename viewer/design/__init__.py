@@ -39,9 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from gonio_fit import document
-from gonio_fit.document import ChannelFit, Sample
 from gonio_fit.fit import fit_one
+from gonio_fit.io import document
+from gonio_fit.io.document import ChannelFit, Sample
 from gonio_fit.model import control_to_coefficients, evaluate
 
 __all__ = [
@@ -783,13 +783,13 @@ def designs_from_samples(samples: Iterable[Sample]) -> list[Design]:
 
 
 def bundled_samples() -> list[Sample]:
-    """The bundled sample panels (:mod:`gonio_fit.samples`) fitted as documents.
+    """The bundled sample panels (:mod:`gonio_fit.testing.samples`) fitted as documents.
 
     All replicates at the non-negative geometries are fitted (45as-15 lies on the
     far side of specular and is excluded, as the importer does).
     """
-    from gonio_fit import samples as bundled
-    from gonio_fit.document import sample_from_fit
+    from gonio_fit.io.document import sample_from_fit
+    from gonio_fit.testing import samples as bundled
 
     by_name: dict[str, list] = {}
     for r in bundled.readings():
@@ -803,7 +803,7 @@ def bundled_samples() -> list[Sample]:
         out.append(
             sample_from_fit(
                 name=name, angles_deg=angles, lab=lab, fit_result=result,
-                source="gonio_fit.samples (bundled)",
+                source="gonio_fit.testing.samples (bundled)",
                 illumination_deg=float(bundled.ILLUMINATION_DEG),
                 excluded_angles_deg=sorted(set(angles[~keep].tolist())),
                 kind="measured",

@@ -58,8 +58,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from .fit import FitResult
-from .fit import fit as _fit
+from gonio_fit.fit import FitResult
+from gonio_fit.fit import fit as _fit
 
 __all__ = [
     "DERIVATIVE_STATUS",

@@ -17,9 +17,9 @@ import warnings
 
 import numpy as np
 
-from ..errors import InputError
-from .columns import Columns
-from .dialect import Table
+from gonio_fit.io.errors import InputError
+from gonio_fit.io.readers.columns import Columns
+from gonio_fit.io.readers.dialect import Table
 
 __all__ = ["OBSERVERS", "astm_e308_weights", "conditions", "spectra_to_lab", "table_spectra"]
 

@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import write_text
-from .errors import InputError
-from .model import evaluate
+from gonio_fit.io.atomic import write_text
+from gonio_fit.io.errors import InputError
+from gonio_fit.model import evaluate
 
 __all__ = [
     "CHANNELS",

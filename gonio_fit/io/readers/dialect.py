@@ -31,7 +31,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..errors import InputError
+from gonio_fit.io.errors import InputError
 
 __all__ = ["DELIMITERS", "Table", "cell_name", "decode", "split_table"]
 

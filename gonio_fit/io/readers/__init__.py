@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from gonio_fit.io.errors import InputError
 
 __all__ = ["FORMATS", "Measurement", "read"]
 
@@ -90,7 +90,7 @@ def read(
     for spectral input; by default they come from the file (``ILLUMINANT/OBSERVER``
     preamble or ``L* (D65/10)`` headers), else D65 and the CIE 1964 10° observer.
     """
-    from . import generic, xrite
+    from gonio_fit.io.readers import generic, xrite
 
     if format is not None and format not in FORMATS:
         raise InputError(f"unknown format {format!r} (choose from {', '.join(FORMATS)})")

@@ -15,7 +15,7 @@ per pixel is computed on the CPU once per change, not per pixel per frame:
   shader needs one LUT fetch instead of a per-pixel disk quadrature;
 - the first-surface environment is one map: the two ladder levels bracketing the
   gloss's exponent are blended into it on the CPU once per gloss change, exactly
-  (:func:`gonio_fit.environment.blend_exact`; one texture fetch per pixel; two
+  (:func:`gonio_fit.viewer.render.environment.blend_exact`; one texture fetch per pixel; two
   fetches only for level pairs that do not share a grid); prefiltered levels are
   made only for the levels in use, cached on disk and kept as textures per
   (environment, level); gloss 0 compiles the shader without the first surface (no
@@ -65,10 +65,11 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from gonio_fit.viewer.render.environment import MIRROR_LEVEL, Environment
+from gonio_fit.viewer.render.meshes import Mesh, car_body, mesh_by_name, sphere
 
-from gonio_fit import colour, gloss, model
-from gonio_fit.environment import MIRROR_LEVEL, Environment
-from gonio_fit.meshes import Mesh, car_body, mesh_by_name, sphere
+from gonio_fit import colorimetry as colour
+from gonio_fit import gloss, model
 
 __all__ = [
     "LUT_MAX_DEG",
@@ -279,8 +280,7 @@ class Scene:
 
     def __init__(self, width: int = 512, height: int = 512, ctx=None) -> None:
         import moderngl
-
-        from . import gl
+        from gonio_fit.viewer import gl
 
         self._moderngl = moderngl
         self.ctx = ctx if ctx is not None else gl.standalone_context()

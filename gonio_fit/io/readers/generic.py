@@ -15,10 +15,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..errors import InputError
-from . import ASPECULAR_RANGE_DEG, Measurement
-from .columns import Columns, classify, is_header
-from .dialect import Table, cell_name, decode, split_table
+from gonio_fit.io.errors import InputError
+from gonio_fit.io.readers import ASPECULAR_RANGE_DEG, Measurement
+from gonio_fit.io.readers.columns import Columns, classify, is_header
+from gonio_fit.io.readers.dialect import Table, cell_name, decode, split_table
 
 __all__ = ["Options", "parse_conditions", "read_table", "read_text"]
 
@@ -138,7 +138,7 @@ def read_table(
     spectral_de = None
     conditions = stated or (DEFAULT_ILLUMINANT, DEFAULT_OBSERVER)
     if kind == "spectral" or cols.wavelengths and kind == "long" or spectra is not None:
-        from .spectral import spectra_to_lab, table_spectra
+        from gonio_fit.io.readers.spectral import spectra_to_lab, table_spectra
 
         illuminant = options.illuminant or conditions[0]
         observer = options.observer or conditions[1]
@@ -454,7 +454,7 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
 def _matched_spectra(table: Table, cols: Columns, spectra: Table, rec: _Records, note):
     """Spectra of a separate sheet matched to the colour rows by (name, timestamp,
     geometry, occurrence)."""
-    from .spectral import table_spectra
+    from gonio_fit.io.readers.spectral import table_spectra
 
     scols = classify(spectra.header)
     errors: list[InputError | None] = [None] * len(spectra.rows)

@@ -20,7 +20,7 @@ from (:func:`noise_model`):
 repeatability of re-placed readings of effect panels on handheld multi-angle
 instruments (flake sparkle and placement make it several times the white-tile
 figure in instrument data sheets); it is also what the bundled sample generator
-(:mod:`gonio_fit.samples`) uses. Pass your instrument's figure when you know it.
+(:mod:`gonio_fit.testing.samples`) uses. Pass your instrument's figure when you know it.
 
 Priors (documented, deliberately weak)
 --------------------------------------
@@ -89,9 +89,9 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.special import ndtr, ndtri
 
-from .derivatives import objective_hessian
-from .fit import FitResult
-from .fit import fit as _fit
+from gonio_fit.fit import FitResult
+from gonio_fit.fit import fit as _fit
+from gonio_fit.fit.derivatives import objective_hessian
 
 __all__ = [
     "DEFAULT_LEVELS",

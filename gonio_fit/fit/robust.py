@@ -70,8 +70,8 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import ArrayLike
 
-from .fit import FitResult, fit
-from .model import control_to_coefficients
+from gonio_fit.fit import FitResult, fit
+from gonio_fit.model import control_to_coefficients
 
 __all__ = ["ROBUST_STATUS_VALUES", "RobustFitResult", "robust_fit"]
 

@@ -89,8 +89,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .document import CHANNELS, Sample
-from .errors import InputError
+from gonio_fit.io.document import CHANNELS, Sample
+from gonio_fit.io.errors import InputError
 
 __all__ = [
     "CHECK_ANGLE_STEP_DEG",
@@ -578,11 +578,11 @@ def nearest(sample: Sample, library: Sequence[Sample], k: int = 3) -> list[Neigh
 
 @functools.lru_cache(maxsize=1)
 def bundled_library() -> tuple[Sample, ...]:
-    """The bundled sample panels (:mod:`gonio_fit.samples`), fitted: all replicates,
+    """The bundled sample panels (:mod:`gonio_fit.testing.samples`), fitted: all replicates,
     non-negative angles (45as-15 is beyond the specular direction and left out)."""
-    from . import samples
-    from .document import sample_from_fit
-    from .fit import fit
+    from gonio_fit.fit import fit
+    from gonio_fit.io.document import sample_from_fit
+    from gonio_fit.testing import samples
 
     by_name: dict[str, list] = {}
     for r in samples.readings():
@@ -598,7 +598,7 @@ def bundled_library() -> tuple[Sample, ...]:
     for i, name in enumerate(names):
         out.append(sample_from_fit(
             name=name, angles_deg=angles[i], lab=lab[i], fit_result=result[i],
-            source="gonio_fit.samples (bundled)", illumination_deg=samples.ILLUMINATION_DEG,
+            source="gonio_fit.testing.samples (bundled)", illumination_deg=samples.ILLUMINATION_DEG,
             excluded_angles_deg=[r.aspecular_deg for r in by_name[name] if r.aspecular_deg < 0],
             kind="measured",
         ))
@@ -610,12 +610,12 @@ def load_samples(path: str | os.PathLike) -> list[Sample]:
     (anything else: read and fitted by the lab pipeline, :func:`gonio_fit.pipeline.fit_paths`)."""
     p = Path(path)
     if p.suffix.lower() == ".json":
-        from .document import load
+        from gonio_fit.io.document import load
 
         return load(p)
     if not p.exists():
         raise InputError("no such file", file=str(p))
-    from .pipeline import fit_paths
+    from gonio_fit.pipeline import fit_paths
 
     return list(fit_paths([p]))
 

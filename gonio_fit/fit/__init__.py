@@ -42,7 +42,7 @@ from typing import Literal
 import numpy as np
 from jaxtyping import ArrayLike
 
-from . import _exact
+from gonio_fit.fit import _exact
 
 __all__ = ["STATUS_VALUES", "FitResult", "fit", "fit_one"]
 

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path, write_text
-from .document import CHANNELS, Sample
+from gonio_fit.io.atomic import atomic_path, write_text
+from gonio_fit.io.document import CHANNELS, Sample
 
 __all__ = ["file_names", "lab_to_srgb", "sample_figure", "write_report"]
 

@@ -30,7 +30,7 @@ CIELAB (ASTM E308, D65, CIE 1964 10°) is close to the reported one
 Replicate noise: independent Gaussian, σ = (0.12, 0.08, 0.08) for (L*, a*, b*),
 a typical short-term repeatability of handheld multi-angle instruments, from a
 fixed seed (:data:`SEED`). Regenerate the bundled files with
-``python -m gonio_fit.samples`` (tests check the files match this generator).
+``python -m gonio_fit.testing.samples`` (tests check the files match this generator).
 """
 
 from __future__ import annotations
@@ -231,7 +231,7 @@ def wide_csv_text(rows: list[Reading] | None = None) -> str:
 
 def _astm_weights() -> np.ndarray:
     """(n_wavelengths, 3) ASTM E308 weights, D65 / CIE 1964 10°: XYZ = R @ W."""
-    from .readers.spectral import astm_e308_weights
+    from gonio_fit.io.readers.spectral import astm_e308_weights
 
     return astm_e308_weights(tuple(float(w) for w in WAVELENGTHS_NM), "D65", "10")
 
@@ -318,7 +318,10 @@ def iqc_xlsx_bytes() -> bytes:
 
 
 def data_dir() -> Path:
-    return Path(__file__).resolve().parent.parent / "data"
+    """The folder of gonio_fit.data (the bundled exports), wherever the package is installed."""
+    import importlib.resources
+
+    return Path(str(importlib.resources.files("gonio_fit.data")))
 
 
 def bundled_files() -> dict[str, bytes]:
@@ -333,7 +336,7 @@ def bundled_files() -> dict[str, bytes]:
 
 
 def write_bundled(directory: Path | None = None) -> list[Path]:
-    from .atomic import write_bytes
+    from gonio_fit.io.atomic import write_bytes
 
     directory = data_dir() if directory is None else Path(directory)
     written = []

@@ -60,8 +60,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._version import __version__
-from .document import CHANNELS, Sample
+from gonio_fit._version import __version__
+from gonio_fit.io.document import CHANNELS, Sample
 
 __all__ = [
     "GLTF_EXTENSION",
@@ -85,7 +85,7 @@ DEFAULT_ILLUMINATION_DEG = 45.0
 
 def linear_srgb(sample: Sample, lab) -> np.ndarray:
     """Linear sRGB (unclipped) of CIELAB values in the sample's colour space."""
-    from .checks import lab_to_linear_rgb
+    from gonio_fit.qc import lab_to_linear_rgb
 
     return lab_to_linear_rgb(lab, sample.illuminant, sample.observer, "sRGB")
 
@@ -245,9 +245,9 @@ EXAMPLE_SAMPLE = "Blue Metallic"
 
 def example_files() -> dict[str, str]:
     """File name -> content of the example exports in ``docs/examples`` (the bundled
-    Blue Metallic panel, fitted). Regenerate with ``python -m gonio_fit.export``;
+    Blue Metallic panel, fitted). Regenerate with ``python -m gonio_fit.io.export``;
     the tests check the files match."""
-    from .checks import bundled_library
+    from gonio_fit.qc import bundled_library
 
     sample = next(s for s in bundled_library() if s.name == EXAMPLE_SAMPLE)
     return {
@@ -259,11 +259,11 @@ def example_files() -> dict[str, str]:
 def examples_dir():
     from pathlib import Path
 
-    return Path(__file__).resolve().parent.parent / "docs" / "examples"
+    return Path(__file__).resolve().parents[2] / "docs" / "examples"
 
 
 if __name__ == "__main__":
-    from .atomic import write_text
+    from gonio_fit.io.atomic import write_text
 
     for file_name, text in example_files().items():
         write_text(examples_dir() / file_name, text)

@@ -19,11 +19,11 @@ import datetime as _dt
 import io
 import zipfile
 
-from ..errors import InputError
-from . import Measurement
-from .columns import is_header
-from .dialect import Table, table_from_cells
-from .generic import Options, read_table
+from gonio_fit.io.errors import InputError
+from gonio_fit.io.readers import Measurement
+from gonio_fit.io.readers.columns import is_header
+from gonio_fit.io.readers.dialect import Table, table_from_cells
+from gonio_fit.io.readers.generic import Options, read_table
 
 __all__ = ["COLOR_SHEET", "SPECTRAL_SHEET", "read_xlsx"]
 

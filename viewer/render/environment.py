@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path
+from gonio_fit.io.atomic import atomic_path
 
 __all__ = [
     "LADDER_TOP",

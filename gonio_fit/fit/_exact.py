@@ -34,8 +34,8 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from ._roots import quartic_root_candidates, sextic_root_candidates
-from .model import control_to_coefficients
+from gonio_fit.fit._roots import quartic_root_candidates, sextic_root_candidates
+from gonio_fit.model import control_to_coefficients
 
 STATUS_OK, STATUS_FLAT, STATUS_NON_UNIQUE, STATUS_AT_BOUND = 0, 1, 2, 3
 

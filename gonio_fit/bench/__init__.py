@@ -1,0 +1,1 @@
+"""Benchmark engines behind ``gonio bench``: speed against error, side by side."""

@@ -1,0 +1,1 @@
+"""Headless rendering: GL context, scene, environment, meshes (moderngl; no Qt)."""
