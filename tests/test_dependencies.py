@@ -73,7 +73,4 @@ def test_declared_packages_cover_every_source_folder():
         for init in (REPO / folder).rglob("__init__.py"):
             rel = init.parent.relative_to(REPO / folder)
             name = ".".join([package, *rel.parts]) if rel.parts else package
-            if name.split(".")[:2] in (["gonio_fit", p] for p in ("cli", "viewer", "shaders", "data")) \
-                    and folder == "gonio_fit":
-                continue
             assert name in listed, f"{init.parent.relative_to(REPO)} is not in pyproject packages"
