@@ -83,10 +83,10 @@ def register(app: typer.Typer) -> None:
             "--strip-max", help="Strip's largest aspecular angle, degrees.")] = 110.0,
     ) -> None:
         import numpy as np
-        from gonio_fit.viewer.render.environment import save_image
         from gonio_fit.viewer.render.meshes import SHAPES
 
         from gonio_fit import colorimetry as colour
+        from gonio_fit.io.images import save_image
 
         width, height = parse_size(size)
         design = load_design(file, sample)

@@ -9,8 +9,8 @@ import pytest
 
 @pytest.fixture(scope="session")
 def gl_context():
-    """The process's one moderngl standalone context (EGL on Linux), via viewer/gl.py."""
-    from gonio_fit.viewer import gl
+    """The process's one moderngl standalone context (EGL on Linux), via viewer/render/context.py."""
+    from gonio_fit.viewer.render import context as gl
 
     ctx = gl.standalone_context()
     ctx.error  # noqa: B018 -- reading clears a stale error flag

@@ -17,10 +17,11 @@ def invoke(*args):
 
 
 def test_render_png_and_exr_match_the_scene(tmp_path, design_document, gl_context, gonio_cache):
-    from gonio_fit.viewer.render.environment import Environment, booth, load_image, save_image
+    from gonio_fit.viewer.render.environment import Environment, booth
     from gonio_fit.viewer.render.scene import Scene, SceneSettings
 
     from gonio_fit.io import document
+    from gonio_fit.io.images import load_image, save_image
 
     png, exr, env = tmp_path / "out.png", tmp_path / "out.exr", tmp_path / "env.exr"
     save_image(env, booth(128, use_cache=False))  # a small HDR map loaded from a file
@@ -42,10 +43,10 @@ def test_render_png_and_exr_match_the_scene(tmp_path, design_document, gl_contex
 
 
 def test_render_strip(tmp_path, design_document):
-    from gonio_fit.viewer.render.environment import load_image
     from gonio_fit.viewer.render.scene import strip_image
 
     from gonio_fit.io import document
+    from gonio_fit.io.images import load_image
 
     out = tmp_path / "strip.png"
     r = invoke("render", design_document, "--strip", "--strip-max", "90", "--size", "64x20",

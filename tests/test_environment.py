@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from gonio_fit.viewer.render import environment as E
 
+from gonio_fit.io import images
+
 
 def linear_map(h=32, w=64):
     d = E.directions(h, w)
@@ -63,8 +65,8 @@ def test_ladder_brackets_the_exponent():
 def test_image_round_trip(tmp_path, suffix):
     img = linear_map(8, 16) * 3.0
     path = tmp_path / f"env{suffix}"
-    E.save_image(path, img)
-    back = E.load_image(path)
+    images.save_image(path, img)
+    back = images.load_image(path)
     assert back.shape == img.shape
     assert np.allclose(back, img, rtol=1e-2 if suffix == ".hdr" else 1e-6)
     env = E.Environment.from_spec(path)
@@ -73,7 +75,7 @@ def test_image_round_trip(tmp_path, suffix):
 
 def test_load_missing_image_raises(tmp_path):
     with pytest.raises(ValueError):
-        E.load_image(tmp_path / "missing.exr")
+        images.load_image(tmp_path / "missing.exr")
 
 
 def test_environment_module_does_not_import_openimageio_at_import():

@@ -70,7 +70,7 @@ def test_numpy_curve_equals_model_evaluate():
 
 
 def test_every_shader_compiles(gl_context):
-    from gonio_fit.viewer import gl
+    from gonio_fit.viewer.render import context as gl
     from gonio_fit.viewer.render.scene import EVALUATIONS
 
     used = set()
@@ -92,7 +92,7 @@ def test_every_shader_compiles(gl_context):
 
 
 def test_program_cache_returns_same_program(gl_context):
-    from gonio_fit.viewer import gl
+    from gonio_fit.viewer.render import context as gl
 
     a = gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", {"EXACT": 1})
     b = gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", {"EXACT": 1})

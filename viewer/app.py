@@ -30,7 +30,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from gonio_fit.io.atomic import atomic_path
 
-__all__ = ["ViewerWindow", "ensure_app", "write_exr"]
+__all__ = ["ViewerWindow", "ensure_app"]
 
 CHANNEL_TITLES = ("L*", "a*", "b*")
 CHANNEL_COLOURS = ("#404040", "#c03030", "#b08000")
@@ -61,25 +61,6 @@ def ensure_app() -> QtWidgets.QApplication:
         app = QtWidgets.QApplication(["gonio view"])
     pg.setConfigOptions(antialias=True, background="w", foreground="k")
     return app  # type: ignore[return-value]
-
-
-def write_exr(path: str | Path, hdr: np.ndarray) -> None:
-    """Write linear float RGB as OpenEXR (OpenImageIO), atomically."""
-    import OpenImageIO as oiio
-
-    hdr = np.ascontiguousarray(hdr, dtype=np.float32)
-    h, w, c = hdr.shape
-    with atomic_path(path) as tmp:
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None:
-            raise OSError(f"OpenImageIO cannot write {path}: {oiio.geterror()}")
-        spec = oiio.ImageSpec(w, h, c, "float")
-        if not out.open(str(tmp), spec):
-            raise OSError(f"OpenImageIO cannot open {path}: {out.geterror()}")
-        ok = out.write_image(hdr)
-        out.close()
-        if not ok:
-            raise OSError(f"OpenImageIO failed to write {path}")
 
 
 def _default_scene_factory(width: int, height: int):
@@ -1072,7 +1053,9 @@ class ViewerWindow(QtWidgets.QMainWindow):
             self._guard("screenshot", lambda: self.screenshot(p))
 
     def export_exr(self, path: str | Path) -> None:
-        write_exr(path, self.render_hdr())
+        from gonio_fit.io.images import save_image
+
+        save_image(path, self.render_hdr())
 
     def exr_dialog(self) -> None:
         p = self._ask("Export EXR", "OpenEXR (*.exr)", True)

@@ -20,7 +20,7 @@ per lobe width 1/sqrt(n), and treat the unfiltered map as level 2^13 ("mirror");
 the renderer blends the two levels bracketing the design's exponent (in log2 n),
 so only the two levels in use are made. Results are cached on disk as EXR files
 keyed by a content hash of the source map and the filter parameters, in
-``$GONIO_FIT_CACHE`` or ``~/.cache/gonio-fit``.
+the one user cache directory (:mod:`gonio_fit._cache`).
 
 Level widths are taken from the chain 48, 144, 432, 1296 (16 * 3^a; capped at the
 map's width), so the widths of two neighbouring levels differ by an odd factor m
@@ -43,11 +43,11 @@ import math
 import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-from gonio_fit.io.atomic import atomic_path
+from gonio_fit._cache import cache_dir
+from gonio_fit.io.images import load_image, save_image
 
 __all__ = [
     "LADDER_TOP",
@@ -55,13 +55,10 @@ __all__ = [
     "Environment",
     "blend_exact",
     "booth",
-    "cache_dir",
     "content_hash",
     "directions",
     "ladder",
-    "load_image",
     "prefilter",
-    "save_image",
 ]
 
 #: Highest prefiltered ladder exponent (2^12); above it the map itself is the mirror level.
@@ -70,14 +67,6 @@ MIRROR_LEVEL = LADDER_TOP + 1
 _ALGORITHM = "phong-fis-v1"
 BOOTH_WIDTH = 1296  # = 3 x 432, the width of levels 10-12 (exact top-octave blends)
 _BOOTH_VERSION = "booth-v1"
-
-
-def cache_dir() -> Path:
-    """``$GONIO_FIT_CACHE`` if set, else ``~/.cache/gonio-fit`` (created on demand)."""
-    root = os.environ.get("GONIO_FIT_CACHE")
-    path = Path(root) if root else Path.home() / ".cache" / "gonio-fit"
-    path.mkdir(parents=True, exist_ok=True)
-    return path
 
 
 def content_hash(image: np.ndarray, *parts: object) -> str:
@@ -189,46 +178,6 @@ def booth(width: int = BOOTH_WIDTH, *, use_cache: bool = True) -> np.ndarray:
     if path is not None:
         save_image(path, image)
     return image
-
-
-def load_image(path: str | os.PathLike) -> np.ndarray:
-    """Read an image (.hdr, .exr, .png, ...) as (H, W, 3) float32 with OpenImageIO."""
-    import OpenImageIO as oiio
-
-    buf = oiio.ImageBuf(os.fspath(path))
-    if buf.has_error:
-        raise ValueError(f"{path}: cannot read image: {buf.geterror()}")
-    pixels = buf.get_pixels(oiio.FLOAT)
-    if buf.has_error or pixels is None or pixels.size == 0:
-        raise ValueError(f"{path}: cannot read image: {buf.geterror()}")
-    pixels = np.asarray(pixels, dtype=np.float32)
-    if pixels.ndim == 2:
-        pixels = pixels[..., None]
-    if pixels.shape[-1] == 1:
-        pixels = np.repeat(pixels, 3, axis=-1)
-    return np.ascontiguousarray(pixels[..., :3])
-
-
-def save_image(path: str | os.PathLike, image: np.ndarray) -> None:
-    """Write (H, W, 3) float32 (EXR: half float) or uint8 (PNG) atomically with OpenImageIO."""
-    import OpenImageIO as oiio
-
-    image = np.ascontiguousarray(image)
-    h, w, c = image.shape
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None:
-            raise ValueError(f"{path}: no image writer for this file type")
-        if image.dtype == np.uint8:
-            spec = oiio.ImageSpec(w, h, c, oiio.UINT8)
-        else:
-            spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
-            image = image.astype(np.float32)
-        ok = out.open(str(tmp), spec) and out.write_image(image)
-        out.close()
-        if not ok:
-            raise OSError(f"{path}: cannot write image: {out.geterror()}")
 
 
 def _downsample(image: np.ndarray) -> np.ndarray:

@@ -280,7 +280,7 @@ class Scene:
 
     def __init__(self, width: int = 512, height: int = 512, ctx=None) -> None:
         import moderngl
-        from gonio_fit.viewer import gl
+        from gonio_fit.viewer.render import context as gl
 
         self._moderngl = moderngl
         self.ctx = ctx if ctx is not None else gl.standalone_context()
