@@ -9,7 +9,7 @@ import pytest
 
 @pytest.fixture(scope="session")
 def gl_context():
-    """The process's one moderngl standalone context (EGL on Linux), via viewer/render/context.py."""
+    """The process's one moderngl standalone context (EGL), via viewer/render/context.py."""
     from gonio_fit.viewer.render import context as gl
 
     ctx = gl.standalone_context()
