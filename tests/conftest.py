@@ -3,8 +3,14 @@ private cache folder, and a small control-point document."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+
+# No display on CI or the lab's servers: Qt (pytest-qt, the viewer tests) runs offscreen
+# unless the caller chose a platform. Set before pytest-qt makes its QApplication.
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 
 @pytest.fixture(scope="session")
