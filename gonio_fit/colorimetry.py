@@ -1,57 +1,74 @@
-"""Jittable colour conversions: CIELAB -> XYZ -> Bradford adaptation -> linear display RGB.
+"""The one colour path: illuminants, observers, whites, CIELAB, displays, gamuts, ΔE00.
 
-The renderer's colour path (issue 6; Shimizu, Meyer & Wingard section 4: "noting the
-reference white point, the Lab values are converted into XYZ space. Noting the
-monitor's white point, phosphor chromaticity, and gamma, the XYZ values are
-converted to RGB"):
+Every colour computation of the toolkit goes through this module (readers, QC,
+report, exports, renderer, viewer). colour-science is the reference and does the
+work wherever the code does not have to run inside ``jax.jit`` or a shader:
 
-1. CIELAB relative to the data's reference white (e.g. D65/10°) -> CIE XYZ
-   (CIE 15:2004 eq. 8.10-8.11, with the CIE 1976 linear segment below
-   (6/29)^3). Y of the reference white is 1.
-2. Chromatic adaptation from the data's white to the display white with the
-   linear Bradford transform (Lam 1985; CIE 160:2004 / ICC.1 Annex E "linearised
-   Bradford", a von Kries scaling in the Bradford cone space). The display white
-   is D65 as the sRGB and Display P3 standards define it (x, y = 0.3127, 0.3290,
-   CIE 1931 2°); so data at D65/10° are adapted to D65/2°, which is a small but
-   real change (the 10° white is bluer in XYZ terms).
-3. XYZ -> linear display RGB with the normalised primary matrix of the display
-   (SMPTE RP 177 derivation from the primaries and white chromaticities; for
-   sRGB the matrix as published, rounded, in IEC 61966-2-1, BT.709 primaries)
-   or Display P3 (SMPTE EG 432-1
-   primaries with the D65 white, Apple's Display P3).
+- **Names.** :func:`parse_illuminant` accepts every illuminant with a spectral
+  distribution in ``colour.SDS_ILLUMINANTS`` (case-insensitive; the instrument
+  spelling ``F2``/``F11`` for the CIE fluorescent ``FL2``/``FL11``);
+  :func:`parse_observer` accepts the CIE 1931 2° and CIE 1964 10° observers in
+  the spellings instruments and files use. Anything else is refused with a
+  ``ValueError`` that names what is known.
+- **Whites** (:func:`white_xyz`): the tristimulus values of the perfect
+  reflecting diffuser, ``colour.sd_to_XYZ`` (ASTM E308-15 method) of a unit
+  reflectance with the illuminant's spectral distribution and the observer's
+  colour-matching functions, both on the ASTM E308 shape (360-780 nm, 1 nm) --
+  the computation of the readers' spectra -> CIELAB
+  (:mod:`gonio_fit.io.readers.spectral`). They agree with the ASTM E308 table 5
+  whites to 1e-4. Y of the white is 1.
+- **CIELAB <-> XYZ** (CIE 15:2004 eq. 8.10-8.11, CIE 1976 linear segment below
+  (6/29)^3), :func:`lab_to_xyz` / :func:`xyz_to_lab`.
+- **Chromatic adaptation** (:func:`adaptation_matrix`): colour-science's von
+  Kries matrix with the Bradford cone space (Lam 1985; CIE 160:2004 "linearised
+  Bradford").
+- **Displays** (:data:`DISPLAYS`): sRGB (IEC 61966-2-1, its published XYZ->RGB
+  matrix) and Display P3 (SMPTE EG 432-1 primaries, D65), the matrices taken from
+  ``colour.RGB_COLOURSPACES``. :func:`display_matrix` is XYZ (data white) ->
+  linear display RGB: the colourspace's matrix times Bradford from the data white
+  to the display white.
+- **Gamuts**: :func:`in_display_gamut` (the one display-gamut test),
+  :func:`gamut_map` (chroma reduction at constant L* and hue angle), and
+  :func:`inside_object_colour_solid` (the Rösch-MacAdam solid of
+  ``colour.volume.solid_RoschMacAdam``).
+- **Differences**: :func:`delta_e00` (CIEDE2000, CIE 142-2001, by
+  ``colour.delta_E``) and :func:`chroma_hue` (CIE 15:2004 eq. 8.12-8.13).
 
-Values are kept linear and unclipped: metallic faces above L* = 100 give RGB > 1
-and out-of-gamut colours give negative components; clipping happens only in the
-display encoding (:func:`srgb_encode` after a tone map). The reverse path
-(linear RGB -> CIELAB) is provided for error measurements.
-
-Reference whites are the ASTM E308-01 table 5 tristimulus values of the CIE
-illuminants for the 1931 2° and 1964 10° observers (Y = 100 there, 1 here).
-colour-science is the reference these functions are tested against. Every
-function is jittable: with JAX arrays (or inside ``jax.jit``) it runs in
-jax.numpy; with numpy input it runs in numpy (no per-shape compilation).
+Hand-written, because they run inside ``jax.jit`` and in the shaders: the CIELAB
+<-> XYZ formula, the matrix product, the sRGB transfer curve
+(:func:`srgb_encode`, :func:`srgb_decode`), :func:`tone_map` and the bisection of
+:func:`gamut_map`. They run in jax.numpy for JAX input (or tracers) and in numpy
+otherwise, and are tested against colour-science.
 """
 
 from __future__ import annotations
 
 import functools
+import re
+import warnings
 
-import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike
 
 __all__ = [
-    "BRADFORD",
     "DISPLAYS",
-    "SRGB_XYZ_TO_RGB",
+    "OBSERVERS",
     "TONE_KNEE",
-    "WHITES_XYZ",
-    "bradford_matrix",
+    "adaptation_matrix",
+    "chroma_hue",
+    "delta_e00",
     "display_matrix",
+    "gamut_map",
+    "illuminants",
+    "in_display_gamut",
+    "inside_object_colour_solid",
     "lab_to_display_linear",
     "lab_to_xyz",
     "linear_to_lab",
-    "normalised_primary_matrix",
+    "parse_display",
+    "parse_illuminant",
+    "parse_observer",
+    "spectral_conditions",
     "srgb_decode",
     "srgb_encode",
     "tone_map",
@@ -59,51 +76,19 @@ __all__ = [
     "xyz_to_lab",
 ]
 
-#: ASTM E308-01 table 5 white points, scaled to Y = 1, keyed (illuminant, observer).
-WHITES_XYZ: dict[tuple[str, str], tuple[float, float, float]] = {
-    ("A", "2"): (1.09850, 1.0, 0.35585),
-    ("A", "10"): (1.11144, 1.0, 0.35200),
-    ("C", "2"): (0.98074, 1.0, 1.18232),
-    ("C", "10"): (0.97285, 1.0, 1.16145),
-    ("D50", "2"): (0.96422, 1.0, 0.82521),
-    ("D50", "10"): (0.96720, 1.0, 0.81427),
-    ("D55", "2"): (0.95682, 1.0, 0.92149),
-    ("D55", "10"): (0.95799, 1.0, 0.90926),
-    ("D65", "2"): (0.95047, 1.0, 1.08883),
-    ("D65", "10"): (0.94811, 1.0, 1.07304),
-    ("D75", "2"): (0.94972, 1.0, 1.22638),
-    ("D75", "10"): (0.94416, 1.0, 1.20641),
-    ("F2", "2"): (0.99187, 1.0, 0.67395),
-    ("F2", "10"): (1.03280, 1.0, 0.69026),
-    ("F7", "2"): (0.95044, 1.0, 1.08755),
-    ("F7", "10"): (0.95792, 1.0, 1.07687),
-    ("F11", "2"): (1.00966, 1.0, 0.64370),
-    ("F11", "10"): (1.03866, 1.0, 0.65627),
+#: Observer key -> colour-science colour-matching functions.
+OBSERVERS: dict[str, str] = {
+    "2": "CIE 1931 2 Degree Standard Observer",
+    "10": "CIE 1964 10 Degree Standard Observer",
 }
 
-#: Display primaries (xy of R, G, B) and white (xy), all with the sRGB transfer curve.
-DISPLAYS: dict[str, tuple[tuple[tuple[float, float], ...], tuple[float, float]]] = {
-    "srgb": (((0.640, 0.330), (0.300, 0.600), (0.150, 0.060)), (0.3127, 0.3290)),
-    "p3": (((0.680, 0.320), (0.265, 0.690), (0.150, 0.060)), (0.3127, 0.3290)),
-}
+#: Display key -> colour-science RGB colourspace (all with the sRGB transfer curve).
+DISPLAYS: dict[str, str] = {"srgb": "sRGB", "p3": "Display P3"}
 
-#: XYZ (D65) -> linear sRGB as published in IEC 61966-2-1:1999 equation (F.7).
-SRGB_XYZ_TO_RGB = np.array(
-    [
-        [3.2406, -1.5372, -0.4986],
-        [-0.9689, 1.8758, 0.0415],
-        [0.0557, -0.2040, 1.0570],
-    ]
-)
-
-#: Bradford cone-response matrix (Lam 1985), rows = (rho, gamma, beta).
-BRADFORD = np.array(
-    [
-        [0.8951, 0.2664, -0.1614],
-        [-0.7502, 1.7135, 0.0367],
-        [0.0389, -0.0685, 1.0296],
-    ]
-)
+#: Linear RGB tolerance of :func:`in_display_gamut`: the published sRGB matrix is
+#: rounded to 4 decimals, so the data white maps to 1 +- 2e-4; 1e-3 is far below
+#: one 8-bit step at the top of the range.
+GAMUT_TOLERANCE = 1e-3
 
 _EPS = (6.0 / 29.0) ** 3
 _KAPPA = (29.0 / 6.0) ** 2 / 3.0  # slope of the linear segment, 841/108
@@ -112,76 +97,116 @@ _KAPPA = (29.0 / 6.0) ** 2 / 3.0  # slope of the linear segment, 841/108
 def _xp(*arrays):
     """jax.numpy when any input is a JAX array (or tracer, inside jit), else numpy.
 
-    The same code then runs jitted on the GPU/CPU through JAX and, for plain numpy
-    input (the renderer's LUT and strip), without JAX's per-shape compilation.
-    """
-    import jax
+    The same code then runs jitted through JAX and, for plain numpy input (the
+    renderer's LUT and strip, QC, the report), without JAX's per-shape compilation
+    (and without importing JAX at all)."""
+    import sys
 
-    return jnp if any(isinstance(a, jax.Array) for a in arrays) else np
+    jax = sys.modules.get("jax")
+    if jax is not None and any(isinstance(a, jax.Array) for a in arrays):
+        import jax.numpy as jnp
+
+        return jnp
+    return np
 
 
-def _observer_key(observer: str) -> str:
-    o = str(observer).strip().rstrip("°").lower().replace("deg", "")
-    return {"2": "2", "1931": "2", "10": "10", "1964": "10"}.get(o, o)
+# ----------------------------------------------------------------------- names
 
 
-def white_xyz(illuminant: str = "D65", observer: str = "10") -> np.ndarray:
-    """Reference white XYZ (Y = 1) of an illuminant/observer pair (ASTM E308 table 5).
+_OBSERVER_WORDS = re.compile(r"(cie|standard|observer|degrees?|deg|°|\s)+")
 
-    ``observer`` is "2" or "10" (also "2°", "10°", "1931", "1964"). Raises
-    ``ValueError`` for an unknown pair.
-    """
-    key = (str(illuminant).strip().upper(), _observer_key(observer))
+
+def parse_observer(text) -> str:
+    """'2' or '10' for the CIE 1931 2° / CIE 1964 10° observer.
+
+    Accepts "2", "10", "2°", "10 deg", "1931", "1964", "CIE 1964 10 Degree Standard
+    Observer" and the like; raises ``ValueError`` naming the known observers."""
+    key = _OBSERVER_WORDS.sub(" ", str(text).strip().lower()).split()
+    words = set(key)
+    if words and words <= {"2", "1931"}:
+        return "2"
+    if words and words <= {"10", "1964"}:
+        return "10"
+    raise ValueError(f"unknown observer {text!r}; known: 2 (CIE 1931 2°), 10 (CIE 1964 10°)")
+
+
+@functools.lru_cache(maxsize=1)
+def _illuminant_names() -> dict[str, str]:
+    import colour
+
+    names = {k.upper(): k for k in colour.SDS_ILLUMINANTS}
+    for k in list(names.values()):  # instrument spelling F2, F11 of CIE FL2, FL11
+        m = re.fullmatch(r"FL(\d+)", k)
+        if m:
+            names.setdefault(f"F{m[1]}", k)
+    return names
+
+
+def illuminants() -> tuple[str, ...]:
+    """Canonical names of every illuminant :func:`parse_illuminant` accepts."""
+    return tuple(dict.fromkeys(_illuminant_names().values()))
+
+
+def parse_illuminant(text) -> str:
+    """The colour-science name of an illuminant (``"d65"`` -> ``"D65"``, ``"F11"`` -> ``"FL11"``).
+
+    Any illuminant of ``colour.SDS_ILLUMINANTS`` (those with a spectral
+    distribution, so whites and the object-colour solid can be computed); raises
+    ``ValueError`` naming the known ones."""
+    key = re.sub(r"\s+", " ", str(text).strip()).upper()
     try:
-        return np.array(WHITES_XYZ[key])
+        return _illuminant_names()[key]
     except KeyError:
-        known = ", ".join(f"{i}/{o}" for i, o in WHITES_XYZ)
         raise ValueError(
-            f"unknown illuminant/observer {illuminant}/{observer}; known: {known}"
-        ) from None
+            f"unknown illuminant {text!r}; known: {', '.join(illuminants())}") from None
 
 
-def _xy_to_xyz(xy) -> np.ndarray:
-    x, y = xy
-    return np.array([x / y, 1.0, (1.0 - x - y) / y])
+def parse_display(display) -> str:
+    """'srgb' or 'p3' (also 'sRGB', 'Display P3'); ``ValueError`` otherwise."""
+    key = str(display).strip().lower().replace(" ", "").replace("display", "")
+    if key in DISPLAYS:
+        return key
+    raise ValueError(f"unknown display {display!r}; known: {', '.join(DISPLAYS)}")
 
 
-def normalised_primary_matrix(primaries_xy, white_xy) -> np.ndarray:
-    """RGB -> XYZ matrix of an additive display (SMPTE RP 177-1993 section 3.3)."""
-    P = np.stack([_xy_to_xyz(p) for p in primaries_xy], axis=1)
-    S = np.linalg.solve(P, _xy_to_xyz(white_xy))
-    return P * S[None, :]
-
-
-def bradford_matrix(source_white, target_white) -> np.ndarray:
-    """Linear Bradford adaptation XYZ(source white) -> XYZ(target white) (CIE 160:2004)."""
-    src = BRADFORD @ np.asarray(source_white, dtype=float)
-    dst = BRADFORD @ np.asarray(target_white, dtype=float)
-    return np.linalg.solve(BRADFORD, np.diag(dst / src) @ BRADFORD)
+# ----------------------------------------------------------------------- whites
 
 
 @functools.lru_cache(maxsize=64)
-def _display_matrix_cached(illuminant: str, observer: str, display: str) -> np.ndarray:
-    if display not in DISPLAYS:
-        raise ValueError(f"unknown display {display!r}; known: {', '.join(DISPLAYS)}")
-    primaries, white_xy = DISPLAYS[display]
-    adapt = bradford_matrix(white_xyz(illuminant, observer), _xy_to_xyz(white_xy))
-    if display == "srgb":
-        # IEC 61966-2-1:1999 publishes this matrix rounded to 4 decimals; it is the
-        # normative one (and colour-science's), 2e-4 from the RP 177 derivation.
-        m = SRGB_XYZ_TO_RGB @ adapt
-    else:
-        m = np.linalg.solve(normalised_primary_matrix(primaries, white_xy), adapt)
-    m.setflags(write=False)
-    return m
+def _spectral_conditions(illuminant: str, observer: str):
+    import colour
+    from colour.colorimetry import SPECTRAL_SHAPE_ASTME308
+
+    cmfs = colour.MSDS_CMFS[OBSERVERS[observer]].copy().align(SPECTRAL_SHAPE_ASTME308)
+    sd = colour.SDS_ILLUMINANTS[illuminant].copy().align(SPECTRAL_SHAPE_ASTME308)
+    return cmfs, sd
 
 
-def display_matrix(
-    illuminant: str = "D65", observer: str = "10", display: str = "srgb"
-) -> np.ndarray:
-    """XYZ (data white, Y = 1) -> linear display RGB: inverse NPM times Bradford (3, 3)."""
-    key = (str(illuminant).strip().upper(), _observer_key(observer), display)
-    return np.array(_display_matrix_cached(*key))
+def spectral_conditions(illuminant, observer):
+    """(CMFs, illuminant SPD) of colour-science on the ASTM E308 shape (360-780 nm, 1 nm)."""
+    return _spectral_conditions(parse_illuminant(illuminant), parse_observer(observer))
+
+
+@functools.lru_cache(maxsize=64)
+def _white(illuminant: str, observer: str) -> np.ndarray:
+    import colour
+    from colour.colorimetry import SPECTRAL_SHAPE_ASTME308
+
+    cmfs, sd = _spectral_conditions(illuminant, observer)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", colour.utilities.ColourRuntimeWarning)
+        xyz = np.asarray(colour.sd_to_XYZ(colour.sd_ones(SPECTRAL_SHAPE_ASTME308), cmfs, sd))
+    xyz = xyz / xyz[1]
+    xyz.setflags(write=False)
+    return xyz
+
+
+def white_xyz(illuminant="D65", observer="10") -> np.ndarray:
+    """Reference white XYZ (Y = 1) of an illuminant/observer pair (ASTM E308 integration)."""
+    return np.array(_white(parse_illuminant(illuminant), parse_observer(observer)))
+
+
+# ------------------------------------------------------------------ CIELAB, XYZ
 
 
 def lab_to_xyz(lab: ArrayLike, white: ArrayLike) -> Array:
@@ -191,41 +216,57 @@ def lab_to_xyz(lab: ArrayLike, white: ArrayLike) -> Array:
     L, a, b = lab[..., 0], lab[..., 1], lab[..., 2]
     fy = (L + 16.0) / 116.0
     f = xp.stack([fy + a / 500.0, fy, fy - b / 200.0], axis=-1)
-    delta = 6.0 / 29.0
-    t = xp.where(f > delta, f**3, (f - 4.0 / 29.0) / _KAPPA)
-    return t * xp.asarray(white)
+    t = xp.where(f > 6.0 / 29.0, f**3, (f - 4.0 / 29.0) / _KAPPA)
+    return t * xp.asarray(white, dtype=float)
 
 
 def xyz_to_lab(xyz: ArrayLike, white: ArrayLike) -> Array:
     """XYZ -> CIELAB relative to ``white`` (CIE 15:2004 eq. 8.10-8.11)."""
     xp = _xp(xyz, white)
-    t = xp.asarray(xyz, dtype=float) / xp.asarray(white)
-    safe = xp.maximum(t, _EPS)
-    f = xp.where(t > _EPS, xp.cbrt(safe), _KAPPA * t + 4.0 / 29.0)
-    L = 116.0 * f[..., 1] - 16.0
-    a = 500.0 * (f[..., 0] - f[..., 1])
-    b = 200.0 * (f[..., 1] - f[..., 2])
-    return xp.stack([L, a, b], axis=-1)
+    t = xp.asarray(xyz, dtype=float) / xp.asarray(white, dtype=float)
+    f = xp.where(t > _EPS, xp.cbrt(xp.maximum(t, _EPS)), _KAPPA * t + 4.0 / 29.0)
+    return xp.stack([116.0 * f[..., 1] - 16.0, 500.0 * (f[..., 0] - f[..., 1]),
+                     200.0 * (f[..., 1] - f[..., 2])], axis=-1)
 
 
-def lab_to_display_linear(
-    lab: ArrayLike,
-    illuminant: str = "D65",
-    observer: str = "10",
-    display: str = "srgb",
-) -> Array:
-    """CIELAB (data white) -> linear display RGB, unclipped (white L*=100 -> (1, 1, 1))."""
+def adaptation_matrix(source_white, target_white, transform: str = "Bradford") -> np.ndarray:
+    """Von Kries adaptation XYZ(source white) -> XYZ(target white), colour-science's matrix."""
+    from colour.adaptation import matrix_chromatic_adaptation_VonKries
+
+    return np.asarray(matrix_chromatic_adaptation_VonKries(
+        np.asarray(source_white, float), np.asarray(target_white, float), transform=transform))
+
+
+@functools.lru_cache(maxsize=128)
+def _display_matrix(illuminant: str, observer: str, display: str) -> np.ndarray:
+    import colour
+
+    space = colour.RGB_COLOURSPACES[DISPLAYS[display]]
+    target = colour.xy_to_XYZ(space.whitepoint)
+    m = np.asarray(space.matrix_XYZ_to_RGB) @ adaptation_matrix(_white(illuminant, observer),
+                                                                 target)
+    m.setflags(write=False)
+    return m
+
+
+def display_matrix(illuminant="D65", observer="10", display="srgb") -> np.ndarray:
+    """XYZ (data white, Y = 1) -> linear display RGB (3, 3): the display's matrix times Bradford."""
+    return np.array(_display_matrix(parse_illuminant(illuminant), parse_observer(observer),
+                                    parse_display(display)))
+
+
+def lab_to_display_linear(lab: ArrayLike, illuminant="D65", observer="10",
+                          display="srgb") -> Array:
+    """CIELAB (data white) -> linear display RGB, unclipped (white L* = 100 -> (1, 1, 1)).
+
+    Metallic faces above L* = 100 give RGB > 1 and out-of-gamut colours negative
+    components; clipping happens only in the display encoding."""
     m = display_matrix(illuminant, observer, display)
     xyz = lab_to_xyz(lab, white_xyz(illuminant, observer))
     return xyz @ _xp(xyz).asarray(m.T)
 
 
-def linear_to_lab(
-    rgb: ArrayLike,
-    illuminant: str = "D65",
-    observer: str = "10",
-    display: str = "srgb",
-) -> Array:
+def linear_to_lab(rgb: ArrayLike, illuminant="D65", observer="10", display="srgb") -> Array:
     """Inverse of :func:`lab_to_display_linear` (for error measurements)."""
     xp = _xp(rgb)
     m_inv = xp.asarray(np.linalg.inv(display_matrix(illuminant, observer, display)))
@@ -233,7 +274,7 @@ def linear_to_lab(
 
 
 def srgb_encode(linear: ArrayLike) -> Array:
-    """IEC 61966-2-1 sRGB transfer (also Display P3's); input clipped to [0, 1] first."""
+    """IEC 61966-2-1 sRGB transfer curve (also Display P3's); input clipped to [0, 1] first."""
     xp = _xp(linear)
     x = xp.clip(xp.asarray(linear, dtype=float), 0.0, 1.0)
     curve = 1.055 * xp.power(xp.maximum(x, 0.0031308), 1 / 2.4) - 0.055
@@ -266,3 +307,106 @@ def tone_map(linear: ArrayLike, exposure: float = 1.0) -> Array:
     k = TONE_KNEE
     shoulder = k + (1.0 - k) * (1.0 - xp.exp(-(x - k) / (1.0 - k)))
     return xp.where(x <= k, x, shoulder)
+
+
+# ----------------------------------------------------------------------- gamuts
+
+
+def in_display_gamut(lab: ArrayLike, illuminant="D65", observer="10", display="srgb",
+                     tolerance: float = GAMUT_TOLERANCE) -> Array:
+    """Whether each colour is displayable: linear display RGB within [0, 1] (bool, (...)).
+
+    The one display-gamut test of the toolkit (viewer, QC, report, exports);
+    ``tolerance`` is :data:`GAMUT_TOLERANCE` by default."""
+    rgb = lab_to_display_linear(lab, illuminant, observer, display)
+    xp = _xp(rgb)
+    return xp.all((rgb >= -tolerance) & (rgb <= 1.0 + tolerance), axis=-1)
+
+
+def gamut_map(lab: ArrayLike, illuminant="D65", observer="10", display="srgb",
+              iterations: int = 40) -> Array:
+    """Colours brought into the display gamut by reducing chroma at constant L* and hue.
+
+    Each colour is scaled towards the neutral axis, (L*, s a*, s b*), with the
+    largest s in [0, 1] that is inside :func:`in_display_gamut` (bisection, 40
+    halvings: s to 1e-12). In-gamut colours are returned unchanged. Neutrals with
+    L* in [0, 100] are always inside; above L* = 100 (metallic faces) or below 0
+    no chroma is displayable, and the colour becomes the neutral of its L*
+    (kept, for the display's tone map or clipping to handle)."""
+    xp = _xp(lab)
+    lab = xp.asarray(lab, dtype=float)
+    ab = lab[..., 1:]
+    lo = xp.zeros(lab.shape[:-1])
+    hi = xp.ones(lab.shape[:-1])
+
+    def inside(s):
+        trial = xp.concatenate([lab[..., :1], ab * s[..., None]], axis=-1)
+        return in_display_gamut(trial, illuminant, observer, display)
+
+    ok = inside(hi)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        good = inside(mid)
+        lo = xp.where(good, mid, lo)
+        hi = xp.where(good, hi, mid)
+    s = xp.where(ok, 1.0, lo)
+    return xp.concatenate([lab[..., :1], ab * s[..., None]], axis=-1)
+
+
+@functools.lru_cache(maxsize=16)
+def _solid_halfspaces(illuminant: str, observer: str) -> np.ndarray:
+    """(m, 4) half-spaces n.x + d <= 0 of the object-colour solid (XYZ, white Y = 1)."""
+    import colour
+    from colour.volume import solid_RoschMacAdam
+    from colour.volume.spectrum import SPECTRAL_SHAPE_OUTER_SURFACE_XYZ
+    from scipy.spatial import ConvexHull
+
+    shape = SPECTRAL_SHAPE_OUTER_SURFACE_XYZ
+    cmfs = colour.MSDS_CMFS[OBSERVERS[observer]].copy().align(shape)
+    sd = colour.SDS_ILLUMINANTS[illuminant].copy().align(shape)
+    vertices = np.asarray(solid_RoschMacAdam(cmfs, sd), float)
+    # The solid is integrated at 5 nm; its white (reflectance 1 everywhere) differs
+    # from the 1 nm ASTM E308 white of the CIELAB conversion in the 4th decimal.
+    # Scale per axis so the white vertex is exactly the CIELAB white (a von Kries
+    # scaling, negligible elsewhere) -- otherwise L* = 100 neutral would read as
+    # "outside".
+    integrated_white = vertices[np.argmax(vertices[:, 1])]
+    vertices = vertices * (_white(illuminant, observer) / integrated_white)
+    return ConvexHull(vertices).equations
+
+
+def inside_object_colour_solid(lab: ArrayLike, illuminant="D65", observer="10",
+                               tolerance: float = 1e-7) -> np.ndarray:
+    """Whether each CIELAB colour lies inside the object-colour (Rösch-MacAdam) solid.
+
+    The solid is colour-science's ``solid_RoschMacAdam`` (the optimal "pulse wave"
+    stimuli at 5 nm, 360-780 nm) for the illuminant's spectral distribution and the
+    observer's colour-matching functions, tested with its convex hull's
+    half-spaces. (``colour.is_within_macadam_limits`` covers only the 2° observer,
+    illuminants A, C, D65 and Y = 0.1 .. 0.95, which leaves out the dark flop of
+    every metallic; the tests check both agree where that table applies.)"""
+    ill, obs = parse_illuminant(illuminant), parse_observer(observer)
+    xyz = np.asarray(lab_to_xyz(np.asarray(lab, float), _white(ill, obs)))
+    eq = _solid_halfspaces(ill, obs)
+    flat = xyz.reshape(-1, 3)
+    inside = np.all(flat @ eq[:, :3].T + eq[:, 3] <= tolerance, axis=1)
+    return inside.reshape(xyz.shape[:-1])
+
+
+# ------------------------------------------------------------------ differences
+
+
+def delta_e00(lab1: ArrayLike, lab2: ArrayLike) -> np.ndarray:
+    """CIEDE2000 (CIE 142-2001) by colour-science, over (..., 3) arrays."""
+    import colour
+
+    return np.asarray(colour.delta_E(np.asarray(lab1, float), np.asarray(lab2, float),
+                                     method="CIE 2000"), dtype=float)
+
+
+def chroma_hue(lab: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """CIE 1976 chroma C*ab and hue angle h_ab in degrees [0, 360) (CIE 15:2004 8.12-8.13)."""
+    lab = np.asarray(lab, float)
+    C = np.hypot(lab[..., 1], lab[..., 2])
+    h = np.degrees(np.arctan2(lab[..., 2], lab[..., 1])) % 360.0
+    return C, h

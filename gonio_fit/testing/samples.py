@@ -236,14 +236,6 @@ def _astm_weights() -> np.ndarray:
     return astm_e308_weights(tuple(float(w) for w in WAVELENGTHS_NM), "D65", "10")
 
 
-def _lab(xyz: np.ndarray, white: np.ndarray) -> np.ndarray:
-    """CIELAB of XYZ relative to ``white`` (CIE 015:2018, eq. 8.1-8.3)."""
-    t = xyz / white
-    delta = 6.0 / 29.0
-    f = np.where(t > delta**3, np.cbrt(t), t / (3 * delta**2) + 4.0 / 29.0)
-    return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
-
-
 def reading_spectra(labs: np.ndarray) -> np.ndarray:
     """Smooth reflectance spectra (n, 31) at :data:`WAVELENGTHS_NM` whose CIELAB
     (ASTM E308, D65, 10°) matches ``labs`` (n, 3) as closely as a smooth curve can.
@@ -254,13 +246,15 @@ def reading_spectra(labs: np.ndarray) -> np.ndarray:
     """
     from scipy.optimize import least_squares
 
+    from gonio_fit.colorimetry import xyz_to_lab
+
     W = _astm_weights()
     white = W.sum(axis=0)
     x = (np.array(WAVELENGTHS_NM, float) - 550.0) / 150.0
     basis = np.stack([np.ones_like(x), x, x**2, x**3, x**4], axis=1)
 
     def residual(c, target):
-        return np.concatenate([_lab(np.exp(basis @ c) @ W, white) - target, 0.05 * c[3:]])
+        return np.concatenate([xyz_to_lab(np.exp(basis @ c) @ W, white) - target, 0.05 * c[3:]])
 
     out = []
     for target in np.asarray(labs, float):

@@ -21,30 +21,17 @@ from gonio_fit.io.errors import InputError
 from gonio_fit.io.readers.columns import Columns
 from gonio_fit.io.readers.dialect import Table
 
-__all__ = ["OBSERVERS", "astm_e308_weights", "conditions", "spectra_to_lab", "table_spectra"]
-
-OBSERVERS = {
-    "2": "CIE 1931 2 Degree Standard Observer",
-    "10": "CIE 1964 10 Degree Standard Observer",
-}
+__all__ = ["astm_e308_weights", "conditions", "spectra_to_lab", "table_spectra"]
 
 
 def conditions(illuminant: str, observer: str):
     """(CMFS, illuminant SPD aligned to them) of colour-science for e.g. ("D65", "10")."""
-    import colour
+    from gonio_fit import colorimetry
 
-    if observer not in OBSERVERS:
-        raise InputError(f"unknown observer {observer!r} (choose 2 or 10)")
-    names = {k.upper(): k for k in colour.SDS_ILLUMINANTS}
-    key = names.get(str(illuminant).upper())
-    if key is None:
-        raise InputError(f"unknown illuminant {illuminant!r} (e.g. D65, D50, A, F11)")
-    from colour.colorimetry import SPECTRAL_SHAPE_ASTME308
-
-    # Both aligned to the ASTM E308 shape (360-780 nm, 1 nm) here, as sd_to_XYZ would
-    # do itself (with runtime warnings); the result is the same.
-    cmfs = colour.MSDS_CMFS[OBSERVERS[observer]].copy().align(SPECTRAL_SHAPE_ASTME308)
-    return cmfs, colour.SDS_ILLUMINANTS[key].copy().align(SPECTRAL_SHAPE_ASTME308)
+    try:
+        return colorimetry.spectral_conditions(illuminant, observer)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
 
 
 @functools.lru_cache(maxsize=16)
