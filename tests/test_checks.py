@@ -11,6 +11,7 @@ import colour
 import numpy as np
 import pytest
 
+from gonio_fit import colorimetry
 from gonio_fit import qc as checks
 from gonio_fit.io.document import ChannelFit, Sample
 from gonio_fit.io.errors import InputError
@@ -159,20 +160,42 @@ def test_tolerance_table_interpolates_and_holds():
     assert default.at(60.0) == pytest.approx(1.1)  # halfway between 45°: 1.0 and 75°: 1.2
 
 
-def test_tolerance_file_and_errors(tmp_path):
+@pytest.mark.parametrize("doc, key, text", [
+    ({"schema": "gonio-fit.tolerance", "version": 1, "delta_e00": {"15": "x"}},
+     "delta_e00.15", "not of type 'number'"),
+    ({"schema": "gonio-fit.tolerance", "version": 1, "delta_e00": {"15": -1}},
+     "delta_e00.15", "less than or equal to the minimum"),
+    ({"schema": "gonio-fit.tolerance", "version": 1, "delta_e00": {"fifteen": 1}},
+     "delta_e00.fifteen", "not a number"),
+    ({"schema": "gonio-fit.tolerance", "version": 1, "delta_e00": {}}, "delta_e00",
+     "non-empty"),
+    ({"schema": "gonio-fit.tolerance", "version": 1, "delta_e00": {"15": 1, "15.0": 2}},
+     "delta_e00", "twice"),
+    ({"schema": "gonio-fit.tolerance", "version": 1}, "[delta_e00]", "missing key 'delta_e00'"),
+    ({"schema": "something", "version": 1, "delta_e00": {"15": 1}}, "[schema]",
+     "expected 'gonio-fit.tolerance'"),
+    ({"schema": "gonio-fit.tolerance", "version": 2, "delta_e00": {"15": 1}}, "[version]",
+     "expected 1"),
+    ([1, 2], "bad.json", "not of type 'object'"),
+])
+def test_tolerance_file_errors_name_the_key(tmp_path, doc, key, text):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(InputError) as info:
+        checks.parse_tolerance(str(bad))
+    message = str(info.value)
+    assert "bad.json" in message and key in message and text in message, message
+
+
+def test_tolerance_file_and_spec_errors(tmp_path):
     good = tmp_path / "tol.json"
     good.write_text(json.dumps({"schema": "gonio-fit.tolerance", "version": 1,
-                                "delta_e00": {"15": 2.0, "45": 1.0}}))
+                                "delta_e00": {"45": 1.0, "15": 2.0}}))
     assert checks.parse_tolerance(str(good)).table == ((15.0, 2.0), (45.0, 1.0))
-    bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"schema": "gonio-fit.tolerance", "version": 1,
-                               "delta_e00": {"15": "x"}}))
-    with pytest.raises(InputError, match=r"bad\.json.*delta_e00\.15"):
-        checks.parse_tolerance(str(bad))
-    other = tmp_path / "other.json"
-    other.write_text(json.dumps({"schema": "something", "version": 1}))
-    with pytest.raises(InputError, match="schema"):
-        checks.parse_tolerance(str(other))
+    # the schema itself is valid JSON Schema (checked by jsonschema's meta-schema)
+    import jsonschema
+
+    jsonschema.Draft202012Validator.check_schema(checks.tolerances.tolerance_schema())
     for spec in ("abc", "15:", "15:-1", "15:nan"):
         with pytest.raises(InputError, match="tolerance"):
             checks.parse_tolerance(spec)
@@ -193,7 +216,7 @@ def test_object_colour_solid_agrees_with_macadam_limits():
             xyY = np.column_stack([xy, np.full(len(xy), Y / 100)])
             assert np.all(colour.is_within_macadam_limits(xyY, "D65") == expected)
             lab = colour.XYZ_to_Lab(colour.xyY_to_XYZ(xyY), white)
-            assert np.all(checks.object_colour_solid_inside(lab, "D65", "2") == expected)
+            assert np.all(colorimetry.inside_object_colour_solid(lab, "D65", "2") == expected)
 
 
 def test_object_colour_solid_dark_colours_against_linear_programme():
@@ -209,7 +232,7 @@ def test_object_colour_solid_dark_colours_against_linear_programme():
     white = colour.CCS_ILLUMINANTS["CIE 1964 10 Degree Standard Observer"]["D65"]
     labs = np.array([[4.0, -2.0, -28.0], [4.0, -2.0, -20.0], [7.0, -2.0, -28.0],
                      [5.0, 0.0, -60.0], [40.0, 90.0, 0.0], [19.0, -2.0, -28.0]])
-    ours = checks.object_colour_solid_inside(labs, "D65", "10")
+    ours = colorimetry.inside_object_colour_solid(labs, "D65", "10")
     for lab, inside in zip(labs, ours, strict=True):
         xyz = colour.Lab_to_XYZ(lab, white)
         feasible = linprog(np.zeros(M.shape[1]), A_eq=M, b_eq=xyz, bounds=(0, 1),
@@ -219,22 +242,11 @@ def test_object_colour_solid_dark_colours_against_linear_programme():
 
 
 def test_object_colour_solid_white_and_black():
-    inside = checks.object_colour_solid_inside(
+    inside = colorimetry.inside_object_colour_solid(
         np.array([[100.0, 0, 0], [100.5, 0, 0], [0.5, 0, 0], [50, 0, 0]]), "D65", "10")
     assert list(inside) == [True, False, True, True]
     with pytest.raises(ValueError, match="illuminant"):
-        checks.object_colour_solid_inside([50.0, 0, 0], "XYZ123", "10")
-
-
-def test_gamut_inside_srgb_and_p3():
-    lab = np.array([[60.0, -50.0, 40.0], [60.0, -70.0, 60.0], [50.0, 70.0, -100.0],
-                    [100.0, 0.0, 0.0], [101.0, 0.0, 0.0]])
-    assert list(checks.gamut_inside(lab, space="sRGB")) == [True, False, False, True, False]
-    assert list(checks.gamut_inside(lab, space="Display P3")) == [True, True, False, True,
-                                                                  False]
-    # The data white maps to RGB (1, 1, 1) (Bradford adaptation to D65/2°; colour-science's
-    # sRGB matrix is the standard's rounded one, hence 2e-4).
-    np.testing.assert_allclose(checks.lab_to_linear_rgb([100.0, 0, 0]), [1, 1, 1], atol=2e-4)
+        colorimetry.inside_object_colour_solid([50.0, 0, 0], "XYZ123", "10")
 
 
 def test_plausibility_counts_only_25_to_110():
@@ -277,17 +289,21 @@ def test_curve_difference_is_rms_delta_e00():
 
 def test_bundled_library_and_verdicts():
     library = checks.bundled_library()
-    assert [s.name for s in library] == [p.name for p in __import__(
-        "gonio_fit.testing.samples", fromlist=["PANELS"]).PANELS]
+    names = [p.name for p in __import__("gonio_fit.testing.samples", fromlist=["PANELS"]).PANELS]
+    assert [s.name for s in library] == names + names
+    assert [s.illumination_deg for s in library] == [45.0] * 7 + [15.0] * 7
+    demo = [checks.demo_library()]
+    assert demo[0].label == "demo library"
     shift = next(s for s in library if s.name == "Green-Purple Shift")
     assert all(shift.channels[c].status == "ok" for c in "Lab")
     # A batch a little off the standard: within tolerance, near a library paint -> pass.
     cp = shift.control_points()
     near = make_sample("batch", face=cp[:, 0] + [0.3, 0, 0], flop=cp[:, 1] + [0.2, 0, 0],
                        tc=cp[:, 2])
-    ok = checks.check_sample(near, standard=shift)
+    ok = checks.check_sample(near, standard=shift, library=demo)
     assert ok.verdict == "pass", ok.reasons
     assert ok.nearest[0].name == "Green-Purple Shift" and ok.nearest[0].difference < 1.0
+    assert ok.nearest[0].illumination_deg == 45.0 and ok.nearest[0].library == "demo library"
     # Far off: fails its tolerance at every angle.
     far = make_sample("far", face=cp[:, 0] + [6, 0, 0], flop=cp[:, 1] + [4, 0, 0], tc=cp[:, 2])
     bad = checks.check_sample(far, standard=shift)
@@ -296,10 +312,15 @@ def test_bundled_library_and_verdicts():
     # Reverse flop and a far-away design: warnings, with reasons.
     odd = make_sample("odd", face=(20.0, 60.0, 0.0), flop=(40.0, 60.0, 0.0),
                       tc=(90.0, 90.0, 90.0))
-    warned = checks.check_sample(odd)
+    warned = checks.check_sample(odd, library=demo)
     assert warned.verdict == "warn"
     assert any("reverse flop" in r for r in warned.reasons)
-    assert any("unreachable" in r for r in warned.reasons)
+    assert any("unreachable" in r and "demo library" in r and "45° illumination" in r
+               for r in warned.reasons)
+    # without a library, reachability is not checked (a note, not a warning)
+    plain = checks.check_sample(odd)
+    assert plain.nearest == [] and not any("unreachable" in r for r in plain.reasons)
+    assert any("reachability not checked" in n for n in plain.notes)
     payload = warned.to_json()
     for key in ("name", "flop_index", "per_angle", "in_object_colour_solid", "nearest",
                 "verdict", "reasons"):
@@ -324,3 +345,61 @@ def test_dark_saturated_flop_is_outside_the_solid():
     result = checks.check_sample(dark)
     assert result.verdict == "fail"
     assert any("object-colour solid" in r and "110°" in r for r in result.reasons)
+
+
+# ------------------------------------------------------ illumination geometry (issue 15)
+
+
+def test_standard_curve_of_the_same_illumination_only():
+    std45 = make_sample("std", face=(90.0, -3.0, -25.0), flop=(8.0, -2.0, -20.0),
+                        tc=(70.0, 120.0, 100.0))
+    # the same panel under 15° illumination: another curve, measured at 15, 45, 80°
+    std15 = dataclasses.replace(
+        make_sample("std", face=(80.0, -3.0, -25.0), flop=(10.0, -2.0, -20.0),
+                    tc=(60.0, 120.0, 100.0), angles=(15.0, 45.0, 80.0)),
+        illumination_deg=15.0)
+    curves = [std45, std15]
+    for curve in curves:  # the standard passes against itself under both illuminations
+        result = checks.check_sample(curve, standard=curves)
+        assert result.standard is curve and result.comparison.all_pass, result.reasons
+        assert result.comparison.illumination_deg == curve.illumination_deg
+    # angles both were measured at: the 15° curve only at 15, 45, 80°
+    trial15 = dataclasses.replace(std15, name="trial")
+    cmp = checks.check_sample(trial15, standard=curves).comparison
+    np.testing.assert_array_equal(cmp.angles_deg, [15.0, 45.0, 80.0])
+    assert all(row["illumination_deg"] == 15.0 for row in cmp.to_json())
+    # across illuminations: never compared, and said so
+    with pytest.raises(ValueError, match="not comparable"):
+        checks.compare(std15, std45)
+    alone = checks.check_sample(trial15, standard=[std45])
+    assert alone.comparison is None and alone.verdict == "warn"
+    assert any("no curve of the standard 'std' under 15° illumination" in r
+               and "45° illumination" in r for r in alone.reasons)
+
+
+def test_bundled_standard_passes_against_itself_under_both_illuminations():
+    library = checks.bundled_library()
+    for name in ("Blue Metallic", "White Pearl"):
+        curves = [s for s in library if s.name == name]
+        assert sorted(c.illumination_deg for c in curves) == [15.0, 45.0]
+        for c in curves:
+            result = checks.check_sample(c, standard=curves)
+            assert result.comparison.all_pass and np.all(result.comparison.delta_e00 == 0)
+            assert result.standard.illumination_deg == c.illumination_deg
+            others = [s for s in library if s.name != name and
+                      s.illumination_deg == c.illumination_deg]
+            assert checks.check_sample(others[0], standard=curves).standard is c
+
+
+def test_texture_difference_to_the_standard():
+    s = make_sample("s", face=(80.0, 10.0, 5.0), flop=(20.0, 5.0, 2.0), tc=(70.0, 70.0, 70.0))
+    std = dataclasses.replace(s, extra={"texture": {"45as15": {"sparkle_grade": 4.0,
+                                                                "sparkle_area": 10.0},
+                                                     "all": {"graininess": 3.0}}})
+    trial = dataclasses.replace(s, extra={"texture": {"45as15": {"sparkle_grade": 4.5},
+                                                       "all": {"graininess": 2.5}}})
+    assert checks.texture_difference(trial, std) == {"45as15": {"sparkle_grade": 0.5},
+                                                     "all": {"graininess": -0.5}}
+    payload = checks.check_sample(trial, standard=std).to_json()
+    assert payload["texture_difference"] == {"45as15": {"sparkle_grade": 0.5},
+                                             "all": {"graininess": -0.5}}

@@ -85,9 +85,9 @@ DEFAULT_ILLUMINATION_DEG = 45.0
 
 def linear_srgb(sample: Sample, lab) -> np.ndarray:
     """Linear sRGB (unclipped) of CIELAB values in the sample's colour space."""
-    from gonio_fit.qc import lab_to_linear_rgb
+    from gonio_fit.colorimetry import lab_to_display_linear
 
-    return lab_to_linear_rgb(lab, sample.illuminant, sample.observer, "sRGB")
+    return np.asarray(lab_to_display_linear(lab, sample.illuminant, sample.observer, "srgb"))
 
 
 def _num(x: float) -> str:
