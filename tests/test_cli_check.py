@@ -19,9 +19,17 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def controls(tmp_path_factory):
-    """The bundled panels fitted, as `gonio fit -o controls.json` would write them."""
+    """The bundled panels under both illuminations, as `gonio fit -o` would write them."""
     path = tmp_path_factory.mktemp("check") / "controls.json"
     document.save(path, bundled_library())
+    return path
+
+
+@pytest.fixture(scope="module")
+def controls45(tmp_path_factory):
+    """The bundled panels under 45° illumination only."""
+    path = tmp_path_factory.mktemp("check45") / "controls.json"
+    document.save(path, [s for s in bundled_library() if s.illumination_deg == 45.0])
     return path
 
 
@@ -44,35 +52,58 @@ def _json(result):
 
 def test_check_bundled_against_standard_json(controls):
     result = runner.invoke(app, ["check", str(controls), "--standard", "Blue Metallic",
-                                 "--json"])
+                                 "--demo-library", "--json"])
     # The other panels are far from the Blue standard: some fail -> exit 1.
     assert result.exit_code == 1, result.output
     doc = _json(result)
     assert doc["schema"] == "gonio-fit.check" and doc["version"] == 1
     assert doc["standard"]["name"] == "Blue Metallic"
+    assert doc["standard"]["illuminations_deg"] == [45.0, 15.0]
+    assert doc["libraries"] == [{"label": "demo library", "paints": 14}]
     assert "RMS CIEDE2000" in doc["nearest_difference"]
-    by_name = {s["name"]: s for s in doc["samples"]}
-    assert list(by_name) == [p.name for p in samples.PANELS]
-    blue = by_name["Blue Metallic"]
-    assert blue["is_standard"] is True
-    assert [p["angle_deg"] for p in blue["per_angle"]] == [15.0, 25.0, 45.0, 75.0, 110.0]
-    assert all(p["delta_e00"] == 0.0 and p["pass"] for p in blue["per_angle"])
+    by_key = {(s["name"], s["illumination_deg"]): s for s in doc["samples"]}
+    assert list(by_key) == [(p.name, ill) for ill in (45.0, 15.0) for p in samples.PANELS]
+    # The standard passes against itself under both illuminations, at its own angles.
+    for ill, angles in ((45.0, [15.0, 25.0, 45.0, 75.0, 110.0]), (15.0, [15.0, 45.0, 80.0])):
+        blue = by_key[("Blue Metallic", ill)]
+        assert blue["is_standard"] is True
+        assert [p["angle_deg"] for p in blue["per_angle"]] == angles
+        assert all(p["delta_e00"] == 0.0 and p["pass"] and p["illumination_deg"] == ill
+                   for p in blue["per_angle"])
+        assert blue["nearest"][0]["difference"] == 0.0
+        assert blue["nearest"][0]["library"] == "demo library"
+        assert blue["nearest"][0]["illumination_deg"] == ill
+        assert blue["verdict"] == "pass", blue["reasons"]
+    blue = by_key[("Blue Metallic", 45.0)]
     assert set(blue["per_angle"][0]) >= {"angle_deg", "delta_e00", "dL", "dC", "dH", "pass"}
     assert blue["flop_index"] == pytest.approx(19.56, abs=0.01)
-    assert blue["nearest"][0] == {"name": "Blue Metallic", "source": blue["nearest"][0][
-        "source"], "difference": 0.0}
     assert all(a["inside"] for a in blue["in_object_colour_solid"] if a["counts"])
-    assert blue["verdict"] == "pass"
-    silver = by_name["Silver Metallic"]
+    silver = by_key[("Silver Metallic", 15.0)]
     assert not any(p["pass"] for p in silver["per_angle"]) and silver["verdict"] == "fail"
-    assert doc["summary"]["fail"] == 6  # every panel but the standard itself
+    assert any("(15° illumination, D65/10°)" in r for r in silver["reasons"])
+    assert doc["summary"]["fail"] == 12  # every panel but the standard itself
+
+
+def test_check_sample_without_a_standard_curve_of_its_illumination(controls, controls45):
+    result = runner.invoke(app, ["check", str(controls), "--standard",
+                                 f"{controls45}#Blue Metallic", "--json"])
+    doc = _json(result)
+    blue15 = next(s for s in doc["samples"]
+                  if s["name"] == "Blue Metallic" and s["illumination_deg"] == 15.0)
+    assert blue15["per_angle"] == [] and blue15["verdict"] == "warn"
+    assert any("no curve of the standard 'Blue Metallic' under 15° illumination" in r
+               for r in blue15["reasons"])
+    # no library given: reachability is not checked, and nobody is called unreachable
+    assert all(s["nearest"] == [] for s in doc["samples"])
+    assert not any("unreachable" in r for s in doc["samples"] for r in s["reasons"])
 
 
 def test_check_passing_batch_exit_0_and_report(passing, tmp_path):
     report = tmp_path / "report"
     result = runner.invoke(app, ["check", str(passing / "batch.json"), "--standard",
                                  str(passing / "standard.json"), "--report", str(report),
-                                 "--tolerance", "15:1.5,45:1.0,110:1.5", "--json"])
+                                 "--tolerance", "15:1.5,45:1.0,110:1.5", "--demo-library",
+                                 "--json"])
     assert result.exit_code == 0, result.output
     doc = _json(result)
     (sample,) = doc["samples"]
@@ -80,8 +111,8 @@ def test_check_passing_batch_exit_0_and_report(passing, tmp_path):
     assert doc["tolerance_delta_e00"] == [[15.0, 1.5], [45.0, 1.0], [110.0, 1.5]]
     assert sample["nearest"][0]["name"] == "Green-Purple Shift"
     pages = sorted(p.name for p in report.iterdir())
-    assert pages == ["batch_7.png"]
-    assert (report / "batch_7.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert pages == ["batch_7_45_illum.png"]
+    assert (report / "batch_7_45_illum.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_check_tight_tolerance_fails_exit_1(passing):
@@ -100,7 +131,8 @@ def test_check_export_file_and_library_through_pipeline(tmp_path, passing):
     export_csv = tmp_path / "lab_export.csv"
     export_csv.write_text(samples.long_csv_text(rows))
     result = runner.invoke(app, ["check", str(export_csv), "--library", str(export_csv),
-                                 "--library", str(passing / "standard.json"), "--json"])
+                                 "--library", str(passing / "standard.json"), "--demo-library",
+                                 "--json"])
     assert result.exit_code in (0, 1), result.output
     (sample,) = _json(result)["samples"]
     assert sample["name"] == "Our Copper"
@@ -108,6 +140,8 @@ def test_check_export_file_and_library_through_pipeline(tmp_path, passing):
     assert names[0] == "Our Copper" and sample["nearest"][0]["difference"] == 0.0
     assert "Copper Pearl" in names  # the bundled twin, a tiny difference away
     assert sample["nearest"][1]["difference"] < 0.5
+    assert sample["nearest"][1]["library"] == "demo library"
+    assert sample["nearest"][0]["library"] == "library lab_export.csv, standard.json"
 
 
 @pytest.mark.parametrize("mutate, key", [
@@ -128,7 +162,8 @@ def test_check_bad_input_exit_2(tmp_path, controls, mutate, key):
     assert len(result.stderr.strip().splitlines()) == 1
 
 
-def test_check_bad_options_exit_2(controls, tmp_path):
+def test_check_bad_options_exit_2(controls45, tmp_path):
+    controls = controls45
     for args, text in (
         (["--standard", "No Such Paint"], "no standard named"),
         (["--tolerance", "fifteen"], "--tolerance"),
@@ -142,7 +177,8 @@ def test_check_bad_options_exit_2(controls, tmp_path):
     assert result.exit_code == 2 and "missing.json" in result.stderr
 
 
-def test_export_commands(controls, tmp_path):
+def test_export_commands(controls45, tmp_path):
+    controls = controls45
     out = tmp_path / "m.gltf"
     result = runner.invoke(app, ["export", str(controls), "--to", "gltf", "-o", str(out),
                                  "--sample", "Red Metallic"])
@@ -162,3 +198,19 @@ def test_export_commands(controls, tmp_path):
         assert result.exit_code == 2 and text in result.stderr
     result = runner.invoke(app, ["export", str(tmp_path / "none.json"), "--to", "mdl"])
     assert result.exit_code == 2 and "none.json" in result.stderr
+
+
+def test_check_bad_tolerance_file_through_the_real_process(tmp_path, controls45):
+    import subprocess
+    import sys
+
+    bad = tmp_path / "tol.json"
+    bad.write_text(json.dumps({"schema": "gonio-fit.tolerance", "version": 1,
+                               "delta_e00": {"45": "tight"}}))
+    proc = subprocess.run([sys.executable, "-m", "gonio_fit.cli", "check", str(controls45),
+                           "--tolerance", str(bad)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stdout == ""
+    (line,) = proc.stderr.strip().splitlines()
+    assert str(bad) in line and "delta_e00.45" in line and "Traceback" not in proc.stderr

@@ -29,9 +29,9 @@ from gonio_fit.io.document import Sample
 from gonio_fit.io.errors import InputError
 from gonio_fit.qc.comparison import (
     INSTRUMENT_ANGLES_DEG,
+    instrument_angles,
     same_conditions,
     same_illumination,
-    instrument_angles,
 )
 
 __all__ = ["DEMO_LIBRARY_LABEL", "REACH_ANGLES_DEG", "REACH_WARN_RMS_DE00", "Library",
