@@ -20,8 +20,13 @@ Forms
 - control points ``(face, flop, theta_c_deg)``
 - data points: values sampled at angles (:func:`sample`)
 
-Every function broadcasts over any batch shape, is jittable, and returns finite
-values for finite input. Where the paper's formulas divide by zero:
+Every function is generic over numpy and jax.numpy (array-API style): numpy
+arrays and Python numbers give numpy results, JAX arrays (and tracers, inside
+``jax.jit``/``grad``/``vmap``) give JAX results, so this one formula serves the
+float64 numpy paths (emcee log-probabilities, bands, synthetic data) and the
+jitted kernels alike. Importing this module does not import JAX. Every function
+broadcasts over any batch shape and returns finite values for finite input.
+Where the paper's formulas divide by zero:
 
 - ``theta_c <= 0`` means the curve is constant for theta >= 0: y = q(theta_c) =
   flop. Control points with ``theta_c <= 0`` therefore describe the constant
@@ -34,15 +39,22 @@ values for finite input. Where the paper's formulas divide by zero:
 - ``0 < theta_c < THETA_C_FLOOR_DEG`` is raised to the floor so that A stays finite
   (such a curve is a step at 0 either way).
 
+The hinge ``max(0, 1 - theta/theta_c)`` is written as a ``where`` so that its
+derivative at theta = theta_c is the clamped side's (zero), in JAX as in any
+hand derivation (:mod:`gonio_fit.fit.derivatives` adds the other side at a kink).
+
 Angles are in degrees throughout.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import sys
+from typing import TYPE_CHECKING, NamedTuple
 
-import jax.numpy as jnp
-from jaxtyping import Array, ArrayLike, Float
+import numpy as np
+
+if TYPE_CHECKING:  # jaxtyping's Array is jax.Array: importing it would import JAX
+    from jaxtyping import Array, ArrayLike, Float
 
 __all__ = [
     "THETA_C_CAP_DEG",
@@ -53,6 +65,7 @@ __all__ = [
     "control_to_coefficients",
     "evaluate",
     "evaluate_coefficients",
+    "jacobian",
     "sample",
 ]
 
@@ -76,52 +89,90 @@ class ControlPoints(NamedTuple):
     theta_c_deg: Float[Array, "..."]
 
 
-def _float(x: ArrayLike) -> Array:
-    x = jnp.asarray(x)
-    return x if jnp.issubdtype(x.dtype, jnp.floating) else x.astype(jnp.result_type(float))
+_NUMPY_INPUT = (np.ndarray, np.generic, float, int)
+
+
+def _namespace(*values):
+    """jax.numpy when any value is a JAX array or tracer, else numpy.
+
+    JAX is only looked up in ``sys.modules``: a JAX array cannot exist unless JAX
+    was imported, so numpy callers never import it. (numpy input is recognised
+    first, by type: the check runs on every call of the emcee log-probability.)"""
+    if all(isinstance(v, _NUMPY_INPUT) for v in values):
+        return np
+    jax = sys.modules.get("jax")
+    if jax is not None and any(isinstance(v, jax.Array) for v in values):
+        import jax.numpy as jnp
+
+        return jnp
+    return np
+
+
+def _floats(*values):
+    """The namespace and the values as floating arrays (integers -> default float)."""
+    xp = _namespace(*values)
+    out = []
+    for v in values:
+        v = xp.asarray(v)
+        out.append(v if v.dtype.kind in "fc" else v.astype(xp.result_type(float)))
+    return xp, out
+
+
+def _hinge(xp, theta, theta_c):
+    """s = max(0, 1 - |theta|/theta_c), the theta_c used, and the constant mask.
+
+    theta_c is held in [floor, cap] (module docstring); for theta_c <= 0 (the
+    constant flop, masked by the caller) that is the floor. ``where`` rather than
+    ``maximum`` fixes the derivative at the clamp to the clamped side's."""
+    constant = theta_c <= 0
+    tc = xp.minimum(xp.maximum(theta_c, THETA_C_FLOOR_DEG), THETA_C_CAP_DEG)
+    t = 1.0 - xp.abs(theta) / tc
+    return xp.where(t > 0, t, 0.0), tc, constant
 
 
 def control_to_coefficients(
     face: ArrayLike, flop: ArrayLike, theta_c_deg: ArrayLike
 ) -> Coefficients:
     """Paper eq. 3. ``theta_c <= 0`` gives the constant ``flop``."""
-    face, flop, theta_c = jnp.broadcast_arrays(_float(face), _float(flop), _float(theta_c_deg))
+    xp, values = _floats(face, flop, theta_c_deg)
+    face, flop, theta_c = xp.broadcast_arrays(*values)
     constant = theta_c <= 0
-    tc = jnp.clip(jnp.where(constant, 1.0, theta_c), THETA_C_FLOOR_DEG, THETA_C_CAP_DEG)
+    tc = xp.clip(xp.where(constant, 1.0, theta_c), THETA_C_FLOOR_DEG, THETA_C_CAP_DEG)
     travel = face - flop
-    A = jnp.where(constant, 0.0, travel / tc / tc)
-    B = jnp.where(constant, 0.0, -2.0 * travel / tc)
-    C = jnp.where(constant, flop, face)
+    A = xp.where(constant, 0.0, travel / tc / tc)
+    B = xp.where(constant, 0.0, -2.0 * travel / tc)
+    C = xp.where(constant, flop, face)
     return Coefficients(A, B, C)
 
 
 def coefficients_to_control(A: ArrayLike, B: ArrayLike, C: ArrayLike) -> ControlPoints:
     """Paper eq. 2 with the conventions of the module docstring."""
-    A, B, C = jnp.broadcast_arrays(_float(A), _float(B), _float(C))
+    xp, values = _floats(A, B, C)
+    A, B, C = xp.broadcast_arrays(*values)
     # Apex side: -B/(2A) > 0 exactly when A and B have opposite signs.
     rising_apex = (A * B) < 0
     # |theta_c| = |B| / (2|A|) beyond the cap, tested without dividing.
-    beyond_cap = jnp.abs(B) >= 2.0 * jnp.abs(A) * THETA_C_CAP_DEG
-    safe_A = jnp.where(A == 0, 1.0, A)
+    beyond_cap = xp.abs(B) >= 2.0 * xp.abs(A) * THETA_C_CAP_DEG
+    safe_A = xp.where(A == 0, 1.0, A)
     theta_apex = -B / (2.0 * safe_A)
 
     # Positive apex within the cap: the ordinary case.
-    theta_c = jnp.where(beyond_cap, THETA_C_CAP_DEG, theta_apex)
+    theta_c = xp.where(beyond_cap, THETA_C_CAP_DEG, theta_apex)
     # Straight line or far apex: keep face and slope B, apex at the cap.
     flop_far = C + 0.5 * B * THETA_C_CAP_DEG
     flop_near = C + 0.5 * B * theta_apex  # q(theta_c) = C - B^2/(4A) = C + B theta_c / 2
-    flop_pos = jnp.where(beyond_cap, flop_far, flop_near)
+    flop_pos = xp.where(beyond_cap, flop_far, flop_near)
 
     # Apex at or before 0 (or a constant): y = q(theta_apex) for all theta >= 0.
-    theta_neg = jnp.where(beyond_cap, -THETA_C_CAP_DEG, theta_apex)
+    theta_neg = xp.where(beyond_cap, -THETA_C_CAP_DEG, theta_apex)
     q_neg = C + theta_neg * (B + A * theta_neg)
-    constant_value = jnp.where((A == 0) & (B == 0), C, q_neg)
+    constant_value = xp.where((A == 0) & (B == 0), C, q_neg)
     # A line whose apex is "before 0" (A == 0, B != 0) is a line, not a constant.
     line = (A == 0) & (B != 0)
     positive = rising_apex | line
-    face = jnp.where(positive, C, constant_value)
-    flop = jnp.where(positive, flop_pos, constant_value)
-    theta_c = jnp.where(positive, theta_c, 0.0)
+    face = xp.where(positive, C, constant_value)
+    flop = xp.where(positive, flop_pos, constant_value)
+    theta_c = xp.where(positive, theta_c, 0.0)
     return ControlPoints(face, flop, theta_c)
 
 
@@ -133,11 +184,27 @@ def evaluate(
     ``flop + (face - flop) * max(0, 1 - theta/theta_c)^2``; constant ``flop`` when
     ``theta_c <= 0``. Negative theta is mirrored (the curve is even in theta).
     """
-    theta, face, flop, theta_c = (_float(v) for v in (theta_deg, face, flop, theta_c_deg))
-    constant = theta_c <= 0
-    tc = jnp.clip(jnp.where(constant, 1.0, theta_c), THETA_C_FLOOR_DEG, THETA_C_CAP_DEG)
-    s = jnp.maximum(0.0, 1.0 - jnp.abs(theta) / tc)
-    return jnp.where(constant, flop + 0.0 * face, flop + (face - flop) * s * s)
+    xp, (theta, face, flop, theta_c) = _floats(theta_deg, face, flop, theta_c_deg)
+    s, _, constant = _hinge(xp, theta, theta_c)
+    return xp.where(constant, flop + 0.0 * face, flop + (face - flop) * s * s)
+
+
+def jacobian(
+    theta_deg: ArrayLike, face: ArrayLike, flop: ArrayLike, theta_c_deg: ArrayLike
+) -> Float[Array, "... 3"]:
+    """dy(theta)/d(face, flop, theta_c_deg), shape (broadcast shape, 3).
+
+    With s = max(0, 1 - |theta|/theta_c): d/dface = s^2, d/dflop = 1 - s^2,
+    d/dtheta_c = 2 (face - flop) s |theta| / theta_c^2, all continuous at theta =
+    theta_c. For theta_c <= 0 (the constant flop) only flop matters.
+    """
+    xp, (theta, face, flop, theta_c) = _floats(theta_deg, face, flop, theta_c_deg)
+    s, tc, constant = _hinge(xp, theta, theta_c)
+    s2 = s * s
+    d_face = xp.where(constant, 0.0, s2)
+    d_flop = xp.where(constant, 1.0, 1.0 - s2)
+    d_tc = xp.where(constant, 0.0, 2.0 * (face - flop) * s * xp.abs(theta) / (tc * tc))
+    return xp.stack(xp.broadcast_arrays(d_face, d_flop, d_tc), axis=-1)
 
 
 def evaluate_coefficients(theta_deg: ArrayLike, A: ArrayLike, B: ArrayLike, C: ArrayLike) -> Array:
@@ -152,10 +219,5 @@ def sample(
     theta_c_deg: Float[ArrayLike, "..."],
 ) -> Float[Array, "... n"]:
     """Data points: the curve(s) of batch shape ``(...)`` sampled at ``angles_deg``."""
-    angles = _float(angles_deg)
-    return evaluate(
-        angles,
-        _float(face)[..., None],
-        _float(flop)[..., None],
-        _float(theta_c_deg)[..., None],
-    )
+    _, (angles, face, flop, theta_c) = _floats(angles_deg, face, flop, theta_c_deg)
+    return evaluate(angles, face[..., None], flop[..., None], theta_c[..., None])

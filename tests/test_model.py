@@ -117,3 +117,45 @@ def test_sample_shapes_and_jit():
 def test_curve_is_clamped_beyond_theta_c():
     y = np.asarray(model.evaluate(np.array([60.0, 90.0, 150.0]), 90.0, 10.0, 60.0))
     np.testing.assert_array_equal(y, 10.0)
+
+
+def test_numpy_in_numpy_out_and_jax_in_jax_out():
+    y = model.evaluate(ANGLES, 90.0, 10.0, 60.0)
+    assert type(y) is np.ndarray and y.dtype == np.float64
+    assert type(model.jacobian(ANGLES, 90.0, 10.0, 60.0)) is np.ndarray
+    assert type(model.sample(ANGLES, [90.0, 80.0], 10.0, 60.0)) is np.ndarray
+    assert type(model.control_to_coefficients(90, 10, 60).A) is np.ndarray
+    yj = model.evaluate(jax.numpy.asarray(ANGLES), 90.0, 10.0, 60.0)
+    assert isinstance(yj, jax.Array)
+    np.testing.assert_allclose(np.asarray(yj), y, rtol=1e-6)  # float32 outside x64
+
+
+def test_jacobian_matches_autodiff_and_finite_differences():
+    from gonio_fit._x64 import x64
+
+    theta = np.array([-30.0, 0.0, 10.0, 30.0, 59.0, 61.0, 100.0])
+    p = np.array([70.0, 20.0, 60.0])
+    J = model.jacobian(theta, *p)
+    assert J.shape == (7, 3)
+    with x64():
+        auto = jax.jacfwd(lambda q: model.evaluate(theta, q[0], q[1], q[2]))(jax.numpy.asarray(p))
+    np.testing.assert_allclose(J, np.asarray(auto), rtol=1e-12, atol=1e-12)
+    h = 1e-6 * np.maximum(np.abs(p), 1.0)
+    fd = np.stack([(model.evaluate(theta, *(p + e)) - model.evaluate(theta, *(p - e))) / (2 * e[k])
+                   for k, e in enumerate(np.diag(h))], axis=-1)
+    np.testing.assert_allclose(J, fd, rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(model.jacobian(theta, 5.0, 5.0, 0.0), [[0.0, 1.0, 0.0]] * 7)
+
+
+def test_model_module_does_not_import_jax():
+    import subprocess
+    import sys
+
+    code = (
+        "import importlib.util, sys\n"
+        f"spec = importlib.util.spec_from_file_location('m', {model.__file__!r})\n"
+        "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m)\n"
+        "m.evaluate([0.0, 45.0], 90.0, 10.0, 60.0)\n"
+        "assert 'jax' not in sys.modules, 'jax imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
