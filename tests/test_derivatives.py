@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 import gonio_fit
-from gonio_fit.fit.derivatives import clamp_derivatives, model_jacobian, objective_hessian
+from gonio_fit._x64 import x64
+from gonio_fit.fit.derivatives import clamp_derivatives, objective_hessian
 from gonio_fit.model import evaluate
+from gonio_fit.model import jacobian as model_jacobian
 
 ANGLES = np.array([15.0, 25.0, 45.0, 75.0, 110.0, 15.0, 45.0, 75.0])
 
@@ -97,7 +99,8 @@ def test_model_jacobian_matches_autodiff():
     theta = np.array([0.0, 10.0, 30.0, 59.0, 61.0, 100.0])
     p = np.array([70.0, 20.0, 60.0])
     J = np.asarray(model_jacobian(theta, *p))
-    auto = np.asarray(jax.jacfwd(lambda q: evaluate(theta, q[0], q[1], q[2]))(p))
+    with x64():
+        auto = np.asarray(jax.jacfwd(lambda q: evaluate(theta, q[0], q[1], q[2]))(p))
     assert np.allclose(J, auto, rtol=1e-12, atol=1e-12)
     flat = np.asarray(model_jacobian(theta, 5.0, 5.0, 0.0))
     assert np.all(flat == [0.0, 1.0, 0.0])
@@ -108,12 +111,25 @@ def test_objective_hessian_matches_finite_differences_of_gradient():
     y = np.asarray(evaluate(ANGLES, 60.0, 12.0, 70.0)) + rng.normal(0, 0.3, ANGLES.shape)
     p = np.array([61.0, 11.5, 68.0])
     H = objective_hessian(ANGLES, y, *p)
-
-    def grad(q):
-        s = np.maximum(0, 1 - ANGLES / q[2])
-        r = y - (q[1] + (q[0] - q[1]) * s * s)
-        J = np.stack([s * s, 1 - s * s, 2 * (q[0] - q[1]) * s * ANGLES / q[2] ** 2], -1)
-        return -2 * J.T @ r
-
-    fd = np.stack([(grad(p + h) - grad(p - h)) / 2e-5 for h in np.eye(3) * 1e-5], -1)
+    fd = np.stack([(_grad(y, p + h) - _grad(y, p - h)) / 2e-5 for h in np.eye(3) * 1e-5], -1)
     assert np.allclose(H, fd, rtol=1e-6, atol=1e-6 * np.abs(H).max())
+
+
+def test_objective_hessian_at_a_kink_is_the_mean_of_the_one_sided_ones():
+    rng = np.random.default_rng(10)
+    y = np.asarray(evaluate(ANGLES, 60.0, 12.0, 45.0)) + rng.normal(0, 0.3, ANGLES.shape)
+    p = np.array([60.5, 11.8, 45.0])  # theta_c exactly on the 45 degree readings
+    H = objective_hessian(ANGLES, y, *p)
+    h = np.array([0.0, 0.0, 1e-6])
+    right = (_grad(y, p + h) - _grad(y, p)) / 1e-6
+    left = (_grad(y, p) - _grad(y, p - h)) / 1e-6
+    assert abs(right[2] - left[2]) > 200 * 1e-4 * abs(right[2])  # a real kink
+    assert np.isclose(H[2, 2], 0.5 * (right[2] + left[2]), rtol=1e-4)
+
+
+def _grad(y, q):
+    """Gradient of sum (y - m)^2, written out by hand (independent of the model module)."""
+    s = np.maximum(0, 1 - ANGLES / q[2])
+    r = y - (q[1] + (q[0] - q[1]) * s * s)
+    J = np.stack([s * s, 1 - s * s, 2 * (q[0] - q[1]) * s * ANGLES / q[2] ** 2], -1)
+    return -2 * J.T @ r

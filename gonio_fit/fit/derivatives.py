@@ -5,7 +5,7 @@ The fitted control points p = (face, flop, theta_c) of one channel minimise
     F(p; y, w) = sum_i w_i (y_i - m(theta_i; p))^2,
     m(theta; p) = flop + (face - flop) max(0, 1 - theta / theta_c)^2
 
-(Shimizu, Meyer & Wingard, section 2.1, in the form of :mod:`gonio_fit.model`).
+(Shimizu, Meyer & Wingard, section 2.1: :func:`gonio_fit.model.evaluate`).
 At an interior optimum the gradient g = dF/dp vanishes, so by the implicit
 function theorem (e.g. Nocedal & Wright, *Numerical Optimization*, sec. A.2)
 
@@ -44,9 +44,11 @@ Status of each curve's derivative (``DERIVATIVE_STATUS``):
     near-flat channel whose theta_c is barely determined. The minimum-norm
     (pseudo-inverse) solution is returned; finite, but not to be trusted.
 
-Every status gives finite numbers. :func:`model_jacobian` (dm/dp at any angles)
-and :func:`objective_hessian` are the pieces the Laplace uncertainty path in
-:mod:`gonio_fit.uncertainty` uses.
+Every status gives finite numbers. :func:`objective_hessian` and
+:func:`gonio_fit.model.jacobian` (dm/dp at any angles) are the pieces the Laplace
+uncertainty path in :mod:`gonio_fit.uncertainty.laplace` uses. JAX runs in
+float64 inside these functions (:mod:`gonio_fit._x64`), whatever the caller's
+JAX mode.
 """
 
 from __future__ import annotations
@@ -58,6 +60,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
+from gonio_fit import model
+from gonio_fit._arrays import pad_batch, padded_size
+from gonio_fit._x64 import uses_x64
 from gonio_fit.fit import FitResult
 from gonio_fit.fit import fit as _fit
 
@@ -66,7 +71,6 @@ __all__ = [
     "KINK_RTOL",
     "ClampDerivatives",
     "clamp_derivatives",
-    "model_jacobian",
     "objective_hessian",
 ]
 
@@ -91,27 +95,24 @@ class ClampDerivatives:
     fit: FitResult
 
 
-def _hinge(theta, tc, tie_active: bool):
-    t = 1.0 - theta / tc
-    # Which branch a point exactly at theta_c takes decides the one-sided Hessian.
-    return jnp.where(t >= 0.0, t, 0.0) if tie_active else jnp.where(t > 0.0, t, 0.0)
-
-
-def _model(p, theta, tie_active: bool = False):
-    s = _hinge(theta, p[2], tie_active)
-    return p[1] + (p[0] - p[1]) * s * s
-
-
-def _objective(p, y, w, theta, tie_active: bool = False):
-    r = y - _model(p, theta, tie_active)
+def _objective(p, y, w, theta):
+    r = y - model.evaluate(theta, p[0], p[1], p[2])
     return jnp.sum(w * r * r)
 
 
 def _hessian_one(p, y, w, theta):
-    """Full Hessian of F, the average of the two one-sided values at a kink."""
-    h_in = jax.hessian(_objective)(p, y, w, theta, False)
-    h_at = jax.hessian(_objective)(p, y, w, theta, True)
-    return 0.5 * (h_in + h_at)
+    """Full Hessian of F, the average of the two one-sided values at a kink.
+
+    ``jax.hessian`` through :func:`gonio_fit.model.evaluate` takes a point exactly on
+    theta_c on the clamped side (s = 0, see the model's docstring). The other side
+    differs there only in d^2 m / d theta_c^2 = 2 (face - flop) theta^2 / theta_c^4
+    (m = flop and dm/dp are the same on both sides), so half of that side's extra
+    term -2 w r d^2 m / d theta_c^2 is added."""
+    H = jax.hessian(_objective)(p, y, w, theta)
+    face, flop, tc = p[0], p[1], p[2]
+    tie = (1.0 - theta / tc) == 0.0
+    extra = -2.0 * w * (y - flop) * (face - flop) * theta**2 / tc**4
+    return H.at[2, 2].add(jnp.sum(jnp.where(tie, extra, 0.0)))
 
 
 def _ift_one(p, y, w, theta, fixed_tc):
@@ -141,13 +142,10 @@ _hessian_vmapped = jax.jit(jax.vmap(_hessian_one, in_axes=(0, 0, 0, 0)))
 
 
 def _padded(kernel, *args):
-    """Call a vmapped kernel with the batch padded to a power of two (>= 4), so that
-    XLA compiles a handful of shapes, not one per batch size."""
+    """Call a vmapped kernel with the batch padded (:func:`gonio_fit._arrays.padded_size`)."""
     nb = args[0].shape[0]
-    size = max(4, 1 << (nb - 1).bit_length())
-    if size != nb:
-        args = tuple(np.concatenate([a, np.repeat(a[:1], size - nb, axis=0)]) for a in args)
-    out = kernel(*args)
+    size = padded_size(nb)
+    out = kernel(*(pad_batch(a, size) for a in args))
     if isinstance(out, tuple):
         return tuple(np.asarray(o)[:nb] for o in out)
     return np.asarray(out)[:nb]
@@ -175,6 +173,7 @@ def _flatten(angles_deg, values, weights):
     )
 
 
+@uses_x64
 def clamp_derivatives(
     angles_deg: ArrayLike,
     values: ArrayLike,
@@ -234,33 +233,7 @@ def clamp_derivatives(
     )
 
 
-@jax.jit
-def _jacobian(theta, face, flop, tc):
-    constant = tc <= 0
-    tcs = jnp.where(constant, 1.0, tc)
-    s = jnp.maximum(0.0, 1.0 - theta / tcs)
-    s2 = s * s
-    d_face = jnp.where(constant, 0.0, s2)
-    d_flop = jnp.where(constant, 1.0, 1.0 - s2)
-    d_tc = jnp.where(constant, 0.0, 2.0 * (face - flop) * s * theta / (tcs * tcs))
-    return jnp.stack([d_face, d_flop, d_tc], axis=-1)
-
-
-def model_jacobian(
-    theta_deg: ArrayLike, face: ArrayLike, flop: ArrayLike, theta_c_deg: ArrayLike
-) -> jax.Array:
-    """dm(theta)/d(face, flop, theta_c_deg), shape (broadcast shape, 3).
-
-    Analytic: d/dface = s^2, d/dflop = 1 - s^2, d/dtheta_c = 2 (face - flop) s theta /
-    theta_c^2 with s = max(0, 1 - theta/theta_c). For theta_c <= 0 (constant curve)
-    only flop matters. At theta = theta_c all three are continuous.
-    """
-    theta, face, flop, tc = jnp.broadcast_arrays(
-        *(jnp.asarray(v, dtype=jnp.float64) for v in (theta_deg, face, flop, theta_c_deg))
-    )
-    return _jacobian(theta, face, flop, tc)
-
-
+@uses_x64
 def objective_hessian(
     angles_deg: ArrayLike,
     values: ArrayLike,
