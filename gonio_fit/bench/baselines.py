@@ -14,7 +14,8 @@ the data-driven start :func:`initial_guess`:
   vectorised, but the wrong model (its apex is not a clamp).
 
 These are reference implementations for the benchmark, not part of the public
-API.
+API. All evaluate the curve with :func:`gonio_fit.model.evaluate`; JAX runs in
+float64 inside them (:mod:`gonio_fit._x64`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 from scipy.optimize import least_squares
+
+from gonio_fit._x64 import uses_x64
+from gonio_fit.model import evaluate
 
 __all__ = [
     "ControlFit",
@@ -64,20 +68,12 @@ def initial_guess(angles_deg, values, theta_max_deg: float = 180.0):
     return face0, flop0, tc0
 
 
-def _clamped_np(t, face, flop, tc):
-    tc_safe = np.where(tc > 0, tc, 1.0)
-    s = np.where(tc[..., None] > 0, np.maximum(0.0, 1.0 - t / tc_safe[..., None]), 0.0)
-    return flop[..., None] + (face - flop)[..., None] * s * s
-
-
 def clamped_sse(angles_deg, values, face, flop, theta_c_deg) -> np.ndarray:
     """Residual sum of squares of clamped curves (N,) against ``values`` (N, n),
     evaluated explicitly; theta_c <= 0 is the constant ``flop``."""
     ang = np.asarray(angles_deg, dtype=np.float64)
-    model = _clamped_np(
-        ang, np.asarray(face, float), np.asarray(flop, float), np.asarray(theta_c_deg, float)
-    )
-    r = np.asarray(values, dtype=np.float64) - model
+    face, flop, tc = (np.asarray(v, dtype=np.float64)[..., None] for v in (face, flop, theta_c_deg))
+    r = np.asarray(values, dtype=np.float64) - evaluate(ang, face, flop, tc)
     return np.sum(r * r, axis=-1)
 
 
@@ -86,10 +82,7 @@ def clamped_sse(angles_deg, values, face, flop, theta_c_deg) -> np.ndarray:
 
 def _lm_residuals(p, args):
     angles, y, theta_max = args
-    face, flop, z = p[0], p[1], p[2]
-    tc = theta_max * jax.nn.sigmoid(z)
-    s = jnp.maximum(0.0, 1.0 - angles / tc)
-    return flop + (face - flop) * s * s - y
+    return evaluate(angles, p[0], p[1], theta_max * jax.nn.sigmoid(p[2])) - y
 
 
 def _lm_one(angles, y, p0, theta_max):
@@ -114,17 +107,12 @@ def lm_start(angles_deg, values, theta_max_deg: float = 180.0) -> np.ndarray:
     return np.stack([face0, flop0, np.log(x / (1.0 - x))], axis=-1)
 
 
-def lm_arguments(angles_deg, values, theta_max_deg: float = 180.0):
-    """The arrays :func:`lm_batch` is called with (for timing the compile separately)."""
-    ang = jnp.asarray(angles_deg, dtype=jnp.float64)
-    vals = jnp.asarray(values, dtype=jnp.float64)
-    p0 = jnp.asarray(lm_start(angles_deg, values, theta_max_deg))
-    return ang, vals, p0, jnp.asarray(float(theta_max_deg))
-
-
+@uses_x64
 def fit_lm(angles_deg, values, theta_max_deg: float = 180.0) -> ControlFit:
     """optimistix Levenberg-Marquardt of every row of ``values`` (N, n)."""
-    out = lm_batch(*lm_arguments(angles_deg, values, theta_max_deg))
+    p0 = lm_start(angles_deg, values, theta_max_deg)
+    out = lm_batch(*(jnp.asarray(a, dtype=jnp.float64) for a in (angles_deg, values, p0)),
+                   jnp.asarray(float(theta_max_deg)))
     face, flop, tc, ok = (np.asarray(a) for a in jax.block_until_ready(out))
     return ControlFit(face, flop, tc, ok)
 
@@ -143,8 +131,7 @@ def fit_scipy(angles_deg, values, theta_max_deg: float = 180.0) -> ControlFit:
     ok = np.empty(vals.shape[0], dtype=bool)
 
     def residuals(p, y):
-        s = np.maximum(0.0, 1.0 - ang / p[2])
-        return p[1] + (p[0] - p[1]) * s * s - y
+        return evaluate(ang, p[0], p[1], p[2]) - y
 
     for i, y in enumerate(vals):
         res = least_squares(

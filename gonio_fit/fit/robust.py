@@ -70,8 +70,10 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import ArrayLike
 
+from gonio_fit._arrays import frozen, pad_batch, padded_size
+from gonio_fit._x64 import uses_x64
 from gonio_fit.fit import FitResult, fit
-from gonio_fit.model import control_to_coefficients
+from gonio_fit.model import control_to_coefficients, evaluate
 
 __all__ = ["ROBUST_STATUS_VALUES", "RobustFitResult", "robust_fit"]
 
@@ -86,12 +88,6 @@ _EDGE = 1e-9
 _ROUNDS = 2
 # Gradient of the loss, relative to the loss scale, accepted as converged.
 _GRAD_TOL = 1e-7
-
-
-def _frozen(a) -> np.ndarray:
-    a = np.array(a)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -132,10 +128,9 @@ def _psi(r, c, loss: str):
 
 
 def _curve(p, angles, theta_max):
-    face, flop, z = p[0], p[1], p[2]
-    tc = theta_max * jax.nn.sigmoid(z)
-    s = jnp.maximum(0.0, 1.0 - angles / tc)
-    return flop + (face - flop) * s * s, tc
+    """The curve at solver parameters (face, flop, logit(theta_c / theta_max))."""
+    tc = theta_max * jax.nn.sigmoid(p[2])
+    return evaluate(angles, p[0], p[1], tc), tc
 
 
 def _solve_one(angles, y, p0, c, theta_max, loss: str, max_steps: int, tol: float):
@@ -166,12 +161,6 @@ def _solve_batch(angles, y, p0, c, theta_max, *, loss: str, max_steps: int, tol:
     )
 
 
-def _model_np(angles, face, flop, tc):
-    tc_safe = np.where(tc > 0, tc, 1.0)[..., None]
-    s = np.where(tc[..., None] > 0, np.maximum(0.0, 1.0 - angles / tc_safe), 0.0)
-    return flop[..., None] + (face - flop)[..., None] * s * s
-
-
 def _mad_sigma(r: np.ndarray) -> np.ndarray:
     n = r.shape[-1]
     dof_factor = math.sqrt(n / (n - _N_PARAMS)) if n > _N_PARAMS else 1.0
@@ -194,10 +183,7 @@ def _inlier_sigma(r: np.ndarray, k: float, floor: np.ndarray, iterations: int = 
     return sig
 
 
-def _padded(b: int) -> int:
-    return max(4, 1 << (b - 1).bit_length())
-
-
+@uses_x64
 def robust_fit(
     angles_deg: ArrayLike,
     values: ArrayLike,
@@ -252,7 +238,7 @@ def robust_fit(
     floor = _SCALE_FLOOR * (1.0 + np.max(np.abs(y), axis=-1)) if nb else np.zeros(0)
 
     if sigma is None:
-        sigma0 = _mad_sigma(y - _model_np(ang, face0, flop0, tc0))
+        sigma0 = _mad_sigma(y - evaluate(ang, face0[:, None], flop0[:, None], tc0[:, None]))
     else:
         sig = np.asarray(sigma, dtype=np.float64)
         if not np.all(np.isfinite(sig)) or np.any(sig <= 0):
@@ -264,11 +250,7 @@ def robust_fit(
     x = np.clip(tc_start / theta_max, _EDGE, 1.0 - _EDGE)
     p0 = np.stack([face0, flop0, np.log(x) - np.log1p(-x)], axis=-1)
 
-    size = _padded(nb) if nb else 0
-    pad = size - nb
-
-    def padded(a):
-        return np.concatenate([a, np.repeat(a[:1], pad, axis=0)]) if pad else a
+    size = padded_size(nb)
 
     face, flop, tc, converged = face0, flop0, tc0, np.ones(nb, bool)
     sigma1 = sigma0
@@ -279,14 +261,14 @@ def robust_fit(
         c = delta * np.maximum(sigma1, floor)
         if nb:
             out = _solve_batch(
-                jnp.asarray(padded(ang)), jnp.asarray(padded(y)), jnp.asarray(padded(p0)),
-                jnp.asarray(padded(c)), jnp.asarray(theta_max),
+                *(jnp.asarray(pad_batch(a, size)) for a in (ang, y, p0, c)),
+                jnp.asarray(theta_max),
                 loss=loss, max_steps=int(max_steps), tol=float(tol),
             )
             face, flop, tc, converged = (np.asarray(a)[:nb] for a in out)
             x = np.clip(tc / theta_max, _EDGE, 1.0 - _EDGE)
             p0 = np.stack([face, flop, np.log(x) - np.log1p(-x)], axis=-1)
-        resid = y - _model_np(ang, face, flop, tc)
+        resid = y - evaluate(ang, face[:, None], flop[:, None], tc[:, None])
         sigma1 = _inlier_sigma(resid, k, floor) if sigma is None else sigma0
     zero_scale = sigma1 <= floor
     sigma1 = np.maximum(sigma1, floor)
@@ -299,16 +281,16 @@ def robust_fit(
 
     A, B, C = (np.asarray(q).reshape(batch) for q in control_to_coefficients(face, flop, tc))
     return RobustFitResult(
-        face=_frozen(face.reshape(batch)),
-        flop=_frozen(flop.reshape(batch)),
-        theta_c_deg=_frozen(tc.reshape(batch)),
-        A=_frozen(A),
-        B=_frozen(B),
-        C=_frozen(C),
-        outliers=_frozen(outliers.reshape(vals.shape)),
-        residuals=_frozen(resid.reshape(vals.shape)),
-        sigma=_frozen(sigma1.reshape(batch)),
-        status=_frozen(_STATUS[code].reshape(batch)),
+        face=frozen(face.reshape(batch)),
+        flop=frozen(flop.reshape(batch)),
+        theta_c_deg=frozen(tc.reshape(batch)),
+        A=frozen(A),
+        B=frozen(B),
+        C=frozen(C),
+        outliers=frozen(outliers.reshape(vals.shape)),
+        residuals=frozen(resid.reshape(vals.shape)),
+        sigma=frozen(sigma1.reshape(batch)),
+        status=frozen(_STATUS[code].reshape(batch)),
         start=start,
         loss=loss,
         k=float(k),

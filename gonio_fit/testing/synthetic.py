@@ -33,6 +33,14 @@ Goniochromatic Color Design*, eqs. 1-3):
     ``realistic5`` curves with noise σ = 3 (a badly measured panel).
 
 :func:`family` returns a :class:`CurveSet`; :data:`FAMILIES` lists the names.
+
+Simulated panels (:func:`simulated_panels`): whole L*, a*, b* samples of known
+truth for the uncertainty bands (``gonio bench bands`` and the calibration tests),
+in three families -- ``interior`` (theta_c 40..95°, well inside the measured
+range), ``near_bound`` (theta_c 160..180°, close to theta_max) and ``flat`` (no
+travel) -- at 15/25/45/75/110° with 3 replicates and the default instrument
+noise :data:`gonio_fit.uncertainty.DEFAULT_SIGMA_LAB`, fitted with
+:func:`gonio_fit.fit`.
 """
 
 from __future__ import annotations
@@ -42,7 +50,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ANGLES_3", "ANGLES_5", "ANGLES_7", "FAMILIES", "SEED", "CurveSet", "family"]
+from gonio_fit._arrays import frozen
+from gonio_fit._x64 import uses_x64
+from gonio_fit.model import evaluate
+
+__all__ = [
+    "ANGLES_3",
+    "ANGLES_5",
+    "ANGLES_7",
+    "FAMILIES",
+    "PANEL_FAMILIES",
+    "SEED",
+    "CurveSet",
+    "family",
+    "simulated_panels",
+]
 
 SEED = 20260427
 
@@ -82,21 +104,7 @@ class CurveSet:
         if self.truth_abc is not None:
             A, B, C = (c[:, None] for c in self.truth_abc)
             return A * t * t + B * t + C
-        return _clamped(t, self.face[:, None], self.flop[:, None], self.theta_c_deg[:, None])
-
-
-def _clamped(t, face, flop, tc):
-    """Clamped quadratic (paper eq. 3 form); theta_c <= 0 is the constant flop."""
-    travel = tc > 0
-    s = np.where(travel, np.maximum(0.0, 1.0 - t / np.where(travel, tc, 1.0)), 0.0)
-    return flop + (face - flop) * s * s
-
-
-def _frozen(*arrays):
-    for a in arrays:
-        if a is not None:
-            a.setflags(write=False)
-    return arrays
+        return evaluate(t, self.face[:, None], self.flop[:, None], self.theta_c_deg[:, None])
 
 
 def _paint_curves(rng: np.random.Generator, n: int, tc_range=(50.0, 140.0)):
@@ -117,10 +125,9 @@ def _clamped_family(name, angles, sigma, tc_range=(50.0, 140.0)):
     def make(n: int, rng: np.random.Generator) -> CurveSet:
         ang = np.asarray(angles, dtype=np.float64)
         face, flop, tc = _paint_curves(rng, n, tc_range)
-        values = _clamped(ang[None], face[:, None], flop[:, None], tc[:, None])
+        values = evaluate(ang[None], face[:, None], flop[:, None], tc[:, None])
         values = values + rng.normal(0.0, sigma, values.shape)
-        _frozen(ang, values, face, flop, tc)
-        return CurveSet(name, ang, values, sigma, face, flop, tc)
+        return CurveSet(name, *map(frozen, (ang, values)), sigma, *map(frozen, (face, flop, tc)))
 
     return make
 
@@ -129,8 +136,7 @@ def _flat(n: int, rng: np.random.Generator) -> CurveSet:
     ang = np.asarray(ANGLES_5)
     level = rng.uniform(-40.0, 90.0, n)
     values = level[:, None] + rng.normal(0.0, _SIGMA, (n, ang.size))
-    tc = np.zeros(n)
-    _frozen(ang, values, level, tc)
+    ang, values, level, tc = map(frozen, (ang, values, level, np.zeros(n)))
     return CurveSet("flat", ang, values, _SIGMA, level, level, tc)
 
 
@@ -146,7 +152,7 @@ def _apex_before_0(n: int, rng: np.random.Generator) -> CurveSet:
     t = ang[None]
     values = A[:, None] * t * t + B[:, None] * t + C0[:, None]
     values = values + rng.normal(0.0, _SIGMA, values.shape)
-    _frozen(ang, values, abc)
+    ang, values, abc = map(frozen, (ang, values, abc))
     return CurveSet("apex_before_0", ang, values, _SIGMA, truth_abc=abc)
 
 
@@ -173,3 +179,44 @@ def family(name: str, n: int, seed: int = SEED) -> CurveSet:
     index = FAMILIES.index(name)
     rng = np.random.default_rng([seed, index])
     return _MAKERS[name](int(n), rng)
+
+
+PANEL_FAMILIES = ("interior", "near_bound", "flat")
+#: theta_c range of the three simulated panel families (flat: where its zero travel sits)
+_PANEL_THETA_C = {"interior": (40.0, 95.0), "near_bound": (160.0, 180.0), "flat": (30.0, 150.0)}
+
+
+@uses_x64
+def simulated_panels(family: str, count: int, seed: int, *, angles_deg=ANGLES_5,
+                     replicates: int = 3, sigma=None):
+    """``count`` pairs (truth, Sample) of one panel family, the same for the same seed.
+
+    ``truth`` (3, 3): (face, flop, theta_c_deg) of L*, a*, b*. The Sample is the exact
+    fit of the noisy readings (``replicates`` per angle, noise ``sigma``, default
+    :data:`gonio_fit.uncertainty.DEFAULT_SIGMA_LAB`), named ``"<family>-<i>"``.
+    """
+    from gonio_fit.fit import fit
+    from gonio_fit.io.document import sample_from_fit
+    from gonio_fit.uncertainty.noise import DEFAULT_SIGMA_LAB
+
+    if family not in PANEL_FAMILIES:
+        raise ValueError(f"unknown panel family {family!r}; known: {', '.join(PANEL_FAMILIES)}")
+    sigma = DEFAULT_SIGMA_LAB if sigma is None else sigma
+    rng = np.random.default_rng(seed)
+    angles = np.repeat(np.asarray(angles_deg, float), replicates)
+    out = []
+    for i in range(count):
+        flop = rng.uniform([5.0, -20.0, -30.0], [60.0, 20.0, 30.0])
+        if family == "flat":
+            travel = np.zeros(3)
+        else:
+            travel = rng.uniform([20.0, 3.0, 3.0], [60.0, 15.0, 15.0]) * rng.choice([-1, 1], 3)
+            travel[0] = abs(travel[0])  # L* falls from face to flop
+        tc = rng.uniform(*_PANEL_THETA_C[family], 3)
+        face = flop + travel
+        lab = evaluate(angles[:, None], face, flop, tc)  # (n, 3)
+        lab = lab + rng.normal(0.0, sigma, lab.shape)
+        sample = sample_from_fit(name=f"{family}-{i}", angles_deg=angles, lab=lab,
+                                 fit_result=fit(angles, lab.T))
+        out.append((frozen(np.stack([face, flop, tc], axis=-1)), sample))
+    return out
