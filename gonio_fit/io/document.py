@@ -22,9 +22,12 @@ loaded curve reproduces the fitted one bit for bit.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
+import re
+import sys
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -47,6 +50,7 @@ __all__ = [
     "loads",
     "sample_from_fit",
     "save",
+    "schema",
     "to_dict",
 ]
 
@@ -211,103 +215,255 @@ def save(path: str | os.PathLike, samples: Iterable[Sample]) -> None:
     write_text(path, dumps(list(samples)))
 
 
-def _number(value: Any, file: str, key: str, *, allow_none: bool = False) -> float | None:
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(f"expected a number, got {value!r}", file=file, where=key)
-    if not math.isfinite(value):
-        raise InputError(f"non-finite number {value!r}", file=file, where=key)
-    return float(value)
+SCHEMA_FILE = "gonio-fit.control-points.v1.schema.json"
+
+#: Deeper JSON than this is refused before Python's parser recurses into it.
+MAX_DEPTH = 64
+
+
+def schema() -> dict[str, Any]:
+    """The JSON Schema of the document (``docs/schema/`` in the source tree, installed
+    as ``gonio_fit.schema``)."""
+    return json.loads(_schema_text())
+
+
+def _schema_text() -> str:
+    from importlib.resources import files
+
+    return files("gonio_fit.schema").joinpath(SCHEMA_FILE).read_text("utf-8")
+
+
+@functools.cache
+def _fast_validator():
+    """The verdict: jsonschema-rs (compiled; 10,000 samples in about a second, where the
+    pure-Python validator takes minutes -- measured)."""
+    import jsonschema_rs
+
+    return jsonschema_rs.validator_for(json.loads(_schema_text()))
+
+
+@functools.cache
+def _validator():
+    """The message: the reference :mod:`jsonschema` validator, run only on a document
+    that failed (its errors carry the key path and the schema keyword)."""
+    import jsonschema
+
+    base = jsonschema.Draft202012Validator
+    # JSON numbers are finite here: NaN, Infinity and overflowing literals (1e400) are
+    # not numbers of the document, so they fail "type" at their key.
+    checker = base.TYPE_CHECKER.redefine_many({
+        "number": lambda _, v: _finite_number(v),
+        "integer": lambda _, v: _finite_number(v) and float(v).is_integer(),
+    })
+    return jsonschema.validators.extend(base, type_checker=checker)(json.loads(_schema_text()))
+
+
+def _finite_number(value: Any) -> bool:
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, int):
+        return True
+    return isinstance(value, float) and math.isfinite(value)
+
+
+def key_path(parts: Iterable[str | int]) -> str:
+    """``samples[2].channels.L.face`` from ``("samples", 2, "channels", "L", "face")``."""
+    out = ""
+    for part in parts:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "$"
+
+
+def _short(value: Any) -> str:
+    if isinstance(value, dict):
+        return "an object"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "a number too large for a float" if math.isinf(value) else "NaN"
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**15:
+        return f"a {len(str(abs(value)))}-digit integer"
+    text = json.dumps(value, allow_nan=True)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+_TYPE_NAMES = {"number": "a finite number", "integer": "an integer", "string": "a string",
+               "array": "a list", "object": "an object", "null": "null"}
+
+
+def _schema_message(error) -> tuple[str, str]:
+    """(message, key path) of one jsonschema error."""
+    path = list(error.absolute_path)
+    kind, expected, value = error.validator, error.validator_value, error.instance
+    if kind == "required":
+        missing = next(k for k in expected if k not in value)
+        return f"missing key {missing!r}", key_path([*path, missing])
+    if kind == "type":
+        names = [expected] if isinstance(expected, str) else expected
+        want = " or ".join(_TYPE_NAMES.get(t, t) for t in names)
+        return f"expected {want}, got {_short(value)}", key_path(path)
+    if kind in ("minimum", "maximum"):
+        side = "at least" if kind == "minimum" else "at most"
+        return f"{_short(value)} is out of range (expected {side} {expected!r})", key_path(path)
+    if kind == "const":
+        return f"expected {expected!r}, got {_short(value)}", key_path(path)
+    if kind == "enum":
+        return (f"expected one of {', '.join(map(repr, expected))}, got {_short(value)}",
+                key_path(path))
+    if kind in ("minItems", "maxItems"):
+        return f"expected {expected} items, got {len(value)}", key_path(path)
+    if kind in ("minLength", "maxLength"):
+        side = "at least" if kind == "minLength" else "at most"
+        return f"expected {side} {expected} characters, got {len(value)}", key_path(path)
+    return error.message[:200], key_path(path)
 
 
 def from_dict(doc: Any, file: str = "<document>") -> list[Sample]:
-    """Validate and load a parsed document; errors name the file and the key."""
+    """Validate (JSON Schema, :func:`schema`) and load a parsed document.
+
+    Errors are :class:`InputError` naming the file and the key path
+    (``samples[2].channels.L.face``)."""
     if not isinstance(doc, dict):
-        raise InputError("not a control-point document (expected a JSON object)", file=file)
+        raise InputError("not a control-point document (expected a JSON object)", file=file,
+                         where="$")
     if doc.get("schema") != SCHEMA:
-        raise InputError(
-            f"unknown schema {doc.get('schema')!r} (expected {SCHEMA!r})", file=file, where="schema"
-        )
-    if doc.get("version") != VERSION:
-        raise InputError(
-            f"unsupported version {doc.get('version')!r} (this gonio-fit reads {VERSION})",
-            file=file, where="version",
-        )
-    samples = doc.get("samples")
-    if not isinstance(samples, list):
-        raise InputError("missing list 'samples'", file=file, where="samples")
+        raise InputError(f"unknown schema {_short(doc.get('schema'))} (expected {SCHEMA!r})",
+                         file=file, where="schema")
+    if doc.get("version") != VERSION or isinstance(doc.get("version"), bool):
+        raise InputError(f"unsupported version {_short(doc.get('version'))} (this gonio-fit "
+                         f"reads {VERSION})", file=file, where="version")
+    try:
+        valid = _fast_validator().is_valid(doc)
+    except (ValueError, OverflowError, RecursionError):  # what it cannot convert
+        valid = False
+    if not valid:
+        error = next(_validator().iter_errors(doc), None)
+        if error is not None:
+            message, where = _schema_message(error)
+        else:  # the two validators disagree: say what the compiled one found
+            rs_error = next(_fast_validator().iter_errors(doc))
+            message, where = rs_error.message[:200], key_path(rs_error.instance_path)
+        raise InputError(message, file=file, where=where)
     out = []
-    for i, d in enumerate(samples):
-        at = f"samples[{i}]"
-        if not isinstance(d, dict):
-            raise InputError("expected an object", file=file, where=at)
-        for key in _SAMPLE_KEYS:
-            if key not in d:
-                raise InputError(f"missing key {key!r}", file=file, where=f"{at}.{key}")
-        chans = d["channels"]
-        if not isinstance(chans, dict):
-            raise InputError("expected an object", file=file, where=f"{at}.channels")
-        channels = {}
-        for c in CHANNELS:
-            if c not in chans or not isinstance(chans[c], dict):
-                raise InputError(f"missing channel {c!r}", file=file, where=f"{at}.channels.{c}")
-            ch = chans[c]
-            vals = {}
-            for k in _CHANNEL_KEYS[:-1]:
-                if k not in ch:
-                    raise InputError(
-                        f"missing key {k!r}", file=file, where=f"{at}.channels.{c}.{k}"
-                    )
-                vals[k] = _number(ch[k], file, f"{at}.channels.{c}.{k}")
-            channels[c] = ChannelFit(**vals, status=str(ch.get("status", "ok")))
-        angles = d["angles_deg"]
-        lab = d["lab"]
-        if not isinstance(angles, list) or not isinstance(lab, list) or len(angles) != len(lab):
+    for i, d in enumerate(doc["samples"]):
+        if len(d["angles_deg"]) != len(d["lab"]):
             raise InputError(
-                "'angles_deg' and 'lab' must be lists of the same length", file=file,
-                where=f"{at}.lab",
-            )
-        rows = []
-        for j, row in enumerate(lab):
-            if not isinstance(row, list) or len(row) != 3:
-                raise InputError("expected [L, a, b]", file=file, where=f"{at}.lab[{j}]")
-            rows.append(tuple(_number(v, file, f"{at}.lab[{j}]") for v in row))
-        extra = {k: v for k, v in d.items() if k not in _SAMPLE_KEYS}
-        out.append(
-            Sample(
-                name=str(d["name"]), source=str(d["source"]),
-                illumination_deg=_number(d["illumination_deg"], file, f"{at}.illumination_deg",
-                                         allow_none=True),
-                illuminant=str(d["illuminant"]), observer=str(d["observer"]),
-                angles_deg=tuple(_number(a, file, f"{at}.angles_deg[{j}]")
-                                 for j, a in enumerate(angles)),
-                lab=tuple(rows),
-                excluded_angles_deg=tuple(
-                    _number(a, file, f"{at}.excluded_angles_deg") for a in d["excluded_angles_deg"]
-                ),
-                clamp=str(d["clamp"]), channels=channels,
-                fit_rms_delta_e00=_number(d["fit_rms_delta_e00"], file, f"{at}.fit_rms_delta_e00",
-                                          allow_none=True),
-                extra=extra,
-            )
-        )
+                f"{len(d['lab'])} readings for {len(d['angles_deg'])} angles in 'angles_deg'",
+                file=file, where=f"samples[{i}].lab")
+        channels = {c: ChannelFit(**{k: float(d["channels"][c][k]) for k in _CHANNEL_KEYS[:-1]},
+                                  status=str(d["channels"][c].get("status", "ok")))
+                    for c in CHANNELS}
+        out.append(Sample(
+            name=d["name"], source=d["source"],
+            illumination_deg=_float_or_none(d["illumination_deg"]),
+            illuminant=d["illuminant"], observer=d["observer"],
+            angles_deg=tuple(float(a) for a in d["angles_deg"]),
+            lab=tuple((float(r[0]), float(r[1]), float(r[2])) for r in d["lab"]),
+            excluded_angles_deg=tuple(float(a) for a in d["excluded_angles_deg"]),
+            clamp=d["clamp"], channels=channels,
+            fit_rms_delta_e00=_float_or_none(d["fit_rms_delta_e00"]),
+            extra={k: v for k, v in d.items() if k not in _SAMPLE_KEYS},
+        ))
     return out
 
 
+def _float_or_none(value: Any) -> float | None:
+    return None if value is None else float(value)
+
+
 def loads(text: str, file: str = "<document>") -> list[Sample]:
+    """Parse and validate a document's text (a leading UTF-8 byte-order mark is allowed)."""
+    text = text.removeprefix("\ufeff")
+    constants: list[str] = []
     try:
-        doc = json.loads(text)
+        doc = json.loads(text, parse_constant=lambda name: constants.append(name) or float(name))
     except json.JSONDecodeError as exc:
         raise InputError(f"invalid JSON: {exc.msg}", file=file, line=exc.lineno,
                          column=exc.colno) from None
+    except RecursionError:
+        line, column = _line_column(text, _too_deep_at(text))
+        raise InputError(f"JSON nested more than {MAX_DEPTH} levels deep", file=file,
+                         line=line, column=column) from None
+    except ValueError as exc:  # an integer longer than sys.get_int_max_str_digits()
+        match = re.search(rf"\d{{{sys.get_int_max_str_digits() + 1},}}", text)
+        line, column = _line_column(text, match.start() if match else 0)
+        raise InputError(f"invalid JSON: {str(exc).split(';')[0]}", file=file, line=line,
+                         column=column) from None
+    if constants or _SUSPICIOUS.search(text):
+        # NaN, an overflowed 1e400 or a lone UTF-16 surrogate: no document may hold
+        # them, in any key (it could not be written back).
+        found = _unwritable_value(doc)
+        if found is not None:
+            raise InputError(found[1], file=file, where=found[0])
     return from_dict(doc, file)
+
+
+# A 3-digit exponent, a 300-digit run of digits, or a \\uD800-\\uDFFF escape.
+_SUSPICIOUS = re.compile(r"[eE]\+?0*[1-9]\d\d|\d{300}|\\u[dD][89abAB]|\\u[dD][c-fC-F]")
+
+
+def _unwritable_value(value: Any) -> tuple[str, str] | None:
+    """(key path, what) of the first value :func:`dumps` could not write, or None."""
+    stack: list[tuple[Any, tuple]] = [(value, ())]
+    while stack:
+        v, p = stack.pop()
+        if isinstance(v, dict):
+            for k in v:
+                if not _encodable(k):
+                    return key_path(p), f"a key holds an unpaired \\u surrogate: {k!r}"
+            stack.extend((item, (*p, k)) for k, item in reversed(v.items()))
+        elif isinstance(v, list):
+            stack.extend((item, (*p, i)) for i, item in reversed(list(enumerate(v))))
+        elif isinstance(v, float) and not math.isfinite(v):
+            return key_path(p), f"expected a finite number, got {_short(v)}"
+        elif isinstance(v, str) and not _encodable(v):
+            return key_path(p), "an unpaired \\u surrogate escape (not Unicode text)"
+    return None
+
+
+def _encodable(text: str) -> bool:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+_TOKENS = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
+
+
+def _too_deep_at(text: str) -> int:
+    """Offset of the first bracket deeper than :data:`MAX_DEPTH` (strings skipped)."""
+    depth = 0
+    for m in _TOKENS.finditer(text):
+        c = m.group()
+        if c in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                return m.start()
+        elif c in "]}":
+            depth -= 1
+    return 0
+
+
+def _line_column(text: str, offset: int) -> tuple[int, int]:
+    line = text.count("\n", 0, offset) + 1
+    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
 
 
 def load(path: str | os.PathLike) -> list[Sample]:
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read: {exc}", file=str(p)) from None
+        data = p.read_bytes()
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror or exc}", file=str(p)) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        before = data[:exc.start].decode("utf-8")
+        line, column = _line_column(before, len(before))
+        raise InputError("not UTF-8 text", file=str(p), line=line, column=column) from None
+    if not text.strip():
+        raise InputError("empty file (expected a control-point document)", file=str(p),
+                         line=1, column=1)
     return loads(text, str(p))
