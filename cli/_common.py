@@ -4,12 +4,23 @@ from __future__ import annotations
 
 import enum
 import json
+import signal
 import sys
 from typing import Any
 
 import typer
 
-__all__ = ["ExitCode", "envelope", "fail", "print_json", "stderr_is_terminal"]
+from gonio_fit.io import atomic
+
+__all__ = [
+    "ExitCode",
+    "Terminated",
+    "envelope",
+    "fail",
+    "install_signal_handlers",
+    "print_json",
+    "stderr_is_terminal",
+]
 
 
 class ExitCode(enum.IntEnum):
@@ -21,7 +32,34 @@ class ExitCode(enum.IntEnum):
     PROBLEMS = 1
     #: Bad input or usage: a file could not be read, a value is impossible.
     BAD_INPUT = 2
+    #: A bug in gonio-fit (one line on stderr; GONIO_FIT_TRACEBACK=1 shows the traceback).
+    INTERNAL_ERROR = 70
+    #: Ctrl-C (SIGINT).
     INTERRUPTED = 130
+    #: SIGTERM.
+    TERMINATED = 143
+
+
+class Terminated(BaseException):
+    """Raised by the SIGTERM handler; a BaseException so no ``except Exception`` eats it."""
+
+
+def _on_sigint(signum, frame) -> None:
+    atomic.note_interrupt("SIGINT")
+    raise KeyboardInterrupt
+
+
+def _on_sigterm(signum, frame) -> None:
+    atomic.note_interrupt("SIGTERM")
+    raise Terminated
+
+
+def install_signal_handlers() -> None:
+    """SIGINT and SIGTERM record the interrupt (so a KeyboardInterrupt swallowed inside a
+    JAX callback is still honoured, :func:`gonio_fit.io.atomic.raise_if_interrupted`)
+    and raise, so temporary files are removed on the way out."""
+    signal.signal(signal.SIGINT, _on_sigint)
+    signal.signal(signal.SIGTERM, _on_sigterm)
 
 
 def envelope(schema: str, version: int, **payload: Any) -> dict[str, Any]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -28,7 +29,12 @@ Output goes to -o OUT (written atomically) or stdout. Exit codes: 0 written; 2 b
 input or usage.
 """
 
-FORMATS = ("table-csv", "gltf", "mdl")
+class Format(enum.StrEnum):
+    """What ``--to`` writes."""
+
+    TABLE_CSV = "table-csv"
+    GLTF = "gltf"
+    MDL = "mdl"
 
 
 def register(app: typer.Typer) -> None:
@@ -36,40 +42,33 @@ def register(app: typer.Typer) -> None:
     def export_command(
         file: Annotated[Path, typer.Argument(metavar="FILE", help="Control-point document "
                                              "or instrument export.")],
-        to: Annotated[str, typer.Option("--to", help="table-csv, gltf or mdl.")] = "table-csv",
+        to: Annotated[Format, typer.Option("--to", help="What to write.")] = Format.TABLE_CSV,
         output: Annotated[Path | None, typer.Option(
             "-o", "--output", help="Write here (atomically) instead of stdout.")] = None,
         sample: Annotated[list[str] | None, typer.Option(
             "--sample", help="Only this sample (repeat for several).")] = None,
     ) -> None:
         from gonio_fit.io import export
-        from gonio_fit.io.errors import InputError
         from gonio_fit.qc import load_samples
 
-        if to not in FORMATS:
-            raise fail(f"--to: expected one of {', '.join(FORMATS)}, got {to!r}")
-        try:
-            samples = load_samples(file)
-        except InputError as exc:
-            raise fail(str(exc)) from None
+        samples = load_samples(file)
+        indices = list(range(len(samples)))
         if sample:
             names = {s.name for s in samples}
             missing = [n for n in sample if n not in names]
             if missing:
                 raise fail(f"{file} [samples]: no sample named {missing[0]!r} "
                            f"(known: {', '.join(sorted(names))})")
-            samples = [s for s in samples if s.name in set(sample)]
-        if not samples:
+            indices = [i for i, s in enumerate(samples) if s.name in set(sample)]
+        if not indices:
             raise fail(f"{file} [samples]: no samples")
+        chosen = [samples[i] for i in indices]
+        writers = {Format.TABLE_CSV: export.table_csv, Format.GLTF: export.gltf_text,
+                   Format.MDL: export.mdl_module}
         try:
-            if to == "table-csv":
-                text = export.table_csv(samples)
-            elif to == "gltf":
-                text = export.gltf_text(samples)
-            else:
-                text = export.mdl_module(samples)
-        except ValueError as exc:
-            raise fail(f"{file}: {exc}") from None
+            text = writers[to](chosen)
+        except export.ExportError as exc:
+            raise fail(f"{file} [samples[{indices[exc.index]}]]: {exc}") from None
         if output is None:
             sys.stdout.write(text)
         else:

@@ -1,15 +1,22 @@
-"""Entry point of ``gonio``: finds the subcommand modules and wires them."""
+"""Entry point of ``gonio``: finds the subcommand modules and wires them.
+
+:func:`run` is the console script: whatever happens inside a command, the process
+ends with one line on stderr and an exit code of :class:`ExitCode` -- bad input 2,
+Ctrl-C 130, SIGTERM 143 -- never a traceback (``GONIO_FIT_TRACEBACK=1`` shows one
+for an internal error).
+"""
 
 from __future__ import annotations
 
 import importlib
+import os
 import pkgutil
+import sys
 
 import typer
-from gonio_fit.cli._common import ExitCode, fail
+from gonio_fit.cli._common import ExitCode, Terminated, install_signal_handlers
 
-import gonio_fit
-from gonio_fit.io.errors import InputError
+from gonio_fit._version import __version__
 
 app = typer.Typer(
     name="gonio",
@@ -23,7 +30,7 @@ app = typer.Typer(
 
 def _version(value: bool) -> None:
     if value:
-        typer.echo(f"gonio-fit {gonio_fit.__version__}")
+        typer.echo(f"gonio-fit {__version__}")
         raise typer.Exit(0)
 
 
@@ -49,11 +56,65 @@ def _register_subcommands() -> None:
 _register_subcommands()
 
 
-def run() -> None:
-    """Console-script entry: bad input is one line on stderr and exit code 2."""
+def _say(message: str) -> None:
+    sys.stderr.write(f"gonio: {message}\n")
+    sys.stderr.flush()
+
+
+def _left_behind() -> str:
+    from gonio_fit.io.atomic import completed
+
+    done = completed()
+    if not done:
+        return "no file was written"
+    names = ", ".join(str(p) for p in done[:5]) + (f" and {len(done) - 5} more"
+                                                  if len(done) > 5 else "")
+    return f"complete files written before it: {names}; nothing half-written"
+
+
+def _main() -> int:
+    from gonio_fit.io import atomic
+    from gonio_fit.io.errors import InputError
+
+    install_signal_handlers()
     try:
-        app()
-    except InputError as exc:
-        raise SystemExit(int(fail(str(exc)).exit_code)) from None
-    except KeyboardInterrupt:
-        raise SystemExit(int(ExitCode.INTERRUPTED)) from None
+        try:
+            app()
+            code = int(ExitCode.OK)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        except InputError as exc:
+            _say(f"error: {exc}")
+            code = int(ExitCode.BAD_INPUT)
+        except OSError as exc:
+            where = exc.filename or "<output>"
+            _say(f"error: {where}: {exc.strerror or exc}")
+            code = int(ExitCode.BAD_INPUT)
+        except (KeyboardInterrupt, Terminated):
+            code = 0  # decided below from the recorded signal
+        except Exception as exc:  # a bug: one line, the traceback only on request
+            if os.environ.get("GONIO_FIT_TRACEBACK"):
+                raise
+            _say(f"internal error: {type(exc).__name__}: {str(exc)[:300]} (please report; "
+                 "GONIO_FIT_TRACEBACK=1 shows the traceback)")
+            code = int(ExitCode.INTERNAL_ERROR)
+        # Ctrl-C is honoured even where JAX swallowed the KeyboardInterrupt.
+        signal_name = atomic.interrupted()
+        if signal_name is not None or code == int(ExitCode.INTERRUPTED):
+            signal_name = signal_name or "SIGINT"
+            _say(f"interrupted ({signal_name}); {_left_behind()}")
+            code = int(ExitCode.TERMINATED if signal_name == "SIGTERM"
+                       else ExitCode.INTERRUPTED)
+    except (KeyboardInterrupt, Terminated):  # a second signal while reporting the first
+        code = int(ExitCode.INTERRUPTED)
+    return code
+
+
+def run() -> None:
+    """Console-script entry (``gonio``; also ``python -m gonio_fit.cli``)."""
+    code = _main()
+    try:
+        sys.stdout.flush()
+    except (OSError, ValueError):
+        pass
+    raise SystemExit(code)

@@ -54,6 +54,8 @@ primaries), no transfer function.
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import re
 from collections.abc import Sequence
@@ -64,6 +66,7 @@ from gonio_fit._version import __version__
 from gonio_fit.io.document import CHANNELS, Sample
 
 __all__ = [
+    "ExportError",
     "GLTF_EXTENSION",
     "MDL_CURVE_POINTS",
     "TABLE_ANGLES_DEG",
@@ -94,23 +97,34 @@ def _num(x: float) -> str:
     return f"{float(x):.6f}"
 
 
+class ExportError(ValueError):
+    """A sample whose curve cannot be exported (``index``: its place in the input)."""
+
+    def __init__(self, message: str, index: int):
+        super().__init__(message)
+        self.index = index
+
+
+def _finite(values: np.ndarray, samples: Sequence[Sample], index: int) -> np.ndarray:
+    if not np.all(np.isfinite(values)):
+        raise ExportError(f"sample {samples[index].name!r}: the curve evaluates to a "
+                          "non-finite colour", index)
+    return values
+
+
 def table_csv(samples: Sequence[Sample], angles_deg=TABLE_ANGLES_DEG) -> str:
-    """The sampled colour table (see the module docstring)."""
+    """The sampled colour table (see the module docstring), written by :mod:`csv`."""
     angles = np.asarray(angles_deg, float)
-    lines = ["sample,aspecular_deg,L*,a*,b*,r_linear_srgb,g_linear_srgb,b_linear_srgb"]
-    for s in samples:
-        lab = s.evaluate(angles)
-        rgb = linear_srgb(s, lab)
-        name = _csv_field(s.name)
-        for a, row, col in zip(angles, lab, rgb, strict=True):
-            lines.append(",".join([name, f"{a:g}", *map(_num, row), *map(_num, col)]))
-    return "\n".join(lines) + "\n"
-
-
-def _csv_field(text: str) -> str:
-    if any(c in text for c in ',"\n\r'):
-        return '"' + text.replace('"', '""') + '"'
-    return text
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["sample", "aspecular_deg", "L*", "a*", "b*", "r_linear_srgb",
+                     "g_linear_srgb", "b_linear_srgb"])
+    for i, s in enumerate(samples):
+        lab = _finite(s.evaluate(angles), samples, i)
+        rgb = _finite(linear_srgb(s, lab), samples, i)
+        writer.writerows([s.name, f"{a:g}", *map(_num, row), *map(_num, col)]
+                         for a, row, col in zip(angles, lab, rgb, strict=True))
+    return out.getvalue()
 
 
 def gltf_document(samples: Sequence[Sample], angles_deg=GLTF_ANGLES_DEG,
@@ -118,9 +132,9 @@ def gltf_document(samples: Sequence[Sample], angles_deg=GLTF_ANGLES_DEG,
     """A glTF 2.0 document with one material per sample (see the module docstring)."""
     angles = np.asarray(angles_deg, float)
     materials = []
-    for s in samples:
-        lab = s.evaluate(angles)
-        rgb = np.clip(linear_srgb(s, lab), 0.0, 1.0)
+    for i, s in enumerate(samples):
+        lab = _finite(s.evaluate(angles), samples, i)
+        rgb = np.clip(_finite(linear_srgb(s, lab), samples, i), 0.0, 1.0)
         base = np.clip(linear_srgb(s, s.evaluate(np.array([45.0])))[0], 0.0, 1.0)
         ext = {
             "aspecularAnglesDeg": [float(a) for a in angles],
@@ -201,14 +215,14 @@ def mdl_module(samples: Sequence[Sample], n: int = MDL_CURVE_POINTS,
         "",
     ]
     used: set[str] = set()
-    for s in samples:
+    for i, s in enumerate(samples):
         ident = mdl_identifier(s.name)
         base_ident, k = ident, 2
         while ident in used:
             ident, k = f"{base_ident}_{k}", k + 1
         used.add(ident)
         theta_d, aspecular = mdl_aspecular_angles(s.illumination_deg, n)
-        rgb = np.clip(linear_srgb(s, s.evaluate(aspecular)), 0.0, 1.0)
+        rgb = np.clip(_finite(linear_srgb(s, s.evaluate(aspecular)), samples, i), 0.0, 1.0)
         ill = DEFAULT_ILLUMINATION_DEG if s.illumination_deg is None else s.illumination_deg
         name = s.name.replace("\\", "\\\\").replace('"', '\\"')
         lines += [
