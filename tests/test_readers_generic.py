@@ -97,8 +97,22 @@ HEADER = "sample,geometry,L*,a*,b*\n"
     (HEADER + "P1,95as15,1,2,3\n", "F:2:2: illumination angle 95° outside [0, 90]"),
     # short rows
     (HEADER + "P1,45as15,1,2,3\nP1,45as45,1\n", "F:3:4: short row: 3 field(s)"),
-    # a second column for one role
-    ("sample,geometry,L*,L,a*,b*\nP1,45as15,1,1,2,3\n", "F:1:4: second column for L*"),
+    # a second column for one role; two equally explicit headers for one channel
+    ("sample,sample,geometry,L*,a*,b*\nP1,P1,45as15,1,2,3\n", "F:1:2: second column for name"),
+    ("sample,geometry,L*,a*,b*,L*\nP1,45as15,1,2,3,1\n",
+     "F:1:6: two columns could be L*: 'L*' (field 3) and 'L*' (field 6)"),
+    ("sample,geometry,L,a,b,R,G,B\nP1,45as15,1,2,3,4,5,6\n",
+     "F:1:8: two columns could be b*: 'b' (field 5) and 'B' (field 8)"),
+    # numbers that overflow, or are far outside any colour
+    (HEADER + "P1,45as15,1e5000,2,3\n", "F:2:3: number '1e5000' in column 'L*' is out of range"),
+    (HEADER + "P1,45as15,1," + "9" * 400 + ",3\n", "F:2:4: number '9999"),
+    ("sample,angle,L*,a*,b*\nP1,1e400,1,2,3\n", "F:2:2: number '1e400' in column 'angle'"),
+    (HEADER + "P1,45as" + "9" * 400 + ",1,2,3\n", "F:2:2: unknown geometry '45as999999"),
+    (HEADER + "P1,45as15,1,2,1e20\n", "F:2:5: b* = 1e+20 is outside the CIELAB range"),
+    # a header with no rows; an over-long field
+    (HEADER, "F:1:1: no data rows below the header"),
+    (HEADER + "P1,45as15,1,2,3\nP1," + "x" * 200_000 + ",1,2,3\n",
+     "F:3:1: malformed delimited text: field larger than field limit"),
     # inconsistent angle information
     ("sample,geometry,angle,L*,a*,b*\nP1,45as15,25,1,2,3\n", "F:2:3: aspecular angle 25"),
     # other bad cells
@@ -110,6 +124,31 @@ HEADER = "sample,geometry,L*,a*,b*\n"
 ])
 def test_bad_input_names_file_line_and_field(tmp_path, text, expected):
     assert fails(tmp_path, text).startswith(expected)
+
+
+def test_extra_columns_are_metadata_and_the_explicit_channel_wins(tmp_path):
+    text = ("sample,geometry,L*,a*,b*,R,G,B,dE,Comment,Batch\n"
+            + "".join(f"P1,45as{a},{60 - a / 3},1,2,10,20,30,0.4,ok {a},B-7\n"
+                      for a in (15, 45, 110)))
+    notes = []
+    (m,) = read(write(tmp_path, text), on_note=notes.append)
+    np.testing.assert_array_equal(m.lab[:, 2], [2, 2, 2])
+    assert m.columns["B"] == ("30", "30", "30")
+    assert m.columns["Comment"] == ("ok 15", "ok 45", "ok 110")
+    assert set(m.columns) == {"R", "G", "B", "dE", "Comment", "Batch"}
+    assert len(notes) == 1 and "column 'B' kept as metadata; 'b*' is the b* channel" in notes[0]
+    assert notes[0].startswith(str(tmp_path / "x.csv") + ":1:8")
+
+
+def test_byk_texture_columns(tmp_path):
+    text = ("sample,geometry,L*,a*,b*,Si15,Sa15,Si45,Sa45,Si75,Sa75,G\n"
+            "P1,45as15,60,1,2,8,20,4,10,2,5,3.5\nP1,45as45,30,1,2,,,,,,,\n"
+            "P1,45as110,10,1,2,8.4,21,4,10,2,5,3.7\n")
+    (m,) = read(write(tmp_path, text))
+    assert m.texture["15"] == {"sparkle_intensity": 8.2, "sparkle_area": 20.5}
+    assert m.texture["75"] == {"sparkle_intensity": 2.0, "sparkle_area": 5.0}
+    assert m.texture["all"] == {"graininess": 3.6}
+    assert m.columns == {}
 
 
 def test_first_error_in_file_order_is_reported(tmp_path):

@@ -13,6 +13,9 @@ Formats (auto-detected from the content, not the file name; ``format=`` forces o
     angle, L*, a*, b*; header synonyms in :mod:`.columns`).
 ``wide``
     generic wide CSV: one row per sample reading, columns ``L15, a15, b15, L25 ...``.
+``cxf``
+    CxF3 (ISO 17972-1) colour exchange files, multi-angle CIELAB or reflectance
+    objects (:mod:`.cxf`).
 ``spectral``
     reflectance factors per sample x geometry, one column per wavelength, turned
     into CIELAB with colour-science (:mod:`.spectral`); forcing it on a file
@@ -44,7 +47,7 @@ from gonio_fit.io.errors import InputError
 
 __all__ = ["FORMATS", "Measurement", "read"]
 
-FORMATS = ("xrite", "long", "wide", "spectral")
+FORMATS = ("xrite", "long", "wide", "spectral", "cxf")
 ASPECULAR_RANGE_DEG = (-90.0, 180.0)
 
 
@@ -70,9 +73,21 @@ class Measurement:
     metadata: Mapping[str, str] = dataclasses.field(default_factory=dict)
     #: CIEDE2000 between reported Lab and the file's spectra, per reading (NaN: no spectrum)
     spectral_delta_e00: np.ndarray | None = None
+    #: sparkle/graininess: {"<geometry or 'all'>": {"sparkle_grade": ..., ...}}, keys only
+    #: where measured (mean over the sample's readings); empty when the file has none
+    texture: Mapping[str, Mapping[str, float]] = dataclasses.field(default_factory=dict)
+    #: columns that are not colour data (device RGB, ΔE, comments ...): header -> one
+    #: string per reading, parallel to the arrays
+    columns: Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
 
     def error(self, message: str) -> InputError:
         return InputError(message, **self.location)
+
+
+def _looks_like_cxf(data: bytes) -> bool:
+    """An XML document whose root is a CxF element (ISO 17972-1)."""
+    head = data[:4096].lstrip(b"\xef\xbb\xbf \t\r\n")
+    return head.startswith(b"<") and b"CxF" in head and b"<" in head[1:]
 
 
 def read(
@@ -83,12 +98,15 @@ def read(
     observer: str | None = None,
     keep_going: bool = False,
     on_skip: Callable[[str], None] | None = None,
+    on_note: Callable[[str], None] | None = None,
 ) -> list[Measurement]:
     """Read one export file into measurements (see the module docstring).
 
     ``illuminant``/``observer`` (e.g. ``"D65"``, ``"10"``) choose the conditions
     for spectral input; by default they come from the file (``ILLUMINANT/OBSERVER``
     preamble or ``L* (D65/10)`` headers), else D65 and the CIE 1964 10° observer.
+    ``on_note(message)`` hears what the reader decided for the user (a column kept as
+    metadata, an empty spectral sheet): one line each, naming the file.
     """
     from gonio_fit.io.readers import generic, xrite
 
@@ -104,10 +122,14 @@ def read(
         raise InputError(f"cannot read: {exc.strerror or exc}", file=file) from None
     options = generic.Options(
         format=format, illuminant=illuminant, observer=observer, keep_going=keep_going,
-        on_skip=on_skip,
+        on_skip=on_skip, on_note=on_note,
     )
     if data.startswith(b"PK\x03\x04"):
         return xrite.read_xlsx(data, file, options)
+    if format == "cxf" or _looks_like_cxf(data):
+        from gonio_fit.io.readers import cxf
+
+        return cxf.read_cxf(data, file, options)
     if data.startswith(b"\xd0\xcf\x11\xe0"):
         raise InputError(
             "legacy Excel .xls (or another OLE file) is not read; save it as .xlsx or CSV",

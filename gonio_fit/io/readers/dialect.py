@@ -40,6 +40,10 @@ _DELIMITER_NAMES = {",": "comma", ";": "semicolon", "\t": "tab"}
 # Lines searched for the header row (preambles of instrument exports are short).
 _HEADER_SEARCH_LINES = 100
 _NUMBER = re.compile(r"[+-]?(?:\d+(?:[.,]\d*)?|[.,]\d+)(?:[eE][+-]?\d+)?")
+#: Largest magnitude accepted in a numeric cell: far beyond any colour value or angle,
+#: small enough that squares and sums of the fit stay finite (a 400-digit number or
+#: 1e5000 would read as inf).
+_LARGEST = 1e100
 _CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")
 
 
@@ -173,7 +177,7 @@ class Table:
                 values = np.array(text, dtype=float).reshape(k, n).T
             except ValueError:
                 values = None
-            if values is not None and np.all(np.isfinite(values)):
+            if values is not None and np.all(np.abs(values) <= _LARGEST):
                 return values, [None] * n
         return self._numbers_slow(columns, cells)
 
@@ -220,12 +224,22 @@ class Table:
                                 "the two conventions"
                             )
                     if problem is None:
-                        values[i, j] = float(s.replace(",", "."))
+                        value = float(s.replace(",", "."))
+                        if abs(value) > _LARGEST:
+                            problem = (f"number {_short(s)} in column {self.header[col]!r} is out "
+                                       f"of range (magnitude above {_LARGEST:g})")
+                        else:
+                            values[i, j] = value
                 if problem is not None and errors[i] is None:
                     errors[i] = self.error(problem, line, col + 1)
         if self.decimal is None:
             self.decimal = first_sep[0] if first_sep else "."
         return values, errors
+
+
+def _short(text: str, limit: int = 40) -> str:
+    """repr of a cell, shortened for a one-line message."""
+    return repr(text if len(text) <= limit else text[: limit - 3] + "...")
 
 
 def _rows_with_lines(text: str, delimiter: str) -> tuple[list[list[str]], list[int]]:
@@ -247,7 +261,8 @@ def _rows_with_lines(text: str, delimiter: str) -> tuple[list[list[str]], list[i
                 lines.append(start)
             start = reader.line_num + 1
     except csv.Error as exc:
-        raise InputError(f"malformed delimited text: {exc}", line=reader.line_num) from None
+        line = max(reader.line_num, 1)
+        raise InputError(f"malformed delimited text: {exc}", line=line, column=1) from None
     return rows, lines
 
 
@@ -266,17 +281,21 @@ def split_table(
     text = text.lstrip("\ufeff")
     head = "\n".join(text.splitlines()[:_HEADER_SEARCH_LINES])
     found: dict[str, int] = {}
+    malformed: InputError | None = None
     for delim in DELIMITERS:
         if delim not in head:
             continue
         try:
             rows, lines = _rows_with_lines(head, delim)
-        except InputError:
+        except InputError as exc:
+            malformed = malformed or exc
             continue
         for row, line in zip(rows, lines, strict=True):
             if len(row) >= 4 and is_header([c.strip() for c in row]):
                 found[delim] = line
                 break
+    if not found and malformed is not None:
+        raise InputError(malformed.message, file=file, line=malformed.line, column=1)
     if not found:
         raise InputError(
             "no header row with colour columns found (expected e.g. name, geometry or "
@@ -293,7 +312,7 @@ def split_table(
     try:
         rows, lines = _rows_with_lines(text, delim)
     except InputError as exc:
-        raise InputError(exc.message, file=file, line=exc.line) from None
+        raise InputError(exc.message, file=file, line=exc.line, column=1) from None
     h = lines.index(header_line)
     header = [c.strip().lstrip("\ufeff") for c in rows[h]]
     while header and not header[-1]:

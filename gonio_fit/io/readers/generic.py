@@ -34,6 +34,11 @@ class Options:
     observer: str | None = None
     keep_going: bool = False
     on_skip: Callable[[str], None] | None = None
+    on_note: Callable[[str], None] | None = None
+
+    def note(self, message: str) -> None:
+        if self.on_note is not None:
+            self.on_note(message)
 
 
 def parse_conditions(text: str) -> tuple[str, str] | None:
@@ -113,14 +118,27 @@ def read_table(
     *,
     spectra: Table | None = None,
     metadata: dict[str, str] | None = None,
+    texture: dict[str, dict[str, dict[str, float]]] | None = None,
 ) -> list[Measurement]:
     """Measurements of one table; ``spectra`` is a separate spectral table
-    (xlsx "Spectral Data") matched to the rows by name, timestamp and geometry."""
+    (xlsx "Spectral Data") matched to the rows by name, timestamp and geometry;
+    ``texture`` sample name -> texture values of a separate texture table."""
     cols = classify(table.header)
     if cols.duplicate is not None:
         col, label = cols.duplicate
         raise table.error(f"second column for {label} ({table.header[col]!r})", table.header_line,
                           col + 1)
+    if cols.ambiguous is not None:
+        col, other, ch = cols.ambiguous
+        raise table.error(
+            f"two columns could be {ch}*: {table.header[other]!r} (field {other + 1}) and "
+            f"{table.header[col]!r} (field {col + 1}); rename one", table.header_line, col + 1)
+    for col, chosen, ch in cols.demoted:
+        options.note(
+            f"{_place(table, col)}: column {table.header[col]!r} kept as metadata; "
+            f"{table.header[chosen]!r} is the {ch}* channel")
+    if not table.rows:
+        raise table.error("no data rows below the header", table.header_line, 1)
     meta = dict(metadata or {})
     meta.update(preamble_metadata(table))
     stated = _table_conditions(table, cols, meta)
@@ -160,9 +178,82 @@ def read_table(
                 spectral_de[have] = colour.delta_E(rec.lab[have], lab_s, method="CIE 2000")
             meta["spectral_conditions"] = f"{illuminant}/{observer}"
     _check_values(table, cols, rec, note)
+    row_texture = _row_texture(table, cols, note) if cols.texture else None
     keep = _resolve_errors(table, errors, rec, options)
     meta["layout"] = kind
-    return _group(table, rec, keep, conditions, meta, spectral_de, cols)
+    return _group(table, rec, keep, conditions, meta, spectral_de, cols, row_texture,
+                  texture or {})
+
+
+def _place(table: Table, column: int) -> str:
+    """'file:line:field' or 'file [Sheet!C5]' of a header cell."""
+    return str(table.error("", table.header_line, column + 1))[:-2]
+
+
+def _texture_number(table: Table, i: int, col: int, note) -> float:
+    s = table.rows[i][col].strip() if col < table.row_lengths[i] else ""
+    if not s:
+        return float("nan")
+    try:
+        v = float(s)
+    except ValueError:
+        v = float("nan")
+    if not np.isfinite(v) or abs(v) > 1e6:
+        note(i, table.error(f"not a texture value ({s[:40]!r}) in column {table.header[col]!r}",
+                            int(table.row_lines[i]), col + 1))
+        return float("nan")
+    return v
+
+
+def _row_texture(table: Table, cols: Columns, note) -> np.ndarray:
+    """(n_rows, n_texture_columns) values, NaN where a cell is empty."""
+    out = np.full((len(table.rows), len(cols.texture)), np.nan)
+    for j, col in enumerate(cols.texture):
+        for i in range(len(table.rows)):
+            out[i, j] = _texture_number(table, i, col, note)
+    return out
+
+
+def texture_table(table: Table, options: Options) -> dict[str, dict[str, dict[str, float]]]:
+    """A "Texture Data" table (``Name, Date/Time, Geometry``, then one column per
+    texture value) -> sample name -> geometry -> {key: mean value}. No value
+    columns (texture not measured): ``{}``."""
+    cols = classify(table.header)
+    if not cols.texture or not table.rows:
+        return {}
+    if "name" not in cols.roles:
+        raise table.error("missing column: Name in the texture sheet", table.header_line, 1)
+    errors: list[InputError | None] = [None] * len(table.rows)
+
+    def note(i, e):
+        if errors[i] is None:
+            errors[i] = e
+
+    values = _row_texture(table, cols, note)
+    bad = next((e for e in errors if e is not None), None)
+    if bad is not None:
+        if not options.keep_going:
+            raise bad
+        options.note(f"texture values left out: {bad}")
+        return {}
+    names = [s.strip() for s in table.column(cols.roles["name"])]
+    geos = ([s.strip() for s in table.column(cols.roles["geometry"])] if "geometry" in cols.roles
+            else [""] * len(names))
+    return _texture_means(names, geos, values, list(cols.texture.values()))
+
+
+def _texture_means(names, geos, values, keys) -> dict[str, dict[str, dict[str, float]]]:
+    sums: dict[tuple[str, str, str], list[float]] = {}
+    for i, name in enumerate(names):
+        for j, (key, fixed) in enumerate(keys):
+            v = values[i, j]
+            if v == v:
+                g = fixed or geos[i] or "all"
+                sums.setdefault((name, g, key), []).append(v)
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for (name, g, key), vs in sums.items():
+        out.setdefault(name, {}).setdefault(g, {})[key] = float(np.mean(vs))
+    return out
 
 
 def _layout(table: Table, cols: Columns, forced: str | None) -> str:
@@ -221,7 +312,7 @@ def _geometry_angles(table: Table, column: int, note) -> tuple[np.ndarray, np.nd
     parsed = np.full((len(uniq), 2), np.nan)
     bad = np.zeros(len(uniq), bool)
     for k, s in enumerate(uniq):
-        m = _GEOMETRY.fullmatch(s)
+        m = _GEOMETRY.fullmatch(s) if len(s) <= 40 else None
         if m:
             parsed[k] = float(m[1]), float(m[2])
         else:
@@ -229,6 +320,7 @@ def _geometry_angles(table: Table, column: int, note) -> tuple[np.ndarray, np.nd
     for i in np.flatnonzero(bad[inverse]):
         if column < table.row_lengths[i]:
             s = cells[i].strip()
+            s = s if len(s) <= 40 else s[:37] + "..."
             msg = (f"unknown geometry {s!r} (expected <illumination>as<aspecular>, e.g. 45as15 "
                    "or 15as-45)") if s else "empty geometry cell"
             note(i, table.error(msg, int(table.row_lines[i]), column + 1))
@@ -337,9 +429,23 @@ def _wide_records(table: Table, cols: Columns, note) -> _Records:
     )
 
 
+#: |L*|, |a*|, |b*| above this are not colours (effect paints reach L* 150-200 near specular)
+LAB_LIMIT = 1000.0
+
+
 def _check_values(table: Table, cols: Columns, rec: _Records, note) -> None:
     lo, hi = ASPECULAR_RANGE_DEG
     lines = table.row_lines[rec.row]
+    big = np.argwhere(np.abs(rec.lab) > LAB_LIMIT)
+    for k, j in big:
+        ch = "Lab"[j]
+        if ch in cols.lab:
+            col = cols.lab[ch] + 1
+        else:
+            col = int(rec.angle_column[k]) + (j if cols.wide else 0)
+        note(int(rec.row[k]), table.error(
+            f"{ch}* = {rec.lab[k, j]:g} is outside the CIELAB range ±{LAB_LIMIT:g}",
+            int(lines[k]), col))
     bad = np.flatnonzero(np.isfinite(rec.aspecular) & ((rec.aspecular < lo) | (rec.aspecular > hi)))
     for k in bad:
         note(int(rec.row[k]), table.error(
@@ -396,7 +502,8 @@ def _resolve_errors(table: Table, errors: list[InputError | None], rec: _Records
 
 def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str, str],
            meta: dict[str, str], spectral_de: np.ndarray | None,
-           cols: Columns) -> list[Measurement]:
+           cols: Columns, row_texture: np.ndarray | None,
+           texture: dict[str, dict[str, dict[str, float]]]) -> list[Measurement]:
     idx = np.flatnonzero(keep)
     ill = rec.illumination[idx]
     ill_key = [None if x != x else x for x in ill.tolist()]
@@ -433,6 +540,8 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
     where = [f"{prefix}{ln}" for ln in lines.tolist()]
     angle_col = rec.angle_column[idx][order]
     de = None if spectral_de is None else spectral_de[idx][order]
+    rows_sorted = rec.row[idx][order]
+    extra_cols = {table.header[c]: table.column(c) for c in cols.extra}
     out = []
     illuminant, observer = conditions
     for g, (name, ill_g) in enumerate(groups):
@@ -442,11 +551,20 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
             location = {"file": table.file, "where": f"{table.sheet}!{cell}"}
         else:
             location = {"file": table.file, "line": int(lines[a]), "column": int(angle_col[a])}
+        rows_g = rows_sorted[a:b].tolist()
+        tex = dict(texture.get(name, {}))
+        if row_texture is not None:
+            own = _texture_means([name] * len(rows_g), ["all"] * len(rows_g), row_texture[rows_g],
+                                 list(cols.texture.values())).get(name, {})
+            for g_key, values in own.items():
+                tex[g_key] = {**tex.get(g_key, {}), **values}
+        columns = {h: tuple(vals[r].strip() for r in rows_g) for h, vals in extra_cols.items()}
         out.append(Measurement(
             name=name, source=table.file, illumination_deg=ill_g, illuminant=illuminant,
             observer=observer, aspecular_deg=asp[a:b], lab=lab[a:b], replicate=rep[a:b],
             timestamps=tuple(stamps[a:b]), source_rows=tuple(where[a:b]),
             location=location, metadata=meta, spectral_delta_e00=None if de is None else de[a:b],
+            texture=tex, columns=columns,
         ))
     return out
 
