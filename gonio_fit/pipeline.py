@@ -17,34 +17,56 @@ specular direction) and keeps the signed angles in ``extra["measured_angles_deg"
 
 from __future__ import annotations
 
+import fnmatch
 import os
+import sys
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gonio_fit.io.document import ChannelFit, Sample
 from gonio_fit.io.errors import InputError
-from gonio_fit.io.readers import Measurement, read
+from gonio_fit.io.readers import Measurement, read_collecting
 
-__all__ = ["EXPORT_SUFFIXES", "delta_e00", "expand_paths", "fit_measurements", "fit_paths"]
+if TYPE_CHECKING:
+    from gonio_fit.io.document import Sample
 
-EXPORT_SUFFIXES = (".csv", ".txt", ".tsv", ".xlsx")
+__all__ = ["EXPORT_SUFFIXES", "delta_e00", "expand_paths", "fit_measurements", "fit_paths",
+           "read_paths"]
+
+EXPORT_SUFFIXES = (".csv", ".txt", ".tsv", ".xlsx", ".cxf", ".xml")
 MIN_ANGLES = 3
+#: Files at which reading is spread over processes (below it a pool costs more than it saves)
+PARALLEL_MIN_FILES = 16
 
 
-def expand_paths(paths: Iterable[str | os.PathLike]) -> list[Path]:
-    """Files as given; folders contribute their export files (sorted, not recursive)."""
+def _is_export(path: Path, patterns: Sequence[str] | None) -> bool:
+    name = path.name
+    if name.startswith((".", "~$")):  # hidden files, Excel's lock files of open workbooks
+        return False
+    if patterns:
+        return any(fnmatch.fnmatch(name, p) for p in patterns)
+    return path.suffix.lower() in EXPORT_SUFFIXES
+
+
+def expand_paths(paths: Iterable[str | os.PathLike], *,
+                 patterns: Sequence[str] | None = None) -> list[Path]:
+    """Files as given; folders contribute their export files, recursively and sorted
+    (by default every file with an export suffix; ``patterns`` such as ``*.xlsx``
+    choose by name). Hidden files and folders are left out."""
     out: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
-            found = sorted(q for q in p.iterdir()
-                           if q.is_file() and q.suffix.lower() in EXPORT_SUFFIXES
-                           and not q.name.startswith("."))
+            found = []
+            for root, dirs, files in os.walk(p):
+                dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+                found.extend(q for q in map(Path(root).joinpath, files)
+                             if _is_export(q, patterns) and q.is_file())
             if not found:
-                raise InputError(f"folder holds no export files ({', '.join(EXPORT_SUFFIXES)})",
-                                 file=str(p))
-            out.extend(found)
+                what = ", ".join(patterns) if patterns else ", ".join(EXPORT_SUFFIXES)
+                raise InputError(f"folder holds no export files ({what})", file=str(p))
+            out.extend(sorted(found))
         else:
             out.append(p)
     return out
@@ -58,9 +80,11 @@ def fit_paths(
     negative: str = "exclude",
     keep_going: bool = False,
     on_skip: Callable[[str], None] | None = None,
+    on_note: Callable[[str], None] | None = None,
     illuminant: str | None = None,
     observer: str | None = None,
     theta_max_deg: float = 180.0,
+    patterns: Sequence[str] | None = None,
 ) -> list[Sample]:
     """Read and fit every sample of every file (folders: their export files).
 
@@ -69,24 +93,63 @@ def fit_paths(
     reported through ``on_skip(message)``.
     """
     measurements = read_paths(paths, format=format, keep_going=keep_going, on_skip=on_skip,
-                              illuminant=illuminant, observer=observer)
+                              on_note=on_note, illuminant=illuminant, observer=observer,
+                              patterns=patterns)
     return fit_measurements(measurements, clamp=clamp, negative=negative, keep_going=keep_going,
                             on_skip=on_skip, theta_max_deg=theta_max_deg)
 
 
-def read_paths(paths, *, format=None, keep_going=False, on_skip=None, illuminant=None,
-               observer=None) -> list[Measurement]:
+def _pool(workers: int):
+    """A process pool for reading. Forked when JAX is not loaded yet (cheap: the
+    readers are already imported); spawned otherwise, because forking a process
+    that runs JAX's threads can deadlock."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    method = "fork" if "jax" not in sys.modules and sys.platform == "linux" else "spawn"
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method))
+
+
+def read_paths(paths, *, format=None, keep_going=False, on_skip=None, on_note=None,
+               illuminant=None, observer=None, patterns=None, workers: int | None = None,
+               on_progress: Callable[[int, int], None] | None = None) -> list[Measurement]:
+    """Read every file, in parallel processes when there are many (``workers``:
+    default one per core from :data:`PARALLEL_MIN_FILES` files on, 1 = in this
+    process). Messages and errors are reported in file order, as a serial read
+    would; ``on_progress(done, total)`` after each file."""
     skip = on_skip or (lambda message: None)
-    files = expand_paths(paths)
+    note = on_note or (lambda message: None)
+    files = expand_paths(paths, patterns=patterns)
+    if workers is None:
+        workers = min(os.cpu_count() or 1, len(files)) if len(files) >= PARALLEL_MIN_FILES else 1
+    args = dict(format=format, illuminant=illuminant, observer=observer, keep_going=keep_going)
+    if workers <= 1:
+        results: Iterable = (read_collecting(str(f), **args) for f in files)
+        return _gather(results, len(files), keep_going, skip, note, on_progress)
+    with _pool(workers) as pool:
+        chunk = max(1, len(files) // (8 * workers))
+        results = pool.map(_read_file, [(str(f), args) for f in files], chunksize=chunk)
+        return _gather(results, len(files), keep_going, skip, note, on_progress)
+
+
+def _read_file(job):
+    file, args = job
+    return read_collecting(file, **args)
+
+
+def _gather(results, total, keep_going, skip, note, on_progress) -> list[Measurement]:
     measurements: list[Measurement] = []
-    for path in files:
-        try:
-            measurements.extend(read(path, format, illuminant=illuminant, observer=observer,
-                                     keep_going=keep_going, on_skip=skip))
-        except InputError as exc:
+    for done, (found, messages, error) in enumerate(results, start=1):
+        for kind, message in messages:
+            (skip if kind == "skip" else note)(message)
+        if error is not None:
+            error = InputError(error.pop("message"), **error)
             if not keep_going:
-                raise
-            skip(f"skipped file: {exc}")
+                raise error
+            skip(f"skipped file: {error}")
+        measurements.extend(found)
+        if on_progress is not None:
+            on_progress(done, total)
     return measurements
 
 
@@ -101,6 +164,7 @@ def fit_measurements(
 ) -> list[Sample]:
     """Fit measurements with one batched :func:`gonio_fit.fit` call."""
     from gonio_fit.fit import fit
+    from gonio_fit.io.document import ChannelFit
     from gonio_fit.model import evaluate
 
     if clamp not in ("per-channel", "shared"):
@@ -152,11 +216,22 @@ def fit_measurements(
                                  result.flop[:, None, :], result.theta_c_deg[:, None, :]))
     de = delta_e00(lab, fitted)
     rms = np.sqrt(np.sum(de**2 * weight, axis=1) / np.sum(weight, axis=1))
+    finite = np.isfinite(rms)
+    for k in ("face", "flop", "theta_c_deg", "A", "B", "C", "rss"):
+        finite &= np.all(np.isfinite(np.asarray(getattr(result, k))), axis=-1)
     keys = ("face", "flop", "theta_c_deg", "A", "B", "C", "rss", "status")
     per_sample = list(zip(*(np.asarray(getattr(result, k)).tolist() for k in keys), strict=True))
     theta_l, lab_l, rms_l = theta.tolist(), lab.tolist(), rms.tolist()
     out = []
     for s, (m, used, angles) in enumerate(prepared):
+        if not finite[s]:
+            err = m.error(f"sample {m.name!r}: the fit overflows (values too large to fit in "
+                          "float64); check the file's numbers")
+            if not keep_going:
+                raise err
+            if on_skip is not None:
+                on_skip(f"skipped sample {m.name!r}: {err}")
+            continue
         values = per_sample[s]  # 8 lists of 3
         channels = {c: ChannelFit(*(v[j] for v in values)) for j, c in enumerate(("L", "a", "b"))}
         k = len(angles)
@@ -168,6 +243,8 @@ def fit_measurements(
 def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, channels,
             rms: float, clamp: str, negative: str) -> Sample:
     """A Sample of one measurement; ``used`` None: every reading was fitted."""
+    from gonio_fit.io.document import Sample
+
     if used is None:
         stamps = [t or None for t in m.timestamps]
         extra = {"kind": "measured", "replicate": m.replicate.tolist(), "timestamps": stamps,
@@ -192,6 +269,11 @@ def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, ch
     for key in ("qc_job", "standard"):
         if key in m.metadata:
             extra[key] = m.metadata[key]
+    if m.texture:
+        extra["texture"] = {g: dict(v) for g, v in m.texture.items()}
+    if m.columns:
+        keep = range(len(m.source_rows)) if used is None else np.flatnonzero(used).tolist()
+        extra["columns"] = {h: [vals[i] for i in keep] for h, vals in m.columns.items()}
     if m.spectral_delta_e00 is not None:
         de = m.spectral_delta_e00
         have = np.isfinite(de)
@@ -211,42 +293,12 @@ def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, ch
 
 
 def delta_e00(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
-    """CIEDE2000 colour difference (CIE 142-2001; the formulation and test data of
-    Sharma, Wu & Dalal, Color Res. Appl. 30, 2005), kL = kC = kH = 1, vectorised
-    over (..., 3). Agrees with ``colour.delta_E(..., method="CIE 2000")`` (tested);
-    numpy here so that batch fitting does not pay for importing colour-science."""
-    L1, a1, b1 = np.moveaxis(np.asarray(lab1, float), -1, 0)
-    L2, a2, b2 = np.moveaxis(np.asarray(lab2, float), -1, 0)
-    C1 = np.hypot(a1, b1)
-    C2 = np.hypot(a2, b2)
-    Cbar7 = ((C1 + C2) / 2) ** 7
-    G = 0.5 * (1 - np.sqrt(Cbar7 / (Cbar7 + 25.0**7)))
-    a1p, a2p = (1 + G) * a1, (1 + G) * a2
-    C1p, C2p = np.hypot(a1p, b1), np.hypot(a2p, b2)
-    h1p = np.where((a1p == 0) & (b1 == 0), 0.0, np.degrees(np.arctan2(b1, a1p)) % 360)
-    h2p = np.where((a2p == 0) & (b2 == 0), 0.0, np.degrees(np.arctan2(b2, a2p)) % 360)
-    dLp = L2 - L1
-    dCp = C2p - C1p
-    prod = C1p * C2p
-    dh = h2p - h1p
-    dh = np.where(dh > 180, dh - 360, np.where(dh < -180, dh + 360, dh))
-    dh = np.where(prod == 0, 0.0, dh)
-    dHp = 2 * np.sqrt(prod) * np.sin(np.radians(dh / 2))
-    Lbar = (L1 + L2) / 2
-    Cbarp = (C1p + C2p) / 2
-    hsum = h1p + h2p
-    hbar = np.where(
-        np.abs(h1p - h2p) <= 180, hsum / 2, np.where(hsum < 360, (hsum + 360) / 2, (hsum - 360) / 2)
-    )
-    hbar = np.where(prod == 0, hsum, hbar)
-    T = (1 - 0.17 * np.cos(np.radians(hbar - 30)) + 0.24 * np.cos(np.radians(2 * hbar))
-         + 0.32 * np.cos(np.radians(3 * hbar + 6)) - 0.20 * np.cos(np.radians(4 * hbar - 63)))
-    d_theta = 30 * np.exp(-(((hbar - 275) / 25) ** 2))
-    Cbarp7 = Cbarp**7
-    RC = 2 * np.sqrt(Cbarp7 / (Cbarp7 + 25.0**7))
-    SL = 1 + 0.015 * (Lbar - 50) ** 2 / np.sqrt(20 + (Lbar - 50) ** 2)
-    SC = 1 + 0.045 * Cbarp
-    SH = 1 + 0.015 * Cbarp * T
-    RT = -np.sin(np.radians(2 * d_theta)) * RC
-    return np.sqrt((dLp / SL) ** 2 + (dCp / SC) ** 2 + (dHp / SH) ** 2
-                   + RT * (dCp / SC) * (dHp / SH))
+    """CIEDE2000 (CIE 142-2001), kL = kC = kH = 1, over (..., 3): the project's one
+    colour path (:func:`gonio_fit.colorimetry.delta_e00`, colour-science)."""
+    from gonio_fit import colorimetry
+
+    if hasattr(colorimetry, "delta_e00"):
+        return np.asarray(colorimetry.delta_e00(lab1, lab2))
+    import colour
+
+    return np.asarray(colour.delta_E(lab1, lab2, method="CIE 2000"))

@@ -45,7 +45,7 @@ import numpy as np
 
 from gonio_fit.io.errors import InputError
 
-__all__ = ["FORMATS", "Measurement", "read"]
+__all__ = ["FORMATS", "Measurement", "read", "read_collecting"]
 
 FORMATS = ("xrite", "long", "wide", "spectral", "cxf")
 ASPECULAR_RANGE_DEG = (-90.0, 180.0)
@@ -136,3 +136,18 @@ def read(
             file=file, line=1, column=1,
         )
     return generic.read_text(data, file, options)
+
+
+def read_collecting(path: str, format: str | None = None, **options):
+    """:func:`read` for a worker process: ``(measurements, messages, error)``, where
+    messages are ``("skip" | "note", text)`` in the order they arose and error is the
+    :class:`InputError` that stopped the file, as a dict of its fields (it crosses a
+    process boundary), None when the file was read."""
+    messages: list[tuple[str, str]] = []
+    try:
+        found = read(path, format, on_skip=lambda m: messages.append(("skip", m)),
+                     on_note=lambda m: messages.append(("note", m)), **options)
+    except InputError as exc:
+        fields = {k: getattr(exc, k) for k in ("file", "line", "column", "where")}
+        return [], messages, {"message": exc.message, **fields}
+    return found, messages, None

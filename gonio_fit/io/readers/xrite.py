@@ -3,80 +3,139 @@
 The workbook of a QC job export has a sheet "Color Data" (optional preamble
 rows ``QC JOB:``, ``STANDARD:``, ``ILLUMINANT/OBSERVER:``, then
 ``Name, Date/Time, Geometry, L* (D65/10), a* (D65/10), b* (D65/10)``) and
-optionally a sheet "Spectral Data" (``Name, Date/Time, Geometry, 400, ..., 700``
-reflectance factors). When both are present the reported Lab is fitted and the
-spectra are converted (:mod:`.spectral`) and compared with it, reading by
-reading. Workbooks without these sheet names are read from their first sheet
-with a recognisable header (long, wide or spectral layout). The text version of
-the export is read by :mod:`.generic` (same columns, preamble included).
+optionally:
 
-Cells are located as ``Sheet!D7``.
+- "Spectral Data" (``Name, Date/Time, Geometry, 400, ..., 700`` reflectance
+  factors): when present the reported Lab is fitted and the spectra are
+  converted (:mod:`.spectral`) and compared with it, reading by reading. Empty
+  or missing (instrument set to colorimetric output only) is not an error: the
+  colour data is read and a note says that no spectra were found.
+- "Texture Data" (preamble, then ``Name, Date/Time, Geometry`` and one column
+  per texture value: Sparkle Grade, Sparkle Intensity, Sparkle Area,
+  Graininess): read into :attr:`Measurement.texture`; present with no value
+  columns when texture was not measured.
+- "Texture Images" (embedded pictures, most of a real export's 2 MB): never read.
+
+Only these sheets are parsed (python-calamine: it parses the sheets asked for,
+not the pictures; 7.9x faster than openpyxl's read-only mode on real exports).
+Workbooks without these sheet names are read from their first sheet with a
+recognisable header (long, wide or spectral layout). The text version of the
+export is read by :mod:`.generic` (same columns, preamble included).
+
+Cells are located as ``Sheet!D7``; a workbook whose internals are corrupt (zip,
+workbook, styles or sheet XML, shared strings) is refused naming the sheet.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import io
-import zipfile
 
 from gonio_fit.io.errors import InputError
 from gonio_fit.io.readers import Measurement
-from gonio_fit.io.readers.columns import is_header
+from gonio_fit.io.readers.columns import classify, is_header
 from gonio_fit.io.readers.dialect import Table, table_from_cells
-from gonio_fit.io.readers.generic import Options, read_table
+from gonio_fit.io.readers.generic import Options, read_table, texture_table
 
-__all__ = ["COLOR_SHEET", "SPECTRAL_SHEET", "read_xlsx"]
+__all__ = ["COLOR_SHEET", "SPECTRAL_SHEET", "TEXTURE_SHEET", "read_xlsx"]
 
 COLOR_SHEET = "Color Data"
 SPECTRAL_SHEET = "Spectral Data"
+TEXTURE_SHEET = "Texture Data"
 
 
 def _cell_text(value) -> str:
     if value is None:
         return ""
-    if isinstance(value, bool):
-        return str(value)
-    if isinstance(value, int):
+    if isinstance(value, bool | int | str):
         return str(value)
     if isinstance(value, float):
+        # calamine gives every number as a float; an integral one reads as the integer
+        # Excel shows (a sample named 123, a wavelength header 400).
+        if value.is_integer() and abs(value) < 1e15:
+            return str(int(value))
         return repr(value)
-    if isinstance(value, _dt.datetime | _dt.date | _dt.time):
-        return value.isoformat(sep=" ") if isinstance(value, _dt.datetime) else value.isoformat()
+    if isinstance(value, _dt.datetime):
+        return value.isoformat(sep=" ")
+    if isinstance(value, _dt.date | _dt.time):
+        return value.isoformat()
+    if isinstance(value, _dt.timedelta):
+        return str(value)
     return str(value)
 
 
-def _sheet_table(workbook, name: str, file: str) -> Table:
-    ws = workbook[name]
+def _corrupt(file: str, where: str, exc: BaseException) -> InputError:
+    detail = " ".join(str(exc).split())[:160] or type(exc).__name__
+    return InputError(f"corrupt .xlsx workbook ({detail})", file=file, where=where)
+
+
+def _rows(workbook, name: str, file: str) -> tuple[list[list[str]], list[int]]:
+    """Non-empty rows of one sheet as strings, with their 1-based row numbers."""
+    try:
+        values = workbook.get_sheet_by_name(name).to_python(skip_empty_area=False)
+    except Exception as exc:  # noqa: BLE001 - any failure of the XML parser is a bad file
+        raise _corrupt(file, name, exc) from None
     cells, numbers = [], []
-    for r, row in enumerate(ws.iter_rows(min_row=1, values_only=True), start=1):
+    for r, row in enumerate(values, start=1):
         texts = [_cell_text(v) for v in row]
         if any(t.strip() for t in texts):
+            while texts and not texts[-1].strip():
+                texts.pop()
             cells.append(texts)
             numbers.append(r)
+    return cells, numbers
+
+
+def _sheet_table(workbook, name: str, file: str, header=is_header) -> Table:
+    cells, numbers = _rows(workbook, name, file)
     if not cells:
         raise InputError("empty sheet", file=file, where=f"{name}!A1")
-    return table_from_cells(cells, numbers, file, name, is_header)
+    return table_from_cells(cells, numbers, file, name, header)
+
+
+def _is_texture_header(cells: list[str]) -> bool:
+    cols = classify(cells)
+    return "name" in cols.roles and ("geometry" in cols.roles or bool(cols.texture))
+
+
+def _optional(workbook, names, name: str, file: str, options: Options, what: str,
+              header=is_header) -> Table | None:
+    """A sheet that may be missing or empty: None (and a note) then."""
+    if name not in names:
+        return None
+    cells, numbers = _rows(workbook, name, file)
+    if not cells:
+        options.note(f"{file} [{name}!A1]: sheet is empty; {what}")
+        return None
+    return table_from_cells(cells, numbers, file, name, header)
 
 
 def read_xlsx(data: bytes, file: str, options: Options) -> list[Measurement]:
-    import openpyxl
+    from python_calamine import CalamineWorkbook
 
     try:
-        workbook = openpyxl.load_workbook(io.BytesIO(data), read_only=True, data_only=True)
-    except (zipfile.BadZipFile, KeyError, OSError, ValueError) as exc:
-        raise InputError(f"not a readable .xlsx workbook ({exc})", file=file) from None
+        workbook = CalamineWorkbook.from_filelike(io.BytesIO(data))
+        names = list(workbook.sheet_names)
+    except Exception as exc:  # noqa: BLE001 - zip, workbook.xml, styles, shared strings
+        raise InputError(f"not a readable .xlsx workbook ({' '.join(str(exc).split())[:160]})",
+                         file=file, where="workbook") from None
     try:
-        names = workbook.sheetnames
         if COLOR_SHEET in names or SPECTRAL_SHEET in names:
             if options.format == "spectral" or COLOR_SHEET not in names:
-                if SPECTRAL_SHEET not in names:
-                    raise InputError(f"--format spectral: no {SPECTRAL_SHEET!r} sheet", file=file)
-                table = _sheet_table(workbook, SPECTRAL_SHEET, file)
-                return read_table(table, Options(**{**vars(options), "format": "spectral"}))
+                spectra = _optional(workbook, names, SPECTRAL_SHEET, file, options,
+                                    "no spectra found")
+                if spectra is None:
+                    where = f"{SPECTRAL_SHEET}!A1" if SPECTRAL_SHEET in names else "workbook"
+                    raise InputError(f"no spectra: sheet {SPECTRAL_SHEET!r} is missing or empty",
+                                     file=file, where=where)
+                return read_table(spectra, Options(**{**vars(options), "format": "spectral"}))
             table = _sheet_table(workbook, COLOR_SHEET, file)
-            spectra = (_sheet_table(workbook, SPECTRAL_SHEET, file)
-                       if SPECTRAL_SHEET in names else None)
-            return read_table(table, options, spectra=spectra)
+            spectra = _optional(workbook, names, SPECTRAL_SHEET, file, options,
+                                "no spectra found, the reported colour data is fitted")
+            texture_sheet = _optional(workbook, names, TEXTURE_SHEET, file, options,
+                                      "no texture values found", header=_is_texture_header)
+            texture = texture_table(texture_sheet, options) if texture_sheet is not None else {}
+            return read_table(table, options, spectra=spectra, texture=texture)
         first_error = None
         for name in names:
             try:
@@ -85,6 +144,6 @@ def read_xlsx(data: bytes, file: str, options: Options) -> list[Measurement]:
                 first_error = first_error or exc
                 continue
             return read_table(table, options)
-        raise first_error or InputError("workbook has no sheets", file=file)
+        raise first_error or InputError("workbook has no sheets", file=file, where="workbook")
     finally:
         workbook.close()
