@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import sys
@@ -13,11 +14,14 @@ from gonio_fit.cli._common import ExitCode, fail, print_json, stderr_is_terminal
 
 FIT_HELP = """Fit clamped-quadratic control points to multi-angle measurements.
 
-INPUT is one or more export files or folders of them: X-Rite Color iQC / MA-T QC job
-exports (.csv/.txt or .xlsx with "Color Data" and "Spectral Data" sheets), generic long
-or wide CSV, or reflectance spectra (one column per wavelength). Formats and text
+INPUT is one or more export files or folders of them (searched recursively; --glob
+chooses files by name): X-Rite Color iQC / MA-T QC job exports (.csv/.txt or .xlsx
+with "Color Data", "Spectral Data" and "Texture Data" sheets), CxF3 files, generic
+long or wide CSV, or reflectance spectra (one column per wavelength). Formats and text
 dialects (, ; tab delimiters, decimal commas, UTF-8/UTF-16) are detected; --format
-forces one. Each sample and illumination angle is one curve; replicates are fitted
+forces one. Many files are read in parallel processes; all samples are fitted in one
+batch. -o writes the JSON document, or a Parquet table (one row per sample x channel)
+when the name ends .parquet. Each sample and illumination angle is one curve; replicates are fitted
 together; negative aspecular angles are left out unless --negative fold.
 
 Exit codes: 0 all samples fitted; 1 the run finished but some samples were skipped
@@ -69,6 +73,49 @@ def _parse_sigma(text: str | None):
     if len(values) != 3 or not all(v > 0 and v < float("inf") for v in values):
         raise fail(f"--sigma: expected three positive numbers L,a,b or 'fit', got {text!r}")
     return values
+
+
+#: Up to this many samples the console shows one table per sample (else a summary)
+TABLES_UP_TO = 20
+#: Rows of the summary table (problem samples first)
+SUMMARY_ROWS = 40
+#: Notes printed before the rest are counted
+NOTES_SHOWN = 10
+
+
+def _worst(sample) -> str:
+    order = ("flat", "at_bound", "non_unique")
+    statuses = {sample.channels[c].status for c in "Lab"}
+    return next((s for s in order if s in statuses),
+                next(iter(sorted(statuses - {"ok"})), "ok"))
+
+
+def _print_summary(samples, console, destination: str) -> None:
+    """One table for many samples: problem rows first, capped; totals by status."""
+    from collections import Counter
+
+    from rich.table import Table
+
+    status = [_worst(s) for s in samples]
+    order = sorted(range(len(samples)), key=lambda i: (status[i] == "ok",
+                                                       -samples[i].fit_rms_delta_e00))
+    shown = order[:SUMMARY_ROWS]
+    table = Table(title=f"{len(samples)} samples fitted (problem samples first)",
+                  title_justify="left")
+    for col in ("sample", "illum.", "status", "fit RMS ΔE00", "source"):
+        table.add_column(col, justify="right" if col in ("illum.", "fit RMS ΔE00") else "left")
+    for i in shown:
+        s = samples[i]
+        table.add_row(s.name, "" if s.illumination_deg is None else f"{s.illumination_deg:g}°",
+                      status[i], f"{s.fit_rms_delta_e00:.3f}", Path(s.source).name)
+    console.print(table)
+    if len(samples) > len(shown):
+        console.print(f"... and {len(samples) - len(shown)} more samples (--verbose shows every "
+                      "sample)", highlight=False)
+    counts = Counter(status)
+    console.print("by status: " + ", ".join(f"{k} {v}" for k, v in sorted(
+        counts.items(), key=lambda kv: (kv[0] != "ok", kv[0]))), highlight=False)
+    console.print(destination, highlight=False)
 
 
 def _fmt(x: float) -> str:
@@ -140,6 +187,12 @@ def register(app: typer.Typer) -> None:
         sample_data: Annotated[bool, typer.Option(
             "--sample-data", help="Fit the bundled sample exports (X-Rite .xlsx).")] = False,
         quiet: Annotated[bool, typer.Option("-q", "--quiet", help="No tables on stdout.")] = False,
+        verbose: Annotated[bool, typer.Option(
+            "-v", "--verbose", help=f"One table per sample even past {TABLES_UP_TO} samples.")
+        ] = False,
+        glob: Annotated[list[str] | None, typer.Option(
+            "--glob", help="In folders, read files whose name matches (e.g. '*.xlsx'; "
+            "repeatable). Default: every .csv .txt .tsv .xlsx .cxf .xml file.")] = None,
     ) -> None:
         from gonio_fit import STATUS_VALUES
         from gonio_fit.io.errors import InputError
@@ -151,7 +204,7 @@ def register(app: typer.Typer) -> None:
             raise fail("no INPUT given (or use --sample-data)")
         choices = {"--clamp": (clamp, ("per-channel", "shared")),
                    "--negative": (negative, ("exclude", "fold")),
-                   "--format": (format, (None, "xrite", "long", "wide", "spectral")),
+                   "--format": (format, (None, "xrite", "long", "wide", "spectral", "cxf")),
                    "--bands": (bands, (None, "emcee", "laplace")),
                    "--observer": (observer, (None, "2", "10"))}
         for option, (value, allowed) in choices.items():
@@ -167,26 +220,39 @@ def register(app: typer.Typer) -> None:
             raise fail("--corner needs --report DIR")
         sigma_value = _parse_sigma(sigma)
 
-        _compilation_cache()
         from gonio_fit import pipeline
 
         skipped: list[str] = []
+        notes: list[str] = []
 
         def on_skip(message: str) -> None:
             skipped.append(message)
             sys.stderr.write(f"gonio: {message}\n")
 
+        def on_note(message: str) -> None:
+            notes.append(message)
+            if len(notes) <= NOTES_SHOWN:
+                sys.stderr.write(f"gonio: note: {message}\n")
+
         try:
-            measurements = pipeline.read_paths(
-                paths, format=format, keep_going=keep_going, on_skip=on_skip,
-                illuminant=illuminant, observer=observer)
+            with _reading_progress() as on_progress:
+                measurements = pipeline.read_paths(
+                    paths, format=format, keep_going=keep_going, on_skip=on_skip,
+                    on_note=on_note, illuminant=illuminant, observer=observer,
+                    patterns=glob or None, on_progress=on_progress)
+            if len(notes) > NOTES_SHOWN:
+                sys.stderr.write(f"gonio: note: ... and {len(notes) - NOTES_SHOWN} more notes "
+                                 "like these\n")
+            _compilation_cache()
             samples = pipeline.fit_measurements(
                 measurements, clamp=clamp, negative=negative, keep_going=keep_going,
                 on_skip=on_skip)
         except InputError as exc:
             raise fail(str(exc)) from None
         if not samples:
-            raise fail("no sample could be fitted" if skipped else "no samples in the input")
+            where = ", ".join(map(str, paths[:3])) + (" ..." if len(paths) > 3 else "")
+            raise fail(f"{where}: " + ("no sample could be fitted" if skipped
+                                       else "no samples in the input"))
 
         band_objects = {}
         if bands is not None:
@@ -202,7 +268,12 @@ def register(app: typer.Typer) -> None:
         from gonio_fit.io import document
 
         if output is not None:
-            document.save(output, samples)
+            if output.suffix.lower() == ".parquet":
+                from gonio_fit.io import parquet
+
+                parquet.save(output, samples)
+            else:
+                document.save(output, samples)
         if report is not None:
             from gonio_fit.io import report as report_module
 
@@ -221,13 +292,40 @@ def register(app: typer.Typer) -> None:
         elif not quiet:
             from rich.console import Console
 
-            _print_tables(samples, Console(highlight=False))
+            console = Console(highlight=False)
+            if verbose or len(samples) <= TABLES_UP_TO:
+                _print_tables(samples, console)
+            else:
+                _print_summary(samples, console, f"document: {output}" if output is not None
+                               else "no document written (use -o FILE or --json)")
         problems = [f"{s.name} {c}*: {s.channels[c].status}" for s in samples for c in "Lab"
                     if s.channels[c].status in fail_statuses]
-        for p in problems:
+        for p in problems[:SUMMARY_ROWS]:
             sys.stderr.write(f"gonio: fit problem: {p}\n")
+        if len(problems) > SUMMARY_ROWS:
+            sys.stderr.write(f"gonio: ... and {len(problems) - SUMMARY_ROWS} more fit problems\n")
         if skipped or problems:
             raise typer.Exit(int(ExitCode.PROBLEMS))
+
+
+@contextlib.contextmanager
+def _reading_progress():
+    """A rich progress bar of files read, on stderr and only for a terminal; yields the
+    core's ``on_progress(done, total)`` callback (None: no bar)."""
+    if not stderr_is_terminal():
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("reading", total=None)
+
+        def on_progress(done: int, total: int) -> None:
+            if total > 1:
+                bar.update(task, completed=done, total=total)
+
+        yield on_progress
 
 
 def _progress(items, label: str):
