@@ -52,6 +52,10 @@ __all__ = [
     "Panel",
     "Reading",
     "bundled_files",
+    "cxf_bytes",
+    "cxf_many",
+    "iqc_export_bytes",
+    "lab_software_csv_text",
     "iqc_csv_bytes",
     "iqc_semicolon_bytes",
     "iqc_xlsx_bytes",
@@ -315,6 +319,191 @@ def iqc_xlsx_bytes() -> bytes:
                                  content)
             dst.writestr(entry, content)
     return out.getvalue()
+
+
+#: Texture values of the generated exports: per panel kind, (sparkle grade, intensity,
+#: area) at the MA-T12 sparkle geometries and a graininess (typical magnitudes)
+TEXTURE_GEOMETRIES = ("15as-15", "45as-15", "75as-15")
+_TEXTURE = {"metallic": (7.5, 9.0, 22.0, 4.1), "pearlescent": (4.0, 5.0, 12.0, 2.6),
+            "colour-shifting": (9.0, 11.0, 26.0, 5.2), "solid": (0.6, 0.5, 1.0, 0.4)}
+
+
+def texture_rows() -> list[tuple[str, str, str, float, float, float, float]]:
+    """(Name, Date/Time, Geometry, Sparkle Grade, Intensity, Area, Graininess) per panel,
+    replicate and sparkle geometry; graininess (diffuse illumination) on the first row
+    of a reading only. Deterministic."""
+    rng = np.random.default_rng(SEED + 7)
+    rows = []
+    for i, panel in enumerate(PANELS):
+        grade, intensity, area, grain = _TEXTURE[panel.kind]
+        for rep in range(1, REPLICATES + 1):
+            for k, geo in enumerate(TEXTURE_GEOMETRIES):
+                f = 1.0 / (1 + k)  # sparkle fades with the illumination angle
+                rows.append((panel.name, _timestamp(i, rep), geo,
+                             round(grade * f + rng.normal(0, 0.1), 2),
+                             round(intensity * f + rng.normal(0, 0.1), 2),
+                             round(area * f + rng.normal(0, 0.2), 2),
+                             round(grain + rng.normal(0, 0.05), 2) if k == 0 else None))
+    return rows
+
+
+def _noise_png(seed: int, width: int, height: int) -> bytes:
+    """A PNG of random pixels (incompressible, like a photo of sparkle)."""
+    import matplotlib.image
+
+    rng = np.random.default_rng(seed)
+    buf = io.BytesIO()
+    matplotlib.image.imsave(buf, rng.integers(0, 256, (height, width, 3), dtype=np.uint8),
+                            format="png")
+    return buf.getvalue()
+
+
+def iqc_export_bytes(*, texture: bool = True, texture_values: bool = True, images: int = 3,
+                     image_size: tuple[int, int] = (560, 400), spectra: bool = True,
+                     empty_spectral: bool = False, rows=None) -> bytes:
+    """An .xlsx laid out as a real MA-T12 Color iQC export: "Color Data", "Spectral
+    Data" (or the sheet present and empty: colorimetric output only), "Texture Data"
+    (preamble, ``Name, Date/Time, Geometry`` and the value columns; with
+    ``texture_values=False`` the columns only, as when texture was not measured) and
+    "Texture Images" with ``images`` embedded PNG pictures (three of 560x400 make a
+    file of about 2 MB, as real exports are). ``rows`` defaults to :func:`qc_job_rows`."""
+    import datetime as dt
+
+    import openpyxl
+    from openpyxl.drawing.image import Image
+
+    rows = qc_job_rows() if rows is None else rows
+    wb = openpyxl.Workbook()
+    color = wb.active
+    color.title = "Color Data"
+    preamble = [["QC JOB:", QC_JOB], ["STANDARD:", STANDARD], ["ILLUMINANT/OBSERVER:", "D65/10"],
+                []]
+    for r in preamble:
+        color.append(r)
+    color.append(["Name", "Date/Time", "Geometry", "L* (D65/10)", "a* (D65/10)", "b* (D65/10)"])
+    for name, stamp, geo, L, a, b in rows:
+        color.append([name, dt.datetime.fromisoformat(stamp), geo, L, a, b])
+    spectral = wb.create_sheet("Spectral Data")
+    if spectra and not empty_spectral:
+        refl = reading_spectra(np.array([r[3:] for r in rows]))
+        spectral.append(["Name", "Date/Time", "Geometry", *WAVELENGTHS_NM])
+        for (name, stamp, geo, *_), rr in zip(rows, refl, strict=True):
+            spectral.append([name, dt.datetime.fromisoformat(stamp), geo, *rr.tolist()])
+    if texture:
+        tex = wb.create_sheet("Texture Data")
+        for r in preamble:
+            tex.append(r)
+        head = ["Name", "Date/Time", "Geometry"]
+        tex.append(head + (["Sparkle Grade", "Sparkle Intensity", "Sparkle Area", "Graininess"]
+                           if texture_values else []))
+        if texture_values:
+            for name, stamp, geo, *values in texture_rows():
+                tex.append([name, dt.datetime.fromisoformat(stamp), geo, *values])
+        pictures = wb.create_sheet("Texture Images")
+        pictures.append(["Name", "Geometry", "Image"])
+        for k in range(images):
+            name, _, geo, *_ = texture_rows()[k]
+            pictures.append([name, geo])
+            picture = Image(io.BytesIO(_noise_png(SEED + k, *image_size)))
+            pictures.add_image(picture, f"C{k * 22 + 2}")
+    out = io.BytesIO()
+    wb.save(out)
+    return out.getvalue()
+
+
+def lab_software_csv_text(rows: list[Reading] | None = None) -> str:
+    """A long CSV as lab software writes it: L*, a*, b* beside device RGB (R, G, B: the
+    'B' could be read as b*), a ΔE to the standard, a comment and a batch code."""
+    rows = readings() if rows is None else rows
+    buf = io.StringIO()
+    buf.write("Sample,Batch,Geometry,L*,a*,b*,R,G,B,dE,Comment\n")
+    for k, r in enumerate(rows):
+        rgb = [int(np.clip(2.55 * r.lab[0] + 0.8 * d, 0, 255)) for d in (r.lab[1], 0, r.lab[2])]
+        buf.write(f"{r.name},B-{2026 + r.replicate},{r.geometry},{r.lab[0]:.2f},{r.lab[1]:.2f},"
+                  f"{r.lab[2]:.2f},{rgb[0]},{rgb[1]},{rgb[2]},{abs(r.lab[1]) / 40:.2f},"
+                  f"\"rep {r.replicate}, check {k % 3}\"\n")
+    return buf.getvalue()
+
+
+def _cxf_document(objects, geometries, *, spectra: bool):
+    """A CxF3 document (colour-cxf's data classes) of ``objects`` [(name, id, {geometry:
+    (lab, spectrum or None)})] at ``geometries`` [(illumination, aspecular)]."""
+    from colour_cxf import cxf3
+
+    def spec_id(ill, asp):
+        return f"CS_{ill:g}as{asp:g}"
+
+    specs = [cxf3.ColorSpecification(
+        id=spec_id(ill, asp),
+        tristimulus_spec=cxf3.TristimulusSpec(
+            illuminant_or_custom_illuminant=cxf3.Illuminant(value=cxf3.EilluminantType.D65),
+            observer=cxf3.Observer(value=cxf3.EobserverType.VALUE_10_DEGREE)),
+        measurement_spec=cxf3.MeasurementSpec(
+            geometry_choice=cxf3.GeometryChoice(cxf3.MultiAngleType(
+                brdfangle=[cxf3.Brdfangle(illumination_angle=ill, aspecular=asp)])),
+            wavelength_range=cxf3.WavelengthRange(start_wl=WAVELENGTHS_NM[0],
+                                                  increment=WAVELENGTHS_NM[1] - WAVELENGTHS_NM[0]),
+            device=cxf3.Device(manufacturer="X-Rite", model="MA-T12")))
+        for ill, asp in geometries]
+    objs = []
+    for name, ident, values in objects:
+        choice = []
+        for (ill, asp), (lab, spectrum) in values.items():
+            choice.append(cxf3.ColorCielab(l=lab[0], a=lab[1], b=lab[2],
+                                           color_specification=spec_id(ill, asp)))
+            if spectra and spectrum is not None:
+                choice.append(cxf3.ReflectanceSpectrum(
+                    value=list(spectrum), start_wl=WAVELENGTHS_NM[0],
+                    color_specification=spec_id(ill, asp)))
+        objs.append(cxf3.Object(object_type="Target", name=name, id=ident,
+                                color_values=cxf3.ColorValues(choice=choice)))
+    return cxf3.CxF(
+        file_information=cxf3.FileInformation(creator="gonio-fit sample generator",
+                                              description=QC_JOB),
+        resources=cxf3.Resources(
+            object_collection=cxf3.ObjectCollection(object_value=objs),
+            color_specification_collection=cxf3.ColorSpecificationCollection(
+                color_specification=specs)))
+
+
+def cxf_bytes(*, spectra: bool = True, illuminations: tuple[int, ...] = (45, 15)) -> bytes:
+    """The sample panels as a CxF3 file written by colour-cxf: one Object per panel and
+    replicate, a ColorCIELab (and a ReflectanceSpectrum) per geometry."""
+    import colour_cxf
+
+    chosen = [r for r in readings() + readings_15() if int(r.illumination_deg) in illuminations]
+    spectrum = (reading_spectra(np.array([r.lab for r in chosen])) if spectra
+                else [None] * len(chosen))
+    geometries = []
+    objects: dict[tuple[str, int], dict] = {}
+    for r, sp in zip(chosen, spectrum, strict=True):
+        key = (r.illumination_deg, r.aspecular_deg)
+        if key not in geometries:
+            geometries.append(key)
+        objects.setdefault((r.name, r.replicate), {})[key] = (r.lab, sp)
+    objs = [(name, f"{name}-{rep}", values) for (name, rep), values in objects.items()]
+    return colour_cxf.write_cxf(_cxf_document(objs, geometries, spectra=spectra))
+
+
+def cxf_many(n_objects: int, *, spectra: bool = True) -> bytes:
+    """A CxF3 file of ``n_objects`` objects (panels renamed ``<panel> #k``): the
+    objects of :func:`cxf_bytes` (written by colour-cxf) repeated, so that archive-size
+    files are quick to make."""
+    import copy
+    import xml.etree.ElementTree as ET
+
+    base = cxf_bytes(spectra=spectra, illuminations=(45,))
+    root = ET.fromstring(base)
+    coll = next(el for el in root.iter() if el.tag.endswith("ObjectCollection"))
+    templates = list(coll)
+    for el in templates:
+        coll.remove(el)
+    for k in range(n_objects):
+        obj = copy.deepcopy(templates[k % len(templates)])
+        obj.set("Name", f"{obj.get('Name')} #{k // len(templates)}")
+        obj.set("Id", f"O{k}")
+        coll.append(obj)
+    return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
 
 
 def data_dir() -> Path:
