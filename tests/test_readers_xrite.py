@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import re
 from importlib import resources
 
 import numpy as np
@@ -117,3 +118,94 @@ def test_forced_xrite_needs_geometry(tmp_path):
     path.write_text("sample,angle,L*,a*,b*\nP1,15,1,2,3\n")
     with pytest.raises(InputError, match="--format xrite: no Geometry column"):
         read(path, "xrite")
+
+
+# --- real-layout exports (made by the generator) and corrupt workbook internals -------------
+
+#: two panels keep the spectra fit of the generator quick; the pictures make the file ~2 MB
+FEW_ROWS = [r for r in samples.qc_job_rows() if r[0] in ("Blue Metallic", "White Pearl")]
+
+
+def test_real_size_export_with_texture_and_images(tmp_path):
+    path = tmp_path / "export.xlsx"
+    path.write_bytes(samples.iqc_export_bytes(rows=FEW_ROWS))
+    assert path.stat().st_size > 1.5e6  # the embedded pictures, as in real exports
+    notes = []
+    ms = by_key(read(path, on_note=notes.append))
+    assert notes == []
+    m = ms[("Blue Metallic", 45.0)]
+    assert np.median(m.spectral_delta_e00) < 0.1
+    expected = [r for r in samples.texture_rows() if r[0] == "Blue Metallic"]
+    grades = [r[3] for r in expected if r[2] == "45as-15"]
+    assert m.texture["45as-15"]["sparkle_grade"] == pytest.approx(np.mean(grades), abs=1e-12)
+    assert set(m.texture["15as-15"]) == {"sparkle_grade", "sparkle_intensity", "sparkle_area",
+                                         "graininess"}
+    assert "graininess" not in m.texture["75as-15"]
+    assert ms[("Blue Metallic", 15.0)].texture == m.texture
+
+
+def test_empty_spectral_sheet_and_unmeasured_texture_are_not_errors(tmp_path):
+    path = tmp_path / "colorimetric.xlsx"
+    path.write_bytes(samples.iqc_export_bytes(rows=FEW_ROWS, empty_spectral=True,
+                                              texture_values=False, images=1,
+                                              image_size=(40, 30)))
+    notes = []
+    ms = read(path, on_note=notes.append)
+    assert len(ms) == 4 and all(m.spectral_delta_e00 is None and m.texture == {} for m in ms)
+    assert notes == [f"{path} [Spectral Data!A1]: sheet is empty; no spectra found, the reported "
+                     "colour data is fitted"]
+    with pytest.raises(InputError, match=r"\[Spectral Data!A1\]: no spectra"):
+        read(path, "spectral")
+
+
+def _zip_edit(data: bytes, member: str, edit) -> bytes:
+    import io
+    import zipfile
+
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(data)) as src, zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            content = src.read(info.filename)
+            dst.writestr(info.filename, edit(content) if info.filename == member else content)
+    return out.getvalue()
+
+
+SHEET, BOOK, STYLES = "xl/worksheets/sheet1.xml", "xl/workbook.xml", "xl/styles.xml"
+CORRUPT = {
+    "garbage sheet XML": (SHEET, lambda c: b"\x00garbage<<", "[Color Data]: corrupt"),
+    "truncated sheet XML": (SHEET, lambda c: c[: len(c) // 2], "[Color Data]: corrupt"),
+    "garbage workbook XML": (BOOK, lambda c: b"<workbook><sheets><sheet", "[workbook]: not a"),
+    "garbage styles XML": (STYLES, lambda c: b"not xml <", "[workbook]: not a readable"),
+    "bad cell reference": (SHEET, lambda c: c.replace(b'r="D5"', b'r="5D!"', 1),
+                           "[Color Data]: corrupt"),
+    "text in a numeric cell": (SHEET, lambda c: re.sub(rb'(<c r="D5"[^>]*>)<v>[^<]*</v>',
+                                                       rb"\1<v>abc</v>", c, count=1),
+                               "[Color Data]: corrupt .xlsx workbook (Parse float error"),
+    "shared string index out of range": (
+        SHEET, lambda c: re.sub(rb'<c r="A5" t="inlineStr"><is><t>P1</t></is></c>',
+                                rb'<c r="A5" t="s"><v>99999</v></c>', c),
+        "[Color Data]: corrupt .xlsx workbook (Cell string index not found"),
+}
+
+
+def corrupt_workbooks(tmp_path) -> dict[str, tuple]:
+    """name -> (path, expected message part) of every corrupt-internals class."""
+    good = make_workbook(tmp_path / "good.xlsx", good_rows()).read_bytes()
+    out = {}
+    for k, (name, (member, edit, expected)) in enumerate(CORRUPT.items()):
+        path = tmp_path / f"corrupt{k}.xlsx"
+        data = _zip_edit(good, member, edit)
+        assert data != good, name
+        path.write_bytes(data)
+        out[name] = (path, expected)
+    path = tmp_path / "truncated.xlsx"
+    path.write_bytes(good[: len(good) // 2])
+    out["truncated zip"] = (path, "[workbook]: not a readable .xlsx workbook")
+    return out
+
+
+def test_corrupt_workbook_internals_are_input_errors(tmp_path):
+    for name, (path, expected) in corrupt_workbooks(tmp_path).items():
+        with pytest.raises(InputError) as err:
+            read(path)
+        assert str(err.value).startswith(f"{path} {expected}"), (name, str(err.value))

@@ -85,9 +85,8 @@ class Measurement:
 
 
 def _looks_like_cxf(data: bytes) -> bool:
-    """An XML document whose root is a CxF element (ISO 17972-1)."""
-    head = data[:4096].lstrip(b"\xef\xbb\xbf \t\r\n")
-    return head.startswith(b"<") and b"CxF" in head and b"<" in head[1:]
+    """An XML document (the CxF reader says when its root is not CxF, ISO 17972-1)."""
+    return data[:64].lstrip(b"\xef\xbb\xbf \t\r\n").startswith(b"<")
 
 
 def read(

@@ -86,11 +86,11 @@ def _rows(workbook, name: str, file: str) -> tuple[list[list[str]], list[int]]:
     return cells, numbers
 
 
-def _sheet_table(workbook, name: str, file: str, header=is_header) -> Table:
+def _sheet_table(workbook, name: str, file: str) -> Table:
     cells, numbers = _rows(workbook, name, file)
     if not cells:
         raise InputError("empty sheet", file=file, where=f"{name}!A1")
-    return table_from_cells(cells, numbers, file, name, header)
+    return table_from_cells(cells, numbers, file, name, is_header)
 
 
 def _is_texture_header(cells: list[str]) -> bool:
@@ -98,8 +98,8 @@ def _is_texture_header(cells: list[str]) -> bool:
     return "name" in cols.roles and ("geometry" in cols.roles or bool(cols.texture))
 
 
-def _optional(workbook, names, name: str, file: str, options: Options, what: str,
-              header=is_header) -> Table | None:
+def _optional(workbook, names, name: str, file: str, options: Options,
+              what: str) -> Table | None:
     """A sheet that may be missing or empty: None (and a note) then."""
     if name not in names:
         return None
@@ -107,7 +107,22 @@ def _optional(workbook, names, name: str, file: str, options: Options, what: str
     if not cells:
         options.note(f"{file} [{name}!A1]: sheet is empty; {what}")
         return None
-    return table_from_cells(cells, numbers, file, name, header)
+    return table_from_cells(cells, numbers, file, name, is_header)
+
+
+def _texture(workbook, names, file: str, options: Options) -> dict:
+    """Texture values of the "Texture Data" sheet; {} when it is missing, empty, or has
+    only ``Name, Date/Time, Geometry`` (texture not measured)."""
+    if TEXTURE_SHEET not in names:
+        return {}
+    cells, numbers = _rows(workbook, TEXTURE_SHEET, file)
+    head = next((k for k, row in enumerate(cells) if _is_texture_header(row)), None)
+    if head is None or not classify(cells[head]).texture:
+        return {}
+    cells = [row + [""] * (4 - len(row)) for row in cells]  # the Table needs 4 fields
+    table = table_from_cells(cells[head:], numbers[head:], file, TEXTURE_SHEET,
+                             _is_texture_header)
+    return texture_table(table, options)
 
 
 def read_xlsx(data: bytes, file: str, options: Options) -> list[Measurement]:
@@ -132,9 +147,7 @@ def read_xlsx(data: bytes, file: str, options: Options) -> list[Measurement]:
             table = _sheet_table(workbook, COLOR_SHEET, file)
             spectra = _optional(workbook, names, SPECTRAL_SHEET, file, options,
                                 "no spectra found, the reported colour data is fitted")
-            texture_sheet = _optional(workbook, names, TEXTURE_SHEET, file, options,
-                                      "no texture values found", header=_is_texture_header)
-            texture = texture_table(texture_sheet, options) if texture_sheet is not None else {}
+            texture = _texture(workbook, names, file, options)
             return read_table(table, options, spectra=spectra, texture=texture)
         first_error = None
         for name in names:

@@ -1,0 +1,109 @@
+"""CxF3 (ISO 17972-1) files written by colour-cxf: read as the other exports are, and
+bad CxF named by element path."""
+
+from __future__ import annotations
+
+import functools
+import re
+
+import numpy as np
+import pytest
+
+from gonio_fit.io.errors import InputError
+from gonio_fit.io.readers import read
+from gonio_fit.testing import samples
+
+
+@functools.cache
+def lab_only() -> bytes:
+    return samples.cxf_bytes(spectra=False)
+
+
+def write(tmp_path, data: bytes, name="panels.cxf"):
+    path = tmp_path / name
+    path.write_bytes(data)
+    return path
+
+
+def test_same_measurements_as_the_text_export(tmp_path):
+    ms = {(m.name, m.illumination_deg): m for m in read(write(tmp_path, lab_only()))}
+    text = {(m.name, m.illumination_deg): m for m in read(samples.data_dir()
+                                                           / "sample_panels_iqc.csv")}
+    assert ms.keys() == text.keys()
+    for key, m in ms.items():
+        t = text[key]
+        np.testing.assert_array_equal(m.lab, t.lab)
+        np.testing.assert_array_equal(m.aspecular_deg, t.aspecular_deg)
+        np.testing.assert_array_equal(m.replicate, t.replicate)
+        assert (m.illuminant, m.observer) == ("D65", "10")
+        assert m.metadata["device"] == "X-Rite MA-T12"
+        assert m.metadata["cxf_creator"] == "gonio-fit sample generator"
+        assert m.spectral_delta_e00 is None
+    m = ms[("Blue Metallic", 45.0)]
+    assert m.source_rows[0] == "Object[1]/ColorValues/ColorCIELab[1]"
+    assert m.columns["cxf_object_id"][:2] == ("Blue Metallic-1", "Blue Metallic-1")
+
+
+def test_agrees_with_colour_cxf_as_reference(tmp_path):
+    """The fast ElementTree reader against colour-cxf's own parser, value by value."""
+    import colour_cxf
+
+    data = samples.cxf_many(60, spectra=False)
+    doc = colour_cxf.read_cxf(data)
+    specs = {s.id: s for s in doc.resources.color_specification_collection.color_specification}
+    expected: dict[str, list] = {}
+    for obj in doc.resources.object_collection.object_value:
+        for v in obj.color_values.choice:
+            angle = specs[v.color_specification].measurement_spec.geometry_choice.choice
+            expected.setdefault(obj.name, []).append((angle.brdfangle[0].aspecular,
+                                                      (v.l, v.a, v.b)))
+    ms = read(write(tmp_path, data))
+    assert {m.name for m in ms} == set(expected)
+    for m in ms:
+        got = list(zip(m.aspecular_deg.tolist(), map(tuple, m.lab.tolist()), strict=True))
+        assert got == expected[m.name]
+
+
+def test_spectra_only_are_converted_and_checked(tmp_path):
+    data = samples.cxf_bytes(illuminations=(45,))
+    (m, *_) = read(write(tmp_path, data))
+    assert m.metadata["spectral_conditions"] == "D65/10"
+    assert np.median(m.spectral_delta_e00) < 0.1
+    (s, *_) = read(write(tmp_path, data), "spectral")
+    assert s.spectral_delta_e00 is None and 0 < np.abs(s.lab - m.lab).max() < 0.5
+
+
+def mutate(old: str, new: str, count: int = 1) -> bytes:
+    text = lab_only().decode()
+    assert old in text
+    return text.replace(old, new, count).encode()
+
+
+@pytest.mark.parametrize(("data", "expected"), [
+    (lambda: lab_only()[:5000], r":2:\d+: malformed CxF XML \(unclosed token\)"),
+    (lambda: b"<?xml version='1.0'?><Other/>", " [Other]: not a CxF document"),
+    (lambda: mutate("<ns0:L>61.3</ns0:L>", "<ns0:L>61,3</ns0:L>"),
+     " [Object[1]/ColorValues/ColorCIELab[2]/L]: L: not a number ('61,3')"),
+    (lambda: mutate("<ns0:L>61.3</ns0:L>", "<ns0:L>1e400</ns0:L>"),
+     " [Object[1]/ColorValues/ColorCIELab[2]/L]: L: number '1e400' is out of range"),
+    (lambda: mutate("<ns0:L>61.3</ns0:L>", "<ns0:L>" + "9" * 400 + "</ns0:L>"),
+     " [Object[1]/ColorValues/ColorCIELab[2]/L]: L: number '9999"),
+    (lambda: mutate("<ns0:L>61.3</ns0:L>", "<ns0:L>6130</ns0:L>"),
+     " [Object[1]/ColorValues/ColorCIELab[2]/L]: L = 6130 is outside the CIELAB range"),
+    (lambda: mutate("<ns0:L>61.3</ns0:L>", ""),
+     " [Object[1]/ColorValues/ColorCIELab[2]]: ColorCIELab without L"),
+    (lambda: mutate('ColorSpecification="CS_45as15"', 'ColorSpecification="CS_9"'),
+     " [Object[1]/ColorValues/ColorCIELab[2]]: ColorCIELab names no known ColorSpecification"),
+    (lambda: mutate("<ns0:Aspecular>15.0</ns0:Aspecular>", "<ns0:Aspecular>500</ns0:Aspecular>"),
+     " [Resources/ColorSpecificationCollection/ColorSpecification[2]]: aspecular angle 500°"),
+    (lambda: mutate("<ns0:Observer>10_Degree</ns0:Observer>", "<ns0:Observer>7</ns0:Observer>"),
+     " [Resources/ColorSpecificationCollection/ColorSpecification[1]/TristimulusSpec/Observer]"),
+])
+def test_bad_cxf_names_file_and_element(tmp_path, data, expected):
+    path = write(tmp_path, data())
+    with pytest.raises(InputError) as err:
+        read(path)
+    message = str(err.value)
+    assert "\n" not in message
+    assert message.startswith(f"{path}{expected}") or re.match(f"{re.escape(str(path))}{expected}",
+                                                             message), message
