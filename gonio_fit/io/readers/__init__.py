@@ -13,6 +13,9 @@ Formats (auto-detected from the content, not the file name; ``format=`` forces o
     angle, L*, a*, b*; header synonyms in :mod:`.columns`).
 ``wide``
     generic wide CSV: one row per sample reading, columns ``L15, a15, b15, L25 ...``.
+``cxf``
+    CxF3 (ISO 17972-1) colour exchange files, multi-angle CIELAB or reflectance
+    objects (:mod:`.cxf`).
 ``spectral``
     reflectance factors per sample x geometry, one column per wavelength, turned
     into CIELAB with colour-science (:mod:`.spectral`); forcing it on a file
@@ -42,9 +45,9 @@ import numpy as np
 
 from gonio_fit.io.errors import InputError
 
-__all__ = ["FORMATS", "Measurement", "read"]
+__all__ = ["FORMATS", "Measurement", "read", "read_collecting"]
 
-FORMATS = ("xrite", "long", "wide", "spectral")
+FORMATS = ("xrite", "long", "wide", "spectral", "cxf")
 ASPECULAR_RANGE_DEG = (-90.0, 180.0)
 
 
@@ -70,9 +73,20 @@ class Measurement:
     metadata: Mapping[str, str] = dataclasses.field(default_factory=dict)
     #: CIEDE2000 between reported Lab and the file's spectra, per reading (NaN: no spectrum)
     spectral_delta_e00: np.ndarray | None = None
+    #: sparkle/graininess: {"<geometry or 'all'>": {"sparkle_grade": ..., ...}}, keys only
+    #: where measured (mean over the sample's readings); empty when the file has none
+    texture: Mapping[str, Mapping[str, float]] = dataclasses.field(default_factory=dict)
+    #: columns that are not colour data (device RGB, ΔE, comments ...): header -> one
+    #: string per reading, parallel to the arrays
+    columns: Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
 
     def error(self, message: str) -> InputError:
         return InputError(message, **self.location)
+
+
+def _looks_like_cxf(data: bytes) -> bool:
+    """An XML document (the CxF reader says when its root is not CxF, ISO 17972-1)."""
+    return data[:64].lstrip(b"\xef\xbb\xbf \t\r\n").startswith(b"<")
 
 
 def read(
@@ -83,12 +97,15 @@ def read(
     observer: str | None = None,
     keep_going: bool = False,
     on_skip: Callable[[str], None] | None = None,
+    on_note: Callable[[str], None] | None = None,
 ) -> list[Measurement]:
     """Read one export file into measurements (see the module docstring).
 
     ``illuminant``/``observer`` (e.g. ``"D65"``, ``"10"``) choose the conditions
     for spectral input; by default they come from the file (``ILLUMINANT/OBSERVER``
     preamble or ``L* (D65/10)`` headers), else D65 and the CIE 1964 10° observer.
+    ``on_note(message)`` hears what the reader decided for the user (a column kept as
+    metadata, an empty spectral sheet): one line each, naming the file.
     """
     from gonio_fit.io.readers import generic, xrite
 
@@ -104,13 +121,32 @@ def read(
         raise InputError(f"cannot read: {exc.strerror or exc}", file=file) from None
     options = generic.Options(
         format=format, illuminant=illuminant, observer=observer, keep_going=keep_going,
-        on_skip=on_skip,
+        on_skip=on_skip, on_note=on_note,
     )
     if data.startswith(b"PK\x03\x04"):
         return xrite.read_xlsx(data, file, options)
+    if format == "cxf" or _looks_like_cxf(data):
+        from gonio_fit.io.readers import cxf
+
+        return cxf.read_cxf(data, file, options)
     if data.startswith(b"\xd0\xcf\x11\xe0"):
         raise InputError(
             "legacy Excel .xls (or another OLE file) is not read; save it as .xlsx or CSV",
             file=file, line=1, column=1,
         )
     return generic.read_text(data, file, options)
+
+
+def read_collecting(path: str, format: str | None = None, **options):
+    """:func:`read` for a worker process: ``(measurements, messages, error)``, where
+    messages are ``("skip" | "note", text)`` in the order they arose and error is the
+    :class:`InputError` that stopped the file, as a dict of its fields (it crosses a
+    process boundary), None when the file was read."""
+    messages: list[tuple[str, str]] = []
+    try:
+        found = read(path, format, on_skip=lambda m: messages.append(("skip", m)),
+                     on_note=lambda m: messages.append(("note", m)), **options)
+    except InputError as exc:
+        fields = {k: getattr(exc, k) for k in ("file", "line", "column", "where")}
+        return [], messages, {"message": exc.message, **fields}
+    return found, messages, None
