@@ -1,8 +1,9 @@
 """``gonio bench bands``: uncertainty bands, speed against error, side by side in one run.
 
-Simulated panels (seeded) in three families -- interior (theta_c well inside the
-measured range), near_bound (theta_c close to theta_max) and flat (no travel) --
-at 15/25/45/75/110 degrees with 3 replicates and known sigma. For each sample a
+Simulated panels (seeded, :func:`gonio_fit.testing.synthetic.simulated_panels`) in
+three families -- interior (theta_c well inside the measured range), near_bound
+(theta_c close to theta_max) and flat (no travel) -- at 15/25/45/75/110 degrees
+with 3 replicates and known sigma. For each sample a
 long emcee chain is the reference; every method's 5 % and 95 % band edges at the
 measured angles are compared with it (error in units of the reference 90 % band
 width), and its 90 % band is checked against the true curve (coverage).
@@ -10,52 +11,30 @@ width), and its 90 % band is checked against the true curve (coverage).
 
 from __future__ import annotations
 
+import os
 import time
 
 import typer
 from gonio_fit.cli._common import envelope, print_json
 
-SIGMA = (0.12, 0.08, 0.08)
-ANGLES = (15.0, 25.0, 45.0, 75.0, 110.0)
 FAMILIES = ("interior", "near_bound", "flat")
 
 
 def simulate(family: str, count: int, seed: int):
     """``count`` (truth (3, 3), Sample) pairs of one family, deterministic per seed."""
-    import numpy as np
+    from gonio_fit.testing.synthetic import simulated_panels
 
-    import gonio_fit
-    from gonio_fit.io.document import sample_from_fit
-
-    rng = np.random.default_rng(seed)
-    angles = np.repeat(np.array(ANGLES), 3)
-    out = []
-    for i in range(count):
-        flop = rng.uniform([5.0, -20.0, -30.0], [60.0, 20.0, 30.0])
-        if family == "flat":
-            travel = np.zeros(3)
-            tc = rng.uniform(30.0, 150.0, 3)
-        else:
-            travel = rng.uniform([20.0, 3.0, 3.0], [60.0, 15.0, 15.0]) * rng.choice([-1, 1], 3)
-            travel[0] = abs(travel[0])
-            lo, hi = (40.0, 95.0) if family == "interior" else (160.0, 180.0)
-            tc = rng.uniform(lo, hi, 3)
-        face = flop + travel
-        truth = np.stack([face, flop, tc], axis=-1)
-        clean = np.asarray(gonio_fit.sample(angles, face, flop, tc))  # (3, n)
-        lab = clean.T + rng.normal(0.0, SIGMA, (len(angles), 3))
-        res = gonio_fit.fit(angles, lab.T)
-        out.append((truth, sample_from_fit(name=f"{family}-{i}", angles_deg=angles, lab=lab,
-                                           fit_result=res)))
-    return out
+    return simulated_panels(family, count, seed)
 
 
 def _edges(bands):
     """The 5 % and 95 % band edges: (3, M, 2)."""
     import numpy as np
 
+    from gonio_fit.uncertainty.levels import BAND_90
+
     lv = list(np.round(bands.levels, 6))
-    return bands.curve[..., [lv.index(0.05), lv.index(0.95)]]
+    return bands.curve[..., [lv.index(BAND_90[0]), lv.index(BAND_90[1])]]
 
 
 def run_bench(quick: bool, seed: int = 0, *, per_family: int | None = None,
@@ -65,14 +44,17 @@ def run_bench(quick: bool, seed: int = 0, *, per_family: int | None = None,
     import numpy as np
 
     import gonio_fit
+    from gonio_fit.testing.synthetic import ANGLES_5
+    from gonio_fit.uncertainty import DEFAULT_SIGMA_LAB as SIGMA
     from gonio_fit.uncertainty import bands_for_sample, laplace_batch
+    from gonio_fit.uncertainty.levels import BAND_90, MEDIAN
 
     per_family = per_family or (4 if quick else 12)
     ref_steps = ref_steps or (800 if quick else 4000)
     lengths = lengths or ((60, 120) if quick else (40, 80, 160, 320))
     reps = reps or (25 if quick else 100)
-    band_angles = np.array(ANGLES)
-    levels = (0.05, 0.5, 0.95)
+    band_angles = np.array(ANGLES_5)
+    levels = (BAND_90[0], MEDIAN, BAND_90[1])
     data = {f: simulate(f, per_family, seed + k) for k, f in enumerate(FAMILIES)}
 
     def truth_curve(truth):
@@ -166,7 +148,7 @@ def run_bench(quick: bool, seed: int = 0, *, per_family: int | None = None,
         "samples_per_family": per_family,
         "reference": f"emcee, 64 walkers x {ref_steps} steps",
         "sigma": list(SIGMA),
-        "angles_deg": list(ANGLES),
+        "angles_deg": list(ANGLES_5),
         "compile_s": compile_s,
         "rows": rows,
         "targets": {"emcee_s_per_sample": 0.5, "emcee_ess": 1000, "laplace_batched_s": 1e-3},
@@ -194,14 +176,109 @@ def _table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1, 2)) -> dict:
+    """emcee bands of ``n_samples`` simulated panels: serial against a LocalCluster of
+    each size in ``workers`` (single-threaded worker processes), side by side.
+
+    Per cluster size: ``cold_s`` from starting the cluster to the last result (worker
+    start, imports and JIT compiles included); ``warm_s`` a second run on the same,
+    warmed cluster. ``overhead_pct`` = (workers x warm_s - serial_s) / serial_s: the
+    part of the cluster's core-seconds not spent as the serial path would; ``task_s``
+    the median in-worker time of one sample (the serial figure measured the same way).
+    """
+    import statistics
+
+    import numpy as np
+    from distributed import LocalCluster
+
+    from gonio_fit.uncertainty import bands_for_samples
+
+    counts = [len(range(k, n_samples, len(FAMILIES))) for k in range(len(FAMILIES))]
+    samples = [s for k, f in enumerate(FAMILIES) for _, s in simulate(f, counts[k], seed + k)]
+    bands_for_samples(samples[:1], seed=seed)  # warm-up: JIT compiles in this process
+    t0 = time.perf_counter()
+    serial = bands_for_samples(samples, seed=seed)
+    serial_s = time.perf_counter() - t0
+    serial_task = statistics.median(b.diagnostics["seconds"] for b in serial)
+    rows = []
+    for k in workers:
+        t0 = time.perf_counter()
+        with LocalCluster(n_workers=k, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster:
+            cold = bands_for_samples(samples, seed=seed, scheduler=cluster.scheduler_address)
+            cold_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            warm = bands_for_samples(samples, seed=seed, scheduler=cluster.scheduler_address)
+            warm_s = time.perf_counter() - t0
+        same = all(np.array_equal(a.curve, b.curve) and np.array_equal(a.draws, b.draws)
+                   for run in (cold, warm) for a, b in zip(serial, run, strict=True))
+        task_s = statistics.median(b.diagnostics["seconds"] for b in warm)
+        rows.append({
+            "workers": k,
+            "cold_s": cold_s,
+            "warm_s": warm_s,
+            "tasks_per_s_per_worker": n_samples / warm_s / k,
+            "overhead_per_task_s": (k * warm_s - serial_s) / n_samples,
+            "overhead_pct": 100.0 * (k * warm_s - serial_s) / serial_s,
+            "speedup": serial_s / warm_s,
+            "task_s_median": task_s,
+            "identical_to_serial": same,
+        })
+    per_sample = serial_s / n_samples
+    best = min(rows, key=lambda r: r["overhead_pct"])
+    return {
+        "samples": n_samples,
+        "cores": os.cpu_count(),
+        "serial_s": serial_s,
+        "serial_s_per_sample": per_sample,
+        "serial_task_s_median": serial_task,
+        "rows": rows,
+        # 100,000 samples on 64 single-threaded workers, at this machine's serial
+        # speed per core and the measured overhead of the best cluster size here.
+        "estimate_64_cores_100k_h": 1e5 * per_sample * (1 + max(best["overhead_pct"], 0) / 100)
+        / 64 / 3600.0,
+        "target_overhead_pct": 10.0,
+    }
+
+
+def _dask_table(result: dict) -> str:
+    lines = [
+        f"emcee bands of {result['samples']} simulated panels, serial "
+        f"{result['serial_s']:.1f} s ({result['serial_s_per_sample']:.3f} s/sample, in-task "
+        f"median {result['serial_task_s_median']:.3f} s); {result['cores']} cores",
+        f"{'workers':>7} {'cold s':>8} {'warm s':>8} {'speed-up':>8} {'tasks/s/worker':>15} "
+        f"{'overhead/task':>14} {'overhead':>9} {'task s':>7} {'same':>5}",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"{r['workers']:>7} {r['cold_s']:>8.1f} {r['warm_s']:>8.1f} {r['speedup']:>8.2f} "
+            f"{r['tasks_per_s_per_worker']:>15.2f} {1e3 * r['overhead_per_task_s']:>11.1f} ms "
+            f"{r['overhead_pct']:>8.1f}% {r['task_s_median']:>7.3f} "
+            f"{'yes' if r['identical_to_serial'] else 'NO':>5}")
+    lines.append(
+        f"overhead = (workers x warm - serial) / serial (target <= "
+        f"{result['target_overhead_pct']:g} %); estimate for 100,000 samples on 64 cores: "
+        f"{result['estimate_64_cores_100k_h']:.2f} h")
+    return "\n".join(lines)
+
+
 def register(bench_app: typer.Typer) -> None:
     @bench_app.command("bands")
     def bands(
         quick: bool = typer.Option(False, "--quick", help="Few samples, short reference chain."),
         json_out: bool = typer.Option(False, "--json", help="Print a JSON envelope instead."),
         seed: int = typer.Option(0, "--seed", help="Seed of the simulated panels and chains."),
+        dask: int = typer.Option(0, "--dask", metavar="N", help="Instead: emcee bands of N "
+                                 "samples serial vs Dask LocalClusters of 1 and 2 workers."),
     ) -> None:
         """Uncertainty bands: emcee at several chain lengths and Laplace vs a long chain."""
+        if dask:
+            result = run_dask_bench(dask, seed)
+            if json_out:
+                print_json(envelope("gonio-fit.bench-bands-dask", 1, **result))
+            else:
+                typer.echo(_dask_table(result))
+            return
         result = run_bench(quick, seed)
         if json_out:
             print_json(envelope("gonio-fit.bench-bands", 1, **result))

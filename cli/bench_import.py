@@ -30,6 +30,7 @@ def synthetic_long_csv(path: Path, n_samples: int, n_angles: int, seed: int = 0)
     import numpy as np
 
     from gonio_fit.model import evaluate
+    from gonio_fit.uncertainty.noise import DEFAULT_SIGMA_LAB
 
     rng = np.random.default_rng(seed)
     angles = np.linspace(15.0, 110.0, n_angles)
@@ -37,7 +38,7 @@ def synthetic_long_csv(path: Path, n_samples: int, n_angles: int, seed: int = 0)
     flop = face * rng.uniform(0.1, 0.9, (n_samples, 3))
     tc = rng.uniform(40, 150, (n_samples, 3))
     lab = np.asarray(evaluate(angles[None, :, None], face[:, None], flop[:, None], tc[:, None]))
-    lab = lab + rng.normal(0, [0.12, 0.08, 0.08], lab.shape)
+    lab = lab + rng.normal(0, DEFAULT_SIGMA_LAB, lab.shape)
     geos = [f"45as{a:g}" for a in angles]
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write("sample,geometry,L*,a*,b*\n")

@@ -1,7 +1,8 @@
 """Seeded calibration of the uncertainty bands against simulated panels of known truth.
 
-Truth: clamped quadratics (three families), 15/25/45/75/110 degrees x 3 replicates,
-Gaussian noise of known sigma passed to the bands. The emcee 90 % band must
+Truth: clamped quadratics (the three families of
+:func:`gonio_fit.testing.synthetic.simulated_panels`), 15/25/45/75/110 degrees x 3
+replicates, Gaussian noise of known sigma passed to the bands. The emcee 90 % band must
 contain the true curve 85-95 % of the time across angles; on interior cases the
 Laplace 90 % band widths must be within 20 % of emcee's.
 """
@@ -11,35 +12,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import gonio_fit
-from gonio_fit.io.document import sample_from_fit
-from gonio_fit.uncertainty import bands_for_sample, laplace_batch
+from gonio_fit import model
+from gonio_fit.testing.synthetic import ANGLES_5, simulated_panels
+from gonio_fit.uncertainty import DEFAULT_SIGMA_LAB, bands_for_sample, laplace_batch
+from gonio_fit.uncertainty.levels import BAND_90, MEDIAN
 
-SIGMA = (0.12, 0.08, 0.08)
-ANGLES = np.repeat([15.0, 25.0, 45.0, 75.0, 110.0], 3)
-BAND = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
-LEVELS = (0.05, 0.5, 0.95)
+SIGMA = DEFAULT_SIGMA_LAB
+ANGLES = np.repeat(ANGLES_5, 3)
+BAND = np.array(ANGLES_5)
+LEVELS = (BAND_90[0], MEDIAN, BAND_90[1])
 
 
 def _panels(family: str, count: int, seed: int):
-    rng = np.random.default_rng(seed)
-    out = []
-    for i in range(count):
-        flop = rng.uniform([5.0, -20.0, -30.0], [60.0, 20.0, 30.0])
-        if family == "flat":
-            travel, tc = np.zeros(3), rng.uniform(30.0, 150.0, 3)
-        else:
-            travel = rng.uniform([20.0, 3.0, 3.0], [60.0, 15.0, 15.0]) * rng.choice([-1, 1], 3)
-            travel[0] = abs(travel[0])
-            tc = rng.uniform(*((40.0, 95.0) if family == "interior" else (160.0, 180.0)), 3)
-        face = flop + travel
-        truth = np.asarray(gonio_fit.sample(BAND, face, flop, tc))  # (3, 5)
-        lab = np.asarray(gonio_fit.sample(ANGLES, face, flop, tc)).T
-        lab = lab + rng.normal(0.0, SIGMA, lab.shape)
-        s = sample_from_fit(name=f"{family}{i}", angles_deg=ANGLES, lab=lab,
-                            fit_result=gonio_fit.fit(ANGLES, lab.T))
-        out.append((truth, s))
-    return out
+    """(true curve at BAND (3, 5), Sample) pairs."""
+    return [(model.sample(BAND, *truth.T), s)
+            for truth, s in simulated_panels(family, count, seed, sigma=SIGMA)]
 
 
 def _coverage(items, method):

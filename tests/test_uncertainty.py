@@ -14,13 +14,13 @@ from gonio_fit.testing import samples as panels
 from gonio_fit.uncertainty import (
     DEFAULT_LEVELS,
     DEFAULT_SIGMA_LAB,
-    _Block,
     bands_for_sample,
-    bands_for_samples,
     corner_figure,
     default_band_angles,
+    laplace_bands,
     noise_model,
 )
+from gonio_fit.uncertainty.mcmc import _Block
 
 ANGLES = np.repeat([15.0, 25.0, 45.0, 75.0, 110.0], 3)
 
@@ -154,7 +154,7 @@ def test_shared_clamp_sample_has_one_theta_c_posterior():
 
 def test_batched_laplace_matches_single_and_is_finite():
     many = [_sample(panel=p, seed=p) for p in range(7)]
-    out = bands_for_samples(many, band_angles_deg=[0.0, 15.0, 45.0, 110.0])
+    out = laplace_bands(many, band_angles_deg=[0.0, 15.0, 45.0, 110.0])
     assert len(out) == 7
     for b in out:
         assert np.all(np.isfinite(b.curve))
@@ -167,9 +167,12 @@ def test_batched_laplace_matches_single_and_is_finite():
 
 
 def test_corner_figure_draws_three_corners():
-    b = bands_for_samples([_sample()], band_angles_deg=[15.0])[0]
+    b = laplace_bands([_sample()], band_angles_deg=[15.0])[0]
     fig = corner_figure(b, "Blue Metallic")
-    assert len(fig.axes) == 18
+    # corner.corner makes a full 3 x 3 grid per channel and hides the upper triangle:
+    # 27 axes, of which the 18 of the three corners are drawn.
+    assert len(fig.subfigs) == 3 and all(len(sub.axes) == 9 for sub in fig.subfigs)
+    assert sum(ax.get_frame_on() for sub in fig.subfigs for ax in sub.axes) == 18
 
 
 def test_bench_bands_quick_smoke(monkeypatch):

@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gonio_fit.uncertainty.noise import DEFAULT_SIGMA_LAB
+
 __all__ = [
     "ANGLES_DEG",
     "GEOMETRIES",
@@ -66,7 +68,7 @@ __all__ = [
 
 SEED = 20261213
 REPLICATES = 3
-SIGMA_LAB = (0.12, 0.08, 0.08)
+SIGMA_LAB = DEFAULT_SIGMA_LAB  # the one definition, in the noise model
 ILLUMINATION_DEG = 45
 ANGLES_DEG = (-15.0, 15.0, 25.0, 45.0, 75.0, 110.0)
 GEOMETRIES = tuple(f"{ILLUMINATION_DEG}as{int(a)}" for a in ANGLES_DEG)
