@@ -68,7 +68,8 @@ def register(app: typer.Typer) -> None:
         try:
             text = writers[to](chosen)
         except export.ExportError as exc:
-            raise fail(f"{file} [samples[{indices[exc.index]}]]: {exc}") from None
+            where = f"samples[{indices[exc.index]}]" + (f".{exc.key}" if exc.key else "")
+            raise fail(f"{file} [{where}]: {exc}") from None
         if output is None:
             sys.stdout.write(text)
         else:

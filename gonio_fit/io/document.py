@@ -36,7 +36,6 @@ import numpy as np
 
 from gonio_fit.io.atomic import write_text
 from gonio_fit.io.errors import InputError
-from gonio_fit.model import evaluate
 
 __all__ = [
     "CHANNELS",
@@ -117,6 +116,8 @@ class Sample:
 
     def evaluate(self, angles_deg) -> np.ndarray:
         """The fitted L*, a*, b* at ``angles_deg``: shape (..., 3)."""
+        from gonio_fit.model import evaluate
+
         cp = self.control_points()
         theta = np.asarray(angles_deg, dtype=float)[..., None]
         return np.asarray(evaluate(theta, cp[:, 0], cp[:, 1], cp[:, 2]))

@@ -93,6 +93,18 @@ def linear_srgb(sample: Sample, lab) -> np.ndarray:
     return lab_to_linear_rgb(lab, sample.illuminant, sample.observer, "sRGB")
 
 
+def _linear_srgb(samples: Sequence[Sample], index: int, lab) -> np.ndarray:
+    """:func:`linear_srgb`, an unknown illuminant or observer as :class:`ExportError`."""
+    s = samples[index]
+    try:
+        return _finite(linear_srgb(s, lab), samples, index)
+    except ExportError:
+        raise
+    except ValueError as exc:
+        key = "observer" if str(exc).lower().startswith("unknown observer") else "illuminant"
+        raise ExportError(f"sample {s.name!r}: {exc}", index, key) from None
+
+
 def _num(x: float) -> str:
     return f"{float(x):.6f}"
 
@@ -100,9 +112,10 @@ def _num(x: float) -> str:
 class ExportError(ValueError):
     """A sample whose curve cannot be exported (``index``: its place in the input)."""
 
-    def __init__(self, message: str, index: int):
+    def __init__(self, message: str, index: int, key: str | None = None):
         super().__init__(message)
         self.index = index
+        self.key = key
 
 
 def _finite(values: np.ndarray, samples: Sequence[Sample], index: int) -> np.ndarray:
@@ -121,7 +134,7 @@ def table_csv(samples: Sequence[Sample], angles_deg=TABLE_ANGLES_DEG) -> str:
                      "g_linear_srgb", "b_linear_srgb"])
     for i, s in enumerate(samples):
         lab = _finite(s.evaluate(angles), samples, i)
-        rgb = _finite(linear_srgb(s, lab), samples, i)
+        rgb = _linear_srgb(samples, i, lab)
         writer.writerows([s.name, f"{a:g}", *map(_num, row), *map(_num, col)]
                          for a, row, col in zip(angles, lab, rgb, strict=True))
     return out.getvalue()
@@ -134,8 +147,8 @@ def gltf_document(samples: Sequence[Sample], angles_deg=GLTF_ANGLES_DEG,
     materials = []
     for i, s in enumerate(samples):
         lab = _finite(s.evaluate(angles), samples, i)
-        rgb = np.clip(_finite(linear_srgb(s, lab), samples, i), 0.0, 1.0)
-        base = np.clip(linear_srgb(s, s.evaluate(np.array([45.0])))[0], 0.0, 1.0)
+        rgb = np.clip(_linear_srgb(samples, i, lab), 0.0, 1.0)
+        base = np.clip(_linear_srgb(samples, i, s.evaluate(np.array([45.0])))[0], 0.0, 1.0)
         ext = {
             "aspecularAnglesDeg": [float(a) for a in angles],
             "color": [[round(float(v), 6) for v in row] for row in rgb],
@@ -222,7 +235,7 @@ def mdl_module(samples: Sequence[Sample], n: int = MDL_CURVE_POINTS,
             ident, k = f"{base_ident}_{k}", k + 1
         used.add(ident)
         theta_d, aspecular = mdl_aspecular_angles(s.illumination_deg, n)
-        rgb = np.clip(_finite(linear_srgb(s, s.evaluate(aspecular)), samples, i), 0.0, 1.0)
+        rgb = np.clip(_linear_srgb(samples, i, s.evaluate(aspecular)), 0.0, 1.0)
         ill = DEFAULT_ILLUMINATION_DEG if s.illumination_deg is None else s.illumination_deg
         name = s.name.replace("\\", "\\\\").replace('"', '\\"')
         lines += [
