@@ -163,10 +163,6 @@ def fit_measurements(
     theta_max_deg: float = 180.0,
 ) -> list[Sample]:
     """Fit measurements with one batched :func:`gonio_fit.fit` call."""
-    from gonio_fit.fit import fit
-    from gonio_fit.io.document import ChannelFit
-    from gonio_fit.model import evaluate
-
     if clamp not in ("per-channel", "shared"):
         raise ValueError(f"clamp must be 'per-channel' or 'shared', got {clamp!r}")
     if negative not in ("exclude", "fold"):
@@ -193,6 +189,10 @@ def fit_measurements(
         prepared.append((m, used, angles))
     if not prepared:
         return []
+    from gonio_fit.fit import fit
+    from gonio_fit.io.document import ChannelFit
+    from gonio_fit.model import evaluate
+
     n_max = max(len(a) for _, _, a in prepared)
     S = len(prepared)
     theta = np.empty((S, n_max))
