@@ -49,7 +49,7 @@ def _lut_curve_error(designs, sizes):
     """Max ΔE00 over 0..180° between the linearly interpolated LUT and the exact curve."""
     import colour as cs
     import numpy as np
-    from gonio_fit.viewer.render.scene import LUT_MAX_DEG, curve_lab, lut_rgb
+    from gonio_fit.viewer.render.lut import LUT_MAX_DEG, curve_lab, lut_lookup, lut_rgb
 
     from gonio_fit import colorimetry as colour
 
@@ -59,9 +59,7 @@ def _lut_curve_error(designs, sizes):
         worst = 0.0
         for _, cp in designs:
             lab = curve_lab(theta, cp)
-            table = lut_rgb(cp, size)
-            grid = np.linspace(0.0, LUT_MAX_DEG, size)
-            rgb = np.stack([np.interp(theta, grid, table[:, c]) for c in range(3)], -1)
+            rgb = lut_lookup(lut_rgb(cp, size), theta)
             de = cs.delta_E(np.asarray(colour.linear_to_lab(rgb)), lab, method="CIE 2000")
             worst = max(worst, float(np.max(de)))
         rows[size] = worst
@@ -79,7 +77,7 @@ def _image_error(scene, designs, shape, variants):
 
     scene.set_environment("black", Environment.constant(0.0, 32))
     base = dict(shape=shape, env="black", ambient=0.0, light_radius_deg=0.0, yaw_deg=25.0,
-                pitch_deg=15.0)
+                pitch_deg=15.0, env_lights=0, sparkle=False)
     result = {name: [0.0, 0.0] for name, _ in variants}
     for _, cp in designs:
         scene.set_design(cp, 0.0)

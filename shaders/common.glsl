@@ -60,24 +60,35 @@ vec3 subsurface_exact(float theta) {
 }
 
 // The baked curve (defined for the LUT evaluation): LUT_SIZE linear display RGB values,
-// value i at theta = i / (LUT_SIZE - 1) * u_lut_max_deg, interpolated linearly. A
-// uniform array rather than a texture: on llvmpipe two indexed loads cost less than
-// a filtered texture fetch, and the interpolation weight is exact (texture filtering
-// quantises it to 8 bits).
+// value i at sin(theta / 2) = i / (LUT_SIZE - 1) (gonio_fit.viewer.render.lut), read
+// with the cosine of the aspecular angle, cos theta = R_V . L (R_V the mirror of the view
+// direction): s = sqrt((1 - cos theta) / 2), one square root per light instead of an
+// arccosine. A uniform array rather than a texture: on llvmpipe two indexed loads cost
+// less than a filtered texture fetch, and the interpolation weight is exact (texture
+// filtering quantises it to 8 bits).
 #ifdef LUT_SIZE
 uniform vec3 u_lut[LUT_SIZE];
-uniform float u_lut_max_deg;
 
-vec3 subsurface_lut(float theta) {
-    float x = clamp(theta / u_lut_max_deg, 0.0, 1.0) * float(LUT_SIZE - 1);
+vec3 subsurface_lut_cos(float cos_theta) {
+    float x = sqrt(clamp(0.5 - 0.5 * cos_theta, 0.0, 1.0)) * float(LUT_SIZE - 1);
     int i = min(int(x), LUT_SIZE - 2);
     return mix(u_lut[i], u_lut[i + 1], x - float(i));
 }
 #endif
 
-// Equirectangular lookup (convention of gonio_fit.environment): y up, centre along -z.
+// Equirectangular lookup (convention of gonio_fit.viewer.render.environment): y up, centre along -z.
 vec2 equirect_uv(vec3 d) {
     float u = atan(d.x, -d.z) / (2.0 * PI) + 0.5;
     float v = acos(clamp(d.y, -1.0, 1.0)) / PI;
     return vec2(u, v);
+}
+
+// A hash of three integers to three floats in [0, 1) (pcg3d; Jarzynski & Olano 2020,
+// "Hash functions for GPU rendering"): the flakes' random numbers, fixed per cell.
+vec3 hash33(uvec3 v) {
+    v = v * 1664525u + 1013904223u;
+    v.x += v.y * v.z; v.y += v.z * v.x; v.z += v.x * v.y;
+    v ^= v >> 16u;
+    v.x += v.y * v.z; v.y += v.z * v.x; v.z += v.x * v.y;
+    return vec3(v) * (1.0 / 4294967296.0);
 }

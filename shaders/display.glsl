@@ -1,15 +1,25 @@
-// Display encoding of linear HDR display RGB (included where ENCODE is defined): exposure,
-// the tone map of gonio_fit.colour.tone_map (identity up to 0.8, exponential shoulder
-// to 1, negative components clipped) and the sRGB transfer curve (IEC 61966-2-1;
-// Display P3 uses it too). Applied in the shading passes themselves, so a displayed
-// frame needs no separate full-screen encoding pass and no float target.
+// Display encoding of linear HDR display RGB (included where ENCODE is defined):
+// exposure, gamut mapping, the tone map of gonio_fit.colorimetry.tone_map (identity up
+// to 0.8, exponential shoulder to 1), the sRGB transfer curve (IEC 61966-2-1; Display P3
+// uses it too) and dithering before the 8-bit target. Applied in the shading passes
+// themselves, so a displayed frame needs no separate full-screen encoding pass.
+//
+// Gamut mapping (the twin of gonio_fit.viewer.render.gamut.map_to_gamut, tested against
+// it): a colour with a negative component, or with a component above 1 while its
+// luminance is at most 1, is moved towards the neutral axis in CIELAB (relative to the
+// display white) at constant L* and hue angle h_ab until it fits: a bisection on the
+// chroma scale. Brighter colours (highlights, Y > 1) are left to the tone map.
 
 uniform float u_exposure;
+uniform mat3 u_rgb_to_xyz;   // linear display RGB -> XYZ (display white: Y = 1)
+uniform mat3 u_xyz_to_display;  // its inverse
+uniform vec3 u_display_white;  // XYZ of RGB (1, 1, 1)
 
 const float KNEE = 0.8;
+const int GAMUT_STEPS = 14;
 
 vec3 tone_map(vec3 x) {
-    x = max(x * u_exposure, 0.0);
+    x = max(x, 0.0);
     vec3 shoulder = KNEE + (1.0 - KNEE) * (1.0 - exp(-(x - KNEE) / (1.0 - KNEE)));
     return mix(x, shoulder, vec3(greaterThan(x, vec3(KNEE))));
 }
@@ -21,6 +31,69 @@ vec3 srgb_encode(vec3 x) {
     return mix(lo, hi, vec3(greaterThan(x, vec3(0.0031308))));
 }
 
+float lab_f(float t) {
+    const float e = 216.0 / 24389.0;
+    return t > e ? pow(t, 1.0 / 3.0) : (24389.0 / 27.0 * t + 16.0) / 116.0;
+}
+
+float lab_f_inv(float f) {
+    const float d = 6.0 / 29.0;
+    return f > d ? f * f * f : 3.0 * d * d * (f - 4.0 / 29.0);
+}
+
+vec3 rgb_to_lab(vec3 rgb) {
+    vec3 xyz = (u_rgb_to_xyz * rgb) / u_display_white;
+    vec3 f = vec3(lab_f(xyz.x), lab_f(xyz.y), lab_f(xyz.z));
+    return vec3(116.0 * f.y - 16.0, 500.0 * (f.x - f.y), 200.0 * (f.y - f.z));
+}
+
+vec3 lab_to_rgb(vec3 lab) {
+    float fy = (lab.x + 16.0) / 116.0;
+    vec3 f = vec3(fy + lab.y / 500.0, fy, fy - lab.z / 200.0);
+    vec3 xyz = vec3(lab_f_inv(f.x), lab_f_inv(f.y), lab_f_inv(f.z)) * u_display_white;
+    return u_xyz_to_display * xyz;
+}
+
+bool outside_gamut(vec3 rgb, float top) {
+    return min(rgb.r, min(rgb.g, rgb.b)) < -1e-5 || max(rgb.r, max(rgb.g, rgb.b)) > top;
+}
+
+// The colour mapped into the gamut (constant L*, h_ab); `mapped` says whether it moved.
+vec3 gamut_map(vec3 rgb, out bool mapped) {
+    float y = (u_rgb_to_xyz * rgb).y / u_display_white.y;
+    float top = y <= 1.0 ? 1.0 + 1e-5 : 1e30;
+    mapped = outside_gamut(rgb, top);
+    if (!mapped) {
+        return rgb;
+    }
+    if (y <= 0.0) {
+        return vec3(0.0);
+    }
+    vec3 lab = rgb_to_lab(rgb);
+    float lo = 0.0, hi = 1.0;  // chroma scale: lo fits, hi does not
+    for (int k = 0; k < GAMUT_STEPS; ++k) {
+        float mid = 0.5 * (lo + hi);
+        if (outside_gamut(lab_to_rgb(vec3(lab.x, lab.yz * mid)), top)) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    return clamp(lab_to_rgb(vec3(lab.x, lab.yz * lo)), 0.0, top);
+}
+
+// Triangular-distributed noise in (-1, 1), fixed per pixel (no frame-to-frame change).
+float dither_noise() {
+    vec3 h = hash33(uvec3(ivec3(ivec2(gl_FragCoord.xy), 7)));
+    return h.x + h.y - 1.0;
+}
+
+vec3 display_encode_mapped(vec3 hdr, out bool mapped) {
+    vec3 x = gamut_map(hdr * u_exposure, mapped);
+    return srgb_encode(tone_map(x)) + dither_noise() / 255.0;
+}
+
 vec3 display_encode(vec3 hdr) {
-    return srgb_encode(tone_map(hdr));
+    bool mapped;
+    return display_encode_mapped(hdr, mapped);
 }

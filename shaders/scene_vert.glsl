@@ -1,11 +1,12 @@
 #version 330 core
-// Scene vertex shader: world position and normal for per-pixel shading; with
+// Scene vertex shader: world position, normal and material for per-pixel shading; with
 // PER_VERTEX defined, also the paper's per-vertex subsurface colour (section 4).
 
 #include "common.glsl"
 
 in vec3 in_position;
 in vec3 in_normal;
+in float in_material;
 
 uniform mat4 u_view_proj;
 uniform vec3 u_camera_pos;
@@ -15,6 +16,7 @@ uniform vec3 u_light_dir;
 
 out vec3 v_world;
 out vec3 v_normal;
+flat out int v_material;
 #ifdef PER_VERTEX
 out vec3 v_subsurface;
 #endif
@@ -22,6 +24,7 @@ out vec3 v_subsurface;
 void main() {
     v_world = in_position;
     v_normal = in_normal;
+    v_material = int(in_material + 0.5);
 #ifdef PER_VERTEX
     vec3 V = u_orthographic ? -u_view_forward : normalize(u_camera_pos - in_position);
     vec3 N = normalize(in_normal);

@@ -33,7 +33,7 @@ def panel_settings(angle_deg: float, **kw):
     a = math.radians(angle_deg)
     base = dict(shape="flat", projection="orthographic", distance=2.0, ambient=0.0,
                 light_radius_deg=0.0, light_dir=(math.sin(a), 0.0, math.cos(a)),
-                env="constant 0.5")
+                env="constant 0.5", env_lights=0, sparkle=False)
     base.update(kw)
     return SceneSettings(**base)
 
@@ -78,12 +78,15 @@ def test_every_shader_compiles(gl_context):
         gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl", defines)
         used |= {"scene_vert.glsl", "scene_frag.glsl", "common.glsl"}
     for defines in ({"ENCODE": 1}, {"ENCODE": 1, "NO_COAT": 1}, {"NO_COAT": 1},
-                    {"ENV_PAIR": 1}, {"LUT_SIZE": 16}):
+                    {"ENV_PAIR": 1}, {"LUT_SIZE": 16}, {"ENV_LIGHTS": 4, "FLAKES": 1},
+                    {"ENV_LIGHTS": 8, "ENCODE": 1, "FLAKES": 1}):
         gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl",
                    {**EVALUATIONS["lut"], **defines})
     gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl",
                {"ENV_PAIR": 1, "EXACT": 1, "ENCODE": 1})
     used.add("display.glsl")
+    gl.program(gl_context, "fullscreen_vert.glsl", "composite_frag.glsl")
+    used.add("composite_frag.glsl")
     for frag in ("background_frag.glsl",):
         for defines in ({}, {"ENCODE": 1}):
             gl.program(gl_context, "fullscreen_vert.glsl", frag, defines)
@@ -224,20 +227,24 @@ def test_image_orientation_row_zero_is_top(scene):
     assert img[8:20].mean() > 4 * img[30:42].mean()
 
 
-def test_debug_gamut_marks_out_of_gamut_colours(scene):
+def test_debug_gamut_marks_the_gamut_mapped_pixels(scene):
     from gonio_fit.viewer.render.scene import SceneSettings
 
     outside = np.array([[50.0, 50.0, 0.0], [-120.0, -120.0, 0.0], [60.0, 60.0, 0.0]])
     assert np.asarray(colour.lab_to_display_linear([50.0, -120.0, 60.0])).min() < 0
-    settings = SceneSettings(shape="flat", projection="orthographic", distance=2.0,
-                             env="constant 0.5", debug_gamut=True)
-    scene.set_settings(settings)
+    base = dict(shape="flat", projection="orthographic", distance=2.0, env="constant 0.5")
     scene.set_design(outside, 30.0)
+    scene.set_settings(SceneSettings(**base))
+    plain = scene.render()
+    scene.set_settings(SceneSettings(**base, debug_gamut=True))
     img = scene.render()
-    assert np.any((img[..., 0] > 200) & (img[..., 1] < 30) & (img[..., 2] > 200))
-    scene.set_design(DESIGN, 30.0)
-    img = scene.render().astype(int)
-    assert np.all(img[..., 0] == img[..., 1]) and np.all(img[..., 1] == img[..., 2])
+    magenta = (img[..., 0] > 200) & (img[..., 1] < 30) & (img[..., 2] > 200)
+    assert magenta.mean() > 0.3  # stripes over the mapped pixels
+    assert np.array_equal(img[~magenta], plain[~magenta])  # the image between the stripes
+    scene.set_design(DESIGN, 30.0)  # in gamut: the overlay changes nothing
+    overlay = scene.render()
+    scene.set_settings(SceneSettings(**base))
+    assert np.array_equal(overlay, scene.render())
 
 
 def test_p3_display_differs_from_srgb_as_colour_science(scene):
@@ -329,8 +336,10 @@ def test_disk_average_matrix_is_an_average():
     assert np.allclose(lut_rgb(DESIGN, 64, light_radius_deg=1e-6), lut_rgb(DESIGN, 64),
                        rtol=1e-5, atol=1e-6)
     # A linear function of cos(theta) averages to cos(theta) (1 + cos rho) / 2 exactly.
-    fine = np.cos(np.radians(np.linspace(0.0, 180.0, m.shape[1])))
-    want = np.cos(np.radians(np.linspace(0.0, 180.0, 64))) * 0.5 * (1 + math.cos(math.radians(2)))
+    from gonio_fit.viewer.render.lut import lut_theta
+
+    fine = np.cos(np.radians(lut_theta(m.shape[1])))
+    want = np.cos(np.radians(lut_theta(64))) * 0.5 * (1 + math.cos(math.radians(2)))
     assert np.allclose(m @ fine, want, atol=2e-4)
 
 
@@ -353,7 +362,7 @@ def test_first_surface_environment_one_map_or_pair_matches_cpu(scene, width, pai
     assert (k_lo, k_hi) == (5, 6)
     lo, hi = env.level(k_lo), env.level(k_hi)
     assert (blend_exact(lo, hi, mix) is None) == pair
-    assert (scene._blend_result[1] is not None) == pair
+    assert (scene._coat_environment(scene.lobe.exponent)[1] is not None) == pair
     u, v = _to_uv(np.array([0.0, 0.0, 1.0]))
     lookup = [_bilinear(m, np.array([u]), np.array([v]))[0] for m in (lo, hi)]
     env_value = (1 - mix) * lookup[0] + mix * lookup[1]
@@ -386,9 +395,13 @@ def test_background_rendered_once_per_camera_environment_or_exposure(scene):
             fresh.release()
     # Uncovered pixels show the environment (0.5, tone-mapped and encoded).
     assert np.all(np.abs(img[0, 0].astype(float) - encode8(np.full(3, 0.5))) <= 1.0)
-    scene.set_settings(SceneSettings(**base, light_dir=(0.0, 1.0, 0.3), debug_gamut=True))
+    scene.set_settings(SceneSettings(**base, debug_gamut=True))
     scene.render()
-    assert scene.background_renders == renders  # the light and debug view: not either
+    assert scene.background_renders == renders  # the debug view: not
+    scene.set_settings(SceneSettings(**base, light_dir=(0.0, 1.0, 0.3)))
+    scene.render()
+    renders += 1
+    assert scene.background_renders == renders  # the key light is drawn where it is
     for i, kw in enumerate((dict(yaw_deg=40.0), dict(exposure=2.0), dict(background=0.5),
                             dict(env="constant 1.0")), start=1):
         scene.set_settings(SceneSettings(**{**base, **kw}))

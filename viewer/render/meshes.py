@@ -5,8 +5,9 @@ uint32 triangle indices (counter-clockwise seen from outside), centred at the
 origin, y up, about unit size (sphere and car inside the unit sphere, the curved
 panel within radius 1.1, the flat 2 x 2 panel larger so it fills an orthographic
 test view) so one camera distance suits every shape. Normals are smooth:
-analytic for the sphere and panels, area-weighted vertex normals of a smooth
-parametric surface for the car body.
+analytic for the sphere and panels, area-weighted vertex normals of smooth
+parametric surfaces for the car's parts. Each vertex carries a material id (0 =
+paint; the car's glass, tyres and rims have their own).
 """
 
 from __future__ import annotations
@@ -34,19 +35,24 @@ class Mesh:
     positions: np.ndarray  # (n, 3) float32
     normals: np.ndarray  # (n, 3) float32, unit
     indices: np.ndarray  # (m, 3) uint32
+    materials: np.ndarray  # (n,) float32 material ids (0 = paint)
 
     def interleaved(self) -> np.ndarray:
-        """(n, 6) float32 rows of position, normal (the vertex buffer layout)."""
-        return np.ascontiguousarray(np.hstack([self.positions, self.normals]), dtype=np.float32)
+        """(n, 7) float32 rows of position, normal, material (the vertex buffer layout)."""
+        return np.ascontiguousarray(
+            np.hstack([self.positions, self.normals, self.materials[:, None]]), dtype=np.float32)
 
 
-def _mesh(positions, normals, indices) -> Mesh:
+def _mesh(positions, normals, indices, materials=None) -> Mesh:
     n = np.asarray(normals, dtype=np.float64)
     n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-20)
+    if materials is None:
+        materials = np.zeros(len(n))
     return Mesh(
         np.ascontiguousarray(positions, dtype=np.float32),
         np.ascontiguousarray(n, dtype=np.float32),
         np.ascontiguousarray(indices, dtype=np.uint32),
+        np.ascontiguousarray(materials, dtype=np.float32),
     )
 
 
@@ -111,42 +117,167 @@ def _smoothstep(e0, e1, x):
     return t * t * (3 - 2 * t)
 
 
-def car_body(n_length: int = 160, n_around: int = 128) -> Mesh:
-    """A car-like body (our own generator): a lofted superellipse section along x.
+def _oriented(pos: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """The triangles wound counter-clockwise seen from outside (positive signed volume
+    about the part's centroid), without zero-area triangles."""
+    p = pos - pos.mean(axis=0)
+    tri = p[idx]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    idx = idx[np.linalg.norm(cross, axis=1) > 1e-12]
+    tri = p[idx]
+    volume = np.einsum("ij,ij->", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
+    return idx if volume > 0 else idx[:, ::-1].copy()
 
-    Length along x (nose at +x), up y. Each station x in [-1, 1] has a rounded
-    section (superellipse exponent 2.6 below, 3.5 above) between a floor line and a
-    roof line that carries a cabin (windscreen rake at the front, fastback behind);
-    the upper part narrows (tumblehome) under the cabin, and the plan view tapers at
-    nose and tail. The ends close smoothly because the half-width goes to 0 there.
-    """
+
+def _superellipse(v: np.ndarray, exponent: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """(cos-like, sin-like) of a superellipse |x|^e + |y|^e = 1 at parameter angle v."""
+    c, s = np.cos(v), np.sin(v)
+    return (np.sign(c) * np.abs(c) ** (2.0 / exponent), np.sign(s) * np.abs(s) ** (2.0 / exponent))
+
+
+def _soft_max(a, b, k=0.012):
+    """A smooth maximum (log-sum-exp of width k): rounded arch corners."""
+    m = np.maximum(a, b)
+    return m + k * np.log(np.exp((a - m) / k) + np.exp((b - m) / k))
+
+
+#: Car proportions (length 2, nose at +x): wheel centres, wheel radius, ground.
+_GROUND = -0.30
+_WHEEL_X = (0.60, -0.62)
+_WHEEL_RADIUS = 0.15
+_WHEEL_WIDTH = 0.11
+
+
+def _car_half_width(x):
+    return 0.40 * np.clip(1.0 - np.abs(x) ** 6, 0.0, 1.0) ** (1.0 / 4.0) * (1.0 - 0.03 * x)
+
+
+def _car_lower(n_length: int, n_around: int) -> tuple[np.ndarray, np.ndarray]:
+    """The painted lower body: a loft of boxy superellipse sections (exponent 4.5)
+    between a floor line cut by the wheel arches and a bonnet/belt/deck line, with
+    a shoulder crease (a ridge at 70 % of the side's height, tumblehome above it)."""
     s = np.linspace(0.0, np.pi, n_length)
-    x = -np.cos(s)  # denser stations at the rounded ends
+    x = -np.cos(s)
     v = np.linspace(0.0, 2.0 * np.pi, n_around, endpoint=False)
     X, V = np.meshgrid(x, v, indexing="ij")
-    end = np.clip(1.0 - np.abs(X) ** 3.0, 0.0, 1.0)
-    half_width = 0.44 * end ** (1 / 3.0) * (1.0 - 0.06 * X)
-    floor = -0.26 + 0.07 * _smoothstep(0.6, 1.0, np.abs(X))
-    hood = 0.07 - 0.09 * _smoothstep(0.4, 1.0, X) - 0.03 * _smoothstep(0.6, 1.0, -X)
-    cabin = _smoothstep(0.42, 0.08, X) * _smoothstep(-0.8, -0.2, X)
-    roof = hood + 0.27 * cabin
-    mid = 0.5 * (floor + roof)
-    half_height = 0.5 * (roof - floor) * end ** (1 / 6.0)
-    cv, sv = np.cos(V), np.sin(V)
-    upper = sv > 0
-    exp = np.where(upper, 3.5, 2.6)
-    sy = np.sign(sv) * np.abs(sv) ** (2 / exp)
-    sz = np.sign(cv) * np.abs(cv) ** (2 / exp)
-    tumblehome = 1.0 - 0.28 * cabin * np.clip(sy, 0.0, 1.0) ** 2
-    pos = np.stack([X, mid + half_height * sy, half_width * tumblehome * sz], -1).reshape(-1, 3)
+    end = np.clip(1.0 - np.abs(X) ** 8, 0.0, 1.0) ** (1.0 / 6.0)
+    floor = _GROUND + 0.065 + 0.05 * _smoothstep(0.75, 1.0, np.abs(X))
+    for xw in _WHEEL_X:
+        r = _WHEEL_RADIUS + 0.025
+        arch = _GROUND + _WHEEL_RADIUS + np.sqrt(np.clip(r * r - (X - xw) ** 2, 0.0, None)) - 0.02
+        arch = np.where(np.abs(X - xw) < r, arch, _GROUND)
+        floor = _soft_max(floor, arch)
+    top = (0.095 - 0.085 * _smoothstep(0.25, 1.0, X) ** 1.3  # bonnet falls to the nose
+           - 0.035 * _smoothstep(-0.72, -1.0, X)                # deck to the tail
+           + 0.015 * _smoothstep(0.3, -0.2, X) * _smoothstep(-0.9, -0.4, X))  # belt
+    mid, half = 0.5 * (floor + top), 0.5 * (top - floor) * end
+    cz, sy = _superellipse(V, 4.5)
+    yn = sy  # -1 floor .. 1 top
+    shoulder = 1.0 + 0.03 * np.exp(-(((yn - 0.45) / 0.09) ** 2))
+    tumble = 1.0 - 0.10 * np.clip((yn - 0.45) / 0.55, 0.0, 1.0) ** 2
+    under = 1.0 - 0.05 * np.clip(-yn, 0.0, 1.0) ** 2
+    half_width = _car_half_width(X) * end
+    z = half_width * shoulder * tumble * under * cz
+    pos = np.stack([X, mid + half * sy, z], -1).reshape(-1, 3)
+    return pos, _grid_indices(n_length, n_around, wrap_cols=True)
+
+
+def _car_cabin(n_length: int, n_around: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The greenhouse: glass, with a painted roof; a loft from the windscreen base
+    (x = 0.30) to the rear window's (x = -0.66), sunk into the belt line."""
+    x0, x1 = -0.66, 0.30
+    s = np.linspace(0.0, np.pi, n_length)
+    x = x0 + (x1 - x0) * 0.5 * (1.0 - np.cos(s))
+    v = np.linspace(0.0, 2.0 * np.pi, n_around, endpoint=False)
+    X, V = np.meshgrid(x, v, indexing="ij")
+    t = (X - x0) / (x1 - x0)
+    rise = _smoothstep(0.0, 0.38, t) * _smoothstep(1.0, 0.66, t)  # rear window, windscreen
+    base = 0.07
+    roof = base + 0.24 * rise ** 0.6
+    mid, half = 0.5 * (base + roof), 0.5 * (roof - base)
+    cz, sy = _superellipse(V, 4.0)
+    yn = np.clip(sy, -1.0, 1.0)
+    width = 0.355 * (1.0 - 0.22 * (0.5 * (yn + 1.0)) ** 1.5) * (0.35 + 0.65 * rise ** 0.3)
+    pos = np.stack([X, mid + half * sy, width * cz], -1).reshape(-1, 3)
     idx = _grid_indices(n_length, n_around, wrap_cols=True)
-    # Quads collapse to points at the two ends; drop zero-area triangles.
-    tri = pos[idx]
-    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    idx = idx[area > 1e-12]
-    normals = vertex_normals(pos, idx)
+    roof_panel = ((sy > 0.80) & (rise > 0.8)).reshape(-1)
+    return pos, idx, roof_panel
+
+
+def _wheel(x_centre: float, side: float, n_around: int = 40, n_section: int = 24):
+    """A tyre (a torus of rounded-square section) and a rim disc facing outwards."""
+    rho0, radial, axial = _WHEEL_RADIUS - 0.035, 0.035, 0.5 * _WHEEL_WIDTH
+    a = np.linspace(0.0, 2.0 * np.pi, n_around, endpoint=False)
+    b = np.linspace(0.0, 2.0 * np.pi, n_section, endpoint=False)
+    A, B = np.meshgrid(a, b, indexing="ij")
+    cb, sb = _superellipse(B, 4.0)
+    rho = rho0 + radial * cb
+    zc = side * (_car_half_width(x_centre) - 1.15 * axial)
+    y0 = _GROUND + _WHEEL_RADIUS
+    tyre = np.stack([x_centre + rho * np.cos(A), y0 + rho * np.sin(A), zc + axial * sb], -1)
+    tyre_idx = _grid_indices(n_around, n_section, wrap_cols=True)
+    # close the ring in the first direction too
+    ring = np.arange(n_section)
+    seam_a, seam_b = (n_around - 1) * n_section + ring, ring
+    nxt = (ring + 1) % n_section
+    last_next = (n_around - 1) * n_section + nxt
+    seam = np.concatenate([np.stack([seam_a, seam_b, last_next], -1),
+                           np.stack([seam_b, nxt, last_next], -1)])
+    tyre_idx = np.concatenate([tyre_idx, seam])
+    # rim: a shallow dish inside the tyre, on the outer face
+    r = np.linspace(0.0, rho0 - radial * 0.2, 6)
+    R, A2 = np.meshgrid(r, a, indexing="ij")
+    dish = zc + side * (axial * 0.55 - 0.012 * (1.0 - (R / r[-1]) ** 2))
+    rim = np.stack([x_centre + R * np.cos(A2), y0 + R * np.sin(A2), dish], -1).reshape(-1, 3)
+    rim_idx = _grid_indices(len(r), n_around, wrap_cols=True)
+    if side > 0:
+        rim_idx = rim_idx[:, ::-1]
+    return tyre.reshape(-1, 3), _oriented(tyre.reshape(-1, 3), tyre_idx), rim, rim_idx
+
+
+#: Material ids (the shader's v_material): paint, glass, tyre, rim, and trim.
+PAINT, GLASS, TYRE, RIM = 0, 1, 2, 3
+
+
+def car_body(n_length: int = 160, n_around: int = 96) -> Mesh:
+    """A car (our own generator; length along x, nose at +x, y up).
+
+    Painted lower body with a shoulder crease and four wheel arches
+    (:func:`_car_lower`), a separate glass greenhouse with a painted roof
+    (:func:`_car_cabin`), four dark tyres with grey rims, and a dark floor pan that
+    closes the arches from inside. Smooth (area-weighted) normals per part; the
+    parts are scaled together into the unit sphere. ``materials`` holds each
+    vertex's material id (:data:`PAINT`, :data:`GLASS`, :data:`TYRE`, :data:`RIM`).
+    """
+    parts = []
+    pos, idx = _car_lower(n_length, n_around)
+    idx = _oriented(pos, idx)
+    parts.append((pos, idx, np.full(len(pos), PAINT)))
+    pos, idx, roof = _car_cabin(max(n_length // 2, 8), max(n_around // 2, 8))
+    parts.append((pos, _oriented(pos, idx), np.where(roof, PAINT, GLASS)))
+    # floor pan: a dark box between the arches, inside the body
+    hw = 0.8 * _car_half_width(0.0) - 0.5 * _WHEEL_WIDTH
+    box_x, box_y = (-0.80, 0.78), (_GROUND + 0.075, -0.06)
+    corners = np.array([[x, y, z] for x in box_x for y in box_y for z in (-hw, hw)])
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    parts.append((corners, _oriented(corners, faces), np.full(8, TYRE)))
+    for xw in _WHEEL_X:
+        for side in (-1.0, 1.0):
+            tp, ti, rp, ri = _wheel(xw, side)
+            parts.append((tp, ti, np.full(len(tp), TYRE)))
+            parts.append((rp, ri, np.full(len(rp), RIM)))
+    positions, indices, normals, materials, offset = [], [], [], [], 0
+    for pos, idx, mat in parts:
+        positions.append(pos)
+        normals.append(vertex_normals(pos, idx))
+        indices.append(idx + offset)
+        materials.append(mat)
+        offset += len(pos)
+    pos = np.concatenate(positions)
     scale = 1.0 / np.max(np.linalg.norm(pos, axis=1))
-    return _mesh(pos * scale, normals, idx)
+    return _mesh(pos * scale, np.concatenate(normals), np.concatenate(indices),
+                 np.concatenate(materials))
 
 
 def load_obj(path: str | os.PathLike) -> Mesh:

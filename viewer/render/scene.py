@@ -1,80 +1,76 @@
 """The render scene: a paint design on a mesh in an environment, drawn headless with moderngl.
 
 Used by ``gonio render``, the viewer and the tests, so all three show the same
-pixels. Per frame the GPU evaluates, per pixel, the aspecular angle (paper eq. 4),
-looks the subsurface colour up in a baked 1-D table (a uniform array), and adds the Fresnel-weighted
-normalised Phong first surface from the key light and the prefiltered environment
-(``shaders/scene_frag.glsl``). Model only what a scene needs: what does not change
-per pixel is computed on the CPU once per change, not per pixel per frame:
+pixels. The maths lives beside it, GL-free: :mod:`.camera` (orbit camera and
+projections), :mod:`.lut` (the baked curve), :mod:`.lights` (the environment as
+lights), :mod:`.flakes` (sparkle parameters), :mod:`.gamut` (display gamut mapping),
+:mod:`.strip` (the palette bar), :mod:`.meshes`, :mod:`.environment`.
 
-- the colour LUT (linear display RGB over theta) is rebuilt only when the control
-  points, the reference white, the display or the area light's radius change
-  (``lut_builds`` counts it). For an area light (a disk of angular radius rho) each
-  texel holds the disk average of the curve (:func:`disk_average_matrix`: the
-  aspecular angles of the disk's points depend only on theta and rho), so the
-  shader needs one LUT fetch instead of a per-pixel disk quadrature;
-- the first-surface environment is one map: the two ladder levels bracketing the
-  gloss's exponent are blended into it on the CPU once per gloss change, exactly
-  (:func:`gonio_fit.viewer.render.environment.blend_exact`; one texture fetch per pixel; two
-  fetches only for level pairs that do not share a grid); prefiltered levels are
-  made only for the levels in use, cached on disk and kept as textures per
-  (environment, level); gloss 0 compiles the shader without the first surface (no
-  environment fetch, no prefiltering);
-- the lobe widening for the area light, the lobe normalisation and the light's
-  disk-averaged cosine are uniforms;
-- meshes (:data:`SHAPE_MESHES`: as fine as the silhouette needs) and their vertex
-  arrays are made once per shape and program variant; back faces of closed meshes
-  are culled;
-- the background (the environment behind the object) depends only on the camera,
-  the environment, its brightness, the exposure and the frame size, not on the design
-  or gloss: it is rendered into a cached target (colour, and depth cleared to the far
-  plane) once per change of those (``background_renders`` counts it), and every
-  frame starts from a copy of it (a blit, about 0.2 ms at 512^2 on llvmpipe, against
-  2-4 ms for the background pass) and draws the object over it; a black background
-  is a clear;
-- per frame, nothing is recomputed that did not change: camera, uniform values,
-  program and textures are kept per frame key, and uniforms are written into the
-  (shared, cached) program only when it last held another frame's (``prog.extra``
-  names the scene and frame, so two scenes on one context never see each other's);
-- a displayed frame is tone-mapped and sRGB-encoded in the shading passes, straight
-  into an 8-bit RGBA target read back as RGBA (no driver format conversion) and
-  packed to RGB in numpy (:func:`rgba_to_rgb_top_down`); no multisampling.
+Per frame the GPU evaluates, per pixel (``shaders/scene_frag.glsl``):
 
-LUT resolution: :data:`LUT_SIZE` = 256 values over 0..180°, linear interpolation.
-Measured (``gonio bench render``) against exact per-pixel evaluation over the seven
-bundled sample panels: max ΔE00 0.009 at 256 texels (0.036 at 128, 0.15 at 64,
-0.60 at 32), in rendered frames and for the curve alone; the paper's per-vertex
-evaluation on the drawn meshes is off by up to ΔE00 12-15 at silhouettes and
-highlights (p99 2.4-2.7).
+- the subsurface colour lit by every light with its own aspecular angle (paper
+  eq. 4): the key light, an explicit light placed in the environment (drawn in
+  the background where it is, so the highlight and the visible light agree), and
+  ``env_lights`` directional lights extracted from the environment by median cut
+  (:func:`.lights.median_cut`), each read from the design's curve LUT;
+- the Fresnel-weighted normalised Phong first surface from the key light and the
+  prefiltered environment (ladder levels made once per environment, cached on
+  disk, the two around the gloss blended);
+- metallic flakes (sparkle) fixed in object space, off for solids;
+- the display encoding: gamut mapping at constant L* and hue (chroma reduced),
+  tone map, sRGB curve and dithering before the 8-bit target.
+
+Frames are drawn into a multisampled target (``samples``, 4 by default: anti-aliased
+silhouettes) and resolved; the background (the environment behind the object,
+depending only on the camera, environment, key light, exposure and size) is
+rendered once per change into a texture and composited behind the object on the
+far plane. What does not change per pixel is computed on the CPU once per change:
+the LUT (``lut_builds``), the light set per environment, the coat's blended map
+(``env_blends``), uniforms per frame key.
+
+``split`` with a standard set (:meth:`Scene.set_standard`) draws the standard on the
+left half and the design on the right half of the same object.
 
 Output: :meth:`Scene.render_hdr` returns the linear HDR target (float32, linear
-display RGB, unclipped); :meth:`Scene.render` returns the display encoding
-(exposure, the tone map of :func:`gonio_fit.colour.tone_map`, sRGB transfer curve)
-of the same radiance. With ``debug_gamut`` the subsurface colours outside the
-display gamut show as magenta stripes over a grey luminance image.
-
-:func:`strip_image` draws the paper's palette bar (section 5.6) on the CPU.
+display RGB, unclipped, not gamut-mapped); :meth:`Scene.render` the display
+encoding of the same radiance. With ``debug_gamut`` the pixels the gamut mapping
+moved show magenta stripes (displayed frames).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import itertools
 import math
-from collections.abc import Sequence
 
 import numpy as np
+from gonio_fit.viewer.render import gamut
+from gonio_fit.viewer.render.camera import DEFAULT_VIEWS, camera, gl_matrix
 from gonio_fit.viewer.render.environment import MIRROR_LEVEL, Environment
-from gonio_fit.viewer.render.meshes import Mesh, car_body, mesh_by_name, sphere
+from gonio_fit.viewer.render.flakes import NO_FLAKES, Flakes, flakes_for
+from gonio_fit.viewer.render.lights import DEFAULT_ENV_LIGHTS, MAX_ENV_LIGHTS, LightSet, median_cut
+from gonio_fit.viewer.render.lut import (
+    LUT_MAX_DEG,
+    LUT_SIZE,
+    MAX_LUT_SIZE,
+    curve_lab,
+    disk_average_matrix,
+    effective_exponent,
+    light_cosine_factor,
+    lut_rgb,
+)
+from gonio_fit.viewer.render.meshes import GLASS, RIM, TYRE, Mesh, car_body, mesh_by_name, sphere
+from gonio_fit.viewer.render.strip import STRIP_BORDER_FRACTION, strip_image
 
 from gonio_fit import colorimetry as colour
-from gonio_fit import gloss, model
+from gonio_fit import gloss
 
 __all__ = [
+    "DEFAULT_VIEWS",
     "LUT_MAX_DEG",
     "LUT_SIZE",
     "STRIP_BORDER_FRACTION",
+    "Flakes",
     "Scene",
     "SceneSettings",
     "camera",
@@ -85,26 +81,24 @@ __all__ = [
     "strip_image",
 ]
 
-LUT_SIZE = 256
-#: The LUT is a uniform array: 1024 vec3 fit the fragment uniform space of current
-#: GPUs and llvmpipe (4096 vectors); GL 3.3's minimum (256 vectors) holds the default.
-MAX_LUT_SIZE = 1024
-LUT_MAX_DEG = 180.0
-#: Height of the gloss frame above and below the palette bar, as a fraction of the height.
-STRIP_BORDER_FRACTION = 0.08
 CLOSED_SHAPES = ("sphere", "car")
 #: Tessellations drawn for the built-in closed shapes: as fine as the silhouette needs
-#: (sphere: chord error 0.25 px at 512^2, 0.36 px at 1280x720; car: the same
-#: around its sections), not finer: small triangles make llvmpipe shade many
-#: partly covered pixel blocks (about 1.3x faster than the meshes' defaults).
+#: (sphere: chord error 0.25 px at 512^2, 0.36 px at 1280x720), not finer: small
+#: triangles make llvmpipe shade many partly covered pixel blocks.
 SHAPE_MESHES = {
     "sphere": lambda: sphere(n_lat=36, n_lon=72),
-    "car": lambda: car_body(n_length=120, n_around=96),
+    "car": lambda: car_body(n_length=160, n_around=96),
 }
 _SCENE_TOKENS = itertools.count(1)
 EVALUATIONS = {
     "lut": {"LUT_SIZE": LUT_SIZE}, "exact": {"EXACT": 1}, "per_vertex": {"PER_VERTEX": 1}
 }
+#: Non-paint materials of the car (albedo, coat weight): dark glass, tyre rubber, rims.
+MATERIALS = {GLASS: (0.012, 1.0), TYRE: (0.025, 0.10), RIM: (0.28, 0.6)}
+#: Multisample anti-aliasing of the offscreen target (capped by the driver's maximum).
+DEFAULT_SAMPLES = 4
+#: The smallest angular radius the key light is drawn with in the background.
+_KEY_DRAW_MIN_DEG = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,10 +108,14 @@ class SceneSettings:
     ``light_dir`` points from the surface to the key light (world space, y up; the
     camera orbits the origin at ``distance`` by ``yaw_deg``/``pitch_deg`` from +z).
     ``light_radius_deg`` > 0 makes the key light a disk (area light) of that angular
-    radius; 0 is a directional light. ``ambient`` adds that fraction of the flop
-    colour (a fill standing in for the environment's diffuse light, which the paper's
-    model does not compute). ``evaluation`` picks the subsurface path: the baked LUT
-    (default), exact per-pixel evaluation, or the paper's per-vertex evaluation.
+    radius; 0 is a directional light. ``key_light`` False leaves the environment alone
+    to light the paint. ``env_lights`` is the number of lights (a power of two, 0 =
+    none) the environment lights the subsurface colour with. ``ambient`` adds that
+    fraction of the flop colour (a fill; 0 now that the environment lights the paint).
+    ``sparkle`` False hides the flakes. ``split`` shows the standard
+    (:meth:`Scene.set_standard`) on the left half. ``evaluation`` picks the subsurface
+    path: the baked LUT (default), exact per-pixel evaluation, or the paper's per-vertex
+    evaluation. ``debug_gamut`` overlays the gamut-mapped pixels.
     """
 
     shape: str = "sphere"
@@ -130,7 +128,9 @@ class SceneSettings:
     debug_gamut: bool = False
     light_intensity: float = 1.0
     light_radius_deg: float = 2.0
-    ambient: float = 0.05
+    key_light: bool = True
+    env_lights: int = DEFAULT_ENV_LIGHTS
+    ambient: float = 0.0
     env_intensity: float = 1.0
     background: float = 1.0
     exposure: float = 1.0
@@ -138,199 +138,109 @@ class SceneSettings:
     fov_deg: float = 42.0
     evaluation: str = "lut"
     lut_size: int = LUT_SIZE
+    sparkle: bool = True
+    split: bool = False
 
 
-def curve_lab(theta_deg: np.ndarray, control_points: np.ndarray) -> np.ndarray:
-    """(..., 3) L*, a*, b* of the clamped quadratics at theta: the numpy twin of
-    :func:`gonio_fit.model.evaluate` (same formula and conventions; tested equal)."""
-    theta = np.abs(np.asarray(theta_deg, dtype=np.float64))[..., None]
-    cp = np.asarray(control_points, dtype=np.float64).reshape(3, 3)
-    face, flop, tc = cp[:, 0], cp[:, 1], cp[:, 2]
-    constant = tc <= 0
-    tc_safe = np.clip(np.where(constant, 1.0, tc), model.THETA_C_FLOOR_DEG, model.THETA_C_CAP_DEG)
-    s = np.maximum(0.0, 1.0 - theta / tc_safe)
-    return np.where(constant, flop, flop + (face - flop) * s * s)
+@dataclasses.dataclass(frozen=True)
+class _Design:
+    control_points: np.ndarray
+    gloss_gu: float
+    lobe: gloss.Lobe
+    illuminant: str
+    observer: str
+    flakes: Flakes
+
+    def key(self) -> tuple:
+        return (self.control_points.tobytes(), self.illuminant.upper(), self.observer,
+                float(self.lobe.exponent), float(self.lobe.weight), self.flakes)
 
 
-#: Fine curve samples per LUT texel interval, and the disk quadrature (Gauss-Legendre
-#: nodes in cos r, midpoint nodes in azimuth over the symmetric half disk).
-_FINE_PER_TEXEL = 4
-_DISK_RADIAL_NODES = 8
-_DISK_AZIMUTH_NODES = 16
-
-
-@functools.lru_cache(maxsize=16)
-def disk_average_matrix(size: int, radius_deg: float) -> np.ndarray:
-    """(size, 4 (size - 1) + 1) weights: LUT texel i = the average, over a uniform disk
-    of angular radius ``radius_deg`` (a spherical cap) centred at aspecular angle
-    theta_i = i / (size - 1) * 180° from the mirror direction, of the curve sampled
-    on the fine grid (linear interpolation between fine samples).
-
-    A disk point at angular distance r from the centre and azimuth phi lies at
-    cos(theta) = cos(theta_i) cos(r) + sin(theta_i) sin(r) cos(phi) from the mirror
-    direction (spherical law of cosines); uniform on the cap means uniform in cos(r).
-    """
-    size = int(size)
-    fine = _FINE_PER_TEXEL * (size - 1) + 1
-    rho = math.radians(float(radius_deg))
-    x, w = np.polynomial.legendre.leggauss(_DISK_RADIAL_NODES)
-    cos_r = 0.5 * (1.0 + math.cos(rho)) + 0.5 * (1.0 - math.cos(rho)) * x
-    sin_r = np.sqrt(np.maximum(0.0, 1.0 - cos_r * cos_r))
-    phi = (np.arange(_DISK_AZIMUTH_NODES) + 0.5) * math.pi / _DISK_AZIMUTH_NODES
-    weight = np.repeat(0.5 * w, _DISK_AZIMUTH_NODES) / _DISK_AZIMUTH_NODES  # sums to 1
-    cr, sr = np.repeat(cos_r, _DISK_AZIMUTH_NODES), np.repeat(sin_r, _DISK_AZIMUTH_NODES)
-    cp = np.tile(np.cos(phi), _DISK_RADIAL_NODES)
-    theta0 = np.radians(np.linspace(0.0, LUT_MAX_DEG, size))[:, None]
-    cos_t = np.cos(theta0) * cr + np.sin(theta0) * sr * cp
-    theta = np.degrees(np.arccos(np.clip(cos_t, -1.0, 1.0)))  # (size, nodes)
-    pos = theta / LUT_MAX_DEG * (fine - 1)
-    j0 = np.minimum(np.floor(pos).astype(np.int64), fine - 2)
-    frac = pos - j0
-    matrix = np.zeros((size, fine))
-    rows = np.broadcast_to(np.arange(size)[:, None], j0.shape)
-    np.add.at(matrix, (rows, j0), weight * (1.0 - frac))
-    np.add.at(matrix, (rows, j0 + 1), weight * frac)
-    matrix.setflags(write=False)
-    return matrix
-
-
-def lut_rgb(
-    control_points: np.ndarray,
-    size: int = LUT_SIZE,
-    illuminant: str = "D65",
-    observer: str = "10",
-    display: str = "srgb",
-    light_radius_deg: float = 0.0,
-) -> np.ndarray:
-    """(size, 3) float32 linear display RGB of the curve at theta = i/(size-1) * 180°;
-    with ``light_radius_deg`` > 0, its average over the area light's disk
-    (:func:`disk_average_matrix`)."""
-    if light_radius_deg <= 0.0:
-        theta = np.linspace(0.0, LUT_MAX_DEG, int(size))
-        lab = curve_lab(theta, control_points)
-        rgb = np.asarray(colour.lab_to_display_linear(lab, illuminant, observer, display))
-        return rgb.astype(np.float32)
-    fine = lut_rgb(control_points, _FINE_PER_TEXEL * (int(size) - 1) + 1, illuminant,
-                   observer, display).astype(np.float64)
-    return (disk_average_matrix(int(size), float(light_radius_deg)) @ fine).astype(np.float32)
-
-
-def light_cosine_factor(light_radius_deg: float) -> float:
-    """Average of N . L_k / N . L over a uniform disk (cap) of that angular radius:
-    the cap's mean direction is L (1 + cos rho) / 2 (no horizon clipping)."""
-    return 0.5 * (1.0 + math.cos(math.radians(float(light_radius_deg))))
-
-
-def effective_exponent(exponent: float, light_radius_deg: float) -> float:
-    """The Phong exponent of the lobe widened by the disk light: 1 / (1/n + rho^2 / 4)
-    (the variances of the lobe, about 1/n, and of the disk, rho^2 / 4, add)."""
-    rho = math.radians(float(light_radius_deg))
-    return 1.0 / (1.0 / float(exponent) + 0.25 * rho * rho)
-
-
-def _look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
-    f = target - eye
-    f = f / np.linalg.norm(f)
-    s = np.cross(f, up)
-    if np.linalg.norm(s) < 1e-9:
-        s = np.cross(f, np.array([0.0, 0.0, -1.0]))
-    s = s / np.linalg.norm(s)
-    u = np.cross(s, f)
-    m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
-    m[:3, 3] = -m[:3, :3] @ eye
-    return m
-
-
-def camera(settings: SceneSettings, aspect: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(view_proj 4x4, eye position, forward unit vector) for the settings."""
-    yaw, pitch = math.radians(settings.yaw_deg), math.radians(settings.pitch_deg)
-    d = float(settings.distance)
-    eye = d * np.array(
-        [math.sin(yaw) * math.cos(pitch), math.sin(pitch), math.cos(yaw) * math.cos(pitch)]
-    )
-    forward = -eye / np.linalg.norm(eye)
-    view = _look_at(eye, np.zeros(3), np.array([0.0, 1.0, 0.0]))
-    near, far = 0.05, 100.0
-    t = math.tan(math.radians(settings.fov_deg) / 2.0)
-    proj = np.zeros((4, 4))
-    if settings.projection == "orthographic":
-        half_h = d * t
-        half_w = half_h * aspect
-        proj[0, 0], proj[1, 1] = 1.0 / half_w, 1.0 / half_h
-        proj[2, 2], proj[2, 3] = -2.0 / (far - near), -(far + near) / (far - near)
-        proj[3, 3] = 1.0
-    elif settings.projection == "perspective":
-        proj[0, 0], proj[1, 1] = 1.0 / (t * aspect), 1.0 / t
-        proj[2, 2], proj[2, 3] = -(far + near) / (far - near), -2.0 * far * near / (far - near)
-        proj[3, 2] = -1.0
-    else:
-        raise ValueError(
-            f"projection must be perspective or orthographic, not {settings.projection!r}"
-        )
-    return proj @ view, eye, forward
-
-
-def _gl_matrix(m: np.ndarray) -> bytes:
-    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
+def _design(control_points, gloss_gu, illuminant, observer, flakes, texture) -> _Design:
+    cp = np.array(control_points, dtype=np.float64).reshape(3, 3)
+    if not np.all(np.isfinite(cp)):
+        raise ValueError("control points must be finite")
+    colour.white_xyz(illuminant, observer)  # validates the pair
+    cp.setflags(write=False)
+    chosen = flakes if flakes is not None else flakes_for(cp, texture)
+    return _Design(cp, float(gloss_gu), gloss.lobe_from_gu(float(gloss_gu)), str(illuminant),
+                   str(observer), chosen.validated())
 
 
 class Scene:
     """A headless renderer of one design (see the module docstring)."""
 
-    def __init__(self, width: int = 512, height: int = 512, ctx=None) -> None:
+    def __init__(self, width: int = 512, height: int = 512, ctx=None,
+                 samples: int = DEFAULT_SAMPLES) -> None:
         import moderngl
         from gonio_fit.viewer.render import context as gl
 
         self._moderngl = moderngl
         self.ctx = ctx if ctx is not None else gl.standalone_context()
         self._gl = gl
+        self.samples = int(max(0, min(int(samples), self.ctx.max_samples)))
         self.settings = SceneSettings()
-        self.control_points = np.array([[50.0, 50.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-        self.gloss_gu = 0.0
-        self.illuminant, self.observer = "D65", "10"
-        self.lobe = gloss.lobe_from_gu(0.0)
+        self.design = _design(np.array([[50.0, 50.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]),
+                              0.0, "D65", "10", NO_FLAKES, None)
+        self.standard: _Design | None = None
         self.lut_builds = 0
         self.env_blends = 0
-        self._lut_key: tuple | None = None
-        self._lut_values: np.ndarray | None = None
         self.background_renders = 0
+        self._luts: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._lights: dict[tuple, LightSet] = {}
         self._token = next(_SCENE_TOKENS)  # marks the uniforms this scene wrote
         self._env_generation = 0  # bumped by set_environment
-        self._frame_state_key: tuple | None = None
-        self._frame_state_value: dict = {}
+        self._states: dict[tuple, dict] = {}
         self._background_cache: dict[bool, tuple] = {}  # encode -> (key, fbo, objects)
-        self._flop: np.ndarray | None = None
         self._meshes: dict[str, Mesh] = {}
         self._vaos: dict[tuple, object] = {}
         self._buffers: dict[str, tuple] = {}
         self._environments: dict[str, Environment] = {}
         self._env_textures: dict[tuple[str, int], object] = {}
-        self._blend_key: tuple | None = None
-        self._blend_result: tuple = (None, None, 0.0)
-        self._blend_tex = None
-        self._backgrounds: dict[bool, object] = {}
-        self._fbo = self._display_fbo = None
-        self._hdr_tex = self._depth = self._display_tex = None
+        self._blends: dict[tuple, tuple] = {}  # (env, exponent) -> (result, owned texture)
+        self._fullscreen: dict[tuple, object] = {}
+        self._targets: dict[bool, tuple] = {}
         self.resize(width, height)
 
-    # -- configuration -------------------------------------------------------------------
+    # -- the design (public attributes of the main design) ---------------------------------
 
-    def set_design(
-        self,
-        control_points: np.ndarray,
-        gloss_gu: float,
-        illuminant: str = "D65",
-        observer: str = "10",
-    ) -> None:
-        cp = np.array(control_points, dtype=np.float64).reshape(3, 3)
-        if not np.all(np.isfinite(cp)):
-            raise ValueError("control points must be finite")
-        colour.white_xyz(illuminant, observer)  # validates the pair
-        self.control_points = cp
-        self.illuminant, self.observer = str(illuminant), str(observer)
-        self.gloss_gu = float(gloss_gu)
-        self.lobe = gloss.lobe_from_gu(self.gloss_gu)
+    @property
+    def control_points(self) -> np.ndarray:
+        return self.design.control_points
+
+    @property
+    def gloss_gu(self) -> float:
+        return self.design.gloss_gu
+
+    @property
+    def lobe(self) -> gloss.Lobe:
+        return self.design.lobe
+
+    @property
+    def illuminant(self) -> str:
+        return self.design.illuminant
+
+    @property
+    def observer(self) -> str:
+        return self.design.observer
+
+    @property
+    def flakes(self) -> Flakes:
+        return self.design.flakes
+
+    def set_design(self, control_points: np.ndarray, gloss_gu: float, illuminant: str = "D65",
+                   observer: str = "10", *, flakes: Flakes | None = None,
+                   texture: dict | None = None) -> None:
+        """The design drawn. ``flakes`` None: the defaults for its paint type, driven by
+        measured sparkle values in ``texture`` (``Sample.extra["texture"]``) if given."""
+        self.design = _design(control_points, gloss_gu, illuminant, observer, flakes, texture)
+
+    def set_standard(self, control_points: np.ndarray | None, gloss_gu: float = 0.0,
+                     illuminant: str = "D65", observer: str = "10", *,
+                     flakes: Flakes | None = None, texture: dict | None = None) -> None:
+        """The standard shown on the left half when ``settings.split`` (None: no standard)."""
+        self.standard = (None if control_points is None else
+                         _design(control_points, gloss_gu, illuminant, observer, flakes, texture))
 
     def set_settings(self, settings: SceneSettings) -> None:
         if settings.evaluation not in EVALUATIONS:
@@ -343,7 +253,12 @@ class Scene:
             raise ValueError(
                 f"light radius must be in [0, 90) degrees, not {settings.light_radius_deg}"
             )
+        n = int(settings.env_lights)
+        if n < 0 or n > MAX_ENV_LIGHTS or (n & (n - 1)):
+            raise ValueError(f"env_lights must be 0 or a power of two up to {MAX_ENV_LIGHTS}")
         self.settings = settings
+
+    # -- targets -------------------------------------------------------------------------
 
     def resize(self, width: int, height: int) -> None:
         width, height = int(width), int(height)
@@ -352,51 +267,63 @@ class Scene:
         self._gl.parking_framebuffer(self.ctx).use()
         for encode in list(self._background_cache):
             self._release_background(encode)
-        for obj in (self._fbo, self._display_fbo, self._hdr_tex, self._depth, self._display_tex):
-            if obj is not None:
-                obj.release()
+        self._release_targets()
         self.width, self.height = width, height
         ctx = self.ctx
-        # One depth buffer, two colour targets: float HDR (render_hdr) and 8-bit display
-        # (render, encoded in the shading passes). No multisampling.
-        self._depth = ctx.depth_renderbuffer((width, height))
-        self._hdr_tex = ctx.texture((width, height), 4, dtype="f4")
-        self._fbo = ctx.framebuffer(color_attachments=[self._hdr_tex], depth_attachment=self._depth)
-        self._display_tex = ctx.texture((width, height), 4, dtype="f1")
-        self._display_fbo = ctx.framebuffer(
-            color_attachments=[self._display_tex], depth_attachment=self._depth
-        )
+        # Per output (float HDR for render_hdr, 8-bit display for render): a multisampled
+        # colour + depth target drawn into, resolved into a single-sample texture read back.
+        for encode, dtype in ((False, "f4"), (True, "f1")):
+            objs = []
+            if self.samples > 1:
+                colour_rb = ctx.renderbuffer((width, height), 4, samples=self.samples, dtype=dtype)
+                depth_rb = ctx.depth_renderbuffer((width, height), samples=self.samples)
+                ms = ctx.framebuffer(color_attachments=[colour_rb], depth_attachment=depth_rb)
+                objs += [ms, colour_rb, depth_rb]
+            tex = ctx.texture((width, height), 4, dtype=dtype)
+            depth = ctx.depth_renderbuffer((width, height))
+            resolved = ctx.framebuffer(color_attachments=[tex], depth_attachment=depth)
+            objs += [resolved, tex, depth]
+            draw_target = objs[0] if self.samples > 1 else resolved
+            self._targets[encode] = (draw_target, resolved, tex, objs)
+
+    @property
+    def _display_fbo(self):
+        """The resolved 8-bit display framebuffer (read by :meth:`render`)."""
+        return self._targets[True][1]
+
+    @property
+    def _fbo(self):
+        return self._targets[False][1]
+
+    @property
+    def display_texture(self):
+        """The resolved 8-bit RGBA texture of the last displayed frame (bottom-up)."""
+        return self._targets[True][2]
+
+    def _release_targets(self) -> None:
+        for _, _, _, objs in self._targets.values():
+            for obj in objs:
+                obj.release()
+        self._targets.clear()
 
     def release(self) -> None:
         """Release every GL object this scene made (the shared context stays)."""
         self._gl.parking_framebuffer(self.ctx).use()
         for encode in list(self._background_cache):
             self._release_background(encode)
-        self._frame_state_key, self._frame_state_value = None, {}
-        objs = [
-            self._fbo,
-            self._display_fbo,
-            self._hdr_tex,
-            self._depth,
-            self._display_tex,
-            self._blend_tex,
-            *self._backgrounds.values(),
-            *self._vaos.values(),
-            *self._env_textures.values(),
-        ]
+        self._release_targets()
+        self._states.clear()
+        objs = [*self._fullscreen.values(), *self._vaos.values(), *self._env_textures.values(),
+                *(tex for _, tex in self._blends.values() if tex is not None)]
         for vbo, ibo in self._buffers.values():
             objs += [vbo, ibo]
         for obj in objs:
-            if obj is not None:
-                obj.release()
+            obj.release()
         self._vaos.clear()
         self._buffers.clear()
         self._env_textures.clear()
-        self._backgrounds.clear()
-        self._fbo = self._display_fbo = None
-        self._blend_tex = self._blend_key = None
-        self._blend_result = (None, None, 0.0)
-        self._hdr_tex = self._depth = self._display_tex = None
+        self._fullscreen.clear()
+        self._blends.clear()
 
     # -- resources -----------------------------------------------------------------------
 
@@ -405,30 +332,22 @@ class Scene:
         s = self.settings
         return float(s.light_radius_deg) if s.evaluation == "lut" else 0.0
 
-    def _lut(self) -> np.ndarray:
-        """The baked curve (float32 (size, 3)), rebuilt only when its inputs change."""
+    def _lut(self, design: _Design) -> tuple[np.ndarray, np.ndarray]:
+        """(LUT float32 (size, 3), flop RGB) of a design, rebuilt only when its inputs change."""
         s = self.settings
-        key = (
-            self.control_points.tobytes(),
-            self.illuminant.upper(),
-            self.observer,
-            s.display,
-            int(s.lut_size),
-            self._lut_radius(),
-        )
-        if key != self._lut_key:
-            self._lut_values = lut_rgb(self.control_points, s.lut_size, self.illuminant,
-                                       self.observer, s.display, self._lut_radius())
-            lab = curve_lab(np.array([LUT_MAX_DEG]), self.control_points)
-            self._flop = np.asarray(colour.lab_to_display_linear(
-                lab, self.illuminant, self.observer, s.display), dtype=np.float64)[0]
-            self._lut_key = key
+        key = (design.control_points.tobytes(), design.illuminant.upper(), design.observer,
+               s.display, int(s.lut_size), self._lut_radius())
+        if key not in self._luts:
+            values = lut_rgb(design.control_points, s.lut_size, design.illuminant,
+                             design.observer, s.display, self._lut_radius())
+            lab = curve_lab(np.array([LUT_MAX_DEG]), design.control_points)
+            flop = np.asarray(colour.lab_to_display_linear(
+                lab, design.illuminant, design.observer, s.display), dtype=np.float64)[0]
+            if len(self._luts) >= 4:
+                self._luts.pop(next(iter(self._luts)))
+            self._luts[key] = (values, flop)
             self.lut_builds += 1
-        return self._lut_values
-
-    def _flop_rgb(self) -> np.ndarray:
-        self._lut()
-        return self._flop
+        return self._luts[key]
 
     def environment(self) -> Environment:
         spec = str(self.settings.env)
@@ -440,10 +359,23 @@ class Scene:
         """Register an in-memory environment under ``name`` (use it with env=name)."""
         for key in [k for k in self._env_textures if k[0] == name]:
             self._env_textures.pop(key).release()
-        if self._blend_key is not None and self._blend_key[0] == name:
-            self._blend_key = None
+        for key in [k for k in self._blends if k[0] == name]:
+            _, tex = self._blends.pop(key)
+            if tex is not None:
+                tex.release()
+        for key in [k for k in self._lights if k[0] == name]:
+            self._lights.pop(key)
         self._env_generation += 1
         self._environments[name] = environment
+
+    def env_light_set(self) -> LightSet:
+        """The environment's lights for the subsurface layer (unscaled), made once per
+        environment and count (:func:`.lights.median_cut`)."""
+        s = self.settings
+        key = (str(s.env), self._env_generation, int(s.env_lights))
+        if key not in self._lights:
+            self._lights[key] = median_cut(self.environment().image, int(s.env_lights))
+        return self._lights[key]
 
     def _env_texture(self, k: int):
         env = self.environment()
@@ -458,16 +390,16 @@ class Scene:
             self._env_textures[key] = tex
         return self._env_textures[key]
 
-    def _coat_environment(self) -> tuple[object, object | None, float]:
-        """The first-surface environment of the current gloss: (map, None, 0) when one
-        map serves (a ladder level, or the two bracketing levels blended exactly on
-        the CPU once per gloss change, :meth:`Environment.blend`), else (lo, hi, mix)
-        for the shader to blend two fetches."""
+    def _coat_environment(self, exponent: float) -> tuple[object, object | None, float]:
+        """The first-surface environment of a gloss: (map, None, 0) when one map serves (a
+        ladder level, or the two bracketing levels blended exactly on the CPU once per
+        gloss change, :meth:`Environment.blend`), else (lo, hi, mix) for the shader."""
         env = self.environment()
-        key = (str(self.settings.env), float(self.lobe.exponent))
-        if key == self._blend_key:
-            return self._blend_result
-        blended, (k_lo, k_hi, mix) = env.blend(self.lobe.exponent)
+        key = (str(self.settings.env), float(exponent))
+        if key in self._blends:
+            return self._blends[key][0]
+        blended, (k_lo, k_hi, mix) = env.blend(exponent)
+        owned = None
         if mix <= 0.0 or mix >= 1.0:
             result = (self._env_texture(k_lo if mix <= 0.0 else k_hi), None, 0.0)
         elif blended is None:
@@ -475,39 +407,42 @@ class Scene:
         else:
             h, w = blended.shape[:2]
             data = blended.astype(np.float16).tobytes()
-            if self._blend_tex is not None and self._blend_tex.size == (w, h):
-                self._blend_tex.write(data)
-            else:
-                if self._blend_tex is not None:
-                    self._blend_tex.release()
-                self._blend_tex = self.ctx.texture((w, h), 3, data, dtype="f2")
-                self._blend_tex.filter = (self._moderngl.LINEAR, self._moderngl.LINEAR)
-                self._blend_tex.repeat_x, self._blend_tex.repeat_y = True, False
+            if len(self._blends) >= 2:  # the design's and the standard's
+                _, old = self._blends.pop(next(iter(self._blends)))
+                if old is not None:
+                    old.release()
+            owned = self.ctx.texture((w, h), 3, data, dtype="f2")
+            owned.filter = (self._moderngl.LINEAR, self._moderngl.LINEAR)
+            owned.repeat_x, owned.repeat_y = True, False
             self.env_blends += 1
-            result = (self._blend_tex, None, 0.0)
-        self._blend_key, self._blend_result = key, result
+            result = (owned, None, 0.0)
+        self._blends[key] = (result, owned)
         return result
 
     def _fullscreen_vao(self, key: tuple, prog):
-        if key not in self._backgrounds:
-            self._backgrounds[key] = self.ctx.vertex_array(prog, [])
-        return self._backgrounds[key]
+        if key not in self._fullscreen:
+            self._fullscreen[key] = self.ctx.vertex_array(prog, [])
+        return self._fullscreen[key]
+
+    def mesh(self, shape: str) -> Mesh:
+        if shape not in self._meshes:
+            self._meshes[shape] = (SHAPE_MESHES[shape]() if shape in SHAPE_MESHES
+                                   else mesh_by_name(shape))
+        return self._meshes[shape]
 
     def _vao(self, shape: str, defines: dict):
         key = (shape, tuple(sorted(defines.items())))
         if key not in self._vaos:
             if shape not in self._buffers:
-                mesh = self._meshes.get(shape)
-                if mesh is None:
-                    mesh = SHAPE_MESHES[shape]() if shape in SHAPE_MESHES else mesh_by_name(shape)
-                self._meshes[shape] = mesh
+                mesh = self.mesh(shape)
                 vbo = self.ctx.buffer(mesh.interleaved().tobytes())
                 ibo = self.ctx.buffer(mesh.indices.tobytes())
                 self._buffers[shape] = (vbo, ibo)
             vbo, ibo = self._buffers[shape]
             prog = self._gl.program(self.ctx, "scene_vert.glsl", "scene_frag.glsl", defines)
             self._vaos[key] = self.ctx.vertex_array(
-                prog, [(vbo, "3f 3f", "in_position", "in_normal")], ibo, index_element_size=4
+                prog, [(vbo, "3f 3f 1f", "in_position", "in_normal", "in_material")], ibo,
+                index_element_size=4,
             )
         return self._vaos[key]
 
@@ -521,93 +456,140 @@ class Scene:
 
     # -- drawing -------------------------------------------------------------------------
 
-    def _frame_key(self, encode: bool) -> tuple:
-        """Everything a frame depends on; equal keys mean equal frames."""
-        return (self.settings, self.control_points.tobytes(), self.illuminant, self.observer,
-                float(self.lobe.exponent), float(self.lobe.weight), self._env_generation,
-                bool(encode), self.width, self.height)
-
-    def _background_key(self, encode: bool) -> tuple | None:
-        """What the background depends on: camera, environment, its brightness, the frame
-        size and (displayed frames) the exposure; None when it is black."""
-        s = self.settings
-        scale = float(s.env_intensity) * float(s.background)
-        if scale <= 0:
-            return None
-        return (str(s.env), self._env_generation, float(s.yaw_deg), float(s.pitch_deg),
-                float(s.distance), s.projection, float(s.fov_deg), scale,
-                float(s.exposure) if encode else None, bool(encode), self.width, self.height)
-
-    def _frame_state(self, encode: bool) -> dict:
-        """The per-change part of a frame (camera, uniforms, program, textures), made
-        once per change of its inputs and reused by every frame until then."""
-        key = self._frame_key(encode)
-        if key == self._frame_state_key:
-            return self._frame_state_value
+    def _key_light(self) -> tuple[np.ndarray, float]:
+        """(unit direction, intensity E; 0 when off)."""
         s = self.settings
         light = np.asarray(s.light_dir, dtype=np.float64)
         if not np.all(np.isfinite(light)) or np.linalg.norm(light) == 0:
             raise ValueError(f"light direction must be a non-zero vector, not {s.light_dir}")
-        coat = self.lobe.weight > 0.0
-        lut = self._lut()
-        env_coat, env_hi, env_mix = self._coat_environment() if coat else (None, None, 0.0)
+        return light / np.linalg.norm(light), float(s.light_intensity) if s.key_light else 0.0
+
+    def _frame_key(self, encode: bool, design: _Design) -> tuple:
+        """Everything a frame depends on; equal keys mean equal frames."""
+        return (self.settings, design.key(), self._env_generation, bool(encode),
+                self.width, self.height)
+
+    def _background_key(self, encode: bool) -> tuple | None:
+        """What the background depends on: camera, environment, its brightness, the key
+        light, the frame size and (displayed frames) the exposure; None when black."""
+        s = self.settings
+        scale = float(s.env_intensity) * float(s.background)
+        if scale <= 0:
+            return None
+        light, intensity = self._key_light()
+        return (str(s.env), self._env_generation, float(s.yaw_deg), float(s.pitch_deg),
+                float(s.distance), s.projection, float(s.fov_deg), scale, tuple(light),
+                intensity, float(s.light_radius_deg), s.display,
+                float(s.exposure) if encode else None, bool(encode), self.width, self.height)
+
+    def _display_values(self) -> dict:
+        m = gamut.rgb_to_xyz_matrix(self.settings.display)
+        return {
+            "u_rgb_to_xyz": gl_matrix(m),
+            "u_xyz_to_display": gl_matrix(np.linalg.inv(m)),
+            "u_display_white": tuple(m @ np.ones(3)),
+            "u_exposure": float(self.settings.exposure),
+        }
+
+    def _frame_state(self, encode: bool, design: _Design) -> dict:
+        """The per-change part of a frame (camera, uniforms, program, textures), made
+        once per change of its inputs and reused by every frame until then."""
+        key = self._frame_key(encode, design)
+        if key in self._states:
+            return self._states[key]
+        s = self.settings
+        light, intensity = self._key_light()
+        lobe = design.lobe
+        coat = lobe.weight > 0.0
+        lut, flop = self._lut(design)
+        env_coat, env_hi, env_mix = (self._coat_environment(lobe.exponent) if coat
+                                     else (None, None, 0.0))
         view_proj, eye, forward = camera(s, self.width / self.height)
         defines = dict(EVALUATIONS[s.evaluation])
         if s.evaluation == "lut":
             defines["LUT_SIZE"] = int(s.lut_size)
+        defines["ENV_LIGHTS"] = int(s.env_lights) if s.env_intensity > 0 else 0
         if encode:
             defines["ENCODE"] = 1
         if not coat:
             defines["NO_COAT"] = 1
         elif env_hi is not None:
             defines["ENV_PAIR"] = 1
+        flakes = design.flakes if s.sparkle else NO_FLAKES
+        if flakes.on:
+            defines["FLAKES"] = 1
         vao = self._vao(s.shape, defines)
-        cp = self.control_points
-        intensity = float(s.light_intensity)
+        cp = design.control_points
         radius = float(s.light_radius_deg)
-        n_eff = effective_exponent(self.lobe.exponent, radius)
-        m = colour.display_matrix(self.illuminant, self.observer, s.display)
+        n_eff = effective_exponent(lobe.exponent, radius)
+        m = colour.display_matrix(design.illuminant, design.observer, s.display)
+        albedo = np.zeros((4, 3), dtype=np.float32)
+        coat_weight = np.zeros(4, dtype=np.float32)
+        for material, (a, w) in MATERIALS.items():
+            albedo[material], coat_weight[material] = a, w
         values = {
-            "u_view_proj": _gl_matrix(view_proj),
+            "u_view_proj": gl_matrix(view_proj),
             "u_camera_pos": tuple(eye),
             "u_view_forward": tuple(forward),
             "u_orthographic": s.projection == "orthographic",
-            "u_light_dir": tuple(light / np.linalg.norm(light)),
+            "u_light_dir": tuple(light),
             "u_light_scale": intensity * (
                 light_cosine_factor(radius) if s.evaluation == "lut" else 1.0),
             "u_light_radius": math.radians(radius),
             "u_light_spec": intensity * (n_eff + 1.0) / (2.0 * math.pi),
             "u_exponent_eff": float(n_eff),
-            "u_weight": float(self.lobe.weight),
+            "u_weight": float(lobe.weight),
             "u_coat_index": float(gloss.COAT_INDEX),
-            "u_ambient_rgb": tuple(float(s.ambient) * self._flop_rgb()),
+            "u_ambient_rgb": tuple(float(s.ambient) * flop),
             "u_env_intensity": float(s.env_intensity),
             "u_env": 2,
             "u_env_hi": 3,
+            "u_env_sharp": 4,
             "u_env_mix": float(env_mix),
             "u_debug_gamut": bool(s.debug_gamut),
-            "u_exposure": float(s.exposure),
-            "u_lut_max_deg": LUT_MAX_DEG,
             "u_face_lab": tuple(cp[:, 0]),
             "u_flop_lab": tuple(cp[:, 1]),
             "u_theta_c": tuple(cp[:, 2]),
-            "u_white_xyz": tuple(colour.white_xyz(self.illuminant, self.observer)),
-            "u_xyz_to_rgb": _gl_matrix(m),
+            "u_white_xyz": tuple(colour.white_xyz(design.illuminant, design.observer)),
+            "u_xyz_to_rgb": gl_matrix(m),
+            "u_material_albedo": albedo.tobytes(),
+            "u_material_coat": coat_weight.tobytes(),
+            **self._display_values(),
         }
+        if defines["ENV_LIGHTS"]:
+            lights = self.env_light_set().scaled(s.env_intensity)
+            values["u_env_light_dir"] = lights.directions.astype(np.float32).tobytes()
+            values["u_env_light_rgb"] = lights.rgb.astype(np.float32).tobytes()
+        if flakes.on:
+            face = np.maximum(lut[0].astype(np.float64), 0.0)
+            tint = 0.4 + 0.6 * face / max(float(face.max()), 1e-6)
+            flake_radius = max(math.radians(radius), math.radians(0.5))
+            n_f = 4.0 / (flake_radius * flake_radius)
+            values.update({
+                "u_flakes": (float(flakes.cells_per_unit), float(flakes.size),
+                             math.tan(math.radians(flakes.spread_deg)), float(flakes.intensity)),
+                "u_flake_density": float(flakes.density),
+                "u_flake_tint": tuple(float(v) for v in tint),
+                "u_flake_key": intensity * (n_f + 1.0) / (2.0 * math.pi),
+                "u_flake_exponent": float(n_f),
+            })
         state = {
             "key": key,
             "vao": vao,
             "values": values,
             "lut": np.ascontiguousarray(lut, dtype=np.float32).tobytes(),
-            "lut_key": self._lut_key,
+            "lut_key": (design.control_points.tobytes(), design.illuminant, design.observer,
+                        s.display, int(s.lut_size), self._lut_radius()),
             "cull": s.shape in CLOSED_SHAPES,
             "env_coat": env_coat,
             "env_hi": env_hi,
+            "env_sharp": self._env_texture(MIRROR_LEVEL) if flakes.on else None,
             "view_proj": view_proj,
             "forward": forward,
-            "background_key": self._background_key(encode),
         }
-        self._frame_state_key, self._frame_state_value = key, state
+        if len(self._states) >= 4:
+            self._states.pop(next(iter(self._states)))
+        self._states[key] = state
         return state
 
     def _upload(self, prog, state: dict) -> None:
@@ -624,49 +606,56 @@ class Scene:
             lut_key = state["lut_key"]
         prog.extra = (self._token, state["key"], lut_key)
 
-    def _background_target(self, encode: bool, state: dict):
-        """The cached background frame (colour + depth cleared to the far plane) for the
-        state, rendered only when its inputs (:meth:`_background_key`) change; None when
-        the background is black."""
-        key = state["background_key"]
+    def _background_texture(self, encode: bool):
+        """The cached background (a texture, one texel per pixel), rendered only when its
+        inputs (:meth:`_background_key`) change; None when the background is black."""
+        key = self._background_key(encode)
         if key is None:
             return None
         cached = self._background_cache.get(encode)
         if cached is not None and cached[0] == key:
-            return cached[1]
+            return cached[2][1]
         ctx, mgl = self.ctx, self._moderngl
-        if cached is None or cached[1].size != (self.width, self.height):
+        if cached is None or cached[2][1].size != (self.width, self.height):
             if cached is not None:
                 self._release_background(encode)
             tex = ctx.texture((self.width, self.height), 4, dtype="f1" if encode else "f4")
-            depth = ctx.depth_renderbuffer((self.width, self.height))
-            fbo = ctx.framebuffer(color_attachments=[tex], depth_attachment=depth)
-            objs = (fbo, tex, depth)
+            fbo = ctx.framebuffer(color_attachments=[tex])
+            objs = (fbo, tex)
         else:
             objs = cached[2]
         fbo = objs[0]
         fbo.use()
         ctx.viewport = (0, 0, self.width, self.height)
-        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         ctx.disable(mgl.DEPTH_TEST | mgl.CULL_FACE | mgl.BLEND)
         s = self.settings
         bg = self._gl.program(ctx, "fullscreen_vert.glsl", "background_frag.glsl",
                               {"ENCODE": 1} if encode else None)
         vao = self._fullscreen_vao(("background", encode), bg)
         self._env_texture(MIRROR_LEVEL).use(0)
-        for name, value in {
+        _, view_proj_forward = None, camera(s, self.width / self.height)
+        view_proj, _, forward = view_proj_forward
+        light, intensity = self._key_light()
+        draw_radius = math.radians(max(float(s.light_radius_deg), _KEY_DRAW_MIN_DEG))
+        solid_angle = 2.0 * math.pi * (1.0 - math.cos(draw_radius))
+        values = {
             "u_env": 0,
-            "u_inv_view_proj": _gl_matrix(np.linalg.inv(state["view_proj"])),
-            "u_view_forward": tuple(state["forward"]),
+            "u_inv_view_proj": gl_matrix(np.linalg.inv(view_proj)),
+            "u_view_forward": tuple(forward),
             "u_orthographic": s.projection == "orthographic",
             "u_background_scale": float(s.env_intensity) * float(s.background),
-            "u_exposure": float(s.exposure),
-        }.items():
+            "u_key_dir": tuple(light),
+            "u_key_cos_radius": math.cos(draw_radius),
+            # the disk radiance that gives irradiance E (1/pi convention of lights.py)
+            "u_key_radiance": math.pi * intensity / solid_angle * float(s.background),
+            **self._display_values(),
+        }
+        for name, value in values.items():
             self._set(bg, name, value)
         vao.render(mgl.TRIANGLES, vertices=3)
         self._background_cache[encode] = (key, fbo, objs)
         self.background_renders += 1
-        return fbo
+        return objs[1]
 
     def _release_background(self, encode: bool) -> None:
         cached = self._background_cache.pop(encode, None)
@@ -675,41 +664,56 @@ class Scene:
             for obj in cached[2]:
                 obj.release()
 
-    def draw(self, encode: bool = True, *, background: bool = True, surface: bool = True) -> None:
-        """Draw a frame into the display (``encode``) or HDR target, without reading it
-        back. ``background``/``surface`` off leave that part out (for timing parts).
+    def _halves(self) -> list[tuple[_Design, tuple | None]]:
+        if self.settings.split and self.standard is not None:
+            left = self.width // 2
+            return [(self.standard, (0, 0, left, self.height)),
+                    (self.design, (left, 0, self.width - left, self.height))]
+        return [(self.design, None)]
 
-        A frame starts from a copy of the cached background (colour and far-plane depth,
-        :meth:`_background_target`; a clear when it is black), then draws the object
-        over it; uniforms are written only when the frame's inputs changed."""
+    def draw(self, encode: bool = True, *, background: bool = True, surface: bool = True) -> None:
+        """Draw a frame into the display (``encode``) or HDR target and resolve it, without
+        reading it back. ``background``/``surface`` off leave that part out (for timing).
+
+        The object is drawn first into the cleared multisampled target; the cached
+        background texture is then drawn on the far plane (depth test <=), filling only
+        the samples the object left empty, and the target is resolved."""
         ctx, mgl = self.ctx, self._moderngl
-        state = self._frame_state(encode)
-        target = self._display_fbo if encode else self._fbo
-        source = self._background_target(encode, state) if background else None
-        target.use()
+        states = [(self._frame_state(encode, d), box) for d, box in self._halves()]
+        bg_tex = self._background_texture(encode) if background else None
+        draw_target, resolved, _, _ = self._targets[encode]
+        draw_target.use()
         ctx.viewport = (0, 0, self.width, self.height)
-        if source is not None:
-            ctx.copy_framebuffer(target, source)
-        else:
-            ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-        if not surface:
-            return
+        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         ctx.disable(mgl.BLEND)
         ctx.enable(mgl.DEPTH_TEST)
-        ctx.depth_func = "<"
-        if state["cull"]:
-            # Closed meshes: skip back faces (half the triangles of a sphere).
-            ctx.front_face = "ccw"
-            ctx.enable(mgl.CULL_FACE)
-        else:
+        if surface:
+            ctx.depth_func = "<"
+            if states[0][0]["cull"]:
+                # Closed meshes: skip back faces (half the triangles of a sphere).
+                ctx.front_face = "ccw"
+                ctx.enable(mgl.CULL_FACE)
+            else:
+                ctx.disable(mgl.CULL_FACE)
+            for state, box in states:
+                ctx.scissor = box
+                for unit, name in ((2, "env_coat"), (3, "env_hi"), (4, "env_sharp")):
+                    if state[name] is not None:
+                        state[name].use(unit)
+                vao = state["vao"]
+                self._upload(vao.program, state)
+                vao.render(mgl.TRIANGLES)
+            ctx.scissor = None
+        if bg_tex is not None:
             ctx.disable(mgl.CULL_FACE)
-        if state["env_coat"] is not None:
-            state["env_coat"].use(2)
-        if state["env_hi"] is not None:
-            state["env_hi"].use(3)
-        vao = state["vao"]
-        self._upload(vao.program, state)
-        vao.render(mgl.TRIANGLES)
+            ctx.depth_func = "<="
+            comp = self._gl.program(ctx, "fullscreen_vert.glsl", "composite_frag.glsl")
+            bg_tex.use(0)
+            self._set(comp, "u_background", 0)
+            self._fullscreen_vao(("composite",), comp).render(mgl.TRIANGLES, vertices=3)
+            ctx.depth_func = "<"
+        if draw_target is not resolved:
+            ctx.copy_framebuffer(resolved, draw_target)
 
     def render_hdr(self) -> np.ndarray:
         """(H, W, 3) float32 linear HDR display RGB, row 0 = top."""
@@ -719,7 +723,7 @@ class Scene:
         return np.ascontiguousarray(img[::-1])
 
     def render(self) -> np.ndarray:
-        """(H, W, 3) uint8 display-encoded (tone-mapped) image, row 0 = top."""
+        """(H, W, 3) uint8 display-encoded image, row 0 = top."""
         self.draw(encode=True)
         # RGBA is the target's own layout: reading it is a copy, while an RGB read makes
         # Mesa convert (about 1 ms at 512^2 on llvmpipe); alpha is dropped below.
@@ -748,45 +752,3 @@ def rgba_to_rgb_top_down(data: bytes, width: int, height: int) -> np.ndarray:
     rgba = np.frombuffer(data, dtype=np.uint8, count=width * height * 4)
     img[:, 0] = rgba.reshape(height, width, 4)[::-1, 0, :3]
     return img
-
-
-def strip_image(
-    control_points: np.ndarray,
-    gloss_gu: float,
-    width: int,
-    height: int,
-    strip_max_deg: float = 110.0,
-    illuminant: str = "D65",
-    observer: str = "10",
-    display: str = "srgb",
-) -> np.ndarray:
-    """The paper's palette bar (section 5.6) as (H, W, 3) uint8, on the CPU.
-
-    Column x shows the subsurface colour at theta = strip_max * (x + 0.5) / W,
-    converted to linear display RGB, clipped to [0, 1] and sRGB-encoded (no tone
-    map: a colorimetric swatch). A frame of ``floor(0.08 H)`` rows (at least one when
-    H >= 10, never more than 10 % of H) above and below the bar shows the gloss as
-    its grey level, round(255 * GU / 100) with GU clipped to 0..100; the left and
-    right edges carry no frame, so every column keeps its angle.
-    """
-    width, height = int(width), int(height)
-    if width < 1 or height < 1:
-        raise ValueError(f"strip size must be positive, not {width}x{height}")
-    if not (strip_max_deg > 0 and math.isfinite(strip_max_deg)):
-        raise ValueError(f"strip maximum angle must be > 0, not {strip_max_deg}")
-    theta = strip_max_deg * (np.arange(width) + 0.5) / width
-    lab = curve_lab(theta, control_points)
-    rgb = np.asarray(colour.lab_to_display_linear(lab, illuminant, observer, display))
-    row = np.round(np.asarray(colour.srgb_encode(rgb)) * 255.0).astype(np.uint8)
-    img = np.repeat(row[None, :, :], height, axis=0)
-    border = max(1, int(STRIP_BORDER_FRACTION * height)) if height >= 10 else 0
-    if border:
-        grey = np.uint8(round(255.0 * min(max(float(gloss_gu), 0.0), 100.0) / 100.0))
-        img[:border] = grey
-        img[height - border :] = grey
-    return img
-
-
-def _as_tuple3(values: Sequence[float]) -> tuple[float, float, float]:
-    x, y, z = (float(v) for v in values)
-    return (x, y, z)
