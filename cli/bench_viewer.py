@@ -1,11 +1,16 @@
-"""``gonio bench viewer``: the drag -> refit -> re-render round trip of the design window.
+"""``gonio bench viewer``: how long the design window keeps a designer waiting.
 
 Builds the real window offscreen (``QT_QPA_PLATFORM=offscreen``, the renderer's
-standalone moderngl context: llvmpipe where there is no GPU) and times, per
-simulated drag step on a data point: the exact refit (``design.move_point``), the
-window update (plots, handles, labels) and the re-render of the 3-D view; then a
-face/flop arrow drag (control-point edit, no fit), one variations grid and one
-palette bar. Medians and 90th percentiles over the steps, in one run.
+standalone moderngl context: llvmpipe where there is no GPU) in this process and
+drives it with real Qt events (mouse presses, moves and releases on the handles,
+slider steps, clicks on variation tiles). Every event is timed from its dispatch
+until the window is idle again (the event, the refit, the plot update and the
+re-render it triggers): that is how long the UI thread is blocked, a *stall*.
+
+Reported: opening (window built and the first frame shown) with the refit kernel
+compiling in the background meanwhile, the first drag after opening (held, not
+blocking, while the kernel compiles), then per case of normal use the median, 90th
+percentile and worst stall; the worst stall overall against the 100 ms budget.
 """
 
 from __future__ import annotations
@@ -17,103 +22,163 @@ import time
 import typer
 from gonio_fit.cli._common import envelope, print_json
 
+STALL_BUDGET_MS = 100.0
+
 
 def _stats(xs: list[float]) -> dict[str, float]:
     xs = sorted(xs)
     p90 = xs[min(len(xs) - 1, int(round(0.9 * (len(xs) - 1))))]
-    return {"median_ms": 1e3 * statistics.median(xs), "p90_ms": 1e3 * p90, "n": len(xs)}
+    return {"median_ms": 1e3 * statistics.median(xs), "p90_ms": 1e3 * p90,
+            "max_ms": 1e3 * xs[-1], "n": len(xs)}
 
 
 def register(bench_app: typer.Typer) -> None:
     @bench_app.command("viewer")
     def bench_viewer(
-        steps: int = typer.Option(30, "--steps", min=2, help="Drag steps timed per case."),
+        steps: int = typer.Option(30, "--steps", min=2, help="Mouse moves per drag case."),
         size: int = typer.Option(420, "--size", min=32, help="3-D view size in pixels (square)."),
         json_out: bool = typer.Option(False, "--json", help="Print a JSON envelope."),
     ) -> None:
-        """Time drag -> refit -> re-render of the viewer (offscreen)."""
+        """Time the viewer's stalls under real events (offscreen), cold and warm."""
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
         import numpy as np
         from gonio_fit.viewer import design as D
         from gonio_fit.viewer.app import ViewerWindow, ensure_app
+        from PySide6 import QtCore, QtGui, QtWidgets
+        from PySide6.QtTest import QTest
 
+        LEFT = QtCore.Qt.MouseButton.LeftButton
+        NOMOD = QtCore.Qt.KeyboardModifier.NoModifier
         qapp = ensure_app()
-        start = D.design_from_control(
-            "bench red", np.array([[70.0, 12.0, 60.0], [45.0, 28.0, 95.0], [24.0, 18.0, 110.0]]),
-            (15.0, 25.0, 45.0, 75.0, 110.0), gloss_gu=60.0,
-        )
-        win = ViewerWindow([start], render_size=(size, size))
-        win.scene_view.resized.disconnect(win._view_resized)  # keep the benchmarked size
+        red = np.array([[70.0, 12.0, 60.0], [45.0, 28.0, 95.0], [24.0, 18.0, 110.0]])
+        start = D.design_from_control("bench red", red, (15.0, 25.0, 45.0, 75.0, 110.0),
+                                      gloss_gu=60.0)
+        three = D.design_from_control("bench 3-angle", red, (15.0, 45.0, 110.0), gloss_gu=40.0)
+
+        def timed(fn) -> float:
+            t0 = time.perf_counter()
+            fn()
+            qapp.processEvents()  # the render timer and whatever else the event queued
+            return time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        win = ViewerWindow([start, three], render_size=(size, size))
+        win.view_panel.scene_view.resized.disconnect(win.view_resized)  # keep the size
         win.show()
         qapp.processEvents()
-        win.render_now()  # warm: context, shaders, fit compile, gloss lobe
-        D.move_point(start, 2, 0, 40.0)
+        first = win.render_now()
+        open_s = time.perf_counter() - t0
+        if first is None:
+            raise typer.Exit(1)
 
-        def round_trip(edit) -> tuple[float, float, float]:
-            t0 = time.perf_counter()
-            new = edit()
-            t1 = time.perf_counter()
-            win._preview = new
-            win.refresh(preview=True)
-            t2 = time.perf_counter()
-            win.render_now()
-            win.scene().finish()
-            t3 = time.perf_counter()
-            return t1 - t0, t2 - t1, t3 - t2
+        def drag_events(plot, item, to, n):
+            """(press, moves..., release) as callables sending real mouse events."""
+            vb = plot.getPlotItem().vb
+            a = plot.mapFromScene(vb.mapViewToScene(item.pos()))
+            b = plot.mapFromScene(vb.mapViewToScene(QtCore.QPointF(*to)))
+            vp = plot.viewport()
+            out = [lambda: QTest.mousePress(vp, LEFT, NOMOD, a)]
+            for t in np.linspace(0.0, 1.0, n + 1)[1:]:
+                p = QtCore.QPointF(a) + (QtCore.QPointF(b) - QtCore.QPointF(a)) * float(t)
+                ev = QtGui.QMouseEvent(QtCore.QEvent.Type.MouseMove, p, vp.mapToGlobal(p), LEFT,
+                                       LEFT, NOMOD)
+                out.append(lambda ev=ev: QtWidgets.QApplication.sendEvent(vp, ev))
+            out.append(lambda: QTest.mouseRelease(vp, LEFT, NOMOD, b))
+            return out
 
-        rows = []
-        values = np.linspace(24.0, 60.0, steps)
-        for name, make in (
-            ("data point drag (refit)", lambda v: lambda: D.move_point(start, 2, 0, float(v))),
-            ("arrow drag (control points)",
-             lambda v: lambda: D.set_face_ab(start, 28.0 + (v - 24.0) / 2, 95.0 - v / 3)),
-            ("hue handle drag (refit)",
-             lambda v: lambda: D.move_hsb_handle(start, 20.0 + v / 4, 60.0 + v / 3)),
-        ):
-            edit_t, ui_t, render_t, total = [], [], [], []
-            for v in values:
-                e, u, r = round_trip(make(v))
-                edit_t.append(e)
-                ui_t.append(u)
-                render_t.append(r)
-                total.append(e + u + r)
-            rows.append({"case": name, "edit": _stats(edit_t), "window_update": _stats(ui_t),
-                         "render": _stats(render_t), "round_trip": _stats(total)})
-        win._preview = None
+        ed = win.editor
+        # First drag after opening: the kernel may still be compiling in the background.
+        t_first = time.perf_counter()
+        first_drag = [timed(e) for e in drag_events(
+            ed.channel_plots[0], ed.point_handles[0][2], (45.0, 40.0), 5)]
+        while win._pending_edit is not None or not win.warmup.wait(0.01):
+            qapp.processEvents()
+            time.sleep(0.005)
+        qapp.processEvents()
+        first_edit_applied_s = time.perf_counter() - t_first
+        held = win.history.present != start
+
+        cases: dict[str, list[float]] = {}
+
+        def run(name: str, events) -> None:
+            cases.setdefault(name, []).extend(timed(e) for e in events)
+
+        win.commit(start)
+        qapp.processEvents()
+        run("data point drag (refit)", drag_events(
+            ed.channel_plots[0], ed.point_handles[0][2], (45.0, 60.0), steps))
+        win.set_mode("hsb")
+        a0, b0, _ = D.hsb_handle(win.history.present)
+        run("hue handle drag (refit)", drag_events(
+            ed.ab_plot, ed.hsb_handle, (a0 * 0.6 - b0 * 0.5, b0 * 0.8 + a0 * 0.4), steps))
+        win.set_mode("face-flop")
+        run("arrow drag (control points)", drag_events(
+            ed.ab_plot, ed.face_ab, (ed.face_ab.pos().x() + 20, ed.face_ab.pos().y() - 15),
+            steps))
+        slider = win.view_panel.gloss_slider
+        run("gloss slider (keyboard steps)", [
+            (lambda: QTest.keyClick(slider, QtCore.Qt.Key.Key_PageDown))
+            for _ in range(min(steps, 9))])
+        combo = win.view_panel.sample_combo
+        run("switch to a 3-angle sample", [lambda: combo.activated.emit(1)])
+        win.set_mode("data")
+        run("3-angle data point drag (refit)", drag_events(
+            ed.channel_plots[0], ed.point_handles[0][1], (45.0, 50.0), steps))
+        run("switch back", [lambda: combo.activated.emit(0)])
+        win.set_standard(D.set_face_ab(start, 20.0, 30.0))
+        win.set_view(split=True)
+        run("drag with standard, split view", drag_events(
+            ed.channel_plots[0], ed.point_handles[0][2], (45.0, 30.0), steps))
+        ill = win.view_panel.illuminant_combo
+        run("illuminant switch (A, F11, data)", [
+            (lambda i=i: ill.setCurrentIndex(ill.findData(i))) for i in ("A", "F11", "D65")])
+        win.set_view(split=False)
         win.tabs.setCurrentIndex(1)
-        var_t = []
+        grid_ms = []
         for cat in D.VARIATION_CATEGORIES:
             win.variation_category = cat
-            t0 = time.perf_counter()
-            win.render_variations()
-            var_t.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        win._strip_fn(start.control_points(), start.gloss_gu, 140, 40)
-        strip_s = time.perf_counter() - t0
+            t = timed(win.render_variations)
+            grid_ms.append(1e3 * t)
+            cases.setdefault("variations grid", []).append(t)
+        tile = win.variations_panel.buttons[(0, 0)]  # never the current design
+        run("click a variation tile", [lambda: QTest.mouseClick(tile, LEFT)])
+        win.tabs.setCurrentIndex(0)
         win.close()
+
+        rows = [{"case": k, **_stats(v)} for k, v in cases.items()]
+        worst = max(rows, key=lambda r: r["max_ms"])
         payload = {
-            "size": size, "steps": steps, "cases": rows,
-            "variations_grid_ms": [1e3 * t for t in var_t],
-            "variation_thumb_px": win.thumb_size, "palette_strip_ms": 1e3 * strip_s,
+            "size": size, "steps": steps,
+            "open_to_first_frame_ms": 1e3 * open_s,
+            "kernel_warmup_s": {str(k): v for k, v in sorted(win.warmup.seconds.items())},
+            "first_drag_worst_event_ms": 1e3 * max(first_drag),
+            "first_edit_applied_after_ms": 1e3 * first_edit_applied_s,
+            "first_edit_held_and_applied": bool(held),
+            "cases": rows,
+            "variations_grid_ms": grid_ms,
+            "variation_tile_px": win.variations_panel.tile_px("face"),
+            "worst_stall_ms": max(worst["max_ms"], 1e3 * max(first_drag)),
+            "worst_stall_case": worst["case"],
+            "stall_budget_ms": STALL_BUDGET_MS,
         }
         if json_out:
-            print_json(envelope("gonio-fit.bench-viewer", 1, **payload))
+            print_json(envelope("gonio-fit.bench-viewer", 2, **payload))
             return
         from rich.console import Console
         from rich.table import Table
 
-        table = Table(title=f"viewer round trip, {size}x{size} view, {steps} steps "
-                      "(median / p90 ms)")
-        for col in ("case", "edit", "window update", "render", "round trip", "frames/s"):
+        table = Table(title=f"viewer stalls under real events, {size}x{size} view (ms)")
+        for col in ("case", "events", "median", "p90", "worst"):
             table.add_column(col)
         for r in rows:
-            fmt = lambda s: f"{s['median_ms']:.1f} / {s['p90_ms']:.1f}"  # noqa: E731
-            table.add_row(r["case"], fmt(r["edit"]), fmt(r["window_update"]), fmt(r["render"]),
-                          fmt(r["round_trip"]), f"{1e3 / r['round_trip']['median_ms']:.1f}")
+            table.add_row(r["case"], str(r["n"]), f"{r['median_ms']:.1f}", f"{r['p90_ms']:.1f}",
+                          f"{r['max_ms']:.1f}")
         Console().print(table)
-        grids = ", ".join(
-            f"{c} {t:.0f} ms"
-            for c, t in zip(D.VARIATION_CATEGORIES, payload["variations_grid_ms"], strict=True)
-        )
-        typer.echo(f"variations grid ({grids}; {win.thumb_size}px thumbnails); "
-                   f"palette strip {payload['palette_strip_ms']:.0f} ms")
+        warm = ", ".join(f"{k} angles {v:.1f} s" for k, v in payload["kernel_warmup_s"].items())
+        typer.echo(
+            f"open -> first frame {payload['open_to_first_frame_ms']:.0f} ms; kernel warm-up "
+            f"in the background: {warm}; first drag: worst event "
+            f"{payload['first_drag_worst_event_ms']:.0f} ms, edit applied after "
+            f"{payload['first_edit_applied_after_ms']:.0f} ms")
+        typer.echo(f"worst stall {payload['worst_stall_ms']:.0f} ms ({payload['worst_stall_case']}"
+                   f"; budget {STALL_BUDGET_MS:.0f} ms)")

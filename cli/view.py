@@ -1,6 +1,7 @@
 """``gonio view``: the interactive goniochromatic design window.
 
-``gonio view [FILE] [--sample NAME] [--screenshot OUT.png]``. FILE is a control-point
+``gonio view [FILE] [--sample NAME] [--standard FILE] [--illuminant D65|A|F11]
+[--screenshot OUT.png]``. FILE is a control-point
 document, a design saved by the viewer, or an instrument export (read and fitted by
 the lab pipeline); with no FILE the bundled sample set opens. ``--screenshot`` builds
 the window offscreen, renders once, saves a grab of the whole window and exits.
@@ -8,7 +9,6 @@ the window offscreen, renders once, saves a grab of the whole window and exits.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -16,55 +16,6 @@ import typer
 from gonio_fit.cli._common import ExitCode, fail
 
 from gonio_fit.io.errors import InputError
-
-
-def _is_document(path: Path) -> bool:
-    if path.suffix.lower() == ".json":
-        return True
-    try:
-        head = path.read_bytes()[:4096].lstrip()
-    except OSError:
-        return False
-    if not head.startswith(b"{"):
-        return False
-    try:
-        return '"gonio-fit.control-points"' in head.decode("utf-8", "replace") or bool(
-            json.loads(path.read_text(encoding="utf-8")).get("schema")
-        )
-    except (ValueError, OSError, AttributeError):
-        return False
-
-
-def load_designs_any(path: Path | None):
-    """Designs from a control-point document / saved design / instrument export.
-
-    ``None`` gives the bundled sample set. Raises :class:`InputError` on bad input.
-    """
-    from gonio_fit.viewer import design as D
-
-    from gonio_fit.io import document
-
-    if path is None:
-        try:
-            from gonio_fit import pipeline
-            from gonio_fit.testing.samples import data_dir
-
-            samples = pipeline.fit_paths([data_dir() / "sample_panels_long.csv"])
-        except ImportError:
-            samples = D.bundled_samples()
-    elif not path.exists():
-        raise InputError("no such file", file=str(path))
-    elif _is_document(path):
-        samples = document.load(path)
-    else:
-        from gonio_fit import pipeline
-
-        samples = pipeline.fit_paths([path])
-    designs = D.designs_from_samples(samples)
-    if not designs:
-        where = str(path) if path is not None else "the bundled sample set"
-        raise InputError("no sample with at least three usable angles", file=where)
-    return designs
 
 
 def register(app: typer.Typer) -> None:
@@ -82,7 +33,15 @@ def register(app: typer.Typer) -> None:
         ),
         shape: str = typer.Option("sphere", "--shape", help="sphere, panel or car."),
         mode: str = typer.Option(
-            "data", "--mode", help="Editor mode shown: data, hsb, fft or variations."
+            "data", "--mode", help="Editor mode shown: data, hsb, face-flop or variations."
+        ),
+        standard: Path | None = typer.Option(  # noqa: B008
+            None, "--standard", help="Document or export whose first sample is the standard "
+            "to compare against (shown split: design left, standard right)."
+        ),
+        illuminant: str = typer.Option(
+            "data", "--illuminant", help="See and report under: data (the data's own), "
+            "D65, A or F11."
         ),
     ) -> None:
         """Open the interactive design window (paper section 5)."""
@@ -96,10 +55,17 @@ def register(app: typer.Typer) -> None:
             )
         if shape not in ("sphere", "panel", "car"):
             raise fail(f"--shape must be sphere, panel or car, not {shape!r}")
-        if mode not in ("data", "hsb", "fft", "variations"):
-            raise fail(f"--mode must be data, hsb, fft or variations, not {mode!r}")
+        if mode not in ("data", "hsb", "face-flop", "variations"):
+            raise fail(f"--mode must be data, hsb, face-flop or variations, not {mode!r}")
+        from gonio_fit.viewer.design.compare import VIEW_ILLUMINANTS
+        from gonio_fit.viewer.design.library import load_designs_any
+
+        if illuminant != "data" and illuminant not in VIEW_ILLUMINANTS:
+            raise fail(f"--illuminant must be data, {', '.join(VIEW_ILLUMINANTS)}, "
+                       f"not {illuminant!r}")
         try:
             designs = load_designs_any(file)
+            standards = load_designs_any(standard) if standard is not None else None
         except InputError as exc:
             raise fail(str(exc)) from None
         if sample is not None:
@@ -112,7 +78,14 @@ def register(app: typer.Typer) -> None:
 
         qapp = ensure_app()
         win = ViewerWindow(designs, path=file)
-        win.shape_combo.setCurrentText(shape)
+        win.view_panel.shape_combo.setCurrentText(shape)
+        if standards:
+            win.extra_standards = standards
+            win.set_standard(standards[0])
+            win.compare_panel.split_check.setChecked(True)
+        if illuminant != "data":
+            combo = win.view_panel.illuminant_combo
+            combo.setCurrentIndex(combo.findData(illuminant))
         if mode == "variations":
             win.tabs.setCurrentIndex(1)
         else:
@@ -120,6 +93,8 @@ def register(app: typer.Typer) -> None:
         win.show()
         if screenshot is not None:
             qapp.processEvents()
+            win.warmup.wait()
+            win.refresh()
             if win.render_now() is None:
                 raise fail(f"render failed: {win.last_error}", ExitCode.PROBLEMS)
             if mode == "variations":

@@ -168,13 +168,33 @@ def test_face_equals_flop_flagged_and_flat():
     assert np.all(np.isfinite(m.control_points()))
 
 
-def test_out_of_gamut_flag():
+def test_out_of_gamut_flag_is_the_one_gamut_test():
     inside = D.design_from_control("grey", [[60, 40, 50], [0, 0, 40], [0, 0, 40]], ANGLES)
     assert "out_of_gamut" not in inside.flags
     vivid = D.design_from_control("g", [[50, 40, 50], [-120, -100, 40], [0, 0, 40]], ANGLES)
     assert "out_of_gamut" in vivid.flags
-    assert D.out_of_srgb_gamut(np.array([[50.0, 0.0, 0.0]])) is False
-    assert D.out_of_srgb_gamut(np.array([[50.0, -120.0, 0.0]])) is True
+    # The flag names exactly the angles the shared test puts outside
+    outside = ~D.in_display_gamut(vivid.curve(D.GAMUT_ANGLES_DEG), "D65", "10")
+    assert outside.all() and "0–110°" in " ".join(vivid.messages())
+    bright = D.design_from_control("face", [[130, 40, 60], [0, 0, 40], [0, 0, 40]], ANGLES)
+    over = D.GAMUT_ANGLES_DEG[~D.in_display_gamut(bright.curve(D.GAMUT_ANGLES_DEG), "D65", "10")]
+    assert over.tolist() == [0.0, 5.0, 10.0]  # only the over-bright face angles
+    assert f"0–{over.max():g}°" in " ".join(bright.messages())
+
+
+def test_gamut_test_against_colour_science():
+    """Independent reference: colour-science's Lab -> sRGB (Bradford) within [0, 1]."""
+    import colour
+
+    rng = np.random.default_rng(3)
+    lab = np.column_stack([rng.uniform(5, 98, 400), rng.uniform(-90, 90, (400, 2))])
+    white = colour.CCS_ILLUMINANTS["CIE 1964 10 Degree Standard Observer"]["D65"]
+    rgb = colour.XYZ_to_RGB(colour.Lab_to_XYZ(lab, white), "sRGB", illuminant=white,
+                            chromatic_adaptation_transform="Bradford", apply_cctf_encoding=False)
+    margin = np.min(np.minimum(rgb, 1 - rgb), axis=-1)
+    clear = np.abs(margin) > 5e-3  # away from the edge, where rounding cannot matter
+    got = D.in_display_gamut(lab, "D65", "10")
+    np.testing.assert_array_equal(got[clear], (margin >= 0)[clear])
 
 
 def test_gloss_clamped():
@@ -192,35 +212,62 @@ def test_variations_grid(category):
     grid = D.variations(d, category)
     cells = {(v.row, v.col) for v in grid}
     assert len(cells) == len(grid)
-    centre = [v for v in grid if v.row == 1 and v.col == 1]
-    assert centre[0].is_current and centre[0].design == d
+    rows, cols = D.grid_shape(category)
+    assert all(0 <= v.row < rows and 0 <= v.col < cols for v in grid)
+    current = [v for v in grid if v.is_current]
+    # the current design once, in the centre
+    assert len(current) == 1 and (current[0].row, current[0].col) == (rows // 2, cols // 2)
+    assert current[0].design == d and current[0].caption() == "current"
     others = [v for v in grid if not v.is_current]
-    assert len(others) == (10 if category != "travel_gloss" else 8)
+    assert len(others) == (14 if category != "travel_gloss" else 8)
     assert all(v.design != d for v in others)
     assert len(set(others_designs := [v.design for v in others])) == len(others_designs)
-    # a bigger step moves further from the current design
-    big = D.variations(d, category, D.VariationSteps().scaled(2.0))
+    # a bigger ΔE00 step moves further from the current design
+    big = D.variations(d, category, D.VariationSteps(delta_e00=6.0))
     for v, w in zip(grid, big, strict=True):
         assert (v.row, v.col) == (w.row, w.col)
-        if not v.is_current:
+        if not v.is_current and v.delta_e00 > 0:
             assert distance(w.design, d) > distance(v.design, d)
+
+
+def test_variation_steps_are_in_delta_e00():
+    """Every colour tile is the asked ΔE00 from the current design (largest over
+    15-110°, colour-science's CIEDE2000 recomputed here), on a dark red and a pale pearl."""
+    import colour
+
+    pearl = D.design_from_control(
+        "pearl", np.array([[92.0, 80.0, 50.0], [-1.0, 1.5, 40.0], [4.0, -2.0, 45.0]]), ANGLES)
+    for d in (red(gloss_gu=50.0), pearl):
+        for category in ("face", "flop", "travel_gloss"):
+            for v in D.variations(d, category, D.VariationSteps(delta_e00=2.5)):
+                if v.is_current or not v.delta_e00:
+                    continue
+                de = colour.delta_E(v.design.curve(ANGLES), d.curve(ANGLES), method="CIE 2000")
+                assert np.max(de) == pytest.approx(v.delta_e00, abs=1e-9)
+                assert v.delta_e00 == pytest.approx(2.5, rel=0.05), (category, v.label)
+                assert f"ΔE00 {v.delta_e00:.1f}" in v.caption()
 
 
 def test_variation_contents():
     d = red(gloss_gu=50.0)
-    s = D.VariationSteps(colour=5.0, travel_pct=20.0, gloss_gu=10.0)
+    s = D.VariationSteps(delta_e00=3.0, gloss_gu=10.0)
     face = {(v.row, v.col): v for v in D.variations(d, "face", s)}
-    redder = face[(1, 2)].design
-    np.testing.assert_allclose(redder.control_points()[1, 0], RED[1, 0] + 5.0)
+    redder = face[(1, 3)].design
+    assert redder.control_points()[1, 0] > RED[1, 0]
+    np.testing.assert_allclose(redder.control_points()[2, 0], RED[2, 0])
     np.testing.assert_allclose(redder.control_points()[1:, 1], RED[1:, 1])
-    assert "redder" in face[(1, 2)].label
-    np.testing.assert_allclose(face[(0, 3)].design.control_points()[0, 0], RED[0, 0] + 5.0)
+    assert "redder" in face[(1, 3)].label
+    assert face[(0, 0)].design.control_points()[0, 0] > RED[0, 0]  # lighter
+    assert face[(2, 0)].design.control_points()[0, 0] < RED[0, 0]  # darker
+    C = lambda x: np.hypot(*x.control_points()[1:, 0])  # noqa: E731
+    assert C(face[(0, 4)].design) > C(d) > C(face[(2, 4)].design)
     flop = {(v.row, v.col): v for v in D.variations(d, "flop", s)}
-    np.testing.assert_allclose(flop[(0, 1)].design.control_points()[2, 1], RED[2, 1] + 5.0)
-    np.testing.assert_allclose(flop[(0, 1)].design.control_points()[:, 0], RED[:, 0])
+    assert flop[(0, 2)].design.control_points()[2, 1] > RED[2, 1]  # yellower flop
+    np.testing.assert_allclose(flop[(0, 2)].design.control_points()[:, 0], RED[:, 0])
     tg = {(v.row, v.col): v for v in D.variations(d, "travel_gloss", s)}
-    np.testing.assert_allclose(tg[(1, 2)].design.control_points()[:, 2], RED[:, 2] * 1.2)
+    assert np.all(tg[(1, 2)].design.control_points()[:, 2] > RED[:, 2])
     assert tg[(0, 1)].design.gloss_gu == 60.0 and tg[(2, 1)].design.gloss_gu == 40.0
+    assert "+10 GU" in tg[(0, 1)].caption()
     with pytest.raises(ValueError):
         D.variations(d, "nope")
 
@@ -287,3 +334,55 @@ def test_palette(tmp_path):
     q = D.Palette.load(tmp_path / "pal.json")
     assert [e.gloss_gu for e in q.entries] == [a.gloss_gu, 10.0]
     assert len(q.remove(0)) == 1
+    r = p.rename(1, "  glossless ")
+    assert [e.name for e in r.entries] == ["red", "glossless"] and r.entries[1].gloss_gu == 10.0
+    assert p.rename(0, "   ") is p
+    moved = r.move(1, 0)
+    assert [e.name for e in moved.entries] == ["glossless", "red"]
+    assert moved.move(0, 99).entries == r.entries
+
+
+def test_names_disambiguated_by_illumination():
+    import dataclasses
+
+    at45 = red()
+    at15 = dataclasses.replace(D.set_gloss(red(), 30.0), name="red", illumination_deg=15.0)
+    other = D.design_from_control("blue", RED[::-1], ANGLES)
+    assert D.display_names([at45, at15, other]) == ["red · 45° ill.", "red · 15° ill.", "blue"]
+    assert D.display_names([at45, at45]) == ["red · 45° ill. (1)", "red · 45° ill. (2)"]
+
+
+def test_compare_to_standard_uses_qc_numbers():
+    from gonio_fit import qc
+
+    std = red()
+    trial = D.set_face_ab(std, 20.0, 60.0)
+    c = D.compare_to_standard(trial, std)
+    np.testing.assert_array_equal(c.angles_deg, ANGLES)
+    expected = qc.delta_e00(trial.curve(ANGLES), std.curve(ANGLES))
+    np.testing.assert_allclose(c.delta_e00, expected)
+    dL, dC, dH = qc.lab_differences(trial.curve(ANGLES), std.curve(ANGLES))
+    np.testing.assert_allclose(c.dC, dC)
+    np.testing.assert_allclose(c.dH, dH)
+    assert c.delta_e00[0] > c.delta_e00[-2] > 0 and not c.all_pass
+    assert D.compare_to_standard(std, std).all_pass
+
+
+def test_under_illuminant_is_bradford_with_the_data_observer():
+    import colour
+
+    d = red()
+    assert D.under_illuminant(d, "D65") == (d, d)
+    report, render = D.under_illuminant(d, "A")
+    assert report.illuminant == "A" and report.observer == "10" and render.illuminant == "D65"
+    obs = colour.CCS_ILLUMINANTS["CIE 1964 10 Degree Standard Observer"]
+    xyz = colour.Lab_to_XYZ(d.lab_array(), obs["D65"])
+    xyz_a = colour.adaptation.chromatic_adaptation_VonKries(
+        xyz, colour.xy_to_XYZ(obs["D65"]), colour.xy_to_XYZ(obs["A"]), transform="Bradford")
+    # data points: the corresponding colours (report: relative to A, render: to D65)
+    np.testing.assert_allclose(report.lab_array(), colour.XYZ_to_Lab(xyz_a, obs["A"]), atol=0.05)
+    np.testing.assert_allclose(render.lab_array(), colour.XYZ_to_Lab(xyz_a, obs["D65"]),
+                               atol=0.05)
+    # seen under A the paint is yellower on the D65 display, and its curve is refitted
+    assert np.all(render.lab_array()[:, 2] > d.lab_array()[:, 2] + 3)
+    assert render.status == ("ok", "ok", "ok")

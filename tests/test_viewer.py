@@ -30,7 +30,8 @@ def start() -> D.Design:
 @pytest.fixture(scope="module")
 def window(qapp, start):
     w = ViewerWindow([start], render_size=(96, 96), thumb_size=40)
-    w.scene_view.resized.disconnect(w._view_resized)  # keep the small test render size
+    w.warmup.wait()
+    w.view_panel.scene_view.resized.disconnect(w.view_resized)  # keep the small test render size
     w.show()
     qapp.processEvents()
     yield w
@@ -69,8 +70,8 @@ def centre(img: np.ndarray) -> np.ndarray:
 
 def test_drag_data_point_changes_fit_and_centre_pixel(win, start):
     before = win.render_now()
-    handle = win.point_handles[0][2]  # L* at 45°
-    drag(win.channel_plots[0], handle, (45.0, start.lab_array()[2, 0] + 25.0))
+    handle = win.editor.point_handles[0][2]  # L* at 45°
+    drag(win.editor.channel_plots[0], handle, (45.0, start.lab_array()[2, 0] + 25.0))
     d = win.history.present
     assert d.lab_array()[2, 0] > start.lab_array()[2, 0] + 15.0
     np.testing.assert_array_equal(d.lab_array()[[0, 1, 3, 4]], start.lab_array()[[0, 1, 3, 4]])
@@ -88,7 +89,7 @@ def test_hsb_rotation_drag_keeps_spacing(win, start):
     a0, b0, _ = D.hsb_handle(start)
     h = np.arctan2(b0, a0) + np.radians(60.0)
     r = np.hypot(a0, b0)
-    drag(win.ab_plot, win.hsb_handle, (r * np.cos(h), r * np.sin(h)))
+    drag(win.editor.ab_plot, win.editor.hsb_handle, (r * np.cos(h), r * np.sin(h)))
     d = win.history.present
     pair = lambda x: np.array([np.linalg.norm(p - q) for p, q in  # noqa: E731
                                itertools.combinations(x, 2)])
@@ -100,8 +101,8 @@ def test_hsb_rotation_drag_keeps_spacing(win, start):
     np.testing.assert_allclose(d.lab_array()[:, 0], start.lab_array()[:, 0])
     # brightness: the mean-L* line
     L0 = D.hsb_handle(d)[2]
-    line = win.lightness_line
-    vb = win.channel_plots[0].getPlotItem().vb
+    line = win.editor.lightness_line
+    vb = win.editor.channel_plots[0].getPlotItem().vb
     line.setValue(L0 + 10.0)
     line.sigDragged.emit(line)
     line.sigPositionChangeFinished.emit(line)
@@ -110,35 +111,35 @@ def test_hsb_rotation_drag_keeps_spacing(win, start):
 
 
 def test_arrow_sets_face_and_flop(win, start):
-    win.set_mode("fft")
-    drag(win.ab_plot, win.face_ab, (-20.0, 40.0))
+    win.set_mode("face-flop")
+    drag(win.editor.ab_plot, win.editor.face_ab, (-20.0, 40.0))
     d = win.history.present
     np.testing.assert_allclose(d.control_points()[1:, 0], [-20.0, 40.0], atol=1.0)
     np.testing.assert_allclose(d.control_points()[1:, 1], RED[1:, 1])
-    drag(win.ab_plot, win.flop_ab, (10.0, -10.0))
+    drag(win.editor.ab_plot, win.editor.flop_ab, (10.0, -10.0))
     d = win.history.present
     np.testing.assert_allclose(d.control_points()[1:, 1], [10.0, -10.0], atol=1.0)
     np.testing.assert_allclose(d.lab_array(), d.curve(ANGLES), atol=1e-9)  # data regenerated
     # whole arrow
     before = d.control_points()
-    mid = win.arrow_mid.pos()
-    drag(win.ab_plot, win.arrow_mid, (mid.x() + 10.0, mid.y()))
+    mid = win.editor.arrow_mid.pos()
+    drag(win.editor.ab_plot, win.editor.arrow_mid, (mid.x() + 10.0, mid.y()))
     moved = win.history.present.control_points()
     np.testing.assert_allclose(moved[1, :2] - before[1, :2], [10.0, 10.0], atol=1.0)
     np.testing.assert_allclose(moved[2, :2], before[2, :2], atol=1.0)
     # travel: the flop/travel handle dragged sideways on the L* plot
-    h = win.flop_handles[0]
-    drag(win.channel_plots[0], h, (h.pos().x() + 20.0, h.pos().y()))
+    h = win.editor.flop_handles[0]
+    drag(win.editor.channel_plots[0], h, (h.pos().x() + 20.0, h.pos().y()))
     assert win.history.present.control_points()[0, 2] == pytest.approx(RED[0, 2] + 20.0, abs=2.0)
 
 
 def test_degenerate_drags_are_clamped_and_shown(win):
-    win.set_mode("fft")
-    drag(win.channel_plots[0], win.flop_handles[0], (-5.0, 30.0))  # travel past 0
+    win.set_mode("face-flop")
+    drag(win.editor.channel_plots[0], win.editor.flop_handles[0], (-5.0, 30.0))  # travel past 0
     d = win.history.present
     assert d.control_points()[0, 2] == D.TRAVEL_MIN_DEG and "travel_clamped" in d.flags
-    assert "travel clamped" in win.flags_label.text()
-    drag(win.ab_plot, win.face_ab, tuple(win.flop_ab.pos()))  # face onto flop
+    assert "travel θc clamped" in win.view_panel.flags_label.text()
+    drag(win.editor.ab_plot, win.editor.face_ab, tuple(win.editor.flop_ab.pos()))  # face onto flop
     assert "face_equals_flop" in win.history.present.flags
     assert win.render_now() is not None
 
@@ -146,12 +147,14 @@ def test_degenerate_drags_are_clamped_and_shown(win):
 def test_variation_click_changes_design_and_undo_restores(win, start, qtbot):
     win.tabs.setCurrentIndex(1)
     win.render_variations()
-    button = win.variation_buttons[(1, 2)]  # face: redder
+    button = win.variations_panel.buttons[(1, 3)]  # face: redder
     assert button.image is not None and button.image.std() > 0
+    assert "redder" in button.text() and "ΔE00 3.0" in button.text()
     qtbot.mouseClick(button, LEFT)
     d = win.history.present
     assert d != start
-    np.testing.assert_allclose(d.control_points()[1, 0], RED[1, 0] + 5.0)
+    assert d.control_points()[1, 0] > RED[1, 0] + 1.0
+    np.testing.assert_allclose(D.design_delta_e00(d, start), 3.0, rtol=0.05)
     QTest.keySequence(win, QtGui.QKeySequence(QtGui.QKeySequence.StandardKey.Undo))
     assert win.history.present == start
     win.undo_action.trigger()  # nothing left to undo: stays
@@ -161,15 +164,15 @@ def test_variation_click_changes_design_and_undo_restores(win, start, qtbot):
 
 
 def test_gloss_slider_changes_highlight(win):
-    win.gloss_slider.setValue(5)
+    win.view_panel.gloss_slider.setValue(5)
     assert win.history.present.gloss_gu == 5.0
     dull = win.render_now().astype(float)
-    win.gloss_slider.setValue(85)
+    win.view_panel.gloss_slider.setValue(85)
     assert win.history.present.gloss_gu == 85.0
     glossy = win.render_now().astype(float)
     diff = np.abs(glossy - dull).sum(-1)
     assert diff.max() > 60  # the highlight itself changes
-    assert win.gloss_label.text() == "85 GU"
+    assert win.view_panel.gloss_spin.value() == 85.0
 
 
 def test_palette_recall_save_and_exr(win, start, tmp_path):
@@ -188,6 +191,138 @@ def test_palette_recall_save_and_exr(win, start, tmp_path):
     buf = oiio.ImageBuf(str(tmp_path / "v.exr"))
     assert (buf.spec().width, buf.spec().nchannels) == (96, 3)
     assert np.asarray(buf.get_pixels(oiio.FLOAT)).max() > 0
+
+
+def test_palette_bars_named_framed_and_editable(win, start):
+    from gonio_fit.viewer.widgets import BAR_FRAME_PX, BAR_OUTLINE_PX
+
+    win.palette = D.Palette((start,))
+    win.commit(D.set_gloss(start, 20.0))
+    win.add_to_palette()
+    bars = win.palette_panel.buttons
+    assert len(bars) == 2 and "test red" in bars[0].text()
+    img = bars[1].image  # 20 GU
+    o, f = BAR_OUTLINE_PX, BAR_OUTLINE_PX + BAR_FRAME_PX
+    grey = round(255 * 20 / 100)
+    for edge in (img[o:f, f:-f], img[-f:-o, f:-f], img[f:-f, o:f], img[f:-f, -f:-o]):
+        assert np.all(edge == grey)  # the gloss frame on all four sides
+    assert np.all(img[0] == 40) and np.all(img[:, 0] == 40)  # dark outline all round
+    assert np.all(bars[0].image[o:f, f:-f] == round(255 * 60 / 100))
+    win.rename_palette_entry(1, "dull red")
+    assert "dull red" in bars[1].text() and win.history.present.name == "dull red"
+    win.move_palette_entry(1, 0)
+    assert "dull red" in win.palette_panel.buttons[0].text()
+    win.remove_palette_entry(0)
+    assert len(win.palette_panel.buttons) == 1 and "test red" in win.palette_panel.buttons[0].text()
+
+
+def test_samples_with_one_name_are_told_apart(qapp, start):
+    import dataclasses
+
+    at15 = dataclasses.replace(D.set_gloss(start, 30.0), name=start.name, illumination_deg=15.0,
+                               kind="measured")
+    w = ViewerWindow([start, at15], render_size=(64, 64), thumb_size=32)
+    try:
+        combo = w.view_panel.sample_combo
+        assert [combo.itemText(i) for i in range(2)] == [
+            "test red · 45° ill.", "test red · 15° ill."]
+        combo.activated.emit(1)
+        assert w.history.present is at15 and combo.currentIndex() == 1  # no jump back
+        assert "15° ill." in w.palette_panel.buttons[1].text()
+    finally:
+        w.close()
+
+
+def test_arrow_keys_orbit_only_with_the_view_focused(win):
+    yaw = win.view["yaw_deg"]
+    slider = win.view_panel.light_az
+    slider.setFocus()
+    QTest.keyClick(slider, QtCore.Qt.Key.Key_Left)
+    assert win.view["yaw_deg"] == yaw
+    view = win.view_panel.scene_view
+    view.setFocus()
+    QTest.keyClick(view, QtCore.Qt.Key.Key_Left)
+    assert win.view["yaw_deg"] == pytest.approx((yaw - 10.0) % 360.0)
+
+
+def test_typed_values_readout_and_wheel_follow_the_edit(win, start):
+    from gonio_fit.viewer.widgets import colour_wheel
+
+    spin = win.view_panel.value_spins[0][2]  # travel θc of L*
+    spin.setValue(72.5)
+    assert win.history.present.control_points()[0, 2] == 72.5
+    win.view_panel.gloss_spin.setValue(33.0)
+    assert win.history.present.gloss_gu == 33.0
+    # a data-point drag: readout while dragging, the wheel at that point's L*
+    handle = win.editor.point_handles[0][4]
+    seen = []
+    win.designChanged.connect(lambda: seen.append(win.editor.readout.text()))
+    drag(win.editor.channel_plots[0], handle, (110.0, 35.0))
+    win.designChanged.disconnect()
+    assert any(t.startswith("110°: L*") for t in seen)
+    L = win.history.present.lab[4][0]
+    assert win.editor.wheel_lightness(win.history.present) == L
+    key = win.editor._wheel_key
+    assert key[0] == round(L * 2) / 2 and key[2] > 160  # smooth: at the plot's size
+    wheel = colour_wheel(50.0, 100.0, 64)
+    c = -100 + (np.arange(64) + 0.5) * 200 / 64
+    a, b = np.meshgrid(c, c, indexing="ij")
+    inside = D.in_display_gamut(np.stack([np.full_like(a, 50.0), a, b], -1), "D65", "10")
+    from gonio_fit.colorimetry import lab_to_display_linear, srgb_encode
+
+    lin = lab_to_display_linear(np.stack([np.full_like(a, 50.0), a, b], -1), "D65", "10")
+    exact = np.round(np.asarray(srgb_encode(np.clip(lin, 0, 1))) * 255).astype(int)
+    same = np.all(wheel.astype(int) == exact, axis=-1)
+    assert inside.any() and (~inside).any()
+    np.testing.assert_array_equal(same, inside)  # full colour exactly where inside
+
+
+def test_standard_split_view_and_illuminant(win, start):
+    std = D.set_face_ab(start, 20.0, 30.0)
+    win.set_standard(std)
+    table = win.compare_panel.table
+    assert table.rowCount() == 5
+    before = table.item(0, 1).text()
+    # live while dragging: the table follows the preview
+    vb = win.editor.channel_plots[0]
+    handle = win.editor.point_handles[0][0]
+    rows = []
+    win.designChanged.connect(lambda: rows.append(table.item(0, 1).text()))
+    drag(vb, handle, (15.0, start.lab_array()[0, 0] + 20.0))
+    win.designChanged.disconnect()
+    assert len(set(rows)) > 2 and rows[-1] != before
+    c = D.compare_to_standard(win.history.present, std)
+    assert table.item(0, 1).text() == f"{c.delta_e00[0]:.2f}"
+    win.set_view(split=True)
+    img = win.render_now()
+    half = img.shape[1] // 2
+    alone = win._draw(win.scene(), std)
+    np.testing.assert_array_equal(img[:, half:], alone[:, half:])
+    assert win.view_panel.scene_view.captions[1].startswith("standard")
+    win.set_view(split=False)
+    d65 = centre(win.render_now()).astype(float)
+    combo = win.view_panel.illuminant_combo
+    combo.setCurrentIndex(combo.findData("A"))
+    under_a = centre(win.render_now()).astype(float)
+    assert (under_a[0] - under_a[2]) > (d65[0] - d65[2]) + 5  # warmer light
+    c_a = D.compare_to_standard(*(D.under_illuminant(x, "A")[0]
+                                  for x in (win.history.present, std)))
+    assert table.item(0, 1).text() == f"{c_a.delta_e00[0]:.2f}"
+    combo.setCurrentIndex(0)
+    win.set_standard(None)
+    assert table.rowCount() == 0
+
+
+def test_drag_before_the_kernel_is_ready_is_held_not_blocking(win, start, monkeypatch):
+    ready = {"v": False}
+    monkeypatch.setattr(win.warmup, "ready", lambda n: ready["v"])
+    handle = win.editor.point_handles[0][2]
+    drag(win.editor.channel_plots[0], handle, (45.0, start.lab_array()[2, 0] + 20.0))
+    assert win.history.present == start and win._pending_edit is not None
+    ready["v"] = True
+    win._apply_pending()
+    d = win.history.present
+    assert d.lab_array()[2, 0] > start.lab_array()[2, 0] + 10.0 and win._pending_edit is None
 
 
 def test_screenshot_cli(tmp_path, qapp):

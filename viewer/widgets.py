@@ -1,4 +1,5 @@
-"""Qt pieces of the viewer window: draggable handles, the scene image, image buttons.
+"""Qt pieces of the viewer window: draggable handles, the scene image, image buttons,
+the colour wheel and the palette bar images.
 
 Imports PySide6 and pyqtgraph; :mod:`gonio_fit.viewer.design` holds the logic.
 """
@@ -17,6 +18,7 @@ __all__ = [
     "SceneView",
     "colour_wheel",
     "lab_to_srgb8",
+    "palette_bar_image",
     "qimage_from_array",
 ]
 
@@ -36,24 +38,49 @@ def lab_to_srgb8(lab: np.ndarray, illuminant: str = "D65", observer: str = "10")
     return np.asarray(np.round(np.asarray(srgb_encode(lin)) * 255.0), dtype=np.uint8)
 
 
-@functools.lru_cache(maxsize=64)
-def colour_wheel(L: float, extent: float, size: int = 96) -> np.ndarray:
+@functools.lru_cache(maxsize=16)
+def colour_wheel(L: float, extent: float, size: int = 96, illuminant: str = "D65",
+                 observer: str = "10") -> np.ndarray:
     """The a*-b* plane at lightness ``L`` as an (size, size, 3) uint8 image.
 
     Index [i, j] is a* = -extent + (i + 0.5) * 2 extent / size (first axis, as
     pyqtgraph's ImageItem reads it) and b* likewise along j. Colours outside the
-    sRGB gamut are dimmed so the wheel shows where the gamut ends.
+    display gamut (the one test, :func:`gonio_fit.viewer.design.in_display_gamut`,
+    the same the design's warning uses) are dimmed so the wheel shows where the
+    gamut ends; drawn at the plot's pixel size, so its edge is smooth.
     """
+    from gonio_fit.viewer.design import in_display_gamut
+
     from gonio_fit.colorimetry import lab_to_display_linear, srgb_encode
 
     c = -extent + (np.arange(size) + 0.5) * (2 * extent / size)
     a, b = np.meshgrid(c, c, indexing="ij")
     lab = np.stack([np.full_like(a, L), a, b], axis=-1)
-    lin = np.asarray(lab_to_display_linear(lab))
-    outside = np.any((lin < -2e-3) | (lin > 1 + 2e-3), axis=-1)
-    rgb = np.asarray(srgb_encode(lin))
-    rgb = np.where(outside[..., None], 0.35 * rgb + 0.65 * 0.5, rgb)
+    lin = np.asarray(lab_to_display_linear(lab, illuminant, observer))
+    inside = np.asarray(in_display_gamut(lab, illuminant, observer), bool)
+    rgb = np.asarray(srgb_encode(np.clip(lin, 0.0, 1.0)))
+    rgb = np.where(inside[..., None], rgb, 0.35 * rgb + 0.65 * 0.5)
     return np.asarray(np.round(rgb * 255), dtype=np.uint8)
+
+
+#: Palette bar frame: a dark outline (visible on any window background) round a
+#: frame whose grey level is the gloss (paper 5.6: black 0 GU ... white 100 GU).
+BAR_OUTLINE_PX = 1
+BAR_FRAME_PX = 5
+
+
+def palette_bar_image(strip_row: np.ndarray, height: int, gloss_gu: float) -> np.ndarray:
+    """A palette bar: the colour strip (W, 3) repeated to ``height`` rows, framed all
+    round by the gloss grey inside a dark outline (H, W + 2 f, 3) uint8."""
+    f = BAR_OUTLINE_PX + BAR_FRAME_PX
+    w = strip_row.shape[0]
+    img = np.empty((height + 2 * f, w + 2 * f, 3), np.uint8)
+    img[...] = 40
+    grey = np.uint8(round(255.0 * min(max(float(gloss_gu), 0.0), 100.0) / 100.0))
+    o = BAR_OUTLINE_PX
+    img[o:-o, o:-o] = grey
+    img[f:-f, f:-f] = strip_row[None, :, :]
+    return img
 
 
 class Handle(pg.TargetItem):
@@ -103,7 +130,8 @@ class Handle(pg.TargetItem):
 
 
 class SceneView(QtWidgets.QLabel):
-    """Shows the rendered scene; left-drag orbits, right-drag moves the light, wheel zooms."""
+    """Shows the rendered scene; left-drag orbits, right-drag moves the light, wheel zooms,
+    arrow keys orbit (only while the view has the keyboard focus: click it first)."""
 
     orbited = QtCore.Signal(float, float)  # d yaw, d pitch (degrees)
     lightMoved = QtCore.Signal(float, float)  # d azimuth, d elevation (degrees)
@@ -119,23 +147,49 @@ class SceneView(QtWidgets.QLabel):
             QtWidgets.QSizePolicy.Policy.Ignored, QtWidgets.QSizePolicy.Policy.Ignored
         )
         self.setStyleSheet("background: #202020;")
+        self.setFocusPolicy(QtCore.Qt.FocusPolicy.StrongFocus)
         self.setToolTip(
             "3-D view of the design. Left-drag: orbit; right-drag: move the light; "
-            "wheel: zoom."
+            "wheel: zoom; arrow keys orbit once the view has focus (click it)."
         )
+        self.captions: tuple[str, str] | None = None
         self._last: QtCore.QPointF | None = None
         self._button = QtCore.Qt.MouseButton.NoButton
         self.image: np.ndarray | None = None
 
-    def show_image(self, img: np.ndarray) -> None:
+    def show_image(self, img: np.ndarray, captions: tuple[str, str] | None = None) -> None:
+        """Show ``img``; ``captions`` (left, right) label the halves of a split view."""
         self.image = img
+        self.captions = captions
         pix = QtGui.QPixmap.fromImage(qimage_from_array(img))
         if pix.width() > self.width() or pix.height() > self.height():
             pix = pix.scaled(self.size(), QtCore.Qt.AspectRatioMode.KeepAspectRatio,
                              QtCore.Qt.TransformationMode.SmoothTransformation)
+        if captions is not None:
+            painter = QtGui.QPainter(pix)
+            painter.setPen(QtGui.QPen(QtGui.QColor("#f0f0f0"), 2))
+            painter.drawLine(pix.width() // 2, 0, pix.width() // 2, pix.height())
+            painter.setFont(QtGui.QFont(painter.font().family(), 9))
+            for k, text in enumerate(captions):
+                rect = QtCore.QRect(k * pix.width() // 2 + 4, 2, pix.width() // 2 - 8, 18)
+                painter.fillRect(painter.boundingRect(rect, 0, text).adjusted(-2, 0, 2, 0),
+                                 QtGui.QColor(0, 0, 0, 150))
+                painter.drawText(rect, 0, text)
+            painter.end()
         self.setPixmap(pix)
 
+    def keyPressEvent(self, ev: QtGui.QKeyEvent) -> None:  # noqa: N802
+        Key = QtCore.Qt.Key
+        step = {Key.Key_Left: (-10.0, 0.0), Key.Key_Right: (10.0, 0.0),
+                Key.Key_Up: (0.0, -10.0), Key.Key_Down: (0.0, 10.0)}.get(ev.key())
+        if step is None:
+            super().keyPressEvent(ev)
+            return
+        ev.accept()
+        self.orbited.emit(*step)
+
     def mousePressEvent(self, ev: QtGui.QMouseEvent) -> None:  # noqa: N802
+        self.setFocus(QtCore.Qt.FocusReason.MouseFocusReason)
         self._last = ev.position()
         self._button = ev.button()
 

@@ -1,0 +1,152 @@
+"""The left column: the 3-D view and what it shows (shape, light, illuminant, gloss),
+typed control-point values, and the warnings."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from gonio_fit.viewer import design as D
+from gonio_fit.viewer.app.editor import CHANNEL_TITLES
+from gonio_fit.viewer.widgets import SceneView
+from PySide6 import QtCore, QtWidgets
+
+if TYPE_CHECKING:
+    from gonio_fit.viewer.app.window import ViewerWindow
+
+__all__ = ["SHAPES", "ViewPanel"]
+
+SHAPES = ("sphere", "panel", "car")
+DATA_ILLUMINANT = "data"
+
+
+def _spin(lo: float, hi: float, decimals: int, suffix: str = "") -> QtWidgets.QDoubleSpinBox:
+    s = QtWidgets.QDoubleSpinBox()
+    s.setRange(lo, hi)
+    s.setDecimals(decimals)
+    s.setSuffix(suffix)
+    s.setKeyboardTracking(False)  # one edit per Enter / arrow step, not per keystroke
+    s.setButtonSymbols(QtWidgets.QAbstractSpinBox.ButtonSymbols.NoButtons)
+    return s
+
+
+class ViewPanel(QtWidgets.QWidget):
+    """3-D view, its controls, the typed values and the design's warnings."""
+
+    def __init__(self, win: ViewerWindow) -> None:
+        super().__init__()
+        self.win = win
+        lv = QtWidgets.QVBoxLayout(self)
+        self.sample_combo = QtWidgets.QComboBox()
+        self.sample_combo.setToolTip("The opened samples: pick one to make it the current design")
+        self.sample_combo.activated.connect(win.choose_sample)
+        lv.addWidget(self.sample_combo)
+        self.scene_view = SceneView()
+        self.scene_view.orbited.connect(win.orbit)
+        self.scene_view.lightMoved.connect(win.move_light)
+        self.scene_view.zoomed.connect(win.zoom)
+        self.scene_view.resized.connect(win.view_resized)
+        lv.addWidget(self.scene_view, 1)
+        form = QtWidgets.QFormLayout()
+        row = QtWidgets.QHBoxLayout()
+        self.shape_combo = QtWidgets.QComboBox()
+        self.shape_combo.addItems(SHAPES)
+        self.shape_combo.setToolTip("Object the paint is shown on")
+        self.shape_combo.currentTextChanged.connect(lambda s: win.set_view(shape=s))
+        row.addWidget(self.shape_combo)
+        self.env_combo = QtWidgets.QComboBox()
+        self.env_combo.addItems(["booth"])
+        self.env_combo.setToolTip("Lighting environment (a light booth, or an HDR image file)")
+        self.env_combo.currentTextChanged.connect(lambda t: t and win.set_view(env=t))
+        row.addWidget(self.env_combo, 1)
+        self.illuminant_combo = QtWidgets.QComboBox()
+        self.illuminant_combo.addItem("data's illuminant", DATA_ILLUMINANT)
+        for name in D.VIEW_ILLUMINANTS:
+            self.illuminant_combo.addItem(f"under {name}", name)
+        self.illuminant_combo.setToolTip(
+            "The light the paint is seen and reported in, with the data's observer: the "
+            "view re-renders and ΔE to the standard is re-reported (corresponding colours "
+            "by Bradford adaptation; the document holds no spectra)")
+        self.illuminant_combo.currentIndexChanged.connect(
+            lambda i: win.set_illuminant(self.illuminant_combo.itemData(i)))
+        row.addWidget(self.illuminant_combo)
+        form.addRow("Shape, light", row)
+        light = QtWidgets.QHBoxLayout()
+        self.light_az = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
+        self.light_az.setRange(-180, 180)
+        self.light_az.setValue(int(win.view["light_az"]))
+        self.light_az.setToolTip("Key light azimuth (degrees); right-drag in the view")
+        self.light_az.valueChanged.connect(lambda v: win.set_view(light_az=float(v)))
+        self.light_el = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
+        self.light_el.setRange(-10, 90)
+        self.light_el.setValue(int(win.view["light_el"]))
+        self.light_el.setToolTip("Key light elevation (degrees)")
+        self.light_el.valueChanged.connect(lambda v: win.set_view(light_el=float(v)))
+        light.addWidget(self.light_az)
+        light.addWidget(self.light_el)
+        form.addRow("Light az / el", light)
+        gl = QtWidgets.QHBoxLayout()
+        self.gloss_slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
+        self.gloss_slider.setRange(0, 100)
+        self.gloss_slider.setToolTip(
+            "Gloss: 60° gloss units (ASTM D523) read by the virtual glossmeter; sets the "
+            "clear coat's Phong exponent and weight (paper 5.5). Above 89 GU the lobe is "
+            "a mirror (clamped).")
+        self.gloss_slider.valueChanged.connect(win.gloss_changed)
+        self.gloss_slider.sliderPressed.connect(lambda: win.begin_drag())
+        self.gloss_slider.sliderReleased.connect(win.end_drag)
+        self.gloss_spin = _spin(0.0, 100.0, 1, " GU")
+        self.gloss_spin.setToolTip("Gloss, typed (60° gloss units)")
+        self.gloss_spin.valueChanged.connect(win.gloss_typed)
+        gl.addWidget(self.gloss_slider, 1)
+        gl.addWidget(self.gloss_spin)
+        form.addRow("Gloss", gl)
+        lv.addLayout(form)
+        lv.addWidget(self._build_values())
+        self.flags_label = QtWidgets.QLabel()
+        self.flags_label.setWordWrap(True)
+        self.flags_label.setStyleSheet("color: #d04020;")
+        self.flags_label.setToolTip("What was clamped or is degenerate in the current design")
+        lv.addWidget(self.flags_label)
+
+    def _build_values(self) -> QtWidgets.QWidget:
+        """Face, flop and travel θc per channel as typed values (and the fit status)."""
+        box = QtWidgets.QGroupBox("Control points (type a value, Enter)")
+        g = QtWidgets.QGridLayout(box)
+        g.setContentsMargins(6, 4, 6, 4)
+        g.setVerticalSpacing(2)
+        for j, t in enumerate(("face", "flop", "travel θc", "status")):
+            g.addWidget(QtWidgets.QLabel(f"<b>{t}</b>"), 0, j + 1)
+        self.value_spins: list[list[QtWidgets.QDoubleSpinBox]] = []
+        self.status_labels: list[QtWidgets.QLabel] = []
+        for k, title in enumerate(CHANNEL_TITLES):
+            g.addWidget(QtWidgets.QLabel(f"<b>{title}</b>"), k + 1, 0)
+            lo, hi = (0.0, D.L_MAX) if k == 0 else (-D.AB_LIMIT, D.AB_LIMIT)
+            row = []
+            for j in range(3):
+                s = (_spin(lo, hi, 2) if j < 2 else
+                     _spin(D.TRAVEL_MIN_DEG, D.TRAVEL_MAX_DEG, 1, "°"))
+                s.setToolTip(f"{('face', 'flop', 'travel θc')[j]} {title}")
+                s.valueChanged.connect(lambda v, k=k, j=j: self.win.control_typed(k, j, v))
+                g.addWidget(s, k + 1, j + 1)
+                row.append(s)
+            self.value_spins.append(row)
+            st = QtWidgets.QLabel()
+            g.addWidget(st, k + 1, 4)
+            self.status_labels.append(st)
+        return box
+
+    def show_values(self, d: D.Design) -> None:
+        cp = d.control_points()
+        for k in range(3):
+            for j in range(3):
+                s = self.value_spins[k][j]
+                if s.hasFocus() and s.lineEdit().isModified():
+                    continue  # the user is typing here
+                s.blockSignals(True)
+                s.setValue(float(cp[k, j]))
+                s.blockSignals(False)
+            self.status_labels[k].setText(d.status[k])
+        for w, v in ((self.gloss_slider, int(round(d.gloss_gu))), (self.gloss_spin, d.gloss_gu)):
+            w.blockSignals(True)
+            w.setValue(v)
+            w.blockSignals(False)

@@ -1,0 +1,72 @@
+"""Compile the live-refit kernel off the UI thread while the window opens (issue 13, item 5).
+
+:func:`gonio_fit.fit_one` compiles once per number of angles; the first refit of a
+5-angle design would freeze the window for seconds. :class:`FitWarmup` runs one
+dummy fit per angle count the editor can reach (every opened design's, the export's)
+on a background thread; the window asks :meth:`ready` before a refit on the UI
+thread and, while a count is still compiling, holds the edit until it is.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterable
+
+import numpy as np
+
+__all__ = ["FitWarmup"]
+
+
+class FitWarmup:
+    def __init__(self, angle_counts: Iterable[int]) -> None:
+        self._lock = threading.Lock()
+        self._done: set[int] = set()
+        self._queue: list[int] = []
+        self.seconds: dict[int, float] = {}
+        self.error = ""
+        self._thread: threading.Thread | None = None
+        self.add(angle_counts)
+
+    def add(self, angle_counts: Iterable[int]) -> None:
+        """Queue more angle counts (a newly opened file); starts the worker if idle."""
+        with self._lock:
+            for n in sorted(set(int(n) for n in angle_counts)):
+                if n >= 3 and n not in self._done and n not in self._queue:
+                    self._queue.append(n)
+            start = bool(self._queue) and (self._thread is None or not self._thread.is_alive())
+            if start:
+                self._thread = threading.Thread(target=self._run, name="gonio-warmup",
+                                                daemon=True)
+                self._thread.start()
+
+    def _run(self) -> None:
+        from gonio_fit.fit import fit_one
+
+        while True:
+            with self._lock:
+                if not self._queue:
+                    return
+                n = self._queue[0]
+            t0 = time.perf_counter()
+            try:
+                angles = np.linspace(15.0, 110.0, n)
+                lab = np.stack([80.0 - 0.5 * angles, 0.1 * angles, 20.0 - 0.1 * angles])
+                fit_one(angles, lab)
+            except Exception as exc:  # a failed warm-up only means the first edit compiles
+                self.error = str(exc)
+            with self._lock:
+                self._queue.remove(n)
+                self._done.add(n)
+                self.seconds[n] = time.perf_counter() - t0
+
+    def ready(self, n: int) -> bool:
+        """Whether a refit of ``n`` angles runs without compiling (or cannot be helped)."""
+        with self._lock:
+            return n in self._done or n not in self._queue
+
+    def wait(self, timeout: float | None = None) -> bool:
+        t = self._thread
+        if t is not None:
+            t.join(timeout)
+        return t is None or not t.is_alive()

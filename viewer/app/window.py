@@ -1,0 +1,778 @@
+"""The interactive goniochromatic design window (PySide6 + pyqtgraph): the controller.
+
+Shimizu, Meyer & Wingard, *Interactive Goniochromatic Color Design*, section 5. The
+window holds the state (undo history, palette, standard, view settings) and wires
+the panels to :mod:`gonio_fit.viewer.design`, where every edit is computed:
+
+- :mod:`.view_panel`: the 3-D view, its controls, typed values, warnings;
+- :mod:`.editor`: the L*, a*, b* and a*-b* plots with their handles (5.1-5.3);
+- :mod:`.variations_panel`: the variations grid (5.4);
+- :mod:`.compare_panel`: the standard, split view and ΔE00 per angle;
+- :mod:`.palette_panel`: the palette bars (5.6).
+
+The 3-D scene is the renderer's standalone moderngl context (``Scene``), shown as an
+image, so the whole window works offscreen (``QT_QPA_PLATFORM=offscreen``).
+
+Drags preview the edit computed from the design at the start of the drag (so a
+rotation is not compounded move by move) and commit one undo step on release. The
+refit kernel is compiled on a background thread while the window opens
+(:class:`.warmup.FitWarmup`); a drag that arrives before it is ready is held (the
+handle follows the mouse, the curve follows when the kernel is there) instead of
+freezing the window.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyqtgraph as pg
+from gonio_fit.viewer import design as D
+from gonio_fit.viewer.app.compare_panel import ComparePanel
+from gonio_fit.viewer.app.editor import MODE_TITLES, MODES, EditorPanel
+from gonio_fit.viewer.app.palette_panel import PalettePanel
+from gonio_fit.viewer.app.variations_panel import VariationsPanel
+from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, SHAPES, ViewPanel
+from gonio_fit.viewer.app.warmup import FitWarmup
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from gonio_fit.io.atomic import atomic_path
+
+__all__ = ["ViewerWindow", "ensure_app"]
+
+MAX_RENDER_SIDE = 560
+WARMUP_POLL_MS = 30
+
+
+def ensure_app() -> QtWidgets.QApplication:
+    app = QtWidgets.QApplication.instance()
+    if app is None:
+        app = QtWidgets.QApplication(["gonio view"])
+    pg.setConfigOptions(antialias=True, background="w", foreground="k")
+    return app  # type: ignore[return-value]
+
+
+def _default_scene_factory(width: int, height: int):
+    from gonio_fit.viewer.render.scene import Scene
+
+    return Scene(width=width, height=height)
+
+
+def _strip(control: np.ndarray, gloss_gu: float, width: int, height: int) -> np.ndarray:
+    from gonio_fit.viewer.render.scene import strip_image
+
+    return strip_image(control, gloss_gu, width, height)
+
+
+def _scene_settings(**kw):
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    return SceneSettings(**kw)
+
+
+def _light_dir(azimuth_deg: float, elevation_deg: float) -> tuple[float, float, float]:
+    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
+    return (math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az))
+
+
+class ViewerWindow(QtWidgets.QMainWindow):
+    """The design window. ``designs`` are the opened samples; the first is current."""
+
+    designChanged = QtCore.Signal()
+
+    def __init__(
+        self,
+        designs: Sequence[D.Design],
+        *,
+        scene_factory: Callable[[int, int], Any] | None = None,
+        strip_fn: Callable[..., np.ndarray] | None = None,
+        settings_fn: Callable[..., Any] | None = None,
+        render_size: tuple[int, int] = (420, 420),
+        thumb_size: int | None = None,
+        path: str | Path | None = None,
+    ) -> None:
+        super().__init__()
+        pg.setConfigOptions(antialias=True, background="w", foreground="k")
+        if not designs:
+            raise ValueError("the viewer needs at least one design")
+        self._scene_factory = scene_factory or _default_scene_factory
+        self.strip_fn = strip_fn or _strip
+        self._settings_fn = settings_fn or _scene_settings
+        self.samples: list[D.Design] = list(designs)
+        self.warmup = FitWarmup([len(d.angles_deg) for d in self.samples]
+                                + [len(D.MANUFACTURE_ANGLES_DEG)])
+        self.history = D.History(self.samples[0])
+        self.palette = D.Palette()
+        for d in self.samples:
+            self.palette = self.palette.add(d)
+        self.path: Path | None = Path(path) if path is not None else None
+        self.standard: D.Design | None = None
+        self.extra_standards: list[D.Design] = []
+        self.illuminant = DATA_ILLUMINANT
+        self._preview: D.Design | None = None
+        self.drag_origin: D.Design | None = None
+        self.drag_anchor: tuple[float, float] = (0.0, 0.0)
+        self._pending_edit: Callable[[D.Design], D.Design] | None = None
+        self._commit_pending = False
+        self.mode = "data"
+        self.render_size = render_size
+        #: Fixed variation tile size (tests); None: the size that fills the tab.
+        self.thumb_size = thumb_size
+        self.view = {
+            "shape": "sphere", "env": "booth", "yaw_deg": 0.0, "pitch_deg": 0.0,
+            "distance": 3.0, "light_az": 30.0, "light_el": 40.0, "display": "srgb",
+            "debug_gamut": False, "split": False,
+        }
+        self.variation_category = "face"
+        self.variation_steps = D.VariationSteps()
+        self.variation_cells: dict[tuple[int, int], D.Variation] = {}
+        self.timings: dict[str, float] = {}
+        self.last_error = ""
+        self._scene = None
+        self._thumb_scene = None
+        self._seen_cache: dict[tuple, tuple[D.Design, D.Design]] = {}
+        self._standard_frame: tuple[tuple, np.ndarray] | None = None
+
+        self.setWindowTitle("gonio view")
+        self._build_ui()
+        self._build_actions()
+        self._render_timer = QtCore.QTimer(self, singleShot=True, interval=0)
+        self._render_timer.timeout.connect(self.render_scene)
+        self._variations_timer = QtCore.QTimer(self, singleShot=True, interval=120)
+        self._variations_timer.timeout.connect(self.render_variations)
+        self._warmup_timer = QtCore.QTimer(self, interval=WARMUP_POLL_MS)
+        self._warmup_timer.timeout.connect(self._apply_pending)
+        self.set_mode("data")
+        self.refresh()
+
+    # -- state ----------------------------------------------------------------------
+
+    @property
+    def design(self) -> D.Design:
+        """What the window shows: the drag preview, else the current design."""
+        return self._preview if self._preview is not None else self.history.present
+
+    def commit(self, new: D.Design) -> None:
+        """Make ``new`` current (one undo step)."""
+        self._preview = None
+        self.drag_origin = None
+        self.history = self.history.commit(new)
+        self.refresh()
+
+    def undo(self) -> None:
+        self._preview = None
+        self.history = self.history.undo()
+        self.refresh()
+
+    def redo(self) -> None:
+        self._preview = None
+        self.history = self.history.redo()
+        self.refresh()
+
+    def open_designs(self, designs: Sequence[D.Design], path: str | Path | None = None) -> None:
+        if not designs:
+            return
+        self.samples = list(designs)
+        self.warmup.add(len(d.angles_deg) for d in designs)
+        for d in designs:
+            self.palette = self.palette.add(d)
+        self.path = Path(path) if path is not None else None
+        self._fill_sample_combo()
+        self.commit(designs[0])
+
+    def begin_drag(self, anchor: tuple[float, float] = (0.0, 0.0)) -> None:
+        if self.drag_origin is None:
+            self.drag_origin = self.history.present
+            self.drag_anchor = anchor
+
+    def drag_to(self, edit: Callable[[D.Design], D.Design]) -> None:
+        if self.drag_origin is None:
+            self.begin_drag()
+        if not self.warmup.ready(len(self.drag_origin.angles_deg)):
+            # The refit kernel is still compiling: hold the latest edit, never block.
+            self._pending_edit = edit
+            self._warmup_timer.start()
+            self.statusBar().showMessage("preparing the fitter (first use)…", 2000)
+            return
+        try:
+            self._preview = edit(self.drag_origin)
+        except Exception as exc:  # an edit must never take the window down
+            self.report_error(f"edit failed: {exc}")
+            return
+        self.refresh(preview=True)
+
+    def end_drag(self) -> None:
+        if self._pending_edit is not None:
+            self._commit_pending = True
+            return
+        new = self._preview
+        self.drag_origin = None
+        self._preview = None
+        if new is not None:
+            self.commit(new)
+        else:
+            self.refresh()
+
+    def _apply_pending(self) -> None:
+        edit = self._pending_edit
+        if edit is None or self.drag_origin is None:
+            self._warmup_timer.stop()
+            self._pending_edit = None
+            return
+        if not self.warmup.ready(len(self.drag_origin.angles_deg)):
+            return
+        self._warmup_timer.stop()
+        self._pending_edit = None
+        self.drag_to(edit)
+        if self._commit_pending:
+            self._commit_pending = False
+            self.end_drag()
+
+    # -- building the window -------------------------------------------------------
+
+    def _build_ui(self) -> None:
+        central = QtWidgets.QWidget()
+        self.setCentralWidget(central)
+        outer = QtWidgets.QVBoxLayout(central)
+        split = QtWidgets.QSplitter(QtCore.Qt.Orientation.Horizontal)
+        outer.addWidget(split, 1)
+        self.view_panel = ViewPanel(self)
+        split.addWidget(self.view_panel)
+        right = QtWidgets.QWidget()
+        rv = QtWidgets.QVBoxLayout(right)
+        rv.setContentsMargins(0, 0, 0, 0)
+        self.tabs = QtWidgets.QTabWidget()
+        self.editor = EditorPanel(self)
+        self.variations_panel = VariationsPanel(self)
+        self.variations_panel.resized.connect(self._schedule_variations)
+        self.tabs.addTab(self.editor, "Editor")
+        self.tabs.addTab(self.variations_panel, "Variations")
+        self.tabs.setTabToolTip(
+            0, "Edit data points, hue/saturation/brightness or face/flop/travel θc")
+        self.tabs.setTabToolTip(1, "Click a variation closer to what you want (paper 5.4)")
+        self.tabs.currentChanged.connect(lambda _i: self._schedule_variations())
+        rv.addWidget(self.tabs, 1)
+        self.compare_panel = ComparePanel(self)
+        rv.addWidget(self.compare_panel)
+        split.addWidget(right)
+        split.setStretchFactor(0, 2)
+        split.setStretchFactor(1, 3)
+        split.setSizes([500, 780])
+        self.palette_panel = PalettePanel(self)
+        outer.addWidget(self.palette_panel)
+        self.statusBar()
+        self._fill_sample_combo()
+        self.resize(1280, 900)
+
+    def _action(self, menu: QtWidgets.QMenu, text: str, slot, shortcut=None, tip: str = ""):
+        act = QtGui.QAction(text, self)
+        if shortcut is not None:
+            if isinstance(shortcut, list | tuple):
+                act.setShortcuts([QtGui.QKeySequence(s) for s in shortcut])
+            else:
+                act.setShortcut(QtGui.QKeySequence(shortcut))
+        if tip:
+            act.setToolTip(tip)
+            act.setStatusTip(tip)
+        act.triggered.connect(lambda _=False: slot())
+        menu.addAction(act)
+        return act
+
+    def _build_actions(self) -> None:
+        bar = self.menuBar()
+        Key = QtGui.QKeySequence.StandardKey
+        f = bar.addMenu("&File")
+        self._action(f, "&Open…", self.open_dialog, Key.Open,
+                     "Open a control-point document, a saved design or an instrument export")
+        self._action(f, "Open s&tandard…", self.open_standard_dialog, "Ctrl+T",
+                     "Open a second document or export to compare against")
+        self._action(f, "&Save design", self.save, Key.Save, "Save the current design")
+        self._action(f, "Save design &as…", self.save_as_dialog, Key.SaveAs,
+                     "Save the current design as a control-point document (kind: designed)")
+        self._action(f, "Export for &manufacture…", self.export_dialog, "Ctrl+M",
+                     "Save the curve sampled at the instrument angles 15/25/45/75/110°")
+        f.addSeparator()
+        self._action(f, "Load palette…", self.load_palette_dialog, "Ctrl+Shift+O",
+                     "Load palette designs from a document")
+        self._action(f, "Save palette…", self.save_palette_dialog, "Ctrl+Shift+P",
+                     "Save every palette design to one document")
+        f.addSeparator()
+        self._action(f, "Screenshot…", self.screenshot_dialog, "F12", "Save a PNG of the window")
+        self._action(f, "Export &EXR…", self.exr_dialog, "Ctrl+E",
+                     "Save the 3-D view as linear OpenEXR")
+        f.addSeparator()
+        self._action(f, "&Quit", self.close, Key.Quit)
+        e = bar.addMenu("&Edit")
+        self.undo_action = self._action(e, "&Undo", self.undo, Key.Undo, "Undo the last edit")
+        self.redo_action = self._action(e, "&Redo", self.redo, [Key.Redo, "Ctrl+Y"],
+                                        "Redo the undone edit")
+        self._action(e, "Add to &palette", self.add_to_palette, "Ctrl+D",
+                     "Keep the current design in the palette")
+        self._action(e, "Use as s&tandard", lambda: self.set_standard(self.history.present),
+                     "Ctrl+Shift+T", "Compare later edits against the current design")
+        m = bar.addMenu("&Mode")
+        for i, mode in enumerate(MODES):
+            self._action(m, MODE_TITLES[mode], lambda mode=mode: self.set_mode(mode), str(i + 1))
+        self._action(m, "Variations", lambda: self.tabs.setCurrentIndex(1), "4",
+                     "Show the variations grid")
+        v = bar.addMenu("&View")
+        for i, shape in enumerate(SHAPES):
+            self._action(v, f"Shape: {shape}",
+                         lambda s=shape: self.view_panel.shape_combo.setCurrentText(s),
+                         f"Ctrl+{i + 1}")
+        self._action(v, "Environment from file…", self.env_dialog, None,
+                     "Light the scene with an HDR environment image")
+        self._action(v, "Zoom in", lambda: self.zoom(0.9), Key.ZoomIn)
+        self._action(v, "Zoom out", lambda: self.zoom(1 / 0.9), Key.ZoomOut)
+        # Orbiting by keyboard: the arrow keys while the 3-D view has focus (SceneView).
+        self.gamut_action = self._action(
+            v, "Show out-of-gamut pixels", lambda: self.set_view(
+                debug_gamut=not self.view["debug_gamut"]), "G",
+            "Mark pixels the display cannot show")
+        self.gamut_action.setCheckable(True)
+        self.p3_action = self._action(
+            v, "Display P3", lambda: self.set_view(
+                display="p3" if self.view["display"] == "srgb" else "srgb"), "P",
+            "Render for a Display P3 screen instead of sRGB")
+        self.p3_action.setCheckable(True)
+
+    # -- refresh ------------------------------------------------------------------------
+
+    def comparison(self):
+        """(Comparison or None, message): the current design against the standard, both
+        seen under the chosen illuminant."""
+        if self.standard is None:
+            return None, ""
+        try:
+            trial = self.seen(self.design)[0]
+            std = self.seen(self.standard)[0]
+            return D.compare_to_standard(trial, std), ""
+        except ValueError as exc:
+            return None, str(exc)
+
+    def refresh(self, preview: bool = False) -> None:
+        """Show ``self.design`` everywhere; cheap enough to call on every drag move."""
+        d = self.design
+        self.editor.show_design(d, preview, self.standard)
+        self._update_labels(d)
+        t0 = time.perf_counter()
+        comparison, error = self.comparison()
+        self.compare_panel.show_comparison(comparison, error)
+        self.timings["compare_s"] = time.perf_counter() - t0
+        if not preview:
+            self.editor.readout.setText(" ")
+            self.undo_action.setEnabled(self.history.can_undo)
+            self.redo_action.setEnabled(self.history.can_redo)
+            self.palette_panel.update_entries(self.palette, self.history.present)
+            self._schedule_variations()
+        self._render_timer.start()
+        self.designChanged.emit()
+
+    def _update_labels(self, d: D.Design) -> None:
+        self.view_panel.show_values(d)
+        msgs = d.messages()
+        from gonio_fit.gloss import GU_MAX
+
+        if d.gloss_gu > GU_MAX:
+            msgs.append(f"gloss above {GU_MAX:g} GU is shown as a mirror clear coat (clamped)")
+        if self.last_error:
+            msgs.append(self.last_error)
+        self.view_panel.flags_label.setText("\n".join(f"⚠ {m}" for m in msgs))
+        star = "" if any(d is s for s in self.samples) else " *"
+        where = f" — {self.path.name}" if self.path else ""
+        self.setWindowTitle(f"gonio view — {d.name}{star}{where}")
+        combo = self.view_panel.sample_combo
+        index = next((i for i, s in enumerate(self.samples) if s is d), -1)
+        if index >= 0 and combo.currentIndex() != index:
+            combo.blockSignals(True)
+            combo.setCurrentIndex(index)
+            combo.blockSignals(False)
+
+    def _fill_sample_combo(self) -> None:
+        combo = self.view_panel.sample_combo
+        combo.blockSignals(True)
+        combo.clear()
+        for name in D.display_names(self.samples):
+            combo.addItem(name)
+        combo.blockSignals(False)
+        self._fill_standards()
+
+    def _fill_standards(self) -> None:
+        seen: list[D.Design] = []
+        for d in [*self.extra_standards, *self.samples, *self.palette.entries]:
+            if not any(d is s for s in seen):
+                seen.append(d)
+        if self.standard is not None and not any(self.standard is s for s in seen):
+            seen.insert(0, self.standard)
+        self.compare_panel.fill(seen, self.standard)
+
+    # -- rendering ---------------------------------------------------------------------
+
+    def seen(self, d: D.Design) -> tuple[D.Design, D.Design]:
+        """(report, render) designs of ``d`` under the chosen illuminant."""
+        ill = d.illuminant if self.illuminant == DATA_ILLUMINANT else self.illuminant
+        if ill.upper() == d.illuminant.upper():
+            return d, d
+        key = (d, ill)
+        hit = self._seen_cache.get(key)
+        if hit is None:
+            if not self.warmup.ready(len(d.angles_deg)):
+                return d, d  # the refit kernel is compiling: show the data's light meanwhile
+            hit = D.under_illuminant(d, ill)
+            if len(self._seen_cache) > 64:
+                self._seen_cache.clear()
+            self._seen_cache[key] = hit
+        return hit
+
+    def _settings(self, thumb: bool = False):
+        v = self.view
+        return self._settings_fn(
+            shape=v["shape"], env=v["env"], light_dir=_light_dir(v["light_az"], v["light_el"]),
+            yaw_deg=v["yaw_deg"], pitch_deg=v["pitch_deg"], distance=v["distance"],
+            display=v["display"], debug_gamut=False if thumb else v["debug_gamut"],
+        )
+
+    def report_error(self, message: str) -> None:
+        self.last_error = message
+        self.statusBar().showMessage(message, 10000)
+        self._update_labels(self.design)
+
+    def scene(self):
+        if self._scene is None:
+            self._scene = self._scene_factory(*self.render_size)
+        return self._scene
+
+    def view_resized(self, width: int, height: int) -> None:
+        """Render at the size the view has (capped: llvmpipe cost grows with pixels)."""
+        side = int(max(128, min(width, height, MAX_RENDER_SIDE)))
+        if (side, side) != tuple(self.render_size):
+            self.render_size = (side, side)
+            if self._scene is not None:
+                try:
+                    self._scene.resize(side, side)
+                except Exception as exc:
+                    self.report_error(f"resize failed: {exc}")
+            self._render_timer.start()
+
+    def _draw(self, s, d: D.Design) -> np.ndarray:
+        r = self.seen(d)[1]
+        s.set_design(r.control_points(), r.gloss_gu, illuminant=r.illuminant,
+                     observer=r.observer)
+        return s.render()
+
+    def render_scene(self) -> np.ndarray | None:
+        """Render the current design into the 3-D view now (normally via a 0 ms timer).
+
+        In split view the standard's frame (cached while only the design changes) fills
+        the right half.
+        """
+        d = self.design
+        try:
+            t0 = time.perf_counter()
+            s = self.scene()
+            settings = self._settings()
+            s.set_settings(settings)
+            img = self._draw(s, d)
+            captions = None
+            if self.view["split"] and self.standard is not None:
+                key = (settings, self.standard, self.illuminant, img.shape)
+                if self._standard_frame is None or self._standard_frame[0] != key:
+                    self._standard_frame = (key, self._draw(s, self.standard).copy())
+                    img = self._draw(s, d)  # the scene holds the standard now
+                std = self._standard_frame[1]
+                img = img.copy()
+                half = img.shape[1] // 2
+                img[:, half:] = std[:, half:]
+                captions = (f"design: {d.name}", f"standard: {self.standard.name}")
+            self.timings["render_s"] = time.perf_counter() - t0
+        except Exception as exc:  # a renderer failure must not close the window
+            self.report_error(f"render failed: {exc}")
+            return None
+        if self.last_error:
+            self.last_error = ""
+            self._update_labels(d)
+        self.view_panel.scene_view.show_image(img, captions)
+        self.statusBar().showMessage(f"render {1e3 * self.timings['render_s']:.0f} ms", 3000)
+        return img
+
+    def render_now(self) -> np.ndarray | None:
+        """Render synchronously (tests, screenshots, benchmarks)."""
+        self._render_timer.stop()
+        return self.render_scene()
+
+    def render_hdr(self) -> np.ndarray:
+        r = self.seen(self.design)[1]
+        s = self.scene()
+        s.set_settings(self._settings())
+        s.set_design(r.control_points(), r.gloss_gu, illuminant=r.illuminant,
+                     observer=r.observer)
+        return s.render_hdr()
+
+    def _schedule_variations(self) -> None:
+        if self.tabs.currentIndex() == 1:
+            self._variations_timer.start()
+
+    def render_variations(self) -> None:
+        """Render the variations grid of the current category (paper 5.4)."""
+        self._variations_timer.stop()
+        d = self.history.present
+        t0 = time.perf_counter()
+        try:
+            cells = D.variations(d, self.variation_category, self.variation_steps)
+        except Exception as exc:
+            self.report_error(f"variations failed: {exc}")
+            return
+        self.variation_cells = {(v.row, v.col): v for v in cells}
+        side = self.thumb_size or self.variations_panel.tile_px(self.variation_category)
+        images = {}
+        try:
+            if self._thumb_scene is None:
+                self._thumb_scene = self._scene_factory(side, side)
+            elif self._thumb_scene.width != side:
+                self._thumb_scene.resize(side, side)
+            s = self._thumb_scene
+            s.set_settings(self._settings(thumb=True))
+            for rc, v in self.variation_cells.items():
+                images[rc] = self._draw(s, v.design)
+        except Exception as exc:
+            self.report_error(f"variation render failed: {exc}")
+            return
+        self.timings["variations_s"] = time.perf_counter() - t0
+        self.variations_panel.show_cells(self.variation_cells, images, self.variation_category,
+                                         self.timings["variations_s"])
+
+    def choose_variation(self, row: int, col: int) -> None:
+        v = self.variation_cells.get((row, col))
+        if v is None or v.is_current:
+            return
+        self.commit(v.design)
+
+    def set_variation_category(self, category: str) -> None:
+        self.variation_category = category
+        self._schedule_variations()
+
+    def set_variation_steps(self, steps: D.VariationSteps) -> None:
+        self.variation_steps = steps
+        self._schedule_variations()
+
+    # -- palette --------------------------------------------------------------------------
+
+    def recall(self, index: int) -> None:
+        """Make palette entry ``index`` the current design."""
+        if 0 <= index < len(self.palette):
+            self.commit(self.palette.entries[index])
+
+    def add_to_palette(self) -> None:
+        self.palette = self.palette.add(self.history.present)
+        self._palette_changed()
+
+    def remove_palette_entry(self, index: int) -> None:
+        self.palette = self.palette.remove(index)
+        self._palette_changed()
+
+    def rename_palette_entry(self, index: int, name: str) -> None:
+        old = self.palette.entries[index] if 0 <= index < len(self.palette) else None
+        self.palette = self.palette.rename(index, name)
+        if old is not None and old == self.history.present:
+            self.history = self.history.commit(self.palette.entries[index])
+        self._palette_changed()
+
+    def rename_palette_dialog(self, index: int) -> None:
+        if not 0 <= index < len(self.palette):
+            return
+        name, ok = QtWidgets.QInputDialog.getText(
+            self, "Rename", "Name:", text=self.palette.entries[index].name)
+        if ok:
+            self.rename_palette_entry(index, name)
+
+    def move_palette_entry(self, index: int, to: int) -> None:
+        self.palette = self.palette.move(index, to)
+        self._palette_changed()
+
+    def _palette_changed(self) -> None:
+        self.palette_panel.update_entries(self.palette, self.history.present)
+        self._fill_standards()
+
+    # -- standard and illuminant ------------------------------------------------------
+
+    def set_standard(self, standard: D.Design | None) -> None:
+        self.standard = standard
+        self._standard_frame = None
+        self._fill_standards()
+        self.refresh()
+
+    def set_illuminant(self, illuminant: str) -> None:
+        self.illuminant = illuminant or DATA_ILLUMINANT
+        self._standard_frame = None
+        self.refresh()
+
+    # -- edits from widgets ---------------------------------------------------------
+
+    def set_mode(self, mode: str) -> None:
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r} (one of {', '.join(MODES)})")
+        self.mode = mode
+        self.editor.apply_mode(mode)
+        self.tabs.setCurrentIndex(0)
+
+    def gloss_changed(self, value: int) -> None:
+        if self.view_panel.gloss_slider.isSliderDown():
+            self.drag_to(lambda d: D.set_gloss(d, float(value)))
+        else:
+            self.commit(D.set_gloss(self.history.present, float(value)))
+
+    def gloss_typed(self, value: float) -> None:
+        self.commit(D.set_gloss(self.history.present, float(value)))
+
+    def control_typed(self, channel: int, column: int, value: float) -> None:
+        """A typed face (0), flop (1) or travel θc (2) value of one channel."""
+        key = ("face", "flop", "theta_c_deg")[column]
+        self.commit(D.set_control(self.history.present, channel, **{key: float(value)}))
+
+    def choose_sample(self, index: int) -> None:
+        if 0 <= index < len(self.samples):
+            self.commit(self.samples[index])
+
+    def set_view(self, **changes: Any) -> None:
+        self.view.update(changes)
+        self.gamut_action.setChecked(bool(self.view["debug_gamut"]))
+        self.p3_action.setChecked(self.view["display"] == "p3")
+        self._render_timer.start()
+        self._schedule_variations()
+
+    def orbit(self, dyaw: float, dpitch: float) -> None:
+        self.set_view(yaw_deg=(self.view["yaw_deg"] + dyaw) % 360.0,
+                      pitch_deg=float(np.clip(self.view["pitch_deg"] + dpitch, -85, 85)))
+
+    def move_light(self, daz: float, del_: float) -> None:
+        az = (self.view["light_az"] + daz + 180.0) % 360.0 - 180.0
+        el = float(np.clip(self.view["light_el"] + del_, -10, 90))
+        for s, v in ((self.view_panel.light_az, az), (self.view_panel.light_el, el)):
+            s.blockSignals(True)
+            s.setValue(int(round(v)))
+            s.blockSignals(False)
+        self.set_view(light_az=az, light_el=el)
+
+    def zoom(self, factor: float) -> None:
+        self.set_view(distance=float(np.clip(self.view["distance"] * factor, 1.2, 12.0)))
+
+    # -- files ----------------------------------------------------------------------------
+
+    def _ask(self, title: str, filt: str, save: bool) -> str:
+        dialog = QtWidgets.QFileDialog
+        fn = dialog.getSaveFileName if save else dialog.getOpenFileName
+        path, _ = fn(self, title, "", filt)
+        return path
+
+    def _guard(self, what: str, fn: Callable[[], Any]) -> Any:
+        try:
+            return fn()
+        except Exception as exc:
+            QtWidgets.QMessageBox.warning(self, "gonio view", f"{what} failed:\n{exc}")
+            self.report_error(f"{what} failed: {exc}")
+            return None
+
+    def open_path(self, path: str | Path) -> None:
+        self.open_designs(D.load_designs_any(Path(path)), path)
+
+    def open_standard(self, path: str | Path) -> None:
+        """A second document or export; its first sample becomes the standard."""
+        designs = D.load_designs_any(Path(path))
+        self.extra_standards = [*designs, *self.extra_standards]
+        self.warmup.add(len(d.angles_deg) for d in designs)
+        self.set_standard(designs[0])
+
+    _FILES = "Documents and exports (*.json *.csv *.txt *.xlsx);;All files (*)"
+
+    def open_dialog(self) -> None:
+        p = self._ask("Open", self._FILES, False)
+        if p:
+            self._guard("open", lambda: self.open_path(p))
+
+    def open_standard_dialog(self) -> None:
+        p = self._ask("Open standard", self._FILES, False)
+        if p:
+            self._guard("open standard", lambda: self.open_standard(p))
+
+    def save(self) -> None:
+        if self.path is None or self.path.suffix.lower() != ".json":
+            self.save_as_dialog()
+            return
+        self._guard("save", lambda: self.save_to(self.path))
+
+    def save_to(self, path: str | Path) -> None:
+        D.save_designs(path, [self.history.present])
+        self.path = Path(path)
+        self.add_to_palette()
+        self.statusBar().showMessage(f"saved {path}", 5000)
+
+    def save_as_dialog(self) -> None:
+        p = self._ask("Save design", "Control-point document (*.json)", True)
+        if p:
+            self._guard("save", lambda: self.save_to(p))
+
+    def export_dialog(self) -> None:
+        p = self._ask("Export for manufacture", "Control-point document (*.json)", True)
+        if p:
+            self._guard("export", lambda: D.save_designs(
+                p, [D.export_for_manufacture(self.history.present)]))
+
+    def save_palette_dialog(self) -> None:
+        p = self._ask("Save palette", "Control-point document (*.json)", True)
+        if p:
+            self._guard("save palette", lambda: self.palette.save(p))
+
+    def load_palette_dialog(self) -> None:
+        p = self._ask("Load palette", "Control-point document (*.json)", False)
+        if p:
+            self._guard("load palette", lambda: self.load_palette(p))
+
+    def load_palette(self, path: str | Path) -> None:
+        for d in D.Palette.load(path).entries:
+            self.palette = self.palette.add(d)
+        self._palette_changed()
+
+    def screenshot(self, path: str | Path) -> QtGui.QPixmap:
+        """Save a grab of the whole window (PNG), atomically."""
+        pix = self.grab()
+        with atomic_path(path) as tmp:
+            if not pix.save(str(tmp), "PNG"):
+                raise OSError(f"cannot write image {path}")
+        return pix
+
+    def screenshot_dialog(self) -> None:
+        p = self._ask("Screenshot", "PNG image (*.png)", True)
+        if p:
+            self._guard("screenshot", lambda: self.screenshot(p))
+
+    def export_exr(self, path: str | Path) -> None:
+        from gonio_fit.io.images import save_image
+
+        save_image(path, self.render_hdr())
+
+    def exr_dialog(self) -> None:
+        p = self._ask("Export EXR", "OpenEXR (*.exr)", True)
+        if p:
+            self._guard("EXR export", lambda: self.export_exr(p))
+
+    def env_dialog(self) -> None:
+        p = self._ask("Environment", "HDR images (*.exr *.hdr);;All files (*)", False)
+        if p:
+            combo = self.view_panel.env_combo
+            if combo.findText(p) < 0:
+                combo.addItem(p)
+            combo.setCurrentText(p)
+
+    def closeEvent(self, ev: QtGui.QCloseEvent) -> None:  # noqa: N802
+        for s in (self._scene, self._thumb_scene):
+            if s is not None:
+                try:
+                    s.release()
+                except Exception:
+                    pass
+        self._scene = self._thumb_scene = None
+        super().closeEvent(ev)

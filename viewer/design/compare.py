@@ -1,0 +1,76 @@
+"""A standard to compare against, and the light the design is seen in (issue 12, item 5).
+
+- :func:`compare_to_standard`: per-angle ΔE00 and ΔL*, ΔC*, ΔH* of the design's curve
+  against a standard's, the QC module's numbers (:func:`gonio_fit.qc.compare`, at the
+  standard's measured angles, with the default tolerance table).
+- :func:`under_illuminant`: the design as seen under another illuminant (D65, A,
+  F11 ...) with the data's observer. A control-point document holds CIELAB, not
+  spectra, so the colours under the new light are the corresponding colours of a
+  linear Bradford adaptation (CIE 160:2004) from the data's white to the new one;
+  metamerism (two paints matching in one light and not in another) needs the
+  spectra and is not modelled. The report design holds CIELAB relative to the new
+  illuminant's white (what a spectrophotometer set to it would report); the render
+  design holds the same colours relative to the display's D65 white, so the view
+  shows the shift of the light (warm under A) instead of adapting it away.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+from gonio_fit.viewer.design.state import Design, refit
+
+__all__ = ["VIEW_ILLUMINANTS", "compare_to_standard", "under_illuminant"]
+
+#: The illuminants the viewer offers (CIE daylight, incandescent, narrow-band fluorescent).
+VIEW_ILLUMINANTS = ("D65", "A", "F11")
+
+
+def compare_to_standard(design: Design, standard: Design):
+    """:class:`gonio_fit.qc.Comparison` of ``design`` (trial) against ``standard``.
+
+    Raises ValueError when the two are in different CIELAB spaces (illuminant or
+    observer); :func:`under_illuminant` both first to compare in one light.
+    """
+    from gonio_fit.viewer.design.library import design_to_sample
+
+    from gonio_fit import qc
+
+    std = design_to_sample(standard)
+    return qc.compare(design_to_sample(design), std, angles_deg=qc.instrument_angles(std))
+
+
+@functools.lru_cache(maxsize=32)
+def _adaptation(source: str, target: str, observer: str) -> np.ndarray:
+    from gonio_fit.colorimetry import bradford_matrix, white_xyz
+
+    return bradford_matrix(white_xyz(source, observer), white_xyz(target, observer))
+
+
+def _relabel(design: Design, xyz: np.ndarray, white_name: str, **changes) -> Design:
+    from gonio_fit.colorimetry import white_xyz, xyz_to_lab
+
+    lab = np.asarray(xyz_to_lab(xyz, white_xyz(white_name, design.observer)))
+    kept = design.flags & {"travel_clamped", "lab_clamped", "gloss_clamped"}
+    out = refit(design, lab, kept, **changes)
+    return dataclasses.replace(out, kind=design.kind, bands=None)
+
+
+def under_illuminant(design: Design, illuminant: str) -> tuple[Design, Design]:
+    """(report design, render design) of ``design`` seen under ``illuminant``.
+
+    Under the data's own illuminant both are ``design`` itself. Raises ValueError
+    for an illuminant/observer pair the colour path does not know.
+    """
+    from gonio_fit.colorimetry import lab_to_xyz, white_xyz
+
+    if str(illuminant).upper() == str(design.illuminant).upper():
+        return design, design
+    m = _adaptation(design.illuminant, illuminant, design.observer)
+    xyz = np.asarray(lab_to_xyz(design.lab_array(), white_xyz(design.illuminant,
+                                                              design.observer))) @ m.T
+    report = _relabel(design, xyz, illuminant, illuminant=illuminant)
+    render = _relabel(design, xyz, "D65", illuminant="D65")
+    return report, render

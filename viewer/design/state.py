@@ -1,0 +1,280 @@
+"""One design and how every edit rebuilds it (paper section 2.1 and 5).
+
+A :class:`Design` holds one goniochromatic colour in the paper's three synchronised
+forms: data points (L*, a*, b* at aspecular angles), control points (face, flop and
+travel θc per channel) and the coefficients A, B, C derived from the control points
+(paper eq. 3), plus a 60° gloss value (section 5.5). Designs are immutable; the
+helpers here rebuild one after an edit and recompute what the window warns about
+(:attr:`Design.flags`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+from gonio_fit.viewer.design.gamut import GAMUT_ANGLES_DEG, outside_angles
+
+from gonio_fit.fit import fit_one
+from gonio_fit.model import control_to_coefficients, evaluate
+
+__all__ = [
+    "AB_LIMIT",
+    "CHANNELS",
+    "DEFAULT_GLOSS_GU",
+    "FLAG_TEXT",
+    "GLOSS_RANGE_GU",
+    "L_MAX",
+    "MANUFACTURE_ANGLES_DEG",
+    "TRAVEL_MAX_DEG",
+    "TRAVEL_MIN_DEG",
+    "Design",
+    "describe_flags",
+    "design_from_control",
+]
+
+CHANNELS = ("L", "a", "b")
+#: Travel θc below this is a step at 0° (the curve is flop everywhere); a drag to 0
+#: or below stops here.
+TRAVEL_MIN_DEG = 1.0
+#: Aspecular angles end at 180°; a travel dragged past it stops here.
+TRAVEL_MAX_DEG = 180.0
+#: Metallic faces read well above L* = 100 near specular (the flakes mirror the
+#: light source), so lightness is allowed up to this.
+L_MAX = 200.0
+#: a*, b* limit: beyond any real surface colour, and the a*-b* plot's range.
+AB_LIMIT = 150.0
+GLOSS_RANGE_GU = (0.0, 100.0)
+#: ASTM D523: a smooth n = 1.5 clear coat reads about 89 GU at 60°.
+DEFAULT_GLOSS_GU = 89.0
+#: Standard multi-angle instrument geometries (45as15 ... 45as110) for export.
+MANUFACTURE_ANGLES_DEG = (15.0, 25.0, 45.0, 75.0, 110.0)
+_FLAT_TOL = 1e-9
+
+FLAG_TEXT = {
+    "travel_clamped": f"travel θc clamped to {TRAVEL_MIN_DEG:g}..{TRAVEL_MAX_DEG:g}°",
+    "lab_clamped": f"colour clamped to L* 0..{L_MAX:g}, a*/b* ±{AB_LIMIT:g}",
+    "gloss_clamped": "gloss clamped to 0..100 GU",
+    "face_equals_flop": "face = flop in {detail}: no colour travel there",
+    "out_of_gamut": "outside the display gamut at {detail} (brighter than white or too "
+                    "saturated; shown gamut-mapped)",
+    "fit_non_unique": "fit not unique in {detail} (travel θc not determined by the data)",
+    "fit_at_bound": "fitted travel θc at the 180° bound in {detail}",
+    "neutral_hue": "colour is neutral: hue/saturation handle moved all points instead",
+}
+
+
+def clamp(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x
+
+
+def limits(channel: int) -> tuple[float, float]:
+    return (0.0, L_MAX) if channel == 0 else (-AB_LIMIT, AB_LIMIT)
+
+
+ArrayLikeFloat = Sequence[float] | np.ndarray | float
+
+
+@dataclasses.dataclass(frozen=True)
+class Design:
+    """One goniochromatic colour: data points, control points, gloss (immutable).
+
+    ``lab[i]`` is (L*, a*, b*) at ``angles_deg[i]``; ``control[k]`` is (face, flop,
+    theta_c_deg) of channel ``CHANNELS[k]``; ``status[k]`` the fit status of that
+    channel (``ok``, ``flat``, ``non_unique``, ``at_bound``) or, after a control-point
+    edit, ``ok``/``flat``/``at_bound`` of the edited curve.
+    """
+
+    name: str
+    angles_deg: tuple[float, ...]
+    lab: tuple[tuple[float, float, float], ...]
+    control: tuple[tuple[float, float, float], ...]
+    gloss_gu: float = DEFAULT_GLOSS_GU
+    status: tuple[str, str, str] = ("ok", "ok", "ok")
+    flags: frozenset[str] = frozenset()
+    #: Per flag, what it is about (channels, or angles for ``out_of_gamut``).
+    flag_channels: tuple[tuple[str, str], ...] = ()
+    kind: str = "designed"
+    source: str = ""
+    illuminant: str = "D65"
+    observer: str = "10"
+    illumination_deg: float | None = 45.0
+    #: The uncertainty band of a measured fit (document extra "bands"), dropped by
+    #: any edit since it describes the measurement, not the design.
+    bands: Any = dataclasses.field(default=None, compare=False)
+
+    def lab_array(self) -> np.ndarray:
+        """Data points, shape (n, 3)."""
+        return np.array(self.lab, dtype=float).reshape(-1, 3)
+
+    def control_points(self) -> np.ndarray:
+        """(3, 3): rows L, a, b; columns face, flop, theta_c_deg (the renderer's input)."""
+        return np.array(self.control, dtype=float)
+
+    def coefficients(self) -> np.ndarray:
+        """(3, 3): rows L, a, b; columns A, B, C (paper eq. 3)."""
+        cp = self.control_points()
+        A, B, C = control_to_coefficients(cp[:, 0], cp[:, 1], cp[:, 2])
+        return np.stack([np.asarray(A), np.asarray(B), np.asarray(C)], axis=1)
+
+    def curve(self, angles_deg: ArrayLikeFloat) -> np.ndarray:
+        """The clamped-quadratic L*, a*, b* at ``angles_deg``: shape (..., 3)."""
+        cp = self.control_points()
+        theta = np.asarray(angles_deg, dtype=float)[..., None]
+        return np.asarray(evaluate(theta, cp[:, 0], cp[:, 1], cp[:, 2]))
+
+    def face(self) -> np.ndarray:
+        return self.control_points()[:, 0]
+
+    def flop(self) -> np.ndarray:
+        return self.control_points()[:, 1]
+
+    def travel(self) -> np.ndarray:
+        """Travel θc per channel (degrees): where the curve reaches its flop."""
+        return self.control_points()[:, 2]
+
+    def messages(self) -> list[str]:
+        return describe_flags(self)
+
+
+def describe_flags(design: Design) -> list[str]:
+    """Human-readable lines for :attr:`Design.flags` (what the window shows)."""
+    per = dict(design.flag_channels)
+    return [FLAG_TEXT[f].format(detail=per.get(f, "")) for f in sorted(design.flags)]
+
+
+def _angle_ranges(angles: np.ndarray, step: float) -> str:
+    """``0–20°, 90–110°`` for consecutive runs of a regular angle grid."""
+    runs: list[list[float]] = []
+    for a in angles:
+        if runs and a - runs[-1][-1] <= step * 1.01:
+            runs[-1].append(a)
+        else:
+            runs.append([a])
+    return ", ".join(f"{r[0]:g}°" if len(r) == 1 else f"{r[0]:g}–{r[-1]:g}°" for r in runs)
+
+
+def _state_flags(
+    control: np.ndarray, status: Sequence[str], illuminant: str, observer: str,
+    edit_flags: Iterable[str],
+) -> tuple[frozenset[str], tuple[tuple[str, str], ...]]:
+    flags = set(edit_flags)
+    per: dict[str, list[str]] = {}
+    for k, ch in enumerate(CHANNELS):
+        face, flop, tc = control[k]
+        if abs(face - flop) <= _FLAT_TOL * max(1.0, abs(face)) or tc <= 0:
+            per.setdefault("face_equals_flop", []).append(f"{ch}*")
+        if status[k] == "non_unique":
+            per.setdefault("fit_non_unique", []).append(f"{ch}*")
+        if status[k] == "at_bound":
+            per.setdefault("fit_at_bound", []).append(f"{ch}*")
+    flags.update(per)
+    detail = {k: ", ".join(v) for k, v in per.items()}
+    cp = control
+    curve = np.asarray(evaluate(GAMUT_ANGLES_DEG[:, None], cp[:, 0], cp[:, 1], cp[:, 2]))
+    outside = outside_angles(curve, illuminant, observer)
+    if outside.size:
+        flags.add("out_of_gamut")
+        detail["out_of_gamut"] = _angle_ranges(outside, GAMUT_ANGLES_DEG[1])
+    return frozenset(flags), tuple(sorted(detail.items()))
+
+
+def rebuild(
+    design: Design, *, lab: np.ndarray, control: np.ndarray, status: Sequence[str],
+    edit_flags: Iterable[str] = (), **changes: Any,
+) -> Design:
+    """A new Design with the given data/control points; recomputes the flags."""
+    illuminant = changes.get("illuminant", design.illuminant)
+    observer = changes.get("observer", design.observer)
+    flags, per = _state_flags(control, status, illuminant, observer, edit_flags)
+    changes.setdefault("kind", "designed")
+    changes.setdefault("bands", None)
+    return dataclasses.replace(
+        design,
+        lab=tuple(tuple(float(v) for v in row) for row in lab),
+        control=tuple(tuple(float(v) for v in row) for row in control),
+        status=tuple(str(s) for s in status),
+        flags=flags,
+        flag_channels=per,
+        **changes,
+    )
+
+
+def refit(design: Design, lab: np.ndarray, edit_flags: Iterable[str] = (), **changes) -> Design:
+    """Paper 5.1: new data points, clamped curve refitted with the exact fitter."""
+    angles = np.asarray(design.angles_deg, dtype=float)
+    result = fit_one(angles, lab.T)
+    control = np.stack(
+        [np.asarray(result.face), np.asarray(result.flop), np.asarray(result.theta_c_deg)], axis=1
+    )
+    return rebuild(
+        design, lab=lab, control=control, status=list(np.asarray(result.status)),
+        edit_flags=edit_flags, **changes,
+    )
+
+
+def curve_status(control: np.ndarray) -> list[str]:
+    out = []
+    for face, flop, tc in control:
+        if abs(face - flop) <= _FLAT_TOL * max(1.0, abs(face)) or tc <= 0:
+            out.append("flat")
+        elif tc >= TRAVEL_MAX_DEG:
+            out.append("at_bound")
+        else:
+            out.append("ok")
+    return out
+
+
+def regenerate(design: Design, control: np.ndarray, edit_flags: Iterable[str] = (),
+               **changes: Any) -> Design:
+    """Paper 5.3: new control points; data points re-sampled from the curve."""
+    angles = np.asarray(design.angles_deg, dtype=float)
+    lab = np.asarray(evaluate(angles[:, None], control[:, 0], control[:, 1], control[:, 2]))
+    return rebuild(
+        design, lab=lab, control=control, status=curve_status(control), edit_flags=edit_flags,
+        **changes,
+    )
+
+
+def clamp_lab(lab: np.ndarray) -> tuple[np.ndarray, bool]:
+    lo = np.array([0.0, -AB_LIMIT, -AB_LIMIT])
+    hi = np.array([L_MAX, AB_LIMIT, AB_LIMIT])
+    clamped = np.clip(lab, lo, hi)
+    return clamped, bool(np.any(clamped != lab))
+
+
+def clamped_control(control: np.ndarray) -> tuple[np.ndarray, set[str]]:
+    """Control points inside the editable ranges, and the flags saying what was clamped."""
+    flags: set[str] = set()
+    c = np.array(control, dtype=float)
+    bad = ~np.isfinite(c)
+    if np.any(bad):
+        c[bad] = 0.0
+        flags.add("lab_clamped")
+    for k in range(3):
+        lo, hi = limits(k)
+        for j in (0, 1):
+            v = clamp(c[k, j], lo, hi)
+            if v != c[k, j]:
+                flags.add("lab_clamped")
+                c[k, j] = v
+        tc = clamp(c[k, 2], TRAVEL_MIN_DEG, TRAVEL_MAX_DEG)
+        if tc != c[k, 2]:
+            flags.add("travel_clamped")
+            c[k, 2] = tc
+    return c, flags
+
+
+def design_from_control(
+    name: str,
+    control: np.ndarray,
+    angles_deg: Sequence[float] = MANUFACTURE_ANGLES_DEG,
+    gloss_gu: float = DEFAULT_GLOSS_GU,
+) -> Design:
+    """A new design from control points (3, 3); data points sampled at ``angles_deg``."""
+    base = Design(name=name, angles_deg=tuple(float(a) for a in angles_deg), lab=(), control=())
+    base = dataclasses.replace(base, gloss_gu=clamp(float(gloss_gu), *GLOSS_RANGE_GU))
+    control, flags = clamped_control(np.asarray(control, dtype=float))
+    return regenerate(base, control, flags)
