@@ -1,0 +1,63 @@
+"""``gonio bench report``: the fit report's seconds per page, today's against the fixed layout.
+
+See :mod:`gonio_fit.bench.report` for what is measured. Targets (issue 13) are
+reported, never enforced: <= 0.1 s per sample page.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Annotated
+
+import typer
+from gonio_fit.cli._common import envelope, print_json, stderr_is_terminal
+
+SCHEMA = "gonio-fit.bench-report"
+VERSION = 1
+
+
+def register(bench_app: typer.Typer) -> None:
+    @bench_app.command("report")
+    def bench_report(
+        quick: Annotated[bool, typer.Option("--quick", help="~56 samples, baseline on 4 "
+                                            "pages, no cold runs.")] = False,
+        batch: Annotated[int, typer.Option("--batch", help="Size of the large batch.")] = 200,
+        json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
+    ) -> None:
+        """Seconds per report page: today's report vs the fixed layout (one process and
+        one worker per core), warm and cold, on the bundled curves and a ~200 batch."""
+        from gonio_fit.bench import report as engine
+
+        t0 = time.perf_counter()
+
+        def progress(message: str) -> None:
+            if stderr_is_terminal():
+                sys.stderr.write(f"gonio bench report [{time.perf_counter() - t0:6.1f} s]: "
+                                 f"{message}\n")
+
+        result = engine.run(batch=56 if quick else batch, baseline_pages=4 if quick else 14,
+                            cold=not quick, progress=progress)
+        if json_out:
+            print_json(envelope(SCHEMA, VERSION, **result))
+            return
+        from rich.console import Console
+        from rich.table import Table
+
+        table = Table(title="gonio bench report: seconds per page (target ≤ "
+                            f"{result['target_s_per_page']:g})")
+        for col in ("job", "pages", "today", "fixed layout", "parallel", "cold today",
+                    "cold new", "× faster (warm)"):
+            table.add_column(col, justify="left" if col == "job" else "right")
+
+        def f(x):
+            return "-" if x is None else f"{x:.3f}"
+
+        for r in result["jobs"]:
+            table.add_row(r["job"], str(r["pages"]),
+                          f"{r['today_s_per_page']:.3f} ({r['today_pages_timed']} p.)",
+                          f(r["fixed_layout_s_per_page"]),
+                          f"{r['parallel_s_per_page']:.3f} ({r['parallel_workers']} w.)",
+                          f(r.get("today_cold_s_per_page")), f(r.get("new_cold_s_per_page")),
+                          f"{r['ratio_warm']:.1f}")
+        Console(highlight=False).print(table)
