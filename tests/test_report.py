@@ -57,7 +57,74 @@ def test_file_names_are_unique_and_safe():
 
 
 def test_swatch_colours():
-    rgb, clipped = report.lab_to_srgb(np.array([[100.0, 0, 0], [0.0, 0, 0], [50, 120, 0]]))
+    rgb, clipped = report.lab_to_srgb(np.array([[100.0, 0, 0], [0.0, 0, 0], [50, 120, 0]]),
+                                      "D65", "10")
     np.testing.assert_allclose(rgb[0], 1.0, atol=2e-3)
     np.testing.assert_allclose(rgb[1], 0.0, atol=1e-9)
     assert clipped.tolist() == [False, False, True]
+
+
+def _png(fig) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def test_reused_page_draws_what_a_fresh_page_draws():
+    a, b = fitted(2)
+    a = dataclasses.replace(a, extra={**a.extra, "texture": {"45as15": {"sparkle_grade": 4.1}}})
+    page = report.Page()
+    page.show(a)
+    assert "sparkle grade 4.1" in page.texture.get_text()
+    reused = _png(page.show(b))
+    assert page.texture.get_text() == ""  # nothing left over from the previous sample
+    assert reused == _png(report.Page().show(b))
+
+
+def test_swatch_strip_uses_the_samples_own_illuminant_and_observer():
+    import colour as cs
+    from colour.colorimetry import SPECTRAL_SHAPE_ASTME308
+
+    (s,) = fitted(1)
+    for illuminant, observer in (("D65", "10"), ("A", "2")):
+        t = dataclasses.replace(s, illuminant=illuminant, observer=observer)
+        page = report.Page()
+        page.show(t)
+        strip = np.asarray(page.strip_image.get_array())[0]
+        theta_end = max(max(t.angles_deg) + 10.0, 90.0)
+        lab = t.evaluate(np.linspace(0.0, theta_end, 361))
+        # independent: colour-science's Lab -> XYZ -> Bradford -> sRGB (clipped in linear)
+        shape = SPECTRAL_SHAPE_ASTME308
+        cmfs = cs.MSDS_CMFS[{"2": "CIE 1931 2 Degree Standard Observer",
+                             "10": "CIE 1964 10 Degree Standard Observer"}[observer]]
+        xy = cs.XYZ_to_xy(cs.sd_to_XYZ(cs.sd_ones(shape), cmfs.copy().align(shape),
+                                       cs.SDS_ILLUMINANTS[illuminant].copy().align(shape)))
+        linear = cs.XYZ_to_RGB(cs.Lab_to_XYZ(lab, xy), "sRGB", illuminant=xy,
+                               chromatic_adaptation_transform="Bradford")
+        ref = cs.cctf_encoding(np.clip(linear, 0, 1), function="sRGB")
+        np.testing.assert_allclose(strip, ref, atol=2e-3)
+        assert f"{illuminant}/{observer}°" in page.strip.get_xlabel()
+
+
+def test_index_lists_every_sample_worst_first(tmp_path):
+    a, b = fitted(2)
+    ch = dict(b.channels)
+    ch["b"] = dataclasses.replace(ch["b"], status="non_unique")
+    bad = dataclasses.replace(b, name="Troubled", channels=ch)
+    texture = dataclasses.replace(a, name="Sparkly",
+                                  extra={**a.extra, "texture": {"all": {"graininess": 3.5}}})
+    samples = [a, texture, bad]
+    report.write_report(tmp_path, samples, workers=2)  # pages in two worker processes
+    html = (tmp_path / "index.html").read_text()
+    rows = html.split("<tr class=")[1:]
+    assert len(rows) == 3
+    assert rows[0].startswith('"problem"') and "Troubled" in rows[0] and "b* non_unique" in rows[0]
+    assert all(r.startswith('"ok"') for r in rows[1:])
+    assert "graininess 3.5" in html and "3 sample(s), 1 with fit problems" in html
+    names = report.file_names(samples)
+    one = tmp_path / "serial"
+    report.write_report(one, samples, workers=1)
+    for n in names:  # the worker processes drew the same pages
+        assert (tmp_path / f"{n}.png").read_bytes() == (one / f"{n}.png").read_bytes()

@@ -15,7 +15,8 @@ Seconds per page: warm (in this process, after one page of each was drawn, so
 matplotlib's imports and font cache are loaded) and cold (a new Python process
 that loads the document and writes the report: interpreter start, imports and
 the worker processes' start included). The baseline is timed on at most
-``baseline_pages`` pages (its cost per page does not depend on the batch).
+``baseline_pages`` pages, warm and cold (its cost per page does not depend on the
+batch).
 """
 
 from __future__ import annotations
@@ -108,9 +109,10 @@ def run(*, batch: int = 200, baseline_pages: int = 14, cold: bool = True,
             if cold:
                 doc = tmp / f"doc{len(samples)}.json"
                 document.save(doc, samples)
+                head = tmp / f"head{len(samples)}.json"
+                document.save(head, samples[:n_base])
                 progress(f"{label}: cold (new process)")
-                row["today_cold_s_per_page"] = _cold(doc, "today") / len(samples) if (
-                    len(samples) <= baseline_pages) else None
+                row["today_cold_s_per_page"] = _cold(head, "today") / n_base
                 row["new_cold_s_per_page"] = _cold(doc, "parallel") / len(samples)
             row["ratio_warm"] = row["today_s_per_page"] / min(row["fixed_layout_s_per_page"],
                                                               row["parallel_s_per_page"])
