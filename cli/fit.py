@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import sys
@@ -124,6 +125,9 @@ def register(app: typer.Typer) -> None:
             "--keep-going", help="Skip bad samples/files (say so) and fit the rest.")] = False,
         bands: Annotated[str | None, typer.Option(
             "--bands", help="Uncertainty bands: emcee or laplace.")] = None,
+        scheduler: Annotated[str | None, typer.Option(
+            "--scheduler", metavar="ADDRESS", help="Compute --bands on this Dask scheduler, "
+            "or 'local' for a LocalCluster on all cores (same results as without).")] = None,
         sigma: Annotated[str | None, typer.Option(
             "--sigma", help="Noise σ for --bands: L,a,b or 'fit' (default: from replicates, "
             "else the instrument default).")] = None,
@@ -161,8 +165,8 @@ def register(app: typer.Typer) -> None:
         fail_statuses = {s.strip() for s in fail_on.split(",") if s.strip()}
         if fail_statuses - set(STATUS_VALUES):
             raise fail(f"--fail-on: unknown status {sorted(fail_statuses - set(STATUS_VALUES))}")
-        if (sigma is not None or corner) and bands is None:
-            raise fail("--sigma and --corner need --bands")
+        if (sigma is not None or corner or scheduler is not None) and bands is None:
+            raise fail("--sigma, --corner and --scheduler need --bands")
         if corner and report is None:
             raise fail("--corner needs --report DIR")
         sigma_value = _parse_sigma(sigma)
@@ -192,12 +196,16 @@ def register(app: typer.Typer) -> None:
         if bands is not None:
             from gonio_fit import uncertainty
 
-            withbands = []
-            for i, s in enumerate(_progress(samples, "bands")):
-                b = uncertainty.bands_for_sample(s, method=bands, sigma=sigma_value)
-                band_objects[i] = b
-                withbands.append(dataclasses.replace(s, extra={**s.extra, **b.to_document()}))
-            samples = withbands
+            try:
+                with _progress_callback(len(samples), "bands") as tick:
+                    found = uncertainty.bands_for_samples(
+                        samples, method=bands, sigma=sigma_value, scheduler=scheduler,
+                        progress=tick)
+            except OSError as exc:  # the scheduler cannot be reached
+                raise fail(f"--scheduler {scheduler}: {exc}") from None
+            band_objects = dict(enumerate(found))
+            samples = [dataclasses.replace(s, extra={**s.extra, **b.to_document()})
+                       for s, b in zip(samples, found, strict=True)]
 
         from gonio_fit.io import document
 
@@ -228,6 +236,20 @@ def register(app: typer.Typer) -> None:
             sys.stderr.write(f"gonio: fit problem: {p}\n")
         if skipped or problems:
             raise typer.Exit(int(ExitCode.PROBLEMS))
+
+
+@contextlib.contextmanager
+def _progress_callback(total: int, label: str):
+    """A ``progress(done, total)`` callback drawing a rich bar on stderr, for a terminal."""
+    if not stderr_is_terminal() or total < 2:
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(label, total=total)
+        yield lambda done, _total: bar.update(task, completed=done)
 
 
 def _progress(items, label: str):

@@ -1,0 +1,49 @@
+"""Bands on a Dask cluster: the serial path's numbers, also when a worker dies mid-run."""
+
+from __future__ import annotations
+
+import numpy as np
+from distributed import Client, LocalCluster
+
+from gonio_fit.testing.synthetic import simulated_panels
+from gonio_fit.uncertainty import bands_for_sample, bands_for_samples
+
+# Short chains: the test is about where the work runs, not about the posterior.
+FAST = {"min_steps": 60, "max_steps": 60, "ess_target": 0, "band_angles_deg": [15.0, 45.0, 110.0]}
+
+
+def _same(a, b) -> bool:
+    return all(np.array_equal(getattr(a, k), getattr(b, k))
+               for k in ("curve", "intervals", "draws", "levels", "angles_deg"))
+
+
+def test_cluster_gives_the_serial_bands_even_when_a_worker_is_killed():
+    samples = [s for _, s in simulated_panels("interior", 4, 5)]
+    serial = bands_for_samples(samples, seed=3, **FAST)
+    # Per-sample seeds: sample i is bands_for_sample with seed 3 + i.
+    assert _same(serial[2], bands_for_sample(samples[2], seed=5, **FAST))
+    assert not np.array_equal(serial[0].draws, serial[1].draws)
+
+    calls, killed = [], []
+    # In-process workers (threads) share this process's imports and compiled kernels,
+    # so the test takes seconds; one is shut down abruptly while it computes a sample.
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+
+        def kill_a_busy_worker(done, total):
+            calls.append((done, total))
+            if killed:
+                return
+            busy = [w for w, keys in client.processing().items() if keys]
+            if busy:
+                worker = next(w for w in cluster.workers.values() if w.address == busy[0])
+                cluster.sync(worker.close, executor_wait=False, reason="killed by the test")
+                killed.append(busy[0])
+
+        out = bands_for_samples(samples, seed=3, scheduler=cluster.scheduler_address,
+                                progress=kill_a_busy_worker, **FAST)
+        workers_after = len(client.scheduler_info()["workers"])
+    assert killed, "no worker was busy after the first result"
+    assert workers_after == 1  # the other worker finished its samples
+    assert calls == [(k, 4) for k in range(1, 5)]  # each sample reported once
+    assert all(_same(a, b) for a, b in zip(serial, out, strict=True))
