@@ -171,6 +171,9 @@ def register(app: typer.Typer) -> None:
             "--keep-going", help="Skip bad samples/files (say so) and fit the rest.")] = False,
         bands: Annotated[str | None, typer.Option(
             "--bands", help="Uncertainty bands: emcee or laplace.")] = None,
+        scheduler: Annotated[str | None, typer.Option(
+            "--scheduler", metavar="ADDRESS", help="Compute --bands on this Dask scheduler, "
+            "or 'local' for a LocalCluster on all cores (same results as without).")] = None,
         sigma: Annotated[str | None, typer.Option(
             "--sigma", help="Noise σ for --bands: L,a,b or 'fit' (default: from replicates, "
             "else the instrument default).")] = None,
@@ -214,8 +217,8 @@ def register(app: typer.Typer) -> None:
         fail_statuses = {s.strip() for s in fail_on.split(",") if s.strip()}
         if fail_statuses - set(STATUS_VALUES):
             raise fail(f"--fail-on: unknown status {sorted(fail_statuses - set(STATUS_VALUES))}")
-        if (sigma is not None or corner) and bands is None:
-            raise fail("--sigma and --corner need --bands")
+        if (sigma is not None or corner or scheduler is not None) and bands is None:
+            raise fail("--sigma, --corner and --scheduler need --bands")
         if corner and report is None:
             raise fail("--corner needs --report DIR")
         sigma_value = _parse_sigma(sigma)
@@ -235,7 +238,7 @@ def register(app: typer.Typer) -> None:
                 sys.stderr.write(f"gonio: note: {message}\n")
 
         try:
-            with _reading_progress() as on_progress:
+            with _progress_bar("reading") as on_progress:
                 measurements = pipeline.read_paths(
                     paths, format=format, keep_going=keep_going, on_skip=on_skip,
                     on_note=on_note, illuminant=illuminant, observer=observer,
@@ -258,12 +261,16 @@ def register(app: typer.Typer) -> None:
         if bands is not None:
             from gonio_fit import uncertainty
 
-            withbands = []
-            for i, s in enumerate(_progress(samples, "bands")):
-                b = uncertainty.bands_for_sample(s, method=bands, sigma=sigma_value)
-                band_objects[i] = b
-                withbands.append(dataclasses.replace(s, extra={**s.extra, **b.to_document()}))
-            samples = withbands
+            try:
+                with _progress_bar("bands") as tick:
+                    found = uncertainty.bands_for_samples(
+                        samples, method=bands, sigma=sigma_value, scheduler=scheduler,
+                        progress=tick)
+            except OSError as exc:  # the scheduler cannot be reached
+                raise fail(f"--scheduler {scheduler}: {exc}") from None
+            band_objects = dict(enumerate(found))
+            samples = [dataclasses.replace(s, extra={**s.extra, **b.to_document()})
+                       for s, b in zip(samples, found, strict=True)]
 
         from gonio_fit.io import document
 
@@ -309,9 +316,9 @@ def register(app: typer.Typer) -> None:
 
 
 @contextlib.contextmanager
-def _reading_progress():
-    """A rich progress bar of files read, on stderr and only for a terminal; yields the
-    core's ``on_progress(done, total)`` callback (None: no bar)."""
+def _progress_bar(label: str):
+    """A rich progress bar on stderr, only for a terminal; yields the core's
+    ``progress(done, total)`` callback (None: no bar)."""
     if not stderr_is_terminal():
         yield None
         return
@@ -319,7 +326,7 @@ def _reading_progress():
     from rich.progress import Progress
 
     with Progress(console=Console(stderr=True), transient=True) as bar:
-        task = bar.add_task("reading", total=None)
+        task = bar.add_task(label, total=None)
 
         def on_progress(done: int, total: int) -> None:
             if total > 1:
