@@ -10,6 +10,7 @@ import re
 from pathlib import Path
 
 import colour
+import jsonschema
 import numpy as np
 import pytest
 
@@ -21,56 +22,10 @@ SCHEMA_PATH = ROOT / "docs" / "schema" / f"{export.GLTF_EXTENSION}.schema.json"
 EXAMPLES = ROOT / "docs" / "examples"
 
 
-def validate(instance, schema, root=None, path="$") -> list[str]:
-    """A small JSON Schema validator for the keywords our schema uses (type, required,
-    properties, additionalProperties: false, items, minItems, maxItems, minimum,
-    maximum, enum, minLength, $ref to #/$defs/...). Returns the errors."""
-    root = schema if root is None else root
-    if "$ref" in schema:
-        ref = schema["$ref"]
-        assert ref.startswith("#/$defs/"), ref
-        return validate(instance, root["$defs"][ref.split("/")[-1]], root, path)
-    errors = []
-    types = schema.get("type")
-    if types is not None:
-        types = [types] if isinstance(types, str) else types
-        checks = {
-            "object": lambda v: isinstance(v, dict),
-            "array": lambda v: isinstance(v, list),
-            "string": lambda v: isinstance(v, str),
-            "number": lambda v: isinstance(v, int | float) and not isinstance(v, bool),
-            "null": lambda v: v is None,
-        }
-        if not any(checks[t](instance) for t in types):
-            return [f"{path}: expected {types}, got {type(instance).__name__}"]
-    if "enum" in schema and instance not in schema["enum"]:
-        errors.append(f"{path}: {instance!r} not in {schema['enum']}")
-    if isinstance(instance, int | float) and not isinstance(instance, bool):
-        if "minimum" in schema and instance < schema["minimum"]:
-            errors.append(f"{path}: {instance} < {schema['minimum']}")
-        if "maximum" in schema and instance > schema["maximum"]:
-            errors.append(f"{path}: {instance} > {schema['maximum']}")
-    if isinstance(instance, str) and len(instance) < schema.get("minLength", 0):
-        errors.append(f"{path}: shorter than {schema['minLength']}")
-    if isinstance(instance, list):
-        if len(instance) < schema.get("minItems", 0):
-            errors.append(f"{path}: fewer than {schema['minItems']} items")
-        if "maxItems" in schema and len(instance) > schema["maxItems"]:
-            errors.append(f"{path}: more than {schema['maxItems']} items")
-        if "items" in schema:
-            for i, item in enumerate(instance):
-                errors += validate(item, schema["items"], root, f"{path}[{i}]")
-    if isinstance(instance, dict):
-        for key in schema.get("required", []):
-            if key not in instance:
-                errors.append(f"{path}: missing {key!r}")
-        props = schema.get("properties", {})
-        for key, value in instance.items():
-            if key in props:
-                errors += validate(value, props[key], root, f"{path}.{key}")
-            elif schema.get("additionalProperties") is False:
-                errors.append(f"{path}: unexpected {key!r}")
-    return errors
+def validate(instance, schema) -> list[str]:
+    """The errors of ``instance`` against ``schema`` (jsonschema, Draft 2020-12)."""
+    validator = jsonschema.Draft202012Validator(schema)
+    return [f"{e.json_path}: {e.message}" for e in validator.iter_errors(instance)]
 
 
 def gltf_core_errors(doc) -> list[str]:
@@ -132,14 +87,8 @@ def test_gltf_example_validates_against_schema():
     doc = json.loads((EXAMPLES / "blue_metallic.gltf").read_text())
     assert gltf_core_errors(doc) == []
     ext = doc["materials"][0]["extensions"][export.GLTF_EXTENSION]
+    jsonschema.Draft202012Validator.check_schema(schema)
     assert validate(ext, schema) == []
-    try:
-        import jsonschema
-    except ImportError:
-        jsonschema = None
-    if jsonschema is not None:  # the full validator, where installed, agrees
-        jsonschema.Draft202012Validator.check_schema(schema)
-        jsonschema.validate(ext, schema, cls=jsonschema.Draft202012Validator)
     angles = ext["aspecularAnglesDeg"]
     assert angles == sorted(angles) and len(angles) == len(ext["color"]) == len(ext["lab"])
 
@@ -244,3 +193,18 @@ def test_examples_are_what_the_exporter_makes():
                                _mdl_colours(stored_mdl), atol=2e-6)
     strip = re.compile(r"[-\d.]+")
     assert strip.sub("#", made["blue_metallic.mdl"]) == strip.sub("#", stored_mdl)
+
+
+def test_exports_refuse_non_finite_colours_and_unknown_whites(blue):
+    import dataclasses
+
+    huge = dataclasses.replace(blue, channels={
+        **blue.channels, "L": dataclasses.replace(blue.channels["L"], face=1e300)})
+    for writer in (export.table_csv, export.gltf_text, export.mdl_module):
+        with pytest.raises(export.ExportError) as info:
+            writer([blue, huge])
+        assert info.value.index == 1 and "non-finite" in str(info.value)
+    odd = dataclasses.replace(blue, illuminant="Q9")
+    with pytest.raises(export.ExportError) as info:
+        export.table_csv([odd])
+    assert (info.value.index, info.value.key) == (0, "illuminant")

@@ -97,7 +97,9 @@ def _linear_srgb(samples: Sequence[Sample], index: int, lab) -> np.ndarray:
     """:func:`linear_srgb`, an unknown illuminant or observer as :class:`ExportError`."""
     s = samples[index]
     try:
-        return _finite(linear_srgb(s, lab), samples, index)
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused below
+            rgb = linear_srgb(s, lab)
+        return _finite(rgb, samples, index)
     except ExportError:
         raise
     except ValueError as exc:
