@@ -115,7 +115,7 @@ def _print_summary(samples, console, destination: str) -> None:
     counts = Counter(status)
     console.print("by status: " + ", ".join(f"{k} {v}" for k, v in sorted(
         counts.items(), key=lambda kv: (kv[0] != "ok", kv[0]))), highlight=False)
-    console.print(destination, highlight=False)
+    console.print(destination, highlight=False, soft_wrap=True)
 
 
 def _fmt(x: float) -> str:

@@ -99,14 +99,21 @@ def fit_paths(
                             on_skip=on_skip, theta_max_deg=theta_max_deg)
 
 
+def _jax_started() -> bool:
+    """Whether JAX has started a backend (and its threads) in this process."""
+    bridge = sys.modules.get("jax._src.xla_bridge")
+    return bool(getattr(bridge, "_backends", None))
+
+
 def _pool(workers: int):
-    """A process pool for reading. Forked when JAX is not loaded yet (cheap: the
-    readers are already imported); spawned otherwise, because forking a process
-    that runs JAX's threads can deadlock."""
+    """A process pool for reading. Forked while JAX has not started a backend (cheap:
+    the readers are already imported; a spawned worker would import everything again,
+    seconds on a loaded machine); spawned otherwise, because forking a process that
+    runs XLA's threads can deadlock."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    method = "fork" if "jax" not in sys.modules and sys.platform == "linux" else "spawn"
+    method = "fork" if sys.platform == "linux" and not _jax_started() else "spawn"
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method))
 
 
