@@ -38,7 +38,7 @@ reading weights). Maximising F over the box (p, ln τ):
    e'Me of e = φ_c/|φ_c| with M = Σ_k y_k y_k'; any e' of the cell makes an
    angle with e whose sine is s <= min(1, |Δ_c|/|φ_c(centre)|), Δ_c the
    centred change of φ (bounded over the box of the δ_i), so
-   F <= F(centre) + 2 s |Me - F e| + s² λ_max(M) (and F <= λ_max(M)).
+   F <= F(centre) + 2 s |Me - F e| + s² (λ_max(M) - F(centre)) (and F <= λ_max(M)).
    |Me - F e| is small where the fit is good, which keeps the bound tight.
    Cells whose bound is below the best F found plus a tolerance
    (:data:`CERTIFY_RTOL` · Syy) are discarded, others split in four, level by
@@ -85,11 +85,14 @@ STATUS_VALUES = ("ok", "at_bound", "flat", "uncertain")
 
 #: Certified accuracy of the fit: RSS within this fraction of Syy of the global optimum.
 CERTIFY_RTOL = 1e-9
+#: ... and within this fraction of the fit's own RSS (no other basin is better by more).
+CERTIFY_RTOL_RSS = 1e-4
 #: Radius (in units of the normalised (p, ln τ) box) of the refined optimum's own basin.
 BASIN_RADIUS = 0.05
 _GRID = 16
 _MAX_LEVELS = 14
-_MAX_CELLS = 100_000  # per sample and level
+_STATS: list | None = None  # cells per level, when a list (for exploring)
+_MAX_CELLS = 20_000  # per sample and level
 _U_MIN, _U_MAX = math.log(TAU_MIN_DEG), math.log(TAU_MAX_DEG)
 
 
@@ -272,7 +275,8 @@ def _bounds(d: _Data, cells):
     v = q / np.where(norm > 0, norm, 1.0)[:, None]  # <e, y_k>
     # |Me - F e|^2 = v'Gv - F^2 with M = sum_k y_k y_k' and G the channels' Gram matrix.
     g = np.sqrt(np.maximum(np.einsum("nk,nkl,nl->n", v, d.gram, v) - F**2, 0.0))
-    ub = F + 2.0 * s * g + s**2 * d.lam
+    # On span{e, f}, f ⊥ e: F cos²β + 2 f'Me sinβ cosβ + f'Mf sin²β with sinβ <= s.
+    ub = F + 2.0 * s * g + s**2 * np.maximum(d.lam - F, 0.0)
     return np.minimum(ub, d.lam), F, centre
 
 
@@ -294,11 +298,14 @@ def _global(d: _Data):
     Fg = _F(d, np.broadcast_to(centres, (B, *centres.shape)))
     k = np.argmax(Fg, axis=1)
     x, f = _refine(d, centres[k], Fg[np.arange(B), k])
-    tol = CERTIFY_RTOL * d.syy
+    rss = d.syy - f
+    tol = CERTIFY_RTOL * d.syy + CERTIFY_RTOL_RSS * rss
     owner = np.repeat(np.arange(B), grid.shape[0])
     cells = np.tile(grid, (B, 1))
-    gap = np.zeros(B)
+    dropped = np.zeros(B)
     for _level in range(_MAX_LEVELS + 1):
+        if _STATS is not None:
+            _STATS.append(len(cells))
         ub, Fc, centre = _bounds(d.take(owner), cells)
         better = Fc > f[owner] + tol[owner]
         if better.any():
@@ -315,10 +322,11 @@ def _global(d: _Data):
         # Cells in the refined optimum's basin are kept (not split) and re-checked at
         # every level: should the optimum move, they are split like any other.
         split = alive & ~near
-        gap = np.zeros(B)
+        gap = dropped.copy()
         np.maximum.at(gap, owner[split], ub[split] - f[owner[split]])
-        # A sample over its cell budget stops here (its gap stays as reported).
+        # A sample over its cell budget stops here; its gap is kept as reported.
         over = np.bincount(owner[split], minlength=B) * 4 > _MAX_CELLS
+        dropped = np.where(over, gap, dropped)
         split &= ~over[owner]
         if not split.any() or _level == _MAX_LEVELS:
             break
