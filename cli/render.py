@@ -13,13 +13,16 @@ RENDER_HELP = """Render a control-point document (or a design saved by the viewe
 
 The design is the sample --sample NAME (default: the first) of FILE, with its
 illuminant/observer; gloss from --gloss, else the sample's "gloss_gu", else 85 GU.
+The environment (--env) lights the paint through --env-lights lights, with the key
+light placed in it (--no-key-light: the environment alone); metallic flakes sparkle
+unless the paint is a solid (measured sparkle values in the document drive them).
+The car is seen from the front three-quarter above unless --yaw/--pitch are given.
 Output by extension: .png (display-encoded: tone map + sRGB curve) or .exr (linear
 HDR display RGB, float). With --strip, the paper's palette bar instead: column x is
 the colour at strip_max*(x+0.5)/W, plain sRGB with clipping; the frame above and
 below (8 % of the height) shows the gloss as grey level 255*GU/100.
 """
 
-DEFAULT_GLOSS_GU = 85.0
 STRIP_SUFFIXES = (".png", ".tif", ".tiff")
 
 
@@ -73,8 +76,17 @@ def register(app: typer.Typer) -> None:
         light_dir: Annotated[str | None, typer.Option(
             "--light-dir", help="Direction to the key light X,Y,Z (y up, camera on +z).")] = None,
         size: Annotated[str, typer.Option("--size", help="WxH in pixels.")] = "512x512",
-        yaw: Annotated[float, typer.Option("--yaw", help="Camera yaw, degrees.")] = 0.0,
-        pitch: Annotated[float, typer.Option("--pitch", help="Camera pitch, degrees.")] = 0.0,
+        yaw: Annotated[float | None, typer.Option(
+            "--yaw", help="Camera yaw, degrees (default: the shape's view).")] = None,
+        pitch: Annotated[float | None, typer.Option(
+            "--pitch", help="Camera pitch, degrees (default: the shape's view).")] = None,
+        key_light: Annotated[bool, typer.Option(
+            "--key-light/--no-key-light", help="The key light, or the environment alone.")] = True,
+        env_lights: Annotated[int, typer.Option(
+            "--env-lights", help="Lights the environment lights the paint with (0, 1, 2, 4 ...)."
+        )] = 32,
+        sparkle: Annotated[bool, typer.Option(
+            "--sparkle/--no-sparkle", help="Metallic flakes (never on solids).")] = True,
         display: Annotated[str, typer.Option("--display", help="srgb or p3.")] = "srgb",
         debug_gamut: Annotated[bool, typer.Option(
             "--debug-gamut", help="Show out-of-gamut colours as magenta stripes.")] = False,
@@ -86,6 +98,7 @@ def register(app: typer.Typer) -> None:
         from gonio_fit.viewer.render.meshes import SHAPES
 
         from gonio_fit import colorimetry as colour
+        from gonio_fit.gloss import DEFAULT_GLOSS_GU
         from gonio_fit.io.images import save_image
 
         width, height = parse_size(size)
@@ -127,16 +140,25 @@ def register(app: typer.Typer) -> None:
         for path in (shape, env):
             if path.lower().endswith((".obj", ".hdr", ".exr")) and not Path(path).is_file():
                 raise fail(f"{path}: no such file")
+        if env_lights < 0 or env_lights > 256 or env_lights & (env_lights - 1):
+            raise fail(f"--env-lights must be 0 or a power of two up to 256, not {env_lights}")
+        from gonio_fit.viewer.render.camera import DEFAULT_VIEWS
         from gonio_fit.viewer.render.scene import Scene, SceneSettings
 
         kwargs = {}
         if light_dir is not None:
             kwargs["light_dir"] = parse_vector(light_dir)
-        settings = SceneSettings(shape=shape, env=env, yaw_deg=yaw, pitch_deg=pitch,
-                                 display=display, debug_gamut=debug_gamut, **kwargs)
+        view_yaw, view_pitch = DEFAULT_VIEWS.get(shape, (0.0, 0.0))
+        settings = SceneSettings(
+            shape=shape, env=env, yaw_deg=view_yaw if yaw is None else yaw,
+            pitch_deg=view_pitch if pitch is None else pitch, display=display,
+            debug_gamut=debug_gamut, key_light=key_light, env_lights=env_lights,
+            sparkle=sparkle, **kwargs)
+        texture = design.extra.get("texture")
         scene = Scene(width, height)
         try:
-            scene.set_design(cp, gu, design.illuminant, design.observer)
+            scene.set_design(cp, gu, design.illuminant, design.observer,
+                             texture=texture if isinstance(texture, dict) else None)
             scene.set_settings(settings)
             try:
                 img = scene.render_hdr() if suffix == ".exr" else scene.render()

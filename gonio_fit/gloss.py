@@ -69,6 +69,7 @@ import numpy as np
 __all__ = [
     "APERTURES_DEG",
     "COAT_INDEX",
+    "DEFAULT_GLOSS_GU",
     "EXPONENT_MIN",
     "GLASS_INDEX",
     "GU_MAX",
@@ -86,6 +87,13 @@ __all__ = [
 ]
 
 COAT_INDEX = 1.5
+#: The gloss a design gets when it names none (``gonio render``, ``gonio view``): a
+#: high-gloss automotive finish, well inside what the simulated n = 1.5 coat reaches.
+#: Not 89 GU: G60 peaks at 89.15 GU, and between 88 and 89.15 GU the Phong exponent
+#: grows from about 4400 to 14000, so a default there would sit where the slider is
+#: most sensitive and on the ceiling of the model; at 85 GU the lobe (n ≈ 2800)
+#: reads 40 GU at 20° and 89 GU at 85°.
+DEFAULT_GLOSS_GU = 85.0
 GLASS_INDEX = 1.567
 EXPONENT_MIN = 1.0
 

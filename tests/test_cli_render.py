@@ -99,3 +99,24 @@ def test_bench_render_smoke(gonio_cache):
     assert len(doc["timing"]) == 2 and len(doc["image_error"]) == 12
     curve = {row["lut_size"]: row["max_de00"] for row in doc["lut_curve_error"]}
     assert curve[256] < 0.1 and curve[16] > curve[256]
+
+
+def test_render_no_key_light_and_the_cars_default_view(tmp_path, design_document, gonio_cache):
+    from gonio_fit.io.images import load_image
+
+    common = ["--sample", "Silver Metallic", "--size", "48x40", "--env-lights", "8"]
+    with_key, alone = tmp_path / "key.exr", tmp_path / "alone.exr"
+    assert invoke("render", design_document, *common, "-o", with_key).exit_code == 0
+    assert invoke("render", design_document, *common, "--no-key-light",
+                  "-o", alone).exit_code == 0
+    a, b = load_image(with_key), load_image(alone)
+    assert np.all(b <= a + 1e-4) and (a - b).max() > 0.05  # the key light's share is gone
+    assert b[20, 24].max() > 0.0  # the environment still lights the paint
+    car, side = tmp_path / "car.png", tmp_path / "side.png"
+    assert invoke("render", design_document, *common, "--shape", "car", "-o", car).exit_code == 0
+    assert invoke("render", design_document, *common, "--shape", "car", "--yaw", "0",
+                  "--pitch", "0", "-o", side).exit_code == 0
+    assert not np.array_equal(load_image(car), load_image(side))
+    bad = runner.invoke(app, ["render", str(design_document), "-o", str(car),
+                              "--env-lights", "12"])
+    assert bad.exit_code == 2

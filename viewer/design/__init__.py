@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from gonio_fit import gloss
 from gonio_fit.fit import fit_one
 from gonio_fit.io import document
 from gonio_fit.io.document import ChannelFit, Sample
@@ -96,8 +97,7 @@ L_MAX = 200.0
 #: a*, b* limit: beyond any real surface colour, and the a*-b* plot's range.
 AB_LIMIT = 150.0
 GLOSS_RANGE_GU = (0.0, 100.0)
-#: ASTM D523: a smooth n = 1.5 clear coat reads about 89 GU at 60°.
-DEFAULT_GLOSS_GU = 89.0
+DEFAULT_GLOSS_GU = gloss.DEFAULT_GLOSS_GU  # one definition, in gonio_fit.gloss
 #: Angles at which the curve is checked against the sRGB gamut (the rendered range).
 _GAMUT_ANGLES = np.linspace(0.0, 110.0, 23)
 #: Standard multi-angle instrument geometries (45as15 ... 45as110) for export.

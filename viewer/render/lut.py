@@ -1,4 +1,4 @@
-"""The subsurface colour table the shaders read: the curve baked per design over the aspecular angle.
+"""The subsurface colour table the shaders read: the curve baked per design, by aspecular angle.
 
 Pure maths (numpy), no GL. The table is indexed by ``s = sin(theta / 2)`` in
 [0, 1] rather than by theta: the shader gets s from one dot product and a square
