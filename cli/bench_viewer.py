@@ -10,7 +10,9 @@ re-render it triggers): that is how long the UI thread is blocked, a *stall*.
 Reported: opening (window built and the first frame shown) with the refit kernel
 compiling in the background meanwhile, the first drag after opening (held, not
 blocking, while the kernel compiles), then per case of normal use the median, 90th
-percentile and worst stall; the worst stall overall against the 100 ms budget.
+percentile and worst stall (wall time, and the process's CPU time beside it: on a
+shared machine the wall time includes waiting for a core); the worst stall overall
+against the 100 ms budget.
 """
 
 from __future__ import annotations
@@ -55,10 +57,14 @@ def register(bench_app: typer.Typer) -> None:
                                       gloss_gu=60.0)
         three = D.design_from_control("bench 3-angle", red, (15.0, 45.0, 110.0), gloss_gu=40.0)
 
+        cpu: dict[str, list[float]] = {}
+        current = {"case": "open"}
+
         def timed(fn) -> float:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fn()
             qapp.processEvents()  # the render timer and whatever else the event queued
+            cpu.setdefault(current["case"], []).append(time.process_time() - c0)
             return time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -101,6 +107,7 @@ def register(bench_app: typer.Typer) -> None:
         cases: dict[str, list[float]] = {}
 
         def run(name: str, events) -> None:
+            current["case"] = name
             cases.setdefault(name, []).extend(timed(e) for e in events)
 
         win.commit(start)
@@ -135,6 +142,7 @@ def register(bench_app: typer.Typer) -> None:
         win.set_view(split=False)
         win.tabs.setCurrentIndex(1)
         grid_ms = []
+        current["case"] = "variations grid"
         for cat in D.VARIATION_CATEGORIES:
             win.variation_category = cat
             t = timed(win.render_variations)
@@ -145,7 +153,9 @@ def register(bench_app: typer.Typer) -> None:
         win.tabs.setCurrentIndex(0)
         win.close()
 
-        rows = [{"case": k, **_stats(v)} for k, v in cases.items()]
+        rows = [{"case": k, **_stats(v),
+                 "cpu_median_ms": 1e3 * statistics.median(cpu[k]),
+                 "cpu_max_ms": 1e3 * max(cpu[k])} for k, v in cases.items()]
         worst = max(rows, key=lambda r: r["max_ms"])
         payload = {
             "size": size, "steps": steps,
@@ -168,11 +178,12 @@ def register(bench_app: typer.Typer) -> None:
         from rich.table import Table
 
         table = Table(title=f"viewer stalls under real events, {size}x{size} view (ms)")
-        for col in ("case", "events", "median", "p90", "worst"):
+        for col in ("case", "events", "median", "p90", "worst", "CPU median", "CPU worst"):
             table.add_column(col)
         for r in rows:
             table.add_row(r["case"], str(r["n"]), f"{r['median_ms']:.1f}", f"{r['p90_ms']:.1f}",
-                          f"{r['max_ms']:.1f}")
+                          f"{r['max_ms']:.1f}", f"{r['cpu_median_ms']:.1f}",
+                          f"{r['cpu_max_ms']:.1f}")
         Console().print(table)
         warm = ", ".join(f"{k} angles {v:.1f} s" for k, v in payload["kernel_warmup_s"].items())
         typer.echo(

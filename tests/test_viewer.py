@@ -157,8 +157,8 @@ def test_variation_click_changes_design_and_undo_restores(win, start, qtbot):
     np.testing.assert_allclose(D.design_delta_e00(d, start), 3.0, rtol=0.05)
     QTest.keySequence(win, QtGui.QKeySequence(QtGui.QKeySequence.StandardKey.Undo))
     assert win.history.present == start
-    win.undo_action.trigger()  # nothing left to undo: stays
-    win.redo_action.trigger()
+    win.menus.undo_action.trigger()  # nothing left to undo: stays
+    win.menus.redo_action.trigger()
     assert win.history.present == d
     win.tabs.setCurrentIndex(0)
 
@@ -339,9 +339,20 @@ def test_screenshot_cli(tmp_path, qapp):
     small = img.scaled(160, 100).convertToFormat(QtGui.QImage.Format.Format_RGB888)
     arr = np.frombuffer(small.constBits(), np.uint8).reshape(100, small.bytesPerLine())[:, :480]
     assert len(np.unique(arr.reshape(-1, 3), axis=0)) > 100
-    bad = CliRunner().invoke(app, ["view", str(tmp_path / "missing.json"), "--screenshot",
+    bad = CliRunner().invoke(app, ["view", str(doc), "--illuminant", "F99", "--screenshot",
                                    str(out)])
-    assert bad.exit_code == 2
+    assert bad.exit_code == 2 and "--illuminant" in bad.output
+
+
+def test_view_bad_input_through_the_real_process(tmp_path):
+    import subprocess
+    import sys
+
+    missing = tmp_path / "missing.json"
+    r = subprocess.run([sys.executable, "-m", "gonio_fit.cli", "view", str(missing),
+                        "--screenshot", str(tmp_path / "x.png")], capture_output=True, text=True)
+    assert r.returncode == 2 and "missing.json" in r.stderr + r.stdout
+    assert "Traceback" not in r.stderr and not (tmp_path / "x.png").exists()
 
 
 def test_bench_viewer_smoke(qapp):

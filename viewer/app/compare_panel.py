@@ -34,7 +34,7 @@ class ComparePanel(QtWidgets.QGroupBox):
         row.addWidget(self.standard_combo, 1)
         self.open_button = QtWidgets.QPushButton("Open…")
         self.open_button.setToolTip("Open a second document or export as the standard")
-        self.open_button.clicked.connect(win.open_standard_dialog)
+        self.open_button.clicked.connect(lambda: win.menus.open_standard_dialog())
         row.addWidget(self.open_button)
         self.split_check = QtWidgets.QCheckBox("Split view")
         self.split_check.setToolTip(
@@ -45,6 +45,7 @@ class ComparePanel(QtWidgets.QGroupBox):
         self.table = QtWidgets.QTableWidget(0, len(COLUMNS))
         self.table.setHorizontalHeaderLabels(COLUMNS)
         self.table.verticalHeader().setVisible(False)
+        self.table.verticalHeader().setDefaultSectionSize(20)
         self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.table.setSelectionMode(QtWidgets.QAbstractItemView.SelectionMode.NoSelection)
         self.table.horizontalHeader().setSectionResizeMode(
@@ -53,7 +54,8 @@ class ComparePanel(QtWidgets.QGroupBox):
             "Design minus standard at the standard's angles: CIEDE2000 and the CIELAB "
             "lightness, chroma and hue differences (gonio_fit.qc.compare), with the "
             "default tolerance")
-        self.table.setMaximumHeight(170)
+        self.table.setMaximumHeight(24 + 20 * 6)
+        self.table.setVisible(False)
         v.addWidget(self.table)
         self.summary = QtWidgets.QLabel("No standard.")
         self.summary.setWordWrap(True)
@@ -76,6 +78,7 @@ class ComparePanel(QtWidgets.QGroupBox):
         self.win.set_standard(self.candidates[index - 1] if index > 0 else None)
 
     def show_comparison(self, comparison, error: str = "") -> None:
+        self.table.setVisible(comparison is not None)
         if comparison is None:
             self.table.setRowCount(0)
             self.summary.setText(error or "No standard: pick one to see ΔE00 per angle.")

@@ -32,6 +32,8 @@ AB_EXTENTS = (20.0, 40.0, 60.0, 80.0, 100.0, 150.0)
 AB_LIMIT_VIEW = 255.0
 #: The wheel is drawn at the plot's pixel size, up to this many texels a side.
 WHEEL_MAX_TEXELS = 512
+#: While a drag moves L*, the wheel is redrawn when L* has moved this much.
+WHEEL_DRAG_STEP_L = 2.0
 MODES = ("data", "hsb", "face-flop")
 MODE_TITLES = {
     "data": "Data points",
@@ -376,16 +378,23 @@ class EditorPanel(QtWidgets.QWidget):
                 xRange=(-extent, extent), yRange=(-extent, extent), padding=0)
         else:
             self.show_readout(d)
-        self._update_wheel(d)
+        self._update_wheel(d, preview)
 
-    def _update_wheel(self, d: D.Design) -> None:
+    def _update_wheel(self, d: D.Design, preview: bool = False) -> None:
+        """Redraw the wheel when its lightness or extent changed. While dragging it follows
+        the point's L* in steps of :data:`WHEEL_DRAG_STEP_L` at a third of the texels
+        (a full wheel costs 30-60 ms on llvmpipe's machine); on release it is redrawn
+        smooth at the plot's resolution and the exact L* (to 0.5)."""
         (x0, x1), _ = self.ab_plot.getPlotItem().vb.viewRange()
         extent = 0.5 * (x1 - x0)
         # The locked aspect widens one axis beyond ``extent``: the wheel covers that too.
         reach = min(AB_LIMIT_VIEW, 1.7 * extent)
         px = max(self.ab_plot.width(), self.ab_plot.height())
-        size = int(np.clip(px * reach / max(extent, 1e-9) * 0.5, 64, WHEEL_MAX_TEXELS))
-        L = float(np.clip(round(self.wheel_lightness(d) * 2.0) / 2.0, 0.0, 100.0))
+        size = int(np.clip(px * reach / max(extent, 1e-9), 64, WHEEL_MAX_TEXELS))
+        quantum = WHEEL_DRAG_STEP_L if preview else 0.5
+        if preview:
+            size = max(64, size // 3)
+        L = float(np.clip(round(self.wheel_lightness(d) / quantum) * quantum, 0.0, 100.0))
         key = (L, round(reach, 3), size, d.illuminant, d.observer)
         if key == self._wheel_key:
             return

@@ -90,7 +90,7 @@ class PalettePanel(QtWidgets.QWidget):
         menu = QtWidgets.QMenu(self)
         menu.addAction("Recall", lambda: win.recall(index))
         menu.addAction("Use as standard", lambda: win.set_standard(win.palette.entries[index]))
-        menu.addAction("Rename…", lambda: win.rename_palette_dialog(index))
+        menu.addAction("Rename…", lambda: win.menus.rename_palette_dialog(index))
         menu.addAction("Move left", lambda: win.move_palette_entry(index, index - 1))
         menu.addAction("Move right", lambda: win.move_palette_entry(index, index + 1))
         menu.addSeparator()

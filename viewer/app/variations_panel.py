@@ -20,7 +20,7 @@ VARIATION_TITLES = {
 #: Tiles are rendered at their on-screen size up to this (llvmpipe cost grows with pixels).
 MAX_TILE_PX = 220
 MIN_TILE_PX = 48
-CAPTION_PX = 34
+CAPTION_PX = 40
 CURRENT_BORDER = "#ffd400"
 
 

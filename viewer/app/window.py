@@ -33,10 +33,11 @@ import numpy as np
 import pyqtgraph as pg
 from gonio_fit.viewer import design as D
 from gonio_fit.viewer.app.compare_panel import ComparePanel
-from gonio_fit.viewer.app.editor import MODE_TITLES, MODES, EditorPanel
+from gonio_fit.viewer.app.editor import MODES, EditorPanel
+from gonio_fit.viewer.app.menus import Menus
 from gonio_fit.viewer.app.palette_panel import PalettePanel
 from gonio_fit.viewer.app.variations_panel import VariationsPanel
-from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, SHAPES, ViewPanel
+from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, ViewPanel
 from gonio_fit.viewer.app.warmup import FitWarmup
 from PySide6 import QtCore, QtGui, QtWidgets
 
@@ -139,7 +140,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
         self.setWindowTitle("gonio view")
         self._build_ui()
-        self._build_actions()
+        self.menus = Menus(self)
         self._render_timer = QtCore.QTimer(self, singleShot=True, interval=0)
         self._render_timer.timeout.connect(self.render_scene)
         self._variations_timer = QtCore.QTimer(self, singleShot=True, interval=120)
@@ -268,78 +269,6 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._fill_sample_combo()
         self.resize(1280, 900)
 
-    def _action(self, menu: QtWidgets.QMenu, text: str, slot, shortcut=None, tip: str = ""):
-        act = QtGui.QAction(text, self)
-        if shortcut is not None:
-            if isinstance(shortcut, list | tuple):
-                act.setShortcuts([QtGui.QKeySequence(s) for s in shortcut])
-            else:
-                act.setShortcut(QtGui.QKeySequence(shortcut))
-        if tip:
-            act.setToolTip(tip)
-            act.setStatusTip(tip)
-        act.triggered.connect(lambda _=False: slot())
-        menu.addAction(act)
-        return act
-
-    def _build_actions(self) -> None:
-        bar = self.menuBar()
-        Key = QtGui.QKeySequence.StandardKey
-        f = bar.addMenu("&File")
-        self._action(f, "&Open…", self.open_dialog, Key.Open,
-                     "Open a control-point document, a saved design or an instrument export")
-        self._action(f, "Open s&tandard…", self.open_standard_dialog, "Ctrl+T",
-                     "Open a second document or export to compare against")
-        self._action(f, "&Save design", self.save, Key.Save, "Save the current design")
-        self._action(f, "Save design &as…", self.save_as_dialog, Key.SaveAs,
-                     "Save the current design as a control-point document (kind: designed)")
-        self._action(f, "Export for &manufacture…", self.export_dialog, "Ctrl+M",
-                     "Save the curve sampled at the instrument angles 15/25/45/75/110°")
-        f.addSeparator()
-        self._action(f, "Load palette…", self.load_palette_dialog, "Ctrl+Shift+O",
-                     "Load palette designs from a document")
-        self._action(f, "Save palette…", self.save_palette_dialog, "Ctrl+Shift+P",
-                     "Save every palette design to one document")
-        f.addSeparator()
-        self._action(f, "Screenshot…", self.screenshot_dialog, "F12", "Save a PNG of the window")
-        self._action(f, "Export &EXR…", self.exr_dialog, "Ctrl+E",
-                     "Save the 3-D view as linear OpenEXR")
-        f.addSeparator()
-        self._action(f, "&Quit", self.close, Key.Quit)
-        e = bar.addMenu("&Edit")
-        self.undo_action = self._action(e, "&Undo", self.undo, Key.Undo, "Undo the last edit")
-        self.redo_action = self._action(e, "&Redo", self.redo, [Key.Redo, "Ctrl+Y"],
-                                        "Redo the undone edit")
-        self._action(e, "Add to &palette", self.add_to_palette, "Ctrl+D",
-                     "Keep the current design in the palette")
-        self._action(e, "Use as s&tandard", lambda: self.set_standard(self.history.present),
-                     "Ctrl+Shift+T", "Compare later edits against the current design")
-        m = bar.addMenu("&Mode")
-        for i, mode in enumerate(MODES):
-            self._action(m, MODE_TITLES[mode], lambda mode=mode: self.set_mode(mode), str(i + 1))
-        self._action(m, "Variations", lambda: self.tabs.setCurrentIndex(1), "4",
-                     "Show the variations grid")
-        v = bar.addMenu("&View")
-        for i, shape in enumerate(SHAPES):
-            self._action(v, f"Shape: {shape}",
-                         lambda s=shape: self.view_panel.shape_combo.setCurrentText(s),
-                         f"Ctrl+{i + 1}")
-        self._action(v, "Environment from file…", self.env_dialog, None,
-                     "Light the scene with an HDR environment image")
-        self._action(v, "Zoom in", lambda: self.zoom(0.9), Key.ZoomIn)
-        self._action(v, "Zoom out", lambda: self.zoom(1 / 0.9), Key.ZoomOut)
-        # Orbiting by keyboard: the arrow keys while the 3-D view has focus (SceneView).
-        self.gamut_action = self._action(
-            v, "Show out-of-gamut pixels", lambda: self.set_view(
-                debug_gamut=not self.view["debug_gamut"]), "G",
-            "Mark pixels the display cannot show")
-        self.gamut_action.setCheckable(True)
-        self.p3_action = self._action(
-            v, "Display P3", lambda: self.set_view(
-                display="p3" if self.view["display"] == "srgb" else "srgb"), "P",
-            "Render for a Display P3 screen instead of sRGB")
-        self.p3_action.setCheckable(True)
-
     # -- refresh ------------------------------------------------------------------------
 
     def comparison(self):
@@ -365,8 +294,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.timings["compare_s"] = time.perf_counter() - t0
         if not preview:
             self.editor.readout.setText(" ")
-            self.undo_action.setEnabled(self.history.can_undo)
-            self.redo_action.setEnabled(self.history.can_redo)
+            self.menus.undo_action.setEnabled(self.history.can_undo)
+            self.menus.redo_action.setEnabled(self.history.can_redo)
             self.palette_panel.update_entries(self.palette, self.history.present)
             self._schedule_variations()
         self._render_timer.start()
@@ -581,14 +510,6 @@ class ViewerWindow(QtWidgets.QMainWindow):
             self.history = self.history.commit(self.palette.entries[index])
         self._palette_changed()
 
-    def rename_palette_dialog(self, index: int) -> None:
-        if not 0 <= index < len(self.palette):
-            return
-        name, ok = QtWidgets.QInputDialog.getText(
-            self, "Rename", "Name:", text=self.palette.entries[index].name)
-        if ok:
-            self.rename_palette_entry(index, name)
-
     def move_palette_entry(self, index: int, to: int) -> None:
         self.palette = self.palette.move(index, to)
         self._palette_changed()
@@ -639,8 +560,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
     def set_view(self, **changes: Any) -> None:
         self.view.update(changes)
-        self.gamut_action.setChecked(bool(self.view["debug_gamut"]))
-        self.p3_action.setChecked(self.view["display"] == "p3")
+        self.menus.gamut_action.setChecked(bool(self.view["debug_gamut"]))
+        self.menus.p3_action.setChecked(self.view["display"] == "p3")
         self._render_timer.start()
         self._schedule_variations()
 
@@ -662,22 +583,9 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
     # -- files ----------------------------------------------------------------------------
 
-    def _ask(self, title: str, filt: str, save: bool) -> str:
-        dialog = QtWidgets.QFileDialog
-        fn = dialog.getSaveFileName if save else dialog.getOpenFileName
-        path, _ = fn(self, title, "", filt)
-        return path
-
-    def _guard(self, what: str, fn: Callable[[], Any]) -> Any:
-        try:
-            return fn()
-        except Exception as exc:
-            QtWidgets.QMessageBox.warning(self, "gonio view", f"{what} failed:\n{exc}")
-            self.report_error(f"{what} failed: {exc}")
-            return None
-
     def open_path(self, path: str | Path) -> None:
         self.open_designs(D.load_designs_any(Path(path)), path)
+
 
     def open_standard(self, path: str | Path) -> None:
         """A second document or export; its first sample becomes the standard."""
@@ -686,50 +594,11 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.warmup.add(len(d.angles_deg) for d in designs)
         self.set_standard(designs[0])
 
-    _FILES = "Documents and exports (*.json *.csv *.txt *.xlsx);;All files (*)"
-
-    def open_dialog(self) -> None:
-        p = self._ask("Open", self._FILES, False)
-        if p:
-            self._guard("open", lambda: self.open_path(p))
-
-    def open_standard_dialog(self) -> None:
-        p = self._ask("Open standard", self._FILES, False)
-        if p:
-            self._guard("open standard", lambda: self.open_standard(p))
-
-    def save(self) -> None:
-        if self.path is None or self.path.suffix.lower() != ".json":
-            self.save_as_dialog()
-            return
-        self._guard("save", lambda: self.save_to(self.path))
-
     def save_to(self, path: str | Path) -> None:
         D.save_designs(path, [self.history.present])
         self.path = Path(path)
         self.add_to_palette()
         self.statusBar().showMessage(f"saved {path}", 5000)
-
-    def save_as_dialog(self) -> None:
-        p = self._ask("Save design", "Control-point document (*.json)", True)
-        if p:
-            self._guard("save", lambda: self.save_to(p))
-
-    def export_dialog(self) -> None:
-        p = self._ask("Export for manufacture", "Control-point document (*.json)", True)
-        if p:
-            self._guard("export", lambda: D.save_designs(
-                p, [D.export_for_manufacture(self.history.present)]))
-
-    def save_palette_dialog(self) -> None:
-        p = self._ask("Save palette", "Control-point document (*.json)", True)
-        if p:
-            self._guard("save palette", lambda: self.palette.save(p))
-
-    def load_palette_dialog(self) -> None:
-        p = self._ask("Load palette", "Control-point document (*.json)", False)
-        if p:
-            self._guard("load palette", lambda: self.load_palette(p))
 
     def load_palette(self, path: str | Path) -> None:
         for d in D.Palette.load(path).entries:
@@ -744,28 +613,10 @@ class ViewerWindow(QtWidgets.QMainWindow):
                 raise OSError(f"cannot write image {path}")
         return pix
 
-    def screenshot_dialog(self) -> None:
-        p = self._ask("Screenshot", "PNG image (*.png)", True)
-        if p:
-            self._guard("screenshot", lambda: self.screenshot(p))
-
     def export_exr(self, path: str | Path) -> None:
         from gonio_fit.io.images import save_image
 
         save_image(path, self.render_hdr())
-
-    def exr_dialog(self) -> None:
-        p = self._ask("Export EXR", "OpenEXR (*.exr)", True)
-        if p:
-            self._guard("EXR export", lambda: self.export_exr(p))
-
-    def env_dialog(self) -> None:
-        p = self._ask("Environment", "HDR images (*.exr *.hdr);;All files (*)", False)
-        if p:
-            combo = self.view_panel.env_combo
-            if combo.findText(p) < 0:
-                combo.addItem(p)
-            combo.setCurrentText(p)
 
     def closeEvent(self, ev: QtGui.QCloseEvent) -> None:  # noqa: N802
         for s in (self._scene, self._thumb_scene):

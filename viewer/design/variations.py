@@ -60,15 +60,17 @@ class Variation:
     gloss_change_gu: float = 0.0
 
     def caption(self) -> str:
-        """What the tile says: the change and how far it is from the current design."""
+        """What the tile says, on two lines: the change (the grid names the category),
+        then how far it is from the current design."""
         if self.is_current:
             return "current"
-        parts = [self.label]
+        change = self.label.removeprefix("face ").removeprefix("flop ")
+        numbers = []
         if self.delta_e00 > 0.005 or not self.gloss_change_gu:
-            parts.append(f"ΔE00 {self.delta_e00:.1f}")
+            numbers.append(f"ΔE00 {self.delta_e00:.1f}")
         if self.gloss_change_gu:
-            parts.append(f"{self.gloss_change_gu:+.0f} GU")
-        return " · ".join(parts)
+            numbers.append(f"{self.gloss_change_gu:+.0f} GU")
+        return f"{change}\n{' · '.join(numbers)}"
 
 
 def design_delta_e00(a: Design, b: Design) -> float:
@@ -79,21 +81,26 @@ def design_delta_e00(a: Design, b: Design) -> float:
     return float(np.max(delta_e00(a.curve(angles), b.curve(angles))))
 
 
-def _sized(design: Design, edit: Callable[[float], Design], target: float) -> tuple[Design, float]:
-    """``edit(s)`` with ``s`` scaled so its ΔE00 to ``design`` is ``target``.
+def _sized(base: np.ndarray, edit: Callable[[float], Design], target: float
+           ) -> tuple[Design, float]:
+    """``edit(s)`` with ``s`` scaled so its ΔE00 to the current design (curve ``base`` at
+    the instrument angles) is ``target``.
 
-    ΔE00 grows about linearly with a small change, so one probe and one secant step
-    land within a few percent (the edits are control-point edits: no fit).
+    ΔE00 grows about linearly with a small change, so one probe and one or two secant
+    steps land within 2 % (the edits are control-point edits: no fit).
     """
+    from gonio_fit.qc import delta_e00
+
+    angles = np.asarray(MANUFACTURE_ANGLES_DEG)
     s = 1.0
     new = edit(s)
-    de = design_delta_e00(design, new)
+    de = float(np.max(delta_e00(new.curve(angles), base)))
     for _ in range(2):
         if de <= 1e-9 or abs(de - target) <= 0.02 * target:
             break
         s *= target / de
         new = edit(s)
-        de = design_delta_e00(design, new)
+        de = float(np.max(delta_e00(new.curve(angles), base)))
     return new, de
 
 
@@ -139,8 +146,9 @@ def _colour_variations(design: Design, column: int, target: float) -> list[Varia
             norm = 1.0 / math.hypot(da, db)
             tiles.append((" ".join(words), row, col, ab_edit(da * norm, db * norm)))
     out = [Variation("current", 1, 2, design, True)]
+    base = design.curve(np.asarray(MANUFACTURE_ANGLES_DEG))
     for label, row, col, edit in tiles:
-        new, de = _sized(design, edit, target)
+        new, de = _sized(base, edit, target)
         out.append(Variation(f"{what} {label}", row, col, new, delta_e00=de))
     return out
 
@@ -154,7 +162,8 @@ def _travel_gloss_variations(design: Design, steps: VariationSteps) -> list[Vari
             return regenerate(design, control, flags & {"travel_clamped"})
         return edit
 
-    sized = {dt: _sized(design, travel(dt), steps.delta_e00) for dt in (-1, 1)}
+    base = design.curve(np.asarray(MANUFACTURE_ANGLES_DEG))
+    sized = {dt: _sized(base, travel(dt), steps.delta_e00) for dt in (-1, 1)}
     out = []
     for row, dg in enumerate((1, 0, -1)):
         for col, dt in enumerate((-1, 0, 1)):
