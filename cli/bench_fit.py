@@ -17,13 +17,19 @@ compile time (first call minus a warm call, or XLA's ahead-of-time compile for
 LM) is reported separately. ``fit_one`` -- one L*, a*, b* refit, warm -- is timed
 on its own.
 
-Error, per curve, against the best SSE any clamped-model method found for it
-(the exact fitter, LM, scipy and the single-curve path all search the same set,
-0 < theta_c <= 180°): a curve is a *miss* when its SSE > 1.001 x best + tol, with
+Error, per curve, against the best SSE of the independent dense-grid reference
+(:mod:`gonio_fit.fit._reference`, which shares no code with the exact kernel), LM and
+scipy -- never the exact fitter itself, so that its own misses show -- all searching
+the same set, 0 < theta_c <= 180°: a curve is a *miss* when its SSE > 1.001 x best + tol, with
 tol = n (1e-8 max(1, max |y|))^2 so that round-off on exact fits (three angles,
 SSE ~ 1e-26) is a tie. Mean excess RMS = mean of sqrt(SSE/n) - sqrt(best/n).
 polyfit's SSE is that of the unclamped quadratic against the data as-is: it may be
 *below* the clamped optimum (its excess can be negative); it is the wrong model.
+
+Exactness (issue 11): the exact fitter on the adversarial families of
+:mod:`gonio_fit.fit._reference` (isolated first readings, near-coincident angles, zero
+weights anywhere, weights 1e-6..1e6, magnitudes 1e-8..1e8, theta_max 20..500, ...)
+against the reference with the 1e-9 relative rule of :func:`~gonio_fit.fit._reference.miss_mask`.
 
 Targets (issue 2) are reported, never enforced: <= 0.3 µs per curve at N = 100,000,
 >= 2000x faster than scipy in the same run, 0 misses, fit_one <= 100 µs.
@@ -42,9 +48,9 @@ SCHEMA = "gonio-fit.bench-fit"
 VERSION = 1
 
 FULL = dict(sizes=(1, 1000, 100_000), loop_sizes=(1, 200), lm_max_n=20_000, check_n=5000,
-            loop_check_n=200)
+            loop_check_n=200, adversarial_n=2000)
 QUICK = dict(sizes=(1, 1000, 20_000), loop_sizes=(1, 50), lm_max_n=1000, check_n=1000,
-             loop_check_n=40)
+             loop_check_n=40, adversarial_n=100)
 #: LM's accuracy runs go through one compiled batch size (its compile is slow).
 LM_CHUNK = 1000
 
@@ -207,6 +213,7 @@ def _accuracy(families, check_n, loop_check_n):
     import numpy as np
 
     from gonio_fit.bench import baselines as _baselines
+    from gonio_fit.fit import _reference
     from gonio_fit.testing import synthetic
 
     out = {}
@@ -226,9 +233,9 @@ def _accuracy(families, check_n, loop_check_n):
                     sse[key] = _baselines.clamped_sse(ang, sub, *fitted)
                     finite = np.all(np.isfinite(np.stack(fitted)), axis=0)
             sse[key] = np.where(finite & np.isfinite(sse[key]), sse[key], np.nan)
-        best = np.fmin(sse["exact-batched"], sse["optimistix-lm"])
-        for key in LOOPED:
-            best[:loop_check_n] = np.fmin(best[:loop_check_n], sse[key])
+        reference = _reference.reference_fit(ang, y, np.ones_like(y), 180.0)[0]
+        best = np.fmin(reference, sse["optimistix-lm"])
+        best[:loop_check_n] = np.fmin(best[:loop_check_n], sse["scipy-lsq"])
         tol = y.shape[1] * (MISS_ATOL_REL * np.maximum(1.0, np.max(np.abs(y), axis=1))) ** 2
         out[fam] = dict(n_points=y.shape[1], sse=sse, best=best, tol=tol)
     return out
@@ -288,11 +295,43 @@ def _worst_exact_miss(acc):
     return worst
 
 
+def _adversarial(per_family: int) -> dict:
+    """Exact-fitter misses on the adversarial families against the independent reference."""
+    import numpy as np
+
+    import gonio_fit
+    from gonio_fit.fit import _reference
+
+    out = {}
+    for kind in _reference.ADVERSARIAL:
+        _progress(f"adversarial family {kind}")
+        misses = curves = 0
+        worst = None
+        for x, y, w, tm in _reference.adversarial_batches(kind, per_family):
+            r = gonio_fit.fit(x, y, weights=w, theta_max_deg=tm)
+            ref_rss, face, flop, tc = _reference.reference_fit(x, y, w, tm)
+            mine = _reference.curve_rss(x, y, w, r.face, r.flop, r.theta_c_deg)
+            miss = _reference.miss_mask(mine, ref_rss, x, y, w, face, flop, tc)
+            misses += int(miss.sum())
+            curves += len(y)
+            with np.errstate(all="ignore"):
+                ratio = np.where(miss, mine / np.maximum(ref_rss, 1e-300), 0.0)
+            if miss.any():
+                i = int(np.argmax(ratio))
+                if worst is None or ratio[i] > worst["ratio"]:
+                    worst = dict(angles=x[i].tolist(), values=y[i].tolist(),
+                                 weights=w[i].tolist(), theta_max=tm, rss_fit=float(mine[i]),
+                                 rss_reference=float(ref_rss[i]), ratio=float(ratio[i]))
+        out[kind] = dict(curves=curves, misses=misses, worst=worst)
+    return out
+
+
 # --- the run -----------------------------------------------------------------------
 
 
 def run_bench(
-    *, sizes, loop_sizes, lm_max_n, check_n, loop_check_n, families=None, budget_s=0.3
+    *, sizes, loop_sizes, lm_max_n, check_n, loop_check_n, families=None, budget_s=0.3,
+    adversarial_n=0,
 ) -> dict:
     """Run everything; return the JSON payload (without the envelope)."""
     import os
@@ -337,6 +376,9 @@ def run_bench(
     for key in METHODS:
         methods[key].update(_scores(acc, key))
 
+    adversarial = _adversarial(int(adversarial_n)) if adversarial_n else {}
+    adv_misses = sum(v["misses"] for v in adversarial.values())
+
     largest = str(max(sizes))
     largest_loop = str(max(loop_sizes))
     exact_us = methods["exact-batched"]["us_per_curve"][largest]
@@ -350,6 +392,8 @@ def run_bench(
         dict(name="exact misses (all families)", target="0",
              measured=methods["exact-batched"]["miss_count"],
              met=methods["exact-batched"]["miss_count"] == 0),
+        dict(name="exact misses > 1e-9 rel. on adversarial families", target="0",
+             measured=adv_misses, met=adv_misses == 0),
         dict(name="fit_one L*,a*,b* refit µs", target="<= 100",
              measured=fit_one_us, met=fit_one_us <= 100),
     ]
@@ -372,6 +416,7 @@ def run_bench(
         speedup_exact_vs_scipy=dict(ratio=ratio, exact_n=int(largest), scipy_n=int(largest_loop),
                                     exact_us_per_curve=exact_us, scipy_us_per_curve=scipy_us),
         exact_worst_miss=_worst_exact_miss(acc),
+        adversarial=adversarial,
         targets=targets,
     )
 
@@ -458,6 +503,10 @@ def print_table(result: dict) -> None:
         f"same run: {_fmt(sp['ratio'])}x faster. fit_one (one L*, a*, b* refit, warm): "
         f"{_fmt(result['fit_one_lab_us'])} µs per call.",
     ]
+    adv = result.get("adversarial") or {}
+    if adv:
+        lines.append("exact misses > 1e-9 relative vs the independent reference, adversarial: "
+                     + ", ".join(f"{k} {v['misses']}/{v['curves']}" for k, v in adv.items()))
     worst = result["exact_worst_miss"]
     if worst:
         lines.append(f"exact fitter miss (reproducer): {worst}")
@@ -545,9 +594,12 @@ def register(bench_app: typer.Typer) -> None:
             min=1, help="Accuracy curves per family for the loops.")] = None,
         families: Annotated[str | None, typer.Option(
             help="Comma-separated synthetic families (default: all).")] = None,
+        adversarial: Annotated[int | None, typer.Option(
+            min=0, help="Adversarial curves per family for the exactness count (0: skip).")
+        ] = None,
     ) -> None:
         """Exact fitter against optimistix LM, scipy least_squares and numpy.polyfit."""
-        import gonio_fit  # noqa: F401  (float64 on)
+        from gonio_fit._x64 import x64
         from gonio_fit.testing import synthetic
 
         base = QUICK if quick else FULL
@@ -557,15 +609,17 @@ def register(bench_app: typer.Typer) -> None:
             unknown = [f for f in chosen if f not in synthetic.FAMILIES]
             if unknown or not chosen:
                 raise fail(f"unknown families {unknown}; known: {', '.join(synthetic.FAMILIES)}")
-        result = run_bench(
-            sizes=_parse_sizes(sizes, base["sizes"]),
-            loop_sizes=_parse_sizes(loop_sizes, base["loop_sizes"]),
-            lm_max_n=lm_max_n or base["lm_max_n"],
-            check_n=check_n or base["check_n"],
-            loop_check_n=loop_check_n or base["loop_check_n"],
-            families=chosen,
-            budget_s=0.3 if quick else 1.0,
-        )
+        with x64():  # every method in float64, the baselines too
+            result = run_bench(
+                sizes=_parse_sizes(sizes, base["sizes"]),
+                loop_sizes=_parse_sizes(loop_sizes, base["loop_sizes"]),
+                lm_max_n=lm_max_n or base["lm_max_n"],
+                check_n=check_n or base["check_n"],
+                loop_check_n=loop_check_n or base["loop_check_n"],
+                families=chosen,
+                budget_s=0.3 if quick else 1.0,
+                adversarial_n=base["adversarial_n"] if adversarial is None else adversarial,
+            )
         result["quick"] = bool(quick)
         if plot is not None:
             write_plot(result, plot)

@@ -40,15 +40,6 @@ or usage (one line naming the file and key).
 """
 
 
-def _compilation_cache() -> None:
-    # The fit kernel compiles for seconds; `gonio fit` keeps compilations on disk.
-    try:
-        from gonio_fit.cli.fit import _compilation_cache as cache
-    except ImportError:  # pragma: no cover - gonio fit is part of the package
-        return
-    cache()
-
-
 def _resolve_standard(spec: str, samples, library):
     """The standard sample for ``--standard NAME|FILE|FILE#NAME``."""
     from gonio_fit.io.errors import InputError
@@ -229,7 +220,6 @@ def register(app: typer.Typer) -> None:
 
         if k < 1:
             raise fail(f"--nearest: expected a positive number, got {k}")
-        _compilation_cache()
         try:
             tol = checks.parse_tolerance(tolerance)
             samples = checks.load_samples(file)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -24,29 +23,6 @@ Exit codes: 0 all samples fitted; 1 the run finished but some samples were skipp
 (--keep-going) or a fit has a status named in --fail-on; 2 bad input or usage (one
 line naming file:line:field or sheet!cell; nothing is written).
 """
-
-
-def _compilation_cache() -> None:
-    """Persist XLA compilations between runs (the fit kernel takes seconds to compile).
-
-    GONIO_FIT_JAX_CACHE=off disables it, =DIR moves it; a JAX_COMPILATION_CACHE_DIR
-    set by the user wins."""
-    import jax
-
-    setting = os.environ.get("GONIO_FIT_JAX_CACHE", "")
-    if setting.lower() in ("off", "0", "no") or os.environ.get("JAX_COMPILATION_CACHE_DIR"):
-        return
-    if setting:
-        directory = Path(setting)
-    else:
-        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-        directory = base / "gonio-fit" / f"jax-{jax.__version__}"
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return
-    jax.config.update("jax_compilation_cache_dir", str(directory))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
 def sample_data_files() -> list[Path]:
@@ -167,7 +143,6 @@ def register(app: typer.Typer) -> None:
             raise fail("--corner needs --report DIR")
         sigma_value = _parse_sigma(sigma)
 
-        _compilation_cache()
         from gonio_fit import pipeline
 
         skipped: list[str] = []

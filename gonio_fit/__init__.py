@@ -1,27 +1,79 @@
 """gonio-fit: fit, check and render goniochromatic paint colours.
 
-Public API
-----------
-- :func:`fit`, :func:`fit_one`, :class:`FitResult` -- the exact clamped-quadratic fit
-- :mod:`gonio_fit.model` -- the curve in its three forms (coefficients, control
-  points, data points)
+Public API (everything else is importable but private by name or ``__all__``):
 
-Importing gonio_fit switches JAX to 64-bit floats (fits are done in float64).
-It loads neither Qt, moderngl nor typer.
+- :func:`fit`, :func:`fit_one`, :class:`FitResult`, :data:`STATUS_VALUES` -- the exact
+  clamped-quadratic fit (:mod:`gonio_fit.fit`)
+- :func:`evaluate`, :func:`control_to_coefficients`, :func:`coefficients_to_control`
+  -- the curve and its control points (:mod:`gonio_fit.model`)
+
+``import gonio_fit`` is light: it loads neither JAX nor Qt, moderngl or typer; the
+names above load their modules on first use. It does not switch the process's JAX to
+64-bit: the fit entry points run in float64 inside a scoped ``jax.enable_x64``
+(:mod:`gonio_fit._x64`), so a caller's own JAX code keeps its default precision.
+
+Compiled kernels are cached in the user cache directory (:mod:`gonio_fit._cache`);
+``GONIO_FIT_CACHE=off`` turns every on-disk cache off, ``GONIO_FIT_CACHE=DIR`` moves it.
 """
 
-import jax as _jax
+from __future__ import annotations
 
-_jax.config.update("jax_enable_x64", True)
+import importlib
+import sys
+import types
 
-from gonio_fit._version import __version__ as __version__  # noqa: E402
-from gonio_fit.fit import STATUS_VALUES as STATUS_VALUES  # noqa: E402
-from gonio_fit.fit import FitResult as FitResult  # noqa: E402
-from gonio_fit.fit import fit as fit  # noqa: E402
-from gonio_fit.fit import fit_one as fit_one  # noqa: E402
-from gonio_fit.model import Coefficients as Coefficients  # noqa: E402
-from gonio_fit.model import ControlPoints as ControlPoints  # noqa: E402
-from gonio_fit.model import coefficients_to_control as coefficients_to_control  # noqa: E402
-from gonio_fit.model import control_to_coefficients as control_to_coefficients  # noqa: E402
-from gonio_fit.model import evaluate as evaluate  # noqa: E402
-from gonio_fit.model import sample as sample  # noqa: E402
+from gonio_fit._version import __version__
+
+__all__ = [
+    "STATUS_VALUES",
+    "FitResult",
+    "__version__",
+    "coefficients_to_control",
+    "control_to_coefficients",
+    "evaluate",
+    "fit",
+    "fit_one",
+]
+
+_LAZY = {
+    "fit_one": "gonio_fit.fit",
+    "FitResult": "gonio_fit.fit",
+    "STATUS_VALUES": "gonio_fit.fit",
+    "evaluate": "gonio_fit.model",
+    "control_to_coefficients": "gonio_fit.model",
+    "coefficients_to_control": "gonio_fit.model",
+    # Importable for existing callers, not part of __all__.
+    "sample": "gonio_fit.model",
+    "Coefficients": "gonio_fit.model",
+    "ControlPoints": "gonio_fit.model",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'gonio_fit' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY) | {"fit"})
+
+
+class _Package(types.ModuleType):
+    """``gonio_fit.fit`` is the function, although a subpackage has the same name: the
+    import system's binding of the subpackage is ignored (it stays in sys.modules)."""
+
+    @property
+    def fit(self):
+        return sys.modules["gonio_fit.fit"].fit if "gonio_fit.fit" in sys.modules else (
+            importlib.import_module("gonio_fit.fit").fit)
+
+    @fit.setter
+    def fit(self, value):
+        pass
+
+
+sys.modules[__name__].__class__ = _Package

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import pkgutil
 import subprocess
 import sys
@@ -72,7 +73,28 @@ def test_mapped_folders_are_subpackages():
         assert Path(pkg.__file__).resolve() == (repo / folder / "__init__.py").resolve()
 
 
-def test_x64_is_on():
-    import jax.numpy as jnp
-
-    assert jnp.zeros(1).dtype == jnp.float64
+def test_import_is_light_and_leaves_jax_precision_alone():
+    # `import gonio_fit` loads no JAX; fitting runs in float64 without switching the
+    # process: jax_enable_x64 is still off afterwards, and JAX's default stays float32.
+    code = (
+        "import sys\n"
+        "import gonio_fit\n"
+        "print('jax' in sys.modules)\n"
+        "import jax, jax.numpy as jnp\n"
+        "print(bool(jax.config.jax_enable_x64))\n"
+        "r = gonio_fit.fit([15, 25, 45, 75, 110], [61, 40, 19, 7, 4])\n"
+        "print(r.face.dtype, r.rss.dtype)\n"
+        "print(bool(jax.config.jax_enable_x64), jnp.zeros(1).dtype)\n"
+        "print(sorted(gonio_fit.__all__))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "GONIO_FIT_CACHE": "off"})
+    lines = out.stdout.strip().splitlines()
+    assert lines[0] == "False", "import gonio_fit loaded jax"
+    assert lines[1] == "False"
+    assert lines[2] == "float64 float64"
+    assert lines[3] == "False float32"
+    assert lines[4] == str(sorted([
+        "STATUS_VALUES", "FitResult", "__version__", "coefficients_to_control",
+        "control_to_coefficients", "evaluate", "fit", "fit_one",
+    ]))

@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 # Tiny sizes (4: the smallest padded batch of gonio_fit.fit, so the batched and
 # one-curve paths share a compile), 5-angle families only: one shape per method.
 TINY = ["--sizes", "4", "--loop-sizes", "2", "--lm-max-n", "4", "--check-n", "4",
-        "--loop-check-n", "2", "--families", "realistic5,flat,apex_before_0,noisy"]
+        "--loop-check-n", "2", "--families", "realistic5,flat,apex_before_0,noisy",
+        "--adversarial", "0"]
 
 
 def test_bench_fit_json_table_and_plot(tmp_path):

@@ -25,7 +25,18 @@ Status values (a numpy array of str, one per curve):
 Precedence when several apply: flat, non_unique, at_bound, ok.
 
 Inputs are upcast to float64 (float32 input is accepted; the fit is always done
-in float64). Negative aspecular angles, NaN/inf and curves with fewer than three
+in float64, inside a scoped ``jax.enable_x64``: the caller's JAX precision is left
+alone). Values and weights are rescaled by powers of two before the kernel and back
+after (exact), so finite values up to 1.8e308 fit; an RSS beyond the float64 range is
+reported as inf. theta_c is never below the model's floor
+(:data:`gonio_fit.model.THETA_C_FLOOR_DEG`), so :func:`gonio_fit.model.evaluate`
+reproduces the fitted curve.
+
+Compiled kernels persist in JAX's compilation cache under the user cache directory
+(:func:`gonio_fit._cache.cache_dir`), unless ``GONIO_FIT_CACHE=off`` or the caller set
+``jax_compilation_cache_dir`` (or ``JAX_COMPILATION_CACHE_DIR``) already.
+
+Negative aspecular angles, NaN/inf and curves with fewer than three
 distinct positive-weight angles raise ``ValueError``: the caller (the importer)
 decides what to do with them.
 """
@@ -42,6 +53,7 @@ from typing import Literal
 import numpy as np
 from jaxtyping import ArrayLike
 
+from gonio_fit._x64 import uses_x64
 from gonio_fit.fit import _exact
 
 __all__ = ["STATUS_VALUES", "FitResult", "fit", "fit_one"]
@@ -235,11 +247,46 @@ def _run_chunks(kernel, args: list[np.ndarray], nb: int):
     return [np.concatenate(parts, axis=-1) for parts in zip(*outs, strict=True)]
 
 
+def _pow2(a: np.ndarray) -> np.ndarray:
+    """A power of two within a factor 2 of |a| (1 where a is 0): dividing by it is exact."""
+    _, e = np.frexp(np.where(a > 0, a, 1.0))
+    return np.ldexp(1.0, e - 1)
+
+
+def _value_scale(y: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Per curve (angle axis -2): a power of two near max |y| over the weighted points.
+
+    The kernel sees values of order 1 and weights <= 1, so that no square overflows
+    (finite values up to 1.8e308 fit) and no tiny magnitude underflows; the results
+    are scaled back exactly."""
+    return _pow2(np.max(np.where(w > 0, np.abs(y), 0.0), axis=-2))
+
+
+@functools.cache
+def _compilation_cache() -> None:
+    """Turn JAX's persistent compilation cache on in gonio-fit's cache directory (once)."""
+    import jax
+
+    from gonio_fit._cache import cache_dir, cache_enabled
+
+    if not cache_enabled() or os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        return
+    if jax.config.jax_compilation_cache_dir:
+        return
+    try:
+        directory = cache_dir("jax", f"jax-{jax.__version__}")
+    except OSError:
+        return
+    jax.config.update("jax_compilation_cache_dir", str(directory))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
 def _bic(rss: np.ndarray, n_obs: np.ndarray, k: int) -> np.ndarray:
     floor = np.finfo(float).tiny
     return n_obs * np.log(np.maximum(rss, floor) / n_obs) + k * np.log(n_obs)
 
 
+@uses_x64
 def fit(
     angles_deg: ArrayLike,
     values: ArrayLike,
@@ -331,18 +378,27 @@ def fit(
             "with positive weight; the clamped quadratic needs at least 3"
         )
 
+    _compilation_cache()
     tmax = np.asarray(theta_max)
     if channel_axis:
+        ys = _value_scale(y, w_common[None])  # (3, B)
+        lam_s = lam * ys * ys
+        lam_s = lam_s / _pow2(lam_s.max(axis=0))
         face, flop, tc, A, B, C, rss, code = _run_chunks(
-            _exact.fit_shared, [theta, y, w_common, lam, bp, tmax], nb
+            _exact.fit_shared, [theta, y / ys[:, None], w_common, lam_s, bp, tmax], nb
         )
         # (3, B) -> (..., 3)
         reshape = lambda a: np.moveaxis(a, 0, -1).reshape(*lead, 3)  # noqa: E731
     else:
+        ys = _value_scale(y, wl)  # (B,)
+        wscale = _pow2(wl.max(axis=0))
         face, flop, tc, A, B, C, rss, code = _run_chunks(
-            _exact.fit_per_channel, [theta, y, wl, bp, tmax], nb
+            _exact.fit_per_channel, [theta, y / ys, wl / wscale, bp, tmax], nb
         )
+        rss = rss * wscale
         reshape = lambda a: a.reshape(lead)  # noqa: E731
+    with np.errstate(over="ignore"):  # an RSS beyond 1.8e308 is inf, honestly
+        face, flop, A, B, C, rss = face * ys, flop * ys, A * ys, B * ys, C * ys, rss * ys * ys
     face, flop, tc, A, B, C, rss, code = (
         reshape(a) for a in (face, flop, tc, A, B, C, rss, code)
     )
@@ -371,6 +427,7 @@ def fit(
     )
 
 
+@uses_x64
 def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180.0) -> FitResult:
     """Fast path for one colour: ``lab`` (3, n) L*, a*, b* at ``angles_deg`` (n,).
 
@@ -395,16 +452,21 @@ def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180
         raise ValueError(
             f"{bp.size} distinct angle(s); the clamped quadratic needs at least 3"
         )
+    _compilation_cache()
     # Channels on the batch axis, padded to the kernel's smallest compiled width.
     y = np.empty((theta.size, _MIN_PAD))
     y[:, :3] = vals[:, order].T
     y[:, 3:] = y[:, :1]
+    ys = _value_scale(y, np.ones(1))
     face, flop, tc, A, B, C, rss, code = (
         np.asarray(a)[:3]
         for a in _exact.fit_per_channel(
-            theta[:, None], y, np.ones_like(y), bp[:, None], np.asarray(theta_max)
+            theta[:, None], y / ys, np.ones_like(y), bp[:, None], np.asarray(theta_max)
         )
     )
+    ys = ys[:3]
+    with np.errstate(over="ignore"):
+        face, flop, A, B, C, rss = face * ys, flop * ys, A * ys, B * ys, C * ys, rss * ys * ys
     return FitResult(
         face=_frozen(face), flop=_frozen(flop), theta_c_deg=_frozen(tc), A=_frozen(A),
         B=_frozen(B), C=_frozen(C), rss=_frozen(rss), status=_frozen(_STATUS_CODES[code]),

@@ -35,11 +35,14 @@ import jax.numpy as jnp
 from jax import Array
 
 from gonio_fit.fit._roots import quartic_root_candidates, sextic_root_candidates
-from gonio_fit.model import control_to_coefficients
+from gonio_fit.model import THETA_C_FLOOR_DEG, control_to_coefficients, evaluate
 
 STATUS_OK, STATUS_FLAT, STATUS_NON_UNIQUE, STATUS_AT_BOUND = 0, 1, 2, 3
 
 _EPS = jnp.finfo(jnp.float64).eps
+# Candidates per curve refined by Newton steps on the explicit residuals.
+_POLISHED = 3
+_POLISH_STEPS = 6
 
 
 def _group_structure(theta: Array, w: Array) -> tuple[Array, Array]:
@@ -65,62 +68,68 @@ def _interval_geometry(bp: Array, theta_max: Array) -> tuple[Array, Array, Array
     return lo, hi, valid
 
 
-def _score(u: Array, theta: Array, yc: Array, w: Array, W: Array) -> tuple[Array, Array, Array]:
-    """Explicit weighted LS in (flop, D) at clamp parameters u (K, B).
+def _basis(tc: Array, theta: Array) -> Array:
+    """phi = max(0, 1 - theta/theta_c)^2 at candidates tc (K, B): the model's own formula
+    (:func:`gonio_fit.model.evaluate`), so a candidate is scored on exactly the curve
+    that is returned (an interval end theta_c = theta_j gives phi_j = 0 exactly)."""
+    s = jnp.maximum(0.0, 1.0 - theta[None] / tc[:, None])  # (K, n, B)
+    return s * s
 
-    Returns RSS, D and the centred flop (K, B)."""
-    phi = jnp.maximum(0.0, 1.0 - theta[None] * u[:, None]) ** 2  # (K, n, B)
+
+def _score(tc: Array, theta: Array, yc: Array, w: Array, W: Array) -> tuple[Array, Array, Array]:
+    """Explicit weighted LS in (flop, D) at clamp points tc (K, B).
+
+    Returns RSS (from the explicit residuals), D and the centred flop (K, B)."""
+    phi = _basis(tc, theta)
     wphi = w[None] * phi
     phibar = jnp.sum(wphi, axis=1) / W
     dev = phi - phibar[:, None]
     wdev = w[None] * dev
     sdd = jnp.sum(wdev * dev, axis=1)
     sdy = jnp.sum(wdev * yc[None], axis=1)
-    ok = sdd > 1e-300
+    ok = sdd > 0
     D = jnp.where(ok, sdy / jnp.where(ok, sdd, 1.0), 0.0)
     res = yc[None] - D[:, None] * dev
     rss = jnp.sum(w[None] * res * res, axis=1)
     return rss, D, -D * phibar
 
 
-def _interval_moments(theta: Array, lo: Array, hi: Array, active_w: Array):
-    """alpha, beta and weights per (interval, point): phi = (alpha - beta v)^2, v in [0,1]."""
+def _centred_pieces(theta: Array, lo: Array, hi: Array, active: Array, w: Array, W: Array,
+                    at_lo: bool):
+    """Per (interval, point): the deviation d_i = phi_i - phibar as a quadratic in the
+    interval's parameter (coefficients lowest first, (3, m, n, B)), phi_i = s_i^2 on the
+    active points and 0 elsewhere.
+
+    ``at_lo=False``: s_i = alpha_i - beta_i v, u = 1/theta_c = 1/hi + v (1/lo - 1/hi);
+    ``at_lo=True``: s_i = gamma_i + beta_i z, u = 1/lo - z (1/lo - 1/hi), expanded at the
+    interval's low end so that an optimum a hair above a data angle (near-coincident
+    angles, an isolated first reading) is a root near z = 0, resolved to full relative
+    precision (gamma = 1 - theta/lo is exactly 0 for the angle at lo).
+    Centring the coefficients point by point (instead of forming sum w phi^2 and
+    subtracting s^2/W) keeps P = sum w d^2 free of cancellation."""
     safe_lo = jnp.where(lo > 0, lo, 1.0)
     t = theta[None]  # (1, n, B)
-    alpha = 1.0 - t / hi[:, None]
     beta = t / safe_lo[:, None] - t / hi[:, None]
-    return alpha, beta, active_w
+    if at_lo:
+        a, b = 1.0 - t / safe_lo[:, None], beta
+    else:
+        a, b = 1.0 - t / hi[:, None], -beta
+    zero = jnp.zeros_like(a)
+    c = [
+        jnp.where(active, a * a, zero),
+        jnp.where(active, 2.0 * a * b, zero),
+        jnp.where(active, b * b, zero),
+    ]
+    return jnp.stack([ck - (jnp.sum(w[None] * ck, axis=1) / W)[:, None] for ck in c])
 
 
-def _poly_pieces(alpha, beta, aw, W):
-    """Coefficient stacks (lowest first) of s(v), P(v), and the weights times phi^k sums."""
-    a2, ab, b2 = alpha * alpha, alpha * beta, beta * beta
-    s = jnp.stack([jnp.sum(aw * a2, 1), -2.0 * jnp.sum(aw * ab, 1), jnp.sum(aw * b2, 1)])
-    f = jnp.stack(
-        [
-            jnp.sum(aw * a2 * a2, 1),
-            -4.0 * jnp.sum(aw * a2 * ab, 1),
-            6.0 * jnp.sum(aw * a2 * b2, 1),
-            -4.0 * jnp.sum(aw * ab * b2, 1),
-            jnp.sum(aw * b2 * b2, 1),
-        ]
-    )
-    P = jnp.stack(
-        [
-            f[0] - s[0] * s[0] / W,
-            f[1] - 2.0 * s[0] * s[1] / W,
-            f[2] - (s[1] * s[1] + 2.0 * s[0] * s[2]) / W,
-            f[3] - 2.0 * s[1] * s[2] / W,
-            f[4] - s[2] * s[2] / W,
-        ]
-    )
-    return (a2, ab, b2), P
-
-
-def _q_poly(parts, aw, yc):
-    a2, ab, b2 = parts
-    awy = aw * yc[None]
-    return jnp.stack([jnp.sum(awy * a2, 1), -2.0 * jnp.sum(awy * ab, 1), jnp.sum(awy * b2, 1)])
+def _sum_products(a: Array, b: Array, wy: Array) -> Array:
+    """Coefficients of sum_i wy_i a_i(v) b_i(v) for polynomials a, b (deg+1, m, n, B)."""
+    out = [0.0] * (a.shape[0] + b.shape[0] - 1)
+    for i in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            out[i + j] = out[i + j] + jnp.sum(wy * a[i] * b[j], axis=1)
+    return jnp.stack(out)
 
 
 def _stationary_quartic(q: Array, p: Array) -> Array:
@@ -150,27 +159,15 @@ def _polyder(a: Array) -> Array:
     return jnp.stack([(k + 1) * a[k + 1] for k in range(a.shape[0] - 1)])
 
 
-def _choose(rss, D, flop_c, u, valid, rss_flat, yscale, W):
-    """Best candidate; the constant fit wins ties (smallest |face - flop|)."""
-    rss = jnp.where(valid, rss, jnp.inf)
-    k = jnp.argmin(rss, axis=0)
-    take = lambda a: jnp.take_along_axis(a, k[None], axis=0)[0]  # noqa: E731
-    best, D_b, f_b, u_b = take(rss), take(D), take(flop_c), take(u)
-    tie = 1e-12 * rss_flat + W * (16.0 * _EPS * yscale) ** 2
-    flat = ~(best < rss_flat - tie)
-    return flat, D_b, f_b, u_b
-
-
-def _finish(flat, D, flop_c, u, theta, y, w, ybar, new, second, theta_max, yc, W):
+def _finish(flat, D, flop_c, tc, theta, y, w, ybar, new, second, theta_max, yc, W):
     """Status, plateau rule, and the final explicit RSS from the returned curve."""
-    theta_c = jnp.where(flat, 0.0, 1.0 / jnp.where(u > 0, u, 1.0))
+    theta_c = jnp.where(flat, 0.0, tc)
     n_active = jnp.sum(new & (theta < theta_c[None]), axis=0)
-    plateau = (~flat) & (n_active == 1)
+    plateau = (~flat) & (n_active <= 1)
     # On the one-active-angle plateau RSS does not depend on theta_c; the largest
     # theta_c there (the second distinct angle) gives the smallest |face - flop|.
     tc_plateau = jnp.minimum(second, theta_max)
-    u_pl = 1.0 / tc_plateau
-    _, D_pl, f_pl = _score(u_pl[None], theta, yc, w, W)
+    _, D_pl, f_pl = _score(tc_plateau[None], theta, yc, w, W)
     D = jnp.where(plateau, D_pl[0], D)
     flop_c = jnp.where(plateau, f_pl[0], flop_c)
     theta_c = jnp.where(plateau, tc_plateau, theta_c)
@@ -185,30 +182,76 @@ def _finish(flat, D, flop_c, u, theta, y, w, ybar, new, second, theta_max, yc, W
     )
     flop = ybar + flop_c
     face = flop + D
-    s = jnp.maximum(0.0, 1.0 - theta / jnp.where(theta_c > 0, theta_c, 1.0)[None])
-    model = flop[None] + D[None] * s * s
-    model = jnp.where(flat[None], flop[None], model)
+    model = evaluate(theta, face[None], flop[None], theta_c[None])
     r = y - model
     rss = jnp.sum(w * r * r, axis=0)
     return face, flop, theta_c, rss, status
 
 
-def _prepare(theta, y, w):
-    W = jnp.sum(w, axis=0)
-    ybar = jnp.sum(w * y, axis=0) / W
-    yc = y - ybar[None]
-    yscale = jnp.max(jnp.abs(jnp.where(w > 0, y, 0.0)), axis=0)
-    rss_flat = jnp.sum(w * yc * yc, axis=0)
-    new, second = _group_structure(theta, w)
-    return W, ybar, yc, yscale, rss_flat, new, second
+def _candidates(theta, w, new, bp, theta_max, W):
+    """Interval pieces shared by both kernels: the intervals (bp_j, bp_j+1], j >= 1, with
+    their centred deviation polynomials (expanded at both ends) and P = sum w d^2, and
+    the interval ends as clamp points."""
+    lo, hi, valid = _interval_geometry(bp, theta_max)
+    tc_ends, valid_ends = hi, valid
+    # The first interval (bp_0, bp_1] has one active angle at most: no interior
+    # stationary point to look for (its plateau is handled by the interval ends).
+    lo, hi, valid = lo[1:], hi[1:], valid[1:]
+    active = theta[None] <= lo[:, None]  # (m - 1, n, B)
+    n_distinct = jnp.sum(jnp.where(active, new[None], False), axis=1)  # (m - 1, B)
+    pieces = []
+    for at_lo in (False, True):
+        dev = _centred_pieces(theta, lo, hi, active, w, W, at_lo)
+        pieces.append((at_lo, dev, _sum_products(dev, dev, w[None])))
+    return lo, hi, valid & (n_distinct >= 2), pieces, tc_ends, valid_ends
 
 
-def _root_u(lo, hi, v):
-    """u = 1/theta_c of root candidates v (k, m, B) in [0, 1] on each interval, as (k m, B)."""
+def _root_tc(lo, hi, v, floor, at_lo):
+    """theta_c of root candidates v (k, m, B) in [0, 1] on each interval, as (k m, B)."""
     u_lo = 1.0 / hi
     u_hi = 1.0 / jnp.where(lo > 0, lo, 1.0)
-    u_roots = u_lo[None] + v * (u_hi - u_lo)[None]
-    return u_roots.reshape((-1, *u_roots.shape[2:]))
+    if at_lo:
+        u = u_hi[None] - v * (u_hi - u_lo)[None]
+    else:
+        u = u_lo[None] + v * (u_hi - u_lo)[None]
+    tc = jnp.clip(1.0 / u, lo[None], hi[None])
+    return jnp.maximum(tc, floor).reshape((-1, *tc.shape[2:]))
+
+
+def _polish_tc(tc, lo, hi, theta, yc, w, W, steps: int = _POLISH_STEPS):
+    """Newton steps on the profile's stationarity condition g = 2 Q' P - Q P' = 0 in
+    theta_c itself, from explicit sums over the points (phi = (1 - theta/theta_c)^2 as
+    the model evaluates it), kept inside each candidate's interval [lo, hi].
+
+    The roots of the interval polynomials are only as accurate as their coefficients;
+    this puts the best candidates on the float theta_c the explicit residuals prefer."""
+    t = theta[None]
+    for _ in range(steps):
+        tcb = tc[:, None]
+        s = 1.0 - t / tcb
+        act = s > 0
+        ds = t / (tcb * tcb)
+        d2s = -2.0 * ds / tcb
+        phi = jnp.where(act, s * s, 0.0)
+        dphi = jnp.where(act, 2.0 * s * ds, 0.0)
+        d2phi = jnp.where(act, 2.0 * (ds * ds + s * d2s), 0.0)
+        cen = [f - (jnp.sum(w[None] * f, axis=1) / W)[:, None] for f in (phi, dphi, d2phi)]
+        d0, d1, d2 = cen
+        wy = w[None] * yc[None]
+        Q, Q1, Q2 = (jnp.sum(wy * d, axis=1) for d in cen)
+        P = jnp.sum(w[None] * d0 * d0, axis=1)
+        P1 = 2.0 * jnp.sum(w[None] * d0 * d1, axis=1)
+        P2 = 2.0 * jnp.sum(w[None] * (d1 * d1 + d0 * d2), axis=1)
+        g = 2.0 * Q1 * P - Q * P1
+        dg = 2.0 * Q2 * P + Q1 * P1 - Q * P2
+        ok = jnp.isfinite(g) & jnp.isfinite(dg) & (dg != 0)
+        step = jnp.where(ok, g / jnp.where(ok, dg, 1.0), 0.0)
+        tc = jnp.clip(tc - step, lo, hi)
+    return tc
+
+
+def _floor(theta_max):
+    return jnp.minimum(THETA_C_FLOOR_DEG, theta_max)
 
 
 # The kernel's intermediates are (candidates, points, batch) arrays; XLA on CPU
@@ -246,29 +289,47 @@ def _tiled(kernel, batch_axes: tuple[int | None, ...]):
 
 
 def _fit_per_channel(theta: Array, y: Array, w: Array, bp: Array, theta_max: Array):
-    """Exact fit of independent curves. theta (n, B|1) sorted, y and w (n, B), bp (m, B|1)."""
+    """Exact fit of independent curves. theta (n, B|1) sorted, y and w (n, B), bp (m, B|1).
+
+    The caller rescales y and w (powers of two) so that squares cannot overflow."""
     theta = jnp.broadcast_to(theta, y.shape)
-    W, ybar, yc, yscale, rss_flat, new, second = _prepare(theta, y, w)
-    lo, hi, valid = _interval_geometry(jnp.broadcast_to(bp, (bp.shape[0], y.shape[1])), theta_max)
-    u_ends, valid_ends = 1.0 / hi, valid
-    # The first interval (bp_0, bp_1] has one active angle at most: no interior
-    # stationary point to look for (its plateau is handled by the interval ends).
-    lo, hi, valid = lo[1:], hi[1:], valid[1:]
-    active = theta[None] <= lo[:, None]  # (m - 1, n, B)
-    aw = jnp.where(active, w[None], 0.0)
-    n_distinct = jnp.sum(jnp.where(active, new[None], False), axis=1)  # (m - 1, B)
-    alpha, beta, aw = _interval_moments(theta, lo, hi, aw)
-    parts, P = _poly_pieces(alpha, beta, aw, W)
-    Q = _q_poly(parts, aw, yc)
-    R = _stationary_quartic(Q, P)  # (5, m, B)
-    v = quartic_root_candidates(R)  # (4, m, B)
-    u_roots = _root_u(lo, hi, v)
-    root_ok = jnp.broadcast_to((valid & (n_distinct >= 2))[None], v.shape).reshape(u_roots.shape)
-    u = jnp.concatenate([u_roots, u_ends], axis=0)
-    ok = jnp.concatenate([root_ok, valid_ends], axis=0)
-    rss, D, flop_c = _score(u, theta, yc, w, W)
-    flat, D, flop_c, u_b = _choose(rss, D, flop_c, u, ok, rss_flat, yscale, W)
-    return _finish(flat, D, flop_c, u_b, theta, y, w, ybar, new, second, theta_max, yc, W)
+    bp = jnp.broadcast_to(bp, (bp.shape[0], y.shape[1]))
+    W = jnp.sum(w, axis=0)
+    ybar = jnp.sum(w * y, axis=0) / W
+    yc = y - ybar[None]
+    yscale = jnp.max(jnp.abs(jnp.where(w > 0, y, 0.0)), axis=0)
+    rss_flat = jnp.sum(w * yc * yc, axis=0)
+    new, second = _group_structure(theta, w)
+    floor = _floor(theta_max)
+    lo, hi, root_valid, pieces, tc_ends, valid_ends = _candidates(
+        theta, w, new, bp, theta_max, W)
+    ends = jnp.maximum(tc_ends, floor)
+    tcs, oks, los, his = [ends], [valid_ends], [ends], [ends]
+    for at_lo, dev, P in pieces:
+        Q = _sum_products(dev, yc[None, None], w[None])[:3]
+        v = quartic_root_candidates(_stationary_quartic(Q, P))  # (4, m, B)
+        tcs.append(_root_tc(lo, hi, v, floor, at_lo))
+        oks.append(jnp.broadcast_to(root_valid[None], v.shape).reshape(tcs[-1].shape))
+        los.append(jnp.broadcast_to(jnp.maximum(lo, floor)[None], v.shape).reshape(tcs[-1].shape))
+        his.append(jnp.broadcast_to(jnp.maximum(hi, floor)[None], v.shape).reshape(tcs[-1].shape))
+    tc, ok, tlo, thi = (jnp.concatenate(a, axis=0) for a in (tcs, oks, los, his))
+    rss, _, _ = _score(tc, theta, yc, w, W)
+    rss = jnp.where(ok, rss, jnp.inf)
+    # Polish the best few candidates on the explicit residuals, keep the originals.
+    keep = min(_POLISHED, tc.shape[0])
+    _, top = jax.lax.top_k(-rss.T, keep)  # (B, keep)
+    pick = lambda a: jnp.take_along_axis(a, top.T, axis=0)  # noqa: E731
+    tc = jnp.concatenate([tc, _polish_tc(pick(tc), pick(tlo), pick(thi), theta, yc, w, W)])
+    ok = jnp.concatenate([ok, pick(ok)])
+    rss, D, flop_c = _score(tc, theta, yc, w, W)
+    rss = jnp.where(ok, rss, jnp.inf)
+    k = jnp.argmin(rss, axis=0)
+    take = lambda a: jnp.take_along_axis(a, k[None], axis=0)[0]  # noqa: E731
+    # The constant fit wins ties (smallest |face - flop|).
+    tie = 1e-12 * rss_flat + W * (16.0 * _EPS * yscale) ** 2
+    flat = ~(take(rss) < rss_flat - tie)
+    return _finish(flat, take(D), take(flop_c), take(tc), theta, y, w, ybar, new, second,
+                   theta_max, yc, W)
 
 
 def _fit_shared(theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_max: Array):
@@ -279,40 +340,36 @@ def _fit_shared(theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_m
     """
     nb = y.shape[-1]
     theta = jnp.broadcast_to(theta, y.shape[1:])
+    bp = jnp.broadcast_to(bp, (bp.shape[0], nb))
     W = jnp.sum(w, axis=0)
     ybar = jnp.sum(w[None] * y, axis=1) / W  # (3, B)
     yc = y - ybar[:, None]
     new, second = _group_structure(theta, w)
-    lo, hi, valid = _interval_geometry(jnp.broadcast_to(bp, (bp.shape[0], nb)), theta_max)
-    u_ends, valid_ends = 1.0 / hi, valid
-    # The first interval (bp_0, bp_1] has one active angle at most: no interior
-    # stationary point to look for (its plateau is handled by the interval ends).
-    lo, hi, valid = lo[1:], hi[1:], valid[1:]
-    active = theta[None] <= lo[:, None]
-    aw = jnp.where(active, w[None], 0.0)
-    n_distinct = jnp.sum(jnp.where(active, new[None], False), axis=1)
-    alpha, beta, aw = _interval_moments(theta, lo, hi, aw)
-    parts, P = _poly_pieces(alpha, beta, aw, W)
-    S = 0.0
-    for k in range(3):
-        Qk = _q_poly(parts, aw, yc[k])
-        S = S + lam[k][None, None] * _polymul(Qk, Qk)
-    R = _polymul(_polyder(S), P) - _polymul(S, _polyder(P))  # degree 7, leading cancels
-    v = sextic_root_candidates(R[:7])  # (6, m, B)
-    u_roots = _root_u(lo, hi, v)
-    root_ok = jnp.broadcast_to((valid & (n_distinct >= 2))[None], v.shape).reshape(u_roots.shape)
-    u = jnp.concatenate([u_roots, u_ends], axis=0)
-    ok = jnp.concatenate([root_ok, valid_ends], axis=0)
+    floor = _floor(theta_max)
+    lo, hi, root_valid, pieces, tc_ends, valid_ends = _candidates(
+        theta, w, new, bp, theta_max, W)
+    tcs, oks = [jnp.maximum(tc_ends, floor)], [valid_ends]
+    for at_lo, dev, P in pieces:
+        S = 0.0
+        for k in range(3):
+            Qk = _sum_products(dev, yc[k][None, None], w[None])[:3]
+            S = S + lam[k][None, None] * _polymul(Qk, Qk)
+        R = _polymul(_polyder(S), P) - _polymul(S, _polyder(P))  # degree 7, leading cancels
+        v = sextic_root_candidates(R[:7])  # (6, m, B)
+        tcs.append(_root_tc(lo, hi, v, floor, at_lo))
+        oks.append(jnp.broadcast_to(root_valid[None], v.shape).reshape(tcs[-1].shape))
+    tc = jnp.concatenate(tcs, axis=0)
+    ok = jnp.concatenate(oks, axis=0)
 
     total = 0.0
     scored = []
     for k in range(3):
-        scored.append(_score(u, theta, yc[k], w, W))
+        scored.append(_score(tc, theta, yc[k], w, W))
         total = total + lam[k][None] * scored[k][0]
     total = jnp.where(ok, total, jnp.inf)
     kbest = jnp.argmin(total, axis=0)
     take = lambda a: jnp.take_along_axis(a, kbest[None], axis=0)[0]  # noqa: E731
-    u_b = take(u)
+    tc_b = take(tc)
     rss_flat = [jnp.sum(w * yc[k] ** 2, axis=0) for k in range(3)]
     total_flat = sum(lam[k] * rss_flat[k] for k in range(3))
     yscale = jnp.max(jnp.abs(jnp.where(w[None] > 0, y, 0.0)), axis=(0, 1))
@@ -321,12 +378,13 @@ def _fit_shared(theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_m
     outs = []
     for k in range(3):
         outs.append(
-            _finish(flat, take(scored[k][1]), take(scored[k][2]), u_b, theta, y[k], w,
+            _finish(flat, take(scored[k][1]), take(scored[k][2]), tc_b, theta, y[k], w,
                     ybar[k], new, second, theta_max, yc[k], W)
         )
     face, flop, tc, rss, status = (jnp.stack(parts) for parts in zip(*outs, strict=True))
     # A channel that is exactly constant has no travel of its own.
-    constant = jnp.stack([rss_flat[k] <= W * (16.0 * _EPS * yscale) ** 2 for k in range(3)])
+    ymax = jnp.max(jnp.abs(jnp.where(w > 0, y, 0.0)), axis=1)  # (3, B)
+    constant = jnp.stack([rss_flat[k] <= W * (16.0 * _EPS * ymax[k]) ** 2 for k in range(3)])
     status = jnp.where(constant, STATUS_FLAT, status)
     return face, flop, tc, rss, status
 
