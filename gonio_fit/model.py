@@ -119,15 +119,15 @@ def _floats(*values):
 
 
 def _hinge(xp, theta, theta_c):
-    """s = max(0, 1 - |theta|/theta_c), the theta_c used, and the constant mask.
+    """s = max(0, 1 - |theta|/theta_c), 0 for the constant curves (theta_c <= 0), and
+    the theta_c used (held in [floor, cap], module docstring).
 
-    theta_c is held in [floor, cap] (module docstring); for theta_c <= 0 (the
-    constant flop, masked by the caller) that is the floor. ``where`` rather than
-    ``maximum`` fixes the derivative at the clamp to the clamped side's."""
-    constant = theta_c <= 0
+    With s = 0 the curve is flop and its derivatives are those of the constant, so
+    no branch is needed after it. ``where`` rather than ``maximum`` fixes the
+    derivative at the clamp to the clamped side's."""
     tc = xp.minimum(xp.maximum(theta_c, THETA_C_FLOOR_DEG), THETA_C_CAP_DEG)
     t = 1.0 - xp.abs(theta) / tc
-    return xp.where(t > 0, t, 0.0), tc, constant
+    return xp.where((t > 0) & (theta_c > 0), t, 0.0), tc
 
 
 def control_to_coefficients(
@@ -185,8 +185,8 @@ def evaluate(
     ``theta_c <= 0``. Negative theta is mirrored (the curve is even in theta).
     """
     xp, (theta, face, flop, theta_c) = _floats(theta_deg, face, flop, theta_c_deg)
-    s, _, constant = _hinge(xp, theta, theta_c)
-    return xp.where(constant, flop + 0.0 * face, flop + (face - flop) * s * s)
+    s, _ = _hinge(xp, theta, theta_c)
+    return flop + (face - flop) * (s * s)
 
 
 def jacobian(
@@ -199,12 +199,10 @@ def jacobian(
     theta_c. For theta_c <= 0 (the constant flop) only flop matters.
     """
     xp, (theta, face, flop, theta_c) = _floats(theta_deg, face, flop, theta_c_deg)
-    s, tc, constant = _hinge(xp, theta, theta_c)
+    s, tc = _hinge(xp, theta, theta_c)
     s2 = s * s
-    d_face = xp.where(constant, 0.0, s2)
-    d_flop = xp.where(constant, 1.0, 1.0 - s2)
-    d_tc = xp.where(constant, 0.0, 2.0 * (face - flop) * s * xp.abs(theta) / (tc * tc))
-    return xp.stack(xp.broadcast_arrays(d_face, d_flop, d_tc), axis=-1)
+    d_tc = 2.0 * (face - flop) * s * xp.abs(theta) / (tc * tc)
+    return xp.stack(xp.broadcast_arrays(s2, 1.0 - s2, d_tc), axis=-1)
 
 
 def evaluate_coefficients(theta_deg: ArrayLike, A: ArrayLike, B: ArrayLike, C: ArrayLike) -> Array:

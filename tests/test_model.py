@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from gonio_fit import model
+from gonio_fit._x64 import x64
 
 ANGLES = np.array([0.0, 15.0, 25.0, 45.0, 75.0, 110.0, 180.0])
 
@@ -104,14 +105,16 @@ def test_sample_shapes_and_jit():
     out = model.sample(np.array([15.0, 45.0, 110.0]), face, 10.0, 60.0)
     assert out.shape == (2, 2, 3)
     jitted = jax.jit(model.evaluate)
-    np.testing.assert_allclose(
-        jitted(ANGLES, 90.0, 10.0, 60.0), model.evaluate(ANGLES, 90.0, 10.0, 60.0)
-    )
+    with x64():  # JAX in float64 here, as the fit's kernels run it (numpy is float64)
+        np.testing.assert_allclose(
+            jitted(ANGLES, 90.0, 10.0, 60.0), model.evaluate(ANGLES, 90.0, 10.0, 60.0)
+        )
     def round_trip(a, b, c):
         return model.coefficients_to_control(*model.control_to_coefficients(a, b, c))
 
     f = jax.jit(round_trip)
-    np.testing.assert_allclose(f(90.0, 10.0, 60.0), [90.0, 10.0, 60.0], rtol=1e-12)
+    with x64():
+        np.testing.assert_allclose(f(90.0, 10.0, 60.0), [90.0, 10.0, 60.0], rtol=1e-12)
 
 
 def test_curve_is_clamped_beyond_theta_c():
@@ -131,8 +134,6 @@ def test_numpy_in_numpy_out_and_jax_in_jax_out():
 
 
 def test_jacobian_matches_autodiff_and_finite_differences():
-    from gonio_fit._x64 import x64
-
     theta = np.array([-30.0, 0.0, 10.0, 30.0, 59.0, 61.0, 100.0])
     p = np.array([70.0, 20.0, 60.0])
     J = model.jacobian(theta, *p)

@@ -118,12 +118,14 @@ def bands_for_sample(
     max_steps: int = MAX_STEPS,
     ess_target: float = ESS_TARGET,
 ) -> Bands:
-    """Bands of one :class:`gonio_fit.io.document.Sample` (see the package docstring).
+    """Bands of one :class:`gonio_fit.io.document.Sample`.
 
-    ``method``: ``"emcee"`` or ``"laplace"`` (falls back to emcee per unreliable
+    ``method``: ``"emcee"`` (:mod:`~gonio_fit.uncertainty.mcmc`) or ``"laplace"``
+    (:mod:`~gonio_fit.uncertainty.laplace`; falls back to emcee per unreliable
     channel). ``sigma``: None (replicates, else the default), three floats, or
-    ``"fit"``. ``band_angles_deg`` default: :func:`default_band_angles` of the
-    fitted angles. Deterministic for a given ``seed``.
+    ``"fit"`` (:func:`~gonio_fit.uncertainty.noise.noise_model`). ``band_angles_deg``
+    default: :func:`default_band_angles` of the fitted angles. Deterministic for a
+    given ``seed``.
     """
     if method not in METHODS:
         raise ValueError(f"method must be 'emcee' or 'laplace', got {method!r}")
