@@ -1,18 +1,25 @@
-"""``gonio bench import``: read + fit a large long CSV; whole process and its phases.
+"""``gonio bench import``: instrument files as they come, at archive scale, side by side.
 
-Generates N samples x K angles (default 10,000 x 5) as a long CSV in a temporary
-folder, then times, side by side in one run:
+In one run, on files made by the project's generator (:mod:`gonio_fit.testing.samples`):
 
-- the whole ``gonio fit FILE -o out.json -q`` process (subprocess, wall clock),
-  once with an empty XLA compilation cache (cold) and once with it filled (warm);
-- the bare interpreter start and ``import gonio_fit.cli.main`` (the fixed cost);
-- inside this process: parsing (``gonio_fit.readers.read``), the batched fit
-  (``pipeline.fit_measurements``, first call with compilation, then again) and
-  writing the document.
+- **xlsx**: N real-size MA-T12 exports (about 2 MB each: "Color Data", "Spectral
+  Data", "Texture Data", and "Texture Images" with embedded pictures; one panel, two
+  illuminations, so two samples each). The two sheets the fit needs are read by
+  today's engines side by side: openpyxl in read-only mode (the previous reader),
+  fastexcel and python-calamine (raw cells); then the project's reader (calamine,
+  tables parsed, spectra converted and checked) per file; then the whole
+  ``gonio fit DIR -o out.json -q`` process, cold and warm (target: 200 files ≤ 10 s).
+- **CxF3**: one file of M multi-angle objects (six geometries, CIELAB and spectra):
+  the project's reader against colour-cxf's parser (timed on up to 1,000 objects and
+  compared per object; target: 10,000 objects ≤ 5 s).
+- **long CSV**: S samples x K angles, the whole ``gonio fit FILE -o out.json``
+  process cold (empty XLA cache) and warm, and its phases in this process
+  (target: 10,000 samples ≤ 2 s warm).
 """
 
 from __future__ import annotations
 
+import io
 import os
 import subprocess
 import sys
@@ -56,60 +63,180 @@ def _wall(cmd: list[str], env: dict[str, str]) -> float:
     return elapsed
 
 
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+SHEETS = ("Color Data", "Spectral Data")
+
+
+def _openpyxl_sheets(data: bytes) -> None:
+    """Today's engine: openpyxl, read-only, the two sheets a fit needs."""
+    import openpyxl
+
+    wb = openpyxl.load_workbook(io.BytesIO(data), read_only=True, data_only=True)
+    for name in SHEETS:
+        list(wb[name].iter_rows(values_only=True))
+    wb.close()
+
+
+def _fastexcel_sheets(data: bytes) -> None:
+    import fastexcel
+
+    reader = fastexcel.read_excel(data)
+    for name in SHEETS:
+        reader.load_sheet(name, header_row=None).to_arrow()
+
+
+def _calamine_sheets(data: bytes) -> None:
+    from python_calamine import CalamineWorkbook
+
+    wb = CalamineWorkbook.from_filelike(io.BytesIO(data))
+    for name in SHEETS:
+        wb.get_sheet_by_name(name).to_python(skip_empty_area=False)
+    wb.close()
+
+
+def _engines() -> dict:
+    engines = {"openpyxl read-only (previous reader)": _openpyxl_sheets,
+               "python-calamine": _calamine_sheets}
+    try:
+        import fastexcel  # noqa: F401 - optional: measured when installed
+    except ImportError:
+        return engines
+    return {**engines, "fastexcel": _fastexcel_sheets}
+
+
+def bench_xlsx(tmp: Path, n_files: int, env: dict, gonio: list[str]) -> list[tuple]:
+    from gonio_fit.io.readers import read
+    from gonio_fit.testing import samples
+
+    rows = [r for r in samples.qc_job_rows() if r[0] == samples.PANELS[0].name]
+    data = samples.iqc_export_bytes(rows=rows)
+    folder = tmp / "exports"
+    folder.mkdir()
+    for k in range(n_files):
+        (folder / f"export{k:03d}.xlsx").write_bytes(data)
+    mb = len(data) / 1e6
+    out = []
+    per_engine = {}
+    reps = min(n_files, 20)
+    for name, engine in _engines().items():
+        engine(data)  # imports and first-call costs outside the timing
+        per_engine[name] = _timed(lambda engine=engine: [engine(data) for _ in range(reps)]) / reps
+    base = per_engine["openpyxl read-only (previous reader)"]
+    for name, sec in per_engine.items():
+        out.append((f"xlsx {mb:.1f} MB: two sheets, {name}", sec, "per file", base / sec))
+    path = folder / "export000.xlsx"
+    read(path)
+    sec = _timed(lambda: [read(path) for _ in range(reps)]) / reps
+    out.append(("xlsx: gonio reader (tables, spectra -> Lab check, texture)", sec, "per file",
+                base / sec))
+    cmd = [*gonio, "fit", str(folder), "-o", str(tmp / "exports.json"), "-q"]
+    out.append((f"xlsx: process gonio fit DIR, {n_files} files, cold XLA cache",
+                _wall(cmd, env), "total", None))
+    out.append((f"xlsx: process gonio fit DIR, {n_files} files, warm (target 200 ≤ 10 s)",
+                _wall(cmd, env), "total", None))
+    return out
+
+
+def bench_cxf(tmp: Path, n_objects: int) -> list[tuple]:
+    import colour_cxf
+
+    from gonio_fit.io.readers import read
+    from gonio_fit.testing import samples
+
+    path = tmp / "objects.cxf"
+    data = samples.cxf_many(n_objects)
+    path.write_bytes(data)
+    read(_small(tmp, samples))  # imports and the spectral weights outside the timing
+    sec = _timed(lambda: read(path))
+    n_ref = min(n_objects, 1000)
+    ref = samples.cxf_many(n_ref)
+    ref_sec = _timed(lambda: colour_cxf.read_cxf(ref))
+    per_ref = ref_sec / n_ref
+    return [(f"cxf: colour-cxf read_cxf, {n_ref} objects", ref_sec, "total", None),
+            (f"cxf: gonio reader, {n_objects} objects ({len(data) / 1e6:.0f} MB; target "
+             "10,000 ≤ 5 s)", sec, "total", per_ref / (sec / n_objects))]
+
+
+def _small(tmp: Path, samples) -> Path:
+    path = tmp / "small.cxf"
+    path.write_bytes(samples.cxf_many(3))
+    return path
+
+
+def bench_long_csv(tmp: Path, n_samples: int, n_angles: int, env: dict,
+                   gonio: list[str]) -> list[tuple]:
+    from gonio_fit.io import document
+    from gonio_fit.io.readers import read
+    from gonio_fit.pipeline import fit_measurements
+
+    csv_path = tmp / "long.csv"
+    synthetic_long_csv(csv_path, n_samples, n_angles)
+    fit_cmd = [*gonio, "fit", str(csv_path), "-o", str(tmp / "out.json"), "-q"]
+    rows = [("process: python -c pass", _wall([sys.executable, "-c", "pass"], env), "", None),
+            ("process: import gonio_fit.cli.main",
+             _wall([sys.executable, "-c", "import gonio_fit.cli.main"], env), "", None),
+            (f"csv: process gonio fit, {n_samples} samples, cold XLA cache", _wall(fit_cmd, env),
+             "total", None),
+            (f"csv: process gonio fit, {n_samples} samples, warm (target 10,000 ≤ 2 s)",
+             _wall(fit_cmd, env), "total", None)]
+    measurements: list = []
+    rows.append(("csv phase: parse (readers.read)",
+                 _timed(lambda: measurements.extend(read(csv_path))), "", None))
+    fitted: list = []
+    rows.append(("csv phase: fit, first call in process",
+                 _timed(lambda: fitted.extend(fit_measurements(measurements))), "", None))
+    rows.append(("csv phase: fit, again", _timed(lambda: fit_measurements(measurements)), "",
+                 None))
+    rows.append(("csv phase: write document (-o)",
+                 _timed(lambda: document.save(tmp / "again.json", fitted)), "", None))
+    return rows
+
+
 def register(bench_app: typer.Typer) -> None:
     @bench_app.command("import")
     def bench_import(
         samples: Annotated[int, typer.Option("--samples", min=1,
-                                             help="Number of samples.")] = 10_000,
+                                             help="Samples of the long CSV.")] = 10_000,
         angles: Annotated[int, typer.Option("--angles", min=3, help="Angles per sample.")] = 5,
+        exports: Annotated[int, typer.Option(
+            "--exports", min=0, help="Real-size xlsx exports (0: skip).")] = 200,
+        objects: Annotated[int, typer.Option(
+            "--objects", min=0, help="CxF3 objects (0: skip).")] = 10_000,
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
-        """Read + fit N samples x K angles from a long CSV: whole `gonio fit` process and phases."""
-        from gonio_fit.io import document
-        from gonio_fit.io.readers import read
-        from gonio_fit.pipeline import fit_measurements
-
-        rows = []
+        """Read + fit instrument files at archive scale (xlsx, CxF3, long CSV), side by side
+        with today's engines."""
+        rows: list[tuple] = []
         with tempfile.TemporaryDirectory(prefix="gonio-bench-import-") as tmp:
             tmp_path = Path(tmp)
-            csv_path = tmp_path / "long.csv"
-            synthetic_long_csv(csv_path, samples, angles)
-            size_mb = csv_path.stat().st_size / 1e6
-            env = {**os.environ, "GONIO_FIT_JAX_CACHE": str(tmp_path / "jax-cache")}
+            env = {**os.environ, "GONIO_FIT_JAX_CACHE": str(tmp_path / "jax-cache"),
+                   "GONIO_FIT_CACHE": str(tmp_path / "cache")}
             env.pop("JAX_COMPILATION_CACHE_DIR", None)
-            gonio = [sys.executable, "-c", "from gonio_fit.cli.main import run; run()"]
-            fit_cmd = [*gonio, "fit", str(csv_path), "-o", str(tmp_path / "out.json"), "-q"]
-            rows.append(("process: python -c pass", _wall([sys.executable, "-c", "pass"], env)))
-            rows.append(("process: import gonio_fit.cli.main",
-                         _wall([sys.executable, "-c", "import gonio_fit.cli.main"], env)))
-            rows.append(("process: gonio fit, cold compilation cache", _wall(fit_cmd, env)))
-            rows.append(("process: gonio fit, warm compilation cache", _wall(fit_cmd, env)))
-
-            t0 = time.perf_counter()
-            measurements = read(csv_path)
-            rows.append(("phase: parse (readers.read)", time.perf_counter() - t0))
-            t0 = time.perf_counter()
-            fitted = fit_measurements(measurements)
-            rows.append(("phase: fit, first call in process", time.perf_counter() - t0))
-            t0 = time.perf_counter()
-            fitted = fit_measurements(measurements)
-            rows.append(("phase: fit, again", time.perf_counter() - t0))
-            t0 = time.perf_counter()
-            document.save(tmp_path / "again.json", fitted)
-            rows.append(("phase: write document (-o)", time.perf_counter() - t0))
-        curves = 3 * len(fitted)
+            gonio = [sys.executable, "-m", "gonio_fit.cli"]
+            rows += bench_long_csv(tmp_path, samples, angles, env, gonio)
+            if exports:
+                rows += bench_xlsx(tmp_path, exports, env, gonio)
+            if objects:
+                rows += bench_cxf(tmp_path, objects)
         if json_out:
             print_json(envelope(
-                "gonio-fit.bench-import", 1, samples=samples, angles=angles, csv_mb=size_mb,
-                curves=curves, seconds={name: sec for name, sec in rows}))
+                "gonio-fit.bench-import", 2, samples=samples, angles=angles, curves=3 * samples,
+                exports=exports, objects=objects,
+                seconds={name: sec for name, sec, _, _ in rows},
+                speedup={name: ratio for name, _, _, ratio in rows if ratio is not None}))
             return
         from rich.console import Console
         from rich.table import Table
 
-        table = Table(title=f"gonio bench import: {samples} samples x {angles} angles "
-                      f"({size_mb:.1f} MB long CSV, {curves} curves)", title_justify="left")
-        table.add_column("what")
-        table.add_column("seconds", justify="right")
-        for name, sec in rows:
-            table.add_row(name, f"{sec:.3f}")
+        table = Table(title=f"gonio bench import: {samples} samples x {angles} angles long CSV, "
+                      f"{exports} xlsx exports, {objects} CxF3 objects", title_justify="left")
+        for col in ("what", "seconds", "", "× previous"):
+            table.add_column(col, justify="left" if col in ("what", "") else "right")
+        for name, sec, unit, ratio in rows:
+            table.add_row(name, f"{sec:.4f}", unit, "" if ratio is None else f"{ratio:.1f}")
         Console().print(table)

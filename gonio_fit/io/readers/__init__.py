@@ -114,7 +114,12 @@ def read(
     p = Path(path)
     file = str(path)
     try:
-        data = p.read_bytes()
+        with open(p, "rb") as fh:
+            head = fh.read(4)
+            if head == b"PK\x03\x04":
+                data = b""  # a zip: calamine reads only the members it needs from the file
+            else:
+                data = head + fh.read()
     except IsADirectoryError:
         raise InputError("is a directory, not an export file", file=file) from None
     except OSError as exc:
@@ -123,8 +128,8 @@ def read(
         format=format, illuminant=illuminant, observer=observer, keep_going=keep_going,
         on_skip=on_skip, on_note=on_note,
     )
-    if data.startswith(b"PK\x03\x04"):
-        return xrite.read_xlsx(data, file, options)
+    if head == b"PK\x03\x04":
+        return xrite.read_xlsx(p, file, options)
     if format == "cxf" or _looks_like_cxf(data):
         from gonio_fit.io.readers import cxf
 

@@ -252,7 +252,7 @@ def _texture_means(names, geos, values, keys) -> dict[str, dict[str, dict[str, f
                 sums.setdefault((name, g, key), []).append(v)
     out: dict[str, dict[str, dict[str, float]]] = {}
     for (name, g, key), vs in sums.items():
-        out.setdefault(name, {}).setdefault(g, {})[key] = float(np.mean(vs))
+        out.setdefault(name, {}).setdefault(g, {})[key] = float(sum(vs) / len(vs))
     return out
 
 

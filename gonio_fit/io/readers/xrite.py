@@ -45,6 +45,11 @@ TEXTURE_SHEET = "Texture Data"
 
 
 def _cell_text(value) -> str:
+    kind = type(value)
+    if kind is str:
+        return value
+    if kind is float and not value.is_integer():
+        return repr(value)
     if value is None:
         return ""
     if isinstance(value, bool | int | str):
@@ -125,11 +130,16 @@ def _texture(workbook, names, file: str, options: Options) -> dict:
     return texture_table(table, options)
 
 
-def read_xlsx(data: bytes, file: str, options: Options) -> list[Measurement]:
+def read_xlsx(path, file: str, options: Options) -> list[Measurement]:
+    """``path`` a file (opened by calamine, which reads only the zip members it needs:
+    never the pictures) or the workbook's bytes."""
     from python_calamine import CalamineWorkbook
 
     try:
-        workbook = CalamineWorkbook.from_filelike(io.BytesIO(data))
+        if isinstance(path, bytes):
+            workbook = CalamineWorkbook.from_filelike(io.BytesIO(path))
+        else:
+            workbook = CalamineWorkbook.from_path(str(path))
         names = list(workbook.sheet_names)
     except Exception as exc:  # noqa: BLE001 - zip, workbook.xml, styles, shared strings
         raise InputError(f"not a readable .xlsx workbook ({' '.join(str(exc).split())[:160]})",
