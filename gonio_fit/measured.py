@@ -15,15 +15,16 @@ Measured curve (:class:`MeasuredCurve`, :func:`measured_curve`)
     Between two readings the curve is monotone wherever the readings are, never
     overshoots them, and passes exactly through every (combined) reading.
 
-    *Outside the measured range* it blends into the compact model's ends: the
-    compact model's values at 0° and at 180° (the fitted clamped quadratic of
-    the sample: face and flop side) are added as two more Hermite nodes, so
-    below the first reading the curve runs monotonically from that reading to
-    the model's value at 0°, and above the last one to the model's value at
-    180°, with a continuous slope at the readings. It never leaves the range
-    between the end reading and the model's end value (no extrapolated cubic),
-    is finite on 0–180°, mirrored for negative angles (like the model, the
-    curve is even in the aspecular angle) and held beyond 180°.
+    *Outside the measured range* it blends into the compact model's ends (the
+    fitted clamped quadratic of the sample at 0° and at 180°): below the first
+    reading a cubic Hermite runs from that reading to the model's value at 0°,
+    arriving flat, and above the last reading likewise to the model's value at
+    180°. Its slope at the end reading is PCHIP's (a continuous slope), limited
+    where needed so that the piece is monotone (Fritsch-Carlson), so it never
+    leaves the range between the end reading and the model's end value (no
+    extrapolated cubic). The curve between the readings does not depend on
+    the ends. Finite on 0–180°, mirrored for negative angles (like the model,
+    the curve is even in the aspecular angle) and held beyond 180°.
 
 Residual layer (:class:`ResidualLayer`, :func:`residual_layer`)
     What the three handles cannot hold: the readings minus the compact model at
@@ -102,7 +103,9 @@ def combine_replicates(
     Angles whose readings all have weight 0 are dropped. Raises ValueError for
     non-finite input or negative angles."""
     angles = np.asarray(angles_deg, dtype=np.float64).ravel()
-    lab = np.asarray(lab, dtype=np.float64).reshape(angles.size, -1)
+    lab = np.asarray(lab, dtype=np.float64)
+    channels = lab.shape[-1] if lab.ndim > 1 else lab.size // max(angles.size, 1)
+    lab = lab.reshape(angles.size, channels)
     w = np.ones(angles.size) if weights is None else np.asarray(weights, np.float64).ravel()
     if w.shape != angles.shape:
         raise ValueError(f"{w.size} weights for {angles.size} readings")
@@ -118,26 +121,58 @@ def combine_replicates(
     return distinct[keep], sums[keep] / wsum[keep, None]
 
 
-def _hermite(nodes: np.ndarray, values: np.ndarray):
-    """Monotone cubic Hermite through (nodes, values (m, 3)); a constant for one node."""
-    if nodes.size == 1:
-        const = values[0]
-        return lambda t: np.broadcast_to(const, (*np.shape(t), const.size)).copy()
-    from scipy.interpolate import PchipInterpolator
-
-    return PchipInterpolator(nodes, values, axis=0, extrapolate=True)
+def _limited(d: np.ndarray, secant: np.ndarray) -> np.ndarray:
+    """A slope kept monotone on a segment of this secant (Fritsch & Carlson: same sign,
+    at most three times the secant)."""
+    return np.where(d * secant > 0, np.sign(secant) * np.minimum(np.abs(d), 3 * np.abs(secant)),
+                    0.0)
 
 
-def _with_ends(angles: np.ndarray, values: np.ndarray, ends: np.ndarray):
-    """Nodes with the end values (2, 3) at 0° and 180° added outside the readings."""
-    nodes, vals = [angles], [values]
-    if angles[0] > RANGE_DEG[0]:
-        nodes.insert(0, np.array([RANGE_DEG[0]]))
-        vals.insert(0, ends[:1])
-    if angles[-1] < RANGE_DEG[1]:
-        nodes.append(np.array([RANGE_DEG[1]]))
-        vals.append(ends[1:])
-    return np.concatenate(nodes), np.concatenate(vals)
+def _hermite_segment(t, x0, y0, m0, x1, y1, m1):
+    """The cubic Hermite on [x0, x1] with values y and slopes m at its ends; t (k,)."""
+    h = x1 - x0
+    s = ((t - x0) / h)[:, None]
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * m0
+            + (-2 * s3 + 3 * s2) * y1 + (s3 - s2) * h * m1)
+
+
+class _EndBlended:
+    """PCHIP through (angles, values (m, 3)) inside; outside, a monotone cubic Hermite
+    from the end reading to ``ends`` (2, 3) at 0° and 180°, flat there. The slope at the
+    end reading is PCHIP's, limited to keep that outer piece monotone."""
+
+    def __init__(self, angles: np.ndarray, values: np.ndarray, ends: np.ndarray):
+        self.angles, self.values, self.ends = angles, values, ends
+        if angles.size >= 2:
+            from scipy.interpolate import PchipInterpolator
+
+            self.inner = PchipInterpolator(angles, values, axis=0)
+            d = self.inner.derivative()(angles[[0, -1]])
+        else:
+            self.inner = None
+            d = np.zeros((2, values.shape[1]))
+        lo, hi = RANGE_DEG
+        self.d_lo = _limited(d[0], (values[0] - ends[0]) / max(angles[0] - lo, 1e-300))
+        self.d_hi = _limited(d[1], (ends[1] - values[-1]) / max(hi - angles[-1], 1e-300))
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, np.float64)
+        flat = t.ravel()
+        a0, a1 = self.angles[0], self.angles[-1]
+        if self.inner is None:
+            out = np.repeat(self.values[:1], flat.size, axis=0)
+        else:
+            out = np.asarray(self.inner(np.clip(flat, a0, a1)))
+        low, high = flat < a0, flat > a1
+        zero = np.zeros_like(self.d_lo)
+        if low.any():
+            out[low] = _hermite_segment(flat[low], RANGE_DEG[0], self.ends[0], zero, a0,
+                                        self.values[0], self.d_lo)
+        if high.any():
+            out[high] = _hermite_segment(flat[high], a1, self.values[-1], self.d_hi,
+                                         RANGE_DEG[1], self.ends[1], zero)
+        return out.reshape(*t.shape, self.values.shape[1])
 
 
 def _domain(angles_deg) -> np.ndarray:
@@ -159,10 +194,9 @@ class MeasuredCurve:
     ends_lab: Float[np.ndarray, "2 3"]
 
     def __post_init__(self):
-        nodes, values = _with_ends(self.angles_deg, self.lab, self.ends_lab)
-        object.__setattr__(self, "_interp", _hermite(nodes, values))
         for name in ("angles_deg", "lab", "ends_lab"):
             object.__setattr__(self, name, frozen(np.asarray(getattr(self, name), np.float64)))
+        object.__setattr__(self, "_interp", _EndBlended(self.angles_deg, self.lab, self.ends_lab))
 
     @classmethod
     def from_readings(
@@ -223,8 +257,7 @@ class ResidualLayer:
         object.__setattr__(self, "angles_deg", frozen(angles))
         object.__setattr__(self, "residual_lab", frozen(res))
         object.__setattr__(self, "fade", float(self.fade))
-        nodes, values = _with_ends(angles, res, np.zeros((2, 3)))
-        object.__setattr__(self, "_interp", _hermite(nodes, values))
+        object.__setattr__(self, "_interp", _EndBlended(angles, res, np.zeros((2, 3))))
 
     def with_fade(self, fade: float) -> ResidualLayer:
         return ResidualLayer(self.angles_deg, self.residual_lab, fade)

@@ -37,6 +37,7 @@ fast models), measured side by side in one run.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -158,7 +159,8 @@ def sweep(cases: Sequence[Case]) -> list[Problem]:
 
 
 def _padded(problems: Sequence[Problem]):
-    n = max(p.angles_deg.size for p in problems)
+    # Padded (weight 0) to a multiple of 8 readings: few shapes for the compiled fitter.
+    n = -(-max(p.angles_deg.size for p in problems) // 8) * 8
     theta = np.empty((len(problems), n))
     lab = np.zeros((len(problems), n, 3))
     w = np.zeros((len(problems), n))
@@ -177,11 +179,19 @@ def _clamped_fit(problems):
     return fit(theta[:, None, :], values, weights=np.broadcast_to(w[:, None, :], values.shape))
 
 
-def _clamped_eval(result, i, angles):
+@functools.cache
+def _evaluate():
+    """The clamped curve (gonio_fit.model.evaluate) compiled: one dispatch per call."""
+    import jax
+
     from gonio_fit.model import evaluate
 
+    return jax.jit(evaluate)
+
+
+def _clamped_eval(result, i, angles):
     r = result[i]
-    return np.asarray(evaluate(angles[:, None], r.face, r.flop, r.theta_c_deg))
+    return np.asarray(_evaluate()(angles[:, None], r.face, r.flop, r.theta_c_deg))
 
 
 def _fit_clamped(problems):
@@ -191,11 +201,10 @@ def _fit_clamped(problems):
 
 def _fit_measured(problems):
     from gonio_fit.measured import MeasuredCurve
-    from gonio_fit.model import evaluate
 
     r = _clamped_fit(problems)
     # The clamped curves at 0° and 180°, all problems in one call: (P, 2, 3).
-    ends = np.asarray(evaluate(np.array([0.0, 180.0])[None, :, None], r.face[:, None],
+    ends = np.asarray(_evaluate()(np.array([0.0, 180.0])[None, :, None], r.face[:, None],
                                r.flop[:, None], r.theta_c_deg[:, None]))
     curves = [MeasuredCurve.from_readings(p.angles_deg, p.lab, weights=p.weights,
                                           ends_lab=ends[i])
