@@ -26,8 +26,9 @@ import typer
 from gonio_fit.cli._common import envelope, print_json
 
 SCHEMA = "gonio-fit.bench-render"
-VERSION = 1
+VERSION = 2
 LUT_SIZES = (16, 32, 64, 128, 256)
+ENV_LIGHT_COUNTS = (0, 4, 8, 16, 32, 64, 128)
 
 
 def _panel_designs():
@@ -93,6 +94,104 @@ def _image_error(scene, designs, shape, variants):
             result[name][0] = max(result[name][0], float(np.max(de)))
             result[name][1] = max(result[name][1], float(np.percentile(de, 99)))
     return result
+
+
+def _env_light_rows(scene, design, frames, mc_samples, counts=ENV_LIGHT_COUNTS):
+    """Per light count: ΔE00 (mean, max) of the subsurface layer lit by the booth through
+    K lights against a brute-force Monte Carlo integral of the booth (CPU, 24 normal and
+    view pairs over the upper hemisphere), and the frame time (sphere and car at the
+    first size, environment lighting and sparkle on)."""
+    import colour as cs
+    import numpy as np
+    from gonio_fit.viewer.render import gamut, lights
+    from gonio_fit.viewer.render.lut import curve_lab
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    from gonio_fit import colorimetry as colour
+
+    def colour_at(theta):
+        return np.asarray(colour.lab_to_display_linear(curve_lab(theta, design)))
+
+    def lab(rgb):
+        return np.asarray(colour.xyz_to_lab(rgb @ gamut.rgb_to_xyz_matrix().T,
+                                            gamut.display_white_xyz()))
+
+    rng = np.random.default_rng(11)
+    normals, views = [], []
+    for _ in range(24):
+        n = rng.normal(size=3)
+        n[1] = abs(n[1]) + 0.3
+        n /= np.linalg.norm(n)
+        t = rng.normal(size=3)
+        t -= n * (t @ n)
+        t /= np.linalg.norm(t)
+        a = np.radians(rng.uniform(0, 70))
+        normals.append(n)
+        views.append(np.cos(a) * n + np.sin(a) * t)
+    image = scene.environment().image
+    ref = lights.monte_carlo_subsurface(image, colour_at, normals, views, samples=mc_samples)
+    rows = []
+    for k in counts:
+        row = {"lights": k}
+        if k:
+            approx = lights.subsurface_from_lights(lights.median_cut(image, k), colour_at,
+                                                   normals, views)
+            de = cs.delta_E(lab(approx), lab(ref), method="CIE 2000")
+            row.update(mean_de00=float(np.mean(de)), max_de00=float(np.max(de)))
+        for shape in ("sphere", "car"):
+            scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0,
+                                             env_lights=k))
+            scene.render()
+            row[f"{shape}_ms"], _ = _median_ms(scene.render, frames, scene.finish)
+        rows.append(row)
+    return rows
+
+
+def _interaction_rates(scene, frames, gloss_gu):
+    """The viewer's loops at its default render size, timed end to end: a data point
+    dragged (refit of the three channels with fit_one, new design, displayed frame) and
+    the gloss slider moved (new lobe, new blend of the coat map, displayed frame)."""
+    import dataclasses
+
+    import numpy as np
+    from gonio_fit.viewer.render.camera import DEFAULT_VIEWS
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    import gonio_fit
+    from gonio_fit.testing import samples
+
+    angles = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
+    lab = samples.PANELS[0].lab(angles).T.copy()
+    out = {}
+    step = [0]
+    for shape in ("sphere", "car"):
+        yaw, pitch = DEFAULT_VIEWS.get(shape, (0.0, 0.0))
+        scene.set_settings(SceneSettings(shape=shape, yaw_deg=yaw, pitch_deg=pitch))
+
+        def drag():
+            step[0] += 1
+            edited = lab.copy()
+            edited[0, 1] += 0.2 * (step[0] % 20)
+            r = gonio_fit.fit_one(angles, edited)
+            cp = np.stack([np.asarray(r.face), np.asarray(r.flop),
+                           np.asarray(r.theta_c_deg)], axis=1)
+            scene.set_design(cp, gloss_gu)
+            scene.render()
+
+        def slide():
+            step[0] += 1
+            # 60 steps of 0.02 GU below the design's gloss: a new blend of the coat map
+            # each time, from ladder levels made once
+            scene.set_design(scene.control_points, max(0.0, gloss_gu - 0.02 * (step[0] % 60)))
+            scene.render()
+
+        drag()
+        slide()
+        for name, fn in (("drag_refit_render", drag), ("gloss_slider", slide)):
+            wall, _ = _median_ms(fn, frames, scene.finish)
+            out[f"{shape}_{name}_ms"] = wall
+        scene.set_settings(dataclasses.replace(scene.settings))
+    return out
 
 
 def _median_ms(fn, frames: int, finish) -> tuple[float, float]:
@@ -171,6 +270,13 @@ def register(bench_app: typer.Typer) -> None:
             "--gloss", help="60° gloss of the timed design, GU.")] = 88.0,
         panels: Annotated[int, typer.Option(
             "--panels", help="How many bundled sample panels the error table uses.")] = 7,
+        env_light_counts: Annotated[str, typer.Option(
+            "--env-lights", help="Comma-separated environment light counts.")] = ",".join(
+                map(str, ENV_LIGHT_COUNTS)),
+        viewer_size: Annotated[str, typer.Option(
+            "--viewer-size", help="WxH of the viewer loops.")] = "420x420",
+        mc_samples: Annotated[int, typer.Option(
+            "--mc-samples", help="Monte Carlo samples per pixel of the reference.")] = 65536,
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
         """Frame time (sphere, car) and error against exact per-pixel evaluation."""
@@ -192,6 +298,11 @@ def register(bench_app: typer.Typer) -> None:
                                    "frame_ms": full, "frame_cpu_ms": full_cpu,
                                    "draw_ms": draw, "draw_cpu_ms": draw_cpu})
             scene.resize(*frame_sizes[0])
+            counts = [int(c) for c in env_light_counts.split(",")]
+            env_rows = _env_light_rows(scene, designs[0][1], frames, mc_samples, counts)
+            scene.resize(*parse_size(viewer_size))
+            rates = _interaction_rates(scene, frames, gloss_gu)
+            scene.resize(*frame_sizes[0])
             passes = [{"shape": shape, "width": frame_sizes[0][0], "height": frame_sizes[0][1],
                        **{"pass": k, "ms": v}} for shape in ("sphere", "car")
                       for k, (v, _) in _pass_times(scene, shape, frames).items()]
@@ -208,7 +319,8 @@ def register(bench_app: typer.Typer) -> None:
             scene.release()
         curve = _lut_curve_error(designs, LUT_SIZES)
         doc = envelope(SCHEMA, VERSION, renderer=renderer, frames=frames, timing=timing,
-                       passes=passes, load_average=list(os.getloadavg()), image_error=errors,
+                       passes=passes, env_lights=env_rows, viewer_size=viewer_size,
+                       interaction_ms=rates, load_average=list(os.getloadavg()), image_error=errors,
                        lut_curve_error=[{"lut_size": k, "max_de00": v} for k, v in curve.items()])
         if json_out:
             print_json(doc)
@@ -220,6 +332,19 @@ def register(bench_app: typer.Typer) -> None:
             typer.echo(f"{t['shape']:8}{t['width']:>6}x{t['height']:<4}{t['frame_ms']:>10.2f}"
                        f"{t['frame_cpu_ms']:>8.2f}{t['draw_ms']:>9.2f}{t['draw_cpu_ms']:>8.2f}"
                        f"{1e3 / t['frame_ms']:>8.1f}")
+        typer.echo("")
+        typer.echo(f"environment lights (booth): error against a Monte Carlo integral "
+                   f"({mc_samples} samples), frame ms at {frame_sizes[0][0]}x"
+                   f"{frame_sizes[0][1]} with sparkle")
+        typer.echo(f"{'lights':>7}{'mean dE00':>11}{'max dE00':>10}{'sphere ms':>11}{'car ms':>9}")
+        for r in env_rows:
+            err = (f"{r['mean_de00']:>11.3f}{r['max_de00']:>10.3f}" if r["lights"]
+                   else f"{'-':>11}{'-':>10}")
+            typer.echo(f"{r['lights']:>7}{err}{r['sphere_ms']:>11.2f}{r['car_ms']:>9.2f}")
+        typer.echo("")
+        typer.echo(f"viewer loops at {viewer_size} (median ms, rate /s)")
+        for name, ms in rates.items():
+            typer.echo(f"  {name:34}{ms:>9.2f}{1e3 / ms:>9.1f}")
         typer.echo("")
         typer.echo("parts of a displayed frame (median ms)")
         for p in passes:
