@@ -111,8 +111,13 @@ def test_table_csv_values(blue):
     np.testing.assert_array_equal(angles, np.arange(181.0))
     lab = np.array([[float(v) for v in r[2:5]] for r in body])
     np.testing.assert_allclose(lab, blue.evaluate(angles), atol=1e-6)
-    # Linear sRGB by colour-science's own chain: Lab(D65/10) -> XYZ -> sRGB (Bradford).
-    white = colour.CCS_ILLUMINANTS["CIE 1964 10 Degree Standard Observer"]["D65"]
+    # Linear sRGB by colour-science's own chain: Lab(D65/10) -> XYZ -> sRGB (Bradford), the
+    # white integrated as the readers do (ASTM E308, 360-780 nm at 1 nm).
+    shape = colour.colorimetry.SPECTRAL_SHAPE_ASTME308
+    white = colour.XYZ_to_xy(colour.sd_to_XYZ(
+        colour.sd_ones(shape),
+        colour.MSDS_CMFS["CIE 1964 10 Degree Standard Observer"].copy().align(shape),
+        colour.SDS_ILLUMINANTS["D65"].copy().align(shape)))
     ref = colour.XYZ_to_RGB(colour.Lab_to_XYZ(blue.evaluate(angles), white), "sRGB",
                             illuminant=white, chromatic_adaptation_transform="Bradford")
     rgb = np.array([[float(v) for v in r[5:8]] for r in body])
