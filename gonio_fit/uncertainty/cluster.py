@@ -17,6 +17,7 @@ emcee path is Python-bound: processes, not threads) and closes it afterwards.
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Callable, Sequence
 
@@ -28,8 +29,10 @@ def _client(scheduler: str):
     from distributed import Client, LocalCluster
 
     if scheduler == "local":
+        # (silence_logs: the nanny's shutdown warnings are not the user's business)
         cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=None)
+                               processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
         return Client(cluster, set_as_default=False), cluster
     return Client(scheduler, set_as_default=False), None
 
@@ -55,7 +58,7 @@ def map_bands(
                    for s, seed in zip(samples, seeds, strict=True)]
         index = {f.key: i for i, f in enumerate(futures)}
         out: list = [None] * len(futures)
-        pending = as_completed(futures, with_results=True)
+        pending = as_completed(futures, loop=client.loop, with_results=True)
         del futures  # as_completed holds them; each is dropped once fetched
         for done, (future, result) in enumerate(pending, start=1):
             out[index[future.key]] = result
