@@ -8,15 +8,33 @@ for an internal error).
 
 from __future__ import annotations
 
-import importlib
 import os
-import pkgutil
+import signal
 import sys
+from pathlib import Path
 
-import typer
-from gonio_fit.cli._common import ExitCode, Terminated, install_signal_handlers
 
-from gonio_fit._version import __version__
+def _stop_while_starting(signum, frame) -> None:
+    # Nothing can have been written yet: say so and leave without a traceback.
+    name = signal.Signals(signum).name
+    os.write(2, f"gonio: interrupted ({name}) while starting; no file was written\n".encode())
+    os._exit(143 if signum == signal.SIGTERM else 130)
+
+
+# As the console script (or python -m gonio_fit.cli), Ctrl-C while the imports below run
+# must not print a traceback; run() installs the handlers that clean up on the way out.
+_argv0 = Path(sys.argv[0]) if sys.argv and sys.argv[0] else Path()
+if _argv0.name == "gonio" or (_argv0.name == "__main__.py" and _argv0.parent.name == "cli"):
+    for _signal in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_signal, _stop_while_starting)
+
+import importlib  # noqa: E402
+import pkgutil  # noqa: E402
+
+import typer  # noqa: E402
+from gonio_fit.cli._common import ExitCode, Terminated, install_signal_handlers  # noqa: E402
+
+from gonio_fit._version import __version__  # noqa: E402
 
 app = typer.Typer(
     name="gonio",

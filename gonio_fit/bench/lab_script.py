@@ -62,7 +62,7 @@ def fit_channel(theta, y):
 
     start = [y[np.argmin(theta)], y[np.argmax(theta)], float(np.max(theta))]
     result = least_squares(lambda p: curve(p, theta) - y, start,
-                           bounds=([-np.inf, -np.inf, 1e-3], [np.inf, np.inf, 500.0]))
+                           bounds=([-np.inf, -np.inf, 1e-3], [np.inf, np.inf, 180.0]))
     return [float(v) for v in result.x] + [float(2 * result.cost)]
 
 
