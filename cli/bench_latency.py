@@ -44,7 +44,13 @@ def register(bench_app: typer.Typer) -> None:
             if stderr_is_terminal():
                 sys.stderr.write(f"  {name}\n")
 
+        def on_row(row) -> None:  # what a long run has measured so far, if it is stopped
+            if stderr_is_terminal() or os.environ.get("GONIO_FIT_BENCH_LOG"):
+                sys.stderr.write(latency.table_text([row]).splitlines()[-1] + "\n")
+                sys.stderr.flush()
+
         rows = latency.measure(big=big, batch=batch, repeat=max(1, repeat), progress=progress,
+                               on_row=on_row,
                                only=None if only is None else (lambda e: only in e.name))
         if json_out:
             import platform

@@ -26,9 +26,11 @@ def read_rows(path: Path) -> dict[tuple[str, float], list[tuple[float, float, fl
     if path.suffix.lower() == ".xlsx":
         import openpyxl
 
-        sheet = openpyxl.load_workbook(path, read_only=True, data_only=True)["Color Data"]
+        book = openpyxl.load_workbook(path, read_only=True, data_only=True)
+        rows = list(book["Color Data"].iter_rows(values_only=True))
+        book.close()
         started = False
-        for row in sheet.iter_rows(values_only=True):
+        for row in rows:
             if not started:
                 started = row[0] == "Name"
                 continue

@@ -167,8 +167,10 @@ def _plain_argv(entry: Entry) -> list[str]:
 
 def measure(*, big: int = 10_000, batch: int = 200, repeat: int = 2, timeout: float = 1800.0,
             only: Callable[[Entry], bool] | None = None,
-            progress: Callable[[str], None] | None = None) -> list[Row]:
-    """Run every entry cold and warm (gonio) and the plain script beside it."""
+            progress: Callable[[str], None] | None = None,
+            on_row: Callable[[Row], None] | None = None) -> list[Row]:
+    """Run every entry cold and warm (gonio) and the plain script beside it; ``on_row``
+    sees each row as soon as it is measured."""
     rows = []
     with tempfile.TemporaryDirectory(prefix="gonio-bench-latency-") as tmp:
         root = Path(tmp)
@@ -199,6 +201,8 @@ def measure(*, big: int = 10_000, batch: int = 200, repeat: int = 2, timeout: fl
                                  for _ in range(repeat))
             rows.append(Row(entry.name, cold, min(warm_runs), plain_cold, plain_warm,
                             tuple(codes)))
+            if on_row is not None:
+                on_row(rows[-1])
     return rows
 
 
