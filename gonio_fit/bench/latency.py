@@ -1,6 +1,6 @@
 """What people wait for: every ``gonio`` entry point, whole process, cold and warm.
 
-Each entry is run in a new process (``python -m gonio_fit.cli ...``), timed from
+Each entry is run in a new process (the ``gonio`` console script), timed from
 start to exit with :func:`time.perf_counter`:
 
 - **cold**: a fresh, empty cache directory (``GONIO_FIT_CACHE``, ``XDG_CACHE_HOME``
@@ -156,7 +156,9 @@ def _timed(argv: list[str], env: dict[str, str], cwd: Path, timeout: float) -> t
 def _gonio_argv(entry: Entry) -> list[str]:
     if entry.python:
         return [sys.executable, "-c", entry.gonio[0]]
-    return [sys.executable, "-m", "gonio_fit.cli", *entry.gonio]
+    # The console script a user runs (installed beside this interpreter).
+    script = Path(sys.executable).with_name("gonio")
+    return [str(script) if script.exists() else "gonio", *entry.gonio]
 
 
 def _plain_argv(entry: Entry) -> list[str]:
