@@ -26,9 +26,11 @@ def read_rows(path: Path) -> dict[tuple[str, float], list[tuple[float, float, fl
     if path.suffix.lower() == ".xlsx":
         import openpyxl
 
-        sheet = openpyxl.load_workbook(path, read_only=True, data_only=True)["Color Data"]
+        book = openpyxl.load_workbook(path, read_only=True, data_only=True)
+        rows = list(book["Color Data"].iter_rows(values_only=True))
+        book.close()
         started = False
-        for row in sheet.iter_rows(values_only=True):
+        for row in rows:
             if not started:
                 started = row[0] == "Name"
                 continue
@@ -62,7 +64,7 @@ def fit_channel(theta, y):
 
     start = [y[np.argmin(theta)], y[np.argmax(theta)], float(np.max(theta))]
     result = least_squares(lambda p: curve(p, theta) - y, start,
-                           bounds=([-np.inf, -np.inf, 1e-3], [np.inf, np.inf, 500.0]))
+                           bounds=([-np.inf, -np.inf, 1e-3], [np.inf, np.inf, 180.0]))
     return [float(v) for v in result.x] + [float(2 * result.cost)]
 
 

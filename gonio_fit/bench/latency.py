@@ -1,6 +1,6 @@
 """What people wait for: every ``gonio`` entry point, whole process, cold and warm.
 
-Each entry is run in a new process (``python -m gonio_fit.cli ...``), timed from
+Each entry is run in a new process (the ``gonio`` console script), timed from
 start to exit with :func:`time.perf_counter`:
 
 - **cold**: a fresh, empty cache directory (``GONIO_FIT_CACHE``, ``XDG_CACHE_HOME``
@@ -83,7 +83,7 @@ FIRST_FIT_PLAIN = (
     "t = np.array([15., 25., 45., 75., 110.])\n"
     "for y in ([60., 40., 18., 7., 4.], [-3., -2., -1., -.8, -.6], [-24, -20, -15, -11, -9.]):\n"
     "    least_squares(lambda p: p[1] + (p[0] - p[1]) * (1 - np.minimum(t, p[2]) / p[2])**2"
-    " - y, [y[0], y[-1], 100.], bounds=([-1e9, -1e9, 1e-3], [1e9, 1e9, 500.]))"
+    " - y, [y[0], y[-1], 100.], bounds=([-1e9, -1e9, 1e-3], [1e9, 1e9, 180.]))"
 )
 
 
@@ -156,7 +156,9 @@ def _timed(argv: list[str], env: dict[str, str], cwd: Path, timeout: float) -> t
 def _gonio_argv(entry: Entry) -> list[str]:
     if entry.python:
         return [sys.executable, "-c", entry.gonio[0]]
-    return [sys.executable, "-m", "gonio_fit.cli", *entry.gonio]
+    # The console script a user runs (installed beside this interpreter).
+    script = Path(sys.executable).with_name("gonio")
+    return [str(script) if script.exists() else "gonio", *entry.gonio]
 
 
 def _plain_argv(entry: Entry) -> list[str]:
@@ -167,8 +169,10 @@ def _plain_argv(entry: Entry) -> list[str]:
 
 def measure(*, big: int = 10_000, batch: int = 200, repeat: int = 2, timeout: float = 1800.0,
             only: Callable[[Entry], bool] | None = None,
-            progress: Callable[[str], None] | None = None) -> list[Row]:
-    """Run every entry cold and warm (gonio) and the plain script beside it."""
+            progress: Callable[[str], None] | None = None,
+            on_row: Callable[[Row], None] | None = None) -> list[Row]:
+    """Run every entry cold and warm (gonio) and the plain script beside it; ``on_row``
+    sees each row as soon as it is measured."""
     rows = []
     with tempfile.TemporaryDirectory(prefix="gonio-bench-latency-") as tmp:
         root = Path(tmp)
@@ -199,6 +203,8 @@ def measure(*, big: int = 10_000, batch: int = 200, repeat: int = 2, timeout: fl
                                  for _ in range(repeat))
             rows.append(Row(entry.name, cold, min(warm_runs), plain_cold, plain_warm,
                             tuple(codes)))
+            if on_row is not None:
+                on_row(rows[-1])
     return rows
 
 
