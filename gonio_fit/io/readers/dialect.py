@@ -95,7 +95,11 @@ def decode(data: bytes, file: str) -> tuple[str, str]:
 
 
 def cell_name(row: int, column: int) -> str:
-    """Spreadsheet cell name of 1-based (row, column): (7, 4) -> 'D7'."""
+    """Spreadsheet cell name of 1-based (row, column): (7, 4) -> 'D7'.
+
+    The same as ``openpyxl.utils.get_column_letter``; written out because importing
+    openpyxl.utils loads all of openpyxl (0.47 s measured, against 1.7 ms for
+    python-calamine, which reads the workbooks and has no such helper)."""
     letters = ""
     while column:
         column, rem = divmod(column - 1, 26)
