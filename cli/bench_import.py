@@ -19,7 +19,6 @@ In one run, on files made by the project's generator (:mod:`gonio_fit.testing.sa
 
 from __future__ import annotations
 
-import io
 import os
 import subprocess
 import sys
@@ -72,28 +71,28 @@ def _timed(fn) -> float:
 SHEETS = ("Color Data", "Spectral Data")
 
 
-def _openpyxl_sheets(data: bytes) -> None:
+def _openpyxl_sheets(path: Path) -> None:
     """Today's engine: openpyxl, read-only, the two sheets a fit needs."""
     import openpyxl
 
-    wb = openpyxl.load_workbook(io.BytesIO(data), read_only=True, data_only=True)
+    wb = openpyxl.load_workbook(path, read_only=True, data_only=True)
     for name in SHEETS:
         list(wb[name].iter_rows(values_only=True))
     wb.close()
 
 
-def _fastexcel_sheets(data: bytes) -> None:
+def _fastexcel_sheets(path: Path) -> None:
     import fastexcel
 
-    reader = fastexcel.read_excel(data)
+    reader = fastexcel.read_excel(str(path))
     for name in SHEETS:
         reader.load_sheet(name, header_row=None).to_arrow()
 
 
-def _calamine_sheets(data: bytes) -> None:
+def _calamine_sheets(path: Path) -> None:
     from python_calamine import CalamineWorkbook
 
-    wb = CalamineWorkbook.from_filelike(io.BytesIO(data))
+    wb = CalamineWorkbook.from_path(str(path))
     for name in SHEETS:
         wb.get_sheet_by_name(name).to_python(skip_empty_area=False)
     wb.close()
@@ -123,13 +122,13 @@ def bench_xlsx(tmp: Path, n_files: int, env: dict, gonio: list[str]) -> list[tup
     out = []
     per_engine = {}
     reps = min(n_files, 20)
+    path = folder / "export000.xlsx"
     for name, engine in _engines().items():
-        engine(data)  # imports and first-call costs outside the timing
-        per_engine[name] = _timed(lambda engine=engine: [engine(data) for _ in range(reps)]) / reps
+        engine(path)  # imports and first-call costs outside the timing
+        per_engine[name] = _timed(lambda engine=engine: [engine(path) for _ in range(reps)]) / reps
     base = per_engine["openpyxl read-only (previous reader)"]
     for name, sec in per_engine.items():
         out.append((f"xlsx {mb:.1f} MB: two sheets, {name}", sec, "per file", base / sec))
-    path = folder / "export000.xlsx"
     read(path)
     sec = _timed(lambda: [read(path) for _ in range(reps)]) / reps
     out.append(("xlsx: gonio reader (tables, spectra -> Lab check, texture)", sec, "per file",

@@ -24,6 +24,7 @@ independent reference the tests compare this reader with.
 from __future__ import annotations
 
 import dataclasses
+import math
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -80,7 +81,7 @@ def _number(text: str | None, file: str, where: str, what: str) -> float:
         v = float(s)
     except ValueError:
         raise InputError(f"{what}: not a number ({s[:40]!r})", file=file, where=where) from None
-    if not np.isfinite(v) or abs(v) > 1e100:
+    if not abs(v) <= 1e100:  # also NaN and inf
         raise InputError(f"{what}: number {s[:40]!r} is out of range", file=file, where=where)
     return v
 
@@ -181,13 +182,13 @@ def _object_readings(obj: ET.Element, where: str, specs: dict[str, _Spec], file:
         else:
             text = (el.text or "").split()
             try:
-                vals = np.array([float(t) for t in text])
+                vals = [float(t) for t in text]
             except ValueError:
                 bad = next(t for t in text if not _is_float(t))
                 raise InputError(f"ReflectanceSpectrum: not a number ({bad[:40]!r})", file=file,
                                  where=path) from None
-            if len(vals) < 3 or not np.all(np.isfinite(vals)) or np.any(vals < 0) \
-                    or np.any(vals > 1e3):
+            if len(vals) < 3 or not (math.isfinite(sum(vals)) and min(vals) >= 0
+                                     and max(vals) <= 1e3):
                 raise InputError("ReflectanceSpectrum needs at least 3 finite, non-negative "
                                  "reflectance factors", file=file, where=path)
             start = el.get("StartWL")
@@ -353,7 +354,12 @@ def _measurement(file, sample, illumination, items, meta, options, conditions) -
         m["device"] = ", ".join(devices)
     if any(have_spec):
         m["spectral_conditions"] = f"{illuminant}/{observer}"
-    stamps = tuple((obj.findtext("{*}CreationDate") or "").strip() for obj, _, _ in items)
+    dates: dict[int, str] = {}
+    for obj, _, _ in items:
+        if id(obj) not in dates:
+            el = _find(obj, "CreationDate")
+            dates[id(obj)] = (el.text or "").strip() if el is not None else ""
+    stamps = tuple(dates[id(obj)] for obj, _, _ in items)
     ids = tuple(obj.get("Id") or "" for obj, _, _ in items)
     return Measurement(
         name=sample, source=file, illumination_deg=illumination, illuminant=illuminant,
