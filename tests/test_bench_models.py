@@ -46,27 +46,27 @@ def test_sweep_of_a_dense_file_fits_the_standard_angles():
     assert [float(q.target_deg[0]) for q in models.leave_one_out([case])] == [25.0, 45.0, 75.0]
 
 
-def _rows(cases):
-    rows = models.run({"sweep": cases}, repeat=1)
+def _rows(cases, *model_names):
+    rows = models.run({"sweep": cases}, models=model_names, repeat=1)
     return {(r.group, r.model): r for r in rows}
 
 
 def test_each_model_is_exact_on_its_own_family():
     line = lambda t: np.stack([60 - 0.4 * t, 0.05 * t, -10 + 0.02 * t], axis=-1)  # noqa: E731
-    rows = _rows([_case("line", line)])
+    rows = _rows([_case("line", line)], "linear", "measured")
     assert rows["all", "linear"].p90 < 1e-9 and rows["all", "measured"].p90 < 1e-9
 
     def clamped(t):
         return np.asarray(evaluate(np.asarray(t)[..., None], np.array([95.0, -3, -30]),
                                    np.array([5.0, 1, -8]), np.array([100.0, 120, 90])))
 
-    assert _rows([_case("clamped", clamped)])["all", "clamped"].p90 < 1e-6
+    assert _rows([_case("clamped", clamped)], "clamped")["all", "clamped"].p90 < 1e-6
 
     def sexp(t):
         return stretched.evaluate(np.asarray(t)[..., None], np.array([60.0, -2, -25]),
                                   np.array([4.0, 0.5, -9]), 27.0, 1.2, 15.0, 110.0)
 
-    assert _rows([_case("sexp", sexp)])["all", "sexp"].p90 < 1e-5
+    assert _rows([_case("sexp", sexp)], "sexp")["all", "sexp"].p90 < 1e-5
 
 
 def test_rows_cover_every_protocol_group_and_model():
