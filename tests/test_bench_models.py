@@ -4,6 +4,7 @@ and the command's output."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -15,6 +16,11 @@ from gonio_fit.fit import stretched
 from gonio_fit.model import evaluate
 
 ANGLES = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
+
+
+@pytest.fixture(autouse=True)
+def _no_user_cache(monkeypatch):
+    monkeypatch.setenv("GONIO_FIT_JAX_CACHE", "off")
 
 
 def _case(name, truth, group="effect", angles=ANGLES, reps=1):
@@ -109,7 +115,8 @@ def test_bad_file_is_one_line_and_exit_2(tmp_path, content):
     bad = tmp_path / "bad.csv"
     bad.write_text(content)
     out = subprocess.run([sys.executable, "-m", "gonio_fit.cli", "bench", "models",
-                          "--no-bundled", str(bad)], capture_output=True, text=True, timeout=300)
+                          "--no-bundled", str(bad)], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "GONIO_FIT_JAX_CACHE": "off"})
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and str(bad) in lines[0] and "Traceback" not in out.stderr
