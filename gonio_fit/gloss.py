@@ -46,7 +46,7 @@ of the weight-1 lobe at log2 n = k/16, k = 0..256, and the exact G60 peak, made 
 ``gonio_fit/data/gloss_table.json`` (regenerate with ``python -m gonio_fit.gloss``;
 a test recomputes rows and compares). Between knots the readings are the monotone
 piecewise-cubic Hermite interpolant (PCHIP; Fritsch & Carlson 1980, with the
-slopes of Fritsch & Butland 1984 as in scipy's ``PchipInterpolator``) in log2 n;
+slopes of Fritsch & Butland 1984: scipy's ``PchipInterpolator``) in log2 n;
 GU -> n inverts the G60 interpolant exactly (it is monotone up to the peak), so
 ``lobe.gloss_60`` equals the request and the round trip through the exact
 :func:`measure` is off only by the interpolation error (max 4e-5 GU over 1-89 GU).
@@ -230,21 +230,17 @@ def table_row(log2_exponent: float) -> dict[int, float]:
 
 
 def _peak_exact(log2_grid: np.ndarray, g60: np.ndarray) -> tuple[float, float]:
-    """(log2 n, G60) of the highest 60° reading: golden-section search on log2 n in
-    the grid cell pair around the table maximum. G60 peaks near n ≈ 1.4e4, then falls
-    by 0.01 GU towards the mirror limit, because F(theta_o) cos(theta_o) is not
-    linear across the receptor."""
+    """(log2 n, G60) of the highest 60° reading: a bounded scalar maximisation
+    (scipy's ``minimize_scalar``, Brent's method) on log2 n in the grid cell pair around
+    the table maximum. G60 peaks near n ≈ 1.4e4, then falls by 0.01 GU towards the
+    mirror limit, because F(theta_o) cos(theta_o) is not linear across the receptor."""
+    from scipy.optimize import minimize_scalar
+
     k = int(np.argmax(g60))
     lo, hi = float(log2_grid[max(k - 1, 0)]), float(log2_grid[min(k + 1, len(g60) - 1)])
-    ratio = (math.sqrt(5.0) - 1.0) / 2.0
-    for _ in range(40):
-        a = hi - ratio * (hi - lo)
-        b = lo + ratio * (hi - lo)
-        if _measure_unit(2.0**a, 60) >= _measure_unit(2.0**b, 60):
-            hi = b
-        else:
-            lo = a
-    x = 0.5 * (lo + hi)
+    best = minimize_scalar(lambda x: -_measure_unit(2.0**x, 60), bounds=(lo, hi),
+                           method="bounded", options={"xatol": 1e-9})
+    x = float(best.x)
     return x, _measure_unit(2.0**x, 60)
 
 
@@ -288,90 +284,57 @@ def write_table(path: str | Path | None = None, document: dict | None = None) ->
     return path
 
 
-# -- monotone cubic interpolation (PCHIP) ----------------------------------------------
-
-
-def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Knot slopes of the monotone piecewise-cubic Hermite interpolant (Fritsch & Butland
-    1984 weighted harmonic mean inside, the shape-preserving three-point formula at the
-    ends; the slopes of scipy.interpolate.PchipInterpolator)."""
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    h = np.diff(x)
-    delta = np.diff(y) / h
-    m = np.zeros_like(y)
-    if len(x) == 2:
-        m[:] = delta[0]
-        return m
-    w1 = 2.0 * h[1:] + h[:-1]
-    w2 = h[1:] + 2.0 * h[:-1]
-    same = (np.sign(delta[:-1]) * np.sign(delta[1:])) > 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        harmonic = (w1 + w2) / (w1 / delta[:-1] + w2 / delta[1:])
-    m[1:-1] = np.where(same, harmonic, 0.0)
-
-    def end(h0, h1, d0, d1):
-        d = ((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1)
-        if np.sign(d) != np.sign(d0):
-            return 0.0
-        if np.sign(d0) != np.sign(d1) and abs(d) > abs(3.0 * d0):
-            return 3.0 * d0
-        return d
-
-    m[0] = end(h[0], h[1], delta[0], delta[1])
-    m[-1] = end(h[-1], h[-2], delta[-1], delta[-2])
-    return m
-
-
-def _hermite(x0, x1, y0, y1, m0, m1, x) -> float:
-    h = x1 - x0
-    t = (x - x0) / h
-    t2 = t * t
-    t3 = t2 * t
-    return ((2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0
-            + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * h * m1)
+# -- monotone cubic interpolation (PCHIP, scipy) -----------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
 class _Curve:
-    """A PCHIP curve y(x) with plain-float knots (evaluation in microseconds)."""
+    """A PCHIP curve y(x) (scipy's ``PchipInterpolator``: Fritsch & Carlson 1980 with the
+    slopes of Fritsch & Butland 1984), its piecewise cubic kept as plain floats so one
+    value costs microseconds (the gloss slider calls it on every move; scipy's
+    ``__call__`` costs tens of microseconds per scalar)."""
 
     x: tuple[float, ...]
     y: tuple[float, ...]
-    m: tuple[float, ...]
+    c: tuple[tuple[float, float, float, float], ...]  # per cell, highest power first
 
     @classmethod
     def make(cls, x: np.ndarray, y: np.ndarray) -> _Curve:
-        m = pchip_slopes(x, y)
-        return cls(tuple(map(float, x)), tuple(map(float, y)), tuple(map(float, m)))
+        from scipy.interpolate import PchipInterpolator
+
+        pp = PchipInterpolator(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        cells = tuple(tuple(map(float, col)) for col in np.asarray(pp.c).T)
+        return cls(tuple(map(float, x)), tuple(map(float, y)), cells)
 
     def _cell(self, keys: tuple[float, ...], v: float) -> int:
         return min(max(bisect.bisect_right(keys, v) - 1, 0), len(keys) - 2)
 
+    def _eval(self, i: int, v: float) -> float:
+        c3, c2, c1, c0 = self.c[i]
+        d = v - self.x[i]
+        return ((c3 * d + c2) * d + c1) * d + c0
+
     def __call__(self, v: float) -> float:
-        i = self._cell(self.x, v)
-        return _hermite(self.x[i], self.x[i + 1], self.y[i], self.y[i + 1],
-                        self.m[i], self.m[i + 1], v)
+        return self._eval(self._cell(self.x, v), v)
 
     def inverse(self, target: float) -> float:
-        """x with y(x) = target, for a strictly increasing curve (safeguarded Newton)."""
+        """x with y(x) = target, for a strictly increasing curve (safeguarded Newton on
+        the cell's cubic)."""
         i = self._cell(self.y, target)
         x0, x1, y0, y1 = self.x[i], self.x[i + 1], self.y[i], self.y[i + 1]
-        m0, m1 = self.m[i], self.m[i + 1]
+        c3, c2, c1, _ = self.c[i]
         lo, hi = x0, x1
         x = x0 + (x1 - x0) * (target - y0) / (y1 - y0)
         for _ in range(60):
-            f = _hermite(x0, x1, y0, y1, m0, m1, x) - target
+            f = self._eval(i, x) - target
             if f > 0:
                 hi = x
             else:
                 lo = x
             if abs(f) < 1e-12 or hi - lo < 1e-14:
                 break
-            t = (x - x0) / (x1 - x0)
-            h = x1 - x0
-            slope = ((6 * t * t - 6 * t) * (y0 - y1) / h + (3 * t * t - 4 * t + 1) * m0
-                     + (3 * t * t - 2 * t) * m1)
+            d = x - x0
+            slope = (3.0 * c3 * d + 2.0 * c2) * d + c1
             step = x - f / slope if slope > 0 else 0.5 * (lo + hi)
             x = step if lo < step < hi else 0.5 * (lo + hi)
         return x

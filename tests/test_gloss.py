@@ -74,8 +74,6 @@ def test_pchip_equals_scipy():
     rng = np.random.default_rng(3)
     x = np.cumsum(rng.uniform(0.1, 1.0, 12))
     y = np.concatenate([np.cumsum(rng.uniform(0, 2, 6)), rng.normal(0, 1, 6)])
-    assert np.allclose(gloss.pchip_slopes(x, y), PchipInterpolator(x, y).derivative()(x),
-                       atol=1e-12)
     curve = gloss._Curve.make(x, y)
     at = rng.uniform(x[0], x[-1], 50)
     assert np.allclose([curve(v) for v in at], PchipInterpolator(x, y)(at), atol=1e-12)
