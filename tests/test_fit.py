@@ -8,13 +8,15 @@ import pytest
 from brute import brute_force_rss
 
 import gonio_fit
+from gonio_fit._x64 import x64
 from gonio_fit.model import evaluate
 
 ANGLES = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
 
 
 def clamped(angles, face, flop, tc):
-    return np.array(evaluate(np.asarray(angles, float), face, flop, tc))
+    with x64():  # the curve in float64, as the fitter sees it
+        return np.array(evaluate(np.asarray(angles, float), face, flop, tc))
 
 
 def rel_excess(rss, best):

@@ -8,7 +8,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import gonio_fit
-from gonio_fit.model import evaluate
+from gonio_fit._x64 import uses_x64
+from gonio_fit.fit import _reference as ref
+from gonio_fit.model import evaluate as _evaluate
+
+evaluate = uses_x64(_evaluate)  # the curve in float64, as the fitter sees it
 
 ANGLES = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -69,17 +73,35 @@ def test_shift_moves_face_and_flop(y, shift):
         assert abs(float(b.flop) - float(a.flop) - shift) <= tol * 1e3
 
 
+weighted = st.sets(st.integers(0, 4), min_size=3, max_size=5).map(sorted)
+
+
 @SETTINGS
 @given(
     y=st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=5, max_size=5).map(np.array),
     w=st.lists(st.floats(0, 10), min_size=5, max_size=5).map(np.array),
+    keep=weighted,
 )
-def test_finite_output_for_finite_input(y, w):
-    w[:3] = np.maximum(w[:3], 0.1)  # at least three angles carry weight
+def test_finite_output_for_finite_input(y, w, keep):
+    # Any three angles carry weight (the zero-weight first angle included); 0 elsewhere
+    # is reachable too.
+    w[keep] = np.maximum(w[keep], 0.1)
     r = gonio_fit.fit(ANGLES, y, weights=w)
     for a in (r.face, r.flop, r.theta_c_deg, r.A, r.B, r.C, r.rss):
         assert np.isfinite(a).all()
     assert r.status in gonio_fit.STATUS_VALUES
+
+
+@settings(max_examples=25, deadline=None)
+@given(y=values, w=st.lists(st.sampled_from([0.0, 1e-6, 1.0, 1e6]), min_size=5, max_size=5)
+       .map(np.array), keep=weighted)
+def test_never_above_reference_with_zero_weights(y, w, keep):
+    w[keep] = np.where(w[keep] > 0, w[keep], 1.0)
+    r = gonio_fit.fit(ANGLES, y, weights=w)
+    rss, face, flop, tc = ref.reference_fit(ANGLES, y[None], w[None], 180.0)
+    mine = ref.curve_rss(ANGLES, y[None], w[None], r.face, r.flop, r.theta_c_deg)
+    # Within 1e-6 relative of the independent reference (the bench counts 1e-9 misses).
+    assert not ref.miss_mask(mine, rss, ANGLES, y[None], w[None], face, flop, tc, rtol=1e-6)[0]
 
 
 @SETTINGS

@@ -54,7 +54,7 @@ import numpy as np
 from jaxtyping import ArrayLike
 
 from gonio_fit._x64 import uses_x64
-from gonio_fit.fit import _exact
+from gonio_fit.fit import _exact, _kernels
 
 __all__ = ["STATUS_VALUES", "FitResult", "fit", "fit_one"]
 
@@ -193,6 +193,34 @@ def _layout(angles, values, weights, channel_axis: bool):
     )
 
 
+# Angle counts are padded up to one of these (weight-0 points at the largest angle,
+# breakpoints at +inf, which add exact zeros to every sum): one compiled kernel per
+# bucket, not per number of angles.
+_ANGLE_BUCKETS = (4, 6, 8, 12, 16, 24, 32, 48, 64)
+
+
+def _angle_bucket(n: int) -> int:
+    for b in _ANGLE_BUCKETS:
+        if n <= b:
+            return b
+    return 1 << (n - 1).bit_length()
+
+
+def _pad_angles(theta: np.ndarray, bp: np.ndarray, *weighted: tuple[np.ndarray, int]):
+    """Pad the angle axis (0 of theta and bp; ``axis`` of each ``(array, axis)``, values
+    and weights padded with 0) to the angle bucket of theta's length."""
+    n = theta.shape[0]
+    size = _angle_bucket(max(n, bp.shape[0]))
+    theta = np.concatenate([theta, np.repeat(theta[-1:], size - n, axis=0)])
+    bp = np.concatenate([bp, np.full((size - bp.shape[0], bp.shape[1]), np.inf)])
+    out = []
+    for a, axis in weighted:
+        pad = [(0, 0)] * a.ndim
+        pad[axis] = (0, size - n)
+        out.append(np.pad(a, pad))
+    return theta, bp, out
+
+
 def _padded_size(b: int) -> int:
     return max(_MIN_PAD, 1 << (b - 1).bit_length()) if b <= _CHUNK else _CHUNK
 
@@ -211,7 +239,7 @@ def _pool() -> concurrent.futures.ThreadPoolExecutor:
     )
 
 
-def _run_chunks(kernel, args: list[np.ndarray], nb: int):
+def _run_chunks(name: str, kernel, args: list[np.ndarray], nb: int):
     """Call ``kernel(*args)`` in fixed-size chunks of the batch (last) axis.
 
     Arguments whose last axis is 1 (or scalars) are shared by the whole batch.
@@ -233,7 +261,7 @@ def _run_chunks(kernel, args: list[np.ndarray], nb: int):
                 fill = np.repeat(part[..., :1], size - part.shape[-1], axis=-1)
                 part = np.concatenate([part, fill], axis=-1)
             chunk.append(part)
-        return [np.asarray(r)[..., : stop - start] for r in kernel(*chunk)]
+        return [np.asarray(r)[..., : stop - start] for r in _kernels.call(name, kernel, *chunk)]
 
     starts = range(0, nb, step)
     if len(starts) == 1:
@@ -381,19 +409,21 @@ def fit(
     _compilation_cache()
     tmax = np.asarray(theta_max)
     if channel_axis:
+        theta, bp, (y, w_common) = _pad_angles(theta, bp, (y, 1), (w_common, 0))
         ys = _value_scale(y, w_common[None])  # (3, B)
         lam_s = lam * ys * ys
         lam_s = lam_s / _pow2(lam_s.max(axis=0))
         face, flop, tc, A, B, C, rss, code = _run_chunks(
-            _exact.fit_shared, [theta, y / ys[:, None], w_common, lam_s, bp, tmax], nb
+            "shared", _exact.fit_shared, [theta, y / ys[:, None], w_common, lam_s, bp, tmax], nb
         )
         # (3, B) -> (..., 3)
         reshape = lambda a: np.moveaxis(a, 0, -1).reshape(*lead, 3)  # noqa: E731
     else:
+        theta, bp, (y, wl) = _pad_angles(theta, bp, (y, 0), (wl, 0))
         ys = _value_scale(y, wl)  # (B,)
         wscale = _pow2(wl.max(axis=0))
         face, flop, tc, A, B, C, rss, code = _run_chunks(
-            _exact.fit_per_channel, [theta, y / ys, wl / wscale, bp, tmax], nb
+            "per_channel", _exact.fit_per_channel, [theta, y / ys, wl / wscale, bp, tmax], nb
         )
         rss = rss * wscale
         reshape = lambda a: a.reshape(lead)  # noqa: E731
@@ -458,11 +488,11 @@ def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180
     y[:, :3] = vals[:, order].T
     y[:, 3:] = y[:, :1]
     ys = _value_scale(y, np.ones(1))
+    theta, bp, (y, w) = _pad_angles(theta[:, None], bp[:, None], (y / ys, 0), (np.ones_like(y), 0))
     face, flop, tc, A, B, C, rss, code = (
         np.asarray(a)[:3]
-        for a in _exact.fit_per_channel(
-            theta[:, None], y / ys, np.ones_like(y), bp[:, None], np.asarray(theta_max)
-        )
+        for a in _kernels.call("per_channel", _exact.fit_per_channel, theta, y, w, bp,
+                               np.asarray(theta_max))
     )
     ys = ys[:3]
     with np.errstate(over="ignore"):
