@@ -206,7 +206,7 @@ def test_batch_shapes_and_per_curve_angles():
     assert r.shape == (3, 4) and r.status.shape == (3, 4)
     per_curve = np.broadcast_to(angles, y.shape)
     r2 = gonio_fit.fit(per_curve, y)
-    np.testing.assert_allclose(r2.rss, r.rss.ravel(), rtol=1e-12)
+    np.testing.assert_allclose(r2.rss, r.rss.ravel(), rtol=1e-12, atol=1e-18)
     assert isinstance(r[1, 2].face, np.ndarray)
 
 

@@ -53,7 +53,7 @@ from typing import Literal
 import numpy as np
 from jaxtyping import ArrayLike
 
-from gonio_fit._x64 import uses_x64
+from gonio_fit._x64 import uses_x64, x64
 from gonio_fit.fit import _exact, _kernels
 
 __all__ = ["STATUS_VALUES", "FitResult", "fit", "fit_one"]
@@ -248,6 +248,10 @@ def _run_chunks(name: str, kernel, args: list[np.ndarray], nb: int):
     step = _CHUNK
 
     def run(start: int) -> list[np.ndarray]:
+        with x64():  # JAX's 64-bit mode is thread-local: the pool threads need it too
+            return run64(start)
+
+    def run64(start: int) -> list[np.ndarray]:
         stop = min(nb, start + step)
         size = _padded_size(stop - start)
         chunk = []
