@@ -326,12 +326,59 @@ def _adversarial(per_family: int) -> dict:
     return out
 
 
+_FIRST_FIT = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+import gonio_fit
+angles = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
+gonio_fit.fit(angles, [61.0, 40.0, 19.0, 7.0, 4.0])
+t1 = time.perf_counter()
+gonio_fit.fit(np.append(angles, 60.0), [61.0, 40.0, 19.0, 7.0, 4.0, 12.0])
+t2 = time.perf_counter()
+gonio_fit.fit(angles, np.tile([61.0, 40.0, 19.0, 7.0, 4.0], (37, 1)))
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2)
+"""
+
+
+def _latency() -> dict:
+    """First fit in a fresh process, cold (empty cache directory) and warm (filled), and a
+    new angle count / batch size in the same process: each in a subprocess."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    from gonio_fit.bench.timing import time_call
+
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="gonio-bench-cache-") as cache:
+        env = {**os.environ, "GONIO_FIT_CACHE": cache}
+        runs = []
+
+        def once():
+            done = subprocess.run([sys.executable, "-c", _FIRST_FIT], env=env, check=True,
+                                  capture_output=True, text=True)
+            runs.append([float(v) for v in done.stdout.split()])
+
+        cold = time_call(once, repeat=1, number=1)
+        warm = time_call(once, repeat=3, number=1)
+        out["process_cold_s"] = cold.best_s
+        out["process_warm_s"] = warm.best_s
+        out["first_fit_cold_s"] = runs[0][0]
+        out["first_fit_warm_s"] = min(r[0] for r in runs[1:])
+        out["new_angle_count_s"] = min(r[1] for r in runs[1:])
+        out["new_batch_size_s"] = min(r[2] for r in runs[1:])
+    return out
+
+
 # --- the run -----------------------------------------------------------------------
 
 
 def run_bench(
     *, sizes, loop_sizes, lm_max_n, check_n, loop_check_n, families=None, budget_s=0.3,
-    adversarial_n=0,
+    adversarial_n=0, latency=False,
 ) -> dict:
     """Run everything; return the JSON payload (without the envelope)."""
     import os
@@ -377,6 +424,9 @@ def run_bench(
         methods[key].update(_scores(acc, key))
 
     adversarial = _adversarial(int(adversarial_n)) if adversarial_n else {}
+    if latency:
+        _progress("first-fit latency in fresh processes (cold and warm cache)")
+    lat = _latency() if latency else {}
     adv_misses = sum(v["misses"] for v in adversarial.values())
 
     largest = str(max(sizes))
@@ -417,6 +467,7 @@ def run_bench(
                                     exact_us_per_curve=exact_us, scipy_us_per_curve=scipy_us),
         exact_worst_miss=_worst_exact_miss(acc),
         adversarial=adversarial,
+        latency=lat,
         targets=targets,
     )
 
@@ -503,6 +554,14 @@ def print_table(result: dict) -> None:
         f"same run: {_fmt(sp['ratio'])}x faster. fit_one (one L*, a*, b* refit, warm): "
         f"{_fmt(result['fit_one_lab_us'])} µs per call.",
     ]
+    lat = result.get("latency") or {}
+    if lat:
+        lines.append(
+            "first fit in a new process: cold (empty cache) "
+            f"{_fmt(lat['first_fit_cold_s'])} s, warm {_fmt(lat['first_fit_warm_s'])} s "
+            f"(whole process {_fmt(lat['process_cold_s'])} s / {_fmt(lat['process_warm_s'])} s); "
+            f"new angle count {_fmt(lat['new_angle_count_s'] * 1e3)} ms, new batch size "
+            f"{_fmt(lat['new_batch_size_s'] * 1e3)} ms (same process, warm cache)")
     adv = result.get("adversarial") or {}
     if adv:
         lines.append("exact misses > 1e-9 relative vs the independent reference, adversarial: "
@@ -594,6 +653,8 @@ def register(bench_app: typer.Typer) -> None:
             min=1, help="Accuracy curves per family for the loops.")] = None,
         families: Annotated[str | None, typer.Option(
             help="Comma-separated synthetic families (default: all).")] = None,
+        latency: Annotated[bool, typer.Option(
+            help="Time the first fit in fresh processes, cold and warm cache.")] = True,
         adversarial: Annotated[int | None, typer.Option(
             min=0, help="Adversarial curves per family for the exactness count (0: skip).")
         ] = None,
@@ -619,6 +680,7 @@ def register(bench_app: typer.Typer) -> None:
                 families=chosen,
                 budget_s=0.3 if quick else 1.0,
                 adversarial_n=base["adversarial_n"] if adversarial is None else adversarial,
+                latency=latency,
             )
         result["quick"] = bool(quick)
         if plot is not None:

@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 # one-curve paths share a compile), 5-angle families only: one shape per method.
 TINY = ["--sizes", "4", "--loop-sizes", "2", "--lm-max-n", "4", "--check-n", "4",
         "--loop-check-n", "2", "--families", "realistic5,flat,apex_before_0,noisy",
-        "--adversarial", "0"]
+        "--adversarial", "0", "--no-latency"]
 
 
 def test_bench_fit_json_table_and_plot(tmp_path):
