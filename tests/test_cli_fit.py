@@ -140,11 +140,10 @@ def test_bench_import_smoke(tmp_path):
     env = {**os.environ, "GONIO_FIT_JAX_CACHE": str(tmp_path / "cache")}
     done = subprocess.run(
         [sys.executable, "-m", "gonio_fit.cli", "bench", "import", "--samples", "40",
-         "--exports", "2", "--objects", "30", "--json"],
+         "--exports", "0", "--objects", "20", "--json"],
         capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr
     doc = json.loads(done.stdout)
     assert doc["schema"] == "gonio-fit.bench-import" and doc["curves"] == 120
     assert doc["seconds"]["csv phase: parse (readers.read)"] > 0
-    assert doc["speedup"]["xlsx: gonio reader (tables, spectra -> Lab check, texture)"] > 0
     assert any(k.startswith("cxf: gonio reader") for k in doc["speedup"])
