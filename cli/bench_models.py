@@ -93,13 +93,10 @@ def register(bench_app: typer.Typer) -> None:
                                                   "(PNG).")] = None,
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
-        from gonio_fit.cli.fit import _compilation_cache
-
         from gonio_fit.bench import models
         from gonio_fit.io.errors import InputError
         from gonio_fit.pipeline import read_paths
 
-        _compilation_cache()  # the fitters' compiled kernels, reused across runs
         datasets = []
         if bundled:
             datasets.append(("bundled panels", models.bundled_cases()))

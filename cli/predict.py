@@ -57,13 +57,10 @@ def register(app: typer.Typer) -> None:
             "samples, clamped for designs).")] = None,
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
-        from gonio_fit.cli.fit import _compilation_cache
-
         from gonio_fit.io.errors import InputError
         from gonio_fit.measured import MODELS, predict
         from gonio_fit.qc import load_samples
 
-        _compilation_cache()  # the fitters' compiled kernels, reused across runs
         try:
             wanted = parse_angles(angles)
         except ValueError as exc:
