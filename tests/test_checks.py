@@ -148,6 +148,31 @@ def test_compare_against_colour_science():
         checks.compare(trial, dataclasses.replace(std, observer="2"))
 
 
+def test_compare_at_unmeasured_tolerance_angles_uses_the_measured_curve():
+    """A tolerance angle the instrument did not measure (35°) is compared on the
+    measured curves (the monotone Hermite through the readings), the measured angles
+    on the fitted curves as before."""
+    from gonio_fit.measured import measured_curve
+
+    std = make_sample("std", face=(90.0, -3.0, -25.0), flop=(8.0, -2.0, -20.0),
+                      tc=(70.0, 120.0, 100.0))
+    # Readings off the model, so the measured curve and the fit differ between readings.
+    lab = np.array(std.lab) + np.array([[0.0, 0, 0], [2.0, 0.5, -0.5], [0, 0, 0],
+                                        [-1.0, 0, 0.3], [0, 0, 0]])
+    trial = dataclasses.replace(std, name="trial", lab=tuple(map(tuple, lab.tolist())))
+    tol = checks.parse_tolerance("15:1.5,35:1.1,45:1.0,110:1.5,150:2")
+    cmp = checks.compare(trial, std, tol)
+    np.testing.assert_array_equal(cmp.angles_deg, [15, 25, 35, 45, 75, 110])  # not 150°
+    at = np.array([35.0])
+    want = colour.delta_E(measured_curve(trial)(at), measured_curve(std)(at), method="CIE 2000")
+    assert cmp.delta_e00[2] == pytest.approx(float(want[0]), rel=1e-12)
+    fitted = colour.delta_E(trial.evaluate(at), std.evaluate(at), method="CIE 2000")
+    assert abs(float(want[0]) - float(fitted[0])) > 1e-3  # the two curves do differ there
+    ref = colour.delta_E(trial.evaluate(np.array(ANGLES)), std.evaluate(np.array(ANGLES)),
+                         method="CIE 2000")
+    np.testing.assert_allclose(cmp.delta_e00[[0, 1, 3, 4, 5]], ref, rtol=1e-12)
+
+
 # --------------------------------------------------------------------- tolerances
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import subprocess
+import sys
 
 import pytest
 from gonio_fit.cli.main import app
@@ -196,8 +198,13 @@ def test_export_commands(controls45, tmp_path):
     for args, text in ((["--to", "usd"], "--to"), (["--sample", "Nope"], "Nope")):
         result = runner.invoke(app, ["export", str(controls), *args])
         assert result.exit_code == 2 and text in result.stderr
-    result = runner.invoke(app, ["export", str(tmp_path / "none.json"), "--to", "mdl"])
-    assert result.exit_code == 2 and "none.json" in result.stderr
+    # Bad input is turned into one line and exit 2 by the real entry point, not by typer:
+    # ask the real process.
+    proc = subprocess.run([sys.executable, "-m", "gonio_fit.cli", "export",
+                           str(tmp_path / "none.json"), "--to", "mdl"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "none.json" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
 
 
 def test_check_bad_tolerance_file_through_the_real_process(tmp_path, controls45):

@@ -14,6 +14,12 @@ sample without data, :data:`INSTRUMENT_ANGLES_DEG`) and gives CIEDE2000 (CIE
 ``dL = L*_t - L*_s``, ``dC = C*_t - C*_s`` and the signed metric hue difference
 ``dH = 2 sqrt(C*_t C*_s) sin(dh / 2)`` (CIE 15:2004 eq. 8.16; the CIELAB, not the
 CIEDE2000-weighted, terms). Each angle passes when ΔE00 <= its tolerance.
+
+A user's tolerance table may name angles the instrument did not measure (35° between 25°
+and 45°, say). Those inside both samples' measured ranges are compared too, and
+there a measured sample is evaluated by its *measured curve*
+(:func:`gonio_fit.measured.measured_curve`, the monotone Hermite through its
+readings), which predicts between readings better than the three-handle model.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ import numpy as np
 
 from gonio_fit.colorimetry import chroma_hue, delta_e00
 from gonio_fit.io.document import Sample
-from gonio_fit.qc.tolerances import Tolerance
+from gonio_fit.qc.tolerances import DEFAULT_TOLERANCE_DE00, Tolerance
 
 __all__ = ["INSTRUMENT_ANGLES_DEG", "Comparison", "common_angles", "compare", "same_conditions",
            "same_illumination",
@@ -132,6 +138,40 @@ def lab_differences(trial_lab, standard_lab):
     return t[..., 0] - s[..., 0], Ct - Cs, dH
 
 
+def _measured_span(sample: Sample) -> tuple[float, float] | None:
+    from gonio_fit.measured import has_readings
+
+    if not has_readings(sample):
+        return None
+    a = instrument_angles(sample)
+    return float(a[0]), float(a[-1])
+
+
+def _with_tolerance_angles(angles: np.ndarray, tolerance: Tolerance, trial: Sample,
+                           standard: Sample) -> np.ndarray:
+    """``angles`` plus the angles a user's tolerance table names inside both measured
+    ranges (the default table's angles are the instrument's own)."""
+    spans = [_measured_span(trial), _measured_span(standard)]
+    if tolerance.table == DEFAULT_TOLERANCE_DE00 or any(s is None for s in spans):
+        return angles
+    lo, hi = max(s[0] for s in spans), min(s[1] for s in spans)
+    extra = [a for a, _ in tolerance.table if lo <= a <= hi]
+    return np.array(sorted(set(angles.tolist()) | set(extra)), float)
+
+
+def _lab_at(sample: Sample, angles: np.ndarray) -> np.ndarray:
+    """The fitted curve at the sample's measured angles; its measured curve elsewhere."""
+    lab = np.array(sample.evaluate(angles), float)
+    if _measured_span(sample) is None:
+        return lab
+    off = ~np.isin(angles, instrument_angles(sample))
+    if off.any():
+        from gonio_fit.measured import measured_curve
+
+        lab[off] = measured_curve(sample)(angles[off])
+    return lab
+
+
 def compare(trial: Sample, standard: Sample, tolerance: Tolerance | None = None,
             angles_deg=None) -> Comparison:
     """Per-angle ΔE00, ΔL*, ΔC*, ΔH* of the fitted curves, trial against standard, at
@@ -144,10 +184,10 @@ def compare(trial: Sample, standard: Sample, tolerance: Tolerance | None = None,
             f"{trial.name!r} is {describe_conditions(trial)} but the standard "
             f"{standard.name!r} is {describe_conditions(standard)}; not comparable")
     tolerance = Tolerance() if tolerance is None else tolerance
-    angles = (common_angles(trial, standard) if angles_deg is None
-              else np.asarray(angles_deg, float))
-    t = trial.evaluate(angles)
-    s = standard.evaluate(angles)
+    angles = (_with_tolerance_angles(common_angles(trial, standard), tolerance, trial, standard)
+              if angles_deg is None else np.asarray(angles_deg, float))
+    t = _lab_at(trial, angles)
+    s = _lab_at(standard, angles)
     de = delta_e00(t, s)
     dL, dC, dH = lab_differences(t, s)
     tol = tolerance.at(angles)
