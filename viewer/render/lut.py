@@ -44,18 +44,11 @@ LUT_MAX_DEG = 180.0
 
 
 def curve_lab(theta_deg: np.ndarray, control_points: np.ndarray) -> np.ndarray:
-    """(..., 3) L*, a*, b* of the clamped quadratics at theta, in float64 numpy.
-
-    The formula and conventions of :func:`gonio_fit.model.evaluate` (tested equal);
-    it stays a numpy expression here until ``model.evaluate`` takes numpy arrays
-    without JAX (a LUT build must not import JAX or drop to float32)."""
-    theta = np.abs(np.asarray(theta_deg, dtype=np.float64))[..., None]
+    """(..., 3) L*, a*, b* of the clamped quadratics at theta, in float64 numpy:
+    :func:`gonio_fit.model.evaluate` (numpy in, numpy out; no JAX)."""
+    theta = np.asarray(theta_deg, dtype=np.float64)[..., None]
     cp = np.asarray(control_points, dtype=np.float64).reshape(3, 3)
-    face, flop, tc = cp[:, 0], cp[:, 1], cp[:, 2]
-    constant = tc <= 0
-    tc_safe = np.clip(np.where(constant, 1.0, tc), model.THETA_C_FLOOR_DEG, model.THETA_C_CAP_DEG)
-    s = np.maximum(0.0, 1.0 - theta / tc_safe)
-    return np.where(constant, flop, flop + (face - flop) * s * s)
+    return np.asarray(model.evaluate(theta, cp[:, 0], cp[:, 1], cp[:, 2]))
 
 
 def lut_theta(size: int) -> np.ndarray:
