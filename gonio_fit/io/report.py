@@ -38,10 +38,11 @@ import numpy as np
 
 from gonio_fit.io.atomic import atomic_path, write_text
 from gonio_fit.io.document import CHANNELS, Sample
+from gonio_fit.uncertainty.levels import BAND_68, BAND_90
 
 __all__ = ["Page", "file_names", "lab_to_srgb", "problems", "sample_figure", "write_report"]
 
-_BAND_PAIRS = ((0.05, 0.95), (0.16, 0.84))
+_BAND_PAIRS = (BAND_90, BAND_68)
 _BAND_ALPHAS = (0.18, 0.35)
 _CHANNEL_COLOURS = {"L": "0.15", "a": "#b2182b", "b": "#2166ac"}
 #: Fit statuses that are problems on the index page (``ok`` and ``flat`` are not).
