@@ -174,3 +174,11 @@ def test_forced_format_mismatch(tmp_path):
         read(path, "wide")
     with pytest.raises(InputError, match="unknown format"):
         read(path, "csv")
+
+
+def test_an_illuminant_the_colour_path_does_not_know_is_refused_at_its_header(tmp_path):
+    path = tmp_path / "d93.csv"
+    path.write_text("sample,aspecular,L* (D93/10),a* (D93/10),b* (D93/10)\n"
+                    "x,15,50,1,2\nx,45,40,1,2\nx,110,30,1,2\n", encoding="utf-8")
+    with pytest.raises(InputError, match=r"d93\.csv:1:3: unknown illuminant/observer"):
+        read(path)

@@ -42,9 +42,19 @@ class Options:
 
 
 def parse_conditions(text: str) -> tuple[str, str] | None:
-    """'D65/10' -> ('D65', '10'); None when not recognisable."""
+    """'D65/10' -> ('D65', '10'); None when not recognisable, or when the illuminant is
+    not one the colour path knows (:func:`gonio_fit.colorimetry.parse_illuminant`), so
+    it is refused here, at the file's cell, rather than later."""
+    from gonio_fit.colorimetry import parse_illuminant
+
     m = _CONDITIONS.fullmatch(text)
-    return (m[1].upper(), m[2]) if m else None
+    if not m:
+        return None
+    try:
+        parse_illuminant(m[1])
+    except ValueError:
+        return None
+    return m[1].upper(), m[2]
 
 
 def read_text(data: bytes, file: str, options: Options) -> list[Measurement]:
