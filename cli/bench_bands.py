@@ -11,6 +11,7 @@ width), and its 90 % band is checked against the true curve (coverage).
 
 from __future__ import annotations
 
+import logging
 import os
 import time
 
@@ -204,7 +205,7 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1,
     for k in workers:
         t0 = time.perf_counter()
         with LocalCluster(n_workers=k, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster:
+                          dashboard_address=None, silence_logs=logging.ERROR) as cluster:
             cold = bands_for_samples(samples, seed=seed, scheduler=cluster.scheduler_address)
             cold_s = time.perf_counter() - t0
             t0 = time.perf_counter()
