@@ -386,3 +386,106 @@ def test_under_illuminant_is_bradford_with_the_data_observer():
     # seen under A the paint is yellower on the D65 display, and its curve is refitted
     assert np.all(render.lab_array()[:, 2] > d.lab_array()[:, 2] + 3)
     assert render.status == ("ok", "ok", "ok")
+
+
+# -- the measurement kept: residual layer (issue 14, item 2) ---------------------------
+
+
+def measured_red() -> tuple[document.Sample, np.ndarray]:
+    """A measured sample whose readings the clamped quadratic cannot hold (a bump at 45°
+    and a dip at 75° on top of RED's curve), fitted by the exact fitter."""
+    truth = D.design_from_control("x", RED, ANGLES).lab_array()
+    readings = truth + np.array([[0.0, 0, 0], [1.5, -2.0, 1.0], [3.0, 2.5, -2.0],
+                                 [-2.0, 1.0, 1.5], [0.5, 0.0, -1.0]])
+    result = fit_one(np.asarray(ANGLES), readings.T)
+    s = document.sample_from_fit(name="measured red", angles_deg=ANGLES, lab=readings,
+                                 fit_result=result, kind="measured")
+    return s, readings
+
+
+def test_measured_design_passes_through_its_readings():
+    s, readings = measured_red()
+    d = D.design_from_sample(s)
+    assert d.residual is not None and d.residual.fade == 1.0
+    np.testing.assert_array_equal(d.control_points(), s.control_points())  # the paper's
+    np.testing.assert_allclose(d.curve(ANGLES), readings, atol=1e-10)
+    # the bare model misses the readings (else the test proves nothing)
+    assert np.abs(d.model_curve(ANGLES) - readings).max() > 1.0
+    # the layer is zero at the ends: there the curve is the model's
+    np.testing.assert_allclose(d.curve([0.0, 180.0]), d.model_curve([0.0, 180.0]), atol=1e-12)
+    # a designed sample keeps no layer
+    assert D.design_from_control("c", RED, ANGLES).residual is None
+
+
+def test_handle_edit_carries_the_residual_shape():
+    s, _ = measured_red()
+    d = D.design_from_sample(s)
+    moved = D.set_control(D.set_travel(d, 60.0), 0, face=d.control[0][0] + 8.0)
+    fine = np.linspace(0.0, 180.0, 361)
+    np.testing.assert_allclose(moved.curve(fine) - moved.model_curve(fine),
+                               d.curve(fine) - d.model_curve(fine), atol=1e-12)
+    assert np.abs(moved.curve(fine) - d.curve(fine)).max() > 1.0
+    # the data points ride on the moved curve
+    np.testing.assert_allclose(moved.lab_array(), moved.curve(ANGLES), atol=1e-12)
+    # a data-point drag refits the model to the points minus the layer: unmoved points
+    # give the same model back, a moved one moves the curve towards it
+    same = D.move_point(d, 2, 0, d.lab[2][0])
+    np.testing.assert_allclose(same.control_points(), d.control_points(), atol=1e-6)
+    up = D.move_point(d, 2, 0, d.lab[2][0] + 5.0)
+    assert up.curve([45.0])[0, 0] > d.curve([45.0])[0, 0] + 1.0
+    assert up.residual is d.residual
+
+
+def test_fade_zero_is_the_bare_model():
+    s, readings = measured_red()
+    d = D.design_from_sample(s)
+    bare = D.set_fade(d, 0.0)
+    fine = np.linspace(0.0, 180.0, 181)
+    np.testing.assert_array_equal(bare.curve(fine), d.model_curve(fine))
+    np.testing.assert_array_equal(bare.control_points(), d.control_points())
+    np.testing.assert_array_equal(bare.lab_array(), readings)  # the data points stay
+    half = D.set_fade(d, 0.5)
+    np.testing.assert_allclose(half.curve(fine), 0.5 * (d.curve(fine) + bare.curve(fine)),
+                               atol=1e-12)
+    assert D.set_fade(d, 7.0).residual.fade == 1.0
+    plain = D.design_from_control("c", RED, ANGLES)
+    assert D.set_fade(plain, 0.3) is plain
+
+
+def test_residual_layer_round_trip_and_export(tmp_path):
+    from gonio_fit.measured import RESIDUAL_LAYER_KEY
+
+    s, readings = measured_red()
+    d = D.set_fade(D.set_control(D.design_from_sample(s), 1, flop=5.0), 0.75)
+    path = tmp_path / "kept.json"
+    D.save_designs(path, [d])
+    raw = document.load(path)[0]
+    saved = raw.extra[RESIDUAL_LAYER_KEY]
+    assert saved["fade"] == 0.75 and saved["angles_deg"] == list(ANGLES)
+    np.testing.assert_array_equal(raw.control_points(), d.control_points())  # the paper's
+    back = D.load_designs(path)[0]
+    fine = np.linspace(0.0, 180.0, 181)
+    np.testing.assert_allclose(back.curve(fine), d.curve(fine), atol=1e-12)
+    assert back.residual.fade == 0.75
+    # exported: the paper's control points, data points on the design's curve
+    e = D.export_for_manufacture(d)
+    np.testing.assert_array_equal(e.control_points(), d.control_points())
+    np.testing.assert_allclose(e.lab_array(), d.curve(D.MANUFACTURE_ANGLES_DEG), atol=1e-12)
+    # bad saved data: InputError naming the key
+    import json
+
+    from gonio_fit.io.errors import InputError
+
+    doc = json.loads(path.read_text())
+    doc["samples"][0][RESIDUAL_LAYER_KEY]["fade"] = "lots"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=RESIDUAL_LAYER_KEY):
+        D.load_designs(path)
+
+
+def test_measured_design_under_another_illuminant_keeps_its_readings():
+    s, _ = measured_red()
+    d = D.design_from_sample(s)
+    report, _render = D.under_illuminant(d, "A")
+    np.testing.assert_allclose(report.curve(ANGLES), report.lab_array(), atol=1e-8)
+    assert report.residual is not None

@@ -100,6 +100,25 @@ class ViewPanel(QtWidgets.QWidget):
         gl.addWidget(self.gloss_slider, 1)
         gl.addWidget(self.gloss_spin)
         form.addRow("Gloss", gl)
+        fl = QtWidgets.QHBoxLayout()
+        self.fade_slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
+        self.fade_slider.setRange(0, 100)
+        self.fade_slider.setToolTip(
+            "Measurement kept: how much of the readings' departure from the clamped curve "
+            "rides on it (100 %: the curve passes through the readings; 0 %: the bare "
+            "paper's model). The exported control points are the paper's either way.")
+        self.fade_slider.valueChanged.connect(win.fade_changed)
+        self.fade_slider.sliderPressed.connect(lambda: win.begin_drag())
+        self.fade_slider.sliderReleased.connect(win.end_drag)
+        self.fade_spin = _spin(0.0, 100.0, 0, " %")
+        self.fade_spin.setToolTip("Measurement kept, typed (percent)")
+        self.fade_spin.valueChanged.connect(win.fade_typed)
+        fl.addWidget(self.fade_slider, 1)
+        fl.addWidget(self.fade_spin)
+        self.fade_row = QtWidgets.QWidget()
+        self.fade_row.setLayout(fl)
+        fl.setContentsMargins(0, 0, 0, 0)
+        form.addRow("Measurement", self.fade_row)
         lv.addLayout(form)
         lv.addWidget(self._build_values())
         self.flags_label = QtWidgets.QLabel()
@@ -146,7 +165,12 @@ class ViewPanel(QtWidgets.QWidget):
                 s.setValue(float(cp[k, j]))
                 s.blockSignals(False)
             self.status_labels[k].setText(d.status[k])
-        for w, v in ((self.gloss_slider, int(round(d.gloss_gu))), (self.gloss_spin, d.gloss_gu)):
+        fade = 0.0 if d.residual is None else 100.0 * d.residual.fade
+        for w, v in ((self.gloss_slider, int(round(d.gloss_gu))), (self.gloss_spin, d.gloss_gu),
+                     (self.fade_slider, int(round(fade))), (self.fade_spin, fade)):
+            if w.value() == v:
+                continue
             w.blockSignals(True)
             w.setValue(v)
             w.blockSignals(False)
+        self.fade_row.setEnabled(d.residual is not None)

@@ -390,7 +390,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
     def _draw(self, s, d: D.Design) -> np.ndarray:
         r = self.seen(d)[1]
         s.set_design(r.control_points(), r.gloss_gu, illuminant=r.illuminant,
-                     observer=r.observer)
+                     observer=r.observer, curve=r.curve if r.residual is not None else None)
         return s.render()
 
     def render_scene(self) -> np.ndarray | None:
@@ -438,7 +438,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
         s = self.scene()
         s.set_settings(self._settings())
         s.set_design(r.control_points(), r.gloss_gu, illuminant=r.illuminant,
-                     observer=r.observer)
+                     observer=r.observer, curve=r.curve if r.residual is not None else None)
         return s.render_hdr()
 
     def _schedule_variations(self) -> None:
@@ -545,6 +545,16 @@ class ViewerWindow(QtWidgets.QMainWindow):
             self.drag_to(lambda d: D.set_gloss(d, float(value)))
         else:
             self.commit(D.set_gloss(self.history.present, float(value)))
+
+    def fade_changed(self, value: int) -> None:
+        """The residual layer's fade slider (percent)."""
+        if self.view_panel.fade_slider.isSliderDown():
+            self.drag_to(lambda d: D.set_fade(d, value / 100.0))
+        else:
+            self.commit(D.set_fade(self.history.present, value / 100.0))
+
+    def fade_typed(self, value: float) -> None:
+        self.commit(D.set_fade(self.history.present, value / 100.0))
 
     def gloss_typed(self, value: float) -> None:
         self.commit(D.set_gloss(self.history.present, float(value)))

@@ -4,10 +4,11 @@ Shimizu, Meyer & Wingard, *Interactive Goniochromatic Color Design*, section 5. 
 modules:
 
 - :mod:`.state`: :class:`Design` (data points, control points face/flop/travel θc,
-  gloss; paper 2.1) and how an edit rebuilds one, with its warnings;
+  gloss; paper 2.1; for a measured paint the residual layer that keeps its readings,
+  :mod:`gonio_fit.measured`) and how an edit rebuilds one, with its warnings;
 - :mod:`.gamut`: the one display-gamut test the warning and the wheel share;
 - :mod:`.edits`: the editor's edits (data points 5.1, hue/saturation/brightness
-  5.2, face/flop/travel θc 5.3, gloss 5.5);
+  5.2, face/flop/travel θc 5.3, gloss 5.5, the residual layer's fade);
 - :mod:`.variations`: the variations grids (5.4), steps in ΔE00;
 - :mod:`.palette`: undo/redo and the palette (5.6), names told apart;
 - :mod:`.compare`: ΔE00 to a standard, the design under another illuminant;
@@ -26,6 +27,7 @@ from gonio_fit.viewer.design.edits import (
     move_point_ab,
     set_control,
     set_face_ab,
+    set_fade,
     set_flop_ab,
     set_gloss,
     set_travel,
@@ -75,6 +77,7 @@ __all__ = [
     "designs_from_samples", "display_names", "export_for_manufacture", "grid_shape",
     "hsb_handle", "hsb_transform", "in_display_gamut", "load_designs", "load_designs_any",
     "move_arrow", "move_hsb_handle", "move_point", "move_point_ab", "save_designs",
-    "set_control", "set_face_ab", "set_flop_ab", "set_gloss", "set_travel", "shift_lightness",
+    "set_control", "set_face_ab", "set_fade", "set_flop_ab", "set_gloss", "set_travel",
+    "shift_lightness",
     "under_illuminant", "variations",
 ]

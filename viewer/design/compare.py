@@ -22,6 +22,8 @@ import functools
 import numpy as np
 from gonio_fit.viewer.design.state import Design, refit
 
+from gonio_fit.measured import ResidualLayer
+
 __all__ = ["VIEW_ILLUMINANTS", "compare_to_standard", "under_illuminant"]
 
 #: The illuminants the viewer offers (CIE daylight, incandescent, narrow-band fluorescent).
@@ -49,12 +51,25 @@ def _adaptation(source: str, target: str, observer: str) -> np.ndarray:
     return bradford_matrix(white_xyz(source, observer), white_xyz(target, observer))
 
 
-def _relabel(design: Design, xyz: np.ndarray, white_name: str, **changes) -> Design:
+def _relabel(design: Design, adapt, white_name: str, **changes) -> Design:
+    """``design`` with its colours mapped by ``adapt`` (CIELAB (n, 3) -> XYZ) and read
+    against ``white_name``'s white, refitted."""
     from gonio_fit.colorimetry import white_xyz, xyz_to_lab
 
-    lab = np.asarray(xyz_to_lab(xyz, white_xyz(white_name, design.observer)))
+    white = white_xyz(white_name, design.observer)
+    lab = np.asarray(xyz_to_lab(adapt(design.lab_array()), white))
     kept = design.flags & {"travel_clamped", "lab_clamped", "gloss_clamped"}
-    out = refit(design, lab, kept, **changes)
+    if design.residual is None:
+        out = refit(design, lab, kept, **changes)
+    else:
+        # The layer is CIELAB under the data's light: refit the adapted points bare and
+        # keep what that model misses of the adapted full curve (model + unfaded layer).
+        bare = refit(design, lab, kept, residual=None, **changes)
+        angles = np.asarray(design.residual.angles_deg)
+        full = design.model_curve(angles) + design.residual.with_fade(1.0)(angles)
+        full = np.asarray(xyz_to_lab(adapt(full), white))
+        layer = ResidualLayer(angles, full - bare.model_curve(angles), design.residual.fade)
+        out = refit(bare, lab, kept, residual=layer)
     return dataclasses.replace(out, kind=design.kind, bands=None)
 
 
@@ -69,8 +84,11 @@ def under_illuminant(design: Design, illuminant: str) -> tuple[Design, Design]:
     if str(illuminant).upper() == str(design.illuminant).upper():
         return design, design
     m = _adaptation(design.illuminant, illuminant, design.observer)
-    xyz = np.asarray(lab_to_xyz(design.lab_array(), white_xyz(design.illuminant,
-                                                              design.observer))) @ m.T
-    report = _relabel(design, xyz, illuminant, illuminant=illuminant)
-    render = _relabel(design, xyz, "D65", illuminant="D65")
+    source_white = white_xyz(design.illuminant, design.observer)
+
+    def adapt(lab: np.ndarray) -> np.ndarray:
+        return np.asarray(lab_to_xyz(lab, source_white)) @ m.T
+
+    report = _relabel(design, adapt, illuminant, illuminant=illuminant)
+    render = _relabel(design, adapt, "D65", illuminant="D65")
     return report, render

@@ -27,9 +27,13 @@ from gonio_fit.viewer.design.state import (
     clamp_lab,
     clamped_control,
     limits,
+    rebuild,
     refit,
     regenerate,
 )
+
+#: Clamping flags an edit that changes neither data nor control points keeps.
+_KEPT_FLAGS = frozenset({"travel_clamped", "lab_clamped", "gloss_clamped"})
 
 __all__ = [
     "hsb_handle",
@@ -42,6 +46,7 @@ __all__ = [
     "set_control",
     "set_face_ab",
     "set_flop_ab",
+    "set_fade",
     "set_gloss",
     "set_travel",
     "shift_lightness",
@@ -213,3 +218,22 @@ def set_gloss(design: Design, gloss_gu: float) -> Design:
     c = clamp(g, *GLOSS_RANGE_GU)
     flags = (design.flags - {"gloss_clamped"}) | ({"gloss_clamped"} if c != g else set())
     return dataclasses.replace(design, gloss_gu=c, flags=frozenset(flags), kind="designed")
+
+
+# -- the measurement kept (residual layer) -----------------------------------------
+
+
+def set_fade(design: Design, fade: float) -> Design:
+    """Fade the residual layer (0 = the bare clamped quadratic, 1 = through the readings);
+    clamped to 0..1. Data and control points stay; a design without a layer is returned
+    as is."""
+    f = float(fade)
+    if design.residual is None or not math.isfinite(f):
+        return design
+    f = clamp(f, 0.0, 1.0)
+    if f == design.residual.fade:
+        return design
+    layer = design.residual.with_fade(f)
+    return rebuild(design, lab=design.lab_array(), control=design.control_points(),
+                   status=design.status, edit_flags=design.flags & _KEPT_FLAGS,
+                   residual=layer)

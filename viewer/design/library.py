@@ -29,6 +29,7 @@ from gonio_fit.viewer.design.state import (
 from gonio_fit.io import document
 from gonio_fit.io.document import ChannelFit, Sample
 from gonio_fit.io.errors import InputError
+from gonio_fit.measured import RESIDUAL_LAYER_KEY, ResidualLayer, has_readings
 
 __all__ = [
     "bundled_designs",
@@ -60,7 +61,10 @@ def design_from_sample(sample: Sample, gloss_gu: float | None = None) -> Design:
 
     The data points are the sample's non-excluded, non-negative angles, replicates
     averaged (a least-squares fit to equal-count replicates equals the fit to their
-    means); the control points are the document's, unchanged.
+    means); the control points are the document's, unchanged. The residual layer is
+    the saved one (``extra[RESIDUAL_LAYER_KEY]``; bad data raises InputError naming the
+    key) or, for a measured sample, its readings against its fit
+    (:func:`gonio_fit.measured.residual_layer`): the design passes through them.
     """
     angles, lab = _mean_by_angle(sample.angles_deg, sample.lab, sample.excluded_angles_deg)
     if len(angles) < 3:
@@ -85,7 +89,21 @@ def design_from_sample(sample: Sample, gloss_gu: float | None = None) -> Design:
     return rebuild(
         base, lab=lab, control=control, status=status, edit_flags=edit,
         gloss_gu=clamp(gu, *GLOSS_RANGE_GU), kind=sample.kind, bands=sample.extra.get("bands"),
+        residual=_residual_of(sample, angles, lab),
     )
+
+
+def _residual_of(sample: Sample, angles: np.ndarray, lab: np.ndarray) -> ResidualLayer | None:
+    """The saved layer, else for a measured sample the design's data points (the readings,
+    replicates averaged) minus the document's clamped quadratic: the construction of
+    :func:`gonio_fit.measured.residual_layer` on the points the design holds."""
+    saved = sample.extra.get(RESIDUAL_LAYER_KEY)
+    if saved is not None:
+        return ResidualLayer.from_json(saved, file=sample.source or "<document>",
+                                       where=f"{sample.name}.extra.{RESIDUAL_LAYER_KEY}")
+    if not has_readings(sample):
+        return None
+    return ResidualLayer(angles, lab - sample.evaluate(angles))
 
 
 def design_to_sample(design: Design) -> Sample:
@@ -93,13 +111,15 @@ def design_to_sample(design: Design) -> Sample:
 
     Channel records carry the design's control points, the coefficients derived
     from them (paper eq. 3), the residual sum of squares of the data points against
-    the curve and the status; ``fit_rms_delta_e00`` is the RMS CIEDE2000 between
-    data points and curve (:func:`gonio_fit.qc.delta_e00`).
+    the clamped curve and the status; ``fit_rms_delta_e00`` is the RMS CIEDE2000 between
+    data points and the clamped curve (:func:`gonio_fit.qc.delta_e00`): the paper's
+    model, what formulation software reads. A kept residual layer is saved in
+    ``extra[RESIDUAL_LAYER_KEY]`` (:meth:`~gonio_fit.measured.ResidualLayer.to_json`).
     """
     from gonio_fit.qc import delta_e00
 
     lab = design.lab_array()
-    curve = design.curve(np.asarray(design.angles_deg))
+    curve = design.model_curve(np.asarray(design.angles_deg))
     coeffs = design.coefficients()
     rss = np.sum((lab - curve) ** 2, axis=0)
     channels = {
@@ -114,6 +134,8 @@ def design_to_sample(design: Design) -> Sample:
     extra: dict[str, Any] = {"kind": design.kind, "gloss_gu": float(design.gloss_gu)}
     if design.bands is not None:
         extra["bands"] = design.bands
+    if design.residual is not None:
+        extra[RESIDUAL_LAYER_KEY] = design.residual.to_json()
     return Sample(
         name=design.name, source=design.source or "gonio view",
         illumination_deg=design.illumination_deg, illuminant=design.illuminant,
@@ -138,8 +160,9 @@ def export_for_manufacture(
 ) -> Design:
     """The design's curve sampled at the standard instrument geometries (45as15..110).
 
-    What a paint lab matches against: the same control points and gloss, data points
-    exactly on the curve at the angles a multi-angle spectrophotometer measures.
+    What a paint lab matches against: the same control points (the paper's) and gloss,
+    data points exactly on the design's curve (with its residual layer, if kept) at the
+    angles a multi-angle spectrophotometer measures.
     """
     angles = tuple(float(a) for a in angles_deg)
     moved = dataclasses.replace(design, angles_deg=angles, illumination_deg=45.0)

@@ -6,6 +6,16 @@ travel θc per channel) and the coefficients A, B, C derived from the control po
 (paper eq. 3), plus a 60° gloss value (section 5.5). Designs are immutable; the
 helpers here rebuild one after an edit and recompute what the window warns about
 (:attr:`Design.flags`).
+
+A design opened from a measured sample also keeps what the three handles cannot
+hold: its :class:`~gonio_fit.measured.ResidualLayer` (readings minus the fitted
+clamped quadratic, interpolated between the readings, zero at 0° and 180°, times a
+fade in 0..1). Its curve (:meth:`Design.curve`, what the plots show and the
+renderer's table is built from) is ``model + fade · layer``: with the fitted handles
+and fade 1 it passes exactly through the readings. A handle edit moves the model
+and the layer rides on it unchanged (it is stored against the aspecular angle); a
+data-point edit refits the model to the data points minus the faded layer, so the
+curve stays the best fit to the points. The control points stay the paper's.
 """
 
 from __future__ import annotations
@@ -18,6 +28,7 @@ import numpy as np
 from gonio_fit.viewer.design.gamut import GAMUT_ANGLES_DEG, outside_angles
 
 from gonio_fit.fit import fit_one
+from gonio_fit.measured import ResidualLayer
 from gonio_fit.model import control_to_coefficients, evaluate
 
 __all__ = [
@@ -104,6 +115,10 @@ class Design:
     #: The uncertainty band of a measured fit (document extra "bands"), dropped by
     #: any edit since it describes the measurement, not the design.
     bands: Any = dataclasses.field(default=None, compare=False)
+    #: The measurement kept (measured designs): ``curve = model + residual``; None for
+    #: a bare clamped-quadratic design. Compared by identity (edits that keep it keep
+    #: the same object).
+    residual: ResidualLayer | None = None
 
     def lab_array(self) -> np.ndarray:
         """Data points, shape (n, 3)."""
@@ -119,11 +134,26 @@ class Design:
         A, B, C = control_to_coefficients(cp[:, 0], cp[:, 1], cp[:, 2])
         return np.stack([np.asarray(A), np.asarray(B), np.asarray(C)], axis=1)
 
-    def curve(self, angles_deg: ArrayLikeFloat) -> np.ndarray:
-        """The clamped-quadratic L*, a*, b* at ``angles_deg``: shape (..., 3)."""
+    def model_curve(self, angles_deg: ArrayLikeFloat) -> np.ndarray:
+        """The bare clamped-quadratic L*, a*, b* at ``angles_deg``: shape (..., 3)."""
         cp = self.control_points()
         theta = np.asarray(angles_deg, dtype=float)[..., None]
         return np.asarray(evaluate(theta, cp[:, 0], cp[:, 1], cp[:, 2]))
+
+    def curve(self, angles_deg: ArrayLikeFloat) -> np.ndarray:
+        """The design's L*, a*, b* at ``angles_deg`` (..., 3): the clamped quadratic plus
+        the faded residual layer where the design keeps one."""
+        model_lab = self.model_curve(angles_deg)
+        if self.residual is None:
+            return model_lab
+        return self.residual.apply(angles_deg, model_lab)
+
+    def residual_at(self, angles_deg: ArrayLikeFloat) -> np.ndarray:
+        """The faded residual at ``angles_deg`` (..., 3); zeros without a layer."""
+        theta = np.asarray(angles_deg, dtype=float)
+        if self.residual is None:
+            return np.zeros(theta.shape + (3,))
+        return np.asarray(self.residual(theta))
 
     def face(self) -> np.ndarray:
         return self.control_points()[:, 0]
@@ -158,7 +188,7 @@ def _angle_ranges(angles: np.ndarray, step: float) -> str:
 
 def _state_flags(
     control: np.ndarray, status: Sequence[str], illuminant: str, observer: str,
-    edit_flags: Iterable[str],
+    edit_flags: Iterable[str], residual: ResidualLayer | None = None,
 ) -> tuple[frozenset[str], tuple[tuple[str, str], ...]]:
     flags = set(edit_flags)
     per: dict[str, list[str]] = {}
@@ -174,6 +204,8 @@ def _state_flags(
     detail = {k: ", ".join(v) for k, v in per.items()}
     cp = control
     curve = np.asarray(evaluate(GAMUT_ANGLES_DEG[:, None], cp[:, 0], cp[:, 1], cp[:, 2]))
+    if residual is not None:
+        curve = residual.apply(GAMUT_ANGLES_DEG, curve)
     outside = outside_angles(curve, illuminant, observer)
     if outside.size:
         flags.add("out_of_gamut")
@@ -188,7 +220,8 @@ def rebuild(
     """A new Design with the given data/control points; recomputes the flags."""
     illuminant = changes.get("illuminant", design.illuminant)
     observer = changes.get("observer", design.observer)
-    flags, per = _state_flags(control, status, illuminant, observer, edit_flags)
+    residual = changes.get("residual", design.residual)
+    flags, per = _state_flags(control, status, illuminant, observer, edit_flags, residual)
     changes.setdefault("kind", "designed")
     changes.setdefault("bands", None)
     return dataclasses.replace(
@@ -203,9 +236,12 @@ def rebuild(
 
 
 def refit(design: Design, lab: np.ndarray, edit_flags: Iterable[str] = (), **changes) -> Design:
-    """Paper 5.1: new data points, clamped curve refitted with the exact fitter."""
+    """Paper 5.1: new data points, clamped curve refitted with the exact fitter (to the
+    data points minus the faded residual layer, if the design keeps one)."""
     angles = np.asarray(design.angles_deg, dtype=float)
-    result = fit_one(angles, lab.T)
+    residual = changes.get("residual", design.residual)
+    target = lab if residual is None else lab - np.asarray(residual(angles))
+    result = fit_one(angles, target.T)
     control = np.stack(
         [np.asarray(result.face), np.asarray(result.flop), np.asarray(result.theta_c_deg)], axis=1
     )
@@ -229,9 +265,13 @@ def curve_status(control: np.ndarray) -> list[str]:
 
 def regenerate(design: Design, control: np.ndarray, edit_flags: Iterable[str] = (),
                **changes: Any) -> Design:
-    """Paper 5.3: new control points; data points re-sampled from the curve."""
+    """Paper 5.3: new control points; data points re-sampled from the curve (the residual
+    layer, if kept, rides on the moved model)."""
     angles = np.asarray(design.angles_deg, dtype=float)
     lab = np.asarray(evaluate(angles[:, None], control[:, 0], control[:, 1], control[:, 2]))
+    residual = changes.get("residual", design.residual)
+    if residual is not None:
+        lab = residual.apply(angles, lab)
     return rebuild(
         design, lab=lab, control=control, status=curve_status(control), edit_flags=edit_flags,
         **changes,

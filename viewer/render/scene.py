@@ -201,17 +201,19 @@ def lut_rgb(
     observer: str = "10",
     display: str = "srgb",
     light_radius_deg: float = 0.0,
+    curve=None,
 ) -> np.ndarray:
     """(size, 3) float32 linear display RGB of the curve at theta = i/(size-1) * 180°;
     with ``light_radius_deg`` > 0, its average over the area light's disk
-    (:func:`disk_average_matrix`)."""
+    (:func:`disk_average_matrix`). ``curve`` (theta_deg (n,) -> L*a*b* (n, 3)) replaces
+    the clamped quadratic of ``control_points`` (a measured design's own curve)."""
     if light_radius_deg <= 0.0:
         theta = np.linspace(0.0, LUT_MAX_DEG, int(size))
-        lab = curve_lab(theta, control_points)
+        lab = curve_lab(theta, control_points) if curve is None else np.asarray(curve(theta))
         rgb = np.asarray(colour.lab_to_display_linear(lab, illuminant, observer, display))
         return rgb.astype(np.float32)
     fine = lut_rgb(control_points, _FINE_PER_TEXEL * (int(size) - 1) + 1, illuminant,
-                   observer, display).astype(np.float64)
+                   observer, display, curve=curve).astype(np.float64)
     return (disk_average_matrix(int(size), float(light_radius_deg)) @ fine).astype(np.float32)
 
 
@@ -287,6 +289,7 @@ class Scene:
         self._gl = gl
         self.settings = SceneSettings()
         self.control_points = np.array([[50.0, 50.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        self.curve = None
         self.gloss_gu = 0.0
         self.illuminant, self.observer = "D65", "10"
         self.lobe = gloss.lobe_from_gu(0.0)
@@ -322,7 +325,11 @@ class Scene:
         gloss_gu: float,
         illuminant: str = "D65",
         observer: str = "10",
+        curve=None,
     ) -> None:
+        """``curve`` (theta_deg -> L*a*b* (..., 3)), if given, is what the colour table is
+        built from instead of the clamped quadratic (cached while it compares equal)."""
+        self.curve = curve
         cp = np.array(control_points, dtype=np.float64).reshape(3, 3)
         if not np.all(np.isfinite(cp)):
             raise ValueError("control points must be finite")
@@ -415,11 +422,15 @@ class Scene:
             s.display,
             int(s.lut_size),
             self._lut_radius(),
+            self.curve,  # a bound method compares equal for the same design object
         )
         if key != self._lut_key:
             self._lut_values = lut_rgb(self.control_points, s.lut_size, self.illuminant,
-                                       self.observer, s.display, self._lut_radius())
-            lab = curve_lab(np.array([LUT_MAX_DEG]), self.control_points)
+                                       self.observer, s.display, self._lut_radius(),
+                                       curve=self.curve)
+            end = np.array([LUT_MAX_DEG])
+            lab = (curve_lab(end, self.control_points) if self.curve is None
+                   else np.asarray(self.curve(end)))
             self._flop = np.asarray(colour.lab_to_display_linear(
                 lab, self.illuminant, self.observer, s.display), dtype=np.float64)[0]
             self._lut_key = key
