@@ -363,3 +363,55 @@ def test_bench_viewer_smoke(qapp):
                                       "--json"])
     assert result.exit_code == 0, result.output
     assert '"gonio-fit.bench-viewer"' in result.output
+
+
+def test_measured_sample_keeps_its_readings_and_fades(win, qapp, tmp_path):
+    """Issue 14 item 2 in the window: plots and the renderer's colour table follow
+    model + fade·layer; the fade slider goes to the bare model; save and load keep it."""
+    from gonio_fit.viewer.render.scene import lut_rgb
+
+    from gonio_fit.io import document
+
+    truth = D.design_from_control("x", RED, ANGLES).lab_array()
+    readings = truth + np.array([[0.0, 0, 0], [1.5, -2.0, 1.0], [3.0, 2.5, -2.0],
+                                 [-2.0, 1.0, 1.5], [0.5, 0.0, -1.0]])
+    s = document.sample_from_fit(name="measured", angles_deg=ANGLES, lab=readings,
+                                 fit_result=fit_one(np.asarray(ANGLES), readings.T),
+                                 kind="measured")
+    d = D.design_from_sample(s)
+    win.history = D.History(d)
+    win.refresh()
+    qapp.processEvents()
+    panel = win.view_panel
+    assert panel.fade_row.isEnabled() and panel.fade_slider.value() == 100
+    for k in range(3):
+        x, y = win.editor.curve_items[k].getData()
+        at = np.searchsorted(x, ANGLES)
+        np.testing.assert_allclose(y[at], readings[:, k], atol=1e-9)
+    win.render_now()
+    scene = win.scene()
+    table = scene._lut()
+    settings = scene.settings
+    expect = lut_rgb(d.control_points(), settings.lut_size, d.illuminant, d.observer,
+                     settings.display, scene._lut_radius(), curve=d.curve)
+    np.testing.assert_array_equal(table, expect)
+    bare_table = lut_rgb(d.control_points(), settings.lut_size, d.illuminant, d.observer,
+                         settings.display, scene._lut_radius())
+    assert np.abs(table - bare_table).max() > 1e-3
+    panel.fade_slider.setValue(0)  # as a click on the slider's groove would
+    qapp.processEvents()
+    assert win.design.residual.fade == 0.0
+    x, y = win.editor.curve_items[0].getData()
+    np.testing.assert_allclose(y, d.model_curve(x)[:, 0], atol=1e-12)
+    win.render_now()
+    np.testing.assert_array_equal(win.scene()._lut(), bare_table)
+    panel.fade_spin.setValue(60.0)
+    assert win.design.residual.fade == pytest.approx(0.6)
+    path = tmp_path / "kept.json"
+    D.save_designs(path, [win.design])
+    back = D.load_designs(path)[0]
+    assert back.residual.fade == pytest.approx(0.6)
+    np.testing.assert_allclose(back.curve(ANGLES), win.design.curve(ANGLES), atol=1e-12)
+    win.history = D.History(D.design_from_control("plain", RED, ANGLES))
+    win.refresh()
+    assert not panel.fade_row.isEnabled()
