@@ -3,7 +3,8 @@
 Builds the real window offscreen (``QT_QPA_PLATFORM=offscreen``, the renderer's
 standalone moderngl context: llvmpipe where there is no GPU) in this process and
 drives it with real Qt events (mouse presses, moves and releases on the handles,
-slider steps, clicks on variation tiles). Every event is timed from its dispatch
+slider steps, clicks on variation tiles; the variations grid as the window's timer
+events render it, a tile per event). Every event is timed from its dispatch
 until the window is idle again (the event, the refit, the plot update and the
 re-render it triggers): that is how long the UI thread is blocked, a *stall*.
 
@@ -142,12 +143,16 @@ def register(bench_app: typer.Typer) -> None:
         win.set_view(split=False)
         win.tabs.setCurrentIndex(1)
         grid_ms = []
-        current["case"] = "variations grid"
         for cat in D.VARIATION_CATEGORIES:
+            # as the window does it: the variations, then a tile per event
             win.variation_category = cat
-            t = timed(win.render_variations)
-            grid_ms.append(1e3 * t)
-            cases.setdefault("variations grid", []).append(t)
+            win._variations_timer.stop()
+            t0 = time.perf_counter()
+            run("variations grid (variations)", [lambda: win.start_variations(step=False)])
+            while win._variation_job is not None:
+                run("variations grid (a tile per event)",
+                    [lambda: win.variation_step(schedule=False)])
+            grid_ms.append(1e3 * (time.perf_counter() - t0))
         tile = win.variations_panel.buttons[(0, 0)]  # never the current design
         run("click a variation tile", [lambda: QTest.mouseClick(tile, LEFT)])
         win.tabs.setCurrentIndex(0)

@@ -157,11 +157,16 @@ class SceneView(QtWidgets.QLabel):
         self._button = QtCore.Qt.MouseButton.NoButton
         self.image: np.ndarray | None = None
 
-    def show_image(self, img: np.ndarray, captions: tuple[str, str] | None = None) -> None:
-        """Show ``img``; ``captions`` (left, right) label the halves of a split view."""
+    def show_image(self, img: np.ndarray, captions: tuple[str, str] | None = None,
+                   shown_size: tuple[int, int] | None = None) -> None:
+        """Show ``img``; ``captions`` (left, right) label the halves of a split view. A
+        frame smaller than ``shown_size`` (a drag's preview) is scaled up to it."""
         self.image = img
         self.captions = captions
         pix = QtGui.QPixmap.fromImage(qimage_from_array(img))
+        if shown_size is not None and pix.width() < shown_size[0]:
+            pix = pix.scaled(QtCore.QSize(*shown_size), QtCore.Qt.AspectRatioMode.KeepAspectRatio,
+                             QtCore.Qt.TransformationMode.FastTransformation)
         if pix.width() > self.width() or pix.height() > self.height():
             pix = pix.scaled(self.size(), QtCore.Qt.AspectRatioMode.KeepAspectRatio,
                              QtCore.Qt.TransformationMode.SmoothTransformation)

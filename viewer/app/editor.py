@@ -32,8 +32,12 @@ AB_EXTENTS = (20.0, 40.0, 60.0, 80.0, 100.0, 150.0)
 AB_LIMIT_VIEW = 255.0
 #: The wheel is drawn at the plot's pixel size, up to this many texels a side.
 WHEEL_MAX_TEXELS = 512
-#: While a drag moves L*, the wheel is redrawn when L* has moved this much.
-WHEEL_DRAG_STEP_L = 2.0
+#: While a drag moves L*, the wheel is redrawn when L* has moved this much, at this
+#: fraction of the texels (a full wheel costs 30-60 ms on llvmpipe's machine).
+WHEEL_DRAG_STEP_L = 4.0
+WHEEL_DRAG_TEXELS = 0.25
+#: Wheels kept (each at most 512² RGBA, 1 MiB).
+WHEEL_CACHE = 24
 MODES = ("data", "hsb", "face-flop")
 MODE_TITLES = {
     "data": "Data points",
@@ -74,6 +78,11 @@ class EditorPanel(QtWidgets.QWidget):
         #: ("mean",) -- the point being edited (issue 12, item 4).
         self.wheel_source: tuple = ("mean",)
         self._wheel_key: tuple | None = None
+        #: Recent wheels by key: a drag back and forth redraws none twice.
+        self._wheels: dict[tuple, np.ndarray] = {}
+        #: What each plot item shows now: a drag moves one channel, and an item given
+        #: the same data again would repaint its plot for nothing.
+        self._shown: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         v = QtWidgets.QVBoxLayout(self)
         modes = QtWidgets.QHBoxLayout()
         self.mode_buttons: dict[str, QtWidgets.QRadioButton] = {}
@@ -318,6 +327,15 @@ class EditorPanel(QtWidgets.QWidget):
                          for k, t in enumerate(CHANNEL_TITLES))
         self.readout.setText(f"{head}face/flop/θc  {body}")
 
+    def _set_data(self, item, x, y) -> None:
+        """``item.setData(x, y)`` unless it shows exactly that already."""
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        old = self._shown.get(id(item))
+        if old is not None and np.array_equal(old[0], x) and np.array_equal(old[1], y):
+            return
+        self._shown[id(item)] = (x, y)
+        item.setData(x, y)
+
     def show_design(self, d: D.Design, preview: bool, standard: D.Design | None) -> None:
         lab = d.lab_array()
         cp = d.control_points()
@@ -326,15 +344,15 @@ class EditorPanel(QtWidgets.QWidget):
         std_curve = standard.curve(CURVE_ANGLES) if standard is not None else None
         self._ensure_point_handles(len(angles))
         for k, p in enumerate(self.channel_plots):
-            self.curve_items[k].setData(CURVE_ANGLES, curve[:, k])
+            self._set_data(self.curve_items[k], CURVE_ANGLES, curve[:, k])
             if std_curve is None:
-                self.standard_curves[k].setData([], [])
+                self._set_data(self.standard_curves[k], [], [])
             else:
-                self.standard_curves[k].setData(CURVE_ANGLES, std_curve[:, k])
+                self._set_data(self.standard_curves[k], CURVE_ANGLES, std_curve[:, k])
             for i, h in enumerate(self.point_handles[k]):
                 h.place(angles[i], lab[i, k])
             tc = max(cp[k, 2], 0.0)
-            self.control_markers[k].setData([0.0, tc], [cp[k, 0], cp[k, 1]])
+            self._set_data(self.control_markers[k], [0.0, tc], [cp[k, 0], cp[k, 1]])
             self.face_handles[k].place(0.0, cp[k, 0])
             self.flop_handles[k].place(tc, cp[k, 1])
             if not preview:
@@ -351,18 +369,18 @@ class EditorPanel(QtWidgets.QWidget):
             self.lightness_line.setValue(L0)
             self.lightness_line.blockSignals(False)
         self.hsb_handle.place(a0, b0)
-        self.hsb_line.setData([0.0, a0], [0.0, b0])
+        self._set_data(self.hsb_line, [0.0, a0], [0.0, b0])
         locus = d.curve(LOCUS_ANGLES)
-        self.locus_item.setData(locus[:, 1], locus[:, 2])
+        self._set_data(self.locus_item, locus[:, 1], locus[:, 2])
         if standard is None:
-            self.standard_locus.setData([], [])
+            self._set_data(self.standard_locus, [], [])
         else:
             s = standard.curve(LOCUS_ANGLES)
-            self.standard_locus.setData(s[:, 1], s[:, 2])
+            self._set_data(self.standard_locus, s[:, 1], s[:, 2])
         for i, h in enumerate(self.ab_handles):
             h.place(lab[i, 1], lab[i, 2])
         fa, fb, ta, tb = cp[1, 0], cp[2, 0], cp[1, 1], cp[2, 1]
-        self.arrow_line.setData([ta, fa], [tb, fb])
+        self._set_data(self.arrow_line, [ta, fa], [tb, fb])
         self.arrow_head.setPos(fa, fb)
         # ArrowItem's angle is where the tip points *from* (0 = pointing left).
         self.arrow_head.setStyle(angle=180.0 - math.degrees(math.atan2(fb - tb, fa - ta)))
@@ -382,9 +400,9 @@ class EditorPanel(QtWidgets.QWidget):
 
     def _update_wheel(self, d: D.Design, preview: bool = False) -> None:
         """Redraw the wheel when its lightness or extent changed. While dragging it follows
-        the point's L* in steps of :data:`WHEEL_DRAG_STEP_L` at a third of the texels
-        (a full wheel costs 30-60 ms on llvmpipe's machine); on release it is redrawn
-        smooth at the plot's resolution and the exact L* (to 0.5)."""
+        the point's L* in steps of :data:`WHEEL_DRAG_STEP_L` at a quarter of the texels;
+        on release it is redrawn smooth at the plot's resolution and the exact L* (to
+        0.5). Recent wheels are kept (:data:`WHEEL_CACHE`)."""
         (x0, x1), _ = self.ab_plot.getPlotItem().vb.viewRange()
         extent = 0.5 * (x1 - x0)
         # The locked aspect widens one axis beyond ``extent``: the wheel covers that too.
@@ -393,14 +411,20 @@ class EditorPanel(QtWidgets.QWidget):
         size = int(np.clip(px * reach / max(extent, 1e-9), 64, WHEEL_MAX_TEXELS))
         quantum = WHEEL_DRAG_STEP_L if preview else 0.5
         if preview:
-            size = max(64, size // 3)
+            size = max(64, int(size * WHEEL_DRAG_TEXELS))
         L = float(np.clip(round(self.wheel_lightness(d) / quantum) * quantum, 0.0, 100.0))
         key = (L, round(reach, 3), size, d.illuminant, d.observer)
         if key == self._wheel_key:
             return
         self._wheel_key = key
+        img = self._wheels.get(key)
+        if img is None:
+            img = colour_wheel(L, reach, size, d.illuminant, d.observer)
+            if len(self._wheels) >= WHEEL_CACHE:
+                self._wheels.pop(next(iter(self._wheels)))
+            self._wheels[key] = img
         self.wheel_item.setImage(
-            colour_wheel(L, reach, size, d.illuminant, d.observer), autoLevels=False,
+            img, autoLevels=False,
             levels=(0, 255), rect=QtCore.QRectF(-reach, -reach, 2 * reach, 2 * reach),
         )
         self.ab_plot.getPlotItem().setTitle(f"a*–b* at L* {L:g}", size="9pt")

@@ -5,6 +5,11 @@
 dummy fit per angle count the editor can reach (every opened design's, the export's)
 on a background thread; the window asks :meth:`ready` before a refit on the UI
 thread and, while a count is still compiling, holds the edit until it is.
+
+Then it imports colour-science (through one :func:`gonio_fit.qc.delta_e00`): the
+variations' ΔE00 steps and the comparison with a standard use it, and its first
+import (it pulls in scipy and matplotlib) took 3-40 s on the UI thread at the first
+variations grid on the project's loaded machine.
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ class FitWarmup:
         self._done: set[int] = set()
         self._queue: list[int] = []
         self.seconds: dict[int, float] = {}
+        #: How long importing the colour reference took (None until done).
+        self.colour_s: float | None = None
         self.error = ""
         self._thread: threading.Thread | None = None
         self.add(angle_counts)
@@ -45,9 +52,14 @@ class FitWarmup:
 
         while True:
             with self._lock:
-                if not self._queue:
-                    return
-                n = self._queue[0]
+                n = self._queue[0] if self._queue else None
+            if n is None:
+                if self.colour_s is None:
+                    self._prepare_colour()
+                with self._lock:
+                    if not self._queue:
+                        return
+                continue
             t0 = time.perf_counter()
             try:
                 angles = np.linspace(15.0, 110.0, n)
@@ -59,6 +71,16 @@ class FitWarmup:
                 self._queue.remove(n)
                 self._done.add(n)
                 self.seconds[n] = time.perf_counter() - t0
+
+    def _prepare_colour(self) -> None:
+        t0 = time.perf_counter()
+        try:
+            from gonio_fit.qc import delta_e00
+
+            delta_e00(np.array([50.0, 10.0, 10.0]), np.array([50.0, 11.0, 10.0]))
+        except Exception as exc:  # only means the first grid imports it
+            self.error = str(exc)
+        self.colour_s = time.perf_counter() - t0
 
     def ready(self, n: int) -> bool:
         """Whether a refit of ``n`` angles runs without compiling (or cannot be helped)."""

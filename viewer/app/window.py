@@ -46,6 +46,9 @@ from gonio_fit.io.atomic import atomic_path
 __all__ = ["ViewerWindow", "ensure_app"]
 
 MAX_RENDER_SIDE = 560
+#: While a drag runs the 3-D view renders at this fraction of its side (a quarter of the
+#: pixels), scaled up; the frame after the release is full size.
+PREVIEW_SCALE = 0.5
 WARMUP_POLL_MS = 30
 
 
@@ -144,7 +147,11 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._render_timer = QtCore.QTimer(self, singleShot=True, interval=0)
         self._render_timer.timeout.connect(self.render_scene)
         self._variations_timer = QtCore.QTimer(self, singleShot=True, interval=120)
-        self._variations_timer.timeout.connect(self.render_variations)
+        self._variations_timer.timeout.connect(self.start_variations)
+        #: The grid being rendered a tile per event (see :meth:`start_variations`).
+        self._variation_job = None
+        self._variation_step_timer = QtCore.QTimer(self, singleShot=True, interval=0)
+        self._variation_step_timer.timeout.connect(self.variation_step)
         self._warmup_timer = QtCore.QTimer(self, interval=WARMUP_POLL_MS)
         self._warmup_timer.timeout.connect(self._apply_pending)
         self.set_mode("data")
@@ -370,9 +377,17 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.statusBar().showMessage(message, 10000)
         self._update_labels(self.design)
 
-    def scene(self):
+    def scene(self, preview: bool = False):
+        """The renderer, sized for a full frame or (``preview``, while a drag runs) for
+        :data:`PREVIEW_SCALE` of its side: llvmpipe's cost goes with the pixels, and the
+        frame on release is full size again."""
+        w, h = self.render_size
+        if preview:
+            w, h = max(64, int(w * PREVIEW_SCALE)), max(64, int(h * PREVIEW_SCALE))
         if self._scene is None:
-            self._scene = self._scene_factory(*self.render_size)
+            self._scene = self._scene_factory(w, h)
+        elif (self._scene.width, self._scene.height) != (w, h):
+            self._scene.resize(w, h)
         return self._scene
 
     def view_resized(self, width: int, height: int) -> None:
@@ -400,9 +415,10 @@ class ViewerWindow(QtWidgets.QMainWindow):
         the right half.
         """
         d = self.design
+        preview = self._preview is not None
         try:
             t0 = time.perf_counter()
-            s = self.scene()
+            s = self.scene(preview)
             settings = self._settings()
             s.set_settings(settings)
             img = self._draw(s, d)
@@ -424,7 +440,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
         if self.last_error:
             self.last_error = ""
             self._update_labels(d)
-        self.view_panel.scene_view.show_image(img, captions)
+        self.view_panel.scene_view.show_image(img, captions, shown_size=self.render_size)
         self.statusBar().showMessage(f"render {1e3 * self.timings['render_s']:.0f} ms", 3000)
         return img
 
@@ -446,33 +462,66 @@ class ViewerWindow(QtWidgets.QMainWindow):
             self._variations_timer.start()
 
     def render_variations(self) -> None:
-        """Render the variations grid of the current category (paper 5.4)."""
+        """Render the variations grid of the current category now (paper 5.4): tests,
+        screenshots. The window itself renders it a tile per event
+        (:meth:`start_variations`)."""
+        self.start_variations(step=False)
+        while self.variation_step(schedule=False):
+            pass
+
+    def start_variations(self, step: bool = True) -> None:
+        """Begin the grid of the current category: the variations now, then one tile
+        per 0-ms timer event (:meth:`variation_step`), so that no event blocks the
+        window for the whole grid (13 renders)."""
         self._variations_timer.stop()
+        self._variation_step_timer.stop()
         d = self.history.present
         t0 = time.perf_counter()
         try:
             cells = D.variations(d, self.variation_category, self.variation_steps)
         except Exception as exc:
             self.report_error(f"variations failed: {exc}")
+            self._variation_job = None
             return
         self.variation_cells = {(v.row, v.col): v for v in cells}
         side = self.thumb_size or self.variations_panel.tile_px(self.variation_category)
-        images = {}
+        self._variation_job = {"todo": list(self.variation_cells), "images": {}, "side": side,
+                               "category": self.variation_category,
+                               "elapsed": time.perf_counter() - t0}
+        if step:
+            self._variation_step_timer.start()
+
+    def variation_step(self, schedule: bool = True) -> bool:
+        """Render one tile of the grid begun by :meth:`start_variations`; show the grid
+        when the last is done. Returns whether tiles are left."""
+        job = self._variation_job
+        if job is None:
+            return False
+        t0 = time.perf_counter()
         try:
+            side = job["side"]
             if self._thumb_scene is None:
                 self._thumb_scene = self._scene_factory(side, side)
             elif self._thumb_scene.width != side:
                 self._thumb_scene.resize(side, side)
             s = self._thumb_scene
             s.set_settings(self._settings(thumb=True))
-            for rc, v in self.variation_cells.items():
-                images[rc] = self._draw(s, v.design)
+            rc = job["todo"].pop(0)
+            job["images"][rc] = self._draw(s, self.variation_cells[rc].design).copy()
         except Exception as exc:
             self.report_error(f"variation render failed: {exc}")
-            return
-        self.timings["variations_s"] = time.perf_counter() - t0
-        self.variations_panel.show_cells(self.variation_cells, images, self.variation_category,
-                                         self.timings["variations_s"])
+            self._variation_job = None
+            return False
+        job["elapsed"] += time.perf_counter() - t0
+        if job["todo"]:
+            if schedule:
+                self._variation_step_timer.start()
+            return True
+        self._variation_job = None
+        self.timings["variations_s"] = job["elapsed"]
+        self.variations_panel.show_cells(self.variation_cells, job["images"], job["category"],
+                                         job["elapsed"])
+        return False
 
     def choose_variation(self, row: int, col: int) -> None:
         v = self.variation_cells.get((row, col))
