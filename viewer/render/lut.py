@@ -122,16 +122,20 @@ def lut_rgb(
     observer: str = "10",
     display: str = "srgb",
     light_radius_deg: float = 0.0,
+    curve=None,
 ) -> np.ndarray:
     """(size, 3) float32 linear display RGB of the curve at the texel angles
     (:func:`lut_theta`); with ``light_radius_deg`` > 0, its average over the area
-    light's disk (:func:`disk_average_matrix`)."""
+    light's disk (:func:`disk_average_matrix`). ``curve`` (theta_deg (n,) -> L*a*b*
+    (n, 3)), when given, replaces the clamped quadratic of ``control_points`` (a
+    measured design's own curve: the model plus its residual layer)."""
     if light_radius_deg <= 0.0:
-        lab = curve_lab(lut_theta(size), control_points)
+        theta = lut_theta(size)
+        lab = curve_lab(theta, control_points) if curve is None else np.asarray(curve(theta))
         rgb = np.asarray(colour.lab_to_display_linear(lab, illuminant, observer, display))
         return rgb.astype(np.float32)
     fine = lut_rgb(control_points, _FINE_PER_TEXEL * (int(size) - 1) + 1, illuminant,
-                   observer, display).astype(np.float64)
+                   observer, display, curve=curve).astype(np.float64)
     return (disk_average_matrix(int(size), float(light_radius_deg)) @ fine).astype(np.float32)
 
 

@@ -150,13 +150,17 @@ class _Design:
     illuminant: str
     observer: str
     flakes: Flakes
+    #: theta_deg -> L*a*b*: the design's own curve where it is not the bare quadratic
+    #: (a measured design's residual layer); None: the control points' curve.
+    curve: object = None
 
     def key(self) -> tuple:
         return (self.control_points.tobytes(), self.illuminant.upper(), self.observer,
-                float(self.lobe.exponent), float(self.lobe.weight), self.flakes)
+                float(self.lobe.exponent), float(self.lobe.weight), self.flakes, self.curve)
 
 
-def _design(control_points, gloss_gu, illuminant, observer, flakes, texture) -> _Design:
+def _design(control_points, gloss_gu, illuminant, observer, flakes, texture,
+            curve=None) -> _Design:
     cp = np.array(control_points, dtype=np.float64).reshape(3, 3)
     if not np.all(np.isfinite(cp)):
         raise ValueError("control points must be finite")
@@ -164,7 +168,7 @@ def _design(control_points, gloss_gu, illuminant, observer, flakes, texture) -> 
     cp.setflags(write=False)
     chosen = flakes if flakes is not None else flakes_for(cp, texture)
     return _Design(cp, float(gloss_gu), gloss.lobe_from_gu(float(gloss_gu)), str(illuminant),
-                   str(observer), chosen.validated())
+                   str(observer), chosen.validated(), curve)
 
 
 class Scene:
@@ -230,10 +234,14 @@ class Scene:
 
     def set_design(self, control_points: np.ndarray, gloss_gu: float, illuminant: str = "D65",
                    observer: str = "10", *, flakes: Flakes | None = None,
-                   texture: dict | None = None) -> None:
+                   texture: dict | None = None, curve=None) -> None:
         """The design drawn. ``flakes`` None: the defaults for its paint type, driven by
-        measured sparkle values in ``texture`` (``Sample.extra["texture"]``) if given."""
-        self.design = _design(control_points, gloss_gu, illuminant, observer, flakes, texture)
+        measured sparkle values in ``texture`` (``Sample.extra["texture"]``) if given.
+        ``curve`` (theta_deg -> L*a*b* (..., 3)), if given, is what the colour table is
+        built from instead of the clamped quadratic (a bound method of the same design
+        object compares equal, so an unchanged design keeps its table)."""
+        self.design = _design(control_points, gloss_gu, illuminant, observer, flakes, texture,
+                              curve)
 
     def set_standard(self, control_points: np.ndarray | None, gloss_gu: float = 0.0,
                      illuminant: str = "D65", observer: str = "10", *,
@@ -336,11 +344,13 @@ class Scene:
         """(LUT float32 (size, 3), flop RGB) of a design, rebuilt only when its inputs change."""
         s = self.settings
         key = (design.control_points.tobytes(), design.illuminant.upper(), design.observer,
-               s.display, int(s.lut_size), self._lut_radius())
+               s.display, int(s.lut_size), self._lut_radius(), design.curve)
         if key not in self._luts:
             values = lut_rgb(design.control_points, s.lut_size, design.illuminant,
-                             design.observer, s.display, self._lut_radius())
-            lab = curve_lab(np.array([LUT_MAX_DEG]), design.control_points)
+                             design.observer, s.display, self._lut_radius(), curve=design.curve)
+            end = np.array([LUT_MAX_DEG])
+            lab = (curve_lab(end, design.control_points) if design.curve is None
+                   else np.asarray(design.curve(end)))
             flop = np.asarray(colour.lab_to_display_linear(
                 lab, design.illuminant, design.observer, s.display), dtype=np.float64)[0]
             if len(self._luts) >= 4:
