@@ -214,8 +214,7 @@ def register(bench_app: typer.Typer) -> None:
         rows: list[tuple] = []
         with tempfile.TemporaryDirectory(prefix="gonio-bench-import-") as tmp:
             tmp_path = Path(tmp)
-            env = {**os.environ, "GONIO_FIT_JAX_CACHE": str(tmp_path / "jax-cache"),
-                   "GONIO_FIT_CACHE": str(tmp_path / "cache")}
+            env = {**os.environ, "GONIO_FIT_CACHE": str(tmp_path / "cache")}
             env.pop("JAX_COMPILATION_CACHE_DIR", None)
             gonio = [sys.executable, "-m", "gonio_fit.cli"]
             rows += bench_long_csv(tmp_path, samples, angles, env, gonio)

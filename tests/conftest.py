@@ -33,9 +33,11 @@ def _gl_errors_checked(request):
         assert error == "GL_NO_ERROR", f"OpenGL error after {request.node.name}: {error}"
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="session", autouse=True)
 def gonio_cache(tmp_path_factory):
-    """A private $GONIO_FIT_CACHE for the session (restored afterwards)."""
+    """A private $GONIO_FIT_CACHE for the whole session (restored afterwards): the tests
+    never read or write the user's cache, and the kernels compile once per session
+    (the gonio processes the tests start inherit it)."""
     import os
 
     path = tmp_path_factory.mktemp("gonio-cache")

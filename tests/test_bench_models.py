@@ -4,7 +4,6 @@ and the command's output."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 
@@ -18,9 +17,6 @@ from gonio_fit.model import evaluate
 ANGLES = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
 
 
-@pytest.fixture(autouse=True)
-def _no_user_cache(monkeypatch):
-    monkeypatch.setenv("GONIO_FIT_JAX_CACHE", "off")
 
 
 def _case(name, truth, group="effect", angles=ANGLES, reps=1):
@@ -115,8 +111,7 @@ def test_bad_file_is_one_line_and_exit_2(tmp_path, content):
     bad = tmp_path / "bad.csv"
     bad.write_text(content)
     out = subprocess.run([sys.executable, "-m", "gonio_fit.cli", "bench", "models",
-                          "--no-bundled", str(bad)], capture_output=True, text=True, timeout=300,
-                          env={**os.environ, "GONIO_FIT_JAX_CACHE": "off"})
+                          "--no-bundled", str(bad)], capture_output=True, text=True, timeout=300)
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and str(bad) in lines[0] and "Traceback" not in out.stderr

@@ -19,9 +19,6 @@ DATA = resources.files("gonio_fit.data")
 LONG = str(DATA.joinpath("sample_panels_long.csv"))
 
 
-@pytest.fixture(autouse=True)
-def _no_user_cache(monkeypatch):
-    monkeypatch.setenv("GONIO_FIT_JAX_CACHE", "off")
 
 
 def run(*args):
@@ -137,7 +134,7 @@ def test_report_with_laplace_bands(tmp_path):
 
 
 def test_bench_import_smoke(tmp_path):
-    env = {**os.environ, "GONIO_FIT_JAX_CACHE": str(tmp_path / "cache")}
+    env = {**os.environ, "GONIO_FIT_CACHE": str(tmp_path / "cache")}
     done = subprocess.run(
         [sys.executable, "-m", "gonio_fit.cli", "bench", "import", "--samples", "40",
          "--exports", "0", "--objects", "20", "--json"],

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import subprocess
 import sys
 
@@ -42,8 +41,7 @@ def doc(tmp_path_factory):
 
 def gonio(*args):
     return subprocess.run([sys.executable, "-m", "gonio_fit.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=300,
-                          env={**os.environ, "GONIO_FIT_JAX_CACHE": "off"})
+                          capture_output=True, text=True, timeout=300)
 
 
 def test_json_round_trip(doc):

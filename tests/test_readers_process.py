@@ -47,7 +47,7 @@ def gonio(*args, cwd=None):
 def _env():
     import os
 
-    return {**os.environ, "GONIO_FIT_JAX_CACHE": "off"}
+    return dict(os.environ)  # the session's private cache (conftest), warm after the first
 
 
 def bad_corpus(tmp_path) -> list:

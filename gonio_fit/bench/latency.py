@@ -140,8 +140,7 @@ def entries(files: dict[str, Path], work: Path, big: int, batch: int) -> list[En
 
 def _environment(cache: Path) -> dict[str, str]:
     env = dict(os.environ)
-    env.update(GONIO_FIT_CACHE=str(cache), XDG_CACHE_HOME=str(cache),
-               GONIO_FIT_JAX_CACHE=str(cache / "jax"))
+    env.update(GONIO_FIT_CACHE=str(cache), XDG_CACHE_HOME=str(cache))
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
     return env
 
