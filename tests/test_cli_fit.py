@@ -95,7 +95,7 @@ def test_fail_on_status_and_usage_errors(tmp_path):
     assert result.exit_code == 1 and "fit problem: Silver Metallic b*: non_unique" in result.stderr
     for args, message in [
         ((LONG, "--clamp", "sometimes"), "--clamp: expected one of per-channel, shared"),
-        ((LONG, "--corner"), "--sigma and --corner need --bands"),
+        ((LONG, "--corner"), "--sigma, --corner and --scheduler need --bands"),
         ((LONG, "--bands", "laplace", "--sigma", "1,2"), "--sigma: expected three positive"),
         ((LONG, "--fail-on", "bad"), "--fail-on: unknown status"),
         ((tmp_path / "missing.csv",), "cannot read"),

@@ -37,7 +37,6 @@ fast models), measured side by side in one run.
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -179,14 +178,11 @@ def _clamped_fit(problems):
     return fit(theta[:, None, :], values, weights=np.broadcast_to(w[:, None, :], values.shape))
 
 
-@functools.cache
 def _evaluate():
-    """The clamped curve (gonio_fit.model.evaluate) compiled: one dispatch per call."""
-    import jax
-
+    """The clamped curve: gonio_fit.model.evaluate, in numpy float64 for numpy input."""
     from gonio_fit.model import evaluate
 
-    return jax.jit(evaluate)
+    return evaluate
 
 
 def _clamped_eval(result, i, angles):

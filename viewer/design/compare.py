@@ -46,9 +46,9 @@ def compare_to_standard(design: Design, standard: Design):
 
 @functools.lru_cache(maxsize=32)
 def _adaptation(source: str, target: str, observer: str) -> np.ndarray:
-    from gonio_fit.colorimetry import bradford_matrix, white_xyz
+    from gonio_fit.colorimetry import adaptation_matrix, white_xyz
 
-    return bradford_matrix(white_xyz(source, observer), white_xyz(target, observer))
+    return adaptation_matrix(white_xyz(source, observer), white_xyz(target, observer))
 
 
 def _relabel(design: Design, adapt, white_name: str, **changes) -> Design:
