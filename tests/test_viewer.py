@@ -390,7 +390,7 @@ def test_measured_sample_keeps_its_readings_and_fades(win, qapp, tmp_path):
         np.testing.assert_allclose(y[at], readings[:, k], atol=1e-9)
     win.render_now()
     scene = win.scene()
-    table = scene._lut()
+    table = scene._lut(scene.design)[0]
     settings = scene.settings
     expect = lut_rgb(d.control_points(), settings.lut_size, d.illuminant, d.observer,
                      settings.display, scene._lut_radius(), curve=d.curve)
@@ -404,7 +404,7 @@ def test_measured_sample_keeps_its_readings_and_fades(win, qapp, tmp_path):
     x, y = win.editor.curve_items[0].getData()
     np.testing.assert_allclose(y, d.model_curve(x)[:, 0], atol=1e-12)
     win.render_now()
-    np.testing.assert_array_equal(win.scene()._lut(), bare_table)
+    np.testing.assert_array_equal(win.scene()._lut(win.scene().design)[0], bare_table)
     panel.fade_spin.setValue(60.0)
     assert win.design.residual.fade == pytest.approx(0.6)
     path = tmp_path / "kept.json"
