@@ -59,7 +59,7 @@ def run_bench(quick: bool, seed: int = 0, *, per_family: int | None = None,
     data = {f: simulate(f, per_family, seed + k) for k, f in enumerate(FAMILIES)}
 
     def truth_curve(truth):
-        return np.asarray(gonio_fit.sample(band_angles, truth[:, 0], truth[:, 1], truth[:, 2]))
+        return np.asarray(gonio_fit.data_points(band_angles, truth[:, 0], truth[:, 1], truth[:, 2]))
 
     # Warm-up (JIT compiles) outside the timings.
     t = time.perf_counter()

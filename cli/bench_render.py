@@ -116,18 +116,7 @@ def _env_light_rows(scene, design, frames, mc_samples, counts=ENV_LIGHT_COUNTS):
         return np.asarray(colour.xyz_to_lab(rgb @ gamut.rgb_to_xyz_matrix().T,
                                             gamut.display_white_xyz()))
 
-    rng = np.random.default_rng(11)
-    normals, views = [], []
-    for _ in range(24):
-        n = rng.normal(size=3)
-        n[1] = abs(n[1]) + 0.3
-        n /= np.linalg.norm(n)
-        t = rng.normal(size=3)
-        t -= n * (t @ n)
-        t /= np.linalg.norm(t)
-        a = np.radians(rng.uniform(0, 70))
-        normals.append(n)
-        views.append(np.cos(a) * n + np.sin(a) * t)
+    normals, views = lights.normal_view_pairs(24, seed=11)
     image = scene.environment().image
     ref = lights.monte_carlo_subsurface(image, colour_at, normals, views, samples=mc_samples)
     rows = []

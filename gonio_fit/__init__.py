@@ -43,7 +43,7 @@ _LAZY = {
     "control_to_coefficients": "gonio_fit.model",
     "coefficients_to_control": "gonio_fit.model",
     # Importable for existing callers, not part of __all__.
-    "sample": "gonio_fit.model",
+    "data_points": "gonio_fit.model",
     "Coefficients": "gonio_fit.model",
     "ControlPoints": "gonio_fit.model",
 }

@@ -18,7 +18,7 @@ Forms
 -----
 - coefficients ``(A, B, C)``
 - control points ``(face, flop, theta_c_deg)``
-- data points: values sampled at angles (:func:`sample`)
+- data points: the curve at given angles (:func:`data_points`)
 
 Every function is generic over numpy and jax.numpy (array-API style): numpy
 arrays and Python numbers give numpy results, JAX arrays (and tracers, inside
@@ -66,7 +66,7 @@ __all__ = [
     "evaluate",
     "evaluate_coefficients",
     "jacobian",
-    "sample",
+    "data_points",
 ]
 
 THETA_C_CAP_DEG = 1e12
@@ -210,7 +210,7 @@ def evaluate_coefficients(theta_deg: ArrayLike, A: ArrayLike, B: ArrayLike, C: A
     return evaluate(theta_deg, *coefficients_to_control(A, B, C))
 
 
-def sample(
+def data_points(
     angles_deg: Float[ArrayLike, " n"],
     face: Float[ArrayLike, "..."],
     flop: Float[ArrayLike, "..."],

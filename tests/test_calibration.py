@@ -25,7 +25,7 @@ LEVELS = (BAND_90[0], MEDIAN, BAND_90[1])
 
 def _panels(family: str, count: int, seed: int):
     """(true curve at BAND (3, 5), Sample) pairs."""
-    return [(model.sample(BAND, *truth.T), s)
+    return [(model.data_points(BAND, *truth.T), s)
             for truth, s in simulated_panels(family, count, seed, sigma=SIGMA)]
 
 

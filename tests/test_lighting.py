@@ -55,19 +55,7 @@ def scene(gl_context, gonio_cache, small_booth):
 
 def _pairs():
     """(normal, view) pairs over the upper hemisphere, views 0-70° from the normal."""
-    rng = np.random.default_rng(3)
-    normals, views = [], []
-    for _ in range(10):
-        n = rng.normal(size=3)
-        n[1] = abs(n[1]) + 0.3
-        n /= np.linalg.norm(n)
-        t = rng.normal(size=3)
-        t -= n * (t @ n)
-        t /= np.linalg.norm(t)
-        a = math.radians(rng.uniform(0, 70))
-        normals.append(n)
-        views.append(math.cos(a) * n + math.sin(a) * t)
-    return np.array(normals), np.array(views)
+    return lights.normal_view_pairs(10, seed=3)
 
 
 def test_light_set_converges_to_the_monte_carlo_integral(small_booth):

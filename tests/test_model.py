@@ -102,7 +102,7 @@ def test_face_equals_flop():
 
 def test_sample_shapes_and_jit():
     face = np.array([[90.0, 80.0], [70.0, 60.0]])
-    out = model.sample(np.array([15.0, 45.0, 110.0]), face, 10.0, 60.0)
+    out = model.data_points(np.array([15.0, 45.0, 110.0]), face, 10.0, 60.0)
     assert out.shape == (2, 2, 3)
     jitted = jax.jit(model.evaluate)
     with x64():  # JAX in float64 here, as the fit's kernels run it (numpy is float64)
@@ -126,7 +126,7 @@ def test_numpy_in_numpy_out_and_jax_in_jax_out():
     y = model.evaluate(ANGLES, 90.0, 10.0, 60.0)
     assert type(y) is np.ndarray and y.dtype == np.float64
     assert type(model.jacobian(ANGLES, 90.0, 10.0, 60.0)) is np.ndarray
-    assert type(model.sample(ANGLES, [90.0, 80.0], 10.0, 60.0)) is np.ndarray
+    assert type(model.data_points(ANGLES, [90.0, 80.0], 10.0, 60.0)) is np.ndarray
     assert type(model.control_to_coefficients(90, 10, 60).A) is np.ndarray
     yj = model.evaluate(jax.numpy.asarray(ANGLES), 90.0, 10.0, 60.0)
     assert isinstance(yj, jax.Array)

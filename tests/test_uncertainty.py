@@ -133,7 +133,7 @@ def test_sigma_fit_recovers_the_noise_level():
     angles = np.repeat([15.0, 25.0, 45.0, 75.0, 110.0], 6)
     # Truth from the model itself (the panel generator's curves are not clamped
     # quadratics, and their lack of fit would count as noise).
-    clean = np.asarray(gonio_fit.sample(angles, [70.0, 5.0, -20.0], [10.0, 15.0, -28.0],
+    clean = np.asarray(gonio_fit.data_points(angles, [70.0, 5.0, -20.0], [10.0, 15.0, -28.0],
                                         [65.0, 80.0, 55.0])).T
     lab = clean + rng.normal(0, (0.3, 0.2, 0.2), (len(angles), 3))
     s = sample_from_fit(name="x", angles_deg=angles, lab=lab,

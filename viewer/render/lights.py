@@ -35,6 +35,7 @@ import math
 import numpy as np
 
 __all__ = [
+    "normal_view_pairs",
     "DEFAULT_ENV_LIGHTS",
     "LightSet",
     "median_cut",
@@ -188,6 +189,25 @@ def _bilinear_wrap(image: np.ndarray, d: np.ndarray) -> np.ndarray:
     top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
     bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
     return top * (1 - fy) + bottom * fy
+
+
+def normal_view_pairs(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(count, 3) unit normals over the upper hemisphere and (count, 3) unit views 0-70°
+    from them: the test points at which a light set is checked against
+    :func:`monte_carlo_subsurface` (seeded, so tests and the bench repeat)."""
+    rng = np.random.default_rng(seed)
+    normals, views = [], []
+    for _ in range(count):
+        n = rng.normal(size=3)
+        n[1] = abs(n[1]) + 0.3
+        n /= np.linalg.norm(n)
+        t = rng.normal(size=3)
+        t -= n * (t @ n)
+        t /= np.linalg.norm(t)
+        a = np.radians(rng.uniform(0, 70))
+        normals.append(n)
+        views.append(np.cos(a) * n + np.sin(a) * t)
+    return np.array(normals), np.array(views)
 
 
 def monte_carlo_subsurface(image: np.ndarray, colour_at, normal, view, samples: int = 65536,
