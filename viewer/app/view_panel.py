@@ -29,6 +29,24 @@ def _spin(lo: float, hi: float, decimals: int, suffix: str = "") -> QtWidgets.QD
     return s
 
 
+def _slider_and_spin(win, on_slide, on_typed, *, decimals: int, suffix: str, tip: str,
+                     typed_tip: str):
+    """A 0..100 slider (a drag while pressed) beside a spin box for a typed value."""
+    slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
+    slider.setRange(0, 100)
+    slider.setToolTip(tip)
+    slider.valueChanged.connect(on_slide)
+    slider.sliderPressed.connect(lambda: win.begin_drag())
+    slider.sliderReleased.connect(win.end_drag)
+    spin = _spin(0.0, 100.0, decimals, suffix)
+    spin.setToolTip(typed_tip)
+    spin.valueChanged.connect(on_typed)
+    row = QtWidgets.QHBoxLayout()
+    row.addWidget(slider, 1)
+    row.addWidget(spin)
+    return slider, spin, row
+
+
 class ViewPanel(QtWidgets.QWidget):
     """3-D view, its controls, the typed values and the design's warnings."""
 
@@ -84,37 +102,18 @@ class ViewPanel(QtWidgets.QWidget):
         light.addWidget(self.light_az)
         light.addWidget(self.light_el)
         form.addRow("Light az / el", light)
-        gl = QtWidgets.QHBoxLayout()
-        self.gloss_slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
-        self.gloss_slider.setRange(0, 100)
-        self.gloss_slider.setToolTip(
-            "Gloss: 60° gloss units (ASTM D523) read by the virtual glossmeter; sets the "
+        self.gloss_slider, self.gloss_spin, gl = _slider_and_spin(
+            win, win.gloss_changed, win.gloss_typed, decimals=1, suffix=" GU",
+            tip="Gloss: 60° gloss units (ASTM D523) read by the virtual glossmeter; sets the "
             "clear coat's Phong exponent and weight (paper 5.5). Above 89 GU the lobe is "
-            "a mirror (clamped).")
-        self.gloss_slider.valueChanged.connect(win.gloss_changed)
-        self.gloss_slider.sliderPressed.connect(lambda: win.begin_drag())
-        self.gloss_slider.sliderReleased.connect(win.end_drag)
-        self.gloss_spin = _spin(0.0, 100.0, 1, " GU")
-        self.gloss_spin.setToolTip("Gloss, typed (60° gloss units)")
-        self.gloss_spin.valueChanged.connect(win.gloss_typed)
-        gl.addWidget(self.gloss_slider, 1)
-        gl.addWidget(self.gloss_spin)
+            "a mirror (clamped).", typed_tip="Gloss, typed (60° gloss units)")
         form.addRow("Gloss", gl)
-        fl = QtWidgets.QHBoxLayout()
-        self.fade_slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
-        self.fade_slider.setRange(0, 100)
-        self.fade_slider.setToolTip(
-            "Measurement kept: how much of the readings' departure from the clamped curve "
+        self.fade_slider, self.fade_spin, fl = _slider_and_spin(
+            win, win.fade_changed, win.fade_typed, decimals=0, suffix=" %",
+            tip="Measurement kept: how much of the readings' departure from the clamped curve "
             "rides on it (100 %: the curve passes through the readings; 0 %: the bare "
-            "paper's model). The exported control points are the paper's either way.")
-        self.fade_slider.valueChanged.connect(win.fade_changed)
-        self.fade_slider.sliderPressed.connect(lambda: win.begin_drag())
-        self.fade_slider.sliderReleased.connect(win.end_drag)
-        self.fade_spin = _spin(0.0, 100.0, 0, " %")
-        self.fade_spin.setToolTip("Measurement kept, typed (percent)")
-        self.fade_spin.valueChanged.connect(win.fade_typed)
-        fl.addWidget(self.fade_slider, 1)
-        fl.addWidget(self.fade_spin)
+            "paper's model). The exported control points are the paper's either way.",
+            typed_tip="Measurement kept, typed (percent)")
         self.fade_row = QtWidgets.QWidget()
         self.fade_row.setLayout(fl)
         fl.setContentsMargins(0, 0, 0, 0)
