@@ -59,6 +59,7 @@ if TYPE_CHECKING:  # jaxtyping's Array is jax.Array: importing it would import J
 __all__ = [
     "THETA_C_CAP_DEG",
     "THETA_C_FLOOR_DEG",
+    "array_namespace",
     "Coefficients",
     "ControlPoints",
     "coefficients_to_control",
@@ -92,7 +93,7 @@ class ControlPoints(NamedTuple):
 _NUMPY_INPUT = (np.ndarray, np.generic, float, int)
 
 
-def _namespace(*values):
+def array_namespace(*values):
     """jax.numpy when any value is a JAX array or tracer, else numpy.
 
     JAX is only looked up in ``sys.modules``: a JAX array cannot exist unless JAX
@@ -110,7 +111,7 @@ def _namespace(*values):
 
 def _floats(*values):
     """The namespace and the values as floating arrays (integers -> default float)."""
-    xp = _namespace(*values)
+    xp = array_namespace(*values)
     out = []
     for v in values:
         v = xp.asarray(v)

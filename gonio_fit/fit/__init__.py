@@ -25,8 +25,11 @@ Status values (a numpy array of str, one per curve):
 Precedence when several apply: flat, non_unique, at_bound, ok.
 
 Inputs are upcast to float64 (float32 input is accepted; the fit is always done
-in float64, inside a scoped ``jax.enable_x64``: the caller's JAX precision is left
-alone). Values and weights are rescaled by powers of two before the kernel and back
+in float64). Small batches (up to :data:`NUMPY_MAX_CURVES` curves, one colour
+included) run the kernel in numpy and never import JAX; larger ones run its compiled
+twin (the same source, :mod:`gonio_fit.fit._exact`) inside a scoped
+``jax.enable_x64``: the caller's JAX precision is left alone.
+Values and weights are rescaled by powers of two before the kernel and back
 after (exact), so finite values up to 1.8e308 fit; an RSS beyond the float64 range is
 reported as inf. theta_c is never below the model's floor
 (:data:`gonio_fit.model.THETA_C_FLOOR_DEG`), so :func:`gonio_fit.model.evaluate`
@@ -48,21 +51,28 @@ import functools
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from jaxtyping import ArrayLike
 
-from gonio_fit._x64 import uses_x64, x64
-from gonio_fit.fit import _exact, _kernels
+from gonio_fit.fit import _exact
 
-__all__ = ["STATUS_VALUES", "FitResult", "fit", "fit_one"]
+if TYPE_CHECKING:  # jaxtyping's ArrayLike imports JAX
+    from jaxtyping import ArrayLike
+
+__all__ = ["NUMPY_MAX_CURVES", "STATUS_VALUES", "FitResult", "fit", "fit_one"]
 
 STATUS_VALUES = ("ok", "flat", "non_unique", "at_bound")
 _STATUS_CODES = np.array(STATUS_VALUES)
 
-# Curves are fitted in chunks of this many (and smaller batches padded up to a
-# power of two) so that XLA compiles a handful of shapes, not one per batch size.
+# Up to this many curves the kernel runs in numpy, in passes of _NUMPY_TILE curves:
+# no JAX import, no compilation (measured crossover: see `gonio bench fit`).
+NUMPY_MAX_CURVES = 4096
+_NUMPY_TILE = 256
+
+# On the JAX path curves are fitted in chunks of this many (and smaller batches
+# padded up to a power of two) so that XLA compiles a handful of shapes, not one
+# per batch size.
 _CHUNK = 8192
 _MIN_PAD = 4
 
@@ -239,44 +249,69 @@ def _pool() -> concurrent.futures.ThreadPoolExecutor:
     )
 
 
-def _run_chunks(name: str, kernel, args: list[np.ndarray], nb: int):
-    """Call ``kernel(*args)`` in fixed-size chunks of the batch (last) axis.
+def _batch_slice(args: list[np.ndarray], start: int, stop: int) -> list[np.ndarray]:
+    """Curves start:stop of the batch (last) axis; scalars and width-1 arguments are
+    shared by the whole batch."""
+    return [a if a.ndim == 0 or a.shape[-1] == 1 else a[..., start:stop] for a in args]
 
-    Arguments whose last axis is 1 (or scalars) are shared by the whole batch.
-    Chunk widths are powers of two (few compiled shapes); several chunks run
-    concurrently."""
+
+def _run_numpy(name: str, args: list[np.ndarray], nb: int) -> list[np.ndarray]:
+    """The kernel in numpy, in passes of _NUMPY_TILE curves (its (candidates, points,
+    curves) intermediates stay in the CPU cache)."""
+    kernel = _exact.fit_per_channel if name == "per_channel" else _exact.fit_shared
+    outs = [kernel(*_batch_slice(args, s, s + _NUMPY_TILE)) for s in range(0, nb, _NUMPY_TILE)]
+    if len(outs) == 1:
+        return list(outs[0])
+    return [np.concatenate(parts, axis=-1) for parts in zip(*outs, strict=True)]
+
+
+def _run_compiled(name: str, args: list[np.ndarray], nb: int) -> list[np.ndarray]:
+    """The compiled kernel in fixed-size chunks of the batch (last) axis.
+
+    The angle axis is padded to its bucket and chunk widths are powers of two (few
+    compiled shapes); several chunks run concurrently."""
+    from gonio_fit.fit import _kernels
+
+    if name == "per_channel":
+        theta, y, w, bp, tmax = args
+        theta, bp, (y, w) = _pad_angles(theta, bp, (y, 0), (w, 0))
+        args = [theta, y, w, bp, tmax]
+    else:
+        theta, y, w, lam, bp, tmax = args
+        theta, bp, (y, w) = _pad_angles(theta, bp, (y, 1), (w, 0))
+        args = [theta, y, w, lam, bp, tmax]
     step = _CHUNK
 
     def run(start: int) -> list[np.ndarray]:
-        with x64():  # JAX's 64-bit mode is thread-local: the pool threads need it too
-            return run64(start)
-
-    def run64(start: int) -> list[np.ndarray]:
         stop = min(nb, start + step)
         size = _padded_size(stop - start)
         chunk = []
-        for a in args:
-            if a.ndim == 0 or a.shape[-1] == 1:
-                chunk.append(a)
-                continue
-            part = a[..., start:stop]
-            if part.shape[-1] < size:
+        for a in _batch_slice(args, start, stop):
+            if a.ndim and 1 < a.shape[-1] < size:
                 # Pad with copies of the chunk's first curve (always a valid fit).
-                fill = np.repeat(part[..., :1], size - part.shape[-1], axis=-1)
-                part = np.concatenate([part, fill], axis=-1)
-            chunk.append(part)
-        return [np.asarray(r)[..., : stop - start] for r in _kernels.call(name, kernel, *chunk)]
+                fill = np.repeat(a[..., :1], size - a.shape[-1], axis=-1)
+                a = np.concatenate([a, fill], axis=-1)
+            chunk.append(a)
+        return [np.asarray(r)[..., : stop - start] for r in _kernels.call(name, *chunk)]
 
     starts = range(0, nb, step)
     if len(starts) == 1:
         outs = [run(0)]
-    elif (kernel, step) not in _COMPILED:
+    elif (name, step) not in _COMPILED:
         # The first chunk alone: the kernel compiles once, not once per thread.
         outs = [run(0), *_pool().map(run, starts[1:])]
-        _COMPILED.add((kernel, step))
+        _COMPILED.add((name, step))
     else:
         outs = list(_pool().map(run, starts))
     return [np.concatenate(parts, axis=-1) for parts in zip(*outs, strict=True)]
+
+
+def _run(name: str, args: list[np.ndarray], nb: int) -> list[np.ndarray]:
+    """The exact kernel ``name`` on ``nb`` curves: numpy for small batches, compiled for
+    large ones (the same fits, to round-off)."""
+    if nb <= NUMPY_MAX_CURVES:
+        return _run_numpy(name, args, nb)
+    return _run_compiled(name, args, nb)
 
 
 def _pow2(a: np.ndarray) -> np.ndarray:
@@ -294,31 +329,11 @@ def _value_scale(y: np.ndarray, w: np.ndarray) -> np.ndarray:
     return _pow2(np.max(np.where(w > 0, np.abs(y), 0.0), axis=-2))
 
 
-@functools.cache
-def _compilation_cache() -> None:
-    """Turn JAX's persistent compilation cache on in gonio-fit's cache directory (once)."""
-    import jax
-
-    from gonio_fit._cache import cache_dir, cache_enabled
-
-    if not cache_enabled() or os.environ.get("JAX_COMPILATION_CACHE_DIR"):
-        return
-    if jax.config.jax_compilation_cache_dir:
-        return
-    try:
-        directory = cache_dir("jax", f"jax-{jax.__version__}")
-    except OSError:
-        return
-    jax.config.update("jax_compilation_cache_dir", str(directory))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-
-
 def _bic(rss: np.ndarray, n_obs: np.ndarray, k: int) -> np.ndarray:
     floor = np.finfo(float).tiny
     return n_obs * np.log(np.maximum(rss, floor) / n_obs) + k * np.log(n_obs)
 
 
-@uses_x64
 def fit(
     angles_deg: ArrayLike,
     values: ArrayLike,
@@ -410,24 +425,21 @@ def fit(
             "with positive weight; the clamped quadratic needs at least 3"
         )
 
-    _compilation_cache()
     tmax = np.asarray(theta_max)
     if channel_axis:
-        theta, bp, (y, w_common) = _pad_angles(theta, bp, (y, 1), (w_common, 0))
         ys = _value_scale(y, w_common[None])  # (3, B)
         lam_s = lam * ys * ys
         lam_s = lam_s / _pow2(lam_s.max(axis=0))
-        face, flop, tc, A, B, C, rss, code = _run_chunks(
-            "shared", _exact.fit_shared, [theta, y / ys[:, None], w_common, lam_s, bp, tmax], nb
+        face, flop, tc, A, B, C, rss, code = _run(
+            "shared", [theta, y / ys[:, None], w_common, lam_s, bp, tmax], nb
         )
         # (3, B) -> (..., 3)
         reshape = lambda a: np.moveaxis(a, 0, -1).reshape(*lead, 3)  # noqa: E731
     else:
-        theta, bp, (y, wl) = _pad_angles(theta, bp, (y, 0), (wl, 0))
         ys = _value_scale(y, wl)  # (B,)
         wscale = _pow2(wl.max(axis=0))
-        face, flop, tc, A, B, C, rss, code = _run_chunks(
-            "per_channel", _exact.fit_per_channel, [theta, y / ys, wl / wscale, bp, tmax], nb
+        face, flop, tc, A, B, C, rss, code = _run(
+            "per_channel", [theta, y / ys, wl / wscale, bp, tmax], nb
         )
         rss = rss * wscale
         reshape = lambda a: a.reshape(lead)  # noqa: E731
@@ -461,12 +473,12 @@ def fit(
     )
 
 
-@uses_x64
 def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180.0) -> FitResult:
     """Fast path for one colour: ``lab`` (3, n) L*, a*, b* at ``angles_deg`` (n,).
 
     Same result as ``fit`` (per-channel, unit weights), with the Python around the
-    compiled kernel cut to the minimum: this is the viewer's live refit.
+    kernel cut to the minimum: this is the viewer's live refit. It runs the kernel in
+    numpy (no JAX, no compilation).
     """
     angles = np.asarray(angles_deg, dtype=np.float64)
     vals = np.asarray(lab, dtype=np.float64)
@@ -486,19 +498,12 @@ def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180
         raise ValueError(
             f"{bp.size} distinct angle(s); the clamped quadratic needs at least 3"
         )
-    _compilation_cache()
-    # Channels on the batch axis, padded to the kernel's smallest compiled width.
-    y = np.empty((theta.size, _MIN_PAD))
-    y[:, :3] = vals[:, order].T
-    y[:, 3:] = y[:, :1]
+    # Channels on the batch axis.
+    y = vals[:, order].T
     ys = _value_scale(y, np.ones(1))
-    theta, bp, (y, w) = _pad_angles(theta[:, None], bp[:, None], (y / ys, 0), (np.ones_like(y), 0))
-    face, flop, tc, A, B, C, rss, code = (
-        np.asarray(a)[:3]
-        for a in _kernels.call("per_channel", _exact.fit_per_channel, theta, y, w, bp,
-                               np.asarray(theta_max))
+    face, flop, tc, A, B, C, rss, code = _exact.fit_per_channel(
+        theta[:, None], y / ys, np.ones_like(y), bp[:, None], np.asarray(theta_max)
     )
-    ys = ys[:3]
     with np.errstate(over="ignore"):
         face, flop, A, B, C, rss = face * ys, flop * ys, A * ys, B * ys, C * ys, rss * ys * ys
     return FitResult(
