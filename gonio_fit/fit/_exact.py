@@ -60,6 +60,7 @@ _EPS = float(np.finfo(np.float64).eps)
 # Candidates per curve refined by Newton steps on the explicit residuals.
 _POLISHED = 3
 _POLISH_STEPS = 6
+_GN_STEPS = 3
 
 
 def _group_structure(xp, theta: Array, w: Array) -> tuple[Array, Array]:
@@ -268,6 +269,46 @@ def _polish_tc(xp, tc, lo, hi, theta, yc, w, W, steps: int = _POLISH_STEPS):
     return tc
 
 
+def _gauss_newton_tc(xp, tc, lo, hi, theta, yc, w, W, lam, steps: int = _GN_STEPS):
+    """Gauss-Newton steps in theta_c on the explicit residuals of C channels sharing
+    theta_c (variable projection, Kaufman's Jacobian), kept inside [lo, hi].
+
+    tc, lo, hi (K, B); yc (C, n, B) centred values; lam (C, B) channel weights.
+    The step is sum_k lam_k D_k sum_i w r_ki J_i / sum_k lam_k D_k^2 sum_i w J_i^2,
+    with r = yc - D (phi - phibar) and J the part of dphi/dtheta_c outside span(1, phi)
+    (J, not dphi, in the numerator: it is blind to the round-off part of r that lies in
+    span(1, phi)). It is formed from the residuals themselves, so on data that the model
+    fits exactly it converges to the float theta_c with round-off residuals, where the stationarity
+    condition (a difference of large products) has lost its digits."""
+    t = theta[None]
+    for _ in range(steps):
+        tcb = tc[:, None]
+        s = 1.0 - t / tcb
+        act = s > 0
+        phi = xp.where(act, s * s, 0.0)
+        dphi = xp.where(act, 2.0 * s * t / (tcb * tcb), 0.0)
+        wphi = w[None] * phi
+        dev = phi - (xp.sum(wphi, axis=1) / W)[:, None]
+        ddev = dphi - (xp.sum(w[None] * dphi, axis=1) / W)[:, None]
+        wdev = w[None] * dev
+        sdd = xp.sum(wdev * dev, axis=1)
+        okd = sdd > 0
+        inv = xp.where(okd, 1.0 / xp.where(okd, sdd, 1.0), 0.0)
+        J = ddev - (xp.sum(wdev * ddev, axis=1) * inv)[:, None] * dev
+        sjj = xp.sum(w[None] * J * J, axis=1)
+        num = 0.0
+        den = 0.0
+        for k in range(yc.shape[0]):
+            D = xp.sum(wdev * yc[k][None], axis=1) * inv
+            r = yc[k][None] - D[:, None] * dev
+            num = num + lam[k][None] * D * xp.sum(w[None] * r * J, axis=1)
+            den = den + lam[k][None] * D * D * sjj
+        ok = xp.isfinite(num) & (den > 0) & xp.isfinite(den)
+        step = xp.where(ok, num / xp.where(ok, den, 1.0), 0.0)
+        tc = xp.clip(tc + step, lo, hi)
+    return tc
+
+
 def _smallest(xp, a: Array, k: int) -> Array:
     """Indices (k, B) of the k smallest entries of each column of ``a`` (K, B), in no
     particular order (``lax.top_k`` under JAX, ``argpartition`` for numpy)."""
@@ -309,12 +350,20 @@ def _fit_per_channel(xp, theta: Array, y: Array, w: Array, bp: Array, theta_max:
     tc, ok, tlo, thi = (xp.concatenate(a, axis=0) for a in (tcs, oks, los, his))
     rss, _, _ = _score(xp, tc, theta, yc, w, W)
     rss = xp.where(ok, rss, xp.inf)
-    # Polish the best few candidates on the explicit residuals, keep the originals.
+    # Polish the best few candidates inside their interval on the explicit residuals
+    # (Newton on the stationarity condition, then Gauss-Newton), keep the originals.
+    # Interval ends (and roots clipped to one) are left out: they are data angles,
+    # where the basis has a hinge and neither step can move, and they would crowd the
+    # few polished places with copies of one point.
     keep = min(_POLISHED, tc.shape[0])
-    top = _smallest(xp, rss, keep)  # (keep, B)
+    inside = xp.where((tc > tlo) & (tc < thi), rss, xp.inf)
+    top = _smallest(xp, inside, keep)  # (keep, B)
     pick = lambda a: xp.take_along_axis(a, top, axis=0)  # noqa: E731
-    tc = xp.concatenate([tc, _polish_tc(xp, pick(tc), pick(tlo), pick(thi), theta, yc, w, W)])
-    ok = xp.concatenate([ok, pick(ok)])
+    tlo, thi = pick(tlo), pick(thi)
+    newton = _polish_tc(xp, pick(tc), tlo, thi, theta, yc, w, W)
+    gauss = _gauss_newton_tc(xp, newton, tlo, thi, theta, yc[None], w, W, xp.ones_like(W)[None])
+    tc = xp.concatenate([tc, newton, gauss])
+    ok = xp.concatenate([ok, pick(ok), pick(ok)])
     rss, D, flop_c = _score(xp, tc, theta, yc, w, W)
     rss = xp.where(ok, rss, xp.inf)
     k = xp.argmin(rss, axis=0)
@@ -342,7 +391,8 @@ def _fit_shared(xp, theta: Array, y: Array, w: Array, lam: Array, bp: Array, the
     floor = _floor(xp, theta_max)
     lo, hi, root_valid, pieces, tc_ends, valid_ends = _candidates(
         xp, theta, w, new, bp, theta_max, W)
-    tcs, oks = [xp.maximum(tc_ends, floor)], [valid_ends]
+    ends = xp.maximum(tc_ends, floor)
+    tcs, oks, los, his = [ends], [valid_ends], [ends], [ends]
     for at_lo, dev, P in pieces:
         S = 0.0
         for k in range(3):
@@ -353,15 +403,26 @@ def _fit_shared(xp, theta: Array, y: Array, w: Array, lam: Array, bp: Array, the
         v = sextic_root_candidates(R[:7])  # (6, m, B)
         tcs.append(_root_tc(xp, lo, hi, v, floor, at_lo))
         oks.append(xp.broadcast_to(root_valid[None], v.shape).reshape(tcs[-1].shape))
-    tc = xp.concatenate(tcs, axis=0)
-    ok = xp.concatenate(oks, axis=0)
+        los.append(xp.broadcast_to(xp.maximum(lo, floor)[None], v.shape).reshape(tcs[-1].shape))
+        his.append(xp.broadcast_to(xp.maximum(hi, floor)[None], v.shape).reshape(tcs[-1].shape))
+    tc, ok, tlo, thi = (xp.concatenate(a, axis=0) for a in (tcs, oks, los, his))
 
-    total = 0.0
-    scored = []
-    for k in range(3):
-        scored.append(_score(xp, tc, theta, yc[k], w, W))
-        total = total + lam[k][None] * scored[k][0]
-    total = xp.where(ok, total, xp.inf)
+    def scores(tc, ok):
+        scored = [_score(xp, tc, theta, yc[k], w, W) for k in range(3)]
+        total = sum(lam[k][None] * scored[k][0] for k in range(3))
+        return scored, xp.where(ok, total, xp.inf)
+
+    scored, total = scores(tc, ok)
+    # Gauss-Newton on the best few interior candidates (as in the per-channel kernel).
+    keep = min(_POLISHED, tc.shape[0])
+    top = _smallest(xp, xp.where((tc > tlo) & (tc < thi), total, xp.inf), keep)
+    pick = lambda a: xp.take_along_axis(a, top, axis=0)  # noqa: E731
+    gauss = _gauss_newton_tc(xp, pick(tc), pick(tlo), pick(thi), theta, yc, w, W, lam)
+    scored_g, total_g = scores(gauss, pick(ok))
+    tc = xp.concatenate([tc, gauss])
+    total = xp.concatenate([total, total_g])
+    scored = [tuple(xp.concatenate([a, b]) for a, b in zip(s1, s2, strict=True))
+              for s1, s2 in zip(scored, scored_g, strict=True)]
     kbest = xp.argmin(total, axis=0)
     take = lambda a: xp.take_along_axis(a, kbest[None], axis=0)[0]  # noqa: E731
     tc_b = take(tc)
