@@ -75,8 +75,11 @@ def test_weights_rescaled_exactly():
 
 
 def test_adversarial_families_against_the_reference():
-    """400 curves over every family (the bench counts thousands)."""
-    misses, big, total, confirmed = 0, [], 0, 0
+    """400 curves over every family (the bench counts thousands): no miss beyond 1e-9
+    relative plus the 64-ulp round-off floor of :func:`ref.miss_mask` (measured: 0 of
+    400 here, 2 of 2,000 in `gonio bench fit`, down from 20 before the Gauss-Newton
+    polish), and every reported miss would have to survive exact rational re-scoring."""
+    misses, total = [], 0
     for kind in ref.ADVERSARIAL:
         for x, y, w, tm in ref.adversarial_batches(kind, 50, seed=1):
             r = gonio_fit.fit(x, y, weights=w, theta_max_deg=tm)
@@ -86,18 +89,11 @@ def test_adversarial_families_against_the_reference():
             mine = _explicit(x, y, w, r)
             miss = ref.miss_mask(mine, ref_rss, x, y, w, face, flop, tc)
             total += len(y)
-            misses += int(miss.sum())
             for i in np.flatnonzero(miss):
                 # Confirm in exact arithmetic: the reference's curve really is better.
                 fe = ref.exact_rss(x[i], y[i], w[i], r.face[i], r.flop[i], r.theta_c_deg[i])
                 re_ = ref.exact_rss(x[i], y[i], w[i], face[i], flop[i], tc[i])
-                if fe <= re_:
-                    continue
-                confirmed += 1
-                ymax = np.max(np.abs(y[i][w[i] > 0]))
-                if float(fe) > 1.1 * float(re_) + np.sum(w[i]) * (1e-10 * ymax) ** 2:
-                    big.append((kind, x[i].tolist(), y[i].tolist(), w[i].tolist(), tm))
+                if fe > re_:
+                    misses.append((kind, x[i].tolist(), y[i].tolist(), w[i].tolist(), tm))
     assert total >= 350
-    # Target 0; measured 1 % of curves above 1e-9 relative, all close to round-off.
-    assert confirmed <= 0.03 * total, (confirmed, misses, total)
-    assert not big, big[:3]
+    assert not misses, misses[:3]

@@ -65,10 +65,12 @@ __all__ = ["NUMPY_MAX_CURVES", "STATUS_VALUES", "FitResult", "fit", "fit_one"]
 STATUS_VALUES = ("ok", "flat", "non_unique", "at_bound")
 _STATUS_CODES = np.array(STATUS_VALUES)
 
-# Up to this many curves the kernel runs in numpy, in passes of _NUMPY_TILE curves:
-# no JAX import, no compilation (measured crossover: see `gonio bench fit`).
-NUMPY_MAX_CURVES = 4096
-_NUMPY_TILE = 256
+# Up to this many curves the kernel runs in numpy, in passes of _NUMPY_TILE curves
+# spread over the cores: no JAX import, no compilation. A one-shot process pays
+# 5-10 s to import JAX and load even a cached compiled kernel; numpy fits 30k curves
+# in about that time on the loaded 2-core machine (`gonio bench fit` measures it).
+NUMPY_MAX_CURVES = 1 << 16
+_NUMPY_TILE = 1024
 
 # On the JAX path curves are fitted in chunks of this many (and smaller batches
 # padded up to a power of two) so that XLA compiles a handful of shapes, not one
@@ -257,11 +259,17 @@ def _batch_slice(args: list[np.ndarray], start: int, stop: int) -> list[np.ndarr
 
 def _run_numpy(name: str, args: list[np.ndarray], nb: int) -> list[np.ndarray]:
     """The kernel in numpy, in passes of _NUMPY_TILE curves (its (candidates, points,
-    curves) intermediates stay in the CPU cache)."""
+    curves) intermediates stay small), several at once."""
     kernel = _exact.fit_per_channel if name == "per_channel" else _exact.fit_shared
-    outs = [kernel(*_batch_slice(args, s, s + _NUMPY_TILE)) for s in range(0, nb, _NUMPY_TILE)]
-    if len(outs) == 1:
-        return list(outs[0])
+
+    def tile(start: int):
+        return kernel(*_batch_slice(args, start, start + _NUMPY_TILE))
+
+    starts = range(0, nb, _NUMPY_TILE)
+    if len(starts) == 1:
+        return list(tile(0))
+    # numpy releases the GIL inside its array loops: tiles run on every core.
+    outs = list(_pool().map(tile, starts))
     return [np.concatenate(parts, axis=-1) for parts in zip(*outs, strict=True)]
 
 

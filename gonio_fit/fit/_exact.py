@@ -348,7 +348,7 @@ def _fit_per_channel(xp, theta: Array, y: Array, w: Array, bp: Array, theta_max:
         los.append(xp.broadcast_to(xp.maximum(lo, floor)[None], v.shape).reshape(tcs[-1].shape))
         his.append(xp.broadcast_to(xp.maximum(hi, floor)[None], v.shape).reshape(tcs[-1].shape))
     tc, ok, tlo, thi = (xp.concatenate(a, axis=0) for a in (tcs, oks, los, his))
-    rss, _, _ = _score(xp, tc, theta, yc, w, W)
+    rss, D, flop_c = _score(xp, tc, theta, yc, w, W)
     rss = xp.where(ok, rss, xp.inf)
     # Polish the best few candidates inside their interval on the explicit residuals
     # (Newton on the stationarity condition, then Gauss-Newton), keep the originals.
@@ -362,10 +362,11 @@ def _fit_per_channel(xp, theta: Array, y: Array, w: Array, bp: Array, theta_max:
     tlo, thi = pick(tlo), pick(thi)
     newton = _polish_tc(xp, pick(tc), tlo, thi, theta, yc, w, W)
     gauss = _gauss_newton_tc(xp, newton, tlo, thi, theta, yc[None], w, W, xp.ones_like(W)[None])
-    tc = xp.concatenate([tc, newton, gauss])
-    ok = xp.concatenate([ok, pick(ok), pick(ok)])
-    rss, D, flop_c = _score(xp, tc, theta, yc, w, W)
-    rss = xp.where(ok, rss, xp.inf)
+    polished = xp.concatenate([newton, gauss])
+    rss_p, D_p, flop_p = _score(xp, polished, theta, yc, w, W)
+    rss_p = xp.where(xp.concatenate([pick(ok), pick(ok)]), rss_p, xp.inf)
+    tc, rss, D, flop_c = (xp.concatenate(a) for a in (
+        (tc, polished), (rss, rss_p), (D, D_p), (flop_c, flop_p)))
     k = xp.argmin(rss, axis=0)
     take = lambda a: xp.take_along_axis(a, k[None], axis=0)[0]  # noqa: E731
     # The constant fit wins ties (smallest |face - flop|).

@@ -218,8 +218,13 @@ def quartic_root_candidates(c: Array, polish_steps: int = 4) -> Array:
     they would cost as much as the quartic itself."""
     xp = array_namespace(c)
     lead4 = xp.abs(c[4]) >= _DROP * (_coef_max(xp, c) + _TINY)
-    roots = switch(xp, xp.where(xp.all(lead4), 0, 1),
-                   [lambda c: _quartic_only(xp, c), lambda c: _cascade(xp, c)], c)
+    if xp is np:  # eager: the cascade on the lanes that need it only
+        roots = _quartic_only(np, c)
+        if not lead4.all():
+            roots[:, ~lead4] = _cascade(np, c[:, ~lead4])
+    else:
+        roots = switch(xp, xp.where(xp.all(lead4), 0, 1),
+                       [lambda c: _quartic_only(xp, c), lambda c: _cascade(xp, c)], c)
     return polish(c, roots, polish_steps)
 
 
