@@ -10,7 +10,6 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 from test_fit import FAMILIES, family
 
 import gonio_fit
@@ -52,24 +51,42 @@ def test_small_fits_do_not_import_jax():
     assert out.stdout.split() == ["False", "False"], out.stdout + out.stderr
 
 
-@pytest.mark.parametrize("kind", FAMILIES)
-def test_numpy_and_jax_paths_agree_on_the_hard_cases(monkeypatch, kind):
+# Every JAX-path call below has 8 angles (shorter curves padded with weight-0 points,
+# which is what the compiled path does anyway) and one batch size per kernel: two
+# compiled kernels for the whole file.
+ANGLES = 8
+
+
+def _padded(x, y, w):
+    """Curves (B, n) padded to ANGLES angles with weight-0 copies of the last angle."""
+    y = np.atleast_2d(y)
+    x = np.broadcast_to(x, y.shape)
+    w = np.broadcast_to(w, y.shape)
+    extra = ANGLES - y.shape[-1]
+    pad = lambda a, fill: np.concatenate([a, np.broadcast_to(fill, (*a.shape[:-1], extra))], -1)  # noqa: E731
+    return pad(x, x[..., -1:]), pad(y, y[..., -1:]), pad(w, 0.0)
+
+
+def test_numpy_and_jax_paths_agree_on_the_hard_cases(monkeypatch):
     """Same status, same RSS to 1e-12, and the same fitted curve at the data angles to
     1e-10 of the data's scale (measured: 1e-11 at worst, on a seven-angle curve whose
     RSS valley in theta_c is flat to round-off; 1e-14 elsewhere)."""
-    angles, y = family(kind, 15, seed=40 + FAMILIES.index(kind))
-    a, b = _both_paths(monkeypatch, angles, y)
+    parts = [_padded(*family(kind, 10, seed=40 + k), 1.0) for k, kind in enumerate(FAMILIES)]
+    x, y, w = (np.concatenate(p) for p in zip(*parts, strict=True))
+    a, b = _both_paths(monkeypatch, x, y, weights=w)
     assert (a.status == b.status).all()
-    assert _same_rss(angles, y, np.ones_like(y), a, b)[2].all()
+    assert _same_rss(x, y, w, a, b)[2].all()
     scale = np.max(np.abs(y), axis=1, keepdims=True)
-    curve = lambda r: evaluate(angles, r.face[:, None], r.flop[:, None], r.theta_c_deg[:, None])  # noqa: E731
-    assert np.all(np.abs(curve(a) - curve(b)) <= 1e-10 * scale)
+    curve = lambda r: evaluate(x, r.face[:, None], r.flop[:, None], r.theta_c_deg[:, None])  # noqa: E731
+    scale = np.broadcast_to(scale, y.shape)
+    assert np.all(np.abs(curve(a) - curve(b))[w > 0] <= 1e-10 * scale[w > 0])
 
 
 def test_numpy_and_jax_paths_agree_on_the_shared_clamp(monkeypatch):
     angles = family("realistic", 1, 0)[0]
-    y = np.stack([family("realistic", 12, seed=60 + k)[1] for k in range(3)], axis=1)
-    a, b = _both_paths(monkeypatch, angles, y, clamp="shared")
+    y = np.stack([family("realistic", 20, seed=60 + k)[1] for k in range(3)], axis=1)
+    x, y, w = _padded(angles, y, 1.0)
+    a, b = _both_paths(monkeypatch, x[:, 0], y, weights=w, clamp="shared")
     assert (a.status == b.status).all()
     assert np.all(np.abs(a.rss.sum(-1) - b.rss.sum(-1)) <= 1e-12 * b.rss.sum(-1) + 1e-20)
     assert np.all(np.abs(a.theta_c_deg - b.theta_c_deg) <= 1e-9 * b.theta_c_deg)
@@ -80,16 +97,21 @@ def test_numpy_and_jax_paths_agree_on_the_adversarial_families(monkeypatch):
     ref.miss_mask) of the other's. XLA fuses multiplies and adds, so a fit whose data
     the model matches exactly can land on a neighbouring float theta_c: measured 9 of
     2,000 curves, each with both RSS at round-off (far below 1e-16 of sum w y^2)."""
-    apart, total = 0, 0
+    by_theta_max: dict[float, list] = {}
     for kind in ref.ADVERSARIAL:
-        for x, y, w, tm in ref.adversarial_batches(kind, 40, seed=2):
-            a, b = _both_paths(monkeypatch, x, y, weights=w, theta_max_deg=tm)
-            ra, rb, same = _same_rss(x, y, w, a, b)
-            differ = ~same
-            total += len(y)
-            apart += int(differ.sum())
-            ymax = np.max(np.where(w > 0, np.abs(y), 0.0), axis=1)
-            round_off = np.sum(w, axis=1) * (1e-8 * ymax) ** 2
-            assert np.all(np.maximum(ra, rb)[differ] <= round_off[differ]), kind
+        for x, y, w, tm in ref.adversarial_batches(kind, 60, seed=2):
+            by_theta_max.setdefault(tm, []).append(_padded(x, y, w))
+    apart, total = 0, 0
+    for tm, parts in by_theta_max.items():
+        x, y, w = (np.concatenate(p) for p in zip(*parts, strict=True))
+        every_family = np.linspace(0, len(y) - 1, 64).astype(int)  # one batch size
+        x, y, w = x[every_family], y[every_family], w[every_family]
+        a, b = _both_paths(monkeypatch, x, y, weights=w, theta_max_deg=tm)
+        ra, rb, same = _same_rss(x, y, w, a, b)
+        total += len(y)
+        apart += int((~same).sum())
+        ymax = np.max(np.where(w > 0, np.abs(y), 0.0), axis=1)
+        round_off = np.sum(w, axis=1) * (1e-8 * ymax) ** 2
+        assert np.all(np.maximum(ra, rb)[~same] <= round_off[~same]), tm
     assert total >= 250
     assert apart <= 0.01 * total, (apart, total)
