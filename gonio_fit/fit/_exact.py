@@ -57,9 +57,10 @@ __all__ = ["STATUS_AT_BOUND", "STATUS_FLAT", "STATUS_NON_UNIQUE", "STATUS_OK",
 STATUS_OK, STATUS_FLAT, STATUS_NON_UNIQUE, STATUS_AT_BOUND = 0, 1, 2, 3
 
 _EPS = float(np.finfo(np.float64).eps)
-# Candidates per curve refined by Gauss-Newton steps on the explicit residuals.
+# Candidates per curve refined by Newton steps on the explicit residuals.
 _POLISHED = 3
-_GN_STEPS = 4
+_POLISH_STEPS = 6
+_GN_STEPS = 3
 
 
 def _group_structure(xp, theta: Array, w: Array) -> tuple[Array, Array]:
@@ -236,10 +237,36 @@ def _root_tc(xp, lo, hi, v, floor, at_lo):
     return xp.maximum(tc, floor).reshape((-1, *tc.shape[2:]))
 
 
-def _converged(xp, step, tc) -> bool:
-    """numpy only (eager): every step below 2 ulp of theta_c, so the remaining fixed
-    steps (which the compiled kernel takes) would move nothing but round-off."""
-    return xp is np and bool(np.all(np.abs(step) <= 4.0 * _EPS * np.abs(tc)))
+def _polish_tc(xp, tc, lo, hi, theta, yc, w, W, steps: int = _POLISH_STEPS):
+    """Newton steps on the profile's stationarity condition g = 2 Q' P - Q P' = 0 in
+    theta_c itself, from explicit sums over the points (phi = (1 - theta/theta_c)^2 as
+    the model evaluates it), kept inside each candidate's interval [lo, hi].
+
+    The roots of the interval polynomials are only as accurate as their coefficients;
+    this puts the best candidates on the float theta_c the explicit residuals prefer."""
+    t = theta[None]
+    for _ in range(steps):
+        tcb = tc[:, None]
+        s = 1.0 - t / tcb
+        act = s > 0
+        ds = t / (tcb * tcb)
+        d2s = -2.0 * ds / tcb
+        phi = xp.where(act, s * s, 0.0)
+        dphi = xp.where(act, 2.0 * s * ds, 0.0)
+        d2phi = xp.where(act, 2.0 * (ds * ds + s * d2s), 0.0)
+        cen = [f - (xp.sum(w[None] * f, axis=1) / W)[:, None] for f in (phi, dphi, d2phi)]
+        d0, d1, d2 = cen
+        wy = w[None] * yc[None]
+        Q, Q1, Q2 = (xp.sum(wy * d, axis=1) for d in cen)
+        P = xp.sum(w[None] * d0 * d0, axis=1)
+        P1 = 2.0 * xp.sum(w[None] * d0 * d1, axis=1)
+        P2 = 2.0 * xp.sum(w[None] * (d1 * d1 + d0 * d2), axis=1)
+        g = 2.0 * Q1 * P - Q * P1
+        dg = 2.0 * Q2 * P + Q1 * P1 - Q * P2
+        ok = xp.isfinite(g) & xp.isfinite(dg) & (dg != 0)
+        step = xp.where(ok, g / xp.where(ok, dg, 1.0), 0.0)
+        tc = xp.clip(tc - step, lo, hi)
+    return tc
 
 
 def _gauss_newton_tc(xp, tc, lo, hi, theta, yc, w, W, lam, steps: int = _GN_STEPS):
@@ -279,8 +306,6 @@ def _gauss_newton_tc(xp, tc, lo, hi, theta, yc, w, W, lam, steps: int = _GN_STEP
         ok = xp.isfinite(num) & (den > 0) & xp.isfinite(den)
         step = xp.where(ok, num / xp.where(ok, den, 1.0), 0.0)
         tc = xp.clip(tc + step, lo, hi)
-        if _converged(xp, step, tc):
-            break
     return tc
 
 
@@ -326,7 +351,7 @@ def _fit_per_channel(xp, theta: Array, y: Array, w: Array, bp: Array, theta_max:
     rss, D, flop_c = _score(xp, tc, theta, yc, w, W)
     rss = xp.where(ok, rss, xp.inf)
     # Polish the best few candidates inside their interval on the explicit residuals
-    # (Gauss-Newton), keep the originals.
+    # (Newton on the stationarity condition, then Gauss-Newton), keep the originals.
     # Interval ends (and roots clipped to one) are left out: they are data angles,
     # where the basis has a hinge and neither step can move, and they would crowd the
     # few polished places with copies of one point.
@@ -334,10 +359,12 @@ def _fit_per_channel(xp, theta: Array, y: Array, w: Array, bp: Array, theta_max:
     inside = xp.where((tc > tlo) & (tc < thi), rss, xp.inf)
     top = _smallest(xp, inside, keep)  # (keep, B)
     pick = lambda a: xp.take_along_axis(a, top, axis=0)  # noqa: E731
-    polished = _gauss_newton_tc(xp, pick(tc), pick(tlo), pick(thi), theta, yc[None], w, W,
-                                xp.ones_like(W)[None])
+    tlo, thi = pick(tlo), pick(thi)
+    newton = _polish_tc(xp, pick(tc), tlo, thi, theta, yc, w, W)
+    gauss = _gauss_newton_tc(xp, newton, tlo, thi, theta, yc[None], w, W, xp.ones_like(W)[None])
+    polished = xp.concatenate([newton, gauss])
     rss_p, D_p, flop_p = _score(xp, polished, theta, yc, w, W)
-    rss_p = xp.where(pick(ok), rss_p, xp.inf)
+    rss_p = xp.where(xp.concatenate([pick(ok), pick(ok)]), rss_p, xp.inf)
     tc, rss, D, flop_c = (xp.concatenate(a) for a in (
         (tc, polished), (rss, rss_p), (D, D_p), (flop_c, flop_p)))
     k = xp.argmin(rss, axis=0)

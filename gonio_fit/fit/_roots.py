@@ -38,7 +38,6 @@ __all__ = [
 # full polynomial then recovers the roots that move by O(_DROP).
 _DROP = 1e-3
 _TINY = 1e-300
-_EPS = float(np.finfo(np.float64).eps)
 
 
 def switch(xp, index, branches, *args):
@@ -78,8 +77,6 @@ def polish(c: Array, v: Array, steps: int) -> Array:
         ok = xp.abs(df) > 1e-14 * scale
         step = xp.where(ok, f / xp.where(ok, df, 1.0), 0.0)
         v = xp.clip(v - step, 0.0, 1.0)
-        if xp is np and np.all(np.abs(step) <= 4.0 * _EPS):  # eager: converged
-            break
     return v
 
 
