@@ -95,8 +95,8 @@ def test_numpy_and_jax_paths_agree_on_the_shared_clamp(monkeypatch):
 def test_numpy_and_jax_paths_agree_on_the_adversarial_families(monkeypatch):
     """Each path's explicit RSS within 1e-12 relative (plus the 64-ulp floor of
     ref.miss_mask) of the other's. XLA fuses multiplies and adds, so a fit whose data
-    the model matches exactly can land on a neighbouring float theta_c: measured 9 of
-    2,000 curves, each with both RSS at round-off (far below 1e-16 of sum w y^2)."""
+    the model matches exactly can land on a neighbouring float theta_c (measured: under
+    1 % of the curves, each with both RSS far below 1e-16 of sum w y^2)."""
     by_theta_max: dict[float, list] = {}
     for kind in ref.ADVERSARIAL:
         for x, y, w, tm in ref.adversarial_batches(kind, 60, seed=2):
