@@ -1,9 +1,11 @@
-"""The fit report as it was before the fixed layout (the baseline of ``gonio bench report``).
+"""The fit report as ``gonio fit --report`` drew it before the cached backgrounds
+(the baseline of ``gonio bench report``).
 
-One new matplotlib figure per sample with constrained layout, drawn and saved one
-after another in one process, colours always CIELAB D65/2° -> sRGB: the report
-``gonio fit --report`` wrote until the page was laid out once
-(:mod:`gonio_fit.io.report`). Kept only to measure against, side by side in one run.
+:class:`Page` is laid out once per process (fixed positions) and every sample
+updates the artists' data, limits and texts, then matplotlib draws the whole
+figure (ticks, tick labels, legends placed "best") and ``savefig`` encodes it
+(zlib level 1), one page after another: the report as of commit 147316e. Kept
+only to measure against, side by side in one run (:mod:`gonio_fit.bench.report`).
 """
 
 from __future__ import annotations
@@ -14,118 +16,180 @@ from pathlib import Path
 import numpy as np
 
 from gonio_fit.io.document import CHANNELS, Sample
+from gonio_fit.io.report import (
+    _BAND_ALPHAS,
+    _BAND_PAIRS,
+    _CHANNEL_COLOURS,
+    _band_rows,
+    lab_to_srgb,
+    texture_lines,
+)
 
-__all__ = ["sample_figure", "write_pages"]
-
-
-def lab_to_srgb(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Display sRGB (..., 3) in [0, 1] of CIELAB (D65) and a mask of clipped colours."""
-    import colour
-
-    rgb = np.asarray(colour.XYZ_to_sRGB(colour.Lab_to_XYZ(np.asarray(lab, float))))
-    clipped = np.any((rgb < -1e-3) | (rgb > 1 + 1e-3), axis=-1)
-    return np.clip(rgb, 0.0, 1.0), clipped
-
-
-_BAND_PAIRS = ((0.05, 0.95), (0.16, 0.84))
-_CHANNEL_COLOURS = {"L": "0.15", "a": "#b2182b", "b": "#2166ac"}
+__all__ = ["Page", "write_pages"]
 
 
-def _band_rows(bands: dict, channel: str, lo: float, hi: float):
-    levels = np.asarray(bands["levels"], float)
-    i, j = int(np.argmin(np.abs(levels - lo))), int(np.argmin(np.abs(levels - hi)))
-    if abs(levels[i] - lo) > 1e-9 or abs(levels[j] - hi) > 1e-9:
-        return None
-    q = np.asarray(bands[channel], float)  # (n_angles, n_levels)
-    return q[:, i], q[:, j]
+def _pad(lo: float, hi: float, frac: float = 0.06) -> tuple[float, float]:
+    span = hi - lo
+    margin = frac * span if span > 1e-9 else max(1.0, abs(hi) * 0.05)
+    return lo - margin, hi + margin
 
 
-def sample_figure(sample: Sample):
-    """Today's report page (before the fixed layout): a new constrained-layout figure."""
-    from matplotlib.figure import Figure
+class Page:
+    """The report page, laid out once; :meth:`show` puts one sample's data on it.
 
-    angles = np.asarray(sample.angles_deg, float)
-    lab = np.asarray(sample.lab, float).reshape(-1, 3)
-    excluded = np.asarray(sample.excluded_angles_deg, float)
-    excluded_lab = np.asarray(sample.extra.get("excluded_lab", []), float).reshape(-1, 3)
-    cp = sample.control_points()
-    theta_end = max(float(angles.max()) + 10.0, 90.0)
-    theta = np.linspace(0.0, theta_end, 361)
-    curve = sample.evaluate(theta)
-    x_lo = min(0.0, float(excluded.min()) - 5.0) if len(excluded) else -3.0
+    Fixed positions (no constrained layout), every artist made once and updated:
+    the per-sample cost is the artists' data, the axis limits, a few texts, and
+    matplotlib's draw and PNG encoding."""
 
-    fig = Figure(figsize=(11.0, 8.5), dpi=100, layout="constrained")
-    grid = fig.add_gridspec(3, 2, height_ratios=[0.16, 1, 1])
-    strip = fig.add_subplot(grid[0, :])
-    rgb, clipped = lab_to_srgb(curve)
-    strip.imshow(rgb[None], aspect="auto", extent=(0.0, theta_end, 0, 1), interpolation="bilinear")
-    strip.set_yticks([])
-    strip.set_xlim(x_lo, theta_end)
-    strip.set_xlabel("aspecular angle θ (°) — colour of the fitted curve (sRGB, D65)"
-                     + ("; out-of-gamut colours clipped" if clipped.any() else ""), fontsize=9)
+    def __init__(self):
+        from matplotlib.figure import Figure
 
-    bands = sample.extra.get("bands")
-    band_angles = np.asarray(bands["angles_deg"], float) if bands else None
-    axes = [fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1]), fig.add_subplot(grid[2, 0])]
-    for k, (ax, c) in enumerate(zip(axes, CHANNELS, strict=True)):
-        colour_ = _CHANNEL_COLOURS[c]
-        if bands:
-            for (lo, hi), alpha in zip(_BAND_PAIRS, (0.18, 0.35), strict=True):
-                rows = _band_rows(bands, c, lo, hi)
-                if rows is not None:
-                    ax.fill_between(band_angles, rows[0], rows[1], color=colour_, alpha=alpha,
-                                    linewidth=0,
-                                    label=f"{lo * 100:g}–{hi * 100:g} % band")
-        ax.plot(theta, curve[:, k], color=colour_, linewidth=1.8, label="fitted clamped quadratic")
-        ax.plot(angles, lab[:, k], "o", color=colour_, markersize=4.5, alpha=0.8,
-                label="readings (all replicates)")
-        if len(excluded):
-            ax.plot(excluded, excluded_lab[:, k], "o", markerfacecolor="none", color=colour_,
-                    markersize=5, label="excluded (negative aspecular)")
-        face, flop, tc = cp[k]
-        ax.plot([0.0], [face], "s", color="k", markersize=6, label=f"face {face:.2f}")
-        ax.plot([tc], [flop], "D", color="#f4a582", markeredgecolor="k", markersize=7,
-                label=f"clamp point (θc {tc:.1f}°, flop {flop:.2f})")
-        ax.axvline(tc, color="0.5", linestyle=":", linewidth=1)
-        ax.set_xlim(x_lo, theta_end)
-        ax.set_xlabel("aspecular angle θ (°)")
-        ax.set_ylabel(f"{c}* (CIELAB, {sample.illuminant}/{sample.observer}°)")
-        status = sample.channels[c].status
-        ax.set_title(f"{c}*  ({status}, RSS {sample.channels[c].rss:.3g})", fontsize=10)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        fig = Figure(figsize=(11.0, 8.5), dpi=100)
+        grid = fig.add_gridspec(3, 2, height_ratios=[0.16, 1, 1], left=0.07, right=0.96,
+                                top=0.885, bottom=0.065, hspace=0.42, wspace=0.2)
+        self.fig = fig
+        self.strip = fig.add_subplot(grid[0, :])
+        self.strip.set_yticks([])
+        self.strip_image = self.strip.imshow(np.zeros((1, 2, 3)), aspect="auto",
+                                             extent=(0.0, 1.0, 0, 1), interpolation="bilinear")
+        self.channel_axes = [fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1]),
+                             fig.add_subplot(grid[2, 0])]
+        self.lines = []
+        for ax, c in zip(self.channel_axes, CHANNELS, strict=True):
+            colour_ = _CHANNEL_COLOURS[c]
+            lines = {
+                "curve": ax.plot([], [], color=colour_, linewidth=1.8,
+                                 label="fitted clamped quadratic")[0],
+                "readings": ax.plot([], [], "o", color=colour_, markersize=4.5, alpha=0.8,
+                                    label="readings (all replicates)")[0],
+                "excluded": ax.plot([], [], "o", markerfacecolor="none", color=colour_,
+                                    markersize=5, label="excluded (negative aspecular)")[0],
+                "face": ax.plot([], [], "s", color="k", markersize=6, label="face")[0],
+                "clamp": ax.plot([], [], "D", color="#f4a582", markeredgecolor="k",
+                                 markersize=7, label="clamp point")[0],
+                "tc": ax.axvline(0.0, color="0.5", linestyle=":", linewidth=1),
+            }
+            ax.set_xlabel("aspecular angle θ (°)")
+            ax.grid(alpha=0.3)
+            self.lines.append(lines)
+        self.bands: list = []
+        self.locus = fig.add_subplot(grid[2, 1])
+        self.locus_curve = self.locus.plot([], [], color="0.2", linewidth=1.5, label="fit")[0]
+        self.locus_points = self.locus.scatter(np.zeros(1), np.zeros(1), c=np.zeros(1),
+                                               cmap="viridis", s=18, zorder=3, label="readings")
+        fig.colorbar(self.locus_points, ax=self.locus, label="aspecular angle θ (°)")
+        self.locus_face = self.locus.plot([], [], "s", color="k", label="face (θ = 0)")[0]
+        self.locus_far = self.locus.plot([], [], "D", color="#f4a582", markeredgecolor="k",
+                                         label="flop end")[0]
+        self.locus.set_xlabel("a* (CIELAB)")
+        self.locus.set_ylabel("b* (CIELAB)")
+        self.locus.set_title("a*–b* locus", fontsize=10)
+        self.locus.set_aspect("equal", adjustable="datalim")
+        self.locus.grid(alpha=0.3)
+        self.title = fig.suptitle("", fontsize=12)
+        self.texture = fig.text(0.5, 0.905, "", ha="center", va="bottom", fontsize=8,
+                                color="0.25")
 
-    locus = fig.add_subplot(grid[2, 1])
-    locus.plot(curve[:, 1], curve[:, 2], color="0.2", linewidth=1.5, label="fit, θ = 0 … "
-               f"{theta_end:g}°")
-    pts = locus.scatter(lab[:, 1], lab[:, 2], c=angles, cmap="viridis", s=18, zorder=3,
-                        label="readings")
-    fig.colorbar(pts, ax=locus, label="aspecular angle θ (°)")
-    locus.plot(cp[1, 0], cp[2, 0], "s", color="k", label="face (θ = 0)")
-    far = sample.evaluate(np.array([theta_end]))[0]
-    locus.plot(far[1], far[2], "D", color="#f4a582", markeredgecolor="k", label="flop end")
-    locus.set_xlabel("a* (CIELAB)")
-    locus.set_ylabel("b* (CIELAB)")
-    locus.set_title("a*–b* locus", fontsize=10)
-    locus.set_aspect("equal", adjustable="datalim")
-    locus.grid(alpha=0.3)
-    locus.legend(fontsize=7, loc="best")
+    def show(self, sample: Sample):
+        """Put ``sample`` on the page; returns the Figure."""
+        angles = np.asarray(sample.angles_deg, float)
+        lab = np.asarray(sample.lab, float).reshape(-1, 3)
+        excluded = np.asarray(sample.excluded_angles_deg, float)
+        excluded_lab = np.asarray(sample.extra.get("excluded_lab", []), float).reshape(-1, 3)
+        if len(excluded_lab) != len(excluded):
+            excluded, excluded_lab = np.zeros(0), np.zeros((0, 3))
+        cp = sample.control_points()
+        theta_end = max(float(angles.max()) + 10.0 if len(angles) else 0.0, 90.0)
+        theta = np.linspace(0.0, theta_end, 361)
+        curve = sample.evaluate(theta)
+        x_lo = min(0.0, float(excluded.min()) - 5.0) if len(excluded) else -3.0
+        conditions = f"{sample.illuminant}/{sample.observer}°"
 
-    ill = "" if sample.illumination_deg is None else f", {sample.illumination_deg:g}° illumination"
-    rms = sample.fit_rms_delta_e00
-    fig.suptitle(
-        f"{sample.name}{ill}\n{os.path.basename(sample.source)} · clamp {sample.clamp} · fit RMS "
-        f"ΔE00 {rms:.3f} over {len(angles)} readings", fontsize=12)
-    return fig
+        rgb, clipped = lab_to_srgb(curve, sample.illuminant, sample.observer)
+        self.strip_image.set_data(rgb[None])
+        self.strip_image.set_extent((0.0, theta_end, 0, 1))
+        self.strip.set_xlim(x_lo, theta_end)
+        self.strip.set_xlabel(
+            f"aspecular angle θ (°) — colour of the fitted curve (sRGB, {conditions})"
+            + ("; out-of-gamut colours clipped" if clipped.any() else ""), fontsize=9)
+
+        for band in self.bands:
+            band.remove()
+        self.bands = []
+        bands = sample.extra.get("bands")
+        band_angles = np.asarray(bands["angles_deg"], float) if bands else None
+        for k, (ax, c, lines) in enumerate(zip(self.channel_axes, CHANNELS, self.lines,
+                                                strict=True)):
+            colour_ = _CHANNEL_COLOURS[c]
+            y = [curve[:, k], lab[:, k]]
+            handles = []
+            if bands:
+                for (lo, hi), alpha in zip(_BAND_PAIRS, _BAND_ALPHAS, strict=True):
+                    rows = _band_rows(bands, c, lo, hi)
+                    if rows is not None:
+                        band = ax.fill_between(band_angles, rows[0], rows[1], color=colour_,
+                                               alpha=alpha, linewidth=0,
+                                               label=f"{lo * 100:g}–{hi * 100:g} % band")
+                        self.bands.append(band)
+                        handles.append(band)
+                        y += list(rows)
+            lines["curve"].set_data(theta, curve[:, k])
+            lines["readings"].set_data(angles, lab[:, k])
+            lines["excluded"].set_data(excluded, excluded_lab[:, k])
+            face, flop, tc = cp[k]
+            lines["face"].set_data([0.0], [face])
+            lines["face"].set_label(f"face {face:.2f}")
+            lines["clamp"].set_data([tc], [flop])
+            lines["clamp"].set_label(f"clamp point (θc {tc:.1f}°, flop {flop:.2f})")
+            lines["tc"].set_xdata([tc, tc])
+            handles += [lines["curve"], lines["readings"]]
+            if len(excluded):
+                handles.append(lines["excluded"])
+                y.append(excluded_lab[:, k])
+            handles += [lines["face"], lines["clamp"]]
+            values = np.concatenate([np.ravel(v) for v in y] + [[face, flop]])
+            ax.set_xlim(x_lo, theta_end)
+            ax.set_ylim(*_pad(float(values.min()), float(values.max())))
+            ax.set_ylabel(f"{c}* (CIELAB, {conditions})")
+            ch = sample.channels[c]
+            ax.set_title(f"{c}*  ({ch.status}, RSS {ch.rss:.3g})", fontsize=10)
+            ax.legend(handles=handles, fontsize=7, loc="best")
+
+        self.locus_curve.set_data(curve[:, 1], curve[:, 2])
+        self.locus_curve.set_label(f"fit, θ = 0 … {theta_end:g}°")
+        self.locus_points.set_offsets(lab[:, 1:] if len(lab) else np.zeros((0, 2)))
+        self.locus_points.set_array(angles)
+        if len(angles):
+            self.locus_points.set_clim(float(angles.min()), float(angles.max()) + 1e-9)
+        self.locus_face.set_data([cp[1, 0]], [cp[2, 0]])
+        far = sample.evaluate(np.array([theta_end]))[0]
+        self.locus_far.set_data([far[1]], [far[2]])
+        ab = np.concatenate([curve[:, 1:], lab[:, 1:]])
+        self.locus.ignore_existing_data_limits = True
+        self.locus.update_datalim(ab)
+        self.locus.autoscale_view()
+        self.locus.legend(handles=[self.locus_curve, self.locus_points, self.locus_face,
+                                   self.locus_far], fontsize=7, loc="best")
+
+        ill = ("" if sample.illumination_deg is None
+               else f", {sample.illumination_deg:g}° illumination")
+        rms = sample.fit_rms_delta_e00
+        rms_text = "-" if rms is None else f"{rms:.3f}"
+        self.title.set_text(
+            f"{sample.name}{ill}\n{os.path.basename(sample.source)} · clamp {sample.clamp} · "
+            f"fit RMS ΔE00 {rms_text} over {len(angles)} readings")
+        texture = texture_lines(sample)
+        self.texture.set_text(("texture — " + "; ".join(texture)) if texture else "")
+        return self.fig
 
 
 def write_pages(directory: str | os.PathLike, samples, names) -> list[Path]:
-    """One PNG per sample, serially, as the report did."""
+    """One PNG per sample with one :class:`Page`, serially, as the report did."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
-    written = []
+    page, written = Page(), []
     for s, n in zip(samples, names, strict=True):
         path = out / f"{n}.png"
-        sample_figure(s).savefig(path, format="png")
+        page.show(s).savefig(path, format="png", pil_kwargs={"compress_level": 1})
         written.append(path)
     return written

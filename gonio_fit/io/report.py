@@ -27,20 +27,25 @@ batches. ``index.html`` lists every sample with its status, worst problems first
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import html
+import math
 import multiprocessing
 import os
 import re
+import struct
+import zlib
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from gonio_fit.io.atomic import atomic_path, write_text
+from gonio_fit.io.atomic import write_bytes, write_text
 from gonio_fit.io.document import CHANNELS, Sample
 from gonio_fit.uncertainty.levels import BAND_68, BAND_90
 
-__all__ = ["Page", "file_names", "lab_to_srgb", "problems", "sample_figure", "write_report"]
+__all__ = ["Page", "equal_limits", "file_names", "lab_to_srgb", "nice_limits", "png_bytes",
+           "problems", "sample_figure", "write_report"]
 
 _BAND_PAIRS = (BAND_90, BAND_68)
 _BAND_ALPHAS = (0.18, 0.35)
@@ -51,6 +56,9 @@ PROBLEM_STATUSES = ("non_unique", "at_bound")
 #: worker costs an interpreter start and the imports (about a second), a page
 #: about 0.1 s.
 MIN_PAGES_PER_WORKER = 24
+#: Pixels (left, bottom, right, top) beyond an axes that its static cell takes: the
+#: tick labels and axis labels (10 pt) on the left and below.
+_CELL_MARGINS = (66, 42, 4, 4)
 _TEXTURE_NAMES = {"sparkle_grade": "sparkle grade", "sparkle_intensity": "sparkle intensity",
                   "sparkle_area": "sparkle area", "graininess": "graininess"}
 
@@ -103,17 +111,200 @@ def _pad(lo: float, hi: float, frac: float = 0.06) -> tuple[float, float]:
     return lo - margin, hi + margin
 
 
-class Page:
-    """The report page, laid out once; :meth:`show` puts one sample's data on it.
+def _nice_step(span: float) -> float:
+    """The smallest of 1, 2, 2.5, 5 × 10^k that is at least ``span``."""
+    if not span > 0:
+        return 1.0
+    decade = 10.0 ** math.floor(math.log10(span))
+    return next(m * decade for m in (1, 2, 2.5, 5, 10) if m * decade >= span * (1 - 1e-9))
 
-    Fixed positions (no constrained layout), every artist made once and updated:
-    the per-sample cost is the artists' data, the axis limits, a few texts, and
-    matplotlib's draw and PNG encoding."""
+
+def nice_limits(lo: float, hi: float) -> tuple[float, float]:
+    """Axis limits on a round grid (a step of 1, 2, 2.5 or 5 × 10^k, 5 to 10 steps)
+    around ``[lo, hi]`` with a small margin. Quantised limits make few distinct
+    axes, so each is drawn once and its pixels reused (:class:`Page`)."""
+    lo, hi = _pad(lo, hi, 0.03)
+    step = _nice_step((hi - lo) / 5)
+    return _round(math.floor(lo / step) * step), _round(math.ceil(hi / step) * step)
+
+
+def equal_limits(x: np.ndarray, y: np.ndarray, width_px: float, height_px: float):
+    """(xlim, ylim) with one data unit the same length on both axes of a
+    ``width_px`` × ``height_px`` box, a round x span, both ends on a tenth of it,
+    enclosing the points with a margin."""
+    x_lo, x_hi = _pad(float(np.min(x)), float(np.max(x)), 0.05)
+    y_lo, y_hi = _pad(float(np.min(y)), float(np.max(y)), 0.05)
+    span = _nice_step(max(x_hi - x_lo, (y_hi - y_lo) * width_px / height_px))
+    while True:
+        q, span_y = span / 10, span * height_px / width_px
+        x0 = math.floor(((x_lo + x_hi - span) / 2) / q + 0.5) * q
+        y0 = math.floor(((y_lo + y_hi - span_y) / 2) / q + 0.5) * q
+        if x0 <= x_lo and x0 + span >= x_hi and y0 <= y_lo and y0 + span_y >= y_hi:
+            return (_round(x0), _round(x0 + span)), (_round(y0), _round(y0 + span_y))
+        span = _nice_step(span * 1.001)
+
+
+def _round(v: float) -> float:
+    return round(v, 9) + 0.0  # one key per limit (no -0.0, no float dust)
+
+
+class _TextRuns:
+    """Agg text drawn from kept glyph bitmaps.
+
+    Installed as a renderer's ``draw_text``: the text's origin is snapped to a whole
+    pixel (at most half a pixel from where matplotlib puts it), the first drawing of
+    each (string, font, angle) is recorded as the glyph bitmaps Agg composites, and
+    later drawings composite the same bitmaps, moved by whole pixels -- the same
+    pixels as rendering the glyphs again, without FreeType's layout and
+    rasterisation (most of a page's cost: tick labels, legends, titles)."""
+
+    LIMIT = 20_000  # kept strings; past it the store starts again
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+        self.draw_text = renderer.draw_text
+        self.runs: dict[tuple, list | None] = {}
+        renderer.draw_text = self
+
+    def __call__(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        x, y = round(x), round(y)
+        if ismath:
+            return self.draw_text(gc, x, y, s, prop, angle, ismath, mtext)
+        features = (getattr(mtext, "get_fontfeatures", lambda: None)(),
+                    getattr(mtext, "get_language", lambda: None)())
+        key = (s, hash(prop), angle, gc.get_antialiased(),
+               tuple(features[0] or ()), features[1])
+        runs = self.runs.get(key)
+        agg = self.renderer._renderer
+        if runs is None:
+            recorder = _Recorder(agg, x, y)
+            self.renderer._renderer = recorder
+            try:
+                self.draw_text(gc, x, y, s, prop, angle, ismath, mtext)
+            finally:
+                self.renderer._renderer = agg
+            if len(self.runs) >= self.LIMIT:
+                self.runs.clear()
+            if recorder.runs is not None:
+                self.runs[key] = recorder.runs
+            return None
+        for bitmap, dx, dy, a in runs:
+            agg.draw_text_image(bitmap, x + dx, y + dy, a, gc)
+        return None
+
+
+class _Recorder:
+    """Stands in for the Agg renderer while one text is drawn: forwards every call and
+    keeps the glyph bitmaps relative to the text's origin (``runs`` None when the
+    text drew anything else, so it is not replayed)."""
+
+    def __init__(self, agg, x: int, y: int):
+        self.agg, self.x, self.y = agg, x, y
+        self.runs: list | None = []
+
+    def draw_text_image(self, bitmap, px, py, angle, gc):
+        if self.runs is not None and isinstance(bitmap, np.ndarray):
+            self.runs.append((bitmap.copy(), px - self.x, py - self.y, angle))
+        else:
+            self.runs = None
+        return self.agg.draw_text_image(bitmap, px, py, angle, gc)
+
+    def __getattr__(self, name):
+        self.runs = None
+        return getattr(self.agg, name)
+
+
+#: matplotlib's legend location codes 1-10 ("best" tries them in this order) as
+#: (x, y) fractions of the free space of the axes (the axes less the border pad).
+_LEGEND_ANCHORS = ((1, 1), (0, 1), (0, 0), (1, 0), (1, 0.5), (0, 0.5), (1, 0.5),
+                   (0.5, 0), (0.5, 1), (0.5, 0.5))
+
+
+@dataclasses.dataclass(frozen=True)
+class _LegendTile:
+    """A legend drawn once on a transparent background (straight-alpha RGBA, rows top
+    down) and where its box lies in the tile (pixels from the tile's lower left)."""
+
+    pixels: np.ndarray
+    box_x: float
+    box_y: float
+    width: float
+    height: float
+
+
+def _composite(dst: np.ndarray, src: np.ndarray) -> None:
+    """``src`` (straight-alpha RGBA) over the opaque ``dst``, in place."""
+    alpha = src[..., 3:4].astype(np.uint16)
+    dst[..., :3] = (src[..., :3] * alpha + dst[..., :3] * (255 - alpha) + 127) // 255
+
+
+def _best_anchor(ax, tile: _LegendTile, pad: float) -> tuple[float, float]:
+    """Where matplotlib's ``loc="best"`` puts a legend of the tile's size in ``ax``: the
+    first of the ten locations that covers the fewest data vertices, scatter points
+    and line crossings (as :meth:`matplotlib.legend.Legend._find_best_position`)."""
+    from matplotlib.collections import PathCollection
+    from matplotlib.transforms import Bbox
+
+    x0, y0, x1, y1 = ax.bbox.extents
+    free_w, free_h = x1 - x0 - 2 * pad - tile.width, y1 - y0 - 2 * pad - tile.height
+    paths = [line.get_transform().transform_path(line.get_path()) for line in ax.lines
+             if line.get_visible() and len(line.get_xydata())]
+    offsets = [c.get_offset_transform().transform(c.get_offsets()) for c in ax.collections
+               if isinstance(c, PathCollection) and len(c.get_offsets())]
+    points = np.concatenate(offsets) if offsets else np.zeros((0, 2))
+    best = None
+    for fx, fy in _LEGEND_ANCHORS:
+        left, bottom = x0 + pad + fx * free_w, y0 + pad + fy * free_h
+        box = Bbox.from_bounds(left, bottom, tile.width, tile.height)
+        badness = (sum(box.count_contains(p.vertices) + p.intersects_bbox(box, filled=False)
+                       for p in paths) + box.count_contains(points))
+        if best is None or badness < best[0]:
+            best = (badness, left, bottom)
+        if badness == 0:
+            break
+    return best[1], best[2]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Cell:
+    """A fixed pixel rectangle of the page holding the static parts of ``axes``
+    (axes patch, grid, ticks, tick labels, axis labels)."""
+
+    name: str
+    axes: tuple
+    rows: slice
+    cols: slice
+
+
+def _title(ax):
+    """A title text of ``ax`` where matplotlib puts the title (6 pt above the top),
+    at a fixed place: drawn per page, never laid out again."""
+    from matplotlib.transforms import ScaledTranslation
+
+    pad = ScaledTranslation(0.0, 6.0 / 72.0, ax.get_figure().dpi_scale_trans)
+    return ax.text(0.5, 1.0, "", transform=ax.transAxes + pad, ha="center", va="baseline",
+                   fontsize=10, clip_on=False)
+
+
+class Page:
+    """The report page, laid out once; :meth:`render` draws one sample on it.
+
+    Fixed positions (no constrained layout), every artist made once and updated.
+    The static part of each axes -- patch, grid, ticks, tick labels, axis labels,
+    the colour bar -- depends only on its limits and labels, which are quantised
+    (:func:`nice_limits`, :func:`equal_limits`): it is drawn once per distinct set
+    into its fixed cell and the cell's pixels are kept. A page pastes the cells and
+    draws only the per-sample artists on them (data, bands, spines, titles,
+    legends, figure texts): the blitting of matplotlib's animation guide, with the
+    backgrounds kept per limit set."""
 
     def __init__(self):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
+        from matplotlib.lines import Line2D
 
         fig = Figure(figsize=(11.0, 8.5), dpi=100)
+        FigureCanvasAgg(fig)
         grid = fig.add_gridspec(3, 2, height_ratios=[0.16, 1, 1], left=0.07, right=0.96,
                                 top=0.885, bottom=0.065, hspace=0.42, wspace=0.2)
         self.fig = fig
@@ -133,34 +324,153 @@ class Page:
                                     label="readings (all replicates)")[0],
                 "excluded": ax.plot([], [], "o", markerfacecolor="none", color=colour_,
                                     markersize=5, label="excluded (negative aspecular)")[0],
-                "face": ax.plot([], [], "s", color="k", markersize=6, label="face")[0],
+                "face": ax.plot([], [], "s", color="k", markersize=6,
+                                label="face (θ = 0)")[0],
                 "clamp": ax.plot([], [], "D", color="#f4a582", markeredgecolor="k",
-                                 markersize=7, label="clamp point")[0],
+                                 markersize=7, label="clamp point (θc, flop)")[0],
                 "tc": ax.axvline(0.0, color="0.5", linestyle=":", linewidth=1),
             }
             ax.set_xlabel("aspecular angle θ (°)")
             ax.grid(alpha=0.3)
             self.lines.append(lines)
+        self.titles = [_title(ax) for ax in self.channel_axes]
         self.bands: list = []
         self.locus = fig.add_subplot(grid[2, 1])
         self.locus_curve = self.locus.plot([], [], color="0.2", linewidth=1.5, label="fit")[0]
         self.locus_points = self.locus.scatter(np.zeros(1), np.zeros(1), c=np.zeros(1),
                                                cmap="viridis", s=18, zorder=3, label="readings")
-        fig.colorbar(self.locus_points, ax=self.locus, label="aspecular angle θ (°)")
+        # the legend's marker for the readings: one colour (the scatter's colours change)
+        self.locus_readings = Line2D([], [], marker="o", linestyle="", markersize=18 ** 0.5,
+                                     color=self.locus_points.get_cmap()(0.5), label="readings")
+        self.colorbar = fig.colorbar(self.locus_points, ax=self.locus,
+                                     label="aspecular angle θ (°)")
         self.locus_face = self.locus.plot([], [], "s", color="k", label="face (θ = 0)")[0]
         self.locus_far = self.locus.plot([], [], "D", color="#f4a582", markeredgecolor="k",
                                          label="flop end")[0]
         self.locus.set_xlabel("a* (CIELAB)")
         self.locus.set_ylabel("b* (CIELAB)")
-        self.locus.set_title("a*–b* locus", fontsize=10)
-        self.locus.set_aspect("equal", adjustable="datalim")
+        _title(self.locus).set_text("a*–b* locus")
         self.locus.grid(alpha=0.3)
         self.title = fig.suptitle("", fontsize=12)
         self.texture = fig.text(0.5, 0.905, "", ha="center", va="bottom", fontsize=8,
                                 color="0.25")
+        self.renderer = fig.canvas.get_renderer()
+        _TextRuns(self.renderer)
+        self.legend_tiles: dict[tuple, _LegendTile] = {}
+        self.legend_entries: list[tuple] = []  # (axes, labels, handles) of the page shown
+        self.cells = self._cells()
+        self.backgrounds: dict[tuple, np.ndarray] = {}
+
+    def _cells(self) -> list[_Cell]:
+        height = int(self.renderer.height)
+        width = int(self.renderer.width)
+
+        def cell(name, axes, left, bottom, right, top):
+            x0, y0, x1, y1 = axes[0].bbox.extents
+            for ax in axes[1:]:
+                e = ax.bbox.extents
+                x0, y0, x1, y1 = min(x0, e[0]), min(y0, e[1]), max(x1, e[2]), max(y1, e[3])
+            c0, c1 = max(0, math.floor(x0 - left)), min(width, math.ceil(x1 + right))
+            r0, r1 = max(0, math.floor(height - y1 - top)), min(height,
+                                                                  math.ceil(height - y0 + bottom))
+            return _Cell(name, tuple(axes), slice(r0, r1), slice(c0, c1))
+
+        cax = self.colorbar.ax
+        cells = [cell("strip", [self.strip], *_CELL_MARGINS)]
+        cells += [cell(c, [ax], *_CELL_MARGINS) for c, ax in zip(CHANNELS, self.channel_axes,
+                                                                  strict=True)]
+        cells.append(cell("locus", [self.locus], *_CELL_MARGINS[:2], 2, _CELL_MARGINS[3]))
+        gap = cax.bbox.x0 - self.locus.bbox.x1
+        cells.append(cell("colorbar", [cax], gap / 2 - 2, _CELL_MARGINS[1], width, 6))
+        occupied = np.zeros((height, width), bool)
+        for c in cells:  # pasting one cell must never cover another
+            assert not occupied[c.rows, c.cols].any(), c.name
+            occupied[c.rows, c.cols] = True
+        return cells
+
+    def _dynamic(self, ax) -> list:
+        """The artists of ``ax`` drawn on every page, in matplotlib's drawing order."""
+        if ax is self.colorbar.ax:
+            return []
+        artists = [*ax.collections, *ax.lines, *ax.images, *ax.spines.values(), *ax.texts]
+        return sorted(artists, key=lambda a: a.get_zorder())
+
+    def _key(self, cell: _Cell) -> tuple:
+        if cell.name == "colorbar":
+            return (cell.name, *self.locus_points.get_clim())
+        ax = cell.axes[0]
+        return (cell.name, *ax.get_xlim(), *ax.get_ylim(), ax.get_xlabel(), ax.get_ylabel())
+
+    def _draw_static(self, cells: Sequence[_Cell], buffer: np.ndarray) -> None:
+        hidden = [a for c in cells for ax in c.axes for a in self._dynamic(ax) if a.get_visible()]
+        for a in hidden:
+            a.set_visible(False)
+        try:
+            for c in cells:
+                buffer[c.rows, c.cols] = 255
+                for ax in c.axes:
+                    ax.draw(self.renderer)
+                self.backgrounds[self._key(c)] = buffer[c.rows, c.cols].copy()
+        finally:
+            for a in hidden:
+                a.set_visible(True)
+
+    def render(self, sample: Sample) -> np.ndarray:
+        """The page of ``sample`` as RGBA pixels (a view of the canvas, valid until the
+        next call)."""
+        self.show(sample)
+        buffer = np.asarray(self.renderer.buffer_rgba())
+        tiles = [(ax, self._legend_tile(key, handles, buffer))
+                 for ax, key, handles in self.legend_entries]
+        missing = [c for c in self.cells if self._key(c) not in self.backgrounds]
+        if missing:
+            self._draw_static(missing, buffer)
+        buffer[...] = 255
+        for c in self.cells:
+            buffer[c.rows, c.cols] = self.backgrounds[self._key(c)]
+        for c in self.cells:
+            for ax in c.axes:
+                for a in self._dynamic(ax):
+                    a.draw(self.renderer)
+        for text in (self.title, self.texture):
+            text.draw(self.renderer)
+        pad = 0.5 * self.renderer.points_to_pixels(7)  # matplotlib's borderaxespad
+        for ax, tile in tiles:
+            left, bottom = _best_anchor(ax, tile, pad)
+            c0 = round(left - tile.box_x)
+            r1 = buffer.shape[0] - round(bottom - tile.box_y)
+            h, w = tile.pixels.shape[:2]
+            _composite(buffer[r1 - h:r1, c0:c0 + w], tile.pixels)
+        return buffer
+
+    def _legend(self, ax, name: str, handles: list) -> None:
+        self.legend_entries.append((ax, (name, *(h.get_label() for h in handles)), handles))
+
+    def _legend_tile(self, key: tuple, handles: list, buffer: np.ndarray) -> _LegendTile:
+        """The legend of ``handles`` (fontsize 7, matplotlib's frame), drawn once on a
+        transparent patch of the canvas (before the page is composed) and kept."""
+        from matplotlib.legend import Legend
+        from matplotlib.transforms import IdentityTransform
+
+        tile = self.legend_tiles.get(key)
+        if tile is None:
+            legend = Legend(self.fig, handles, list(key[1:]), fontsize=7, loc="lower left",
+                            bbox_to_anchor=(20, 20), bbox_transform=IdentityTransform(),
+                            borderaxespad=0)
+            box = legend.get_window_extent(self.renderer)
+            height = buffer.shape[0]
+            c0, c1 = math.floor(box.x0) - 2, math.ceil(box.x1) + 2
+            r0, r1 = height - math.ceil(box.y1) - 2, height - math.floor(box.y0) + 2
+            buffer[r0:r1, c0:c1] = 0
+            legend.draw(self.renderer)
+            tile = self.legend_tiles[key] = _LegendTile(
+                buffer[r0:r1, c0:c1].copy(), box.x0 - c0, box.y0 - (height - r1),
+                box.width, box.height)
+        return tile
 
     def show(self, sample: Sample):
-        """Put ``sample`` on the page; returns the Figure."""
+        """Put ``sample`` on the page (data, quantised limits, texts); returns the Figure
+        (``savefig`` on it draws the whole page the usual way)."""
         angles = np.asarray(sample.angles_deg, float)
         lab = np.asarray(sample.lab, float).reshape(-1, 3)
         excluded = np.asarray(sample.excluded_angles_deg, float)
@@ -182,6 +492,7 @@ class Page:
             f"aspecular angle θ (°) — colour of the fitted curve (sRGB, {conditions})"
             + ("; out-of-gamut colours clipped" if clipped.any() else ""), fontsize=9)
 
+        self.legend_entries = []
         for band in self.bands:
             band.remove()
         self.bands = []
@@ -207,9 +518,7 @@ class Page:
             lines["excluded"].set_data(excluded, excluded_lab[:, k])
             face, flop, tc = cp[k]
             lines["face"].set_data([0.0], [face])
-            lines["face"].set_label(f"face {face:.2f}")
             lines["clamp"].set_data([tc], [flop])
-            lines["clamp"].set_label(f"clamp point (θc {tc:.1f}°, flop {flop:.2f})")
             lines["tc"].set_xdata([tc, tc])
             handles += [lines["curve"], lines["readings"]]
             if len(excluded):
@@ -218,27 +527,30 @@ class Page:
             handles += [lines["face"], lines["clamp"]]
             values = np.concatenate([np.ravel(v) for v in y] + [[face, flop]])
             ax.set_xlim(x_lo, theta_end)
-            ax.set_ylim(*_pad(float(values.min()), float(values.max())))
+            ax.set_ylim(*nice_limits(float(values.min()), float(values.max())))
             ax.set_ylabel(f"{c}* (CIELAB, {conditions})")
             ch = sample.channels[c]
-            ax.set_title(f"{c}*  ({ch.status}, RSS {ch.rss:.3g})", fontsize=10)
-            ax.legend(handles=handles, fontsize=7, loc="best")
+            self.titles[k].set_text(f"{c}*  {ch.status}, RSS {ch.rss:.3g} · face {face:.2f} · "
+                                    f"θc {tc:.1f}°, flop {flop:.2f}")
+            self._legend(ax, c, handles)
 
         self.locus_curve.set_data(curve[:, 1], curve[:, 2])
         self.locus_curve.set_label(f"fit, θ = 0 … {theta_end:g}°")
         self.locus_points.set_offsets(lab[:, 1:] if len(lab) else np.zeros((0, 2)))
         self.locus_points.set_array(angles)
-        if len(angles):
-            self.locus_points.set_clim(float(angles.min()), float(angles.max()) + 1e-9)
+        clim = (float(angles.min()), float(angles.max()) + 1e-9) if len(angles) else (0, 1)
+        if self.locus_points.get_clim() != clim:  # the colour bar redraws on every change
+            self.locus_points.set_clim(*clim)
         self.locus_face.set_data([cp[1, 0]], [cp[2, 0]])
         far = sample.evaluate(np.array([theta_end]))[0]
         self.locus_far.set_data([far[1]], [far[2]])
         ab = np.concatenate([curve[:, 1:], lab[:, 1:]])
-        self.locus.ignore_existing_data_limits = True
-        self.locus.update_datalim(ab)
-        self.locus.autoscale_view()
-        self.locus.legend(handles=[self.locus_curve, self.locus_points, self.locus_face,
-                                   self.locus_far], fontsize=7, loc="best")
+        box = self.locus.bbox
+        xlim, ylim = equal_limits(ab[:, 0], ab[:, 1], box.width, box.height)
+        self.locus.set_xlim(*xlim)
+        self.locus.set_ylim(*ylim)
+        self._legend(self.locus, "locus", [self.locus_curve, self.locus_readings, self.locus_face,
+                                  self.locus_far])
 
         ill = ("" if sample.illumination_deg is None
                else f", {sample.illumination_deg:g}° illumination")
@@ -255,6 +567,28 @@ class Page:
 def sample_figure(sample: Sample):
     """The report page of one sample (a matplotlib Figure of its own :class:`Page`)."""
     return Page().show(sample)
+
+
+def png_bytes(pixels: np.ndarray, level: int = 1) -> bytes:
+    """An 8-bit RGB PNG (ISO/IEC 15948) of ``pixels`` (H, W, 3 or 4; alpha dropped:
+    the page is opaque): every row filtered "Up", zlib ``level``. The same pixels as
+    Pillow's encoder at level 1 and a file within 3 % of its size, in a third of
+    its time (Pillow tries every filter on every row)."""
+    height, width = pixels.shape[:2]
+    rgb = pixels[..., :3]
+    raw = np.empty((height, 3 * width + 1), np.uint8)
+    raw[:, 0] = 2  # filter type Up: each byte minus the byte above (mod 256)
+    out = raw[:, 1:].reshape(height, width, 3)
+    out[0] = rgb[0]
+    np.subtract(rgb[1:], rgb[:-1], out=out[1:])
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data)))
+
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
+            + chunk(b"IDAT", zlib.compress(raw, level)) + chunk(b"IEND", b""))
 
 
 def problems(sample: Sample) -> list[str]:
@@ -320,12 +654,8 @@ def _render(directory: str, items: Sequence[tuple[Sample, str]]) -> list[str]:
         _PAGE = Page()
     out = []
     for sample, name in items:
-        fig = _PAGE.show(sample)
         path = Path(directory) / f"{name}.png"
-        with atomic_path(path) as tmp:
-            # zlib level 1: the same pixels, files as large within 1 % (measured on
-            # the bundled pages), less than half the encoding time of level 6
-            fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1})
+        write_bytes(path, png_bytes(_PAGE.render(sample)))
         out.append(str(path))
     return out
 
