@@ -299,8 +299,11 @@ class Page:
     backgrounds kept per limit set."""
 
     def __init__(self):
+        from matplotlib import rcParams
         from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.cm import ScalarMappable
         from matplotlib.figure import Figure
+        from matplotlib.font_manager import FontProperties
         from matplotlib.lines import Line2D
 
         fig = Figure(figsize=(11.0, 8.5), dpi=100)
@@ -342,8 +345,10 @@ class Page:
         # the legend's marker for the readings: one colour (the scatter's colours change)
         self.locus_readings = Line2D([], [], marker="o", linestyle="", markersize=18 ** 0.5,
                                      color=self.locus_points.get_cmap()(0.5), label="readings")
-        self.colorbar = fig.colorbar(self.locus_points, ax=self.locus,
-                                     label="aspecular angle θ (°)")
+        # the colour bar has its own mappable: it redraws itself on every change of
+        # limits, so it changes only when its cell is drawn (:meth:`_draw_static`)
+        self.colorbar = fig.colorbar(ScalarMappable(cmap=self.locus_points.get_cmap()),
+                                     ax=self.locus, label="aspecular angle θ (°)")
         self.locus_face = self.locus.plot([], [], "s", color="k", label="face (θ = 0)")[0]
         self.locus_far = self.locus.plot([], [], "D", color="#f4a582", markeredgecolor="k",
                                          label="flop end")[0]
@@ -356,6 +361,11 @@ class Page:
                                 color="0.25")
         self.renderer = fig.canvas.get_renderer()
         _TextRuns(self.renderer)
+        self.tick_font = FontProperties(size=rcParams["xtick.labelsize"])
+        self.text_sizes: dict[str, tuple[float, float, float]] = {}
+        for ax in (self.strip, *self.channel_axes, self.locus):
+            # plain tick labels: the rulers draw no offset text (round limits need none)
+            ax.ticklabel_format(useOffset=False)
         self.legend_tiles: dict[tuple, _LegendTile] = {}
         self.legend_entries: list[tuple] = []  # (axes, labels, handles) of the page shown
         self.cells = self._cells()
@@ -388,6 +398,74 @@ class Page:
             occupied[c.rows, c.cols] = True
         return cells
 
+    def _draw_rulers(self, ax) -> None:
+        """``ax``'s ticks, tick labels, grid and axis labels, drawn straight on the
+        renderer in matplotlib's default look (ticks 3.5 pt out, labels 3.5 pt beyond,
+        axis labels 4 pt beyond those, grid alpha 0.3): Axis.draw's tick machinery
+        and text layout cost several times the page's other drawing."""
+        from matplotlib.path import Path as MplPath
+        from matplotlib.transforms import IdentityTransform
+
+        r = self.renderer
+        height = r.height
+        tick = pad = r.points_to_pixels(3.5)
+        labelpad = r.points_to_pixels(4)
+        x0, y0, x1, y1 = ax.bbox.extents
+        grid, ticks, lefts, bottoms = [], [], [x0], [y0]
+        gc = r.new_gc()
+        gc.set_foreground("k")
+        for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            eps = 1e-9 * (hi - lo)
+            locs = [v for v in axis.get_major_locator().tick_values(lo, hi)
+                    if lo - eps <= v <= hi + eps]
+            if not locs:
+                continue
+            labels = axis.get_major_formatter().format_ticks(locs)
+            if axis is ax.xaxis:
+                px = ax.transData.transform(np.column_stack([locs, np.full(len(locs), lo)]))[:, 0]
+                for p, s in zip(px, labels, strict=True):
+                    grid.append([(p, y0), (p, y1)])
+                    ticks.append([(p, y0), (p, y0 - tick)])
+                    w, h, d = self._text_size(s)
+                    top = y0 - tick - pad
+                    r.draw_text(gc, p - w / 2, height - (top - (h - d)), s, self.tick_font, 0)
+                    bottoms.append(top - h)
+            else:
+                py = ax.transData.transform(np.column_stack([np.full(len(locs), lo), locs]))[:, 1]
+                for p, s in zip(py, labels, strict=True):
+                    grid.append([(x0, p), (x1, p)])
+                    ticks.append([(x0, p), (x0 - tick, p)])
+                    w, h, d = self._text_size(s)
+                    right = x0 - tick - pad
+                    r.draw_text(gc, right - w, height - (p - (h - d) / 2), s, self.tick_font, 0)
+                    lefts.append(right - w)
+        for segments, colour, alpha in ((grid, "#b0b0b0", 0.3), (ticks, "k", 1.0)):
+            if segments:
+                gc.set_foreground(colour)
+                gc.set_alpha(alpha)
+                gc.set_linewidth(0.8)
+                vertices = np.asarray(segments, float).reshape(-1, 2)
+                codes = np.tile([MplPath.MOVETO, MplPath.LINETO], len(segments))
+                r.draw_path(gc, MplPath(vertices, codes), IdentityTransform())
+        gc.restore()
+        if ax.get_xlabel():
+            ax.xaxis.label.set_position((0.5, min(bottoms) - labelpad))
+            ax.xaxis.label.draw(r)
+        if ax.get_ylabel():
+            ax.yaxis.label.set_position((min(lefts) - labelpad, 0.5))
+            ax.yaxis.label.draw(r)
+
+    def _text_size(self, s: str) -> tuple[float, float, float]:
+        """(width, line height, line descent) of a tick label, as matplotlib lays out a
+        line (at least the height and descent of "lp")."""
+        size = self.text_sizes.get(s)
+        if size is None:
+            r = self.renderer
+            w, h, d = r.get_text_width_height_descent(s, self.tick_font, False)
+            _, lp_h, lp_d = r.get_text_width_height_descent("lp", self.tick_font, False)
+            size = self.text_sizes[s] = (w, max(h, lp_h), max(d, lp_d))
+        return size
+
     def _dynamic(self, ax) -> list:
         """The artists of ``ax`` drawn on every page, in matplotlib's drawing order."""
         if ax is self.colorbar.ax:
@@ -407,9 +485,15 @@ class Page:
             a.set_visible(False)
         try:
             for c in cells:
+                if c.name == "colorbar":
+                    self.colorbar.mappable.set_clim(*self.locus_points.get_clim())
                 buffer[c.rows, c.cols] = 255
                 for ax in c.axes:
-                    ax.draw(self.renderer)
+                    if ax is self.colorbar.ax:
+                        ax.draw(self.renderer)
+                    else:
+                        ax.patch.draw(self.renderer)
+                        self._draw_rulers(ax)
                 self.backgrounds[self._key(c)] = buffer[c.rows, c.cols].copy()
         finally:
             for a in hidden:
@@ -538,9 +622,8 @@ class Page:
         self.locus_curve.set_label(f"fit, θ = 0 … {theta_end:g}°")
         self.locus_points.set_offsets(lab[:, 1:] if len(lab) else np.zeros((0, 2)))
         self.locus_points.set_array(angles)
-        clim = (float(angles.min()), float(angles.max()) + 1e-9) if len(angles) else (0, 1)
-        if self.locus_points.get_clim() != clim:  # the colour bar redraws on every change
-            self.locus_points.set_clim(*clim)
+        if len(angles):
+            self.locus_points.set_clim(float(angles.min()), float(angles.max()) + 1e-9)
         self.locus_face.set_data([cp[1, 0]], [cp[2, 0]])
         far = sample.evaluate(np.array([theta_end]))[0]
         self.locus_far.set_data([far[1]], [far[2]])
@@ -575,12 +658,13 @@ def png_bytes(pixels: np.ndarray, level: int = 1) -> bytes:
     Pillow's encoder at level 1 and a file within 3 % of its size, in a third of
     its time (Pillow tries every filter on every row)."""
     height, width = pixels.shape[:2]
-    rgb = pixels[..., :3]
+    # the RGB bytes of each row, gathered in one indexing pass (a strided copy is 5x slower)
+    keep = np.arange(width * pixels.shape[2]).reshape(width, -1)[:, :3].ravel()
+    rows = pixels.reshape(height, -1)[:, keep]
     raw = np.empty((height, 3 * width + 1), np.uint8)
     raw[:, 0] = 2  # filter type Up: each byte minus the byte above (mod 256)
-    out = raw[:, 1:].reshape(height, width, 3)
-    out[0] = rgb[0]
-    np.subtract(rgb[1:], rgb[:-1], out=out[1:])
+    raw[0, 1:] = rows[0]
+    np.subtract(rows[1:], rows[:-1], out=raw[1:, 1:])
 
     def chunk(kind: bytes, data: bytes) -> bytes:
         return (struct.pack(">I", len(data)) + kind + data
