@@ -18,8 +18,8 @@ import numpy as np
 from gonio_fit.io.document import CHANNELS, Sample
 from gonio_fit.io.report import (
     _BAND_ALPHAS,
-    _BAND_PAIRS,
     _CHANNEL_COLOURS,
+    _band_pairs,
     _band_rows,
     lab_to_srgb,
     texture_lines,
@@ -124,7 +124,7 @@ class Page:
             y = [curve[:, k], lab[:, k]]
             handles = []
             if bands:
-                for (lo, hi), alpha in zip(_BAND_PAIRS, _BAND_ALPHAS, strict=True):
+                for (lo, hi), alpha in zip(_band_pairs(), _BAND_ALPHAS, strict=True):
                     rows = _band_rows(bands, c, lo, hi)
                     if rows is not None:
                         band = ax.fill_between(band_angles, rows[0], rows[1], color=colour_,

@@ -42,13 +42,11 @@ import numpy as np
 
 from gonio_fit.io.atomic import write_bytes, write_text
 from gonio_fit.io.document import CHANNELS, Sample
-from gonio_fit.uncertainty.levels import BAND_68, BAND_90
 
 __all__ = ["Page", "equal_limits", "file_names", "lab_to_srgb", "nice_limits", "png_bytes",
            "problems", "sample_figure", "write_report"]
 
-_BAND_PAIRS = (BAND_90, BAND_68)
-_BAND_ALPHAS = (0.18, 0.35)
+_BAND_ALPHAS = (0.18, 0.35)  # of the 5-95 % and the 16-84 % band
 _CHANNEL_COLOURS = {"L": "0.15", "a": "#b2182b", "b": "#2166ac"}
 #: Fit statuses that are problems on the index page (``ok`` and ``flat`` are not).
 PROBLEM_STATUSES = ("non_unique", "at_bound")
@@ -85,6 +83,14 @@ def file_names(samples: Sequence[Sample]) -> list[str]:
     return names
 
 
+def _band_pairs():
+    """The shaded bands' quantile pairs (imported when a sample has bands: the
+    uncertainty package loads JAX)."""
+    from gonio_fit.uncertainty.levels import BAND_68, BAND_90
+
+    return BAND_90, BAND_68
+
+
 def _band_rows(bands: dict, channel: str, lo: float, hi: float):
     levels = np.asarray(bands["levels"], float)
     i, j = int(np.argmin(np.abs(levels - lo))), int(np.argmin(np.abs(levels - hi)))
@@ -92,6 +98,31 @@ def _band_rows(bands: dict, channel: str, lo: float, hi: float):
         return None
     q = np.asarray(bands[channel], float)  # (n_angles, n_levels)
     return q[:, i], q[:, j]
+
+
+def _curve(sample: Sample) -> tuple[float, np.ndarray, np.ndarray]:
+    """(θ end, θ grid, fitted CIELAB on it): the page's curve, 0° to 10° past the last
+    reading (at least 90°), 361 points."""
+    angles = np.asarray(sample.angles_deg, float)
+    theta_end = max(float(angles.max()) + 10.0 if len(angles) else 0.0, 90.0)
+    theta = np.linspace(0.0, theta_end, 361)
+    return theta_end, theta, sample.evaluate(theta)
+
+
+def strip_colours(samples: Sequence[Sample]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per sample, the swatch strip: :func:`lab_to_srgb` of its fitted curve in its own
+    illuminant and observer; one conversion per (illuminant, observer) for the batch
+    (here, so that report workers need not load the colour path)."""
+    curves = [_curve(s)[2] for s in samples]
+    out: list = [None] * len(samples)
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(samples):
+        groups.setdefault((s.illuminant, s.observer), []).append(i)
+    for (illuminant, observer), members in groups.items():
+        rgb, clipped = lab_to_srgb(np.stack([curves[i] for i in members]), illuminant, observer)
+        for k, i in enumerate(members):
+            out[i] = (rgb[k], clipped[k])
+    return out
 
 
 def texture_lines(sample: Sample) -> list[str]:
@@ -499,10 +530,10 @@ class Page:
             for a in hidden:
                 a.set_visible(True)
 
-    def render(self, sample: Sample) -> np.ndarray:
+    def render(self, sample: Sample, strip: tuple | None = None) -> np.ndarray:
         """The page of ``sample`` as RGBA pixels (a view of the canvas, valid until the
-        next call)."""
-        self.show(sample)
+        next call); ``strip``: its :func:`strip_colours` when already made."""
+        self.show(sample, strip)
         buffer = np.asarray(self.renderer.buffer_rgba())
         tiles = [(ax, self._legend_tile(key, handles, buffer))
                  for ax, key, handles in self.legend_entries]
@@ -552,9 +583,9 @@ class Page:
                 box.width, box.height)
         return tile
 
-    def show(self, sample: Sample):
-        """Put ``sample`` on the page (data, quantised limits, texts); returns the Figure
-        (``savefig`` on it draws the whole page the usual way)."""
+    def show(self, sample: Sample, strip: tuple | None = None):
+        """Put ``sample`` on the page (data, quantised limits, texts); returns the Figure.
+        ``strip``: the sample's :func:`strip_colours` when already made."""
         angles = np.asarray(sample.angles_deg, float)
         lab = np.asarray(sample.lab, float).reshape(-1, 3)
         excluded = np.asarray(sample.excluded_angles_deg, float)
@@ -562,13 +593,11 @@ class Page:
         if len(excluded_lab) != len(excluded):
             excluded, excluded_lab = np.zeros(0), np.zeros((0, 3))
         cp = sample.control_points()
-        theta_end = max(float(angles.max()) + 10.0 if len(angles) else 0.0, 90.0)
-        theta = np.linspace(0.0, theta_end, 361)
-        curve = sample.evaluate(theta)
+        theta_end, theta, curve = _curve(sample)
         x_lo = min(0.0, float(excluded.min()) - 5.0) if len(excluded) else -3.0
         conditions = f"{sample.illuminant}/{sample.observer}°"
 
-        rgb, clipped = lab_to_srgb(curve, sample.illuminant, sample.observer)
+        rgb, clipped = strip if strip is not None else strip_colours([sample])[0]
         self.strip_image.set_data(rgb[None])
         self.strip_image.set_extent((0.0, theta_end, 0, 1))
         self.strip.set_xlim(x_lo, theta_end)
@@ -582,13 +611,14 @@ class Page:
         self.bands = []
         bands = sample.extra.get("bands")
         band_angles = np.asarray(bands["angles_deg"], float) if bands else None
+        band_pairs = _band_pairs() if bands else ()
         for k, (ax, c, lines) in enumerate(zip(self.channel_axes, CHANNELS, self.lines,
                                                 strict=True)):
             colour_ = _CHANNEL_COLOURS[c]
             y = [curve[:, k], lab[:, k]]
             handles = []
             if bands:
-                for (lo, hi), alpha in zip(_BAND_PAIRS, _BAND_ALPHAS, strict=True):
+                for (lo, hi), alpha in zip(band_pairs, _BAND_ALPHAS, strict=True):
                     rows = _band_rows(bands, c, lo, hi)
                     if rows is not None:
                         band = ax.fill_between(band_angles, rows[0], rows[1], color=colour_,
@@ -731,16 +761,24 @@ def _index_html(samples: Sequence[Sample], names: Sequence[str]) -> str:
 _PAGE: Page | None = None
 
 
-def _render(directory: str, items: Sequence[tuple[Sample, str]]) -> list[str]:
-    """Draw and save pages with this process's one :class:`Page`."""
+def _render(directory: str, items: Sequence[tuple[Sample, str, tuple]]) -> list[str]:
+    """Draw and save pages with this process's one :class:`Page`; each PNG is encoded
+    in a thread (zlib and numpy release the GIL) while the next page is drawn."""
     global _PAGE
     if _PAGE is None:
         _PAGE = Page()
-    out = []
-    for sample, name in items:
-        path = Path(directory) / f"{name}.png"
-        write_bytes(path, png_bytes(_PAGE.render(sample)))
-        out.append(str(path))
+    out, pending = [], None
+    with concurrent.futures.ThreadPoolExecutor(1) as encoder:
+        for sample, name, strip in items:
+            pixels = _PAGE.render(sample, strip).copy()
+            encoded = (Path(directory) / f"{name}.png", encoder.submit(png_bytes, pixels))
+            if pending is not None:  # files are written here: atomic writes defer signals
+                write_bytes(pending[0], pending[1].result())
+                out.append(str(pending[0]))
+            pending = encoded
+        if pending is not None:
+            write_bytes(pending[0], pending[1].result())
+            out.append(str(pending[0]))
     return out
 
 
@@ -767,7 +805,7 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     samples = list(samples)
     names = file_names(samples)
-    items = list(zip(samples, names, strict=True))
+    items = list(zip(samples, names, strip_colours(samples), strict=True))
     n_workers = _workers(len(items), workers)
     chunk = max(1, min(16, -(-len(items) // (4 * n_workers))))
     chunks = [items[i:i + chunk] for i in range(0, len(items), chunk)]
