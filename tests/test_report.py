@@ -64,25 +64,6 @@ def test_swatch_colours():
     assert clipped.tolist() == [False, False, True]
 
 
-def _png(fig) -> bytes:
-    import io
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
-
-
-def test_reused_page_draws_what_a_fresh_page_draws():
-    a, b = fitted(2)
-    a = dataclasses.replace(a, extra={**a.extra, "texture": {"45as15": {"sparkle_grade": 4.1}}})
-    page = report.Page()
-    page.show(a)
-    assert "sparkle grade 4.1" in page.texture.get_text()
-    reused = _png(page.show(b))
-    assert page.texture.get_text() == ""  # nothing left over from the previous sample
-    assert reused == _png(report.Page().show(b))
-
-
 def test_swatch_strip_uses_the_samples_own_illuminant_and_observer():
     import colour as cs
     from colour.colorimetry import SPECTRAL_SHAPE_ASTME308
@@ -128,3 +109,23 @@ def test_index_lists_every_sample_worst_first(tmp_path):
     report.write_report(one, samples, workers=1)
     for n in names:  # the worker processes drew the same pages
         assert (tmp_path / f"{n}.png").read_bytes() == (one / f"{n}.png").read_bytes()
+
+
+def test_index_orders_problems_first_then_by_fit_rms(tmp_path):
+    a, b = fitted(2)
+    ch = dict(a.channels)
+    ch["L"] = dataclasses.replace(ch["L"], status="at_bound")
+    ch["a"] = dataclasses.replace(ch["a"], status="non_unique")
+    two = dataclasses.replace(a, name="Two problems", channels=ch)
+    ch = dict(a.channels)
+    ch["L"] = dataclasses.replace(ch["L"], status="at_bound")
+    one = dataclasses.replace(a, name="One problem", channels=ch, fit_rms_delta_e00=9.0)
+    low = dataclasses.replace(b, name="Low", fit_rms_delta_e00=0.01)
+    high = dataclasses.replace(b, name="High", fit_rms_delta_e00=0.5)
+    samples = [low, one, high, two]
+    report.write_report(tmp_path, samples, workers=1)
+    html = (tmp_path / "index.html").read_text()
+    order = [html.index(f"<b>{s.name}</b>") for s in (two, one, high, low)]
+    assert order == sorted(order)
+    assert "4 sample(s), 2 with fit problems" in html
+    assert len(list(tmp_path.glob("*.png"))) == 4

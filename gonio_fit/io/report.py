@@ -56,7 +56,7 @@ PROBLEM_STATUSES = ("non_unique", "at_bound")
 MIN_PAGES_PER_WORKER = 24
 #: Pixels (left, bottom, right, top) beyond an axes that its static cell takes: the
 #: tick labels and axis labels (10 pt) on the left and below.
-_CELL_MARGINS = (66, 42, 4, 4)
+_CELL_MARGINS = (66, 48, 4, 4)
 _TEXTURE_NAMES = {"sparkle_grade": "sparkle grade", "sparkle_intensity": "sparkle intensity",
                   "sparkle_area": "sparkle area", "graininess": "graininess"}
 
@@ -151,8 +151,8 @@ def _nice_step(span: float) -> float:
 
 
 def nice_limits(lo: float, hi: float) -> tuple[float, float]:
-    """Axis limits on a round grid (a step of 1, 2, 2.5 or 5 × 10^k, 5 to 10 steps)
-    around ``[lo, hi]`` with a small margin. Quantised limits make few distinct
+    """Axis limits on a round grid (a step of 1, 2, 2.5 or 5 × 10^k, at least a fifth
+    of the span) around ``[lo, hi]`` with a small margin. Quantised limits make few distinct
     axes, so each is drawn once and its pixels reused (:class:`Page`)."""
     lo, hi = _pad(lo, hi, 0.03)
     step = _nice_step((hi - lo) / 5)
@@ -470,6 +470,8 @@ class Page:
                     right = x0 - tick - pad
                     r.draw_text(gc, right - w, height - (p - (h - d) / 2), s, self.tick_font, 0)
                     lefts.append(right - w)
+        if ax is self.strip:  # the strip has no grid
+            grid = []
         for segments, colour, alpha in ((grid, "#b0b0b0", 0.3), (ticks, "k", 1.0)):
             if segments:
                 gc.set_foreground(colour)
@@ -678,8 +680,15 @@ class Page:
 
 
 def sample_figure(sample: Sample):
-    """The report page of one sample (a matplotlib Figure of its own :class:`Page`)."""
-    return Page().show(sample)
+    """The report page of one sample as a matplotlib Figure of its own :class:`Page`, for
+    matplotlib to draw whole (its legends are attached as ``loc="best"`` legends; the
+    report composes the same page from kept pieces, :meth:`Page.render`)."""
+    page = Page()
+    fig = page.show(sample)
+    page.colorbar.mappable.set_clim(*page.locus_points.get_clim())
+    for ax, key, handles in page.legend_entries:
+        ax.legend(handles, list(key[1:]), fontsize=7, loc="best")
+    return fig
 
 
 def png_bytes(pixels: np.ndarray, level: int = 1) -> bytes:
