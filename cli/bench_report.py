@@ -1,4 +1,4 @@
-"""``gonio bench report``: the fit report's seconds per page, today's against the fixed layout.
+"""``gonio bench report``: the fit report's seconds per page, today's against the new one.
 
 See :mod:`gonio_fit.bench.report` for what is measured. Targets (issue 13) are
 reported, never enforced: <= 0.1 s per sample page.
@@ -14,19 +14,20 @@ import typer
 from gonio_fit.cli._common import envelope, print_json, stderr_is_terminal
 
 SCHEMA = "gonio-fit.bench-report"
-VERSION = 1
+VERSION = 2
 
 
 def register(bench_app: typer.Typer) -> None:
     @bench_app.command("report")
     def bench_report(
         quick: Annotated[bool, typer.Option("--quick", help="~56 samples, baseline on 4 "
-                                            "pages, no cold runs.")] = False,
+                                            "pages, no cold runs, no main job.")] = False,
         batch: Annotated[int, typer.Option("--batch", help="Size of the large batch.")] = 200,
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
-        """Seconds per report page: today's report vs the fixed layout (one process and
-        one worker per core), warm and cold, on the bundled curves and a ~200 batch."""
+        """Seconds per report page: today's report vs the new one (one process, with
+        kept pieces, one worker per core), warm and cold, on the bundled curves and a
+        ~200 batch; and the README main job with and without --report."""
         from gonio_fit.bench import report as engine
 
         t0 = time.perf_counter()
@@ -37,7 +38,7 @@ def register(bench_app: typer.Typer) -> None:
                                  f"{message}\n")
 
         result = engine.run(batch=56 if quick else batch, baseline_pages=4 if quick else 14,
-                            cold=not quick, progress=progress)
+                            cold=not quick, main_job=not quick, progress=progress)
         if json_out:
             print_json(envelope(SCHEMA, VERSION, **result))
             return
@@ -45,9 +46,10 @@ def register(bench_app: typer.Typer) -> None:
         from rich.table import Table
 
         table = Table(title="gonio bench report: seconds per page (target ≤ "
-                            f"{result['target_s_per_page']:g})")
-        for col in ("job", "pages", "today", "fixed layout", "parallel", "cold today",
-                    "cold new", "× faster (warm)"):
+                            f"{result['target_s_per_page']:g}), load "
+                            f"{result['load_average']:.1f}")
+        for col in ("job", "pages", "today", "new", "new, kept", "parallel", "cold today",
+                    "cold new", "cold parallel", "× faster (warm)"):
             table.add_column(col, justify="left" if col == "job" else "right")
 
         def f(x):
@@ -56,8 +58,17 @@ def register(bench_app: typer.Typer) -> None:
         for r in result["jobs"]:
             table.add_row(r["job"], str(r["pages"]),
                           f"{r['today_s_per_page']:.3f} ({r['today_pages_timed']} p.)",
-                          f(r["fixed_layout_s_per_page"]),
+                          f(r["new_s_per_page"]), f(r["new_kept_s_per_page"]),
                           f"{r['parallel_s_per_page']:.3f} ({r['parallel_workers']} w.)",
                           f(r.get("today_cold_s_per_page")), f(r.get("new_cold_s_per_page")),
-                          f"{r['ratio_warm']:.1f}")
-        Console(highlight=False).print(table)
+                          f(r.get("parallel_cold_s_per_page")), f"{r['ratio_warm']:.1f}")
+        console = Console(highlight=False)
+        console.print(table)
+        job = result.get("main_job")
+        if job:
+            console.print(
+                "README main job (gonio fit --sample-data -o controls.json --report DIR): "
+                f"{job['with_report_warm_s']:.2f} s warm ({job['with_report_first_s']:.2f} s "
+                f"first); without --report {job['without_report_warm_s']:.2f} s "
+                f"({job['without_report_first_s']:.2f} s first); the report "
+                f"{job['report_s']:.2f} s")

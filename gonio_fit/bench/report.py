@@ -1,39 +1,47 @@
-"""The engine of ``gonio bench report``: the fit report against the report as it was.
+"""The engine of ``gonio bench report``: the fit report against today's report.
 
 Side by side in one run, on the same fitted samples (the 14 bundled curves of
 ``sample_panels_iqc.csv``, 7 panels under 15° and 45° illumination, and a batch
-of about 200 made of them under other names):
+of about ``batch`` samples made of them: other names, each curve and its readings
+shifted by a few CIELAB units so that every page has its own axis limits, as a
+lab's batch would):
 
-- ``today``: :mod:`gonio_fit.bench.report_baseline`, a new constrained-layout
-  figure per sample, saved one after another in one process (the report before
-  the fixed layout);
-- ``fixed-layout``: :func:`gonio_fit.io.report.write_report` in one process
-  (``workers=1``): the page laid out once, artists updated;
+- ``today``: :mod:`gonio_fit.bench.report_baseline`, the fixed-layout page that
+  matplotlib draws whole for every sample, saved one after another in one
+  process (the report as of commit 147316e);
+- ``new``: :func:`gonio_fit.io.report.write_report` in one process
+  (``workers=1``): kept axes, glyph runs and legend tiles, PNG encoded in a thread;
 - ``parallel``: the same with one worker process per core.
 
-Seconds per page: warm (in this process, after one page of each was drawn, so
-matplotlib's imports and font cache are loaded) and cold (a new Python process
-that loads the document and writes the report: interpreter start, imports and
-the worker processes' start included). The baseline is timed on at most
-``baseline_pages`` pages, warm and cold (its cost per page does not depend on the
-batch).
+Seconds per page (wall, and for the one-process runs also CPU seconds of this
+process, which a loaded machine distorts less), warm: in this process after one
+page of each was drawn (imports, fonts and the colour path loaded); the new
+report's first batch starts from a new
+:class:`~gonio_fit.io.report.Page` (nothing kept), its second ("kept") reuses it.
+Cold: a new Python process that loads the document and writes the report
+(interpreter start, imports, worker start included). The baseline is timed on at
+most ``baseline_pages`` pages. ``main_job``: the README's ``gonio fit --sample-data
+-o controls.json --report DIR`` and the same without ``--report``, each run twice in
+a new process (the second is the warm one).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 __all__ = ["bundled_samples", "run"]
 
 _COLD = """
-import sys, time
-t0 = time.perf_counter()
+import sys
 from gonio_fit.io import document
 samples = document.load(sys.argv[1])
 if sys.argv[3] == "today":
@@ -46,17 +54,30 @@ else:
 """
 
 
-def bundled_samples(batch: int = 200):
-    """(the 14 bundled curves, about ``batch`` samples made of them under other names)."""
+def _shifted(sample, shift: np.ndarray, name: str):
+    channels = {c: dataclasses.replace(ch, face=ch.face + d, flop=ch.flop + d, C=ch.C + d)
+                for (c, ch), d in zip(sample.channels.items(), shift, strict=True)}
+    lab = np.asarray(sample.lab, float) + shift
+    extra = dict(sample.extra)
+    if "excluded_lab" in extra:
+        extra["excluded_lab"] = (np.asarray(extra["excluded_lab"], float) + shift).tolist()
+    return dataclasses.replace(sample, name=name, channels=channels,
+                               lab=tuple(map(tuple, lab)), extra=extra)
+
+
+def bundled_samples(batch: int = 200, seed: int = 13):
+    """(the 14 bundled curves, about ``batch`` samples made of them: renamed, each shifted
+    by N(0, 4) in L* and N(0, 3) in a* and b*)."""
     from importlib import resources
 
     from gonio_fit import pipeline
 
     base = list(pipeline.fit_paths([resources.files("gonio_fit.data")
                                     .joinpath("sample_panels_iqc.csv")]))
+    rng = np.random.default_rng(seed)
     copies = max(1, round(batch / len(base)))
-    big = [dataclasses.replace(s, name=f"{s.name} #{k + 1}") for k in range(copies)
-           for s in base]
+    big = [_shifted(s, rng.normal(0.0, (4.0, 3.0, 3.0)), f"{s.name} #{k + 1}")
+           for k in range(copies) for s in base]
     return base, big
 
 
@@ -68,9 +89,27 @@ def _cold(doc: Path, kind: str) -> float:
         return time.perf_counter() - t
 
 
-def run(*, batch: int = 200, baseline_pages: int = 14, cold: bool = True,
+def _main_job(work: Path) -> dict:
+    """Seconds of the README main job with and without ``--report`` (first, warm)."""
+    gonio = [sys.executable, "-m", "gonio_fit.cli"]
+    out: dict = {}
+    for label, extra in (("with_report", ["--report", str(work / "report")]),
+                         ("without_report", [])):
+        runs = []
+        for _ in range(2):
+            shutil.rmtree(work / "report", ignore_errors=True)
+            t = time.perf_counter()
+            subprocess.run([*gonio, "fit", "--sample-data", "-o", str(work / "controls.json"),
+                            *extra], check=True, capture_output=True, cwd=work)
+            runs.append(time.perf_counter() - t)
+        out[f"{label}_first_s"], out[f"{label}_warm_s"] = runs
+    out["report_s"] = out["with_report_warm_s"] - out["without_report_warm_s"]
+    return out
+
+
+def run(*, batch: int = 200, baseline_pages: int = 14, cold: bool = True, main_job: bool = True,
         progress=lambda message: None) -> dict:
-    """Measure; returns ``{"jobs": [...], "workers": n, ...}`` (seconds per page)."""
+    """Measure; returns ``{"jobs": [...], "main_job": {...}, ...}`` (seconds per page)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -79,33 +118,37 @@ def run(*, batch: int = 200, baseline_pages: int = 14, cold: bool = True,
 
     progress("fitting the bundled curves")
     base, big = bundled_samples(batch)
-    workers = report._workers(len(big), None)
+    workers = max(2, report._workers(len(big), None))
     jobs = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        # warm-up: one page of each (imports, fonts)
+        # warm-up: one page of each (imports, fonts, the colour path)
         report_baseline.write_pages(tmp / "w0", base[:1], ["w"])
-        report.write_report(tmp / "w1", base[:1], workers=1)
+        report.strip_colours(base[:1])
         for label, samples in (("14 bundled curves", base), (f"{len(big)} samples", big)):
             row = {"job": label, "pages": len(samples)}
             names = report.file_names(samples)
             n_base = min(baseline_pages, len(samples))
             progress(f"{label}: today's report, {n_base} pages")
-            t = time.perf_counter()
+            t, cpu = time.perf_counter(), time.process_time()
             report_baseline.write_pages(tmp / f"b{len(samples)}", samples[:n_base],
                                         names[:n_base])
             row["today_s_per_page"] = (time.perf_counter() - t) / n_base
+            row["today_cpu_s_per_page"] = (time.process_time() - cpu) / n_base
             row["today_pages_timed"] = n_base
-            progress(f"{label}: fixed layout, one process")
+            for key, folder in (("new_s_per_page", "n"), ("new_kept_s_per_page", "k")):
+                if key == "new_s_per_page":
+                    report._PAGE = None  # a new page: nothing kept from earlier batches
+                progress(f"{label}: new report, one process ({key})")
+                t, cpu = time.perf_counter(), time.process_time()
+                report.write_report(tmp / f"{folder}{len(samples)}", samples, workers=1)
+                row[key] = (time.perf_counter() - t) / len(samples)
+                row[key.replace("_s_", "_cpu_s_")] = (time.process_time() - cpu) / len(samples)
+            progress(f"{label}: new report, {workers} worker processes")
             t = time.perf_counter()
-            report.write_report(tmp / f"f{len(samples)}", samples, workers=1)
-            row["fixed_layout_s_per_page"] = (time.perf_counter() - t) / len(samples)
-            progress(f"{label}: fixed layout, {workers} worker processes")
-            t = time.perf_counter()
-            report.write_report(tmp / f"p{len(samples)}", samples,
-                                workers=max(2, workers) if len(samples) > 20 else workers)
+            report.write_report(tmp / f"p{len(samples)}", samples, workers=workers)
             row["parallel_s_per_page"] = (time.perf_counter() - t) / len(samples)
-            row["parallel_workers"] = max(2, workers) if len(samples) > 20 else workers
+            row["parallel_workers"] = workers
             if cold:
                 doc = tmp / f"doc{len(samples)}.json"
                 document.save(doc, samples)
@@ -113,8 +156,13 @@ def run(*, batch: int = 200, baseline_pages: int = 14, cold: bool = True,
                 document.save(head, samples[:n_base])
                 progress(f"{label}: cold (new process)")
                 row["today_cold_s_per_page"] = _cold(head, "today") / n_base
-                row["new_cold_s_per_page"] = _cold(doc, "parallel") / len(samples)
-            row["ratio_warm"] = row["today_s_per_page"] / min(row["fixed_layout_s_per_page"],
-                                                              row["parallel_s_per_page"])
+                row["new_cold_s_per_page"] = _cold(doc, "serial") / len(samples)
+                row["parallel_cold_s_per_page"] = _cold(doc, "parallel") / len(samples)
+            row["ratio_warm"] = row["today_s_per_page"] / row["new_s_per_page"]
             jobs.append(row)
-    return {"jobs": jobs, "cores": os.cpu_count(), "target_s_per_page": 0.1}
+        result = {"jobs": jobs, "cores": os.cpu_count(), "target_s_per_page": 0.1,
+                  "load_average": os.getloadavg()[0]}
+        if main_job:
+            progress("README main job, with and without --report")
+            result["main_job"] = _main_job(tmp)
+    return result
