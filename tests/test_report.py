@@ -116,12 +116,14 @@ def test_index_orders_problems_first_then_by_fit_rms(tmp_path):
     ch = dict(a.channels)
     ch["L"] = dataclasses.replace(ch["L"], status="at_bound")
     ch["a"] = dataclasses.replace(ch["a"], status="non_unique")
+    ch["b"] = dataclasses.replace(ch["b"], status="ok")
     two = dataclasses.replace(a, name="Two problems", channels=ch)
-    ch = dict(a.channels)
+    ch = {c: dataclasses.replace(x, status="ok") for c, x in a.channels.items()}
     ch["L"] = dataclasses.replace(ch["L"], status="at_bound")
     one = dataclasses.replace(a, name="One problem", channels=ch, fit_rms_delta_e00=9.0)
-    low = dataclasses.replace(b, name="Low", fit_rms_delta_e00=0.01)
-    high = dataclasses.replace(b, name="High", fit_rms_delta_e00=0.5)
+    fine = {c: dataclasses.replace(ch, status="ok") for c, ch in b.channels.items()}
+    low = dataclasses.replace(b, name="Low", channels=fine, fit_rms_delta_e00=0.01)
+    high = dataclasses.replace(b, name="High", channels=fine, fit_rms_delta_e00=0.5)
     samples = [low, one, high, two]
     report.write_report(tmp_path, samples, workers=1)
     html = (tmp_path / "index.html").read_text()

@@ -91,7 +91,7 @@ def _cold(doc: Path, kind: str) -> float:
 
 def _main_job(work: Path) -> dict:
     """Seconds of the README main job with and without ``--report`` (first, warm)."""
-    gonio = [sys.executable, "-m", "gonio_fit.cli"]
+    gonio = [str(Path(sys.executable).with_name("gonio"))]  # the console script a user runs
     out: dict = {}
     for label, extra in (("with_report", ["--report", str(work / "report")]),
                          ("without_report", [])):
