@@ -15,23 +15,19 @@ from pathlib import Path
 
 import numpy as np
 
-from gonio_fit.io.document import CHANNELS, Sample
+from gonio_fit.io.document import Sample
 from gonio_fit.io.report import (
-    _BAND_ALPHAS,
-    _CHANNEL_COLOURS,
-    _band_pairs,
-    _band_rows,
+    _add_plots,
+    _curve,
+    _pad,
+    _readings,
+    _set_channels,
+    _set_locus_and_texts,
+    _set_strip,
     lab_to_srgb,
-    texture_lines,
 )
 
 __all__ = ["Page", "write_pages"]
-
-
-def _pad(lo: float, hi: float, frac: float = 0.06) -> tuple[float, float]:
-    span = hi - lo
-    margin = frac * span if span > 1e-9 else max(1.0, abs(hi) * 0.05)
-    return lo - margin, hi + margin
 
 
 class Page:
@@ -45,125 +41,31 @@ class Page:
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(11.0, 8.5), dpi=100)
-        grid = fig.add_gridspec(3, 2, height_ratios=[0.16, 1, 1], left=0.07, right=0.96,
-                                top=0.885, bottom=0.065, hspace=0.42, wspace=0.2)
-        self.fig = fig
-        self.strip = fig.add_subplot(grid[0, :])
-        self.strip.set_yticks([])
-        self.strip_image = self.strip.imshow(np.zeros((1, 2, 3)), aspect="auto",
-                                             extent=(0.0, 1.0, 0, 1), interpolation="bilinear")
-        self.channel_axes = [fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1]),
-                             fig.add_subplot(grid[2, 0])]
-        self.lines = []
-        for ax, c in zip(self.channel_axes, CHANNELS, strict=True):
-            colour_ = _CHANNEL_COLOURS[c]
-            lines = {
-                "curve": ax.plot([], [], color=colour_, linewidth=1.8,
-                                 label="fitted clamped quadratic")[0],
-                "readings": ax.plot([], [], "o", color=colour_, markersize=4.5, alpha=0.8,
-                                    label="readings (all replicates)")[0],
-                "excluded": ax.plot([], [], "o", markerfacecolor="none", color=colour_,
-                                    markersize=5, label="excluded (negative aspecular)")[0],
-                "face": ax.plot([], [], "s", color="k", markersize=6, label="face")[0],
-                "clamp": ax.plot([], [], "D", color="#f4a582", markeredgecolor="k",
-                                 markersize=7, label="clamp point")[0],
-                "tc": ax.axvline(0.0, color="0.5", linestyle=":", linewidth=1),
-            }
-            ax.set_xlabel("aspecular angle θ (°)")
-            ax.grid(alpha=0.3)
-            self.lines.append(lines)
-        self.bands: list = []
-        self.locus = fig.add_subplot(grid[2, 1])
-        self.locus_curve = self.locus.plot([], [], color="0.2", linewidth=1.5, label="fit")[0]
-        self.locus_points = self.locus.scatter(np.zeros(1), np.zeros(1), c=np.zeros(1),
-                                               cmap="viridis", s=18, zorder=3, label="readings")
+        _add_plots(self, fig, "face", "clamp point")  # labels set per sample
         fig.colorbar(self.locus_points, ax=self.locus, label="aspecular angle θ (°)")
-        self.locus_face = self.locus.plot([], [], "s", color="k", label="face (θ = 0)")[0]
-        self.locus_far = self.locus.plot([], [], "D", color="#f4a582", markeredgecolor="k",
-                                         label="flop end")[0]
-        self.locus.set_xlabel("a* (CIELAB)")
-        self.locus.set_ylabel("b* (CIELAB)")
         self.locus.set_title("a*–b* locus", fontsize=10)
         self.locus.set_aspect("equal", adjustable="datalim")
-        self.locus.grid(alpha=0.3)
-        self.title = fig.suptitle("", fontsize=12)
-        self.texture = fig.text(0.5, 0.905, "", ha="center", va="bottom", fontsize=8,
-                                color="0.25")
 
     def show(self, sample: Sample):
         """Put ``sample`` on the page; returns the Figure."""
-        angles = np.asarray(sample.angles_deg, float)
-        lab = np.asarray(sample.lab, float).reshape(-1, 3)
-        excluded = np.asarray(sample.excluded_angles_deg, float)
-        excluded_lab = np.asarray(sample.extra.get("excluded_lab", []), float).reshape(-1, 3)
-        if len(excluded_lab) != len(excluded):
-            excluded, excluded_lab = np.zeros(0), np.zeros((0, 3))
-        cp = sample.control_points()
-        theta_end = max(float(angles.max()) + 10.0 if len(angles) else 0.0, 90.0)
-        theta = np.linspace(0.0, theta_end, 361)
-        curve = sample.evaluate(theta)
+        _, lab, excluded, _ = _readings(sample)
+        theta_end, theta, curve = _curve(sample)
         x_lo = min(0.0, float(excluded.min()) - 5.0) if len(excluded) else -3.0
         conditions = f"{sample.illuminant}/{sample.observer}°"
+        _set_strip(self, lab_to_srgb(curve, sample.illuminant, sample.observer), x_lo,
+                   theta_end, conditions)
 
-        rgb, clipped = lab_to_srgb(curve, sample.illuminant, sample.observer)
-        self.strip_image.set_data(rgb[None])
-        self.strip_image.set_extent((0.0, theta_end, 0, 1))
-        self.strip.set_xlim(x_lo, theta_end)
-        self.strip.set_xlabel(
-            f"aspecular angle θ (°) — colour of the fitted curve (sRGB, {conditions})"
-            + ("; out-of-gamut colours clipped" if clipped.any() else ""), fontsize=9)
-
-        for band in self.bands:
-            band.remove()
-        self.bands = []
-        bands = sample.extra.get("bands")
-        band_angles = np.asarray(bands["angles_deg"], float) if bands else None
-        for k, (ax, c, lines) in enumerate(zip(self.channel_axes, CHANNELS, self.lines,
-                                                strict=True)):
-            colour_ = _CHANNEL_COLOURS[c]
-            y = [curve[:, k], lab[:, k]]
-            handles = []
-            if bands:
-                for (lo, hi), alpha in zip(_band_pairs(), _BAND_ALPHAS, strict=True):
-                    rows = _band_rows(bands, c, lo, hi)
-                    if rows is not None:
-                        band = ax.fill_between(band_angles, rows[0], rows[1], color=colour_,
-                                               alpha=alpha, linewidth=0,
-                                               label=f"{lo * 100:g}–{hi * 100:g} % band")
-                        self.bands.append(band)
-                        handles.append(band)
-                        y += list(rows)
-            lines["curve"].set_data(theta, curve[:, k])
-            lines["readings"].set_data(angles, lab[:, k])
-            lines["excluded"].set_data(excluded, excluded_lab[:, k])
-            face, flop, tc = cp[k]
-            lines["face"].set_data([0.0], [face])
-            lines["face"].set_label(f"face {face:.2f}")
-            lines["clamp"].set_data([tc], [flop])
-            lines["clamp"].set_label(f"clamp point (θc {tc:.1f}°, flop {flop:.2f})")
-            lines["tc"].set_xdata([tc, tc])
-            handles += [lines["curve"], lines["readings"]]
-            if len(excluded):
-                handles.append(lines["excluded"])
-                y.append(excluded_lab[:, k])
-            handles += [lines["face"], lines["clamp"]]
-            values = np.concatenate([np.ravel(v) for v in y] + [[face, flop]])
-            ax.set_xlim(x_lo, theta_end)
+        channels = _set_channels(self, sample, theta, curve, x_lo, theta_end)
+        for ax, c, handles, values, (face, flop, tc) in channels:
+            handles[-2].set_label(f"face {face:.2f}")
+            handles[-1].set_label(f"clamp point (θc {tc:.1f}°, flop {flop:.2f})")
             ax.set_ylim(*_pad(float(values.min()), float(values.max())))
             ax.set_ylabel(f"{c}* (CIELAB, {conditions})")
             ch = sample.channels[c]
             ax.set_title(f"{c}*  ({ch.status}, RSS {ch.rss:.3g})", fontsize=10)
             ax.legend(handles=handles, fontsize=7, loc="best")
 
-        self.locus_curve.set_data(curve[:, 1], curve[:, 2])
-        self.locus_curve.set_label(f"fit, θ = 0 … {theta_end:g}°")
-        self.locus_points.set_offsets(lab[:, 1:] if len(lab) else np.zeros((0, 2)))
-        self.locus_points.set_array(angles)
-        if len(angles):
-            self.locus_points.set_clim(float(angles.min()), float(angles.max()) + 1e-9)
-        self.locus_face.set_data([cp[1, 0]], [cp[2, 0]])
-        far = sample.evaluate(np.array([theta_end]))[0]
-        self.locus_far.set_data([far[1]], [far[2]])
+        _set_locus_and_texts(self, sample, curve, theta_end)
         ab = np.concatenate([curve[:, 1:], lab[:, 1:]])
         self.locus.ignore_existing_data_limits = True
         self.locus.update_datalim(ab)
@@ -171,15 +73,6 @@ class Page:
         self.locus.legend(handles=[self.locus_curve, self.locus_points, self.locus_face,
                                    self.locus_far], fontsize=7, loc="best")
 
-        ill = ("" if sample.illumination_deg is None
-               else f", {sample.illumination_deg:g}° illumination")
-        rms = sample.fit_rms_delta_e00
-        rms_text = "-" if rms is None else f"{rms:.3f}"
-        self.title.set_text(
-            f"{sample.name}{ill}\n{os.path.basename(sample.source)} · clamp {sample.clamp} · "
-            f"fit RMS ΔE00 {rms_text} over {len(angles)} readings")
-        texture = texture_lines(sample)
-        self.texture.set_text(("texture — " + "; ".join(texture)) if texture else "")
         return self.fig
 
 
