@@ -55,8 +55,9 @@ PROBLEM_STATUSES = ("non_unique", "at_bound")
 #: about 0.1 s.
 MIN_PAGES_PER_WORKER = 24
 #: Pixels (left, bottom, right, top) beyond an axes that its static cell takes: the
-#: tick labels and axis labels (10 pt) on the left and below.
-_CELL_MARGINS = (66, 48, 4, 4)
+#: tick labels and axis labels (10 pt) on the left and below, half a tick label
+#: at the right and top ends of the axes.
+_CELL_MARGINS = (66, 48, 20, 9)
 _TEXTURE_NAMES = {"sparkle_grade": "sparkle grade", "sparkle_intensity": "sparkle intensity",
                   "sparkle_area": "sparkle area", "graininess": "graininess"}
 
@@ -520,12 +521,16 @@ class Page:
             return _Cell(name, tuple(axes), slice(r0, r1), slice(c0, c1))
 
         cax = self.colorbar.ax
-        cells = [cell("strip", [self.strip], *_CELL_MARGINS)]
-        cells += [cell(c, [ax], *_CELL_MARGINS) for c, ax in zip(CHANNELS, self.channel_axes,
-                                                                  strict=True)]
-        cells.append(cell("locus", [self.locus], *_CELL_MARGINS[:2], 2, _CELL_MARGINS[3]))
+        left, bottom, right, top = _CELL_MARGINS
+        # cells reach the page's edges where they can (long tick labels push the axis
+        # label out; a tick label at an axis end); the locus stops at the colour bar
+        cells = [cell("strip", [self.strip], width, bottom, width, top)]
+        cells += [cell(c, [ax], left if c == "a" else width, bottom,
+                       width if c == "a" else right, top)
+                  for c, ax in zip(CHANNELS, self.channel_axes, strict=True)]
         gap = cax.bbox.x0 - self.locus.bbox.x1
-        cells.append(cell("colorbar", [cax], gap / 2 - 2, _CELL_MARGINS[1], width, 6))
+        cells.append(cell("locus", [self.locus], left, bottom, gap - 4, top))
+        cells.append(cell("colorbar", [cax], 3, bottom, width, top))
         occupied = np.zeros((height, width), bool)
         for c in cells:  # pasting one cell must never cover another
             assert not occupied[c.rows, c.cols].any(), c.name
