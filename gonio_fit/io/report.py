@@ -16,12 +16,17 @@ Each sample's page shows, as a colour scientist would put it in a lab report:
 - the texture values (sparkle, graininess) when the instrument measured them
   (``extra["texture"]``).
 
-Speed: the page is laid out once per process (fixed positions, no constrained
-layout) and reused -- each sample only updates the artists' data, limits and
-texts (:class:`Page`); pages are rendered in parallel worker processes for larger
-batches. ``index.html`` lists every sample with its status, worst problems first.
-``gonio bench report`` measures this against the report as it was
-(:mod:`gonio_fit.bench.report_baseline`).
+Speed (:class:`Page`): the page is laid out once per process at fixed positions.
+Axis limits are quantised to round values, so the static part of each axes (ticks,
+tick labels, grid, axis labels, drawn by :meth:`Page._draw_rulers` rather than
+matplotlib's Axis machinery) is drawn once per limit set into a fixed cell and its
+pixels are kept; text is drawn from kept glyph bitmaps (:class:`_TextRuns`);
+legends are kept as tiles and placed where ``loc="best"`` would put them; each
+page pastes the cells and draws only the sample's artists. PNG: "Up" filter and
+zlib level 1 (:func:`png_bytes`), encoded in a thread while the next page draws.
+Larger batches are drawn in worker processes. ``index.html`` lists every sample
+with its status, worst problems first. ``gonio bench report`` measures this
+against today's report (:mod:`gonio_fit.bench.report_baseline`).
 """
 
 from __future__ import annotations
