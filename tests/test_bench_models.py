@@ -66,7 +66,7 @@ def test_each_model_is_exact_on_its_own_family():
 
     def sexp(t):
         return stretched.evaluate(np.asarray(t)[..., None], np.array([60.0, -2, -25]),
-                                  np.array([4.0, 0.5, -9]), 27.0, 1.2, 15.0, 110.0)
+                                  np.array([4.0, 0.5, -9]), 27.0, 0.8, 15.0, 110.0)
 
     assert _rows([_case("sexp", sexp)], "sexp")["all", "sexp"].p90 < 1e-5
 

@@ -14,7 +14,13 @@ by the three channels; face and flop are per channel. Outside the measured range
 nothing runs away towards 0° or 180°.
 
 Admissible set: ``τ`` in [:data:`TAU_MIN_DEG`, :data:`TAU_MAX_DEG`] and ``p`` in
-[:data:`P_MIN`, :data:`P_MAX`].
+[:data:`P_MIN`, :data:`P_MAX`] = [0.2, 1]: the *stretched* regime of the
+Kohlrausch function (0 < p <= 1; p > 1 is the "compressed" exponential). For
+p <= 1 the fall-off is completely monotone -- convex, steepest at the face, no
+inflection -- so the curve cannot put a shoulder-and-step into a gap between
+readings. (Allowing p up to 5 let fits on four readings do just that -- p ≈ 4-5
+with τ ≈ 35° when 25° was left out -- and made the compact option 21 % worse
+than the clamped quadratic at p90 on solids, leave-one-angle-out.)
 
 Global fit (:func:`fit`)
 ------------------------
@@ -22,32 +28,29 @@ For fixed (p, τ) the model is linear in (flop_k, D_k), so the weighted least
 squares is closed form and the residual sum of squares is RSS = Syy - F with the
 *profile*
 
-    F(p, τ) = Σ_k <φ_c, y_k>² / <φ_c, φ_c>,   φ_i = exp(-(a_i)),
-    a_i = exp(p (ln θ_ref - ln τ)) · expm1(p ln(θ_i / θ_ref))
+    F(p, u) = Σ_k <φ_c, y_k>² / <φ_c, φ_c>,   φ_i = expm1(-s_i),  s_i = e^{p (ln θ_i - u)}
 
-(φ normalised to 1 at the first angle θ_ref; centring and inner products use the
-reading weights). Maximising F over the box (p, ln τ):
+(u = ln τ; φ_c the weighted-centred φ, inner products weighted; F does not change
+under an affine change of the basis, and expm1 keeps its digits when s is small).
+Maximising F over the box (p, u), in normalised box coordinates:
 
-1. F on the centres of a 16 x 16 grid of cells; local refinement (Newton steps
-   on a finite-difference stencil, with a shrinking trust region) from the best.
-2. Branch and bound certifies it. ln a_i = -p ln τ + ln(θ_i^p - θ_ref^p) has
-   d/d(ln τ) = -p and d/dp = h'(p) - ln τ with h'(p) = ln θ_ref + ln r/(1 - r^-p)
-   falling in p (r = θ_i/θ_ref), so both derivatives have exact bounds over a
-   cell and, by the mean value theorem, so has ln a_i -- hence φ_i, which falls
-   with a_i: φ_i lies in an interval around φ_i(centre). F is the Rayleigh quotient
-   e'Me of e = φ_c/|φ_c| with M = Σ_k y_k y_k'; any e' of the cell makes an
-   angle with e whose sine is s <= min(1, |Δ_c|/|φ_c(centre)|), Δ_c the
-   centred change of φ (bounded over the box of the δ_i), so
-   F <= F(centre) + 2 s |Me - F e| + s² (λ_max(M) - F(centre)) (and F <= λ_max(M)).
-   |Me - F e| is small where the fit is good, which keeps the bound tight.
-   Cells whose bound is below the best F found plus a tolerance
-   (:data:`CERTIFY_RTOL` · Syy) are discarded, others split in four, level by
-   level; a cell centre that beats the best restarts the refinement there.
-   Cells within :data:`BASIN_RADIUS` (box units) of the refined optimum are its
-   own basin, left to the refinement.
-   Status ``"ok"``: nothing outside that basin can beat the result by more than
-   the tolerance. ``"uncertain"``: the level or cell budget ran out first;
-   ``gap`` bounds how much better the global optimum could be (RSS units).
+1. A coarse grid of :data:`_GRID` cells; F at their centres; a local refinement
+   (Newton steps on a finite-difference stencil with a trust region) from the best.
+2. Branch and bound with a second-order bound per cell (:func:`_cell_terms`): a
+   Taylor model of φ over the cell, φ(c) + J ξ + ρ with the remainder ρ bounded
+   from interval bounds of φ's Hessian in (p, u), turns "F <= γ on the cell" into
+   a quadratic form in ξ over the cell's box, whose maximum is exact (corners,
+   edges, interior critical point) plus a remainder term that is small where the
+   fit is good. γ = best F + tolerance (:data:`CERTIFY_RTOL` · Syy +
+   :data:`CERTIFY_RTOL_RSS` · RSS); cells proven below it are discarded, the others
+   split in four, level by level; a cell centre that beats the best restarts the
+   refinement there. The bound shrinks like the square of the cell, so cells at
+   the optimum are discarded too once small enough: when no cell is left the
+   result is proven within the tolerance of the global optimum over the whole box.
+   Vectorised in numpy over samples and cells.
+   Status ``"ok"``/``"at_bound"``: proven. ``"uncertain"``: the level or cell
+   budget ran out first; ``gap`` bounds how much better the global optimum could
+   be (RSS units).
 
 Status values: ``ok``, ``at_bound`` (the optimum is on the edge of the admissible
 box; still certified), ``flat`` (every channel constant: any τ, p fits; p = 1 and
@@ -80,19 +83,17 @@ FACE_ANGLE_DEG = 15.0
 TAU_MIN_DEG = 5.0
 TAU_MAX_DEG = 2000.0
 P_MIN = 0.2
-P_MAX = 5.0
+P_MAX = 1.0
 STATUS_VALUES = ("ok", "at_bound", "flat", "uncertain")
 
 #: Certified accuracy of the fit: RSS within this fraction of Syy of the global optimum.
 CERTIFY_RTOL = 1e-9
 #: ... and within this fraction of the fit's own RSS (no other basin is better by more).
 CERTIFY_RTOL_RSS = 1e-4
-#: Radius (in units of the normalised (p, ln τ) box) of the refined optimum's own basin.
-BASIN_RADIUS = 0.05
-_GRID = 16
-_MAX_LEVELS = 14
+_GRID = (8, 16)  # the coarse grid's cells in p and in ln τ
+_MAX_LEVELS = 30
 _STATS: list | None = None  # cells per level, when a list (for exploring)
-_MAX_CELLS = 20_000  # per sample and level
+_MAX_CELLS = 16384  # per sample and level
 _U_MIN, _U_MAX = math.log(TAU_MIN_DEG), math.log(TAU_MAX_DEG)
 
 
@@ -153,9 +154,7 @@ class _Data:
         pos = w > 0
         self.lo = np.where(pos, theta, np.inf).min(axis=1)
         self.hi = np.where(pos, theta, -np.inf).max(axis=1)
-        self.l_ref = np.log(self.lo)
-        th = np.where(pos, theta, self.lo[:, None])
-        self.logr = np.log(th / self.lo[:, None])  # >= 0
+        self.logt = np.log(np.where(pos, theta, self.lo[:, None]))  # (B, n)
         self.ybar = np.einsum("bn,bnk->bk", w, y) / self.W[:, None]
         self.yc = y - self.ybar[:, None, :]  # (B, n, 3)
         self.ynorm = np.sqrt(np.einsum("bn,bnk->bk", w, self.yc**2))  # (B, 3)
@@ -176,22 +175,26 @@ def _to_params(x):
 
 
 def _phi(d: _Data, p, u):
-    """φ (B, K, n) at parameters p, u (B, K)."""
-    scale = np.exp(p * (d.l_ref[:, None] - u))  # (B, K)
-    a = scale[..., None] * np.expm1(p[..., None] * d.logr[:, None, :])
-    return np.exp(-a)
+    """The basis φ = exp(-s) - 1, s = (θ/τ)^p, (B, K, n) at parameters p, u (B, K).
+    (Any affine image of exp(-s) has the same profile; this one keeps its digits
+    when s is small.)"""
+    return np.expm1(-np.exp(p[..., None] * (d.logt[:, None, :] - u[..., None])))
+
+
+def _centred(d: _Data, v):
+    """v (B, K, n) minus its weighted mean over the readings."""
+    return v - (np.sum(d.w[:, None, :] * v, axis=-1) / d.W[:, None])[..., None]
 
 
 def _profile(d: _Data, phi):
-    """F (B, K), centred φ (B, K, n), |φ_c| (B, K), <φ_c, y_k> (B, K, 3)."""
-    w = d.w[:, None, :]
-    phic = phi - (np.sum(w * phi, axis=-1) / d.W[:, None])[..., None]
-    norm = np.sqrt(np.sum(w * phic**2, axis=-1))
-    q = np.einsum("bkn,bnc->bkc", w * phic, d.yc)
+    """F (B, K), |φ_c| (B, K), <φ_c, y_k> (B, K, 3)."""
+    phic = _centred(d, phi)
+    norm = np.sqrt(np.sum(d.w[:, None, :] * phic**2, axis=-1))
+    q = np.einsum("bkn,bnc->bkc", d.w[:, None, :] * phic, d.yc)
     ok = norm > 1e-150
     safe = np.where(ok, norm, 1.0)
     F = np.where(ok, np.sum(q**2, axis=-1) / safe**2, 0.0)
-    return F, phic, norm, q
+    return F, norm, q
 
 
 def _F(d: _Data, x):
@@ -199,19 +202,21 @@ def _F(d: _Data, x):
     return _profile(d, _phi(d, p, u))[0]
 
 
-def _refine(d: _Data, x0, f0):
+def _refine(d: _Data, x0, f0, h0):
     """Local maximisation of F from x0 (B, 2): Newton on a 3x3 finite-difference
     stencil with a trust region that shrinks when no candidate improves."""
     x = x0.copy()
     f = f0.copy()
-    h = np.full(x.shape[0], 0.5 / _GRID)
+    h = np.broadcast_to(np.asarray(h0, float), x.shape[:1]).copy()
+    hmax = h.copy()
     offs = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)], float)  # (9, 2)
-    for _ in range(80):
+    for _ in range(60):
         active = h > 1e-9
         if not active.any():
             break
         ia = np.flatnonzero(active)
-        da, xa, ha = d.take(ia), x[ia], h[ia]
+        da = d if ia.size == h.size else d.take(ia)
+        xa, ha = x[ia], h[ia]
         # Stencil kept inside the box: its centre moved in by h where needed.
         c = np.clip(xa, ha[:, None], 1 - ha[:, None])
         pts = c[:, None, :] + offs[None] * ha[:, None, None]
@@ -228,11 +233,14 @@ def _refine(d: _Data, x0, f0):
                          axis=1) / safe_det[:, None]
         step = np.where(concave[:, None], step, g * ha[:, None] / np.maximum(
             np.abs(g).max(axis=1, keepdims=True), 1e-300))
-        lim = 2 * ha[:, None]
-        newton = np.clip(c + np.clip(step, -lim, lim), 0.0, 1.0)
-        fn = _F(da, newton[:, None, :])[:, 0]
-        cand = np.concatenate([pts, newton[:, None, :]], axis=1)  # (A, 10, 2)
-        fc = np.concatenate([fs, fn[:, None]], axis=1)
+        # The full Newton step where F is locally concave (along a narrow ridge the
+        # trust region alone would stall), and the step held to the trust region.
+        lim = np.where(concave, 1.0, 2 * ha)[:, None]
+        newton = np.clip(c[:, None, :] + np.clip(step, -lim, lim)[:, None, :]
+                         * np.array([1.0, 0.5])[None, :, None], 0.0, 1.0)  # (A, 2, 2)
+        fn = _F(da, newton)
+        cand = np.concatenate([pts, newton], axis=1)  # (A, 11, 2)
+        fc = np.concatenate([fs, fn], axis=1)
         best = np.argmax(fc, axis=1)
         fbest = fc[np.arange(len(ia)), best]
         better = fbest > f[ia]
@@ -240,44 +248,121 @@ def _refine(d: _Data, x0, f0):
         moved = np.abs(xb - xa).max(axis=1)
         x[ia] = np.where(better[:, None], xb, xa)
         f[ia] = np.where(better, fbest, f[ia])
-        h[ia] = np.where(better, np.clip(moved, 1e-10, 0.5 / _GRID), ha * 0.25)
+        h[ia] = np.where(better, np.clip(moved, 1e-10, hmax[ia]), ha * 0.25)
     return x, f
 
 
-def _bounds(d: _Data, cells):
-    """Upper bound of F over cells (N, 4) = (x_lo, x_hi, y_lo, y_hi) of the samples in d
-    (one sample per cell), and F at their centres."""
+@dataclasses.dataclass(frozen=True)
+class _CellTerms:
+    """The γ-free parts of the bound on cells (N,) (see :func:`_cell_terms`)."""
+
+    A: np.ndarray  # (N, 3, 3)
+    B: np.ndarray  # (N, 3, 3)
+    C: np.ndarray  # (N, 3, 3)
+    r: np.ndarray  # (N,) bound of the remainder's norm
+    F: np.ndarray  # (N,) F at the centres
+    centre: np.ndarray  # (N, 2) normalised
+    lam: np.ndarray  # (N,) largest F possible
+
+    def __getitem__(self, index) -> _CellTerms:
+        return _CellTerms(*(getattr(self, f.name)[index] for f in dataclasses.fields(self)))
+
+
+def _cell_terms(d: _Data, cells) -> _CellTerms:
+    """Terms of the bound of F over cells (N, 4) = (x_lo, x_hi, y_lo, y_hi) of the
+    samples in d (one sample per cell).
+
+    Second-order Taylor model of the basis over the cell, in (p, u = ln τ) about
+    the centre c: φ(x) = φ(c) + J ξ + ρ with |ξ_j| <= h_j (the half widths) and
+    |ρ_i| <= ½ ξ'|H_i|ξ, H_i bounded over the cell from
+    φ = expm1(-s), s = e^{p m}, m = ln θ - u:
+    H_pp = e^{-s} s (s-1) m², H_uu = e^{-s} s (s-1) p², H_pu = e^{-s} s (1 + p m (1-s)).
+    With the centred t = T z, T = [φ_c(c), h_p J_p, h_u J_u], z = (1, ξ/h), the
+    centred remainder e (|e| <= r) and M = Σ_k y_k y_k', for v = t + e:
+    v'Mv - γ v'v = z'(A - γB)z + 2 e'(M - γ)t + e'(M - γ)e
+                <= z'(A - γB)z + 2 r sqrt(z'C z) + (λ_max - γ)⁺ r²,
+    A = Q Q', B = T'T, C = Q G Q' - 2γA + γ²B (= |(M - γ)t|², convex in ξ: largest
+    at a corner), Q = T'Y, G the channels' Gram matrix (weighted inner products).
+    F <= γ on the cell where the right side's maximum over the box is <= 0; near
+    the optimum |(M - γ)t| is small, which keeps the bound tight.
+    """
     centre = np.stack([cells[:, :2].mean(axis=1), cells[:, 2:].mean(axis=1)], axis=1)
-    p, u = _to_params(centre[:, None, :])
-    phi = _phi(d, p, u)[:, 0]  # (N, n)
-    F, phic, norm, q = (a[:, 0] for a in _profile(d, phi[:, None, :]))
-    p_lo, u_lo = _to_params(cells[:, [0, 2]])
-    p_hi, u_hi = _to_params(cells[:, [1, 3]])
-    # ln a_i = -p u + ln(θ_i^p - θ_ref^p): d/du = -p, d/dp = h'(p) - u with
-    # h'(p) = ln θ_ref + ln r / (1 - r^-p) falling in p. Mean value theorem from the centre.
-    lr = d.logr
-    moving = lr > 0
-    safe_lr = np.where(moving, lr, 1.0)
-    hprime = lambda pp: d.l_ref[:, None] + safe_lr / -np.expm1(-pp[:, None] * safe_lr)  # noqa: E731
-    dp = np.maximum(np.abs(hprime(p_hi) - u_hi[:, None]), np.abs(hprime(p_lo) - u_lo[:, None]))
-    spread = dp * (0.5 * (p_hi - p_lo))[:, None] + (p_hi * 0.5 * (u_hi - u_lo))[:, None]
     pc, uc = _to_params(centre)
-    log_a = (pc * (d.l_ref - uc))[:, None] + np.log(np.expm1(pc[:, None] * safe_lr))
-    phi_lo = np.exp(-np.exp(log_a + spread))
-    phi_hi = np.exp(-np.exp(log_a - spread))
-    # The centred perturbation: |Δ - c0| over the box with c0 the mean of the midpoints.
-    mid = np.where(moving, 0.5 * (phi_lo + phi_hi) - phi, 0.0)
-    rad = np.where(moving, 0.5 * (phi_hi - phi_lo), 0.0)
-    c0 = np.sum(d.w * mid, axis=1, keepdims=True) / d.W[:, None]
-    D = np.sqrt(np.sum(d.w * (np.abs(mid - c0) + rad) ** 2, axis=1))
-    # sin of the angle between φ_c and any φ'_c of the cell <= |Δ_c| / |φ_c|.
-    s = np.where(norm > 0, np.minimum(1.0, D / np.where(norm > 0, norm, 1.0)), 1.0)
-    v = q / np.where(norm > 0, norm, 1.0)[:, None]  # <e, y_k>
-    # |Me - F e|^2 = v'Gv - F^2 with M = sum_k y_k y_k' and G the channels' Gram matrix.
-    g = np.sqrt(np.maximum(np.einsum("nk,nkl,nl->n", v, d.gram, v) - F**2, 0.0))
-    # On span{e, f}, f ⊥ e: F cos²β + 2 f'Me sinβ cosβ + f'Mf sin²β with sinβ <= s.
-    ub = F + 2.0 * s * g + s**2 * np.maximum(d.lam - F, 0.0)
-    return np.minimum(ub, d.lam), F, centre
+    hp = 0.5 * (cells[:, 1] - cells[:, 0]) * (P_MAX - P_MIN)
+    hu = 0.5 * (cells[:, 3] - cells[:, 2]) * (_U_MAX - _U_MIN)
+    m = d.logt - uc[:, None]  # (N, n)
+    s = np.exp(pc[:, None] * m)
+    es = np.exp(-s)
+    T = np.stack([np.expm1(-s), -hp[:, None] * es * m * s, hu[:, None] * es * pc[:, None] * s],
+                 axis=1)  # (N, 3, n)
+    T = _centred(d, T)
+    wT = d.w[:, None, :] * T
+    Q = np.einsum("bjn,bnk->bjk", wT, d.yc)  # (N, 3 basis, 3 channels)
+    A = np.einsum("bjk,blk->bjl", Q, Q)
+    B = np.einsum("bjn,bln->bjl", wT, T)
+    F = np.where(B[:, 0, 0] > 0, A[:, 0, 0] / np.where(B[:, 0, 0] > 0, B[:, 0, 0], 1.0), 0.0)
+    # The remainder over the cell.
+    p0, p1 = pc - hp, pc + hp
+    m0, m1 = m - hu[:, None], m + hu[:, None]
+    corners = np.stack([p0[:, None] * m0, p0[:, None] * m1, p1[:, None] * m0,
+                        p1[:, None] * m1])
+    s_lo, s_hi = np.exp(corners.min(axis=0)), np.exp(corners.max(axis=0))
+    es_s = np.minimum(np.exp(-s_lo) * s_hi, math.exp(-1.0))  # s e^{-s} <= 1/e
+    dev = np.maximum(np.abs(s_lo - 1), np.abs(s_hi - 1))  # max |s - 1|
+    mabs = np.maximum(np.abs(m0), np.abs(m1))
+    hpp = es_s * dev * mabs**2
+    huu = es_s * dev * (p1**2)[:, None]
+    hpu = es_s * (1 + p1[:, None] * mabs * dev)
+    R = 0.5 * (hpp * (hp**2)[:, None] + 2 * hpu * (hp * hu)[:, None] + huu * (hu**2)[:, None])
+    r = np.sqrt(np.sum(d.w * R**2, axis=1))
+    QG = np.einsum("bjk,bkl->bjl", Q, d.gram)
+    C = np.einsum("bjk,blk->bjl", QG, Q)
+    return _CellTerms(A, B, C, r, F, centre, d.lam)
+
+
+def _box_max(K):
+    """max over a, b in [-1, 1] of z'Kz, z = (1, a, b); K (N, 3, 3) symmetric."""
+    k01, k02, k11, k12, k22 = K[:, 0, 1], K[:, 0, 2], K[:, 1, 1], K[:, 1, 2], K[:, 2, 2]
+
+    def f(a, b):
+        return K[:, 0, 0] + 2 * (k01 * a + k02 * b) + k11 * a * a + 2 * k12 * a * b + k22 * b * b
+
+    def stationary(lin, quad):  # maximiser of quad t² + 2 lin t on [-1, 1] where quad < 0
+        return np.where(quad < 0, np.clip(-lin / np.where(quad < 0, quad, -1.0), -1, 1), 1.0)
+
+    best = np.maximum.reduce([f(a, b) for a in (-1.0, 1.0) for b in (-1.0, 1.0)])
+    for e in (-1.0, 1.0):
+        best = np.maximum(best, f(e, stationary(k02 + k12 * e, k22)))
+        best = np.maximum(best, f(stationary(k01 + k12 * e, k11), e))
+    det = k11 * k22 - k12**2
+    inner = (k11 < 0) & (det > 0)
+    sd = np.where(inner, det, 1.0)
+    a = np.clip(-(k22 * k01 - k12 * k02) / sd, -1, 1)
+    b = np.clip(-(k11 * k02 - k12 * k01) / sd, -1, 1)
+    return np.where(inner, np.maximum(best, f(a, b)), best)
+
+
+_CORNERS = np.array([(1.0, a, b) for a in (-1.0, 1.0) for b in (-1.0, 1.0)])  # (4, 3)
+
+
+def _may_exceed(t: _CellTerms, gamma):
+    """False where F <= γ (N,) on the whole cell, proven."""
+    g = gamma[:, None, None]
+    C = t.C - 2 * g * t.A + g**2 * t.B
+    cross = np.einsum("cj,njl,cl->nc", _CORNERS, C, _CORNERS).max(axis=1)
+    lhs = (_box_max(t.A - g * t.B) + 2 * t.r * np.sqrt(np.maximum(cross, 0.0))
+           + np.maximum(t.lam - gamma, 0.0) * t.r**2)
+    return (lhs > 0) & (gamma < t.lam)
+
+
+def _upper_bound(t: _CellTerms, iterations: int = 60):
+    """A proven upper bound of F on each cell (bisection on γ of :func:`_may_exceed`)."""
+    lo, hi = t.F.copy(), t.lam.copy()
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        may = _may_exceed(t, mid)
+        lo, hi = np.where(may, mid, lo), np.where(may, hi, mid)
+    return hi
 
 
 def _split(cells):
@@ -288,51 +373,53 @@ def _split(cells):
     return np.concatenate([np.stack(k, axis=1) for k in kids])
 
 
+def _grid_cells(n_p: int, n_u: int):
+    ex, ey = np.linspace(0.0, 1.0, n_p + 1), np.linspace(0.0, 1.0, n_u + 1)
+    gx, gy = np.meshgrid(np.arange(n_p), np.arange(n_u), indexing="ij")
+    gx, gy = gx.ravel(), gy.ravel()
+    return np.stack([ex[gx], ex[gx + 1], ey[gy], ey[gy + 1]], axis=1)
+
+
 def _global(d: _Data):
     B = d.W.shape[0]
-    edges = np.linspace(0.0, 1.0, _GRID + 1)
-    gx, gy = np.meshgrid(np.arange(_GRID), np.arange(_GRID), indexing="ij")
-    gx, gy = gx.ravel(), gy.ravel()
-    grid = np.stack([edges[gx], edges[gx + 1], edges[gy], edges[gy + 1]], axis=1)  # (G, 4)
-    centres = np.stack([grid[:, :2].mean(axis=1), grid[:, 2:].mean(axis=1)], axis=1)
-    Fg = _F(d, np.broadcast_to(centres, (B, *centres.shape)))
-    k = np.argmax(Fg, axis=1)
-    x, f = _refine(d, centres[k], Fg[np.arange(B), k])
-    rss = d.syy - f
-    tol = CERTIFY_RTOL * d.syy + CERTIFY_RTOL_RSS * rss
-    owner = np.repeat(np.arange(B), grid.shape[0])
+    grid = _grid_cells(*_GRID)
+    G = grid.shape[0]
+    owner = np.repeat(np.arange(B), G)
     cells = np.tile(grid, (B, 1))
-    dropped = np.zeros(B)
-    for _level in range(_MAX_LEVELS + 1):
+    terms = _cell_terms(d.take(owner), cells)
+    k = np.argmax(terms.F.reshape(B, G), axis=1)
+    x, f = _refine(d, terms.centre.reshape(B, G, 2)[np.arange(B), k],
+                   terms.F.reshape(B, G)[np.arange(B), k], 0.5 / max(_GRID))
+    gap = np.zeros(B)
+    for level in range(_MAX_LEVELS + 1):
+        if level:
+            terms = _cell_terms(d.take(owner), cells)
         if _STATS is not None:
             _STATS.append(len(cells))
-        ub, Fc, centre = _bounds(d.take(owner), cells)
-        better = Fc > f[owner] + tol[owner]
+        tol = CERTIFY_RTOL * d.syy + CERTIFY_RTOL_RSS * np.maximum(d.syy - f, 0.0)
+        better = terms.F > f[owner] + tol[owner]
         if better.any():
             # A cell centre beats the best so far: refine from the best such centre.
-            order = np.lexsort((-Fc[better], owner[better]))
-            ob, cb, fb = owner[better][order], centre[better][order], Fc[better][order]
+            order = np.lexsort((-terms.F[better], owner[better]))
+            ob, cb, fb = owner[better][order], terms.centre[better][order], terms.F[better][order]
             first = np.concatenate([[True], ob[1:] != ob[:-1]])
-            xs, fs = _refine(d.take(ob[first]), cb[first], fb[first])
+            cw = cells[better][order][first]
+            xs, fs = _refine(d.take(ob[first]), cb[first], fb[first], 0.5 * (cw[:, 1] - cw[:, 0]))
             x[ob[first]], f[ob[first]] = xs, np.maximum(fs, fb[first])
-        lo = np.stack([cells[:, 0], cells[:, 2]], axis=1)
-        hi = np.stack([cells[:, 1], cells[:, 3]], axis=1)
-        near = np.all((lo <= x[owner] + BASIN_RADIUS) & (hi >= x[owner] - BASIN_RADIUS), axis=1)
-        alive = ub > f[owner] + tol[owner]
-        # Cells in the refined optimum's basin are kept (not split) and re-checked at
-        # every level: should the optimum move, they are split like any other.
-        split = alive & ~near
-        gap = dropped.copy()
-        np.maximum.at(gap, owner[split], ub[split] - f[owner[split]])
-        # A sample over its cell budget stops here; its gap is kept as reported.
-        over = np.bincount(owner[split], minlength=B) * 4 > _MAX_CELLS
-        dropped = np.where(over, gap, dropped)
-        split &= ~over[owner]
-        if not split.any() or _level == _MAX_LEVELS:
+            tol = CERTIFY_RTOL * d.syy + CERTIFY_RTOL_RSS * np.maximum(d.syy - f, 0.0)
+        alive = _may_exceed(terms, f[owner] + tol[owner])
+        # A sample over its cell budget, or out of levels, stops here with its gap.
+        count = np.bincount(owner[alive], minlength=B)
+        stop = (count * 4 > _MAX_CELLS) | (level == _MAX_LEVELS)
+        give_up = alive & stop[owner]
+        if give_up.any():
+            ub = _upper_bound(terms[give_up])
+            np.maximum.at(gap, owner[give_up], np.maximum(ub - f[owner[give_up]], 0.0))
+        alive &= ~stop[owner]
+        if not alive.any():
             break
-        park = alive & near
-        cells = np.concatenate([_split(cells[split]), cells[park]])
-        owner = np.concatenate([np.tile(owner[split], 4), owner[park]])
+        cells = _split(cells[alive])
+        owner = np.tile(owner[alive], 4)
     return x, f, gap
 
 
@@ -381,15 +468,16 @@ def fit(
     p, u = _to_params(x)
     tau = np.exp(u)
     phi = _phi(d, p[:, None], u[:, None])  # (B, 1, n)
-    F, phic, norm, q = _profile(d, phi)
-    D = np.where(norm[:, 0, None] > 0, q[:, 0] / np.where(norm > 0, norm, 1.0)[:, 0, None] ** 2,
-                 0.0)  # (B, 3)
-    D = np.where(flat[:, None], 0.0, D)
+    F, norm, q = _profile(d, phi)
+    # y = b0 + b1 φ with φ = exp(-s) - 1: flop = b0 - b1 (φ -> -1), face = b0 + b1 φ(15°).
+    b1 = np.where(norm[:, 0, None] > 0, q[:, 0] / np.where(norm > 0, norm, 1.0)[:, 0, None] ** 2,
+                  0.0)  # (B, 3)
+    b1 = np.where(flat[:, None], 0.0, b1)
     phibar = np.sum(d.w * phi[:, 0], axis=1) / d.W
-    flop = d.ybar - D * phibar[:, None]
-    phi15 = np.exp(-np.exp(p * (d.l_ref - u)) * np.expm1(p * np.log(FACE_ANGLE_DEG / d.lo)))
-    face = flop + D * phi15[:, None]
-    model = flop[:, None, :] + D[:, None, :] * phi[:, 0, :, None]
+    b0 = d.ybar - b1 * phibar[:, None]
+    flop = b0 - b1
+    face = b0 + b1 * np.expm1(-((FACE_ANGLE_DEG / tau) ** p))[:, None]
+    model = b0[:, None, :] + b1[:, None, :] * phi[:, 0, :, None]
     rss = np.einsum("bn,bnk->b", w, (y - model) ** 2)
     edge = (np.min(x, axis=1) <= 1e-9) | (np.max(x, axis=1) >= 1 - 1e-9)
     status = np.where(flat, "flat", np.where(gap > 0, "uncertain",
