@@ -25,6 +25,7 @@ mean at angles each fit did not see -- against fit time per sample, on the bundl
 sample panels (true curve known: the sweep is against it) and on every FILE given
 (instrument exports; a file with a dense sweep is fitted at 15/25/45/75/110° and
 checked at the angles between). Groups: effect and solid colours, and all.
+"proven": fits proven globally optimal, of the group's fits (sexp certifies its fit).
 --plot FILE writes the chart (PNG). Exit codes: 0 done; 2 bad input or usage.
 """
 
@@ -39,12 +40,14 @@ def _progress(message: str) -> None:
 
 def _table(rows) -> str:
     head = (f"{'data':<22} {'protocol':<14} {'group':<7} {'model':<9} {'samples':>7} "
-            f"{'points':>6} {'median':>7} {'p90':>7} {'mean':>7} {'fit µs/sample':>14}")
+            f"{'points':>6} {'median':>7} {'p90':>7} {'mean':>7} {'fit µs/sample':>14} "
+            f"{'proven':>8}")
     lines = [head, "-" * len(head)]
     for data, r in rows:
         lines.append(f"{data:<22.22} {r.protocol:<14} {r.group:<7} {r.model:<9} {r.samples:>7} "
                      f"{r.points:>6} {r.median:>7.3f} {r.p90:>7.3f} {r.mean:>7.3f} "
-                     f"{r.fit_s_per_sample * 1e6:>14.1f}")
+                     f"{r.fit_s_per_sample * 1e6:>14.1f} "
+                     f"{'' if r.proven is None else f'{r.proven}/{r.fits}':>8}")
     return "\n".join(lines)
 
 

@@ -83,6 +83,11 @@ def test_rows_cover_every_protocol_group_and_model():
         assert r.median <= r.p90
     loo = {(r.group, r.model): r for r in rows if r.protocol == "leave-one-out"}
     assert loo["all", "clamped"].points == 3 * len(cases)
+    # sexp says how many of its fits are proven globally optimal; the others have no
+    # certificate to report.
+    assert loo["all", "sexp"].fits == 3 * len(cases)
+    assert 0 <= loo["all", "sexp"].proven <= loo["all", "sexp"].fits
+    assert loo["all", "clamped"].proven is None
 
 
 def test_command_json_and_plot(tmp_path):

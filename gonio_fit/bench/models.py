@@ -30,8 +30,8 @@ Error: CIEDE2000 per predicted angle, median / p90 / mean per protocol, group an
 model. Groups: ``effect`` and ``solid`` -- the panels' own kind; for files, by the
 flop index of the readings (X-Rite, FI = 2.69 (L*15 - L*110)^1.11 / L*45^0.86)
 below :data:`SOLID_FLOP_INDEX` -- and ``all``. Fit time: seconds per sample for
-the whole batch of a protocol in one call (the best of a few repeats for the
-fast models), measured side by side in one run.
+the whole batch of a protocol in one call (the best of a few repeats),
+measured side by side in one run.
 """
 
 from __future__ import annotations
@@ -101,6 +101,10 @@ class Row:
     p90: float
     mean: float
     fit_s_per_sample: float
+    #: Fits (one per problem) of the group, and those proven globally optimal where
+    #: the model's fit certifies itself (sexp; None otherwise).
+    fits: int = 0
+    proven: int | None = None
 
     def to_json(self) -> dict:
         return dataclasses.asdict(self)
@@ -225,7 +229,12 @@ def _fit_sexp(problems):
 
     theta, lab, w = _padded(problems)
     result = stretched.fit(theta, lab, weights=w)
-    return lambda i, angles: result[i](angles)
+
+    def predict(i, angles):
+        return result[i](angles)
+
+    predict.proven = np.isin(result.status, ("ok", "at_bound"))  # per problem
+    return predict
 
 
 _FITTERS = {"clamped": _fit_clamped, "measured": _fit_measured, "linear": _fit_linear,
@@ -257,9 +266,8 @@ def run(cases_by_protocol: dict[str, Sequence[Case]], models: Sequence[str] = MO
         for model in models:
             if progress is not None:
                 progress(f"{protocol}: {model} on {len(problems)} fits")
-            # The compiled clamped kernel is warm after the first model; sexp is slow
-            # enough to time once.
-            predict, seconds = _timed(_FITTERS[model], problems, 1 if model == "sexp" else repeat)
+            # The compiled clamped kernel is warm after the first repeat.
+            predict, seconds = _timed(_FITTERS[model], problems, repeat)
             errors = [delta_e00(predict(i, p.target_deg), p.target_lab)
                       for i, p in enumerate(problems)]
             for group in ("effect", "solid", "all"):
@@ -267,10 +275,12 @@ def run(cases_by_protocol: dict[str, Sequence[Case]], models: Sequence[str] = MO
                 if not pick:
                     continue
                 de = np.concatenate([errors[i] for i in pick])
+                proven = getattr(predict, "proven", None)
                 rows.append(Row(protocol, group, model, len({problems[i].case for i in pick}),
                                 int(de.size), float(np.median(de)),
                                 float(np.percentile(de, 90)), float(de.mean()),
-                                seconds / len(problems)))
+                                seconds / len(problems), len(pick),
+                                None if proven is None else int(proven[pick].sum())))
     return rows
 
 
