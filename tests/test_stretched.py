@@ -125,3 +125,21 @@ def test_flat_and_bad_input():
         stretched.fit([15.0, 15.0, 45.0], np.zeros((3, 3)))
     with pytest.raises(ValueError, match="finite"):
         stretched.fit(ANGLES, np.full((5, 3), np.nan))
+
+
+def test_fitted_curves_have_no_shoulder():
+    # p <= 1 (the stretched regime): every fitted channel is monotone and has one
+    # curvature sign over the measured range, also with a reading left out (the
+    # case where a compressed p > 1 could put a step into the gap).
+    a4 = np.array([15.0, 45.0, 75.0, 110.0])
+    lab = np.stack([panel.lab(a4) for panel in samples.PANELS])
+    result = stretched.fit(a4, lab)
+    assert np.all(result.sharpness <= 1.0)
+    t = np.linspace(15.0, 110.0, 400)
+    y = result(t)  # (panels, 400, 3)
+    d1, d2 = np.diff(y, axis=1), np.diff(y, 2, axis=1)
+    scale = np.abs(y).max() * 1e-12
+    for k in range(3):
+        for s in range(len(samples.PANELS)):
+            assert np.all(d1[s, :, k] <= scale) or np.all(d1[s, :, k] >= -scale), (s, k)
+            assert np.all(d2[s, :, k] <= scale) or np.all(d2[s, :, k] >= -scale), (s, k)
