@@ -96,3 +96,18 @@ def test_budget_exhausted_reports_a_valid_gap(monkeypatch):
     rough = stretched.fit(a, y, weights=w)
     assert rough.status == "uncertain" and rough.gap > 0
     assert rough.rss - rough.gap <= best.rss * (1 + 1e-9)
+
+
+def test_refinement_derivatives_match_finite_differences():
+    d = _data("panel", 0).take(np.zeros(6, int))
+    x = np.random.default_rng(5).uniform(0.1, 0.9, (6, 2))
+    F, g, H = stretched._derivatives(d, x)
+    np.testing.assert_allclose(F, stretched._F(d, x[:, None])[:, 0], rtol=1e-12)
+    e = 1e-5
+    for j in range(2):
+        dx = np.zeros(2)
+        dx[j] = e
+        fd = (stretched._F(d, (x + dx)[:, None])[:, 0] - stretched._F(d, (x - dx)[:, None])[:, 0])
+        np.testing.assert_allclose(fd / (2 * e), g[:, j], rtol=1e-6, atol=1e-8 * np.abs(g).max())
+        hd = (stretched._derivatives(d, x + dx)[1] - stretched._derivatives(d, x - dx)[1]) / (2 * e)
+        np.testing.assert_allclose(hd, H[:, :, j], rtol=1e-5, atol=1e-7 * np.abs(H).max())

@@ -35,7 +35,7 @@ under an affine change of the basis, and expm1 keeps its digits when s is small)
 Maximising F over the box (p, u), in normalised box coordinates:
 
 1. A coarse grid of :data:`_GRID` cells; F at their centres; a local refinement
-   (Newton steps on a finite-difference stencil with a trust region) from the best.
+   (projected Newton with analytic derivatives and a line search) from the best.
 2. Branch and bound with a second-order bound per cell (:func:`_cell_terms`): a
    Taylor model of φ over the cell, φ(c) + J ξ + ρ with the remainder ρ bounded
    from interval bounds of φ's Hessian in (p, u), turns "F <= γ on the cell" into
@@ -202,53 +202,73 @@ def _F(d: _Data, x):
     return _profile(d, _phi(d, p, u))[0]
 
 
-def _refine(d: _Data, x0, f0, h0):
-    """Local maximisation of F from x0 (B, 2): Newton on a 3x3 finite-difference
-    stencil with a trust region that shrinks when no candidate improves."""
-    x = x0.copy()
-    f = f0.copy()
-    h = np.broadcast_to(np.asarray(h0, float), x.shape[:1]).copy()
-    hmax = h.copy()
-    offs = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)], float)  # (9, 2)
-    for _ in range(60):
-        active = h > 1e-9
-        if not active.any():
-            break
+def _derivatives(d: _Data, x):
+    """F (B,), its gradient (B, 2) and Hessian (B, 2, 2) in box coordinates at x (B, 2).
+
+    With φ_p = -e^{-s} s m, φ_u = e^{-s} s p and the second derivatives of
+    :func:`_cell_terms`; S = Σ_k <φ_c, y_k>², N = |φ_c|², F = S / N."""
+    p, u = _to_params(x)
+    m = d.logt - u[:, None]
+    s = np.exp(p[:, None] * m)
+    es = np.exp(-s) * s
+    pp = p[:, None]
+    sp, su = P_MAX - P_MIN, _U_MAX - _U_MIN
+    basis = np.stack([np.expm1(-s), -es * m * sp, es * pp * su, es * m * m * (s - 1) * sp**2,
+                      es * (1 + pp * m * (1 - s)) * sp * su, es * pp * pp * (s - 1) * su**2],
+                     axis=1)  # (B, 6, n): φ, φ_p, φ_u, φ_pp, φ_pu, φ_uu
+    c = _centred(d, basis)
+    wc = d.w[:, None, :] * c
+    q = np.einsum("bjn,bnk->bjk", wc, d.yc)  # (B, 6, 3)
+    G = np.einsum("bjn,bln->bjl", wc, c)  # (B, 6, 6)
+    N = G[:, 0, 0]
+    F = np.sum(q[:, 0] ** 2, axis=-1) / N
+    Sj = 2 * np.einsum("bk,bjk->bj", q[:, 0], q[:, 1:3])
+    Nj = 2 * G[:, 0, 1:3]
+    second = np.array([[3, 4], [4, 5]])
+    Sjl = 2 * (np.einsum("bjk,blk->bjl", q[:, 1:3], q[:, 1:3])
+               + np.einsum("bk,bjlk->bjl", q[:, 0], q[:, second]))
+    Njl = 2 * (G[:, 1:3, 1:3] + G[:, 0][:, second])
+    g = (Sj - F[:, None] * Nj) / N[:, None]
+    H = (Sjl - Nj[:, :, None] * g[:, None, :] - g[:, :, None] * Nj[:, None, :]
+         - F[:, None, None] * Njl) / N[:, None, None]
+    return F, g, H
+
+
+_STEPS = 2.0 ** -np.arange(12)  # the line search's fractions of a step
+
+
+def _refine(d: _Data, x0, f0):
+    """Local maximisation of F from x0 (B, 2): projected Newton (a coordinate at its
+    bound with the gradient pointing out is held) with a backtracking line search;
+    a gradient step where F is not locally concave."""
+    x, f = x0.copy(), f0.copy()
+    active = np.ones(len(x), bool)
+    for _ in range(40):
         ia = np.flatnonzero(active)
-        da = d if ia.size == h.size else d.take(ia)
-        xa, ha = x[ia], h[ia]
-        # Stencil kept inside the box: its centre moved in by h where needed.
-        c = np.clip(xa, ha[:, None], 1 - ha[:, None])
-        pts = c[:, None, :] + offs[None] * ha[:, None, None]
-        fs = _F(da, pts.reshape(len(ia), 9, 2))  # (A, 9)
-        f00, fxm, fxp, fym, fyp = fs[:, 4], fs[:, 1], fs[:, 7], fs[:, 3], fs[:, 5]
-        g = np.stack([(fxp - fxm) / (2 * ha), (fyp - fym) / (2 * ha)], axis=1)
-        hxx = (fxp - 2 * f00 + fxm) / ha**2
-        hyy = (fyp - 2 * f00 + fym) / ha**2
-        hxy = (fs[:, 8] - fs[:, 6] - fs[:, 2] + fs[:, 0]) / (4 * ha**2)
-        det = hxx * hyy - hxy**2
-        concave = (hxx < 0) & (det > 0)
-        safe_det = np.where(concave, det, 1.0)
-        step = -np.stack([hyy * g[:, 0] - hxy * g[:, 1], hxx * g[:, 1] - hxy * g[:, 0]],
-                         axis=1) / safe_det[:, None]
-        step = np.where(concave[:, None], step, g * ha[:, None] / np.maximum(
-            np.abs(g).max(axis=1, keepdims=True), 1e-300))
-        # The full Newton step where F is locally concave (along a narrow ridge the
-        # trust region alone would stall), and the step held to the trust region.
-        lim = np.where(concave, 1.0, 2 * ha)[:, None]
-        newton = np.clip(c[:, None, :] + np.clip(step, -lim, lim)[:, None, :]
-                         * np.array([1.0, 0.5])[None, :, None], 0.0, 1.0)  # (A, 2, 2)
-        fn = _F(da, newton)
-        cand = np.concatenate([pts, newton], axis=1)  # (A, 11, 2)
-        fc = np.concatenate([fs, fn], axis=1)
-        best = np.argmax(fc, axis=1)
-        fbest = fc[np.arange(len(ia)), best]
-        better = fbest > f[ia]
-        xb = cand[np.arange(len(ia)), best]
-        moved = np.abs(xb - xa).max(axis=1)
-        x[ia] = np.where(better[:, None], xb, xa)
-        f[ia] = np.where(better, fbest, f[ia])
-        h[ia] = np.where(better, np.clip(moved, 1e-10, hmax[ia]), ha * 0.25)
+        if ia.size == 0:
+            break
+        da = d if ia.size == len(x) else d.take(ia)
+        xa = x[ia]
+        _, g, H = _derivatives(da, xa)
+        held = ((xa <= 0) & (g < 0)) | ((xa >= 1) & (g > 0))
+        H = np.where(held[:, :, None] | held[:, None, :], 0.0, H) - held[:, :, None] * np.eye(2)
+        g = np.where(held, 0.0, g)
+        det = H[:, 0, 0] * H[:, 1, 1] - H[:, 0, 1] ** 2
+        concave = (H[:, 0, 0] < 0) & (det > 0)
+        sd = np.where(concave, det, 1.0)
+        step = -np.stack([H[:, 1, 1] * g[:, 0] - H[:, 0, 1] * g[:, 1],
+                          H[:, 0, 0] * g[:, 1] - H[:, 0, 1] * g[:, 0]], axis=1) / sd[:, None]
+        step = np.where(concave[:, None], step,
+                        0.05 * g / np.maximum(np.abs(g).max(axis=1, keepdims=True), 1e-300))
+        cand = np.clip(xa[:, None, :] + _STEPS[None, :, None] * step[:, None, :], 0.0, 1.0)
+        fc = _F(da, cand)
+        up = fc > f[ia][:, None]
+        first = np.argmax(up, axis=1)
+        moved = up.any(axis=1)
+        rows = np.arange(ia.size)
+        xn = np.where(moved[:, None], cand[rows, first], xa)
+        x[ia], f[ia] = xn, np.where(moved, fc[rows, first], f[ia])
+        active[ia] = moved & (np.abs(xn - xa).max(axis=1) > 1e-11)
     return x, f
 
 
@@ -389,7 +409,7 @@ def _global(d: _Data):
     terms = _cell_terms(d.take(owner), cells)
     k = np.argmax(terms.F.reshape(B, G), axis=1)
     x, f = _refine(d, terms.centre.reshape(B, G, 2)[np.arange(B), k],
-                   terms.F.reshape(B, G)[np.arange(B), k], 0.5 / max(_GRID))
+                   terms.F.reshape(B, G)[np.arange(B), k])
     gap = np.zeros(B)
     for level in range(_MAX_LEVELS + 1):
         if level:
@@ -403,8 +423,7 @@ def _global(d: _Data):
             order = np.lexsort((-terms.F[better], owner[better]))
             ob, cb, fb = owner[better][order], terms.centre[better][order], terms.F[better][order]
             first = np.concatenate([[True], ob[1:] != ob[:-1]])
-            cw = cells[better][order][first]
-            xs, fs = _refine(d.take(ob[first]), cb[first], fb[first], 0.5 * (cw[:, 1] - cw[:, 0]))
+            xs, fs = _refine(d.take(ob[first]), cb[first], fb[first])
             x[ob[first]], f[ob[first]] = xs, np.maximum(fs, fb[first])
             tol = CERTIFY_RTOL * d.syy + CERTIFY_RTOL_RSS * np.maximum(d.syy - f, 0.0)
         alive = _may_exceed(terms, f[owner] + tol[owner])
