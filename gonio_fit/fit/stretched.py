@@ -190,7 +190,7 @@ def _profile(d: _Data, phi):
     """F (B, K), |φ_c| (B, K), <φ_c, y_k> (B, K, 3)."""
     phic = _centred(d, phi)
     norm = np.sqrt(np.sum(d.w[:, None, :] * phic**2, axis=-1))
-    q = np.einsum("bkn,bnc->bkc", d.w[:, None, :] * phic, d.yc)
+    q = (d.w[:, None, :] * phic) @ d.yc
     ok = norm > 1e-150
     safe = np.where(ok, norm, 1.0)
     F = np.where(ok, np.sum(q**2, axis=-1) / safe**2, 0.0)
@@ -218,8 +218,8 @@ def _derivatives(d: _Data, x):
                      axis=1)  # (B, 6, n): φ, φ_p, φ_u, φ_pp, φ_pu, φ_uu
     c = _centred(d, basis)
     wc = d.w[:, None, :] * c
-    q = np.einsum("bjn,bnk->bjk", wc, d.yc)  # (B, 6, 3)
-    G = np.einsum("bjn,bln->bjl", wc, c)  # (B, 6, 6)
+    q = wc @ d.yc  # (B, 6, 3)
+    G = wc @ np.swapaxes(c, 1, 2)  # (B, 6, 6)
     N = G[:, 0, 0]
     F = np.sum(q[:, 0] ** 2, axis=-1) / N
     Sj = 2 * np.einsum("bk,bjk->bj", q[:, 0], q[:, 1:3])
@@ -317,9 +317,10 @@ def _cell_terms(d: _Data, cells) -> _CellTerms:
                  axis=1)  # (N, 3, n)
     T = _centred(d, T)
     wT = d.w[:, None, :] * T
-    Q = np.einsum("bjn,bnk->bjk", wT, d.yc)  # (N, 3 basis, 3 channels)
-    A = np.einsum("bjk,blk->bjl", Q, Q)
-    B = np.einsum("bjn,bln->bjl", wT, T)
+    Q = wT @ d.yc  # (N, 3 basis, 3 channels)
+    Qt = np.swapaxes(Q, 1, 2)
+    A = Q @ Qt
+    B = wT @ np.swapaxes(T, 1, 2)
     F = np.where(B[:, 0, 0] > 0, A[:, 0, 0] / np.where(B[:, 0, 0] > 0, B[:, 0, 0], 1.0), 0.0)
     # The remainder over the cell.
     p0, p1 = pc - hp, pc + hp
@@ -335,8 +336,7 @@ def _cell_terms(d: _Data, cells) -> _CellTerms:
     hpu = es_s * (1 + p1[:, None] * mabs * dev)
     R = 0.5 * (hpp * (hp**2)[:, None] + 2 * hpu * (hp * hu)[:, None] + huu * (hu**2)[:, None])
     r = np.sqrt(np.sum(d.w * R**2, axis=1))
-    QG = np.einsum("bjk,bkl->bjl", Q, d.gram)
-    C = np.einsum("bjk,blk->bjl", QG, Q)
+    C = Q @ d.gram @ Qt
     return _CellTerms(A, B, C, r, F, centre, d.lam)
 
 
@@ -369,7 +369,7 @@ def _may_exceed(t: _CellTerms, gamma):
     """False where F <= γ (N,) on the whole cell, proven."""
     g = gamma[:, None, None]
     C = t.C - 2 * g * t.A + g**2 * t.B
-    cross = np.einsum("cj,njl,cl->nc", _CORNERS, C, _CORNERS).max(axis=1)
+    cross = np.sum((C @ _CORNERS.T) * _CORNERS.T, axis=1).max(axis=1)
     lhs = (_box_max(t.A - g * t.B) + 2 * t.r * np.sqrt(np.maximum(cross, 0.0))
            + np.maximum(t.lam - gamma, 0.0) * t.r**2)
     return (lhs > 0) & (gamma < t.lam)
