@@ -66,7 +66,7 @@ def test_each_model_is_exact_on_its_own_family():
 
     def sexp(t):
         return stretched.evaluate(np.asarray(t)[..., None], np.array([60.0, -2, -25]),
-                                  np.array([4.0, 0.5, -9]), 27.0, 1.2, 15.0, 110.0)
+                                  np.array([4.0, 0.5, -9]), 27.0, 0.8, 15.0, 110.0)
 
     assert _rows([_case("sexp", sexp)], "sexp")["all", "sexp"].p90 < 1e-5
 
@@ -83,6 +83,11 @@ def test_rows_cover_every_protocol_group_and_model():
         assert r.median <= r.p90
     loo = {(r.group, r.model): r for r in rows if r.protocol == "leave-one-out"}
     assert loo["all", "clamped"].points == 3 * len(cases)
+    # sexp says how many of its fits are proven globally optimal; the others have no
+    # certificate to report.
+    assert loo["all", "sexp"].fits == 3 * len(cases)
+    assert 0 <= loo["all", "sexp"].proven <= loo["all", "sexp"].fits
+    assert loo["all", "clamped"].proven is None
 
 
 def test_command_json_and_plot(tmp_path):
