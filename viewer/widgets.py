@@ -41,26 +41,11 @@ def lab_to_srgb8(lab: np.ndarray, illuminant: str = "D65", observer: str = "10")
 @functools.lru_cache(maxsize=16)
 def colour_wheel(L: float, extent: float, size: int = 96, illuminant: str = "D65",
                  observer: str = "10") -> np.ndarray:
-    """The a*-b* plane at lightness ``L`` as an (size, size, 3) uint8 image.
+    """The a*-b* wheel (:func:`gonio_fit.viewer.design.gamut.wheel_rgb`), cached; drawn
+    at the plot's pixel size, so its edge is smooth."""
+    from gonio_fit.viewer.design.gamut import wheel_rgb
 
-    Index [i, j] is a* = -extent + (i + 0.5) * 2 extent / size (first axis, as
-    pyqtgraph's ImageItem reads it) and b* likewise along j. Colours outside the
-    display gamut (the one test, :func:`gonio_fit.viewer.design.in_display_gamut`,
-    the same the design's warning uses) are dimmed so the wheel shows where the
-    gamut ends; drawn at the plot's pixel size, so its edge is smooth.
-    """
-    from gonio_fit.viewer.design import in_display_gamut
-
-    from gonio_fit.colorimetry import lab_to_display_linear, srgb_encode
-
-    c = -extent + (np.arange(size) + 0.5) * (2 * extent / size)
-    a, b = np.meshgrid(c, c, indexing="ij")
-    lab = np.stack([np.full_like(a, L), a, b], axis=-1)
-    lin = np.asarray(lab_to_display_linear(lab, illuminant, observer))
-    inside = np.asarray(in_display_gamut(lab, illuminant, observer), bool)
-    rgb = np.asarray(srgb_encode(np.clip(lin, 0.0, 1.0)))
-    rgb = np.where(inside[..., None], rgb, 0.35 * rgb + 0.65 * 0.5)
-    return np.asarray(np.round(rgb * 255), dtype=np.uint8)
+    return wheel_rgb(L, extent, size, illuminant, observer)
 
 
 #: Palette bar frame: a dark outline (visible on any window background) round a

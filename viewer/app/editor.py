@@ -113,7 +113,12 @@ class EditorPanel(QtWidgets.QWidget):
         win = self.win
         self.channel_plots: list[pg.PlotWidget] = []
         self.curve_items: list[pg.PlotDataItem] = []
+        #: The data-point handles shown (the first n of the pool, n the design's angles).
         self.point_handles: list[list[Handle]] = [[], [], []]
+        #: Every data-point handle made so far: a new number of angles shows or hides
+        #: handles instead of making them (60 ms a sample switch otherwise).
+        self._point_pool: list[list[Handle]] = [[], [], []]
+        self._ab_pool: list[Handle] = []
         self.face_handles: list[Handle] = []
         self.flop_handles: list[Handle] = []
         self.control_markers: list[pg.ScatterPlotItem] = []
@@ -219,10 +224,8 @@ class EditorPanel(QtWidgets.QWidget):
             return
         win = self.win
         for k, p in enumerate(self.channel_plots):
-            for h in self.point_handles[k]:
-                p.removeItem(h)
-            self.point_handles[k] = []
-            for i in range(n):
+            pool = self._point_pool[k]
+            for i in range(len(pool), n):
                 h = Handle("y", tip=f"Data point: drag {CHANNEL_TITLES[k]} up or down", size=10,
                            symbol="o", pen=pg.mkPen("k", width=2), brush=pg.mkBrush("k"))
                 h.dragStarted.connect(lambda i=i: self._started(("point", i)))
@@ -230,11 +233,11 @@ class EditorPanel(QtWidgets.QWidget):
                     lambda d: D.move_point(d, i, k, y)))
                 h.dragFinished.connect(win.end_drag)
                 p.addItem(h)
-                self.point_handles[k].append(h)
-        for h in self.ab_handles:
-            self.ab_plot.removeItem(h)
-        self.ab_handles = []
-        for i in range(n):
+                pool.append(h)
+            self.point_handles[k] = pool[:n]
+            for h in pool[n:]:
+                h.setVisible(False)
+        for i in range(len(self._ab_pool), n):
             h = Handle("xy", tip="Data point: drag in the a*-b* plane", size=10, symbol="o",
                        pen=pg.mkPen("k", width=2), brush=pg.mkBrush("w"))
             h.dragStarted.connect(lambda i=i: self._started(("point", i)))
@@ -242,7 +245,10 @@ class EditorPanel(QtWidgets.QWidget):
                 lambda d: D.move_point_ab(d, i, x, y)))
             h.dragFinished.connect(win.end_drag)
             self.ab_plot.addItem(h)
-            self.ab_handles.append(h)
+            self._ab_pool.append(h)
+        self.ab_handles = self._ab_pool[:n]
+        for h in self._ab_pool[n:]:
+            h.setVisible(False)
         self.apply_mode(self.mode)
 
     # -- mode ---------------------------------------------------------------------------
@@ -418,11 +424,33 @@ class EditorPanel(QtWidgets.QWidget):
             return
         self._wheel_key = key
         img = self._wheels.get(key)
+        client = self.win.renderer
+        if img is None and not preview and client is not None and client.alive:
+            # The full wheel (0.1-0.5 s of numpy) comes from the render process; a coarse
+            # one (the drag's texels) stands in meanwhile.
+            client.wheel(key, lambda img, _s, _e, key=key: self._wheel_arrived(key, img))
+            coarse = (L, key[1], max(64, int(size * WHEEL_DRAG_TEXELS)), *key[3:])
+            img = self._wheels.get(coarse)
+            if img is None:
+                img = self._keep_wheel(coarse, colour_wheel(*coarse))
+        elif img is None:
+            img = self._keep_wheel(key, colour_wheel(*key))
+        self._show_wheel(img, L, reach)
+
+    def _keep_wheel(self, key: tuple, img: np.ndarray) -> np.ndarray:
+        if len(self._wheels) >= WHEEL_CACHE:
+            self._wheels.pop(next(iter(self._wheels)))
+        self._wheels[key] = img
+        return img
+
+    def _wheel_arrived(self, key: tuple, img: np.ndarray | None) -> None:
         if img is None:
-            img = colour_wheel(L, reach, size, d.illuminant, d.observer)
-            if len(self._wheels) >= WHEEL_CACHE:
-                self._wheels.pop(next(iter(self._wheels)))
-            self._wheels[key] = img
+            return  # the coarse wheel stays; the next redraw asks again
+        self._keep_wheel(key, img)
+        if key == self._wheel_key:
+            self._show_wheel(img, key[0], key[1])
+
+    def _show_wheel(self, img: np.ndarray, L: float, reach: float) -> None:
         self.wheel_item.setImage(
             img, autoLevels=False,
             levels=(0, 255), rect=QtCore.QRectF(-reach, -reach, 2 * reach, 2 * reach),

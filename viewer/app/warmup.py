@@ -9,14 +9,16 @@ thread and, while a count is still compiling, holds the edit until it is.
 Then it imports colour-science (through one :func:`gonio_fit.qc.delta_e00`): the
 variations' ΔE00 steps and the comparison with a standard use it, and its first
 import (it pulls in scipy and matplotlib) took 3-40 s on the UI thread at the first
-variations grid on the project's loaded machine.
+variations grid on the project's loaded machine. Last it runs ``then`` (the window
+passes the illuminant switch's white points and adaptation matrices, 0.1 s of
+colour-science at the first switch otherwise).
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -24,8 +26,10 @@ __all__ = ["FitWarmup"]
 
 
 class FitWarmup:
-    def __init__(self, angle_counts: Iterable[int]) -> None:
+    def __init__(self, angle_counts: Iterable[int],
+                 then: Callable[[], None] | None = None) -> None:
         self._lock = threading.Lock()
+        self._then = then
         self._done: set[int] = set()
         self._queue: list[int] = []
         self.seconds: dict[int, float] = {}
@@ -56,6 +60,7 @@ class FitWarmup:
             if n is None:
                 if self.colour_s is None:
                     self._prepare_colour()
+                    self._run_then()
                 with self._lock:
                     if not self._queue:
                         return
@@ -81,6 +86,13 @@ class FitWarmup:
         except Exception as exc:  # only means the first grid imports it
             self.error = str(exc)
         self.colour_s = time.perf_counter() - t0
+
+    def _run_then(self) -> None:
+        if self._then is not None:
+            try:
+                self._then()
+            except Exception as exc:  # only means the first use computes it
+                self.error = str(exc)
 
     def ready(self, n: int) -> bool:
         """Whether a refit of ``n`` angles runs without compiling (or cannot be helped)."""

@@ -11,7 +11,13 @@ the panels to :mod:`gonio_fit.viewer.design`, where every edit is computed:
 - :mod:`.palette_panel`: the palette bars (5.6).
 
 The 3-D scene is the renderer's standalone moderngl context (``Scene``), shown as an
-image, so the whole window works offscreen (``QT_QPA_PLATFORM=offscreen``).
+image, so the whole window works offscreen (``QT_QPA_PLATFORM=offscreen``). The live
+view, the wheel and the variation tiles are drawn in a child process
+(:mod:`.render_client`, :mod:`.render_server`): a frame takes 0.3-1 s of llvmpipe and
+moderngl holds the GIL meanwhile, so drawn here it would freeze the window. The
+window sends the latest design and shows each frame when it comes; ``render_now``
+draws here, synchronously (tests, screenshots). A split view is the renderer's own
+(``SceneSettings.split``: the standard on the left half, the design on the right).
 
 Drags preview the edit computed from the design at the start of the drag (so a
 rotation is not compounded move by move) and commit one undo step on release. The
@@ -36,6 +42,8 @@ from gonio_fit.viewer.app.compare_panel import ComparePanel
 from gonio_fit.viewer.app.editor import MODES, EditorPanel
 from gonio_fit.viewer.app.menus import Menus
 from gonio_fit.viewer.app.palette_panel import PalettePanel
+from gonio_fit.viewer.app.render_client import RenderClient
+from gonio_fit.viewer.app.render_server import draw_frame, scene_design
 from gonio_fit.viewer.app.variations_panel import VariationsPanel
 from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, ViewPanel
 from gonio_fit.viewer.app.warmup import FitWarmup
@@ -98,6 +106,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
         render_size: tuple[int, int] = (420, 420),
         thumb_size: int | None = None,
         path: str | Path | None = None,
+        background_render: bool = True,
     ) -> None:
         super().__init__()
         pg.setConfigOptions(antialias=True, background="w", foreground="k")
@@ -107,8 +116,20 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.strip_fn = strip_fn or _strip
         self._settings_fn = settings_fn or _scene_settings
         self.samples: list[D.Design] = list(designs)
+        self.last_error = ""
+        #: The render process (None: every frame is drawn here, synchronously). Started
+        #: before the warm-up thread, so that a forked child copies no running thread.
+        self.renderer: RenderClient | None = None
+        if background_render and scene_factory is None:
+            try:
+                self.renderer = RenderClient()
+            except Exception as exc:  # drawn here instead: slower, never broken
+                self.last_error = f"render process failed to start: {exc}"
+        observers = sorted({d.observer for d in self.samples})
+        sources = sorted({d.illuminant for d in self.samples})
         self.warmup = FitWarmup([len(d.angles_deg) for d in self.samples]
-                                + [len(D.MANUFACTURE_ANGLES_DEG)])
+                                + [len(D.MANUFACTURE_ANGLES_DEG)],
+                                then=lambda: D.prepare_illuminants(observers, sources))
         self.history = D.History(self.samples[0])
         self.palette = D.Palette()
         for d in self.samples:
@@ -135,11 +156,11 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.variation_steps = D.VariationSteps()
         self.variation_cells: dict[tuple[int, int], D.Variation] = {}
         self.timings: dict[str, float] = {}
-        self.last_error = ""
         self._scene = None
         self._thumb_scene = None
         self._seen_cache: dict[tuple, tuple[D.Design, D.Design]] = {}
-        self._standard_frame: tuple[tuple, np.ndarray] | None = None
+        #: View frames shown (either path); the bench and tests wait on it.
+        self.frames_shown = 0
 
         self.setWindowTitle("gonio view")
         self._build_ui()
@@ -364,13 +385,17 @@ class ViewerWindow(QtWidgets.QMainWindow):
             self._seen_cache[key] = hit
         return hit
 
-    def _settings(self, thumb: bool = False):
+    def _settings_kw(self, thumb: bool = False) -> dict[str, Any]:
         v = self.view
-        return self._settings_fn(
+        return dict(
             shape=v["shape"], env=v["env"], light_dir=_light_dir(v["light_az"], v["light_el"]),
             yaw_deg=v["yaw_deg"], pitch_deg=v["pitch_deg"], distance=v["distance"],
             display=v["display"], debug_gamut=False if thumb else v["debug_gamut"],
+            split=not thumb and bool(v["split"]) and self.standard is not None,
         )
+
+    def _settings(self, thumb: bool = False):
+        return self._settings_fn(**self._settings_kw(thumb))
 
     def report_error(self, message: str) -> None:
         self.last_error = message
@@ -402,59 +427,75 @@ class ViewerWindow(QtWidgets.QMainWindow):
                     self.report_error(f"resize failed: {exc}")
             self._render_timer.start()
 
-    def _draw(self, s, d: D.Design) -> np.ndarray:
-        r = self.seen(d)[1]
-        s.set_design(r.control_points(), r.gloss_gu, illuminant=r.illuminant,
-                     observer=r.observer, curve=r.curve if r.residual is not None else None)
-        return s.render()
+    def _draw(self, s, d: D.Design, thumb: bool = False) -> np.ndarray:
+        """``d`` alone drawn in scene ``s`` here, synchronously."""
+        return draw_frame(s, (s.width, s.height), self._settings(thumb),
+                          scene_design(self.seen(d)[1]), None)
 
-    def render_scene(self) -> np.ndarray | None:
-        """Render the current design into the 3-D view now (normally via a 0 ms timer).
-
-        In split view the standard's frame (cached while only the design changes) fills
-        the right half.
-        """
+    def _frame(self, preview: bool):
+        """(size, settings, design, standard, captions) of the view's next frame."""
+        w, h = self.render_size
+        if preview:
+            w, h = max(64, int(w * PREVIEW_SCALE)), max(64, int(h * PREVIEW_SCALE))
+        kw = self._settings_kw()
         d = self.design
+        standard = captions = None
+        if kw["split"]:
+            standard = scene_design(self.seen(self.standard)[1])
+            captions = (f"standard: {self.standard.name}", f"design: {d.name}")
+        return (w, h), kw, scene_design(self.seen(d)[1]), standard, captions
+
+    def render_scene(self, sync: bool = False) -> np.ndarray | None:
+        """Draw the current design into the 3-D view (normally via a 0 ms timer): sent
+        to the render process, shown when it comes back; ``sync`` (or without the
+        process) drawn here and returned. In split view the renderer draws the standard
+        on its left half."""
         preview = self._preview is not None
+        try:
+            size, kw, design, standard, captions = self._frame(preview)
+        except Exception as exc:  # e.g. an illuminant the colour path refuses
+            self.report_error(f"render failed: {exc}")
+            return None
+        client = self.renderer
+        if not sync and client is not None and client.alive:
+            client.view(RenderClient.frame_args("view", size, kw, design, standard),
+                        lambda img, seconds, error: self._show_frame(img, seconds, error,
+                                                                     captions))
+            return None
         try:
             t0 = time.perf_counter()
             s = self.scene(preview)
-            settings = self._settings()
-            s.set_settings(settings)
-            img = self._draw(s, d)
-            captions = None
-            if self.view["split"] and self.standard is not None:
-                key = (settings, self.standard, self.illuminant, img.shape)
-                if self._standard_frame is None or self._standard_frame[0] != key:
-                    self._standard_frame = (key, self._draw(s, self.standard).copy())
-                    img = self._draw(s, d)  # the scene holds the standard now
-                std = self._standard_frame[1]
-                img = img.copy()
-                half = img.shape[1] // 2
-                img[:, half:] = std[:, half:]
-                captions = (f"design: {d.name}", f"standard: {self.standard.name}")
-            self.timings["render_s"] = time.perf_counter() - t0
+            img = draw_frame(s, size, self._settings_fn(**kw), design, standard)
+            seconds = time.perf_counter() - t0
         except Exception as exc:  # a renderer failure must not close the window
             self.report_error(f"render failed: {exc}")
             return None
+        return self._show_frame(img, seconds, "", captions)
+
+    def _show_frame(self, img: np.ndarray | None, seconds: float, error: str,
+                    captions: tuple[str, str] | None) -> np.ndarray | None:
+        if img is None:
+            self.report_error(f"render failed: {error}")
+            return None
+        self.timings["render_s"] = seconds
         if self.last_error:
             self.last_error = ""
-            self._update_labels(d)
+            self._update_labels(self.design)
         self.view_panel.scene_view.show_image(img, captions, shown_size=self.render_size)
-        self.statusBar().showMessage(f"render {1e3 * self.timings['render_s']:.0f} ms", 3000)
+        self.frames_shown += 1
+        self.statusBar().showMessage(f"render {1e3 * seconds:.0f} ms", 3000)
         return img
 
     def render_now(self) -> np.ndarray | None:
-        """Render synchronously (tests, screenshots, benchmarks)."""
+        """Render synchronously, here (tests, screenshots, benchmarks)."""
         self._render_timer.stop()
-        return self.render_scene()
+        return self.render_scene(sync=True)
 
     def render_hdr(self) -> np.ndarray:
         r = self.seen(self.design)[1]
         s = self.scene()
-        s.set_settings(self._settings())
-        s.set_design(r.control_points(), r.gloss_gu, illuminant=r.illuminant,
-                     observer=r.observer, curve=r.curve if r.residual is not None else None)
+        s.set_settings(self._settings_fn(**{**self._settings_kw(), "split": False}))
+        s.set_design(**scene_design(r))
         return s.render_hdr()
 
     def _schedule_variations(self) -> None:
@@ -485,11 +526,48 @@ class ViewerWindow(QtWidgets.QMainWindow):
             return
         self.variation_cells = {(v.row, v.col): v for v in cells}
         side = self.thumb_size or self.variations_panel.tile_px(self.variation_category)
-        self._variation_job = {"todo": list(self.variation_cells), "images": {}, "side": side,
-                               "category": self.variation_category,
-                               "elapsed": time.perf_counter() - t0}
-        if step:
+        job = {"todo": list(self.variation_cells), "images": {}, "side": side,
+               "category": self.variation_category, "elapsed": time.perf_counter() - t0}
+        self._variation_job = job
+        client = self.renderer
+        if step and client is not None and client.alive:
+            kw = self._settings_kw(thumb=True)
+            requests = []
+            try:
+                for rc in job["todo"]:
+                    design = scene_design(self.seen(self.variation_cells[rc].design)[1])
+                    args = RenderClient.frame_args("tile", (side, side), kw, design, None)
+                    requests.append((args, lambda img, seconds, error, rc=rc:
+                                     self._tile_arrived(job, rc, img, seconds, error)))
+            except Exception as exc:
+                self.report_error(f"variations failed: {exc}")
+                self._variation_job = None
+                return
+            job["todo"] = []
+            job["waiting"] = len(requests)
+            client.tiles(requests)
+        elif step:
             self._variation_step_timer.start()
+
+    def _tile_arrived(self, job: dict, rc: tuple[int, int], img, seconds: float,
+                      error: str) -> None:
+        if job is not self._variation_job:
+            return  # a grid since replaced
+        if img is None:
+            self.report_error(f"variation render failed: {error}")
+            self._variation_job = None
+            return
+        job["images"][rc] = img
+        job["elapsed"] += seconds
+        job["waiting"] -= 1
+        if job["waiting"] == 0:
+            self._finish_variations(job)
+
+    def _finish_variations(self, job: dict) -> None:
+        self._variation_job = None
+        self.timings["variations_s"] = job["elapsed"]
+        self.variations_panel.show_cells(self.variation_cells, job["images"], job["category"],
+                                         job["elapsed"])
 
     def variation_step(self, schedule: bool = True) -> bool:
         """Render one tile of the grid begun by :meth:`start_variations`; show the grid
@@ -504,10 +582,9 @@ class ViewerWindow(QtWidgets.QMainWindow):
                 self._thumb_scene = self._scene_factory(side, side)
             elif self._thumb_scene.width != side:
                 self._thumb_scene.resize(side, side)
-            s = self._thumb_scene
-            s.set_settings(self._settings(thumb=True))
             rc = job["todo"].pop(0)
-            job["images"][rc] = self._draw(s, self.variation_cells[rc].design).copy()
+            job["images"][rc] = self._draw(self._thumb_scene, self.variation_cells[rc].design,
+                                           thumb=True).copy()
         except Exception as exc:
             self.report_error(f"variation render failed: {exc}")
             self._variation_job = None
@@ -517,10 +594,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
             if schedule:
                 self._variation_step_timer.start()
             return True
-        self._variation_job = None
-        self.timings["variations_s"] = job["elapsed"]
-        self.variations_panel.show_cells(self.variation_cells, job["images"], job["category"],
-                                         job["elapsed"])
+        self._finish_variations(job)
         return False
 
     def choose_variation(self, row: int, col: int) -> None:
@@ -571,13 +645,11 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
     def set_standard(self, standard: D.Design | None) -> None:
         self.standard = standard
-        self._standard_frame = None
         self._fill_standards()
         self.refresh()
 
     def set_illuminant(self, illuminant: str) -> None:
         self.illuminant = illuminant or DATA_ILLUMINANT
-        self._standard_frame = None
         self.refresh()
 
     # -- edits from widgets ---------------------------------------------------------
@@ -685,4 +757,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
                 except Exception:
                     pass
         self._scene = self._thumb_scene = None
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
         super().closeEvent(ev)

@@ -17,7 +17,12 @@ modules:
 Everything is re-exported here (``from gonio_fit.viewer import design as D``).
 """
 
-from gonio_fit.viewer.design.compare import VIEW_ILLUMINANTS, compare_to_standard, under_illuminant
+from gonio_fit.viewer.design.compare import (
+    VIEW_ILLUMINANTS,
+    compare_to_standard,
+    prepare_illuminants,
+    under_illuminant,
+)
 from gonio_fit.viewer.design.edits import (
     hsb_handle,
     hsb_transform,
@@ -76,7 +81,8 @@ __all__ = [
     "design_delta_e00", "design_from_control", "design_from_sample", "design_to_sample",
     "designs_from_samples", "display_names", "export_for_manufacture", "grid_shape",
     "hsb_handle", "hsb_transform", "in_display_gamut", "load_designs", "load_designs_any",
-    "move_arrow", "move_hsb_handle", "move_point", "move_point_ab", "save_designs",
+    "move_arrow", "move_hsb_handle", "move_point", "move_point_ab", "prepare_illuminants",
+    "save_designs",
     "set_control", "set_face_ab", "set_fade", "set_flop_ab", "set_gloss", "set_travel",
     "shift_lightness",
     "under_illuminant", "variations",

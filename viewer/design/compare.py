@@ -24,7 +24,7 @@ from gonio_fit.viewer.design.state import Design, refit
 
 from gonio_fit.measured import ResidualLayer
 
-__all__ = ["VIEW_ILLUMINANTS", "compare_to_standard", "under_illuminant"]
+__all__ = ["VIEW_ILLUMINANTS", "compare_to_standard", "prepare_illuminants", "under_illuminant"]
 
 #: The illuminants the viewer offers (CIE daylight, incandescent, narrow-band fluorescent).
 VIEW_ILLUMINANTS = ("D65", "A", "F11")
@@ -49,6 +49,19 @@ def _adaptation(source: str, target: str, observer: str) -> np.ndarray:
     from gonio_fit.colorimetry import adaptation_matrix, white_xyz
 
     return adaptation_matrix(white_xyz(source, observer), white_xyz(target, observer))
+
+
+def prepare_illuminants(observers=("10",), sources=("D65",)) -> None:
+    """Compute (and cache) the white points and adaptation matrices an illuminant switch
+    between ``sources`` and :data:`VIEW_ILLUMINANTS` needs (the viewer's warm-up runs it
+    off the UI thread)."""
+    from gonio_fit.colorimetry import white_xyz
+
+    for observer in observers:
+        for source in sources:
+            for target in VIEW_ILLUMINANTS:
+                white_xyz(target, observer)
+                _adaptation(source, target, observer)
 
 
 def _relabel(design: Design, adapt, white_name: str, **changes) -> Design:

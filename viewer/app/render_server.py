@@ -1,0 +1,125 @@
+"""The viewer's frames drawn in a child process, so the UI thread never waits for one
+(issue 13, item 5). No Qt here: the child imports only the renderer.
+
+Why a process and not a thread: moderngl holds the GIL while llvmpipe draws. Measured
+on the project's machine, a Python loop on the main thread stopped for the whole
+0.9-1.1 s of each 420² frame a worker *thread* drew, so a render thread would still
+freeze the window; a process does not.
+
+The protocol is three kinds of request on one :mod:`multiprocessing` connection, each
+``(kind, tag, args)`` answered by ``(tag, result, seconds, error)``:
+
+- ``"frame"``: ``(role, size, settings, design, standard)`` -> (H, W, 3) uint8 image
+  in the role's own scene (the view, resized for a drag's preview, or the tiles), drawn
+  by :func:`draw_frame` (the same function the window's synchronous path uses);
+  ``design``/``standard`` are pickled :func:`scene_design` dictionaries: the child
+  keeps the last few unpickled, so an unchanged design keeps its colour table;
+- ``"wheel"``: the a*-b* wheel image (:func:`gonio_fit.viewer.design.gamut.wheel_rgb`);
+- ``None``: quit.
+
+The child is forked where that is safe (Linux, and no OpenGL context yet in the
+parent, whose driver state a fork would copy half-alive): it then starts at once,
+with every module already imported. Otherwise it is spawned and imports the renderer
+first (seconds). It exits when the window's end of the connection closes.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import pickle
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+__all__ = ["draw_frame", "scene_design", "serve", "start_method"]
+
+#: Unpickled designs the child keeps (by their pickled bytes).
+_DESIGN_MEMO = 8
+
+
+def scene_design(d) -> dict[str, Any]:
+    """What the renderer needs of a :class:`~gonio_fit.viewer.design.Design`: the
+    arguments of ``Scene.set_design`` (the curve only where it is not the bare
+    clamped quadratic, a measured design's residual layer)."""
+    return {"control_points": d.control_points(), "gloss_gu": float(d.gloss_gu),
+            "illuminant": d.illuminant, "observer": d.observer,
+            "curve": d.curve if d.residual is not None else None}
+
+
+def draw_frame(scene, size: tuple[int, int], settings, design: dict,
+               standard: dict | None) -> np.ndarray:
+    """One display frame of ``design`` (and, with ``settings.split``, ``standard`` on
+    the renderer's own left half) at ``size``."""
+    if (scene.width, scene.height) != tuple(size):
+        scene.resize(*size)
+    scene.set_settings(settings)
+    scene.set_design(**design)
+    if standard is None:
+        scene.set_standard(None)
+    else:
+        std = dict(standard)
+        std.pop("curve", None)  # Scene.set_standard takes no curve (yet)
+        scene.set_standard(**std)
+    return scene.render()
+
+
+def start_method() -> str:
+    """``fork`` where the parent has no OpenGL context yet (Linux), else ``spawn``."""
+    gl = sys.modules.get("gonio_fit.viewer.render.context")
+    gl_started = gl is not None and getattr(gl, "_CONTEXT", None) is not None
+    if (sys.platform.startswith("linux") and not gl_started
+            and "fork" in multiprocessing.get_all_start_methods()):
+        return "fork"
+    return "spawn"
+
+
+def _answer(kind: str, args, scenes: dict, memo: dict) -> Any:
+    if kind == "wheel":
+        from gonio_fit.viewer.design.gamut import wheel_rgb
+
+        return wheel_rgb(*args)
+    if kind != "frame":
+        raise ValueError(f"unknown request {kind!r}")
+    role, size, settings_kw, design_b, standard_b = args
+    from gonio_fit.viewer.render.scene import Scene, SceneSettings
+
+    def load(blob):
+        if blob is None:
+            return None
+        if blob not in memo:
+            if len(memo) >= _DESIGN_MEMO:
+                memo.pop(next(iter(memo)))
+            memo[blob] = pickle.loads(blob)
+        return memo[blob]
+
+    scene = scenes.get(role)
+    if scene is None:
+        scene = scenes[role] = Scene(width=size[0], height=size[1])
+    return draw_frame(scene, size, SceneSettings(**settings_kw), load(design_b), load(standard_b))
+
+
+def serve(conn, other_end=None) -> None:
+    """The child's loop: answer requests until ``None`` or the connection closes."""
+    if other_end is not None:
+        other_end.close()  # a forked child holds the window's end too: EOF needs it shut
+    scenes: dict = {}
+    memo: dict = {}
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError, KeyboardInterrupt):
+            return
+        if msg is None:
+            return
+        kind, tag, args = msg
+        t0 = time.perf_counter()
+        try:
+            out, error = _answer(kind, args, scenes, memo), ""
+        except Exception as exc:  # reported to the window, which keeps running
+            out, error = None, f"{type(exc).__name__}: {exc}"
+        try:
+            conn.send((tag, out, time.perf_counter() - t0, error))
+        except (OSError, BrokenPipeError, KeyboardInterrupt):
+            return
