@@ -42,10 +42,11 @@ _DESIGN_MEMO = 8
 def scene_design(d) -> dict[str, Any]:
     """What the renderer needs of a :class:`~gonio_fit.viewer.design.Design`: the
     arguments of ``Scene.set_design`` (the curve only where it is not the bare
-    clamped quadratic, a measured design's residual layer)."""
+    clamped quadratic: a measured design's residual layer, a stretched model)."""
+    own = d.residual is not None or d.stretched is not None
     return {"control_points": d.control_points(), "gloss_gu": float(d.gloss_gu),
             "illuminant": d.illuminant, "observer": d.observer,
-            "curve": d.curve if d.residual is not None else None}
+            "curve": d.curve if own else None}
 
 
 def draw_frame(scene, size: tuple[int, int], settings, design: dict,

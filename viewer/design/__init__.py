@@ -5,7 +5,8 @@ modules:
 
 - :mod:`.state`: :class:`Design` (data points, control points face/flop/travel θc,
   gloss; paper 2.1; for a measured paint the residual layer that keeps its readings,
-  :mod:`gonio_fit.measured`) and how an edit rebuilds one, with its warnings;
+  :mod:`gonio_fit.measured`; optionally the stretched exponential as its model,
+  :class:`Stretched`) and how an edit rebuilds one, with its warnings;
 - :mod:`.gamut`: the one display-gamut test the warning and the wheel share;
 - :mod:`.edits`: the editor's edits (data points 5.1, hue/saturation/brightness
   5.2, face/flop/travel θc 5.3, gloss 5.5, the residual layer's fade);
@@ -35,6 +36,8 @@ from gonio_fit.viewer.design.edits import (
     set_fade,
     set_flop_ab,
     set_gloss,
+    set_model,
+    set_sharpness,
     set_travel,
     shift_lightness,
 )
@@ -58,9 +61,13 @@ from gonio_fit.viewer.design.state import (
     GLOSS_RANGE_GU,
     L_MAX,
     MANUFACTURE_ANGLES_DEG,
+    MODELS,
+    SEXP_SHARPNESS_RANGE,
+    SEXP_TAU_RANGE_DEG,
     TRAVEL_MAX_DEG,
     TRAVEL_MIN_DEG,
     Design,
+    Stretched,
     describe_flags,
     design_from_control,
 )
@@ -75,15 +82,17 @@ from gonio_fit.viewer.design.variations import (
 
 __all__ = [
     "AB_LIMIT", "CHANNELS", "DEFAULT_GLOSS_GU", "FLAG_TEXT", "GAMUT_ANGLES_DEG",
-    "GLOSS_RANGE_GU", "L_MAX", "MANUFACTURE_ANGLES_DEG", "TRAVEL_MAX_DEG", "TRAVEL_MIN_DEG",
+    "GLOSS_RANGE_GU", "L_MAX", "MANUFACTURE_ANGLES_DEG", "MODELS", "SEXP_SHARPNESS_RANGE",
+    "SEXP_TAU_RANGE_DEG", "TRAVEL_MAX_DEG", "TRAVEL_MIN_DEG",
     "VARIATION_CATEGORIES", "VIEW_ILLUMINANTS", "Design", "History", "Palette", "Variation",
-    "VariationSteps", "bundled_designs", "compare_to_standard", "describe_flags",
+    "Stretched", "VariationSteps", "bundled_designs", "compare_to_standard", "describe_flags",
     "design_delta_e00", "design_from_control", "design_from_sample", "design_to_sample",
     "designs_from_samples", "display_names", "export_for_manufacture", "grid_shape",
     "hsb_handle", "hsb_transform", "in_display_gamut", "load_designs", "load_designs_any",
     "move_arrow", "move_hsb_handle", "move_point", "move_point_ab", "prepare_illuminants",
     "save_designs",
-    "set_control", "set_face_ab", "set_fade", "set_flop_ab", "set_gloss", "set_travel",
+    "set_control", "set_face_ab", "set_fade", "set_flop_ab", "set_gloss", "set_model",
+    "set_sharpness", "set_travel",
     "shift_lightness",
     "under_illuminant", "variations",
 ]

@@ -5,7 +5,11 @@
   neutral axis and shift L*, keeping the relative spacing, then refit;
 - face/flop/travel θc edits (5.3) change control points and regenerate the data
   points from the curve;
-- gloss (5.5) sets the 60° gloss.
+- gloss (5.5) sets the 60° gloss;
+- the model (issue 14, item 3): :func:`set_model` switches a design between the
+  clamped quadratic and the stretched exponential; on a stretched design the same
+  face/flop/travel edits move its face (at 15°), flop and shared τ, and
+  :func:`set_sharpness` its p.
 
 Degenerate requests never raise: values are clamped and the result's flags say so.
 """
@@ -20,9 +24,13 @@ import numpy as np
 from gonio_fit.viewer.design.state import (
     AB_LIMIT,
     GLOSS_RANGE_GU,
+    MODELS,
+    SEXP_SHARPNESS_RANGE,
+    SEXP_TAU_RANGE_DEG,
     TRAVEL_MAX_DEG,
     TRAVEL_MIN_DEG,
     Design,
+    Stretched,
     clamp,
     clamp_lab,
     clamped_control,
@@ -30,7 +38,10 @@ from gonio_fit.viewer.design.state import (
     rebuild,
     refit,
     regenerate,
+    regenerate_stretched,
 )
+
+from gonio_fit.measured import ResidualLayer
 
 #: Clamping flags an edit that changes neither data nor control points keeps.
 _KEPT_FLAGS = frozenset({"travel_clamped", "lab_clamped", "gloss_clamped"})
@@ -48,6 +59,8 @@ __all__ = [
     "set_flop_ab",
     "set_fade",
     "set_gloss",
+    "set_model",
+    "set_sharpness",
     "set_travel",
     "shift_lightness",
 ]
@@ -146,8 +159,11 @@ def set_control(
     """Edit control points of one channel (handles on the L*, a*, b* plots).
 
     Travel is dragged horizontally, face and flop vertically; the data points and
-    coefficients are regenerated from the new curve.
+    coefficients are regenerated from the new curve. On a stretched design the travel
+    is τ, shared by the three channels.
     """
+    if design.stretched is not None:
+        return _set_stretched(design, channel, face, flop, theta_c_deg)
     control = design.control_points()
     flags: set[str] = set()
     for j, v in enumerate((face, flop, theta_c_deg)):
@@ -163,8 +179,77 @@ def set_control(
     return regenerate(design, control, flags)
 
 
+def _moved(st: Stretched, channel: int, face, flop, tau_deg,
+           flags: set[str]) -> Stretched:
+    """``st`` with one channel's face/flop and the shared τ set (None: kept), clamped;
+    what was clamped is added to ``flags``."""
+    face_v, flop_v = list(st.face), list(st.flop)
+    tau = st.tau_deg
+    lo, hi = limits(channel)
+    for values, v in ((face_v, face), (flop_v, flop)):
+        if v is None or not math.isfinite(float(v)):
+            continue
+        values[channel] = clamp(float(v), lo, hi)
+        if values[channel] != float(v):
+            flags.add("lab_clamped")
+    if tau_deg is not None and math.isfinite(float(tau_deg)):
+        tau = clamp(float(tau_deg), *SEXP_TAU_RANGE_DEG)
+        if tau != float(tau_deg):
+            flags.add("travel_clamped")
+    return st.replace(face=tuple(face_v), flop=tuple(flop_v), tau_deg=tau)
+
+
+def _set_stretched(design: Design, channel: int, face, flop, tau_deg) -> Design:
+    flags: set[str] = set()
+    st = _moved(design.stretched, channel, face, flop, tau_deg, flags)
+    return regenerate_stretched(design, st, flags)
+
+
+def set_sharpness(design: Design, sharpness: float) -> Design:
+    """A stretched design's sharpness p (clamped to the fit's range); a clamped design is
+    returned as is (the paper's curve has no such handle)."""
+    p = float(sharpness)
+    if design.stretched is None or not math.isfinite(p):
+        return design
+    c = clamp(p, *SEXP_SHARPNESS_RANGE)
+    return regenerate_stretched(design, design.stretched.replace(sharpness=c),
+                                {"travel_clamped"} if c != p else set())
+
+
+def set_model(design: Design, model: str) -> Design:
+    """The design with ``model`` ("clamped" or "sexp") as its curve.
+
+    To "sexp": the stretched exponential fitted globally to the data points (minus
+    the faded residual layer); back to "clamped": the paper's control points, which
+    every edit kept fitted. Data points stay; a kept residual layer is rebuilt against
+    the new model, so the curve still passes through the readings at fade 1. Raises
+    ValueError for a model not in :data:`MODELS`, or where the stretched fit cannot
+    run (fewer than 3 angles above 0°).
+    """
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {', '.join(MODELS)}, not {model!r}")
+    if model == design.model:
+        return design
+    angles = np.asarray(design.angles_deg, dtype=float)
+    target = design.lab_array() - design.residual_at(angles)
+    st = Stretched.fitted(angles, target) if model == "sexp" else None
+    new = dataclasses.replace(design, stretched=st)
+    residual = design.residual
+    if residual is not None:
+        at = np.asarray(residual.angles_deg)
+        full = design.model_curve(at) + residual.with_fade(1.0)(at)
+        residual = ResidualLayer(at, full - new.model_curve(at), residual.fade)
+    kept = design.flags & _KEPT_FLAGS
+    if st is None:
+        return rebuild(new, lab=design.lab_array(), control=design.control_points(),
+                       status=design.status, edit_flags=kept, residual=residual)
+    return refit(new, design.lab_array(), kept, refit_stretched=False, residual=residual)
+
+
 def set_travel(design: Design, theta_c_deg: float, channels: Iterable[int] = (0, 1, 2)) -> Design:
-    """Set the travel of several channels at once."""
+    """Set the travel of several channels at once (a stretched design's shared τ)."""
+    if design.stretched is not None:
+        return _set_stretched(design, 0, None, None, theta_c_deg)
     control = design.control_points()
     flags: set[str] = set()
     for k in channels:
@@ -176,6 +261,14 @@ def set_travel(design: Design, theta_c_deg: float, channels: Iterable[int] = (0,
 
 
 def set_ab(design: Design, column: int, a: float, b: float) -> Design:
+    """a*, b* of the face (``column`` 0) or flop (1) control points."""
+    if design.stretched is not None:
+        flags: set[str] = set()
+        st = design.stretched
+        for k, v in ((1, a), (2, b)):
+            st = _moved(st, k, v if column == 0 else None, v if column == 1 else None, None,
+                        flags)
+        return regenerate_stretched(design, st, flags)
     control = design.control_points()
     flags: set[str] = set()
     for k, v in ((1, a), (2, b)):
@@ -198,6 +291,12 @@ def set_flop_ab(design: Design, a: float, b: float) -> Design:
 
 def move_arrow(design: Design, da: float, db: float) -> Design:
     """Drag the whole arrow: face and flop a*b* move together by (da, db)."""
+    if design.stretched is not None:
+        flags: set[str] = set()
+        st, h = design.stretched, design.handles()
+        for k, d in ((1, da), (2, db)):
+            st = _moved(st, k, h[k, 0] + d, h[k, 1] + d, None, flags)
+        return regenerate_stretched(design, st, flags & {"lab_clamped"})
     control = design.control_points()
     requested = control.copy()
     requested[1, :2] += da

@@ -21,9 +21,11 @@ from gonio_fit.viewer.design.state import (
     GLOSS_RANGE_GU,
     MANUFACTURE_ANGLES_DEG,
     Design,
+    Stretched,
     clamp,
     rebuild,
     regenerate,
+    regenerate_stretched,
 )
 
 from gonio_fit.io import document
@@ -31,7 +33,11 @@ from gonio_fit.io.document import ChannelFit, Sample
 from gonio_fit.io.errors import InputError
 from gonio_fit.measured import RESIDUAL_LAYER_KEY, ResidualLayer, has_readings
 
+#: Where a saved design keeps its stretched-exponential model (sample extra).
+STRETCHED_KEY = "stretched_model"
+
 __all__ = [
+    "STRETCHED_KEY",
     "bundled_designs",
     "design_from_sample",
     "design_to_sample",
@@ -89,8 +95,19 @@ def design_from_sample(sample: Sample, gloss_gu: float | None = None) -> Design:
     return rebuild(
         base, lab=lab, control=control, status=status, edit_flags=edit,
         gloss_gu=clamp(gu, *GLOSS_RANGE_GU), kind=sample.kind, bands=sample.extra.get("bands"),
-        residual=_residual_of(sample, angles, lab),
+        residual=_residual_of(sample, angles, lab), stretched=_stretched_of(sample),
     )
+
+
+def _stretched_of(sample: Sample) -> Stretched | None:
+    saved = sample.extra.get(STRETCHED_KEY)
+    if saved is None:
+        return None
+    try:
+        return Stretched.from_json(saved)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(str(exc), file=sample.source or "<document>",
+                         where=f"{sample.name}.extra.{STRETCHED_KEY}") from None
 
 
 def _residual_of(sample: Sample, angles: np.ndarray, lab: np.ndarray) -> ResidualLayer | None:
@@ -114,12 +131,13 @@ def design_to_sample(design: Design) -> Sample:
     the clamped curve and the status; ``fit_rms_delta_e00`` is the RMS CIEDE2000 between
     data points and the clamped curve (:func:`gonio_fit.qc.delta_e00`): the paper's
     model, what formulation software reads. A kept residual layer is saved in
-    ``extra[RESIDUAL_LAYER_KEY]`` (:meth:`~gonio_fit.measured.ResidualLayer.to_json`).
+    ``extra[RESIDUAL_LAYER_KEY]`` (:meth:`~gonio_fit.measured.ResidualLayer.to_json`), a
+    stretched-exponential model in ``extra[STRETCHED_KEY]``.
     """
     from gonio_fit.qc import delta_e00
 
     lab = design.lab_array()
-    curve = design.model_curve(np.asarray(design.angles_deg))
+    curve = design.clamped_curve(np.asarray(design.angles_deg))
     coeffs = design.coefficients()
     rss = np.sum((lab - curve) ** 2, axis=0)
     channels = {
@@ -136,6 +154,8 @@ def design_to_sample(design: Design) -> Sample:
         extra["bands"] = design.bands
     if design.residual is not None:
         extra[RESIDUAL_LAYER_KEY] = design.residual.to_json()
+    if design.stretched is not None:
+        extra[STRETCHED_KEY] = design.stretched.to_json()
     return Sample(
         name=design.name, source=design.source or "gonio view",
         illumination_deg=design.illumination_deg, illuminant=design.illuminant,
@@ -167,6 +187,8 @@ def export_for_manufacture(
     angles = tuple(float(a) for a in angles_deg)
     moved = dataclasses.replace(design, angles_deg=angles, illumination_deg=45.0)
     kept = design.flags & {"travel_clamped", "lab_clamped", "gloss_clamped"}
+    if design.stretched is not None:
+        return regenerate_stretched(moved, design.stretched, kept)
     return regenerate(moved, design.control_points(), kept)
 
 

@@ -16,6 +16,17 @@ and fade 1 it passes exactly through the readings. A handle edit moves the model
 and the layer rides on it unchanged (it is stored against the aspecular angle); a
 data-point edit refits the model to the data points minus the faded layer, so the
 curve stays the best fit to the points. The control points stay the paper's.
+
+A design may use the stretched exponential instead (issue 14, item 3;
+:mod:`gonio_fit.fit.stretched`): :class:`Stretched` holds its face (at 15°) and flop
+per channel and the travel τ and sharpness p shared by the three. Its curve is then
+the design's model and the handles (:meth:`Design.handles`) are face, flop and τ;
+``control`` stays the paper's clamped quadratic, refitted to the data points after
+every edit, so what is exported is still what formulation software reads. A
+data-point edit refits the stretched face and flop with τ and p held (closed form,
+fast enough for every mouse move); :func:`gonio_fit.viewer.design.edits.set_model`
+fits all four globally (tenths of a second), once. The clamped quadratic stays the
+default.
 """
 
 from __future__ import annotations
@@ -29,6 +40,7 @@ from gonio_fit.viewer.design.gamut import GAMUT_ANGLES_DEG, outside_angles
 
 from gonio_fit import gloss
 from gonio_fit.fit import fit_one
+from gonio_fit.fit import stretched as sexp
 from gonio_fit.measured import ResidualLayer
 from gonio_fit.model import control_to_coefficients, evaluate
 
@@ -43,6 +55,7 @@ __all__ = [
     "TRAVEL_MAX_DEG",
     "TRAVEL_MIN_DEG",
     "Design",
+    "Stretched",
     "describe_flags",
     "design_from_control",
 ]
@@ -86,6 +99,82 @@ def limits(channel: int) -> tuple[float, float]:
 
 
 ArrayLikeFloat = Sequence[float] | np.ndarray | float
+MODELS = ("clamped", "sexp")
+#: The travel τ a handle can set (the plot's angle range; the fit allows up to
+#: :data:`gonio_fit.fit.stretched.TAU_MAX_DEG`).
+SEXP_TAU_RANGE_DEG = (sexp.TAU_MIN_DEG, TRAVEL_MAX_DEG)
+SEXP_SHARPNESS_RANGE = (sexp.P_MIN, sexp.P_MAX)
+
+
+@dataclasses.dataclass(frozen=True)
+class Stretched:
+    """A design's stretched-exponential model: ``flop + (face - flop) exp(s(15°) - s(θ))``
+    with ``s(θ) = (θ/τ)^p``, θ held to ``[lo_deg, hi_deg]`` outside it
+    (:func:`gonio_fit.fit.stretched.evaluate`)."""
+
+    face: tuple[float, float, float]
+    flop: tuple[float, float, float]
+    tau_deg: float
+    sharpness: float
+    lo_deg: float
+    hi_deg: float
+
+    def __call__(self, angles_deg: ArrayLikeFloat) -> np.ndarray:
+        """L*, a*, b* at ``angles_deg``: shape (..., 3)."""
+        theta = np.asarray(angles_deg, dtype=float)[..., None]
+        return np.asarray(sexp.evaluate(theta, np.array(self.face), np.array(self.flop),
+                                        self.tau_deg, self.sharpness, self.lo_deg,
+                                        self.hi_deg))
+
+    def basis(self, angles_deg: ArrayLikeFloat) -> np.ndarray:
+        """The shape (face 1, flop 0) at ``angles_deg``: the curve is flop + (face - flop)
+        times this."""
+        theta = np.asarray(angles_deg, dtype=float)
+        return np.asarray(sexp.evaluate(theta, 1.0, 0.0, self.tau_deg, self.sharpness,
+                                        self.lo_deg, self.hi_deg))
+
+    def handles(self) -> np.ndarray:
+        """(3, 3): rows L, a, b; columns face, flop, τ."""
+        return np.stack([self.face, self.flop, [self.tau_deg] * 3], axis=1).astype(float)
+
+    def replace(self, **changes: Any) -> Stretched:
+        return dataclasses.replace(self, **changes)
+
+    def refit_linear(self, angles_deg: np.ndarray, lab: np.ndarray) -> Stretched:
+        """Face and flop of every channel refitted to ``lab`` (n, 3) by least squares
+        with τ and p held (linear in flop and face - flop: closed form)."""
+        phi = self.basis(angles_deg)
+        X = np.stack([np.ones_like(phi), phi], axis=1)
+        coef, *_ = np.linalg.lstsq(X, np.asarray(lab, dtype=float), rcond=None)
+        flop, delta = coef
+        return self.replace(face=tuple(float(v) for v in flop + delta),
+                            flop=tuple(float(v) for v in flop))
+
+    def to_json(self) -> dict:
+        return {"face": list(self.face), "flop": list(self.flop), "tau_deg": self.tau_deg,
+                "sharpness": self.sharpness, "range_deg": [self.lo_deg, self.hi_deg]}
+
+    @staticmethod
+    def from_json(data: dict) -> Stretched:
+        """Raises KeyError, TypeError or ValueError on malformed data."""
+        lo, hi = (float(v) for v in data["range_deg"])
+        out = Stretched(tuple(float(v) for v in data["face"]),
+                        tuple(float(v) for v in data["flop"]), float(data["tau_deg"]),
+                        float(data["sharpness"]), lo, hi)
+        values = [*out.face, *out.flop, out.tau_deg, out.sharpness, lo, hi]
+        if len(out.face) != 3 or len(out.flop) != 3 or not np.all(np.isfinite(values)):
+            raise ValueError("stretched model: face and flop need 3 finite values each")
+        if not (0.0 < lo <= hi and out.tau_deg > 0 and out.sharpness > 0):
+            raise ValueError("stretched model: range, tau_deg and sharpness must be positive")
+        return out
+
+    @staticmethod
+    def fitted(angles_deg: np.ndarray, lab: np.ndarray) -> Stretched:
+        """The globally optimal fit (:func:`gonio_fit.fit.stretched.fit`) to ``lab`` (n, 3)."""
+        f = sexp.fit(np.asarray(angles_deg, dtype=float), np.asarray(lab, dtype=float))
+        return Stretched(tuple(float(v) for v in f.face), tuple(float(v) for v in f.flop),
+                         float(f.tau_deg), float(f.sharpness), float(f.lo_deg),
+                         float(f.hi_deg))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,6 +208,24 @@ class Design:
     #: a bare clamped-quadratic design. Compared by identity (edits that keep it keep
     #: the same object).
     residual: ResidualLayer | None = None
+    #: The stretched-exponential model, when the design uses it (None: the clamped
+    #: quadratic, the default).
+    stretched: Stretched | None = None
+
+    @property
+    def model(self) -> str:
+        """``"clamped"`` (the paper's) or ``"sexp"`` (the stretched exponential)."""
+        return "clamped" if self.stretched is None else "sexp"
+
+    @property
+    def face_angle_deg(self) -> float:
+        """Where the face handle sits: 0° (clamped) or 15° (stretched)."""
+        return 0.0 if self.stretched is None else sexp.FACE_ANGLE_DEG
+
+    def handles(self) -> np.ndarray:
+        """(3, 3) face, flop, travel of the design's model per channel (clamped: the
+        control points; stretched: face, flop and the shared τ)."""
+        return self.control_points() if self.stretched is None else self.stretched.handles()
 
     def lab_array(self) -> np.ndarray:
         """Data points, shape (n, 3)."""
@@ -135,7 +242,14 @@ class Design:
         return np.stack([np.asarray(A), np.asarray(B), np.asarray(C)], axis=1)
 
     def model_curve(self, angles_deg: ArrayLikeFloat) -> np.ndarray:
-        """The bare clamped-quadratic L*, a*, b* at ``angles_deg``: shape (..., 3)."""
+        """The design's bare model (the stretched exponential if it uses one, else the
+        clamped quadratic) at ``angles_deg``: shape (..., 3)."""
+        if self.stretched is not None:
+            return self.stretched(angles_deg)
+        return self.clamped_curve(angles_deg)
+
+    def clamped_curve(self, angles_deg: ArrayLikeFloat) -> np.ndarray:
+        """The paper's clamped quadratic of the control points at ``angles_deg`` (..., 3)."""
         cp = self.control_points()
         theta = np.asarray(angles_deg, dtype=float)[..., None]
         return np.asarray(evaluate(theta, cp[:, 0], cp[:, 1], cp[:, 2]))
@@ -189,11 +303,13 @@ def _angle_ranges(angles: np.ndarray, step: float) -> str:
 def _state_flags(
     control: np.ndarray, status: Sequence[str], illuminant: str, observer: str,
     edit_flags: Iterable[str], residual: ResidualLayer | None = None,
+    stretched: Stretched | None = None,
 ) -> tuple[frozenset[str], tuple[tuple[str, str], ...]]:
     flags = set(edit_flags)
     per: dict[str, list[str]] = {}
+    handles = control if stretched is None else stretched.handles()
     for k, ch in enumerate(CHANNELS):
-        face, flop, tc = control[k]
+        face, flop, tc = handles[k]
         if abs(face - flop) <= _FLAT_TOL * max(1.0, abs(face)) or tc <= 0:
             per.setdefault("face_equals_flop", []).append(f"{ch}*")
         if status[k] == "non_unique":
@@ -203,7 +319,10 @@ def _state_flags(
     flags.update(per)
     detail = {k: ", ".join(v) for k, v in per.items()}
     cp = control
-    curve = np.asarray(evaluate(GAMUT_ANGLES_DEG[:, None], cp[:, 0], cp[:, 1], cp[:, 2]))
+    if stretched is None:
+        curve = np.asarray(evaluate(GAMUT_ANGLES_DEG[:, None], cp[:, 0], cp[:, 1], cp[:, 2]))
+    else:
+        curve = stretched(GAMUT_ANGLES_DEG)
     if residual is not None:
         curve = residual.apply(GAMUT_ANGLES_DEG, curve)
     outside = outside_angles(curve, illuminant, observer)
@@ -221,7 +340,9 @@ def rebuild(
     illuminant = changes.get("illuminant", design.illuminant)
     observer = changes.get("observer", design.observer)
     residual = changes.get("residual", design.residual)
-    flags, per = _state_flags(control, status, illuminant, observer, edit_flags, residual)
+    stretched = changes.get("stretched", design.stretched)
+    flags, per = _state_flags(control, status, illuminant, observer, edit_flags, residual,
+                              stretched)
     changes.setdefault("kind", "designed")
     changes.setdefault("bands", None)
     return dataclasses.replace(
@@ -235,12 +356,17 @@ def rebuild(
     )
 
 
-def refit(design: Design, lab: np.ndarray, edit_flags: Iterable[str] = (), **changes) -> Design:
+def refit(design: Design, lab: np.ndarray, edit_flags: Iterable[str] = (), *,
+          refit_stretched: bool = True, **changes) -> Design:
     """Paper 5.1: new data points, clamped curve refitted with the exact fitter (to the
-    data points minus the faded residual layer, if the design keeps one)."""
+    data points minus the faded residual layer, if the design keeps one); a stretched
+    model's face and flop refitted with its τ and p held."""
     angles = np.asarray(design.angles_deg, dtype=float)
     residual = changes.get("residual", design.residual)
     target = lab if residual is None else lab - np.asarray(residual(angles))
+    stretched = changes.get("stretched", design.stretched)
+    if stretched is not None and refit_stretched:
+        changes["stretched"] = stretched.refit_linear(angles, target)
     result = fit_one(angles, target.T)
     control = np.stack(
         [np.asarray(result.face), np.asarray(result.flop), np.asarray(result.theta_c_deg)], axis=1
@@ -249,6 +375,18 @@ def refit(design: Design, lab: np.ndarray, edit_flags: Iterable[str] = (), **cha
         design, lab=lab, control=control, status=list(np.asarray(result.status)),
         edit_flags=edit_flags, **changes,
     )
+
+
+def regenerate_stretched(design: Design, stretched: Stretched, edit_flags: Iterable[str] = (),
+                         **changes: Any) -> Design:
+    """A stretched handle edit: data points re-sampled from the new curve (with the
+    residual layer, if kept), the paper's control points refitted to them."""
+    angles = np.asarray(design.angles_deg, dtype=float)
+    lab = stretched(angles)
+    residual = changes.get("residual", design.residual)
+    if residual is not None:
+        lab = residual.apply(angles, lab)
+    return refit(design, lab, edit_flags, refit_stretched=False, stretched=stretched, **changes)
 
 
 def curve_status(control: np.ndarray) -> list[str]:

@@ -24,7 +24,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from gonio_fit.viewer.design.edits import set_ab, set_control, set_gloss
+from gonio_fit.viewer.design.edits import set_ab, set_control, set_gloss, set_travel
 from gonio_fit.viewer.design.state import (
     MANUFACTURE_ANGLES_DEG,
     Design,
@@ -106,7 +106,7 @@ def _sized(base: np.ndarray, edit: Callable[[float], Design], target: float
 
 def _colour_variations(design: Design, column: int, target: float) -> list[Variation]:
     what = "face" if column == 0 else "flop"
-    cp = design.control_points()
+    cp = design.handles()
     L, a, b = cp[:, column]
     chroma = math.hypot(a, b)
     hue = math.atan2(b, a)
@@ -156,6 +156,8 @@ def _colour_variations(design: Design, column: int, target: float) -> list[Varia
 def _travel_gloss_variations(design: Design, steps: VariationSteps) -> list[Variation]:
     def travel(sign: int) -> Callable[[float], Design]:
         def edit(s: float) -> Design:
+            if design.stretched is not None:
+                return set_travel(design, design.stretched.tau_deg * (1.0 + 0.1 * s) ** sign)
             control = design.control_points()
             control[:, 2] = control[:, 2] * (1.0 + 0.1 * s) ** sign
             control, flags = clamped_control(control)
