@@ -37,7 +37,7 @@ def register(app: typer.Typer) -> None:
         ),
         standard: Path | None = typer.Option(  # noqa: B008
             None, "--standard", help="Document or export whose first sample is the standard "
-            "to compare against (shown split: design left, standard right)."
+            "to compare against (shown split: standard left, design right)."
         ),
         illuminant: str = typer.Option(
             "data", "--illuminant", help="See and report under: data (the data's own), "
@@ -77,7 +77,8 @@ def register(app: typer.Typer) -> None:
         from gonio_fit.viewer.app import ViewerWindow, ensure_app
 
         qapp = ensure_app()
-        win = ViewerWindow(designs, path=file)
+        # A screenshot is drawn here, once; the live window draws in its render process.
+        win = ViewerWindow(designs, path=file, background_render=screenshot is None)
         win.view_panel.shape_combo.setCurrentText(shape)
         if standards:
             win.extra_standards = standards

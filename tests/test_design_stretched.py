@@ -13,7 +13,7 @@ from gonio_fit.fit import stretched
 from gonio_fit.io.document import Sample
 from gonio_fit.measured import ResidualLayer
 
-ANGLES = (15.0, 25.0, 35.0, 45.0, 60.0, 75.0, 110.0)
+ANGLES = (15.0, 25.0, 45.0, 75.0, 110.0)
 FACE = np.array([92.0, -4.0, 30.0])
 FLOP = np.array([38.0, 6.0, 12.0])
 TAU, P = 28.0, 1.4
@@ -108,7 +108,7 @@ def test_handles_move_the_stretched_curve(sexp_design):
 
 def test_data_point_edit_refits_face_and_flop_with_tau_and_p_held(sexp_design):
     d = sexp_design
-    e = D.move_point(d, 3, 0, d.lab_array()[3, 0] + 8.0)
+    e = D.move_point(d, 2, 0, d.lab_array()[2, 0] + 8.0)
     st = e.stretched
     assert (st.tau_deg, st.sharpness) == (d.stretched.tau_deg, d.stretched.sharpness)
     lab = e.lab_array()
@@ -162,8 +162,7 @@ def test_bad_saved_model_is_refused_naming_the_key(sexp_design):
 def test_measured_layer_rides_on_the_stretched_model(sexp_design):
     d = sexp_design
     readings = d.lab_array() + np.array([[0.0, 0.0, 0.0], [1.5, -0.5, 0.3], [0, 0, 0],
-                                         [-1.0, 0.4, 0.0], [0, 0, 0], [0.8, 0, -0.6],
-                                         [0, 0, 0]])
+                                         [-1.0, 0.4, 0.0], [0, 0, 0]])
     layer = ResidualLayer(np.asarray(ANGLES), readings - d.clamped_curve(ANGLES))
     from gonio_fit.viewer.design.state import rebuild
 

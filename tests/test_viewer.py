@@ -29,7 +29,7 @@ def start() -> D.Design:
 
 @pytest.fixture(scope="module")
 def window(qapp, start):
-    w = ViewerWindow([start], render_size=(96, 96), thumb_size=40)
+    w = ViewerWindow([start], render_size=(96, 96), thumb_size=40, background_render=False)
     w.warmup.wait()
     w.view_panel.scene_view.resized.disconnect(w.view_resized)  # keep the small test render size
     w.show()
@@ -221,7 +221,8 @@ def test_samples_with_one_name_are_told_apart(qapp, start):
 
     at15 = dataclasses.replace(D.set_gloss(start, 30.0), name=start.name, illumination_deg=15.0,
                                kind="measured")
-    w = ViewerWindow([start, at15], render_size=(64, 64), thumb_size=32)
+    w = ViewerWindow([start, at15], render_size=(64, 64), thumb_size=32,
+                     background_render=False)
     try:
         combo = w.view_panel.sample_combo
         assert [combo.itemText(i) for i in range(2)] == [
@@ -296,9 +297,13 @@ def test_standard_split_view_and_illuminant(win, start):
     win.set_view(split=True)
     img = win.render_now()
     half = img.shape[1] // 2
-    alone = win._draw(win.scene(), std)
-    np.testing.assert_array_equal(img[:, half:], alone[:, half:])
-    assert win.view_panel.scene_view.captions[1].startswith("standard")
+    # the renderer's own split: the standard on the left half, the design on the right
+    std_alone = win._draw(win.scene(), std).copy()
+    design_alone = win._draw(win.scene(), win.design)
+    np.testing.assert_array_equal(img[:, :half], std_alone[:, :half])
+    np.testing.assert_array_equal(img[:, half:], design_alone[:, half:])
+    assert win.view_panel.scene_view.captions[0].startswith("standard")
+    assert win.view_panel.scene_view.captions[1].startswith("design")
     win.set_view(split=False)
     d65 = centre(win.render_now()).astype(float)
     combo = win.view_panel.illuminant_combo
@@ -360,6 +365,7 @@ def test_bench_viewer_smoke(qapp):
     from typer.testing import CliRunner
 
     result = CliRunner().invoke(app, ["bench", "viewer", "--steps", "2", "--size", "48",
+                                      "--render", "here",
                                       "--json"])
     assert result.exit_code == 0, result.output
     assert '"gonio-fit.bench-viewer"' in result.output
@@ -415,3 +421,38 @@ def test_measured_sample_keeps_its_readings_and_fades(win, qapp, tmp_path):
     win.history = D.History(D.design_from_control("plain", RED, ANGLES))
     win.refresh()
     assert not panel.fade_row.isEnabled()
+
+
+def test_stretched_model_handles_in_the_window(win, qapp, start):
+    """Issue 14 item 3: the model switch (fitted off the UI thread), the face handle at
+    15°, a face drag and the sharpness spin edit the stretched model."""
+    import time
+
+    panel = win.view_panel
+    combo = panel.model_combo
+    assert win.design.model == "clamped" and not panel.sharpness_spin.isEnabled()
+    combo.setCurrentIndex(combo.findData("sexp"))
+    combo.activated.emit(combo.findData("sexp"))
+    end = time.monotonic() + 120
+    while win._model_job is not None and time.monotonic() < end:
+        qapp.processEvents()
+        time.sleep(0.005)
+    d = win.design
+    assert d.model == "sexp" and panel.sharpness_spin.isEnabled()
+    assert win.history.can_undo
+    face = win.editor.face_handles[0]
+    assert face.pos().x() == pytest.approx(15.0)
+    assert panel.value_spins[0][0].value() == pytest.approx(d.stretched.face[0], abs=0.01)
+    win.set_mode("face-flop")
+    drag(win.editor.channel_plots[0], face, (15.0, d.stretched.face[0] - 10.0))
+    moved = win.history.present
+    assert moved.model == "sexp" and moved.stretched.face[0] < d.stretched.face[0] - 5.0
+    assert moved.stretched.tau_deg == d.stretched.tau_deg
+    panel.sharpness_spin.setValue(2.5)
+    assert win.history.present.stretched.sharpness == pytest.approx(2.5)
+    x, y = win.editor.curve_items[0].getData()
+    np.testing.assert_allclose(y, win.history.present.curve(x)[:, 0], atol=1e-12)
+    combo.activated.emit(combo.findData("clamped"))
+    while win._model_job is not None:
+        qapp.processEvents()
+    assert win.history.present.model == "clamped"

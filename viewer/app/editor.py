@@ -192,11 +192,11 @@ class EditorPanel(QtWidgets.QWidget):
                                 symbol="+", pen=pg.mkPen("#202020", width=3))
         self.face_ab.dragStarted.connect(lambda: self._started(("face",)))
         self.face_ab.dragged.connect(lambda x, y: win.drag_to(
-            lambda d: D.set_face_ab(d, *self._snap(x, y, d.control_points()[1:, 1]))))
+            lambda d: D.set_face_ab(d, *self._snap(x, y, d.handles()[1:, 1]))))
         self.face_ab.dragFinished.connect(win.end_drag)
         self.flop_ab.dragStarted.connect(lambda: self._started(("flop",)))
         self.flop_ab.dragged.connect(lambda x, y: win.drag_to(
-            lambda d: D.set_flop_ab(d, *self._snap(x, y, d.control_points()[1:, 0]))))
+            lambda d: D.set_flop_ab(d, *self._snap(x, y, d.handles()[1:, 0]))))
         self.flop_ab.dragFinished.connect(win.end_drag)
         self.arrow_mid.dragStarted.connect(self._arrow_drag_started)
         self.arrow_mid.dragged.connect(self._arrow_dragged)
@@ -298,7 +298,7 @@ class EditorPanel(QtWidgets.QWidget):
         win.drag_to(lambda d: D.shift_lightness(d, delta))
 
     def _arrow_drag_started(self) -> None:
-        cp = self.win.history.present.control_points()
+        cp = self.win.history.present.handles()
         self.wheel_source = ("face",)
         self.win.begin_drag((0.5 * (cp[1, 0] + cp[1, 1]), 0.5 * (cp[2, 0] + cp[2, 1])))
 
@@ -314,24 +314,30 @@ class EditorPanel(QtWidgets.QWidget):
         if src[0] == "point" and src[1] < len(d.lab):
             return float(d.lab[src[1]][0])
         if src[0] == "face":
-            return float(d.control[0][0])
+            return float(d.handles()[0, 0])
         if src[0] == "flop":
-            return float(d.control[0][1])
+            return float(d.handles()[0, 1])
         return D.hsb_handle(d)[2]
 
     def show_readout(self, d: D.Design) -> None:
         """Numbers while dragging: the edited value and the control points it gives."""
         src = self.wheel_source
-        cp = d.control_points()
+        cp = d.handles()
         if src[0] == "point" and src[1] < len(d.lab):
             i = src[1]
             L, a, b = d.lab[i]
             head = f"{d.angles_deg[i]:g}°: L* {L:6.2f}  a* {a:6.2f}  b* {b:6.2f}   →  "
         else:
             head = ""
-        body = "  ".join(f"{t} {cp[k, 0]:.1f}/{cp[k, 1]:.1f}/{cp[k, 2]:.0f}°"
-                         for k, t in enumerate(CHANNEL_TITLES))
-        self.readout.setText(f"{head}face/flop/θc  {body}")
+        if d.stretched is None:
+            body = "  ".join(f"{t} {cp[k, 0]:.1f}/{cp[k, 1]:.1f}/{cp[k, 2]:.0f}°"
+                             for k, t in enumerate(CHANNEL_TITLES))
+            self.readout.setText(f"{head}face/flop/θc  {body}")
+            return
+        body = "  ".join(f"{t} {cp[k, 0]:.1f}/{cp[k, 1]:.1f}" for k, t in enumerate(CHANNEL_TITLES))
+        st = d.stretched
+        self.readout.setText(f"{head}face(15°)/flop  {body}  τ {st.tau_deg:.0f}°  "
+                             f"p {st.sharpness:.2f}")
 
     def _set_data(self, item, x, y) -> None:
         """``item.setData(x, y)`` unless it shows exactly that already."""
@@ -344,7 +350,8 @@ class EditorPanel(QtWidgets.QWidget):
 
     def show_design(self, d: D.Design, preview: bool, standard: D.Design | None) -> None:
         lab = d.lab_array()
-        cp = d.control_points()
+        cp = d.handles()  # the model's face, flop, travel (θc, or the stretched τ)
+        face_at = d.face_angle_deg
         angles = np.asarray(d.angles_deg)
         curve = d.curve(CURVE_ANGLES)
         std_curve = standard.curve(CURVE_ANGLES) if standard is not None else None
@@ -358,8 +365,8 @@ class EditorPanel(QtWidgets.QWidget):
             for i, h in enumerate(self.point_handles[k]):
                 h.place(angles[i], lab[i, k])
             tc = max(cp[k, 2], 0.0)
-            self._set_data(self.control_markers[k], [0.0, tc], [cp[k, 0], cp[k, 1]])
-            self.face_handles[k].place(0.0, cp[k, 0])
+            self._set_data(self.control_markers[k], [face_at, tc], [cp[k, 0], cp[k, 1]])
+            self.face_handles[k].place(face_at, cp[k, 0])
             self.flop_handles[k].place(tc, cp[k, 1])
             if not preview:
                 self._update_band(k, d)

@@ -26,6 +26,7 @@ first (seconds). It exits when the window's end of the connection closes.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import pickle
 import sys
 import time
@@ -37,6 +38,8 @@ __all__ = ["draw_frame", "scene_design", "serve", "start_method"]
 
 #: Unpickled designs the child keeps (by their pickled bytes).
 _DESIGN_MEMO = 8
+#: The child's niceness after its first frame (the window's threads keep 0).
+NICE = 10
 
 
 def scene_design(d) -> dict[str, Any]:
@@ -101,11 +104,26 @@ def _answer(kind: str, args, scenes: dict, memo: dict) -> Any:
     return draw_frame(scene, size, SceneSettings(**settings_kw), load(design_b), load(standard_b))
 
 
+def _lower_priority() -> None:
+    """Every thread of this process (llvmpipe's are made with the first context) at
+    :data:`NICE`: on Linux a niceness belongs to a thread, not to the process."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, NICE)
+        except (AttributeError, OSError):  # not on this platform, or not allowed
+            pass
+
+
 def serve(conn, other_end=None) -> None:
     """The child's loop: answer requests until ``None`` or the connection closes."""
     if other_end is not None:
         other_end.close()  # a forked child holds the window's end too: EOF needs it shut
     scenes: dict = {}
+    niced = False
     memo: dict = {}
     while True:
         try:
@@ -124,3 +142,9 @@ def serve(conn, other_end=None) -> None:
             conn.send((tag, out, time.perf_counter() - t0, error))
         except (OSError, BrokenPipeError, KeyboardInterrupt):
             return
+        if not niced:
+            # After the first answer (the first frame, at full speed): yield the cores to
+            # the window whenever both want them. llvmpipe's threads would otherwise
+            # take both cores of a small machine and the UI thread would wait for one.
+            niced = True
+            _lower_priority()

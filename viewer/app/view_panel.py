@@ -3,6 +3,7 @@ typed control-point values, and the warnings."""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 from gonio_fit.viewer import design as D
@@ -13,10 +14,22 @@ from PySide6 import QtCore, QtWidgets
 if TYPE_CHECKING:
     from gonio_fit.viewer.app.window import ViewerWindow
 
-__all__ = ["SHAPES", "ViewPanel"]
+__all__ = ["MODEL_TITLES", "SHAPES", "ViewPanel", "sharpness_to_slider", "slider_to_sharpness"]
 
 SHAPES = ("sphere", "panel", "car")
 DATA_ILLUMINANT = "data"
+MODEL_TITLES = {"clamped": "clamped quadratic (paper)", "sexp": "stretched exponential"}
+
+
+def slider_to_sharpness(value: int) -> float:
+    """The sharpness slider (0..100) on a log scale over the stretched fit's p range."""
+    lo, hi = D.SEXP_SHARPNESS_RANGE
+    return float(lo * (hi / lo) ** (value / 100.0))
+
+
+def sharpness_to_slider(p: float) -> int:
+    lo, hi = D.SEXP_SHARPNESS_RANGE
+    return int(round(100.0 * math.log(min(max(p, lo), hi) / lo) / math.log(hi / lo)))
 
 
 def _spin(lo: float, hi: float, decimals: int, suffix: str = "") -> QtWidgets.QDoubleSpinBox:
@@ -30,7 +43,7 @@ def _spin(lo: float, hi: float, decimals: int, suffix: str = "") -> QtWidgets.QD
 
 
 def _slider_and_spin(win, on_slide, on_typed, *, decimals: int, suffix: str, tip: str,
-                     typed_tip: str):
+                     typed_tip: str, spin_range: tuple[float, float] = (0.0, 100.0)):
     """A 0..100 slider (a drag while pressed) beside a spin box for a typed value."""
     slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
     slider.setRange(0, 100)
@@ -38,7 +51,7 @@ def _slider_and_spin(win, on_slide, on_typed, *, decimals: int, suffix: str, tip
     slider.valueChanged.connect(on_slide)
     slider.sliderPressed.connect(lambda: win.begin_drag())
     slider.sliderReleased.connect(win.end_drag)
-    spin = _spin(0.0, 100.0, decimals, suffix)
+    spin = _spin(*spin_range, decimals, suffix)
     spin.setToolTip(typed_tip)
     spin.valueChanged.connect(on_typed)
     row = QtWidgets.QHBoxLayout()
@@ -118,6 +131,26 @@ class ViewPanel(QtWidgets.QWidget):
         self.fade_row.setLayout(fl)
         fl.setContentsMargins(0, 0, 0, 0)
         form.addRow("Measurement", self.fade_row)
+        model_row = QtWidgets.QHBoxLayout()
+        self.model_combo = QtWidgets.QComboBox()
+        for name, title in MODEL_TITLES.items():
+            self.model_combo.addItem(title, name)
+        self.model_combo.setToolTip(
+            "The curve the handles edit: the paper's clamped quadratic (face at 0°, flop, "
+            "travel θc per channel; the default, what formulation software reads) or the "
+            "stretched exponential (face at 15°, flop per channel, travel τ and sharpness p "
+            "shared; issue 14). The exported control points are the paper's either way.")
+        self.model_combo.activated.connect(
+            lambda i: win.model_chosen(self.model_combo.itemData(i)))
+        model_row.addWidget(self.model_combo)
+        self.sharpness_slider, self.sharpness_spin, sl = _slider_and_spin(
+            win, win.sharpness_changed, win.sharpness_typed, decimals=2, suffix="",
+            tip="Sharpness p of the stretched exponential: how abruptly the colour falls from "
+            "face to flop around τ", typed_tip="Sharpness p, typed",
+            spin_range=D.SEXP_SHARPNESS_RANGE)
+        model_row.addLayout(sl, 1)
+        self.sharpness_row = model_row
+        form.addRow("Model, sharpness", model_row)
         lv.addLayout(form)
         lv.addWidget(self._build_values())
         self.flags_label = QtWidgets.QLabel()
@@ -154,7 +187,7 @@ class ViewPanel(QtWidgets.QWidget):
         return box
 
     def show_values(self, d: D.Design) -> None:
-        cp = d.control_points()
+        cp = d.handles()
         for k in range(3):
             for j in range(3):
                 s = self.value_spins[k][j]
@@ -165,11 +198,21 @@ class ViewPanel(QtWidgets.QWidget):
                 s.blockSignals(False)
             self.status_labels[k].setText(d.status[k])
         fade = 0.0 if d.residual is None else 100.0 * d.residual.fade
+        p = d.stretched.sharpness if d.stretched is not None else 1.0
         for w, v in ((self.gloss_slider, int(round(d.gloss_gu))), (self.gloss_spin, d.gloss_gu),
-                     (self.fade_slider, int(round(fade))), (self.fade_spin, fade)):
+                     (self.fade_slider, int(round(fade))), (self.fade_spin, fade),
+                     (self.sharpness_slider, sharpness_to_slider(p)),
+                     (self.sharpness_spin, p)):
             if w.value() == v:
                 continue
             w.blockSignals(True)
             w.setValue(v)
             w.blockSignals(False)
+        index = self.model_combo.findData(d.model)
+        if self.model_combo.currentIndex() != index:
+            self.model_combo.blockSignals(True)
+            self.model_combo.setCurrentIndex(index)
+            self.model_combo.blockSignals(False)
         self.fade_row.setEnabled(d.residual is not None)
+        for w in (self.sharpness_slider, self.sharpness_spin):
+            w.setEnabled(d.stretched is not None)

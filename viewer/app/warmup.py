@@ -27,9 +27,12 @@ __all__ = ["FitWarmup"]
 
 class FitWarmup:
     def __init__(self, angle_counts: Iterable[int],
-                 then: Callable[[], None] | None = None) -> None:
+                 then: Callable[[], None] | None = None, start: bool = True) -> None:
+        """``start`` False: queue only, until :meth:`start` (the window lets its first
+        frame have the cores first)."""
         self._lock = threading.Lock()
         self._then = then
+        self.started = start
         self._done: set[int] = set()
         self._queue: list[int] = []
         self.seconds: dict[int, float] = {}
@@ -45,11 +48,18 @@ class FitWarmup:
             for n in sorted(set(int(n) for n in angle_counts)):
                 if n >= 3 and n not in self._done and n not in self._queue:
                     self._queue.append(n)
-            start = bool(self._queue) and (self._thread is None or not self._thread.is_alive())
+            start = (self.started and bool(self._queue)
+                     and (self._thread is None or not self._thread.is_alive()))
             if start:
                 self._thread = threading.Thread(target=self._run, name="gonio-warmup",
                                                 daemon=True)
                 self._thread.start()
+
+    def start(self) -> None:
+        """Begin the queued work (once; later calls do nothing)."""
+        if not self.started:
+            self.started = True
+            self.add(())
 
     def _run(self) -> None:
         from gonio_fit.fit import fit_one
@@ -100,6 +110,7 @@ class FitWarmup:
             return n in self._done or n not in self._queue
 
     def wait(self, timeout: float | None = None) -> bool:
+        self.start()
         t = self._thread
         if t is not None:
             t.join(timeout)

@@ -45,7 +45,7 @@ from gonio_fit.viewer.app.palette_panel import PalettePanel
 from gonio_fit.viewer.app.render_client import RenderClient
 from gonio_fit.viewer.app.render_server import draw_frame, scene_design
 from gonio_fit.viewer.app.variations_panel import VariationsPanel
-from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, ViewPanel
+from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, ViewPanel, slider_to_sharpness
 from gonio_fit.viewer.app.warmup import FitWarmup
 from PySide6 import QtCore, QtGui, QtWidgets
 
@@ -58,6 +58,7 @@ MAX_RENDER_SIDE = 560
 #: pixels), scaled up; the frame after the release is full size.
 PREVIEW_SCALE = 0.5
 WARMUP_POLL_MS = 30
+WARMUP_DELAY_MS = 3000
 
 
 def ensure_app() -> QtWidgets.QApplication:
@@ -129,7 +130,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         sources = sorted({d.illuminant for d in self.samples})
         self.warmup = FitWarmup([len(d.angles_deg) for d in self.samples]
                                 + [len(D.MANUFACTURE_ANGLES_DEG)],
-                                then=lambda: D.prepare_illuminants(observers, sources))
+                                then=lambda: D.prepare_illuminants(observers, sources),
+                                start=self.renderer is None)
         self.history = D.History(self.samples[0])
         self.palette = D.Palette()
         for d in self.samples:
@@ -173,8 +175,14 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._variation_job = None
         self._variation_step_timer = QtCore.QTimer(self, singleShot=True, interval=0)
         self._variation_step_timer.timeout.connect(self.variation_step)
+        self._model_job = None
+        self._model_timer = QtCore.QTimer(self, interval=WARMUP_POLL_MS)
+        self._model_timer.timeout.connect(self._model_done)
         self._warmup_timer = QtCore.QTimer(self, interval=WARMUP_POLL_MS)
         self._warmup_timer.timeout.connect(self._apply_pending)
+        # With a render process, the kernel warm-up waits for the first frame (both want
+        # the cores; the frame is what a designer sees first), at most this long.
+        QtCore.QTimer.singleShot(WARMUP_DELAY_MS, self.warmup.start)
         self.set_mode("data")
         self.refresh()
 
@@ -483,6 +491,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
             self._update_labels(self.design)
         self.view_panel.scene_view.show_image(img, captions, shown_size=self.render_size)
         self.frames_shown += 1
+        self.warmup.start()
         self.statusBar().showMessage(f"render {1e3 * seconds:.0f} ms", 3000)
         return img
 
@@ -673,6 +682,54 @@ class ViewerWindow(QtWidgets.QMainWindow):
             self.drag_to(lambda d: D.set_fade(d, value / 100.0))
         else:
             self.commit(D.set_fade(self.history.present, value / 100.0))
+
+    def sharpness_changed(self, value: int) -> None:
+        """The stretched model's sharpness slider (a log scale over p's range)."""
+        p = slider_to_sharpness(value)
+        if self.view_panel.sharpness_slider.isSliderDown():
+            self.drag_to(lambda d: D.set_sharpness(d, p))
+        else:
+            self.commit(D.set_sharpness(self.history.present, p))
+
+    def sharpness_typed(self, value: float) -> None:
+        self.commit(D.set_sharpness(self.history.present, float(value)))
+
+    def model_chosen(self, model: str) -> None:
+        """Switch the current design's model. Fitting the stretched exponential takes
+        tenths of a second: it runs on a worker thread and the window commits the result
+        when it is there (if the design has not changed meanwhile)."""
+        present = self.history.present
+        if model == present.model:
+            return
+        if self._model_job is not None:
+            return  # one switch at a time; the combo shows the model once it is done
+        import concurrent.futures
+
+        pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+        self._model_job = (present, pool.submit(D.set_model, present, model))
+        pool.shutdown(wait=False)
+        self.statusBar().showMessage(f"fitting the {model} model…", 2000)
+        self._model_timer.start()
+
+    def _model_done(self) -> None:
+        if self._model_job is None:
+            self._model_timer.stop()
+            return
+        origin, future = self._model_job
+        if not future.done():
+            return
+        self._model_timer.stop()
+        self._model_job = None
+        try:
+            new = future.result()
+        except Exception as exc:  # e.g. fewer than 3 angles above 0°
+            self.report_error(f"model switch failed: {exc}")
+            self.view_panel.show_values(self.design)
+            return
+        if self.history.present is origin:
+            self.commit(new)
+        else:
+            self.view_panel.show_values(self.design)
 
     def fade_typed(self, value: float) -> None:
         self.commit(D.set_fade(self.history.present, value / 100.0))

@@ -1,0 +1,85 @@
+"""The window's frames drawn in its render process (issue 13, item 5): the UI thread
+sends and shows, never draws; what it shows is what the synchronous path draws."""
+
+from __future__ import annotations
+
+import os
+import time
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
+import numpy as np  # noqa: E402
+from gonio_fit.viewer import design as D  # noqa: E402
+from gonio_fit.viewer.app import ViewerWindow  # noqa: E402
+
+ANGLES = (15.0, 25.0, 45.0, 75.0, 110.0)
+RED = np.array([[70.0, 12.0, 60.0], [45.0, 28.0, 95.0], [24.0, 18.0, 110.0]])
+
+
+def wait_for(qapp, cond, timeout: float = 120.0) -> None:
+    end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > end:
+            raise AssertionError("timed out waiting for the render process")
+        qapp.processEvents()
+        time.sleep(0.002)
+    qapp.processEvents()
+
+
+def test_frames_come_from_the_render_process(qapp):
+    start = D.design_from_control("test red", RED, ANGLES, gloss_gu=60.0)
+    w = ViewerWindow([start], render_size=(48, 48), thumb_size=16)
+    w.show()
+    client = w.renderer
+    proc = client._proc
+    assert client.alive and proc.is_alive()
+    wait_for(qapp, lambda: w.frames_shown >= 1 and client.idle)
+    w.warmup.wait()
+    np.testing.assert_array_equal(w.view_panel.scene_view.image, w.render_now())
+
+    # an edit is sent, not drawn here; the frame that comes back is the one drawn here
+    w.commit(D.set_gloss(start, 10.0))
+    assert w.render_scene() is None
+    wait_for(qapp, lambda: client.idle)
+    np.testing.assert_array_equal(w.view_panel.scene_view.image, w.render_now())
+
+    # a drag that outruns the renderer: the frame in flight, then only the newest
+    before = w.frames_shown
+    for g in (20.0, 30.0, 40.0, 50.0, 70.0):
+        w.history = w.history.commit(D.set_gloss(start, g))
+        w.render_scene()
+    wait_for(qapp, lambda: client.idle)
+    assert w.frames_shown - before == 2
+    np.testing.assert_array_equal(w.view_panel.scene_view.image, w.render_now())
+
+    # the split view is the renderer's own, the same in the process
+    w.set_standard(D.set_face_ab(start, 20.0, 30.0))
+    w.set_view(split=True)
+    wait_for(qapp, lambda: not w._render_timer.isActive() and client.idle)
+    np.testing.assert_array_equal(w.view_panel.scene_view.image, w.render_now())
+    assert w.view_panel.scene_view.captions[0].startswith("standard")
+
+    # the variations grid: its tiles drawn there, shown together
+    w.tabs.setCurrentIndex(1)
+    w.start_variations()
+    wait_for(qapp, lambda: w._variation_job is None and client.idle)
+    assert len(w.variations_panel.buttons) == len(w.variation_cells) and not w.last_error
+    # the full-resolution wheel came back and is shown
+    assert w.editor._wheel_key in w.editor._wheels
+
+    # the process dies: the window notices and draws here from then on
+    proc.kill()
+    wait_for(qapp, lambda: not client.alive)
+    n = w.frames_shown
+    w.commit(D.set_gloss(start, 5.0))
+    assert w.render_scene() is not None and w.frames_shown == n + 1
+    w.close()
+    assert not proc.is_alive()
+
+
+def test_closing_the_window_ends_its_render_process(qapp):
+    w = ViewerWindow([D.design_from_control("x", RED, ANGLES)], render_size=(32, 32))
+    proc = w.renderer._proc
+    assert proc.is_alive()
+    w.close()
+    assert not proc.is_alive() and w.renderer is None
