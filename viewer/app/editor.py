@@ -415,7 +415,8 @@ class EditorPanel(QtWidgets.QWidget):
         """Redraw the wheel when its lightness or extent changed. While dragging it follows
         the point's L* in steps of :data:`WHEEL_DRAG_STEP_L` at a quarter of the texels;
         on release it is redrawn smooth at the plot's resolution and the exact L* (to
-        0.5). Recent wheels are kept (:data:`WHEEL_CACHE`)."""
+        0.5). Recent wheels are kept (:data:`WHEEL_CACHE`). With a render process the
+        wheels are drawn there and shown when they come."""
         (x0, x1), _ = self.ab_plot.getPlotItem().vb.viewRange()
         extent = 0.5 * (x1 - x0)
         # The locked aspect widens one axis beyond ``extent``: the wheel covers that too.
@@ -432,15 +433,12 @@ class EditorPanel(QtWidgets.QWidget):
         self._wheel_key = key
         img = self._wheels.get(key)
         client = self.win.renderer
-        if img is None and not preview and client is not None and client.alive:
-            # The full wheel (0.1-0.5 s of numpy) comes from the render process; a coarse
-            # one (the drag's texels) stands in meanwhile.
+        if img is None and client is not None and client.alive:
+            # Drawn in the render process (30-500 ms of numpy here); the wheel shown
+            # stays until the new one comes.
             client.wheel(key, lambda img, _s, _e, key=key: self._wheel_arrived(key, img))
-            coarse = (L, key[1], max(64, int(size * WHEEL_DRAG_TEXELS)), *key[3:])
-            img = self._wheels.get(coarse)
-            if img is None:
-                img = self._keep_wheel(coarse, colour_wheel(*coarse))
-        elif img is None:
+            return
+        if img is None:
             img = self._keep_wheel(key, colour_wheel(*key))
         self._show_wheel(img, L, reach)
 

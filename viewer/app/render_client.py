@@ -44,7 +44,8 @@ class RenderClient(QtCore.QObject):
         self._conn = mine
         self._tags = itertools.count()
         self._send_lock = threading.Lock()
-        self._in_flight: tuple[int, Callback, float] | None = None
+        #: (tag, callback, asked at, is a view frame, args) of the request in flight.
+        self._in_flight: tuple | None = None
         self._view: tuple | None = None
         self._wheel: tuple | None = None
         self._tiles: list[tuple] = []
@@ -67,7 +68,13 @@ class RenderClient(QtCore.QObject):
                 None if standard is None else pickle.dumps(standard))
 
     def view(self, args: tuple, done: Callback) -> None:
-        """Draw the 3-D view (replaces a view request not yet sent)."""
+        """Draw the 3-D view (replaces a view request not yet sent). The same frame as the
+        one in flight is not drawn twice: its answer goes to ``done`` instead."""
+        flight = self._in_flight
+        if flight is not None and flight[3] and flight[4] == args:
+            self._in_flight = (*flight[:1], done, *flight[2:])
+            self._view = None
+            return
         self._view = ("frame", args, done, time.perf_counter())
         self._pump()
 
@@ -99,7 +106,7 @@ class RenderClient(QtCore.QObject):
             return
         kind, args, done, asked = req
         tag = next(self._tags)
-        self._in_flight = (tag, done, asked, is_view)
+        self._in_flight = (tag, done, asked, is_view, args)
         try:
             with self._send_lock:
                 self._conn.send((kind, tag, args))
@@ -124,7 +131,7 @@ class RenderClient(QtCore.QObject):
         tag, out, seconds, error = msg
         flight, self._in_flight = self._in_flight, None
         if flight is not None and flight[0] == tag:
-            _, done, asked, is_view = flight
+            _, done, asked, is_view, _ = flight
             if is_view:
                 self.view_latency_s = [*self.view_latency_s[-199:], time.perf_counter() - asked]
             done(out, seconds, error)

@@ -118,20 +118,6 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._settings_fn = settings_fn or _scene_settings
         self.samples: list[D.Design] = list(designs)
         self.last_error = ""
-        #: The render process (None: every frame is drawn here, synchronously). Started
-        #: before the warm-up thread, so that a forked child copies no running thread.
-        self.renderer: RenderClient | None = None
-        if background_render and scene_factory is None:
-            try:
-                self.renderer = RenderClient()
-            except Exception as exc:  # drawn here instead: slower, never broken
-                self.last_error = f"render process failed to start: {exc}"
-        observers = sorted({d.observer for d in self.samples})
-        sources = sorted({d.illuminant for d in self.samples})
-        self.warmup = FitWarmup([len(d.angles_deg) for d in self.samples]
-                                + [len(D.MANUFACTURE_ANGLES_DEG)],
-                                then=lambda: D.prepare_illuminants(observers, sources),
-                                start=self.renderer is None)
         self.history = D.History(self.samples[0])
         self.palette = D.Palette()
         for d in self.samples:
@@ -163,6 +149,31 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._seen_cache: dict[tuple, tuple[D.Design, D.Design]] = {}
         #: View frames shown (either path); the bench and tests wait on it.
         self.frames_shown = 0
+        #: The render process (None: every frame is drawn here, synchronously). Started
+        #: before the warm-up thread, so that a forked child copies no running thread.
+        self.renderer: RenderClient | None = None
+        if background_render and scene_factory is None:
+            try:
+                self.renderer = RenderClient()
+            except Exception as exc:  # drawn here instead: slower, never broken
+                self.last_error = f"render process failed to start: {exc}"
+        observers = sorted({d.observer for d in self.samples})
+        sources = sorted({d.illuminant for d in self.samples})
+        self.warmup = FitWarmup([len(d.angles_deg) for d in self.samples]
+                                + [len(D.MANUFACTURE_ANGLES_DEG)],
+                                then=lambda: D.prepare_illuminants(observers, sources),
+                                start=self.renderer is None)
+        if self.renderer is not None:
+            # The first frame is asked for now: the child draws it while this process
+            # builds the window (seconds of widgets), and its answer is shown once the
+            # event loop runs; the window's own first request is then the same frame.
+            try:
+                size, kw, design, standard, _ = self._frame(False)
+                self.renderer.view(RenderClient.frame_args("view", size, kw, design, standard),
+                                   lambda img, seconds, error: self._show_frame(
+                                       img, seconds, error, None))
+            except Exception:  # the window's own request reports it
+                pass
 
         self.setWindowTitle("gonio view")
         self._build_ui()
