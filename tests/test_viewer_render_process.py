@@ -83,3 +83,14 @@ def test_closing_the_window_ends_its_render_process(qapp):
     assert proc.is_alive()
     w.close()
     assert not proc.is_alive() and w.renderer is None
+
+
+def test_the_render_process_module_imports_no_qt():
+    import subprocess
+    import sys
+
+    code = ("import sys, gonio_fit.viewer.app.render_server; "
+            "print(sorted(m for m in ('PySide6', 'pyqtgraph') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "[]"

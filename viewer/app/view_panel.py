@@ -42,6 +42,16 @@ def _spin(lo: float, hi: float, decimals: int, suffix: str = "") -> QtWidgets.QD
     return s
 
 
+def _data_combo(items, tip: str, on_data, signal: str) -> QtWidgets.QComboBox:
+    """A combo box of (title, data) items calling ``on_data(data)`` on ``signal``."""
+    combo = QtWidgets.QComboBox()
+    for title, data in items:
+        combo.addItem(title, data)
+    combo.setToolTip(tip)
+    getattr(combo, signal).connect(lambda i: on_data(combo.itemData(i)))
+    return combo
+
+
 def _slider_and_spin(win, on_slide, on_typed, *, decimals: int, suffix: str, tip: str,
                      typed_tip: str, spin_range: tuple[float, float] = (0.0, 100.0)):
     """A 0..100 slider (a drag while pressed) beside a spin box for a typed value."""
@@ -89,16 +99,13 @@ class ViewPanel(QtWidgets.QWidget):
         self.env_combo.setToolTip("Lighting environment (a light booth, or an HDR image file)")
         self.env_combo.currentTextChanged.connect(lambda t: t and win.set_view(env=t))
         row.addWidget(self.env_combo, 1)
-        self.illuminant_combo = QtWidgets.QComboBox()
-        self.illuminant_combo.addItem("data's illuminant", DATA_ILLUMINANT)
-        for name in D.VIEW_ILLUMINANTS:
-            self.illuminant_combo.addItem(f"under {name}", name)
-        self.illuminant_combo.setToolTip(
+        self.illuminant_combo = _data_combo(
+            [("data's illuminant", DATA_ILLUMINANT),
+             *((f"under {name}", name) for name in D.VIEW_ILLUMINANTS)],
             "The light the paint is seen and reported in, with the data's observer: the "
             "view re-renders and ΔE to the standard is re-reported (corresponding colours "
-            "by Bradford adaptation; the document holds no spectra)")
-        self.illuminant_combo.currentIndexChanged.connect(
-            lambda i: win.set_illuminant(self.illuminant_combo.itemData(i)))
+            "by Bradford adaptation; the document holds no spectra)",
+            win.set_illuminant, "currentIndexChanged")
         row.addWidget(self.illuminant_combo)
         form.addRow("Shape, light", row)
         light = QtWidgets.QHBoxLayout()
@@ -132,16 +139,13 @@ class ViewPanel(QtWidgets.QWidget):
         fl.setContentsMargins(0, 0, 0, 0)
         form.addRow("Measurement", self.fade_row)
         model_row = QtWidgets.QHBoxLayout()
-        self.model_combo = QtWidgets.QComboBox()
-        for name, title in MODEL_TITLES.items():
-            self.model_combo.addItem(title, name)
-        self.model_combo.setToolTip(
+        self.model_combo = _data_combo(
+            [(title, name) for name, title in MODEL_TITLES.items()],
             "The curve the handles edit: the paper's clamped quadratic (face at 0°, flop, "
             "travel θc per channel; the default, what formulation software reads) or the "
             "stretched exponential (face at 15°, flop per channel, travel τ and sharpness p "
-            "shared; issue 14). The exported control points are the paper's either way.")
-        self.model_combo.activated.connect(
-            lambda i: win.model_chosen(self.model_combo.itemData(i)))
+            "shared; issue 14). The exported control points are the paper's either way.",
+            win.model_chosen, "activated")
         model_row.addWidget(self.model_combo)
         self.sharpness_slider, self.sharpness_spin, sl = _slider_and_spin(
             win, win.sharpness_changed, win.sharpness_typed, decimals=2, suffix="",
