@@ -46,7 +46,7 @@ import math
 import numpy as np
 from gonio_fit.viewer.render import gamut
 from gonio_fit.viewer.render.camera import DEFAULT_VIEWS, camera, gl_matrix
-from gonio_fit.viewer.render.environment import MIRROR_LEVEL, Environment
+from gonio_fit.viewer.render.environment import MIRROR_LEVEL, Environment, ladder
 from gonio_fit.viewer.render.flakes import NO_FLAKES, Flakes, flakes_for
 from gonio_fit.viewer.render.lights import DEFAULT_ENV_LIGHTS, MAX_ENV_LIGHTS, LightSet, median_cut
 from gonio_fit.viewer.render.lut import (
@@ -89,6 +89,15 @@ SHAPE_MESHES = {
     "sphere": lambda: sphere(n_lat=36, n_lon=72),
     "car": lambda: car_body(n_length=160, n_around=96),
 }
+#: The same shapes at half the tessellation, drawn when the shaded frame's smaller
+#: side is at most :data:`COARSE_MESH_PIXELS` (previews, thumbnails): the sphere's chord
+#: error stays about 0.5 px there. llvmpipe shades at least a 4x4 pixel block per
+#: triangle, so on small frames the triangle count, not the pixel count, sets the cost.
+COARSE_MESH_PIXELS = 300
+COARSE_MESHES = {
+    "sphere": lambda: sphere(n_lat=18, n_lon=36),
+    "car": lambda: car_body(n_length=80, n_around=48),
+}
 _SCENE_TOKENS = itertools.count(1)
 EVALUATIONS = {
     "lut": {"LUT_SIZE": LUT_SIZE}, "exact": {"EXACT": 1}, "per_vertex": {"PER_VERTEX": 1}
@@ -97,6 +106,8 @@ EVALUATIONS = {
 MATERIALS = {GLASS: (0.012, 1.0), TYRE: (0.025, 0.10), RIM: (0.28, 0.6)}
 #: Multisample anti-aliasing of the offscreen target (capped by the driver's maximum).
 DEFAULT_SAMPLES = 4
+#: The fraction of the width and height a preview frame is shaded at.
+PREVIEW_SCALE = 0.5
 #: The smallest angular radius the key light is drawn with in the background.
 _KEY_DRAW_MIN_DEG = 0.5
 
@@ -115,7 +126,13 @@ class SceneSettings:
     ``sparkle`` False hides the flakes. ``split`` shows the standard
     (:meth:`Scene.set_standard`) on the left half. ``evaluation`` picks the subsurface
     path: the baked LUT (default), exact per-pixel evaluation, or the paper's per-vertex
-    evaluation. ``debug_gamut`` overlays the gamut-mapped pixels.
+    evaluation. ``debug_gamut`` overlays the gamut-mapped pixels. ``preview`` marks an
+    interaction frame (a drag or a slider moving): the object is shaded at
+    :data:`PREVIEW_SCALE` of the resolution without multisampling and upsampled over
+    the full-resolution background, and the coat reads its two ladder levels (no CPU
+    blend); the same lights, flakes and colour path, so a preview differs from the
+    full frame only in sharpness (``gonio bench render`` reports the ΔE00). Render
+    once more without it when the interaction stops.
     """
 
     shape: str = "sphere"
@@ -140,6 +157,7 @@ class SceneSettings:
     lut_size: int = LUT_SIZE
     sparkle: bool = True
     split: bool = False
+    preview: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -196,14 +214,15 @@ class Scene:
         self._env_generation = 0  # bumped by set_environment
         self._states: dict[tuple, dict] = {}
         self._background_cache: dict[bool, tuple] = {}  # encode -> (key, fbo, objects)
-        self._meshes: dict[str, Mesh] = {}
+        self._meshes: dict[tuple, Mesh] = {}
         self._vaos: dict[tuple, object] = {}
-        self._buffers: dict[str, tuple] = {}
+        self._buffers: dict[tuple, tuple] = {}
         self._environments: dict[str, Environment] = {}
         self._env_textures: dict[tuple[str, int], object] = {}
         self._blends: dict[tuple, tuple] = {}  # (env, exponent) -> (result, owned texture)
         self._fullscreen: dict[tuple, object] = {}
         self._targets: dict[bool, tuple] = {}
+        self._preview_targets: dict[bool, tuple] = {}  # encode -> (fbo, texture, objects)
         self.resize(width, height)
 
     # -- the design (public attributes of the main design) ---------------------------------
@@ -313,6 +332,28 @@ class Scene:
             for obj in objs:
                 obj.release()
         self._targets.clear()
+        for _, _, objs in self._preview_targets.values():
+            for obj in objs:
+                obj.release()
+        self._preview_targets.clear()
+
+    def preview_size(self) -> tuple[int, int]:
+        """The (width, height) a preview frame is shaded at."""
+        return (max(1, round(self.width * PREVIEW_SCALE)),
+                max(1, round(self.height * PREVIEW_SCALE)))
+
+    def _preview_target(self, encode: bool) -> tuple:
+        """(framebuffer, colour texture) of the reduced-resolution preview, made on
+        first use per output kind; released with the other targets on resize."""
+        if encode not in self._preview_targets:
+            size = self.preview_size()
+            tex = self.ctx.texture(size, 4, dtype="f1" if encode else "f4")
+            tex.filter = (self._moderngl.LINEAR, self._moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = False
+            depth = self.ctx.depth_renderbuffer(size)
+            fbo = self.ctx.framebuffer(color_attachments=[tex], depth_attachment=depth)
+            self._preview_targets[encode] = (fbo, tex, (fbo, tex, depth))
+        return self._preview_targets[encode]
 
     def release(self) -> None:
         """Release every GL object this scene made (the shared context stays)."""
@@ -429,26 +470,37 @@ class Scene:
         self._blends[key] = (result, owned)
         return result
 
+    def _coat_pair(self, exponent: float) -> tuple[object, object | None, float]:
+        """The two ladder levels around the gloss and the weight of the upper one, read
+        and blended by the shader (a preview's coat: nothing made on the CPU)."""
+        k_lo, k_hi, mix = ladder(exponent)
+        if mix <= 0.0 or mix >= 1.0:
+            return self._env_texture(k_lo if mix <= 0.0 else k_hi), None, 0.0
+        return self._env_texture(k_lo), self._env_texture(k_hi), float(mix)
+
     def _fullscreen_vao(self, key: tuple, prog):
         if key not in self._fullscreen:
             self._fullscreen[key] = self.ctx.vertex_array(prog, [])
         return self._fullscreen[key]
 
-    def mesh(self, shape: str) -> Mesh:
-        if shape not in self._meshes:
-            self._meshes[shape] = (SHAPE_MESHES[shape]() if shape in SHAPE_MESHES
-                                   else mesh_by_name(shape))
-        return self._meshes[shape]
+    def mesh(self, shape: str, coarse: bool = False) -> Mesh:
+        """The mesh drawn for ``shape`` (``coarse``: the :data:`COARSE_MESHES` one)."""
+        table = COARSE_MESHES if coarse and shape in COARSE_MESHES else SHAPE_MESHES
+        key = (shape, table is COARSE_MESHES)
+        if key not in self._meshes:
+            self._meshes[key] = table[shape]() if shape in table else mesh_by_name(shape)
+        return self._meshes[key]
 
-    def _vao(self, shape: str, defines: dict):
-        key = (shape, tuple(sorted(defines.items())))
+    def _vao(self, shape: str, defines: dict, coarse: bool = False):
+        coarse = coarse and shape in COARSE_MESHES
+        key = (shape, coarse, tuple(sorted(defines.items())))
         if key not in self._vaos:
-            if shape not in self._buffers:
-                mesh = self.mesh(shape)
+            if (shape, coarse) not in self._buffers:
+                mesh = self.mesh(shape, coarse)
                 vbo = self.ctx.buffer(mesh.interleaved().tobytes())
                 ibo = self.ctx.buffer(mesh.indices.tobytes())
-                self._buffers[shape] = (vbo, ibo)
-            vbo, ibo = self._buffers[shape]
+                self._buffers[(shape, coarse)] = (vbo, ibo)
+            vbo, ibo = self._buffers[(shape, coarse)]
             prog = self._gl.program(self.ctx, "scene_vert.glsl", "scene_frag.glsl", defines)
             self._vaos[key] = self.ctx.vertex_array(
                 prog, [(vbo, "3f 3f 1f", "in_position", "in_normal", "in_material")], ibo,
@@ -512,8 +564,12 @@ class Scene:
         lobe = design.lobe
         coat = lobe.weight > 0.0
         lut, flop = self._lut(design)
-        env_coat, env_hi, env_mix = (self._coat_environment(lobe.exponent) if coat
-                                     else (None, None, 0.0))
+        if not coat:
+            env_coat, env_hi, env_mix = None, None, 0.0
+        elif s.preview:
+            env_coat, env_hi, env_mix = self._coat_pair(lobe.exponent)
+        else:
+            env_coat, env_hi, env_mix = self._coat_environment(lobe.exponent)
         view_proj, eye, forward = camera(s, self.width / self.height)
         defines = dict(EVALUATIONS[s.evaluation])
         if s.evaluation == "lut":
@@ -528,7 +584,8 @@ class Scene:
         flakes = design.flakes if s.sparkle else NO_FLAKES
         if flakes.on:
             defines["FLAKES"] = 1
-        vao = self._vao(s.shape, defines)
+        shaded = self.preview_size() if s.preview else (self.width, self.height)
+        vao = self._vao(s.shape, defines, min(shaded) <= COARSE_MESH_PIXELS)
         cp = design.control_points
         radius = float(s.light_radius_deg)
         n_eff = effective_exponent(lobe.exponent, radius)
@@ -692,9 +749,16 @@ class Scene:
         states = [(self._frame_state(encode, d), box) for d, box in self._halves()]
         bg_tex = self._background_texture(encode) if background else None
         draw_target, resolved, _, _ = self._targets[encode]
+        preview = self.settings.preview
+        if preview:
+            draw_target = self._preview_target(encode)[0]
+            pw, ph = self.preview_size()
+            scale = (pw / self.width, ph / self.height)
+        else:
+            pw, ph, scale = self.width, self.height, (1.0, 1.0)
         draw_target.use()
-        ctx.viewport = (0, 0, self.width, self.height)
-        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        ctx.viewport = (0, 0, pw, ph)
+        ctx.clear(0.0, 0.0, 0.0, 0.0 if preview else 1.0, depth=1.0)
         ctx.disable(mgl.BLEND)
         ctx.enable(mgl.DEPTH_TEST)
         if surface:
@@ -706,7 +770,9 @@ class Scene:
             else:
                 ctx.disable(mgl.CULL_FACE)
             for state, box in states:
-                ctx.scissor = box
+                ctx.scissor = box if box is None else (
+                    round(box[0] * scale[0]), round(box[1] * scale[1]),
+                    round(box[2] * scale[0]), round(box[3] * scale[1]))
                 for unit, name in ((2, "env_coat"), (3, "env_hi"), (4, "env_sharp")):
                     if state[name] is not None:
                         state[name].use(unit)
@@ -714,6 +780,9 @@ class Scene:
                 self._upload(vao.program, state)
                 vao.render(mgl.TRIANGLES)
             ctx.scissor = None
+        if preview:
+            self._upsample(encode, resolved, bg_tex)
+            return
         if bg_tex is not None:
             ctx.disable(mgl.CULL_FACE)
             ctx.depth_func = "<="
@@ -724,6 +793,24 @@ class Scene:
             ctx.depth_func = "<"
         if draw_target is not resolved:
             ctx.copy_framebuffer(resolved, draw_target)
+
+    def _upsample(self, encode: bool, resolved, bg_tex) -> None:
+        """The preview's object, upsampled bilinearly, over the background into the
+        resolved output (``shaders/upsample_frag.glsl``)."""
+        ctx, mgl = self.ctx, self._moderngl
+        resolved.use()
+        ctx.viewport = (0, 0, self.width, self.height)
+        ctx.disable(mgl.DEPTH_TEST | mgl.CULL_FACE | mgl.BLEND)
+        prog = self._gl.program(ctx, "fullscreen_vert.glsl", "upsample_frag.glsl")
+        self._preview_target(encode)[1].use(0)
+        if bg_tex is not None:
+            bg_tex.use(1)
+        for name, value in (("u_object", 0), ("u_background", 1),
+                            ("u_has_background", bg_tex is not None),
+                            ("u_size", (float(self.width), float(self.height)))):
+            self._set(prog, name, value)
+        self._fullscreen_vao(("upsample",), prog).render(mgl.TRIANGLES, vertices=3)
+        ctx.enable(mgl.DEPTH_TEST)
 
     def render_hdr(self) -> np.ndarray:
         """(H, W, 3) float32 linear HDR display RGB, row 0 = top."""
