@@ -117,3 +117,22 @@ def test_environment_blend_picks_levels():
     assert (k_lo, k_hi) == (5, 6) and 0 < mix < 1 and one.shape == env.level(6).shape
     level, (_, _, t) = env.blend(64.0)
     assert t == 0.0 and level is env.level(6)
+
+
+def test_make_ladder_makes_every_level_once_and_a_new_process_reads_them(gonio_cache,
+                                                                         monkeypatch):
+    img = linear_map()[::4, ::4] * 0.5 + 0.25  # small: the levels are quick
+    env = E.Environment(img, "ladder test")
+    env.make_ladder()
+    assert set(env._levels) == set(range(E.MIRROR_LEVEL))
+
+    def no_compute(*args, **kwargs):
+        raise AssertionError("a level was prefiltered again")
+
+    monkeypatch.setattr(E, "_prefilter_compute", no_compute)
+    again = E.Environment(img, "ladder test")  # as a new process would: from the disk cache
+    again.make_ladder()
+    for k in range(E.MIRROR_LEVEL):
+        assert np.allclose(again.level(k), env.level(k), atol=1e-6)
+    blended, (lo, hi, mix) = again.blend(2.0**6.5)
+    assert (lo, hi) == (6, 7) and blended is not None

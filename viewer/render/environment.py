@@ -358,6 +358,21 @@ class Environment:
             return self.level(k_hi), (k_lo, k_hi, mix)
         return blend_exact(self.level(k_lo), self.level(k_hi), mix), (k_lo, k_hi, mix)
 
+    def make_ladder(self, *, workers: int = 2, use_cache: bool = True) -> None:
+        """Make every ladder level now (each read from the disk cache when there, else
+        prefiltered and written there), so that no later gloss change waits for a
+        prefilter: once per environment, e.g. from a worker thread while a window
+        opens (numpy releases the GIL in the filtering, so ``workers`` levels run at
+        once). The costly levels (largest width) start first."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        todo = sorted((k for k in range(MIRROR_LEVEL) if k not in self._levels),
+                      key=lambda k: -_level_width(float(2**k), self.image.shape[1]))
+        with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
+            made = list(pool.map(
+                lambda k: prefilter(self.image, float(2**k), use_cache=use_cache), todo))
+        self._levels.update(zip(todo, made, strict=True))
+
     def level(self, k: int, *, use_cache: bool = True) -> np.ndarray:
         """Ladder level k (see :func:`ladder`)."""
         if k not in self._levels:
