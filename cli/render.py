@@ -16,7 +16,8 @@ illuminant/observer; gloss from --gloss, else the sample's "gloss_gu", else 85 G
 The environment (--env) lights the paint through --env-lights lights, with the key
 light placed in it (--no-key-light: the environment alone); metallic flakes sparkle
 unless the paint is a solid (measured sparkle values in the document drive them).
-The car is seen from the front three-quarter above unless --yaw/--pitch are given.
+The car is seen from the front three-quarter above unless --yaw/--pitch are given,
+from close enough to fill the frame's width.
 Output by extension: .png (display-encoded: tone map + sRGB curve) or .exr (linear
 HDR display RGB, float). With --strip, the paper's palette bar instead: column x is
 the colour at strip_max*(x+0.5)/W, plain sRGB with clipping; the frame above and
@@ -142,7 +143,7 @@ def register(app: typer.Typer) -> None:
                 raise fail(f"{path}: no such file")
         if env_lights < 0 or env_lights > 256 or env_lights & (env_lights - 1):
             raise fail(f"--env-lights must be 0 or a power of two up to 256, not {env_lights}")
-        from gonio_fit.viewer.render.camera import DEFAULT_VIEWS
+        from gonio_fit.viewer.render.camera import DEFAULT_DISTANCES, DEFAULT_VIEWS
         from gonio_fit.viewer.render.scene import Scene, SceneSettings
 
         kwargs = {}
@@ -153,7 +154,7 @@ def register(app: typer.Typer) -> None:
             shape=shape, env=env, yaw_deg=view_yaw if yaw is None else yaw,
             pitch_deg=view_pitch if pitch is None else pitch, display=display,
             debug_gamut=debug_gamut, key_light=key_light, env_lights=env_lights,
-            sparkle=sparkle, **kwargs)
+            sparkle=sparkle, distance=DEFAULT_DISTANCES.get(shape, 3.0), **kwargs)
         texture = design.extra.get("texture")
         scene = Scene(width, height)
         try:

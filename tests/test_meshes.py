@@ -78,3 +78,40 @@ def test_car_has_its_parts():
     over = side[np.abs(side[:, 0] - wheel_x) < 0.03, 1].min()
     sill = side[np.abs(side[:, 0]) < 0.1, 1].min()
     assert over > sill + 0.1
+
+
+def test_car_fills_the_frame_in_its_default_view(gl_context, gonio_cache):
+    """The default view and distance frame the car: most of the width, nothing cut off."""
+    from gonio_fit.viewer.render.camera import DEFAULT_DISTANCES, DEFAULT_VIEWS
+    from gonio_fit.viewer.render.scene import Scene, SceneSettings
+
+    scene = Scene(128, 128, ctx=gl_context)
+    try:
+        scene.set_design(np.array([[60.0, 5.0, 40.0], [0.0, 0.0, 40.0], [0.0, 0.0, 40.0]]), 0.0)
+        yaw, pitch = DEFAULT_VIEWS["car"]
+        scene.set_settings(SceneSettings(shape="car", yaw_deg=yaw, pitch_deg=pitch,
+                                         distance=DEFAULT_DISTANCES["car"], background=0.0,
+                                         env_lights=4, sparkle=False))
+        covered = scene.render_hdr().max(axis=-1) > 0.0
+    finally:
+        scene.release()
+    cols = np.nonzero(covered.any(axis=0))[0]
+    rows = np.nonzero(covered.any(axis=1))[0]
+    assert cols[-1] - cols[0] + 1 > 0.8 * 128
+    assert cols[0] > 0 and cols[-1] < 127 and rows[0] > 0 and rows[-1] < 127
+
+
+def test_cabin_has_a_flat_roof_and_leaning_side_glass():
+    """Not a bubble: the roof's top is flat over its middle, and the side glass leans in
+    (the cabin is narrower at the roof than at the belt)."""
+    m = meshes.car_body()
+    glass = m.positions[m.materials.astype(int) == meshes.GLASS].astype(float)
+    roof = m.positions[m.materials.astype(int) == meshes.PAINT].astype(float)
+    roof = roof[roof[:, 1] > glass[:, 1].max() - 0.02]  # the painted roof panel
+    assert len(roof) > 0 and np.ptp(roof[:, 1]) < 0.02
+    cabin = np.concatenate([glass, roof])
+    middle = cabin[np.abs(cabin[:, 0] - roof[:, 0].mean()) < 0.05]  # a section mid-roof
+    low, high = np.percentile(middle[:, 1], [10, 90])
+    belt_width = np.abs(middle[middle[:, 1] < low, 2]).max()
+    roof_width = np.abs(middle[middle[:, 1] > high, 2]).max()
+    assert roof_width < 0.85 * belt_width

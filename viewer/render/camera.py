@@ -6,12 +6,16 @@ import math
 
 import numpy as np
 
-__all__ = ["DEFAULT_VIEWS", "camera", "gl_matrix", "look_at", "orbit_eye"]
+__all__ = ["DEFAULT_DISTANCES", "DEFAULT_VIEWS", "camera", "gl_matrix", "look_at", "orbit_eye"]
 
 #: Default (yaw, pitch) in degrees per shape: the car from the front three-quarter
 #: above, where the bonnet and roof show the face colour and the flanks the flop;
 #: other shapes face the camera.
-DEFAULT_VIEWS: dict[str, tuple[float, float]] = {"car": (35.0, 22.0)}
+DEFAULT_VIEWS: dict[str, tuple[float, float]] = {"car": (40.0, 25.0)}
+#: Default camera distance per shape (others: SceneSettings.distance, 3): the car,
+#: long and low inside its bounding sphere, is seen closer so that in its default
+#: view it spans about 87 % of a square frame's width (the nose not cut off).
+DEFAULT_DISTANCES: dict[str, float] = {"car": 2.7}
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:

@@ -183,24 +183,33 @@ def _car_lower(n_length: int, n_around: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _car_cabin(n_length: int, n_around: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The greenhouse: glass, with a painted roof; a loft from the windscreen base
-    (x = 0.30) to the rear window's (x = -0.66), sunk into the belt line."""
-    x0, x1 = -0.66, 0.30
+    """The greenhouse: glass, with a painted roof. In side view a raked windscreen and a
+    steeper rear window, straight lines from their bases on the belt (x = 0.34 and
+    x = -0.64) to a flat roof, corners rounded; in section a boxy superellipse
+    (exponent 6) whose side glass leans inwards (tumblehome: the roof 70 % of the
+    belt's width); in plan it narrows a little towards the front. Sunk into the belt
+    line so no gap shows."""
+    x_rear, x_front = -0.64, 0.34
+    roof_rear, roof_front = -0.40, -0.04
+    base, height = 0.07, 0.235
     s = np.linspace(0.0, np.pi, n_length)
-    x = x0 + (x1 - x0) * 0.5 * (1.0 - np.cos(s))
+    x = x_rear + (x_front - x_rear) * 0.5 * (1.0 - np.cos(s))
     v = np.linspace(0.0, 2.0 * np.pi, n_around, endpoint=False)
     X, V = np.meshgrid(x, v, indexing="ij")
-    t = (X - x0) / (x1 - x0)
-    rise = _smoothstep(0.0, 0.38, t) * _smoothstep(1.0, 0.66, t)  # rear window, windscreen
-    base = 0.07
-    roof = base + 0.24 * rise ** 0.6
+    front = (x_front - X) / (x_front - roof_front)  # 0 at the windscreen base, 1 at the roof
+    rear = (X - x_rear) / (roof_rear - x_rear)
+    k = 0.06  # corner rounding (a smooth minimum)
+    rise = -k * np.log(np.exp(-front / k) + np.exp(-rear / k) + np.exp(-1.0 / k))
+    rise = np.clip(rise, 0.0, 1.0) * (1.0 - 0.02 * (X - roof_rear) * (X - roof_front))
+    roof = base + height * rise
     mid, half = 0.5 * (base + roof), 0.5 * (roof - base)
-    cz, sy = _superellipse(V, 4.0)
-    yn = np.clip(sy, -1.0, 1.0)
-    width = 0.355 * (1.0 - 0.22 * (0.5 * (yn + 1.0)) ** 1.5) * (0.35 + 0.65 * rise ** 0.3)
+    cz, sy = _superellipse(V, 6.0)
+    up = 0.5 * (np.clip(sy, -1.0, 1.0) + 1.0)  # 0 at the belt, 1 at the roof
+    belt = 0.37 * (1.0 - 0.06 * (X - x_rear) / (x_front - x_rear))
+    width = belt * (1.0 - 0.30 * up)
     pos = np.stack([X, mid + half * sy, width * cz], -1).reshape(-1, 3)
     idx = _grid_indices(n_length, n_around, wrap_cols=True)
-    roof_panel = ((sy > 0.80) & (rise > 0.8)).reshape(-1)
+    roof_panel = ((sy > 0.93) & (rise > 0.97)).reshape(-1)
     return pos, idx, roof_panel
 
 
