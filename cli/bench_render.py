@@ -103,7 +103,7 @@ def _env_light_rows(scene, design, frames, mc_samples, counts=ENV_LIGHT_COUNTS):
     first size, environment lighting and sparkle on)."""
     import colour as cs
     import numpy as np
-    from gonio_fit.viewer.render import gamut, lights
+    from gonio_fit.viewer.render import lights
     from gonio_fit.viewer.render.lut import curve_lab
     from gonio_fit.viewer.render.scene import SceneSettings
 
@@ -113,8 +113,7 @@ def _env_light_rows(scene, design, frames, mc_samples, counts=ENV_LIGHT_COUNTS):
         return np.asarray(colour.lab_to_display_linear(curve_lab(theta, design)))
 
     def lab(rgb):
-        return np.asarray(colour.xyz_to_lab(rgb @ gamut.rgb_to_xyz_matrix().T,
-                                            gamut.display_white_xyz()))
+        return np.asarray(colour.linear_to_lab(rgb))
 
     normals, views = lights.normal_view_pairs(24, seed=11)
     image = scene.environment().image

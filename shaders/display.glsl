@@ -4,19 +4,23 @@
 // uses it too) and dithering before the 8-bit target. Applied in the shading passes
 // themselves, so a displayed frame needs no separate full-screen encoding pass.
 //
-// Gamut mapping (the twin of gonio_fit.viewer.render.gamut.map_to_gamut, tested against
-// it): a colour with a negative component, or with a component above 1 while its
-// luminance is at most 1, is moved towards the neutral axis in CIELAB (relative to the
-// display white) at constant L* and hue angle h_ab until it fits: a bisection on the
-// chroma scale. Brighter colours (highlights, Y > 1) are left to the tone map.
+// Gamut mapping: the twin of gonio_fit.colorimetry.gamut_map per pixel (see
+// gonio_fit.viewer.render.gamut, its CPU reference map_pixels, tested against it). In
+// the data's CIELAB (u_rgb_to_xyz: the inverse of colorimetry.display_matrix for the
+// design's illuminant and observer; u_display_white: the data's white), a colour
+// outside in_display_gamut (a component below -GAMUT_TOLERANCE or above
+// 1 + GAMUT_TOLERANCE) keeps L* and h_ab and has its chroma scaled by the largest s
+// in [0, 1] that is inside (bisection). A highlight (Y > 1) is mapped as m (x / m),
+// m its largest component, and left to the tone map.
 
 uniform float u_exposure;
-uniform mat3 u_rgb_to_xyz;   // linear display RGB -> XYZ (display white: Y = 1)
-uniform mat3 u_xyz_to_display;  // its inverse
-uniform vec3 u_display_white;  // XYZ of RGB (1, 1, 1)
+uniform mat3 u_rgb_to_xyz;   // linear display RGB -> XYZ (the data's white: Y = 1)
+uniform mat3 u_xyz_to_display;  // its inverse (colorimetry.display_matrix)
+uniform vec3 u_display_white;  // XYZ of RGB (1, 1, 1): the data's white
 
 const float KNEE = 0.8;
 const int GAMUT_STEPS = 14;
+const float GAMUT_TOLERANCE = 1e-3;  // colorimetry.GAMUT_TOLERANCE
 
 vec3 tone_map(vec3 x) {
     x = max(x, 0.0);
@@ -54,32 +58,36 @@ vec3 lab_to_rgb(vec3 lab) {
     return u_xyz_to_display * xyz;
 }
 
-bool outside_gamut(vec3 rgb, float top) {
-    return min(rgb.r, min(rgb.g, rgb.b)) < -1e-5 || max(rgb.r, max(rgb.g, rgb.b)) > top;
+bool inside_gamut(vec3 rgb) {
+    return min(rgb.r, min(rgb.g, rgb.b)) >= -GAMUT_TOLERANCE
+        && max(rgb.r, max(rgb.g, rgb.b)) <= 1.0 + GAMUT_TOLERANCE;
 }
 
-// The colour mapped into the gamut (constant L*, h_ab); `mapped` says whether it moved.
+// colorimetry.gamut_map of a colour given as display RGB: (L*, s a*, s b*) back to RGB.
+vec3 gamut_map_lab(vec3 rgb) {
+    vec3 lab = rgb_to_lab(rgb);
+    float lo = 0.0, hi = 1.0;  // chroma scale: lo inside, hi not
+    for (int k = 0; k < GAMUT_STEPS; ++k) {
+        float mid = 0.5 * (lo + hi);
+        if (inside_gamut(lab_to_rgb(vec3(lab.x, lab.yz * mid)))) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    return lab_to_rgb(vec3(lab.x, lab.yz * lo));
+}
+
+// The pixel mapped into the gamut; `mapped` says whether it moved.
 vec3 gamut_map(vec3 rgb, out bool mapped) {
     float y = (u_rgb_to_xyz * rgb).y / u_display_white.y;
-    float top = y <= 1.0 ? 1.0 + 1e-5 : 1e30;
-    mapped = outside_gamut(rgb, top);
-    if (!mapped) {
-        return rgb;
-    }
+    float m = y > 1.0 ? max(rgb.r, max(rgb.g, rgb.b)) : 1.0;
+    vec3 x = rgb / m;
+    mapped = y > 0.0 && !inside_gamut(x);
     if (y <= 0.0) {
         return vec3(0.0);
     }
-    vec3 lab = rgb_to_lab(rgb);
-    float lo = 0.0, hi = 1.0;  // chroma scale: lo fits, hi does not
-    for (int k = 0; k < GAMUT_STEPS; ++k) {
-        float mid = 0.5 * (lo + hi);
-        if (outside_gamut(lab_to_rgb(vec3(lab.x, lab.yz * mid)), top)) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    return clamp(lab_to_rgb(vec3(lab.x, lab.yz * lo)), 0.0, top);
+    return mapped ? m * gamut_map_lab(x) : rgb;
 }
 
 // Triangular-distributed noise in (-1, 1), fixed per pixel (no frame-to-frame change).

@@ -32,8 +32,7 @@ def colour_at(cp):
 
 
 def display_lab(rgb):
-    return np.asarray(colour.xyz_to_lab(np.asarray(rgb) @ gamut.rgb_to_xyz_matrix().T,
-                                        gamut.display_white_xyz()))
+    return np.asarray(colour.linear_to_lab(rgb))
 
 
 @pytest.fixture(scope="module")
@@ -191,7 +190,7 @@ def test_dithering_keeps_the_mean_of_a_flat_colour(scene):
 def test_gamut_mapping_keeps_hue_on_the_colour_shift_panel(scene):
     """No pixel of the gamut-mapped colour-shift panel changes its hue by more than
     4° (chromatic pixels, C* > 15, below the tone map's knee), and the shader's mapping
-    is the CPU twin's."""
+    is colorimetry.gamut_map per pixel (gamut.map_pixels)."""
     from gonio_fit.viewer.render.scene import SceneSettings
 
     scene.resize(96, 64)
@@ -204,14 +203,13 @@ def test_gamut_mapping_keeps_hue_on_the_colour_shift_panel(scene):
     body[1:-1, 1:-1] &= body[:-2, 1:-1] & body[2:, 1:-1] & body[1:-1, :-2] & body[1:-1, 2:]
     body[[0, -1]] = False
     body[:, [0, -1]] = False
-    hdr = hdr2[body]
+    hdr = 0.6 * hdr2[body]  # the exposure
     img = scene.render()[body].astype(np.float64)
-    outside = gamut.outside_gamut(hdr)
+    outside = gamut.mapped_pixels(hdr)
     assert outside.mean() > 0.2  # much of the panel
-    hdr = 0.6 * hdr  # the exposure
-    mapped = gamut.map_to_gamut(hdr)
+    mapped = gamut.map_pixels(hdr)
     shown = np.asarray(colour.srgb_encode(colour.tone_map(mapped))) * 255
-    assert np.abs(img - shown).max() <= 2.5  # shader = CPU twin (plus dither)
+    assert np.abs(img - shown).max() <= 2.5  # shader = colorimetry.gamut_map (plus dither)
     lab_in, lab_out = display_lab(hdr), display_lab(colour.srgb_decode(img / 255.0))
     chroma = np.hypot(lab_out[:, 1], lab_out[:, 2])
     check = outside & (chroma > 15.0) & (mapped.max(axis=1) < 0.8)
@@ -222,14 +220,22 @@ def test_gamut_mapping_keeps_hue_on_the_colour_shift_panel(scene):
     assert np.abs(lab_out[check, 0] - lab_in[check, 0]).max() < 1.5  # lightness kept
 
 
-def test_gamut_map_cpu_twin_keeps_lightness_and_hue():
-    rgb = np.array([[1.2, -0.3, 0.1], [-0.2, 0.5, 0.9], [0.3, 0.4, 0.5], [2.0, 2.0, 2.0]])
-    out = gamut.map_to_gamut(rgb)
-    assert np.array_equal(out[2:], rgb[2:])  # in gamut, and a highlight above white
-    assert out[:2].min() >= -1e-5 and out[:2].max() <= 1.0 + 1e-5
-    a, b = display_lab(rgb[:2]), display_lab(out[:2])
-    assert np.allclose(a[:, 0], b[:, 0], atol=0.01)
-    assert np.allclose(np.arctan2(a[:, 2], a[:, 1]), np.arctan2(b[:, 2], b[:, 1]), atol=1e-4)
+def test_pixel_gamut_map_is_colorimetry_gamut_map():
+    """Per pixel, the map is colorimetry.gamut_map in the data's Lab: the same colour for
+    in-range pixels, and for highlights the map of x / max(x) scaled back (hue kept)."""
+    rgb = np.array([[0.9, -0.2, 0.1], [-0.1, 0.4, 0.8], [0.3, 0.4, 0.5], [2.0, 2.0, 2.0],
+                    [3.0, 1.2, -0.4], [0.0, 0.0, 0.0]])
+    out = gamut.map_pixels(rgb, "D65", "10")
+    assert list(gamut.mapped_pixels(rgb, "D65", "10")) == [True, True, False, False, True, False]
+    lab = colour.linear_to_lab(rgb[:2], "D65", "10")
+    want = colour.lab_to_display_linear(colour.gamut_map(lab, "D65", "10"), "D65", "10")
+    assert np.allclose(out[:2], want, atol=1e-9)
+    assert np.array_equal(out[2:4], rgb[2:4]) and np.array_equal(out[5], rgb[5])
+    hi = out[4]
+    # still a highlight; no component below the tolerance (scaled back by max(x) = 3)
+    assert hi.min() >= -3e-3 - 1e-9 and hi.max() > 1.0
+    a, b = display_lab(rgb[4] / 3.0), display_lab(hi / 3.0)
+    assert abs(np.arctan2(a[2], a[1]) - np.arctan2(b[2], b[1])) < 1e-3
 
 
 def test_flakes_sparkle_metallics_only_and_stay_put(scene):

@@ -1,79 +1,77 @@
-"""Gamut mapping of displayed pixels: reduce chroma at constant CIELAB lightness and hue.
+"""Gamut mapping of displayed pixels: :func:`gonio_fit.colorimetry.gamut_map` applied per pixel.
 
-A pixel whose linear display RGB has a negative component (or a component above 1
-while its luminance Y is at most 1) is outside the display's gamut. Clipping each
-channel would change its hue and lightness (the crease on the colour-shift panel);
-instead the colour moves towards the neutral axis in CIELAB relative to the display
-white, keeping L* and h_ab, to the gamut boundary (bisection on the chroma scale).
-Colours brighter than the white (highlights, Y > 1) are left to the tone map.
+The one definition of the mapping is :func:`gonio_fit.colorimetry.gamut_map` (chroma
+reduced at constant L* and h_ab in the data's CIELAB until the colour is inside
+:func:`gonio_fit.colorimetry.in_display_gamut`). A pixel is linear display RGB, so the
+renderer takes it to the data's Lab (:func:`gonio_fit.colorimetry.linear_to_lab` with
+the design's illuminant and observer), maps it and takes it back:
 
-The shader twin is ``gamut_map`` in ``shaders/display.glsl`` (tested against
-:func:`map_to_gamut`). The Lab here is the display's own (white RGB (1, 1, 1)), not
-the data's: it is the space the pixels are shown in.
+- a pixel at or below the display white's luminance (Y <= 1) that is outside the
+  gamut is the mapped colour;
+- a highlight (Y > 1; no colour that bright is inside the gamut) is mapped with its
+  brightness factored out: x = m (x / m) with m its largest component, x / m mapped
+  (only a negative component can put it outside) and scaled back by m, for the tone
+  map to compress. Scaling XYZ keeps the CIELAB hue angle (a*, b* scale together),
+  so highlights keep their hue too.
+
+The shader twin is ``gamut_map`` in ``shaders/display.glsl`` (the same test, tolerance
+and bisection on the chroma scale, in float32 and 14 halvings); :func:`map_pixels` is
+its CPU reference, tested against the shader through the rendered colour-shift panel.
 """
 
 from __future__ import annotations
-
-import functools
 
 import numpy as np
 
 from gonio_fit import colorimetry as colour
 
-__all__ = ["display_white_xyz", "map_to_gamut", "outside_gamut", "rgb_to_xyz_matrix"]
-
-#: Tolerance of the gamut test (the shader uses the same).
-TOLERANCE = 1e-5
+__all__ = ["display_white_xyz", "map_pixels", "mapped_pixels", "rgb_to_xyz_matrix"]
 
 
-@functools.lru_cache(maxsize=8)
-def _rgb_to_xyz(display: str) -> np.ndarray:
-    # D65/2° has the display white's chromaticity, so the adaptation in the matrix is 1.
-    m = np.linalg.inv(colour.display_matrix("D65", "2", display))
-    m.setflags(write=False)
-    return m
+def rgb_to_xyz_matrix(illuminant: str = "D65", observer: str = "10",
+                      display: str = "srgb") -> np.ndarray:
+    """Linear display RGB -> XYZ of the data's white (Y = 1): the inverse of
+    :func:`gonio_fit.colorimetry.display_matrix` (the shader's ``u_rgb_to_xyz``)."""
+    return np.linalg.inv(colour.display_matrix(illuminant, observer, display))
 
 
-def rgb_to_xyz_matrix(display: str = "srgb") -> np.ndarray:
-    """Linear display RGB -> XYZ (3, 3), white RGB (1, 1, 1) at Y = 1."""
-    return np.array(_rgb_to_xyz(display))
+def display_white_xyz(illuminant: str = "D65", observer: str = "10",
+                      display: str = "srgb") -> np.ndarray:
+    """XYZ of display RGB (1, 1, 1): the data's white (the Lab white the pixels use)."""
+    return rgb_to_xyz_matrix(illuminant, observer, display) @ np.ones(3)
 
 
-def display_white_xyz(display: str = "srgb") -> np.ndarray:
-    return rgb_to_xyz_matrix(display) @ np.ones(3)
+def _luminance(rgb, illuminant, observer, display):
+    m = rgb_to_xyz_matrix(illuminant, observer, display)
+    return rgb @ m[1] / display_white_xyz(illuminant, observer, display)[1]
 
 
-def outside_gamut(rgb: np.ndarray, display: str = "srgb") -> np.ndarray:
-    """(...) bool: a negative component, or one above 1 at luminance Y <= 1."""
+def mapped_pixels(rgb: np.ndarray, illuminant: str = "D65", observer: str = "10",
+                  display: str = "srgb") -> np.ndarray:
+    """(...) bool: the pixels :func:`map_pixels` moves (the ``G`` overlay's pixels)."""
     rgb = np.asarray(rgb, dtype=np.float64)
-    y = rgb @ rgb_to_xyz_matrix(display)[1]
-    top = np.where(y <= 1.0, 1.0 + TOLERANCE, np.inf)
-    return (rgb.min(axis=-1) < -TOLERANCE) | (rgb.max(axis=-1) > top)
+    bright = _luminance(rgb, illuminant, observer, display) > 1.0
+    scaled = np.where(bright[..., None], rgb / np.maximum(rgb.max(axis=-1), 1e-30)[..., None],
+                      rgb)
+    lab = colour.linear_to_lab(scaled, illuminant, observer, display)
+    inside = np.asarray(colour.in_display_gamut(lab, illuminant, observer, display))
+    return ~inside & (_luminance(rgb, illuminant, observer, display) > 0.0)
 
 
-def map_to_gamut(rgb: np.ndarray, display: str = "srgb", steps: int = 40) -> np.ndarray:
-    """(..., 3) the colours moved into the gamut at constant L* and h_ab (module docstring)."""
+def map_pixels(rgb: np.ndarray, illuminant: str = "D65", observer: str = "10",
+               display: str = "srgb") -> np.ndarray:
+    """(..., 3) linear display RGB brought into the gamut (module docstring)."""
     rgb = np.asarray(rgb, dtype=np.float64)
-    m = rgb_to_xyz_matrix(display)
-    white = display_white_xyz(display)
     out = rgb.copy()
-    bad = outside_gamut(rgb, display)
-    if not np.any(bad):
+    move = mapped_pixels(rgb, illuminant, observer, display)
+    out[(_luminance(rgb, illuminant, observer, display) <= 0.0)] = 0.0
+    if not np.any(move):
         return out
-    y = rgb[bad] @ m[1]
-    top = np.where(y <= 1.0, 1.0 + TOLERANCE, np.inf)[:, None]
-    lab = np.asarray(colour.xyz_to_lab(rgb[bad] @ m.T, white))
-    m_inv = np.linalg.inv(m)
-    lo, hi = np.zeros(len(lab)), np.ones(len(lab))
-    for _ in range(int(steps)):
-        mid = 0.5 * (lo + hi)
-        scale = np.stack([np.ones_like(mid), mid, mid], -1)
-        trial = np.asarray(colour.lab_to_xyz(lab * scale, white)) @ m_inv.T
-        fails = (trial.min(axis=-1) < -TOLERANCE) | np.any(trial > top, axis=-1)
-        hi = np.where(fails, mid, hi)
-        lo = np.where(fails, lo, mid)
-    scaled = lab * np.stack([np.ones_like(lo), lo, lo], -1)
-    mapped = np.asarray(colour.lab_to_xyz(scaled, white)) @ m_inv.T
-    mapped = np.where((y <= 0.0)[:, None], 0.0, np.clip(mapped, 0.0, top))
-    out[bad] = mapped
+    x = rgb[move]
+    bright = _luminance(x, illuminant, observer, display) > 1.0
+    m = np.where(bright, x.max(axis=-1), 1.0)[:, None]
+    lab = colour.linear_to_lab(x / m, illuminant, observer, display)
+    mapped = colour.lab_to_display_linear(colour.gamut_map(lab, illuminant, observer, display),
+                                          illuminant, observer, display)
+    out[move] = m * np.asarray(mapped)
     return out

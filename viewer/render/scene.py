@@ -533,7 +533,8 @@ class Scene:
 
     def _background_key(self, encode: bool) -> tuple | None:
         """What the background depends on: camera, environment, its brightness, the key
-        light, the frame size and (displayed frames) the exposure; None when black."""
+        light, the frame size and (displayed frames) the exposure and the Lab the gamut
+        mapping works in; None when black."""
         s = self.settings
         scale = float(s.env_intensity) * float(s.background)
         if scale <= 0:
@@ -542,10 +543,12 @@ class Scene:
         return (str(s.env), self._env_generation, float(s.yaw_deg), float(s.pitch_deg),
                 float(s.distance), s.projection, float(s.fov_deg), scale, tuple(light),
                 intensity, float(s.light_radius_deg), s.display,
-                float(s.exposure) if encode else None, bool(encode), self.width, self.height)
+                float(s.exposure) if encode else None, bool(encode), self.width, self.height,
+                (self.design.illuminant.upper(), self.design.observer) if encode else None)
 
-    def _display_values(self) -> dict:
-        m = gamut.rgb_to_xyz_matrix(self.settings.display)
+    def _display_values(self, design: _Design) -> dict:
+        """The display encoding's uniforms; the gamut mapping works in the design's Lab."""
+        m = gamut.rgb_to_xyz_matrix(design.illuminant, design.observer, self.settings.display)
         return {
             "u_rgb_to_xyz": gl_matrix(m),
             "u_xyz_to_display": gl_matrix(np.linalg.inv(m)),
@@ -621,7 +624,7 @@ class Scene:
             "u_xyz_to_rgb": gl_matrix(m),
             "u_material_albedo": albedo.tobytes(),
             "u_material_coat": coat_weight.tobytes(),
-            **self._display_values(),
+            **self._display_values(design),
         }
         if defines["ENV_LIGHTS"]:
             lights = self.env_light_set().scaled(s.env_intensity)
@@ -715,7 +718,7 @@ class Scene:
             "u_key_cos_radius": math.cos(draw_radius),
             # the disk radiance that gives irradiance E (1/pi convention of lights.py)
             "u_key_radiance": math.pi * intensity / solid_angle * float(s.background),
-            **self._display_values(),
+            **self._display_values(self.design),
         }
         for name, value in values.items():
             self._set(bg, name, value)
