@@ -13,6 +13,8 @@ RENDER_HELP = """Render a control-point document (or a design saved by the viewe
 
 The design is the sample --sample NAME (default: the first) of FILE, with its
 illuminant/observer; gloss from --gloss, else the sample's "gloss_gu", else 85 GU.
+The colour table follows the control points' clamped quadratic (--curve model) or
+the sample's readings interpolated monotonically (--curve measured).
 The environment (--env) lights the paint through --env-lights lights, with the key
 light placed in it (--no-key-light: the environment alone); metallic flakes sparkle
 unless the paint is a solid (measured sparkle values in the document drive them).
@@ -63,6 +65,26 @@ def load_design(path: Path, sample_name: str | None):
     raise fail(f"{path}: no sample named {sample_name!r}; samples: {names}")
 
 
+CURVES = ("model", "measured")
+
+
+def _curve(sample, name: str, path: Path):
+    """None (the control points' curve) or the sample's measured curve for --curve."""
+    if name not in CURVES:
+        raise fail(f"--curve must be one of {', '.join(CURVES)}, not {name!r}")
+    if name == "model":
+        return None
+    from gonio_fit import measured
+
+    if not measured.has_readings(sample):
+        raise fail(f"{path}: sample {sample.name!r} has no readings; --curve measured "
+                   "needs a measured sample")
+    try:
+        return measured.measured_curve(sample)
+    except ValueError as exc:
+        raise fail(f"{path}: sample {sample.name!r}: {exc}") from None
+
+
 def register(app: typer.Typer) -> None:
     @app.command("render", help=RENDER_HELP, no_args_is_help=True)
     def render_command(
@@ -91,6 +113,9 @@ def register(app: typer.Typer) -> None:
         display: Annotated[str, typer.Option("--display", help="srgb or p3.")] = "srgb",
         debug_gamut: Annotated[bool, typer.Option(
             "--debug-gamut", help="Show out-of-gamut colours as magenta stripes.")] = False,
+        curve: Annotated[str, typer.Option(
+            "--curve", help="The colour table's curve: model (the control points' clamped "
+            "quadratic) or measured (the sample's readings, monotone interpolation).")] = "model",
         strip: Annotated[bool, typer.Option("--strip", help="Draw the palette strip.")] = False,
         strip_max: Annotated[float, typer.Option(
             "--strip-max", help="Strip's largest aspecular angle, degrees.")] = 110.0,
@@ -121,6 +146,7 @@ def register(app: typer.Typer) -> None:
         if display not in colour.DISPLAYS:
             raise fail(f"--display must be one of {', '.join(colour.DISPLAYS)}, not {display!r}")
         suffix = output.suffix.lower()
+        curve_fn = _curve(design, curve, file)
 
         if strip:
             if not (math.isfinite(strip_max) and strip_max > 0):
@@ -159,7 +185,8 @@ def register(app: typer.Typer) -> None:
         scene = Scene(width, height)
         try:
             scene.set_design(cp, gu, design.illuminant, design.observer,
-                             texture=texture if isinstance(texture, dict) else None)
+                             texture=texture if isinstance(texture, dict) else None,
+                             curve=curve_fn)
             scene.set_settings(settings)
             try:
                 img = scene.render_hdr() if suffix == ".exr" else scene.render()

@@ -63,6 +63,7 @@ def test_render_strip(tmp_path, design_document):
     (["--light-dir", "0,0,0"], "--light-dir"),
     (["--env", "missing.exr"], "no such file"),
     (["--shape", "teapot"], "--shape"),
+    (["--curve", "spline"], "--curve must be one of"),
 ])
 def test_render_bad_input_is_one_line_exit_2(tmp_path, design_document, args, needle):
     r = runner.invoke(app, ["render", str(design_document), *args, "-o",
@@ -125,3 +126,52 @@ def test_render_no_key_light_and_the_cars_default_view(tmp_path, design_document
     bad = runner.invoke(app, ["render", str(design_document), "-o", str(car),
                               "--env-lights", "12"])
     assert bad.exit_code == 2
+
+
+def test_render_measured_curve_is_the_samples_readings(tmp_path, design_document, gl_context,
+                                                       gonio_cache):
+    """--curve measured renders the colour table from the sample's MeasuredCurve: the same
+    pixels as a Scene given that curve, and not the model's where the model misses."""
+    from gonio_fit.viewer.render.scene import Scene, SceneSettings
+
+    from gonio_fit import measured
+    from gonio_fit.io import document
+    from gonio_fit.io.images import load_image
+
+    common = ["--sample", "Silver Metallic", "--shape", "panel", "--size", "40x32",
+              "--env-lights", "4", "--no-sparkle"]
+    model, meas = tmp_path / "model.exr", tmp_path / "measured.exr"
+    assert invoke("render", design_document, *common, "-o", model).exit_code == 0
+    assert invoke("render", design_document, *common, "--curve", "measured",
+                  "-o", meas).exit_code == 0
+    sample = next(s for s in document.load(design_document) if s.name == "Silver Metallic")
+    scene = Scene(40, 32, ctx=gl_context)
+    try:
+        scene.set_design(sample.control_points(), sample.extra["gloss_gu"], sample.illuminant,
+                         sample.observer, curve=measured.measured_curve(sample))
+        scene.set_settings(SceneSettings(shape="panel", env_lights=4, sparkle=False))
+        want = scene.render_hdr()
+    finally:
+        scene.release()
+    got = load_image(meas)
+    assert np.allclose(got, want, rtol=1e-6, atol=1e-7)
+    assert np.abs(got - load_image(model)).max() > 1e-3
+
+
+def test_render_measured_curve_of_a_design_is_one_line_exit_2(tmp_path, design_document):
+    """Through the real process: a design (no readings) cannot be drawn from readings."""
+    import subprocess
+    import sys
+
+    from gonio_fit.io import document
+
+    samples = document.load(design_document)
+    samples[0].extra["kind"] = "designed"
+    doc = tmp_path / "designed.json"
+    document.save(doc, samples[:1])
+    proc = subprocess.run([sys.executable, "-m", "gonio_fit.cli", "render", str(doc), "-o",
+                           str(tmp_path / "x.png"), "--curve", "measured"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "has no readings" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "x.png").exists()
