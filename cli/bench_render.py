@@ -3,12 +3,17 @@
 Two tables, measured side by side in one run on whatever OpenGL the standalone
 context gets (here Mesa llvmpipe, reported in the output):
 
-1. Frame time (ms, median of single frames each waited for with ctx.finish) for
+1. Frame time (ms, median of single frames each waited for with ctx.finish; CPU
+   ms beside it: llvmpipe shades on this process's threads) for
    sphere and car at 512x512 and 1280x720: the full displayed frame (draw with the
    display encoding in the shading passes, 8-bit read-back) and the draw alone; then
    the parts of a frame at the first size (the copy of the cached background, the
    surface pass, read-back, and the background render a camera, environment or
    exposure change costs once), and the load average (the machine may be shared).
+   Frame time against the number of environment lights, full frames and previews;
+   the viewer's loops (drag -> refit -> render, gloss slider) with full frames (the
+   old path) and previews (the new one) side by side, the preview's ΔE00 against the
+   full frame, and a Variations grid (fine mesh as before, coarse mesh, previews).
 2. Error against exact per-pixel evaluation, as CIEDE2000 between the rendered
    subsurface colour (gloss 0, no ambient) of each variant and the same frame with
    the curve evaluated exactly in the fragment shader: LUT sizes 16..256 and the
@@ -26,7 +31,7 @@ import typer
 from gonio_fit.cli._common import envelope, print_json
 
 SCHEMA = "gonio-fit.bench-render"
-VERSION = 2
+VERSION = 3
 LUT_SIZES = (16, 32, 64, 128, 256)
 ENV_LIGHT_COUNTS = (0, 4, 8, 16, 32, 64, 128)
 
@@ -100,7 +105,7 @@ def _env_light_rows(scene, design, frames, mc_samples, counts=ENV_LIGHT_COUNTS):
     """Per light count: ΔE00 (mean, max) of the subsurface layer lit by the booth through
     K lights against a brute-force Monte Carlo integral of the booth (CPU, 24 normal and
     view pairs over the upper hemisphere), and the frame time (sphere and car at the
-    first size, environment lighting and sparkle on)."""
+    first size, environment lighting and sparkle on; full and preview frames)."""
     import colour as cs
     import numpy as np
     from gonio_fit.viewer.render import lights
@@ -127,22 +132,24 @@ def _env_light_rows(scene, design, frames, mc_samples, counts=ENV_LIGHT_COUNTS):
             de = cs.delta_E(lab(approx), lab(ref), method="CIE 2000")
             row.update(mean_de00=float(np.mean(de)), max_de00=float(np.max(de)))
         for shape in ("sphere", "car"):
-            scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0,
-                                             env_lights=k))
-            scene.render()
-            row[f"{shape}_ms"], _ = _median_ms(scene.render, frames, scene.finish)
+            for preview, name in ((False, f"{shape}_ms"), (True, f"{shape}_preview_ms")):
+                scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0,
+                                                 env_lights=k, preview=preview))
+                scene.render()
+                row[name], row[name.replace("_ms", "_cpu_ms")] = _median_ms(
+                    scene.render, frames, scene.finish)
         rows.append(row)
     return rows
 
 
 def _interaction_rates(scene, frames, gloss_gu):
-    """The viewer's loops at its default render size, timed end to end: a data point
-    dragged (refit of the three channels with fit_one, new design, displayed frame) and
-    the gloss slider moved (new lobe, new blend of the coat map, displayed frame)."""
-    import dataclasses
-
+    """The viewer's loops at its default render size, timed end to end, each with full
+    frames (what the viewer drew before previews) and with preview frames
+    (SceneSettings.preview, what a drag or slider shows now): a data point dragged
+    (refit of the three channels with fit_one, new design, displayed frame) and the
+    gloss slider moved (new lobe and coat map, displayed frame). Wall and CPU ms."""
     import numpy as np
-    from gonio_fit.viewer.render.camera import DEFAULT_VIEWS
+    from gonio_fit.viewer.render.camera import DEFAULT_DISTANCES, DEFAULT_VIEWS
     from gonio_fit.viewer.render.scene import SceneSettings
 
     import gonio_fit
@@ -152,9 +159,18 @@ def _interaction_rates(scene, frames, gloss_gu):
     lab = samples.PANELS[0].lab(angles).T.copy()
     out = {}
     step = [0]
+    # the ladder levels the slider visits made beforehand, as Environment.make_ladder
+    # makes them all once per environment (disk cache): a slider step prefilters nothing
+    from gonio_fit.viewer.render.environment import ladder
+
+    from gonio_fit import gloss
+
+    env = scene.environment()
+    for i in range(60):
+        k_lo, k_hi, _ = ladder(gloss.lobe_from_gu(max(0.0, gloss_gu - 0.02 * i)).exponent)
+        env.level(k_lo), env.level(k_hi)
     for shape in ("sphere", "car"):
         yaw, pitch = DEFAULT_VIEWS.get(shape, (0.0, 0.0))
-        scene.set_settings(SceneSettings(shape=shape, yaw_deg=yaw, pitch_deg=pitch))
 
         def drag():
             step[0] += 1
@@ -168,17 +184,86 @@ def _interaction_rates(scene, frames, gloss_gu):
 
         def slide():
             step[0] += 1
-            # 60 steps of 0.02 GU below the design's gloss: a new blend of the coat map
-            # each time, from ladder levels made once
+            # 60 steps of 0.02 GU below the design's gloss: a new coat map each time
             scene.set_design(scene.control_points, max(0.0, gloss_gu - 0.02 * (step[0] % 60)))
             scene.render()
 
-        drag()
-        slide()
-        for name, fn in (("drag_refit_render", drag), ("gloss_slider", slide)):
-            wall, _ = _median_ms(fn, frames, scene.finish)
-            out[f"{shape}_{name}_ms"] = wall
-        scene.set_settings(dataclasses.replace(scene.settings))
+        for preview in (False, True):
+            scene.set_settings(SceneSettings(shape=shape, yaw_deg=yaw, pitch_deg=pitch,
+                                             distance=DEFAULT_DISTANCES.get(shape, 3.0),
+                                             preview=preview))
+            drag()
+            slide()
+            for name, fn in (("drag_refit_render", drag), ("gloss_slider", slide)):
+                key = f"{shape}_{name}{'_preview' if preview else ''}"
+                out[f"{key}_ms"], out[f"{key}_cpu_ms"] = _median_ms(fn, frames, scene.finish)
+    return out
+
+
+def _variations_grid(scene, tile, frames):
+    """A Variations grid as the viewer draws it: 13 tiles of ``tile`` px, each a new
+    design and a displayed frame (the sphere). Three ways: full frames of the fine mesh
+    (as before), full frames (the coarse mesh at this size), preview frames. Median over
+    ``frames`` grids of (wall, CPU) ms for the whole grid."""
+    from gonio_fit.viewer.render import scene as scene_module
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    base = _panel_designs()[0][1]
+    scene.resize(tile, tile)
+    count = [0]
+
+    def grid():
+        count[0] += 1
+        for i in range(13):
+            scene.set_design(base + 0.1 * (i + 13 * (count[0] % 7)), 85.0)
+            scene.render()
+
+    out = {}
+    coarse = scene_module.COARSE_MESH_PIXELS
+    for name, preview, fine in (("full_fine_mesh", False, True), ("full", False, False),
+                                ("preview", True, False)):
+        scene_module.COARSE_MESH_PIXELS = 0 if fine else coarse
+        try:
+            scene.set_settings(SceneSettings(shape="sphere", preview=preview))
+            wall, cpu = _median_ms(grid, max(1, frames // 4), scene.finish)
+        finally:
+            scene_module.COARSE_MESH_PIXELS = coarse
+        out[f"{name}_ms"], out[f"{name}_cpu_ms"] = wall, cpu
+    return out
+
+
+def _preview_error(scene):
+    """ΔE00 of a preview frame against the full frame (displayed, sparkle off; object
+    pixels 3 px inside the silhouette): median and 95th percentile, sphere and car."""
+    import dataclasses
+
+    import colour as cs
+    import numpy as np
+    from gonio_fit.viewer.render.camera import DEFAULT_DISTANCES, DEFAULT_VIEWS
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    from gonio_fit import colorimetry as colour
+
+    def lab(img):
+        return np.asarray(colour.linear_to_lab(colour.srgb_decode(img / 255.0)))
+
+    out = {}
+    for shape in ("sphere", "car"):
+        yaw, pitch = DEFAULT_VIEWS.get(shape, (0.0, 0.0))
+        full_settings = SceneSettings(shape=shape, yaw_deg=yaw, pitch_deg=pitch,
+                                      distance=DEFAULT_DISTANCES.get(shape, 3.0), sparkle=False)
+        scene.set_settings(dataclasses.replace(full_settings, background=0.0))
+        inner = scene.render_hdr().max(axis=-1) > 0.0
+        for _ in range(3):
+            inner[1:-1, 1:-1] &= (inner[:-2, 1:-1] & inner[2:, 1:-1] & inner[1:-1, :-2]
+                                  & inner[1:-1, 2:])
+        scene.set_settings(full_settings)
+        full = scene.render()[inner].astype(np.float64)
+        scene.set_settings(dataclasses.replace(full_settings, preview=True))
+        preview = scene.render()[inner].astype(np.float64)
+        de = cs.delta_E(lab(preview), lab(full), method="CIE 2000")
+        out[shape] = {"median_de00": float(np.median(de)), "p95_de00": float(np.percentile(de, 95)),
+                      "max_de00": float(np.max(de))}
     return out
 
 
@@ -263,6 +348,8 @@ def register(bench_app: typer.Typer) -> None:
                 map(str, ENV_LIGHT_COUNTS)),
         viewer_size: Annotated[str, typer.Option(
             "--viewer-size", help="WxH of the viewer loops.")] = "420x420",
+        tile_size: Annotated[int, typer.Option(
+            "--tile-size", help="Side of a Variations tile, px.")] = 160,
         mc_samples: Annotated[int, typer.Option(
             "--mc-samples", help="Monte Carlo samples per pixel of the reference.")] = 65536,
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
@@ -290,6 +377,8 @@ def register(bench_app: typer.Typer) -> None:
             env_rows = _env_light_rows(scene, designs[0][1], frames, mc_samples, counts)
             scene.resize(*parse_size(viewer_size))
             rates = _interaction_rates(scene, frames, gloss_gu)
+            preview_error = _preview_error(scene)
+            variations = _variations_grid(scene, tile_size, frames)
             scene.resize(*frame_sizes[0])
             passes = [{"shape": shape, "width": frame_sizes[0][0], "height": frame_sizes[0][1],
                        **{"pass": k, "ms": v}} for shape in ("sphere", "car")
@@ -308,7 +397,9 @@ def register(bench_app: typer.Typer) -> None:
         curve = _lut_curve_error(designs, LUT_SIZES)
         doc = envelope(SCHEMA, VERSION, renderer=renderer, frames=frames, timing=timing,
                        passes=passes, env_lights=env_rows, viewer_size=viewer_size,
-                       interaction_ms=rates, load_average=list(os.getloadavg()), image_error=errors,
+                       interaction_ms=rates, preview_error=preview_error,
+                       variations_ms=variations, tile_size=tile_size,
+                       load_average=list(os.getloadavg()), image_error=errors,
                        lut_curve_error=[{"lut_size": k, "max_de00": v} for k, v in curve.items()])
         if json_out:
             print_json(doc)
@@ -324,15 +415,35 @@ def register(bench_app: typer.Typer) -> None:
         typer.echo(f"environment lights (booth): error against a Monte Carlo integral "
                    f"({mc_samples} samples), frame ms at {frame_sizes[0][0]}x"
                    f"{frame_sizes[0][1]} with sparkle")
-        typer.echo(f"{'lights':>7}{'mean dE00':>11}{'max dE00':>10}{'sphere ms':>11}{'car ms':>9}")
+        typer.echo("(full frames / previews; wall ms, CPU ms in brackets)")
+        typer.echo(f"{'lights':>7}{'mean dE00':>11}{'max dE00':>10}{'sphere full':>20}"
+                   f"{'preview':>18}{'car full':>20}{'preview':>18}")
         for r in env_rows:
             err = (f"{r['mean_de00']:>11.3f}{r['max_de00']:>10.3f}" if r["lights"]
                    else f"{'-':>11}{'-':>10}")
-            typer.echo(f"{r['lights']:>7}{err}{r['sphere_ms']:>11.2f}{r['car_ms']:>9.2f}")
+            cells = "".join(
+                f"{r[k]:>{w}.1f} ({r[k.replace('_ms', '_cpu_ms')]:>6.1f})"
+                for k, w in (("sphere_ms", 11), ("sphere_preview_ms", 9), ("car_ms", 11),
+                             ("car_preview_ms", 9)))
+            typer.echo(f"{r['lights']:>7}{err}{cells}")
         typer.echo("")
-        typer.echo(f"viewer loops at {viewer_size} (median ms, rate /s)")
-        for name, ms in rates.items():
-            typer.echo(f"  {name:34}{ms:>9.2f}{1e3 / ms:>9.1f}")
+        typer.echo(f"viewer loops at {viewer_size}: full frames (before) and previews (now), "
+                   "median ms (CPU ms), rate /s")
+        for shape in ("sphere", "car"):
+            for name in ("drag_refit_render", "gloss_slider"):
+                key = f"{shape}_{name}"
+                old_ms, new_ms = rates[f"{key}_ms"], rates[f"{key}_preview_ms"]
+                typer.echo(f"  {key:26} full {old_ms:>8.1f} ({rates[f'{key}_cpu_ms']:>6.1f}) "
+                           f"{1e3 / old_ms:>5.1f}/s   preview {new_ms:>7.1f} "
+                           f"({rates[f'{key}_preview_cpu_ms']:>6.1f}) {1e3 / new_ms:>5.1f}/s   "
+                           f"x{old_ms / new_ms:.1f}")
+        typer.echo("preview against the full frame (ΔE00, object pixels, sparkle off): "
+                   + ", ".join(f"{k} median {v['median_de00']:.2f} p95 {v['p95_de00']:.2f}"
+            for k, v in preview_error.items()))
+        typer.echo(f"Variations grid (13 sphere tiles of {tile_size} px), ms (CPU ms): "
+                   + ", ".join(f"{k.replace('_ms', '').replace('_', ' ')} {variations[k]:.0f} "
+            f"({variations[k.replace('_ms', '_cpu_ms')]:.0f})"
+            for k in ("full_fine_mesh_ms", "full_ms", "preview_ms")))
         typer.echo("")
         typer.echo("parts of a displayed frame (median ms)")
         for p in passes:

@@ -94,7 +94,7 @@ def test_gloss_clamps_above_smooth_coat_and_rejects_bad_weight():
 def test_bench_render_smoke(gonio_cache):
     r = invoke("bench", "render", "--frames", "1", "--sizes", "32x24", "--error-size", "24",
                "--panels", "1", "--gloss", "5", "--mc-samples", "4096", "--viewer-size", "32x32",
-               "--env-lights", "0,4,16",
+               "--env-lights", "0,4,16", "--tile-size", "24",
                "--json")
     assert r.exit_code == 0
     doc = json.loads(r.stdout)
@@ -102,7 +102,10 @@ def test_bench_render_smoke(gonio_cache):
     assert len(doc["timing"]) == 2 and len(doc["image_error"]) == 12
     assert [r["lights"] for r in doc["env_lights"]] == [0, 4, 16]
     assert doc["env_lights"][-1]["mean_de00"] < doc["env_lights"][1]["mean_de00"]
-    assert set(doc["interaction_ms"]) >= {"car_drag_refit_render_ms", "car_gloss_slider_ms"}
+    assert set(doc["interaction_ms"]) >= {"car_drag_refit_render_ms", "car_gloss_slider_ms",
+                                          "car_drag_refit_render_preview_ms"}
+    assert set(doc["variations_ms"]) >= {"full_fine_mesh_ms", "full_ms", "preview_ms"}
+    assert doc["preview_error"]["sphere"]["median_de00"] >= 0.0
     curve = {row["lut_size"]: row["max_de00"] for row in doc["lut_curve_error"]}
     assert curve[256] < 0.1 and curve[16] > curve[256]
 
