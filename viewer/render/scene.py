@@ -17,8 +17,9 @@ Per frame the GPU evaluates, per pixel (``shaders/scene_frag.glsl``):
   prefiltered environment (ladder levels made once per environment, cached on
   disk, the two around the gloss blended);
 - metallic flakes (sparkle) fixed in object space, off for solids;
-- the display encoding: gamut mapping at constant L* and hue (chroma reduced),
-  tone map, sRGB curve and dithering before the 8-bit target.
+- the display encoding: gamut mapping (:func:`gonio_fit.colorimetry.gamut_map` per
+  pixel in the design's Lab, :mod:`.gamut`), tone map, sRGB curve and dithering
+  before the 8-bit target.
 
 Frames are drawn into a multisampled target (``samples``, 4 by default: anti-aliased
 silhouettes) and resolved; the background (the environment behind the object,
@@ -27,6 +28,13 @@ rendered once per change into a texture and composited behind the object on the
 far plane. What does not change per pixel is computed on the CPU once per change:
 the LUT (``lut_builds``), the light set per environment, the coat's blended map
 (``env_blends``), uniforms per frame key.
+
+Interaction frames (``preview``, while a drag or slider moves): the object shaded at
+half the width and height without multisampling, upsampled bilinearly with its
+coverage over the full-resolution background, the coat from the two ladder levels
+around the gloss (no CPU blend); the same lights, flakes and colour path. Frames
+whose shaded size is small (previews, thumbnails) draw the half-tessellated
+:data:`COARSE_MESHES`: llvmpipe shades at least a 4x4 block per triangle.
 
 ``split`` with a standard set (:meth:`Scene.set_standard`) draws the standard on the
 left half and the design on the right half of the same object.
