@@ -74,7 +74,9 @@ def _drive(render: str, steps: int, size: int) -> dict:
 
     def idle() -> bool:
         r = win.renderer
+        settling = getattr(win, "_settle_timer", None)
         return (not win._render_timer.isActive() and win._pending_edit is None
+                and (settling is None or not settling.isActive())
                 and (r is None or not r.alive or r.idle) and win._variation_job is None
                 and not win._variations_timer.isActive())
 
@@ -159,6 +161,19 @@ def _drive(render: str, steps: int, size: int) -> dict:
     run("gloss slider (keyboard steps)", [
         (lambda: QTest.keyClick(slider, QtCore.Qt.Key.Key_PageDown))
         for _ in range(min(steps, 9))])
+    run("gloss slider drag", [lambda: slider.setSliderDown(True)]
+        + [(lambda v=v: slider.setValue(int(v))) for v in np.linspace(60, 20, steps)]
+        + [lambda: slider.setSliderDown(False)])
+    view = win.view_panel.scene_view
+    centre = QtCore.QPointF(view.width() / 2, view.height() / 2)
+    orbit = [lambda: QTest.mousePress(view, LEFT, NOMOD, centre.toPoint())]
+    for i in range(1, steps + 1):
+        p = centre + QtCore.QPointF(4.0 * i, 1.0 * i)
+        ev = QtGui.QMouseEvent(QtCore.QEvent.Type.MouseMove, p, view.mapToGlobal(p), LEFT,
+                               LEFT, NOMOD)
+        orbit.append(lambda ev=ev: QtWidgets.QApplication.sendEvent(view, ev))
+    orbit.append(lambda: QTest.mouseRelease(view, LEFT, NOMOD, p.toPoint()))
+    run("orbit drag in the view", orbit)
     combo = win.view_panel.sample_combo
     run("switch to a 3-angle sample", [lambda: combo.activated.emit(1)])
     win.set_mode("data")
@@ -202,7 +217,8 @@ def _drive(render: str, steps: int, size: int) -> dict:
         if k in latency:
             lat = _stats(latency[k])
             row.update(frame_latency_median_ms=lat["median_ms"],
-                       frame_latency_max_ms=lat["max_ms"])
+                       frame_latency_max_ms=lat["max_ms"],
+                       last_frame_latency_ms=1e3 * latency[k][-1])
         rows.append(row)
     worst = max(rows, key=lambda r: r["max_ms"])
     return {

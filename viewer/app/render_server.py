@@ -17,6 +17,10 @@ The protocol is three kinds of request on one :mod:`multiprocessing` connection,
 - ``"wheel"``: the a*-b* wheel image (:func:`gonio_fit.viewer.design.gamut.wheel_rgb`);
 - ``None``: quit.
 
+After its first frame of an environment the child makes that environment's whole
+gloss ladder on a thread (:func:`_ladder_in_background`), so no gloss change waits
+for a prefilter.
+
 The child is forked where that is safe (Linux, and no OpenGL context yet in the
 parent, whose driver state a fork would copy half-alive): it then starts at once,
 with every module already imported. Otherwise it is spawned and imports the renderer
@@ -29,6 +33,7 @@ import multiprocessing
 import os
 import pickle
 import sys
+import threading
 import time
 from typing import Any
 
@@ -118,12 +123,39 @@ def _lower_priority() -> None:
             pass
 
 
+def _ladder_in_background(scenes: dict, laddered: set[str]) -> None:
+    """Every gloss level of each scene's environment made once, on a thread of this
+    process (``Environment.make_ladder``: from the disk cache, else prefiltered), so
+    that a later gloss change never waits for a prefilter. Started after a frame (the
+    environment is made by then; threads made after :func:`_lower_priority` inherit
+    its niceness)."""
+    for scene in scenes.values():
+        spec = str(scene.settings.env)
+        if spec in laddered:
+            continue
+        laddered.add(spec)
+        try:
+            env = scene.environment()
+        except Exception:  # the frame reported it
+            continue
+        threading.Thread(target=_make_ladder, args=(env,), name=f"gonio-ladder-{spec}",
+                         daemon=True).start()
+
+
+def _make_ladder(env) -> None:
+    try:
+        env.make_ladder()
+    except Exception:  # a level that fails is made (and reported) by the frame needing it
+        pass
+
+
 def serve(conn, other_end=None) -> None:
     """The child's loop: answer requests until ``None`` or the connection closes."""
     if other_end is not None:
         other_end.close()  # a forked child holds the window's end too: EOF needs it shut
     scenes: dict = {}
     niced = False
+    laddered: set[str] = set()
     memo: dict = {}
     while True:
         try:
@@ -148,3 +180,5 @@ def serve(conn, other_end=None) -> None:
             # take both cores of a small machine and the UI thread would wait for one.
             niced = True
             _lower_priority()
+        if kind == "frame":
+            _ladder_in_background(scenes, laddered)

@@ -113,12 +113,14 @@ class ViewPanel(QtWidgets.QWidget):
         self.light_az.setRange(-180, 180)
         self.light_az.setValue(int(win.view["light_az"]))
         self.light_az.setToolTip("Key light azimuth (degrees); right-drag in the view")
-        self.light_az.valueChanged.connect(lambda v: win.set_view(light_az=float(v)))
+        self.light_az.valueChanged.connect(
+            lambda v: win.set_view(self.light_az.isSliderDown(), light_az=float(v)))
         self.light_el = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
         self.light_el.setRange(-10, 90)
         self.light_el.setValue(int(win.view["light_el"]))
         self.light_el.setToolTip("Key light elevation (degrees)")
-        self.light_el.valueChanged.connect(lambda v: win.set_view(light_el=float(v)))
+        self.light_el.valueChanged.connect(
+            lambda v: win.set_view(self.light_el.isSliderDown(), light_el=float(v)))
         light.addWidget(self.light_az)
         light.addWidget(self.light_el)
         form.addRow("Light az / el", light)

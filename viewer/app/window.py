@@ -54,9 +54,9 @@ from gonio_fit.io.atomic import atomic_path
 __all__ = ["ViewerWindow", "ensure_app"]
 
 MAX_RENDER_SIDE = 560
-#: While a drag runs the 3-D view renders at this fraction of its side (a quarter of the
-#: pixels), scaled up; the frame after the release is full size.
-PREVIEW_SCALE = 0.5
+#: An orbit, zoom or light move counts as one interaction until this long after its
+#: last step: its frames are previews (``SceneSettings.preview``), then one full frame.
+SETTLE_MS = 200
 WARMUP_POLL_MS = 30
 WARMUP_DELAY_MS = 3000
 
@@ -85,6 +85,17 @@ def _scene_settings(**kw):
     from gonio_fit.viewer.render.scene import SceneSettings
 
     return SceneSettings(**kw)
+
+
+def _shape_view(shape: str) -> dict[str, float]:
+    """The camera a shape is first seen from (:data:`camera.DEFAULT_VIEWS` and
+    ``DEFAULT_DISTANCES``: the car from the front three-quarter above, closer)."""
+    from gonio_fit.viewer.render.camera import DEFAULT_DISTANCES, DEFAULT_VIEWS
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    yaw, pitch = DEFAULT_VIEWS.get(shape, (SceneSettings.yaw_deg, SceneSettings.pitch_deg))
+    return {"yaw_deg": float(yaw), "pitch_deg": float(pitch),
+            "distance": float(DEFAULT_DISTANCES.get(shape, SceneSettings.distance))}
 
 
 def _light_dir(azimuth_deg: float, elevation_deg: float) -> tuple[float, float, float]:
@@ -136,9 +147,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         #: Fixed variation tile size (tests); None: the size that fills the tab.
         self.thumb_size = thumb_size
         self.view = {
-            "shape": "sphere", "env": "booth", "yaw_deg": 0.0, "pitch_deg": 0.0,
-            "distance": 3.0, "light_az": 30.0, "light_el": 40.0, "display": "srgb",
-            "debug_gamut": False, "split": False,
+            "shape": "sphere", "env": "booth", **_shape_view("sphere"), "light_az": 30.0,
+            "light_el": 40.0, "display": "srgb", "debug_gamut": False, "split": False,
         }
         self.variation_category = "face"
         self.variation_steps = D.VariationSteps()
@@ -149,6 +159,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._seen_cache: dict[tuple, tuple[D.Design, D.Design]] = {}
         #: View frames shown (either path); the bench and tests wait on it.
         self.frames_shown = 0
+        #: Whether the frame shown is a preview (an interaction's, a full one follows).
+        self.showing_preview = False
         #: The render process (None: every frame is drawn here, synchronously). Started
         #: before the warm-up thread, so that a forked child copies no running thread.
         self.renderer: RenderClient | None = None
@@ -180,6 +192,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.menus = Menus(self)
         self._render_timer = QtCore.QTimer(self, singleShot=True, interval=0)
         self._render_timer.timeout.connect(self.render_scene)
+        self._settle_timer = QtCore.QTimer(self, singleShot=True, interval=SETTLE_MS)
+        self._settle_timer.timeout.connect(self._settled)
         self._variations_timer = QtCore.QTimer(self, singleShot=True, interval=120)
         self._variations_timer.timeout.connect(self.start_variations)
         #: The grid being rendered a tile per event (see :meth:`start_variations`).
@@ -421,13 +435,9 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.statusBar().showMessage(message, 10000)
         self._update_labels(self.design)
 
-    def scene(self, preview: bool = False):
-        """The renderer, sized for a full frame or (``preview``, while a drag runs) for
-        :data:`PREVIEW_SCALE` of its side: llvmpipe's cost goes with the pixels, and the
-        frame on release is full size again."""
+    def scene(self):
+        """The view's renderer here (synchronous frames), at the view's size."""
         w, h = self.render_size
-        if preview:
-            w, h = max(64, int(w * PREVIEW_SCALE)), max(64, int(h * PREVIEW_SCALE))
         if self._scene is None:
             self._scene = self._scene_factory(w, h)
         elif (self._scene.width, self._scene.height) != (w, h):
@@ -452,24 +462,24 @@ class ViewerWindow(QtWidgets.QMainWindow):
                           scene_design(self.seen(d)[1]), None)
 
     def _frame(self, preview: bool):
-        """(size, settings, design, standard, captions) of the view's next frame."""
-        w, h = self.render_size
-        if preview:
-            w, h = max(64, int(w * PREVIEW_SCALE)), max(64, int(h * PREVIEW_SCALE))
-        kw = self._settings_kw()
+        """(size, settings, design, standard, captions) of the view's next frame;
+        ``preview``: the renderer's interaction frame (``SceneSettings.preview``: shaded
+        at half resolution over the full-resolution background, the coat from two
+        ladder levels), at the view's size."""
+        kw = {**self._settings_kw(), "preview": bool(preview)}
         d = self.design
         standard = captions = None
         if kw["split"]:
             standard = scene_design(self.seen(self.standard)[1])
             captions = (f"standard: {self.standard.name}", f"design: {d.name}")
-        return (w, h), kw, scene_design(self.seen(d)[1]), standard, captions
+        return tuple(self.render_size), kw, scene_design(self.seen(d)[1]), standard, captions
 
     def render_scene(self, sync: bool = False) -> np.ndarray | None:
         """Draw the current design into the 3-D view (normally via a 0 ms timer): sent
         to the render process, shown when it comes back; ``sync`` (or without the
         process) drawn here and returned. In split view the renderer draws the standard
         on its left half."""
-        preview = self._preview is not None
+        preview = self.interacting
         try:
             size, kw, design, standard, captions = self._frame(preview)
         except Exception as exc:  # e.g. an illuminant the colour path refuses
@@ -479,20 +489,21 @@ class ViewerWindow(QtWidgets.QMainWindow):
         if not sync and client is not None and client.alive:
             client.view(RenderClient.frame_args("view", size, kw, design, standard),
                         lambda img, seconds, error: self._show_frame(img, seconds, error,
-                                                                     captions))
+                                                                     captions, preview))
             return None
         try:
             t0 = time.perf_counter()
-            s = self.scene(preview)
+            s = self.scene()
             img = draw_frame(s, size, self._settings_fn(**kw), design, standard)
             seconds = time.perf_counter() - t0
         except Exception as exc:  # a renderer failure must not close the window
             self.report_error(f"render failed: {exc}")
             return None
-        return self._show_frame(img, seconds, "", captions)
+        return self._show_frame(img, seconds, "", captions, preview)
 
     def _show_frame(self, img: np.ndarray | None, seconds: float, error: str,
-                    captions: tuple[str, str] | None) -> np.ndarray | None:
+                    captions: tuple[str, str] | None,
+                    preview: bool = False) -> np.ndarray | None:
         if img is None:
             self.report_error(f"render failed: {error}")
             return None
@@ -502,8 +513,10 @@ class ViewerWindow(QtWidgets.QMainWindow):
             self._update_labels(self.design)
         self.view_panel.scene_view.show_image(img, captions, shown_size=self.render_size)
         self.frames_shown += 1
+        self.showing_preview = preview
         self.warmup.start()
-        self.statusBar().showMessage(f"render {1e3 * seconds:.0f} ms", 3000)
+        kind = "preview" if preview else "render"
+        self.statusBar().showMessage(f"{kind} {1e3 * seconds:.0f} ms", 3000)
         return img
 
     def render_now(self) -> np.ndarray | None:
@@ -757,15 +770,34 @@ class ViewerWindow(QtWidgets.QMainWindow):
         if 0 <= index < len(self.samples):
             self.commit(self.samples[index])
 
-    def set_view(self, **changes: Any) -> None:
+    def set_view(self, interactive: bool = False, **changes: Any) -> None:
+        """Change what the view shows. ``interactive`` (an orbit, zoom or light move
+        step): previews until :data:`SETTLE_MS` after the last step, then a full frame.
+        A new shape is seen from its own default camera (:func:`_shape_view`)."""
+        shape = changes.get("shape")
+        if shape is not None and shape != self.view["shape"]:
+            changes = {**_shape_view(shape), **changes}
         self.view.update(changes)
         self.menus.gamut_action.setChecked(bool(self.view["debug_gamut"]))
         self.menus.p3_action.setChecked(self.view["display"] == "p3")
+        if interactive:
+            self._settle_timer.start()
+        self._render_timer.start()
+        if not interactive:
+            self._schedule_variations()
+
+    def _settled(self) -> None:
+        """The orbit, zoom or light move stopped: the full frame, and the tiles."""
         self._render_timer.start()
         self._schedule_variations()
 
+    @property
+    def interacting(self) -> bool:
+        """A drag, slider or orbit in progress: its frames are previews."""
+        return self._preview is not None or self._settle_timer.isActive()
+
     def orbit(self, dyaw: float, dpitch: float) -> None:
-        self.set_view(yaw_deg=(self.view["yaw_deg"] + dyaw) % 360.0,
+        self.set_view(True, yaw_deg=(self.view["yaw_deg"] + dyaw) % 360.0,
                       pitch_deg=float(np.clip(self.view["pitch_deg"] + dpitch, -85, 85)))
 
     def move_light(self, daz: float, del_: float) -> None:
@@ -775,10 +807,10 @@ class ViewerWindow(QtWidgets.QMainWindow):
             s.blockSignals(True)
             s.setValue(int(round(v)))
             s.blockSignals(False)
-        self.set_view(light_az=az, light_el=el)
+        self.set_view(True, light_az=az, light_el=el)
 
     def zoom(self, factor: float) -> None:
-        self.set_view(distance=float(np.clip(self.view["distance"] * factor, 1.2, 12.0)))
+        self.set_view(True, distance=float(np.clip(self.view["distance"] * factor, 1.2, 12.0)))
 
     # -- files ----------------------------------------------------------------------------
 
