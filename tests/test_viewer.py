@@ -175,6 +175,40 @@ def test_gloss_slider_changes_highlight(win):
     assert win.view_panel.gloss_spin.value() == 85.0
 
 
+def test_interactions_show_previews_then_one_full_frame(win, qtbot):
+    slider = win.view_panel.gloss_slider
+    slider.setSliderDown(True)  # a drag of the slider (emits sliderPressed)
+    slider.setValue(30)
+    preview = win.render_now()
+    assert win.showing_preview and win._scene.settings.preview
+    assert "preview" in win.statusBar().currentMessage()
+    assert preview.shape == (96, 96, 3)  # the renderer's preview, at the view's size
+    slider.setSliderDown(False)
+    assert win.history.present.gloss_gu == 30.0
+    full = win.render_now()
+    assert not win.showing_preview and not win._scene.settings.preview
+    assert "preview" not in win.statusBar().currentMessage()
+    assert full.shape == preview.shape and np.any(full != preview)
+    win.orbit(10.0, 0.0)  # an orbit step: previews until it settles
+    win.render_now()
+    assert win.showing_preview
+    qtbot.waitUntil(lambda: not win.interacting, timeout=5000)
+    win.render_now()
+    assert not win.showing_preview
+
+
+def test_each_shape_starts_from_its_default_camera(win):
+    from gonio_fit.viewer.render.camera import DEFAULT_DISTANCES, DEFAULT_VIEWS
+
+    assert win.view["distance"] == 3.0 and "sphere" not in DEFAULT_DISTANCES
+    win.set_view(shape="car")
+    assert (win.view["yaw_deg"], win.view["pitch_deg"]) == DEFAULT_VIEWS["car"]
+    assert win.view["distance"] == DEFAULT_DISTANCES["car"]
+    win.orbit(5.0, 0.0)
+    win.set_view(shape="sphere")
+    assert (win.view["yaw_deg"], win.view["pitch_deg"], win.view["distance"]) == (0, 0, 3)
+
+
 def test_palette_recall_save_and_exr(win, start, tmp_path):
     win.commit(D.set_gloss(start, 20.0))
     win.add_to_palette()

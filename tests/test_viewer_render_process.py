@@ -94,3 +94,33 @@ def test_the_render_process_module_imports_no_qt():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_the_render_process_makes_each_environments_ladder_once():
+    import threading
+
+    from gonio_fit.viewer.app import render_server
+
+    made = []
+
+    class Env:
+        def make_ladder(self):
+            made.append(threading.current_thread().name)
+
+    class Scene:
+        def __init__(self, env):
+            self.settings = type("S", (), {"env": env})()
+
+        def environment(self):
+            return Env()
+
+    laddered: set[str] = set()
+    scenes = {"view": Scene("booth"), "tile": Scene("booth")}
+    for _ in range(3):  # after every frame: once per environment
+        render_server._ladder_in_background(scenes, laddered)
+    scenes["view"] = Scene("sky.hdr")
+    render_server._ladder_in_background(scenes, laddered)
+    for t in threading.enumerate():
+        if t.name.startswith("gonio-ladder-"):
+            t.join(5)
+    assert sorted(made) == ["gonio-ladder-booth", "gonio-ladder-sky.hdr"]
