@@ -20,7 +20,10 @@ draws here, synchronously (tests, screenshots). A split view is the renderer's o
 (``SceneSettings.split``: the standard on the left half, the design on the right).
 
 Drags preview the edit computed from the design at the start of the drag (so a
-rotation is not compounded move by move) and commit one undo step on release. The
+rotation is not compounded move by move) and commit one undo step on release. While a
+drag, slider, orbit or zoom moves, the view asks for the renderer's preview frames
+(``SceneSettings.preview``: a quarter of the shading, no CPU coat blend), then one full
+frame on release (an orbit: :data:`SETTLE_MS` after its last step). The
 refit kernel is compiled on a background thread while the window opens
 (:class:`.warmup.FitWarmup`); a drag that arrives before it is ready is held (the
 handle follows the mouse, the curve follows when the kernel is there) instead of
