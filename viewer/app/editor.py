@@ -113,7 +113,12 @@ class EditorPanel(QtWidgets.QWidget):
         win = self.win
         self.channel_plots: list[pg.PlotWidget] = []
         self.curve_items: list[pg.PlotDataItem] = []
+        #: The data-point handles shown (the first n of the pool, n the design's angles).
         self.point_handles: list[list[Handle]] = [[], [], []]
+        #: Every data-point handle made so far: a new number of angles shows or hides
+        #: handles instead of making them (60 ms a sample switch otherwise).
+        self._point_pool: list[list[Handle]] = [[], [], []]
+        self._ab_pool: list[Handle] = []
         self.face_handles: list[Handle] = []
         self.flop_handles: list[Handle] = []
         self.control_markers: list[pg.ScatterPlotItem] = []
@@ -187,11 +192,11 @@ class EditorPanel(QtWidgets.QWidget):
                                 symbol="+", pen=pg.mkPen("#202020", width=3))
         self.face_ab.dragStarted.connect(lambda: self._started(("face",)))
         self.face_ab.dragged.connect(lambda x, y: win.drag_to(
-            lambda d: D.set_face_ab(d, *self._snap(x, y, d.control_points()[1:, 1]))))
+            lambda d: D.set_face_ab(d, *self._snap(x, y, d.handles()[1:, 1]))))
         self.face_ab.dragFinished.connect(win.end_drag)
         self.flop_ab.dragStarted.connect(lambda: self._started(("flop",)))
         self.flop_ab.dragged.connect(lambda x, y: win.drag_to(
-            lambda d: D.set_flop_ab(d, *self._snap(x, y, d.control_points()[1:, 0]))))
+            lambda d: D.set_flop_ab(d, *self._snap(x, y, d.handles()[1:, 0]))))
         self.flop_ab.dragFinished.connect(win.end_drag)
         self.arrow_mid.dragStarted.connect(self._arrow_drag_started)
         self.arrow_mid.dragged.connect(self._arrow_dragged)
@@ -219,10 +224,8 @@ class EditorPanel(QtWidgets.QWidget):
             return
         win = self.win
         for k, p in enumerate(self.channel_plots):
-            for h in self.point_handles[k]:
-                p.removeItem(h)
-            self.point_handles[k] = []
-            for i in range(n):
+            pool = self._point_pool[k]
+            for i in range(len(pool), n):
                 h = Handle("y", tip=f"Data point: drag {CHANNEL_TITLES[k]} up or down", size=10,
                            symbol="o", pen=pg.mkPen("k", width=2), brush=pg.mkBrush("k"))
                 h.dragStarted.connect(lambda i=i: self._started(("point", i)))
@@ -230,11 +233,11 @@ class EditorPanel(QtWidgets.QWidget):
                     lambda d: D.move_point(d, i, k, y)))
                 h.dragFinished.connect(win.end_drag)
                 p.addItem(h)
-                self.point_handles[k].append(h)
-        for h in self.ab_handles:
-            self.ab_plot.removeItem(h)
-        self.ab_handles = []
-        for i in range(n):
+                pool.append(h)
+            self.point_handles[k] = pool[:n]
+            for h in pool[n:]:
+                h.setVisible(False)
+        for i in range(len(self._ab_pool), n):
             h = Handle("xy", tip="Data point: drag in the a*-b* plane", size=10, symbol="o",
                        pen=pg.mkPen("k", width=2), brush=pg.mkBrush("w"))
             h.dragStarted.connect(lambda i=i: self._started(("point", i)))
@@ -242,7 +245,10 @@ class EditorPanel(QtWidgets.QWidget):
                 lambda d: D.move_point_ab(d, i, x, y)))
             h.dragFinished.connect(win.end_drag)
             self.ab_plot.addItem(h)
-            self.ab_handles.append(h)
+            self._ab_pool.append(h)
+        self.ab_handles = self._ab_pool[:n]
+        for h in self._ab_pool[n:]:
+            h.setVisible(False)
         self.apply_mode(self.mode)
 
     # -- mode ---------------------------------------------------------------------------
@@ -292,7 +298,7 @@ class EditorPanel(QtWidgets.QWidget):
         win.drag_to(lambda d: D.shift_lightness(d, delta))
 
     def _arrow_drag_started(self) -> None:
-        cp = self.win.history.present.control_points()
+        cp = self.win.history.present.handles()
         self.wheel_source = ("face",)
         self.win.begin_drag((0.5 * (cp[1, 0] + cp[1, 1]), 0.5 * (cp[2, 0] + cp[2, 1])))
 
@@ -308,24 +314,30 @@ class EditorPanel(QtWidgets.QWidget):
         if src[0] == "point" and src[1] < len(d.lab):
             return float(d.lab[src[1]][0])
         if src[0] == "face":
-            return float(d.control[0][0])
+            return float(d.handles()[0, 0])
         if src[0] == "flop":
-            return float(d.control[0][1])
+            return float(d.handles()[0, 1])
         return D.hsb_handle(d)[2]
 
     def show_readout(self, d: D.Design) -> None:
         """Numbers while dragging: the edited value and the control points it gives."""
         src = self.wheel_source
-        cp = d.control_points()
+        cp = d.handles()
         if src[0] == "point" and src[1] < len(d.lab):
             i = src[1]
             L, a, b = d.lab[i]
             head = f"{d.angles_deg[i]:g}°: L* {L:6.2f}  a* {a:6.2f}  b* {b:6.2f}   →  "
         else:
             head = ""
-        body = "  ".join(f"{t} {cp[k, 0]:.1f}/{cp[k, 1]:.1f}/{cp[k, 2]:.0f}°"
-                         for k, t in enumerate(CHANNEL_TITLES))
-        self.readout.setText(f"{head}face/flop/θc  {body}")
+        if d.stretched is None:
+            body = "  ".join(f"{t} {cp[k, 0]:.1f}/{cp[k, 1]:.1f}/{cp[k, 2]:.0f}°"
+                             for k, t in enumerate(CHANNEL_TITLES))
+            self.readout.setText(f"{head}face/flop/θc  {body}")
+            return
+        body = "  ".join(f"{t} {cp[k, 0]:.1f}/{cp[k, 1]:.1f}" for k, t in enumerate(CHANNEL_TITLES))
+        st = d.stretched
+        self.readout.setText(f"{head}face(15°)/flop  {body}  τ {st.tau_deg:.0f}°  "
+                             f"p {st.sharpness:.2f}")
 
     def _set_data(self, item, x, y) -> None:
         """``item.setData(x, y)`` unless it shows exactly that already."""
@@ -338,7 +350,8 @@ class EditorPanel(QtWidgets.QWidget):
 
     def show_design(self, d: D.Design, preview: bool, standard: D.Design | None) -> None:
         lab = d.lab_array()
-        cp = d.control_points()
+        cp = d.handles()  # the model's face, flop, travel (θc, or the stretched τ)
+        face_at = d.face_angle_deg
         angles = np.asarray(d.angles_deg)
         curve = d.curve(CURVE_ANGLES)
         std_curve = standard.curve(CURVE_ANGLES) if standard is not None else None
@@ -352,8 +365,8 @@ class EditorPanel(QtWidgets.QWidget):
             for i, h in enumerate(self.point_handles[k]):
                 h.place(angles[i], lab[i, k])
             tc = max(cp[k, 2], 0.0)
-            self._set_data(self.control_markers[k], [0.0, tc], [cp[k, 0], cp[k, 1]])
-            self.face_handles[k].place(0.0, cp[k, 0])
+            self._set_data(self.control_markers[k], [face_at, tc], [cp[k, 0], cp[k, 1]])
+            self.face_handles[k].place(face_at, cp[k, 0])
             self.flop_handles[k].place(tc, cp[k, 1])
             if not preview:
                 self._update_band(k, d)
@@ -402,7 +415,8 @@ class EditorPanel(QtWidgets.QWidget):
         """Redraw the wheel when its lightness or extent changed. While dragging it follows
         the point's L* in steps of :data:`WHEEL_DRAG_STEP_L` at a quarter of the texels;
         on release it is redrawn smooth at the plot's resolution and the exact L* (to
-        0.5). Recent wheels are kept (:data:`WHEEL_CACHE`)."""
+        0.5). Recent wheels are kept (:data:`WHEEL_CACHE`). With a render process the
+        wheels are drawn there and shown when they come."""
         (x0, x1), _ = self.ab_plot.getPlotItem().vb.viewRange()
         extent = 0.5 * (x1 - x0)
         # The locked aspect widens one axis beyond ``extent``: the wheel covers that too.
@@ -418,11 +432,30 @@ class EditorPanel(QtWidgets.QWidget):
             return
         self._wheel_key = key
         img = self._wheels.get(key)
+        client = self.win.renderer
+        if img is None and client is not None and client.alive:
+            # Drawn in the render process (30-500 ms of numpy here); the wheel shown
+            # stays until the new one comes.
+            client.wheel(key, lambda img, _s, _e, key=key: self._wheel_arrived(key, img))
+            return
         if img is None:
-            img = colour_wheel(L, reach, size, d.illuminant, d.observer)
-            if len(self._wheels) >= WHEEL_CACHE:
-                self._wheels.pop(next(iter(self._wheels)))
-            self._wheels[key] = img
+            img = self._keep_wheel(key, colour_wheel(*key))
+        self._show_wheel(img, L, reach)
+
+    def _keep_wheel(self, key: tuple, img: np.ndarray) -> np.ndarray:
+        if len(self._wheels) >= WHEEL_CACHE:
+            self._wheels.pop(next(iter(self._wheels)))
+        self._wheels[key] = img
+        return img
+
+    def _wheel_arrived(self, key: tuple, img: np.ndarray | None) -> None:
+        if img is None:
+            return  # the coarse wheel stays; the next redraw asks again
+        self._keep_wheel(key, img)
+        if key == self._wheel_key:
+            self._show_wheel(img, key[0], key[1])
+
+    def _show_wheel(self, img: np.ndarray, L: float, reach: float) -> None:
         self.wheel_item.setImage(
             img, autoLevels=False,
             levels=(0, 255), rect=QtCore.QRectF(-reach, -reach, 2 * reach, 2 * reach),

@@ -11,10 +11,19 @@ the panels to :mod:`gonio_fit.viewer.design`, where every edit is computed:
 - :mod:`.palette_panel`: the palette bars (5.6).
 
 The 3-D scene is the renderer's standalone moderngl context (``Scene``), shown as an
-image, so the whole window works offscreen (``QT_QPA_PLATFORM=offscreen``).
+image, so the whole window works offscreen (``QT_QPA_PLATFORM=offscreen``). The live
+view, the wheel and the variation tiles are drawn in a child process
+(:mod:`.render_client`, :mod:`.render_server`): a frame takes 0.3-1 s of llvmpipe and
+moderngl holds the GIL meanwhile, so drawn here it would freeze the window. The
+window sends the latest design and shows each frame when it comes; ``render_now``
+draws here, synchronously (tests, screenshots). A split view is the renderer's own
+(``SceneSettings.split``: the standard on the left half, the design on the right).
 
 Drags preview the edit computed from the design at the start of the drag (so a
-rotation is not compounded move by move) and commit one undo step on release. The
+rotation is not compounded move by move) and commit one undo step on release. While a
+drag, slider, orbit or zoom moves, the view asks for the renderer's preview frames
+(``SceneSettings.preview``: a quarter of the shading, no CPU coat blend), then one full
+frame on release (an orbit: :data:`SETTLE_MS` after its last step). The
 refit kernel is compiled on a background thread while the window opens
 (:class:`.warmup.FitWarmup`); a drag that arrives before it is ready is held (the
 handle follows the mouse, the curve follows when the kernel is there) instead of
@@ -36,8 +45,10 @@ from gonio_fit.viewer.app.compare_panel import ComparePanel
 from gonio_fit.viewer.app.editor import MODES, EditorPanel
 from gonio_fit.viewer.app.menus import Menus
 from gonio_fit.viewer.app.palette_panel import PalettePanel
+from gonio_fit.viewer.app.render_client import RenderClient
+from gonio_fit.viewer.app.render_server import draw_frame, scene_design
 from gonio_fit.viewer.app.variations_panel import VariationsPanel
-from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, ViewPanel
+from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, ViewPanel, slider_to_sharpness
 from gonio_fit.viewer.app.warmup import FitWarmup
 from PySide6 import QtCore, QtGui, QtWidgets
 
@@ -46,10 +57,11 @@ from gonio_fit.io.atomic import atomic_path
 __all__ = ["ViewerWindow", "ensure_app"]
 
 MAX_RENDER_SIDE = 560
-#: While a drag runs the 3-D view renders at this fraction of its side (a quarter of the
-#: pixels), scaled up; the frame after the release is full size.
-PREVIEW_SCALE = 0.5
+#: An orbit, zoom or light move counts as one interaction until this long after its
+#: last step: its frames are previews (``SceneSettings.preview``), then one full frame.
+SETTLE_MS = 200
 WARMUP_POLL_MS = 30
+WARMUP_DELAY_MS = 3000
 
 
 def ensure_app() -> QtWidgets.QApplication:
@@ -78,6 +90,17 @@ def _scene_settings(**kw):
     return SceneSettings(**kw)
 
 
+def _shape_view(shape: str) -> dict[str, float]:
+    """The camera a shape is first seen from (:data:`camera.DEFAULT_VIEWS` and
+    ``DEFAULT_DISTANCES``: the car from the front three-quarter above, closer)."""
+    from gonio_fit.viewer.render.camera import DEFAULT_DISTANCES, DEFAULT_VIEWS
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    yaw, pitch = DEFAULT_VIEWS.get(shape, (SceneSettings.yaw_deg, SceneSettings.pitch_deg))
+    return {"yaw_deg": float(yaw), "pitch_deg": float(pitch),
+            "distance": float(DEFAULT_DISTANCES.get(shape, SceneSettings.distance))}
+
+
 def _light_dir(azimuth_deg: float, elevation_deg: float) -> tuple[float, float, float]:
     az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
     return (math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az))
@@ -98,6 +121,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
         render_size: tuple[int, int] = (420, 420),
         thumb_size: int | None = None,
         path: str | Path | None = None,
+        background_render: bool = True,
     ) -> None:
         super().__init__()
         pg.setConfigOptions(antialias=True, background="w", foreground="k")
@@ -107,8 +131,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.strip_fn = strip_fn or _strip
         self._settings_fn = settings_fn or _scene_settings
         self.samples: list[D.Design] = list(designs)
-        self.warmup = FitWarmup([len(d.angles_deg) for d in self.samples]
-                                + [len(D.MANUFACTURE_ANGLES_DEG)])
+        self.last_error = ""
         self.history = D.History(self.samples[0])
         self.palette = D.Palette()
         for d in self.samples:
@@ -127,33 +150,67 @@ class ViewerWindow(QtWidgets.QMainWindow):
         #: Fixed variation tile size (tests); None: the size that fills the tab.
         self.thumb_size = thumb_size
         self.view = {
-            "shape": "sphere", "env": "booth", "yaw_deg": 0.0, "pitch_deg": 0.0,
-            "distance": 3.0, "light_az": 30.0, "light_el": 40.0, "display": "srgb",
-            "debug_gamut": False, "split": False,
+            "shape": "sphere", "env": "booth", **_shape_view("sphere"), "light_az": 30.0,
+            "light_el": 40.0, "display": "srgb", "debug_gamut": False, "split": False,
         }
         self.variation_category = "face"
         self.variation_steps = D.VariationSteps()
         self.variation_cells: dict[tuple[int, int], D.Variation] = {}
         self.timings: dict[str, float] = {}
-        self.last_error = ""
         self._scene = None
         self._thumb_scene = None
         self._seen_cache: dict[tuple, tuple[D.Design, D.Design]] = {}
-        self._standard_frame: tuple[tuple, np.ndarray] | None = None
+        #: View frames shown (either path); the bench and tests wait on it.
+        self.frames_shown = 0
+        #: Whether the frame shown is a preview (an interaction's, a full one follows).
+        self.showing_preview = False
+        #: The render process (None: every frame is drawn here, synchronously). Started
+        #: before the warm-up thread, so that a forked child copies no running thread.
+        self.renderer: RenderClient | None = None
+        if background_render and scene_factory is None:
+            try:
+                self.renderer = RenderClient()
+            except Exception as exc:  # drawn here instead: slower, never broken
+                self.last_error = f"render process failed to start: {exc}"
+        observers = sorted({d.observer for d in self.samples})
+        sources = sorted({d.illuminant for d in self.samples})
+        self.warmup = FitWarmup([len(d.angles_deg) for d in self.samples]
+                                + [len(D.MANUFACTURE_ANGLES_DEG)],
+                                then=lambda: D.prepare_illuminants(observers, sources),
+                                start=self.renderer is None)
+        if self.renderer is not None:
+            # The first frame is asked for now: the child draws it while this process
+            # builds the window (seconds of widgets), and its answer is shown once the
+            # event loop runs; the window's own first request is then the same frame.
+            try:
+                size, kw, design, standard, _ = self._frame(False)
+                self.renderer.view(RenderClient.frame_args("view", size, kw, design, standard),
+                                   lambda img, seconds, error: self._show_frame(
+                                       img, seconds, error, None))
+            except Exception:  # the window's own request reports it
+                pass
 
         self.setWindowTitle("gonio view")
         self._build_ui()
         self.menus = Menus(self)
         self._render_timer = QtCore.QTimer(self, singleShot=True, interval=0)
         self._render_timer.timeout.connect(self.render_scene)
+        self._settle_timer = QtCore.QTimer(self, singleShot=True, interval=SETTLE_MS)
+        self._settle_timer.timeout.connect(self._settled)
         self._variations_timer = QtCore.QTimer(self, singleShot=True, interval=120)
         self._variations_timer.timeout.connect(self.start_variations)
         #: The grid being rendered a tile per event (see :meth:`start_variations`).
         self._variation_job = None
         self._variation_step_timer = QtCore.QTimer(self, singleShot=True, interval=0)
         self._variation_step_timer.timeout.connect(self.variation_step)
+        self._model_job = None
+        self._model_timer = QtCore.QTimer(self, interval=WARMUP_POLL_MS)
+        self._model_timer.timeout.connect(self._model_done)
         self._warmup_timer = QtCore.QTimer(self, interval=WARMUP_POLL_MS)
         self._warmup_timer.timeout.connect(self._apply_pending)
+        # With a render process, the kernel warm-up waits for the first frame (both want
+        # the cores; the frame is what a designer sees first), at most this long.
+        QtCore.QTimer.singleShot(WARMUP_DELAY_MS, self.warmup.start)
         self.set_mode("data")
         self.refresh()
 
@@ -364,26 +421,26 @@ class ViewerWindow(QtWidgets.QMainWindow):
             self._seen_cache[key] = hit
         return hit
 
-    def _settings(self, thumb: bool = False):
+    def _settings_kw(self, thumb: bool = False) -> dict[str, Any]:
         v = self.view
-        return self._settings_fn(
+        return dict(
             shape=v["shape"], env=v["env"], light_dir=_light_dir(v["light_az"], v["light_el"]),
             yaw_deg=v["yaw_deg"], pitch_deg=v["pitch_deg"], distance=v["distance"],
             display=v["display"], debug_gamut=False if thumb else v["debug_gamut"],
+            split=not thumb and bool(v["split"]) and self.standard is not None,
         )
+
+    def _settings(self, thumb: bool = False):
+        return self._settings_fn(**self._settings_kw(thumb))
 
     def report_error(self, message: str) -> None:
         self.last_error = message
         self.statusBar().showMessage(message, 10000)
         self._update_labels(self.design)
 
-    def scene(self, preview: bool = False):
-        """The renderer, sized for a full frame or (``preview``, while a drag runs) for
-        :data:`PREVIEW_SCALE` of its side: llvmpipe's cost goes with the pixels, and the
-        frame on release is full size again."""
+    def scene(self):
+        """The view's renderer here (synchronous frames), at the view's size."""
         w, h = self.render_size
-        if preview:
-            w, h = max(64, int(w * PREVIEW_SCALE)), max(64, int(h * PREVIEW_SCALE))
         if self._scene is None:
             self._scene = self._scene_factory(w, h)
         elif (self._scene.width, self._scene.height) != (w, h):
@@ -402,59 +459,79 @@ class ViewerWindow(QtWidgets.QMainWindow):
                     self.report_error(f"resize failed: {exc}")
             self._render_timer.start()
 
-    def _draw(self, s, d: D.Design) -> np.ndarray:
-        r = self.seen(d)[1]
-        s.set_design(r.control_points(), r.gloss_gu, illuminant=r.illuminant,
-                     observer=r.observer, curve=r.curve if r.residual is not None else None)
-        return s.render()
+    def _draw(self, s, d: D.Design, thumb: bool = False) -> np.ndarray:
+        """``d`` alone drawn in scene ``s`` here, synchronously."""
+        return draw_frame(s, (s.width, s.height), self._settings(thumb),
+                          scene_design(self.seen(d)[1]), None)
 
-    def render_scene(self) -> np.ndarray | None:
-        """Render the current design into the 3-D view now (normally via a 0 ms timer).
-
-        In split view the standard's frame (cached while only the design changes) fills
-        the right half.
-        """
+    def _frame(self, preview: bool):
+        """(size, settings, design, standard, captions) of the view's next frame;
+        ``preview``: the renderer's interaction frame (``SceneSettings.preview``: shaded
+        at half resolution over the full-resolution background, the coat from two
+        ladder levels), at the view's size."""
+        kw = {**self._settings_kw(), "preview": bool(preview)}
         d = self.design
-        preview = self._preview is not None
+        standard = captions = None
+        if kw["split"]:
+            standard = scene_design(self.seen(self.standard)[1])
+            captions = (f"standard: {self.standard.name}", f"design: {d.name}")
+        return tuple(self.render_size), kw, scene_design(self.seen(d)[1]), standard, captions
+
+    def render_scene(self, sync: bool = False) -> np.ndarray | None:
+        """Draw the current design into the 3-D view (normally via a 0 ms timer): sent
+        to the render process, shown when it comes back; ``sync`` (or without the
+        process) drawn here and returned. In split view the renderer draws the standard
+        on its left half."""
+        preview = self.interacting
+        try:
+            size, kw, design, standard, captions = self._frame(preview)
+        except Exception as exc:  # e.g. an illuminant the colour path refuses
+            self.report_error(f"render failed: {exc}")
+            return None
+        client = self.renderer
+        if not sync and client is not None and client.alive:
+            client.view(RenderClient.frame_args("view", size, kw, design, standard),
+                        lambda img, seconds, error: self._show_frame(img, seconds, error,
+                                                                     captions, preview))
+            return None
         try:
             t0 = time.perf_counter()
-            s = self.scene(preview)
-            settings = self._settings()
-            s.set_settings(settings)
-            img = self._draw(s, d)
-            captions = None
-            if self.view["split"] and self.standard is not None:
-                key = (settings, self.standard, self.illuminant, img.shape)
-                if self._standard_frame is None or self._standard_frame[0] != key:
-                    self._standard_frame = (key, self._draw(s, self.standard).copy())
-                    img = self._draw(s, d)  # the scene holds the standard now
-                std = self._standard_frame[1]
-                img = img.copy()
-                half = img.shape[1] // 2
-                img[:, half:] = std[:, half:]
-                captions = (f"design: {d.name}", f"standard: {self.standard.name}")
-            self.timings["render_s"] = time.perf_counter() - t0
+            s = self.scene()
+            img = draw_frame(s, size, self._settings_fn(**kw), design, standard)
+            seconds = time.perf_counter() - t0
         except Exception as exc:  # a renderer failure must not close the window
             self.report_error(f"render failed: {exc}")
             return None
+        return self._show_frame(img, seconds, "", captions, preview)
+
+    def _show_frame(self, img: np.ndarray | None, seconds: float, error: str,
+                    captions: tuple[str, str] | None,
+                    preview: bool = False) -> np.ndarray | None:
+        if img is None:
+            self.report_error(f"render failed: {error}")
+            return None
+        self.timings["render_s"] = seconds
         if self.last_error:
             self.last_error = ""
-            self._update_labels(d)
+            self._update_labels(self.design)
         self.view_panel.scene_view.show_image(img, captions, shown_size=self.render_size)
-        self.statusBar().showMessage(f"render {1e3 * self.timings['render_s']:.0f} ms", 3000)
+        self.frames_shown += 1
+        self.showing_preview = preview
+        self.warmup.start()
+        kind = "preview" if preview else "render"
+        self.statusBar().showMessage(f"{kind} {1e3 * seconds:.0f} ms", 3000)
         return img
 
     def render_now(self) -> np.ndarray | None:
-        """Render synchronously (tests, screenshots, benchmarks)."""
+        """Render synchronously, here (tests, screenshots, benchmarks)."""
         self._render_timer.stop()
-        return self.render_scene()
+        return self.render_scene(sync=True)
 
     def render_hdr(self) -> np.ndarray:
         r = self.seen(self.design)[1]
         s = self.scene()
-        s.set_settings(self._settings())
-        s.set_design(r.control_points(), r.gloss_gu, illuminant=r.illuminant,
-                     observer=r.observer, curve=r.curve if r.residual is not None else None)
+        s.set_settings(self._settings_fn(**{**self._settings_kw(), "split": False}))
+        s.set_design(**scene_design(r))
         return s.render_hdr()
 
     def _schedule_variations(self) -> None:
@@ -485,11 +562,48 @@ class ViewerWindow(QtWidgets.QMainWindow):
             return
         self.variation_cells = {(v.row, v.col): v for v in cells}
         side = self.thumb_size or self.variations_panel.tile_px(self.variation_category)
-        self._variation_job = {"todo": list(self.variation_cells), "images": {}, "side": side,
-                               "category": self.variation_category,
-                               "elapsed": time.perf_counter() - t0}
-        if step:
+        job = {"todo": list(self.variation_cells), "images": {}, "side": side,
+               "category": self.variation_category, "elapsed": time.perf_counter() - t0}
+        self._variation_job = job
+        client = self.renderer
+        if step and client is not None and client.alive:
+            kw = self._settings_kw(thumb=True)
+            requests = []
+            try:
+                for rc in job["todo"]:
+                    design = scene_design(self.seen(self.variation_cells[rc].design)[1])
+                    args = RenderClient.frame_args("tile", (side, side), kw, design, None)
+                    requests.append((args, lambda img, seconds, error, rc=rc:
+                                     self._tile_arrived(job, rc, img, seconds, error)))
+            except Exception as exc:
+                self.report_error(f"variations failed: {exc}")
+                self._variation_job = None
+                return
+            job["todo"] = []
+            job["waiting"] = len(requests)
+            client.tiles(requests)
+        elif step:
             self._variation_step_timer.start()
+
+    def _tile_arrived(self, job: dict, rc: tuple[int, int], img, seconds: float,
+                      error: str) -> None:
+        if job is not self._variation_job:
+            return  # a grid since replaced
+        if img is None:
+            self.report_error(f"variation render failed: {error}")
+            self._variation_job = None
+            return
+        job["images"][rc] = img
+        job["elapsed"] += seconds
+        job["waiting"] -= 1
+        if job["waiting"] == 0:
+            self._finish_variations(job)
+
+    def _finish_variations(self, job: dict) -> None:
+        self._variation_job = None
+        self.timings["variations_s"] = job["elapsed"]
+        self.variations_panel.show_cells(self.variation_cells, job["images"], job["category"],
+                                         job["elapsed"])
 
     def variation_step(self, schedule: bool = True) -> bool:
         """Render one tile of the grid begun by :meth:`start_variations`; show the grid
@@ -504,10 +618,9 @@ class ViewerWindow(QtWidgets.QMainWindow):
                 self._thumb_scene = self._scene_factory(side, side)
             elif self._thumb_scene.width != side:
                 self._thumb_scene.resize(side, side)
-            s = self._thumb_scene
-            s.set_settings(self._settings(thumb=True))
             rc = job["todo"].pop(0)
-            job["images"][rc] = self._draw(s, self.variation_cells[rc].design).copy()
+            job["images"][rc] = self._draw(self._thumb_scene, self.variation_cells[rc].design,
+                                           thumb=True).copy()
         except Exception as exc:
             self.report_error(f"variation render failed: {exc}")
             self._variation_job = None
@@ -517,10 +630,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
             if schedule:
                 self._variation_step_timer.start()
             return True
-        self._variation_job = None
-        self.timings["variations_s"] = job["elapsed"]
-        self.variations_panel.show_cells(self.variation_cells, job["images"], job["category"],
-                                         job["elapsed"])
+        self._finish_variations(job)
         return False
 
     def choose_variation(self, row: int, col: int) -> None:
@@ -571,13 +681,11 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
     def set_standard(self, standard: D.Design | None) -> None:
         self.standard = standard
-        self._standard_frame = None
         self._fill_standards()
         self.refresh()
 
     def set_illuminant(self, illuminant: str) -> None:
         self.illuminant = illuminant or DATA_ILLUMINANT
-        self._standard_frame = None
         self.refresh()
 
     # -- edits from widgets ---------------------------------------------------------
@@ -602,6 +710,54 @@ class ViewerWindow(QtWidgets.QMainWindow):
         else:
             self.commit(D.set_fade(self.history.present, value / 100.0))
 
+    def sharpness_changed(self, value: int) -> None:
+        """The stretched model's sharpness slider (a log scale over p's range)."""
+        p = slider_to_sharpness(value)
+        if self.view_panel.sharpness_slider.isSliderDown():
+            self.drag_to(lambda d: D.set_sharpness(d, p))
+        else:
+            self.commit(D.set_sharpness(self.history.present, p))
+
+    def sharpness_typed(self, value: float) -> None:
+        self.commit(D.set_sharpness(self.history.present, float(value)))
+
+    def model_chosen(self, model: str) -> None:
+        """Switch the current design's model. Fitting the stretched exponential takes
+        tenths of a second: it runs on a worker thread and the window commits the result
+        when it is there (if the design has not changed meanwhile)."""
+        present = self.history.present
+        if model == present.model:
+            return
+        if self._model_job is not None:
+            return  # one switch at a time; the combo shows the model once it is done
+        import concurrent.futures
+
+        pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+        self._model_job = (present, pool.submit(D.set_model, present, model))
+        pool.shutdown(wait=False)
+        self.statusBar().showMessage(f"fitting the {model} model…", 2000)
+        self._model_timer.start()
+
+    def _model_done(self) -> None:
+        if self._model_job is None:
+            self._model_timer.stop()
+            return
+        origin, future = self._model_job
+        if not future.done():
+            return
+        self._model_timer.stop()
+        self._model_job = None
+        try:
+            new = future.result()
+        except Exception as exc:  # e.g. fewer than 3 angles above 0°
+            self.report_error(f"model switch failed: {exc}")
+            self.view_panel.show_values(self.design)
+            return
+        if self.history.present is origin:
+            self.commit(new)
+        else:
+            self.view_panel.show_values(self.design)
+
     def fade_typed(self, value: float) -> None:
         self.commit(D.set_fade(self.history.present, value / 100.0))
 
@@ -617,15 +773,34 @@ class ViewerWindow(QtWidgets.QMainWindow):
         if 0 <= index < len(self.samples):
             self.commit(self.samples[index])
 
-    def set_view(self, **changes: Any) -> None:
+    def set_view(self, interactive: bool = False, **changes: Any) -> None:
+        """Change what the view shows. ``interactive`` (an orbit, zoom or light move
+        step): previews until :data:`SETTLE_MS` after the last step, then a full frame.
+        A new shape is seen from its own default camera (:func:`_shape_view`)."""
+        shape = changes.get("shape")
+        if shape is not None and shape != self.view["shape"]:
+            changes = {**_shape_view(shape), **changes}
         self.view.update(changes)
         self.menus.gamut_action.setChecked(bool(self.view["debug_gamut"]))
         self.menus.p3_action.setChecked(self.view["display"] == "p3")
+        if interactive:
+            self._settle_timer.start()
+        self._render_timer.start()
+        if not interactive:
+            self._schedule_variations()
+
+    def _settled(self) -> None:
+        """The orbit, zoom or light move stopped: the full frame, and the tiles."""
         self._render_timer.start()
         self._schedule_variations()
 
+    @property
+    def interacting(self) -> bool:
+        """A drag, slider or orbit in progress: its frames are previews."""
+        return self._preview is not None or self._settle_timer.isActive()
+
     def orbit(self, dyaw: float, dpitch: float) -> None:
-        self.set_view(yaw_deg=(self.view["yaw_deg"] + dyaw) % 360.0,
+        self.set_view(True, yaw_deg=(self.view["yaw_deg"] + dyaw) % 360.0,
                       pitch_deg=float(np.clip(self.view["pitch_deg"] + dpitch, -85, 85)))
 
     def move_light(self, daz: float, del_: float) -> None:
@@ -635,10 +810,10 @@ class ViewerWindow(QtWidgets.QMainWindow):
             s.blockSignals(True)
             s.setValue(int(round(v)))
             s.blockSignals(False)
-        self.set_view(light_az=az, light_el=el)
+        self.set_view(True, light_az=az, light_el=el)
 
     def zoom(self, factor: float) -> None:
-        self.set_view(distance=float(np.clip(self.view["distance"] * factor, 1.2, 12.0)))
+        self.set_view(True, distance=float(np.clip(self.view["distance"] * factor, 1.2, 12.0)))
 
     # -- files ----------------------------------------------------------------------------
 
@@ -685,4 +860,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
                 except Exception:
                     pass
         self._scene = self._thumb_scene = None
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
         super().closeEvent(ev)
