@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["cache_dir", "cache_enabled"]
+__all__ = ["cache_dir", "cache_enabled", "stored_array"]
 
 _OFF = ("off", "0", "none", "no", "false")
 
@@ -30,3 +30,33 @@ def cache_dir(*parts: str) -> Path:
     path = Path(root, *parts)
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def stored_array(folder: tuple[str, ...], name: str, compute):
+    """``compute()`` as a read-only numpy array, kept in ``cache_dir(*folder)/name.npy``.
+
+    For values derived once from a slow library (whites, weight tables, names): a later
+    process loads them in microseconds instead of importing that library. The folder
+    names the library and its version, so an upgrade recomputes. Written atomically
+    (several reader processes may fill the cache at once); an unreadable file is
+    recomputed; with the cache off, every call computes."""
+    import numpy as np
+
+    if not cache_enabled():
+        value = np.asarray(compute())
+        value.setflags(write=False)
+        return value
+    path = cache_dir(*folder) / f"{name}.npy"
+    try:
+        value = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError):
+        value = np.asarray(compute())
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            with open(tmp, "wb") as fh:
+                np.save(fh, value, allow_pickle=False)
+            os.replace(tmp, path)
+        except OSError:  # a read-only or full cache: the value is still right
+            tmp.unlink(missing_ok=True)
+    value.setflags(write=False)
+    return value

@@ -31,8 +31,17 @@ work wherever the code does not have to run inside ``jax.jit`` or a shader:
   :func:`gamut_map` (chroma reduction at constant L* and hue angle), and
   :func:`inside_object_colour_solid` (the Rösch-MacAdam solid of
   ``colour.volume.solid_RoschMacAdam``).
-- **Differences**: :func:`delta_e00` (CIEDE2000, CIE 142-2001, by
-  ``colour.delta_E``) and :func:`chroma_hue` (CIE 15:2004 eq. 8.12-8.13).
+- **Differences**: :func:`delta_e00` (CIEDE2000, CIE 142-2001) and
+  :func:`chroma_hue` (CIE 15:2004 eq. 8.12-8.13).
+
+Start-up: ``import colour`` costs a process about 2.8 s (its package loads
+colour.plotting and matplotlib). What the readers, the fit and the checks need from
+it -- illuminant names, whites, display matrices, the object-colour solid, the
+ASTM E308 weight tables -- is computed by colour-science once and kept in the user
+cache per colour-science version (:func:`gonio_fit._cache.stored_array`), so a run
+imports colour only to fill the cache; the tests compare the cached values with
+colour-science's own. :func:`delta_e00` is written out in numpy for the same reason
+(checked against ``colour.delta_E``).
 
 Hand-written, because they run inside ``jax.jit`` and in the shaders: the CIELAB
 <-> XYZ formula, the matrix product, the sRGB transfer curve
@@ -46,9 +55,12 @@ from __future__ import annotations
 import functools
 import re
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Array, ArrayLike
+
+if TYPE_CHECKING:  # jaxtyping's Array is jax.Array: importing it would import JAX
+    from jaxtyping import Array, ArrayLike
 
 __all__ = [
     "DISPLAYS",
@@ -57,7 +69,9 @@ __all__ = [
     "adaptation_matrix",
     "chroma_hue",
     "delta_e00",
+    "derived",
     "display_matrix",
+    "file_key",
     "gamut_map",
     "illuminants",
     "in_display_gamut",
@@ -131,10 +145,31 @@ def parse_observer(text) -> str:
 
 
 @functools.lru_cache(maxsize=1)
-def _illuminant_names() -> dict[str, str]:
+def _colour_version() -> str:
+    from importlib.metadata import version
+
+    return version("colour-science")
+
+
+def derived(name: str, compute) -> np.ndarray:
+    """A value computed by colour-science, kept in the user cache per colour-science
+    version: ``import colour`` costs about 2.8 s per process (measured; its package
+    loads colour.plotting and matplotlib), the cached value a fraction of a millisecond.
+    The tests check the cached values against colour-science itself."""
+    from gonio_fit._cache import stored_array
+
+    return stored_array(("colour-science", _colour_version()), name, compute)
+
+
+def _sds_illuminant_names() -> np.ndarray:
     import colour
 
-    names = {k.upper(): k for k in colour.SDS_ILLUMINANTS}
+    return np.array(list(colour.SDS_ILLUMINANTS), dtype=str)
+
+
+@functools.lru_cache(maxsize=1)
+def _illuminant_names() -> dict[str, str]:
+    names = {str(k).upper(): str(k) for k in derived("illuminant-names", _sds_illuminant_names)}
     for k in list(names.values()):  # instrument spelling F2, F11 of CIE FL2, FL11
         m = re.fullmatch(r"FL(\d+)", k)
         if m:
@@ -187,8 +222,7 @@ def spectral_conditions(illuminant, observer):
     return _spectral_conditions(parse_illuminant(illuminant), parse_observer(observer))
 
 
-@functools.lru_cache(maxsize=64)
-def _white(illuminant: str, observer: str) -> np.ndarray:
+def _white_of_colour_science(illuminant: str, observer: str) -> np.ndarray:
     import colour
     from colour.colorimetry import SPECTRAL_SHAPE_ASTME308
 
@@ -196,9 +230,18 @@ def _white(illuminant: str, observer: str) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", colour.utilities.ColourRuntimeWarning)
         xyz = np.asarray(colour.sd_to_XYZ(colour.sd_ones(SPECTRAL_SHAPE_ASTME308), cmfs, sd))
-    xyz = xyz / xyz[1]
-    xyz.setflags(write=False)
-    return xyz
+    return xyz / xyz[1]
+
+
+@functools.lru_cache(maxsize=64)
+def _white(illuminant: str, observer: str) -> np.ndarray:
+    return derived(f"white-{file_key(illuminant)}-{observer}",
+                    lambda: _white_of_colour_science(illuminant, observer))
+
+
+def file_key(name: str) -> str:
+    """A file-name-safe key of an illuminant name ("ISO 7589 Studio Tungsten")."""
+    return re.sub(r"[^A-Za-z0-9.+-]", "_", name)
 
 
 def white_xyz(illuminant="D65", observer="10") -> np.ndarray:
@@ -237,16 +280,20 @@ def adaptation_matrix(source_white, target_white, transform: str = "Bradford") -
         np.asarray(source_white, float), np.asarray(target_white, float), transform=transform))
 
 
-@functools.lru_cache(maxsize=128)
-def _display_matrix(illuminant: str, observer: str, display: str) -> np.ndarray:
+def _display_matrix_of_colour_science(illuminant: str, observer: str,
+                                      display: str) -> np.ndarray:
     import colour
 
     space = colour.RGB_COLOURSPACES[DISPLAYS[display]]
     target = colour.xy_to_XYZ(space.whitepoint)
-    m = np.asarray(space.matrix_XYZ_to_RGB) @ adaptation_matrix(_white(illuminant, observer),
-                                                                 target)
-    m.setflags(write=False)
-    return m
+    return np.asarray(space.matrix_XYZ_to_RGB) @ adaptation_matrix(_white(illuminant, observer),
+                                                                    target)
+
+
+@functools.lru_cache(maxsize=128)
+def _display_matrix(illuminant: str, observer: str, display: str) -> np.ndarray:
+    return derived(f"display-{display}-{file_key(illuminant)}-{observer}",
+                    lambda: _display_matrix_of_colour_science(illuminant, observer, display))
 
 
 def display_matrix(illuminant="D65", observer="10", display="srgb") -> np.ndarray:
@@ -356,6 +403,11 @@ def gamut_map(lab: ArrayLike, illuminant="D65", observer="10", display="srgb",
 @functools.lru_cache(maxsize=16)
 def _solid_halfspaces(illuminant: str, observer: str) -> np.ndarray:
     """(m, 4) half-spaces n.x + d <= 0 of the object-colour solid (XYZ, white Y = 1)."""
+    return derived(f"solid-{file_key(illuminant)}-{observer}",
+                    lambda: _solid_of_colour_science(illuminant, observer))
+
+
+def _solid_of_colour_science(illuminant: str, observer: str) -> np.ndarray:
     import colour
     from colour.volume import solid_RoschMacAdam
     from colour.volume.spectrum import SPECTRAL_SHAPE_OUTER_SURFACE_XYZ
@@ -397,11 +449,45 @@ def inside_object_colour_solid(lab: ArrayLike, illuminant="D65", observer="10",
 
 
 def delta_e00(lab1: ArrayLike, lab2: ArrayLike) -> np.ndarray:
-    """CIEDE2000 (CIE 142-2001) by colour-science, over (..., 3) arrays."""
-    import colour
+    """CIEDE2000 (CIE 142-2001; Sharma, Wu & Dalal 2005), kL = kC = kH = 1, over (..., 3).
 
-    return np.asarray(colour.delta_E(np.asarray(lab1, float), np.asarray(lab2, float),
-                                     method="CIE 2000"), dtype=float)
+    Written out in numpy because every fit reports it and ``import colour`` costs a
+    process about 2.8 s (measured); the tests check it against ``colour.delta_E``
+    (method "CIE 2000") to 1e-12, Sharma's reference pairs included."""
+    lab1 = np.asarray(lab1, dtype=float)
+    lab2 = np.asarray(lab2, dtype=float)
+    L1, a1, b1 = lab1[..., 0], lab1[..., 1], lab1[..., 2]
+    L2, a2, b2 = lab2[..., 0], lab2[..., 1], lab2[..., 2]
+    c_mean7 = ((np.hypot(a1, b1) + np.hypot(a2, b2)) / 2) ** 7
+    g = 0.5 * (1.0 - np.sqrt(c_mean7 / (c_mean7 + 25.0**7)))
+    ap1, ap2 = (1.0 + g) * a1, (1.0 + g) * a2
+    cp1, cp2 = np.hypot(ap1, b1), np.hypot(ap2, b2)
+    # Hue angles in degrees [0, 360); a neutral (a' = b = 0) has hue 0 (CIE 142 eq. 4).
+    hp1 = np.where((ap1 == 0) & (b1 == 0), 0.0, np.degrees(np.arctan2(b1, ap1)) % 360.0)
+    hp2 = np.where((ap2 == 0) & (b2 == 0), 0.0, np.degrees(np.arctan2(b2, ap2)) % 360.0)
+    cc = cp1 * cp2
+    chromatic = cc != 0
+    dh = hp2 - hp1
+    dh = np.where(dh > 180.0, dh - 360.0, np.where(dh < -180.0, dh + 360.0, dh))
+    dh = np.where(chromatic, dh, 0.0)
+    d_hue = 2.0 * np.sqrt(cc) * np.sin(np.radians(dh / 2.0))
+    h_sum = hp1 + hp2
+    h_mean = np.where(np.abs(hp1 - hp2) <= 180.0, h_sum / 2.0,
+                      np.where(h_sum < 360.0, (h_sum + 360.0) / 2.0, (h_sum - 360.0) / 2.0))
+    h_mean = np.where(chromatic, h_mean, h_sum)
+    t = (1.0 - 0.17 * np.cos(np.radians(h_mean - 30.0)) + 0.24 * np.cos(np.radians(2 * h_mean))
+         + 0.32 * np.cos(np.radians(3 * h_mean + 6.0))
+         - 0.20 * np.cos(np.radians(4 * h_mean - 63.0)))
+    l_dev2 = ((L1 + L2) / 2.0 - 50.0) ** 2
+    cp_mean = (cp1 + cp2) / 2.0
+    s_l = 1.0 + 0.015 * l_dev2 / np.sqrt(20.0 + l_dev2)
+    s_c = 1.0 + 0.045 * cp_mean
+    s_h = 1.0 + 0.015 * cp_mean * t
+    cp_mean7 = cp_mean**7
+    rotation = (-2.0 * np.sqrt(cp_mean7 / (cp_mean7 + 25.0**7))
+                * np.sin(np.radians(60.0 * np.exp(-(((h_mean - 275.0) / 25.0) ** 2)))))
+    dl, dc, dhh = (L2 - L1) / s_l, (cp2 - cp1) / s_c, d_hue / s_h
+    return np.sqrt(dl**2 + dc**2 + dhh**2 + rotation * dc * dhh)
 
 
 def chroma_hue(lab: ArrayLike) -> tuple[np.ndarray, np.ndarray]:

@@ -301,11 +301,7 @@ def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, ch
 
 def delta_e00(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
     """CIEDE2000 (CIE 142-2001), kL = kC = kH = 1, over (..., 3): the project's one
-    colour path (:func:`gonio_fit.colorimetry.delta_e00`, colour-science)."""
+    colour path (:func:`gonio_fit.colorimetry.delta_e00`)."""
     from gonio_fit import colorimetry
 
-    if hasattr(colorimetry, "delta_e00"):
-        return np.asarray(colorimetry.delta_e00(lab1, lab2))
-    import colour
-
-    return np.asarray(colour.delta_E(lab1, lab2, method="CIE 2000"))
+    return colorimetry.delta_e00(lab1, lab2)

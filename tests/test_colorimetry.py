@@ -171,3 +171,20 @@ def test_chroma_hue():
     C, h = colour.chroma_hue([[50.0, 3.0, 4.0], [50.0, 0.0, -2.0]])
     np.testing.assert_allclose(C, [5.0, 2.0])
     np.testing.assert_allclose(h, [np.degrees(np.arctan2(4, 3)), 270.0])
+
+
+def test_delta_e00_matches_colour_science_everywhere():
+    # Random pairs plus the branches of the formula: neutrals on one or both sides, pairs
+    # on both sides of the a* axis (hue difference across 0/360°), equal colours.
+    rng = np.random.default_rng(11)
+    n = 20_000
+    lab1 = np.column_stack([rng.uniform(0, 150, n), rng.uniform(-120, 120, (n, 2))])
+    lab2 = lab1 + rng.normal(0, 8, lab1.shape)
+    lab2[:500, 1:] = 0.0
+    lab1[500:1000, 1:] = 0.0
+    lab2[1000:1500] = lab1[1000:1500]
+    lab2[1500:2500, 1] = lab1[1500:2500, 1]
+    lab2[1500:2500, 2] = -lab1[1500:2500, 2]
+    ref = cs.delta_E(lab1, lab2, method="CIE 2000")
+    np.testing.assert_allclose(colour.delta_e00(lab1, lab2), ref, rtol=1e-12, atol=1e-12)
+    assert np.asarray(colour.delta_e00(lab1[0], lab2[0])).shape == ()

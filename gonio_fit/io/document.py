@@ -139,9 +139,10 @@ def sample_from_fit(
     """Build a :class:`Sample` from data and a 3-channel ``FitResult`` (shape (3,)).
 
     ``lab`` has shape (n, 3). ``fit_rms_delta_e00`` is the RMS CIEDE2000 difference
-    between the data and the fitted curve at the measured angles (colour-science).
+    between the data and the fitted curve at the measured angles
+    (:func:`gonio_fit.colorimetry.delta_e00`).
     """
-    import colour
+    from gonio_fit.colorimetry import delta_e00
 
     angles = tuple(float(a) for a in angles_deg)
     lab = np.asarray(lab, dtype=float).reshape(len(angles), 3)
@@ -161,7 +162,7 @@ def sample_from_fit(
         clamp=str(fit_result.clamp), channels=channels, fit_rms_delta_e00=None, extra=dict(extra),
     )
     fitted = sample.evaluate(np.array(angles))
-    de = np.asarray(colour.delta_E(lab, fitted, method="CIE 2000"))
+    de = delta_e00(lab, fitted)
     return dataclasses.replace(sample, fit_rms_delta_e00=float(np.sqrt(np.mean(de**2))))
 
 

@@ -296,13 +296,13 @@ def _spectral_check(out: list[Measurement]) -> list[Measurement]:
     pairs = [(k, m) for k, m in enumerate(out) if m.spectral_delta_e00 is not None]
     if not pairs:
         return out
-    import colour
+    from gonio_fit.colorimetry import delta_e00
 
     lab = np.concatenate([m.lab for _, m in pairs])
     other = np.concatenate([m.spectral_delta_e00 for _, m in pairs])  # holds the spectra's Lab
     have = np.isfinite(other[:, 0])
     de = np.full(len(lab), np.nan)
-    de[have] = colour.delta_E(lab[have], other[have], method="CIE 2000")
+    de[have] = delta_e00(lab[have], other[have])
     bounds = np.cumsum([0] + [len(m.lab) for _, m in pairs])
     for (k, m), a, b in zip(pairs, bounds[:-1], bounds[1:], strict=True):
         out[k] = dataclasses.replace(m, spectral_delta_e00=de[a:b])

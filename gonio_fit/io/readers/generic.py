@@ -182,10 +182,10 @@ def read_table(
                 refl, have = refl[rec.row], np.ones(len(rec.row), bool)
             spectral_de = np.full(len(rec.row), np.nan)
             if have.any():
-                import colour
+                from gonio_fit.colorimetry import delta_e00
 
                 lab_s = spectra_to_lab(wl, refl[have], illuminant, observer)
-                spectral_de[have] = colour.delta_E(rec.lab[have], lab_s, method="CIE 2000")
+                spectral_de[have] = delta_e00(rec.lab[have], lab_s)
             meta["spectral_conditions"] = f"{illuminant}/{observer}"
     _check_values(table, cols, rec, note)
     row_texture = _row_texture(table, cols, note) if cols.texture else None

@@ -13,6 +13,7 @@ specular direction of effect finishes), never rescaled from percent.
 from __future__ import annotations
 
 import functools
+import hashlib
 import warnings
 
 import numpy as np
@@ -41,7 +42,23 @@ def astm_e308_weights(wavelengths_nm: tuple[float, ...], illuminant: str = "D65"
 
     The ASTM E308 tristimulus computation is linear in the reflectance, so its
     weights are the tristimulus values of unit spectra (one call per wavelength);
-    tested against per-spectrum ``sd_to_XYZ`` calls."""
+    tested against per-spectrum ``sd_to_XYZ`` calls. colour-science computes them once
+    per wavelength set and conditions; later processes load them from the user cache
+    (:func:`gonio_fit.colorimetry.derived`), without importing colour."""
+    from gonio_fit import colorimetry
+
+    try:
+        illuminant = colorimetry.parse_illuminant(illuminant)
+        observer = colorimetry.parse_observer(observer)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    key = hashlib.sha1(np.asarray(wavelengths_nm, dtype=float).tobytes()).hexdigest()[:16]
+    name = f"astm-e308-weights-{colorimetry.file_key(illuminant)}-{observer}-{key}"
+    return colorimetry.derived(
+        name, lambda: _weights_of_colour_science(wavelengths_nm, illuminant, observer))
+
+
+def _weights_of_colour_science(wavelengths_nm, illuminant: str, observer: str) -> np.ndarray:
     import colour
 
     cmfs, illum = conditions(illuminant, observer)
@@ -61,7 +78,7 @@ def astm_e308_weights(wavelengths_nm: tuple[float, ...], illuminant: str = "D65"
 def spectra_to_lab(wavelengths_nm: np.ndarray, reflectance: np.ndarray, illuminant: str = "D65",
                    observer: str = "10") -> np.ndarray:
     """CIELAB of reflectance spectra ``(n, n_wavelengths)`` -> ``(n, 3)``."""
-    import colour
+    from gonio_fit.colorimetry import xyz_to_lab
 
     refl = np.atleast_2d(np.asarray(reflectance, dtype=float))
     if refl.shape[0] == 0:
@@ -70,7 +87,7 @@ def spectra_to_lab(wavelengths_nm: np.ndarray, reflectance: np.ndarray, illumina
                                 observer)
     xyz = refl @ weights
     white = weights.sum(axis=0)  # the perfect reflecting diffuser
-    return np.asarray(colour.XYZ_to_Lab(xyz / white[1], colour.XYZ_to_xy(white)))
+    return np.asarray(xyz_to_lab(xyz / white[1], white / white[1]))
 
 
 def table_spectra(table: Table, cols: Columns, note) -> tuple[np.ndarray, np.ndarray]:
