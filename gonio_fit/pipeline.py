@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gonio_fit.io.document import ChannelFit
 from gonio_fit.io.errors import InputError
 from gonio_fit.io.readers import Measurement, read_collecting
 
@@ -174,44 +175,68 @@ def fit_measurements(
         raise ValueError(f"clamp must be 'per-channel' or 'shared', got {clamp!r}")
     if negative not in ("exclude", "fold"):
         raise ValueError(f"negative must be 'exclude' or 'fold', got {negative!r}")
-    prepared = []
-    for m in measurements:
-        asp = m.aspecular_deg
-        used = None if negative == "fold" or asp.min() >= 0 else asp >= 0
-        angles = np.abs(asp) if used is None else asp[used]
-        distinct = sorted(set(angles.tolist()))
-        if len(distinct) < MIN_ANGLES:
-            left_out = " after leaving out negative aspecular angles" if used is not None else ""
-            ill = "" if m.illumination_deg is None else f" at {m.illumination_deg:g}° illumination"
-            err = m.error(
-                f"sample {m.name!r}{ill} has {len(distinct)} usable distinct angle(s)"
-                f"{left_out} ({', '.join(f'{a:g}' for a in distinct) or 'none'}); the clamped "
-                f"quadratic needs at least {MIN_ANGLES}"
-                + (" (try --negative fold)" if used is not None else ""))
-            if not keep_going:
-                raise err
-            if on_skip is not None:
-                on_skip(f"skipped sample {m.name!r}: {err}")
-            continue
-        prepared.append((m, used, angles))
-    if not prepared:
+    if not measurements:
+        return []
+    # Every reading of every sample in flat arrays (one numpy pass, not one per sample).
+    count = len(measurements)
+    lens = np.fromiter((len(m.aspecular_deg) for m in measurements), np.int64, count=count)
+    asp_all = np.concatenate([m.aspecular_deg for m in measurements]).astype(float)
+    lab_all = np.concatenate([m.lab for m in measurements]).reshape(-1, 3).astype(float)
+    seg = np.repeat(np.arange(count), lens)
+    if negative == "fold":
+        keep = np.ones(len(asp_all), bool)
+        has_negative = np.zeros(count, bool)
+    else:
+        keep = asp_all >= 0
+        has_negative = np.bincount(seg[~keep], minlength=count) > 0
+    # A sample without negative angles is fitted at |θ| (so -0.0 reads as 0.0).
+    ang_all = np.where(has_negative[seg], asp_all, np.abs(asp_all))[keep]
+    seg_kept, lab_kept = seg[keep], lab_all[keep]
+    order = np.lexsort((ang_all, seg_kept))
+    s_sorted, a_sorted = seg_kept[order], ang_all[order]
+    new_value = np.ones(len(order), bool)
+    new_value[1:] = (s_sorted[1:] != s_sorted[:-1]) | (a_sorted[1:] != a_sorted[:-1])
+    distinct = np.bincount(s_sorted[new_value], minlength=count)
+    good = distinct >= MIN_ANGLES
+    for i in np.flatnonzero(~good).tolist():
+        m = measurements[i]
+        used = m.aspecular_deg >= 0 if has_negative[i] else None
+        angles = np.abs(m.aspecular_deg) if used is None else m.aspecular_deg[used]
+        values = sorted(set(angles.tolist()))
+        left_out = " after leaving out negative aspecular angles" if used is not None else ""
+        ill = "" if m.illumination_deg is None else f" at {m.illumination_deg:g}° illumination"
+        err = m.error(
+            f"sample {m.name!r}{ill} has {len(values)} usable distinct angle(s)"
+            f"{left_out} ({', '.join(f'{a:g}' for a in values) or 'none'}); the clamped "
+            f"quadratic needs at least {MIN_ANGLES}"
+            + (" (try --negative fold)" if used is not None else ""))
+        if not keep_going:
+            raise err
+        if on_skip is not None:
+            on_skip(f"skipped sample {m.name!r}: {err}")
+    fitted_idx = np.flatnonzero(good)
+    if not len(fitted_idx):
         return []
     from gonio_fit.fit import fit
-    from gonio_fit.io.document import ChannelFit
     from gonio_fit.model import evaluate
 
-    n_max = max(len(a) for _, _, a in prepared)
-    S = len(prepared)
-    theta = np.empty((S, n_max))
-    lab = np.empty((S, n_max, 3))
+    # Pack the fitted samples, ragged ones padded with weight 0 (at their first reading).
+    row_of = np.full(count, -1)
+    row_of[fitted_idx] = np.arange(len(fitted_idx))
+    in_fit = good[seg_kept]
+    rows = row_of[seg_kept[in_fit]]
+    n_kept = np.bincount(seg_kept, minlength=count)
+    starts = np.concatenate([[0], np.cumsum(n_kept)[:-1]])
+    pos = np.arange(len(seg_kept))[in_fit] - starts[seg_kept[in_fit]]
+    n_max = int(n_kept[fitted_idx].max())
+    S = len(fitted_idx)
+    first = starts[fitted_idx]
+    theta = np.repeat(ang_all[first][:, None], n_max, axis=1)
+    lab = np.repeat(lab_kept[first][:, None, :], n_max, axis=1)
     weight = np.zeros((S, n_max))
-    for s, (m, used, angles) in enumerate(prepared):
-        k = len(angles)
-        theta[s, :k] = angles
-        theta[s, k:] = angles[0]
-        lab[s, :k] = m.lab if used is None else m.lab[used]
-        lab[s, k:] = lab[s, 0]
-        weight[s, :k] = 1.0
+    theta[rows, pos] = ang_all[in_fit]
+    lab[rows, pos] = lab_kept[in_fit]
+    weight[rows, pos] = 1.0
     lab_t = np.moveaxis(lab, 1, 2)  # (S, 3, n)
     w3 = np.broadcast_to(weight[:, None, :], lab_t.shape)
     if clamp == "shared":
@@ -227,11 +252,13 @@ def fit_measurements(
     for k in ("face", "flop", "theta_c_deg", "A", "B", "C", "rss"):
         finite &= np.all(np.isfinite(np.asarray(getattr(result, k))), axis=-1)
     keys = ("face", "flop", "theta_c_deg", "A", "B", "C", "rss", "status")
-    per_sample = list(zip(*(np.asarray(getattr(result, k)).tolist() for k in keys), strict=True))
-    theta_l, lab_l, rms_l = theta.tolist(), lab.tolist(), rms.tolist()
+    columns = [np.asarray(getattr(result, k)).tolist() for k in keys]  # 8 x (S, 3)
+    theta_l, lab_l, rms_l, finite_l = theta.tolist(), lab.tolist(), rms.tolist(), finite.tolist()
+    bounds = np.concatenate([[0], np.cumsum(lens)]).tolist()
     out = []
-    for s, (m, used, angles) in enumerate(prepared):
-        if not finite[s]:
+    for s_, i in enumerate(fitted_idx.tolist()):
+        m = measurements[i]
+        if not finite_l[s_]:
             err = m.error(f"sample {m.name!r}: the fit overflows (values too large to fit in "
                           "float64); check the file's numbers")
             if not keep_going:
@@ -239,10 +266,12 @@ def fit_measurements(
             if on_skip is not None:
                 on_skip(f"skipped sample {m.name!r}: {err}")
             continue
-        values = per_sample[s]  # 8 lists of 3
-        channels = {c: ChannelFit(*(v[j] for v in values)) for j, c in enumerate(("L", "a", "b"))}
-        k = len(angles)
-        out.append(_sample(m, used, theta_l[s][:k], lab_l[s][:k], channels, rms_l[s], clamp,
+        face, flop, tc, A, B, C, rss, status = (col[s_] for col in columns)
+        channels = {c: ChannelFit(face[j], flop[j], tc[j], A[j], B[j], C[j], rss[j], status[j])
+                    for j, c in enumerate(("L", "a", "b"))}
+        k = int(n_kept[i])
+        used = keep[bounds[i]:bounds[i + 1]] if has_negative[i] else None
+        out.append(_sample(m, used, theta_l[s_][:k], lab_l[s_][:k], channels, rms_l[s_], clamp,
                            negative))
     return out
 

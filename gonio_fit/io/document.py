@@ -15,8 +15,8 @@ designs in. Minimum contract per sample (extra keys are kept and welcome)::
 Optional keys used by the toolkit: ``"kind"`` (``"measured"`` or ``"designed"``),
 ``"gloss_gu"`` (60° gloss units), ``"bands"``, ``"intervals"``, ``"replicates"``.
 
-Floats are written by :mod:`json` with Python's shortest round-trip repr, so a
-loaded curve reproduces the fitted one bit for bit.
+Floats are written as their shortest round-trip text (orjson for the required keys,
+:mod:`json` for the rest), so a loaded curve reproduces the fitted one bit for bit.
 """
 
 from __future__ import annotations
@@ -171,43 +171,81 @@ def _channel_dict(ch: ChannelFit) -> dict[str, Any]:
             "B": ch.B, "C": ch.C, "rss": ch.rss, "status": ch.status}
 
 
+def _core(s: Sample) -> dict[str, Any]:
+    """The required keys of one sample (:data:`_SAMPLE_KEYS`)."""
+    return dict(
+        name=s.name, source=s.source, illumination_deg=s.illumination_deg,
+        illuminant=s.illuminant, observer=s.observer,
+        angles_deg=list(s.angles_deg),
+        lab=[list(row) for row in s.lab],
+        excluded_angles_deg=list(s.excluded_angles_deg),
+        clamp=s.clamp,
+        channels={c: _channel_dict(s.channels[c]) for c in CHANNELS},
+        fit_rms_delta_e00=s.fit_rms_delta_e00,
+    )
+
+
+def _extra(s: Sample) -> dict[str, Any]:
+    """The optional keys (a required key of the same name wins)."""
+    return {k: v for k, v in s.extra.items() if k not in _SAMPLE_KEYS}
+
+
 def to_dict(samples: Iterable[Sample]) -> dict[str, Any]:
     """Plain JSON-ready data (values as stored; :func:`dumps` rejects NaN/inf)."""
-    out = []
-    for s in samples:
-        d: dict[str, Any] = dict(s.extra)
-        d.update(
-            name=s.name, source=s.source, illumination_deg=s.illumination_deg,
-            illuminant=s.illuminant, observer=s.observer,
-            angles_deg=list(s.angles_deg),
-            lab=[list(row) for row in s.lab],
-            excluded_angles_deg=list(s.excluded_angles_deg),
-            clamp=s.clamp,
-            channels={c: _channel_dict(s.channels[c]) for c in CHANNELS},
-            fit_rms_delta_e00=s.fit_rms_delta_e00,
-        )
-        out.append(d)
-    return {"schema": SCHEMA, "version": VERSION, "samples": out}
+    return {"schema": SCHEMA, "version": VERSION,
+            "samples": [{**_extra(s), **_core(s)} for s in samples]}
 
 
-def _sample_line(sample: dict[str, Any]) -> str:
+def _non_finite(sample: Sample) -> ValueError:
+    return ValueError(f"sample {sample.name!r} holds a non-finite number; a control-point "
+                      "document holds finite values only")
+
+
+_COMPACT = json.JSONEncoder(allow_nan=False, separators=(",", ":"))
+
+
+def _sample_line(sample: Sample) -> str:
+    """One sample as compact JSON: the optional keys by :mod:`json` (which refuses NaN and
+    inf), the required ones -- 42 floats, nearly all of the document's numbers -- by
+    orjson (its float formatting is several times faster; its shortest round-trip
+    text reads back to the same float). orjson writes NaN and inf as ``null``: where
+    that part holds a ``null``, its numbers are checked one by one."""
+    import orjson
+
     try:
-        return json.dumps(sample, allow_nan=False, separators=(",", ":"))
+        extra = _COMPACT.encode(_extra(sample))
     except ValueError:
-        raise ValueError(
-            f"sample {sample.get('name')!r} holds a non-finite number; a control-point "
-            "document holds finite values only"
-        ) from None
+        raise _non_finite(sample) from None
+    core = _core(sample)
+    try:
+        text = orjson.dumps(core).decode()
+    except TypeError:  # a value orjson does not take as is (a numpy scalar, a subclass)
+        try:
+            text = _COMPACT.encode(core)
+        except ValueError:
+            raise _non_finite(sample) from None
+    else:
+        if "null" in text and not _core_finite(core):
+            raise _non_finite(sample)
+    return text if extra == "{}" else extra[:-1] + "," + text[1:]
+
+
+def _core_finite(core: dict[str, Any]) -> bool:
+    numbers = [core["illumination_deg"], core["fit_rms_delta_e00"], *core["angles_deg"],
+               *core["excluded_angles_deg"], *(v for row in core["lab"] for v in row),
+               *(ch[k] for ch in core["channels"].values() for k in _CHANNEL_KEYS[:-1])]
+    return all(v is None or math.isfinite(v) for v in numbers)
 
 
 def dumps(samples: Iterable[Sample]) -> str:
     """The document as text: one sample per line.
 
-    Compact lines keep json's fast C encoder (``indent`` would switch to the pure
-    Python one, seconds for a 10,000-sample batch) and still diff line by line."""
-    doc = to_dict(samples)
-    head = json.dumps({k: v for k, v in doc.items() if k != "samples"}, allow_nan=False)
-    lines = [_sample_line(s) for s in doc["samples"]]
+    Compact lines keep the encoders fast (``indent`` would switch json to its pure
+    Python encoder, seconds for a 10,000-sample batch) and still diff line by line.
+    Floats are written as their shortest round-trip text, so a loaded curve reproduces
+    the fitted one bit for bit."""
+    head = json.dumps({"schema": SCHEMA, "version": VERSION})
+    lines = [_sample_line(s) for s in samples]
     body = ",\n".join(lines)
     return head[:-1] + ', "samples": [\n' + body + ("\n" if lines else "") + "]}\n"
 
@@ -242,6 +280,14 @@ def _fast_validator():
     import jsonschema_rs
 
     return jsonschema_rs.validator_for(json.loads(_schema_text()))
+
+
+@functools.cache
+def _text_validator():
+    """The same compiled validator, for JSON text (no Python objects converted)."""
+    import jsonschema_rs
+
+    return jsonschema_rs.JsonTextValidator(json.loads(_schema_text()))
 
 
 @functools.cache
@@ -320,10 +366,12 @@ def _schema_message(error) -> tuple[str, str]:
     return error.message[:200], key_path(path)
 
 
-def from_dict(doc: Any, file: str = "<document>") -> list[Sample]:
+def from_dict(doc: Any, file: str = "<document>", *, text: str | None = None) -> list[Sample]:
     """Validate (JSON Schema, :func:`schema`) and load a parsed document.
 
-    Errors are :class:`InputError` naming the file and the key path
+    ``text``: the JSON text ``doc`` was parsed from, which the compiled validator reads
+    directly (twice as fast as converting the parsed objects, measured at 10,000
+    samples). Errors are :class:`InputError` naming the file and the key path
     (``samples[2].channels.L.face``)."""
     if not isinstance(doc, dict):
         raise InputError("not a control-point document (expected a JSON object)", file=file,
@@ -335,7 +383,8 @@ def from_dict(doc: Any, file: str = "<document>") -> list[Sample]:
         raise InputError(f"unsupported version {_short(doc.get('version'))} (this gonio-fit "
                          f"reads {VERSION})", file=file, where="version")
     try:
-        valid = _fast_validator().is_valid(doc)
+        valid = (_text_validator().is_valid(text) if text is not None
+                 else _fast_validator().is_valid(doc))
     except (ValueError, OverflowError, RecursionError):  # what it cannot convert
         valid = False
     if not valid:
@@ -352,16 +401,15 @@ def from_dict(doc: Any, file: str = "<document>") -> list[Sample]:
             raise InputError(
                 f"{len(d['lab'])} readings for {len(d['angles_deg'])} angles in 'angles_deg'",
                 file=file, where=f"samples[{i}].lab")
-        channels = {c: ChannelFit(**{k: float(d["channels"][c][k]) for k in _CHANNEL_KEYS[:-1]},
-                                  status=str(d["channels"][c].get("status", "ok")))
-                    for c in CHANNELS}
+        ch = d["channels"]
+        channels = {c: _channel_fit(ch[c]) for c in CHANNELS}
         out.append(Sample(
             name=d["name"], source=d["source"],
             illumination_deg=_float_or_none(d["illumination_deg"]),
             illuminant=d["illuminant"], observer=d["observer"],
-            angles_deg=tuple(float(a) for a in d["angles_deg"]),
+            angles_deg=tuple(map(float, d["angles_deg"])),
             lab=tuple((float(r[0]), float(r[1]), float(r[2])) for r in d["lab"]),
-            excluded_angles_deg=tuple(float(a) for a in d["excluded_angles_deg"]),
+            excluded_angles_deg=tuple(map(float, d["excluded_angles_deg"])),
             clamp=d["clamp"], channels=channels,
             fit_rms_delta_e00=_float_or_none(d["fit_rms_delta_e00"]),
             extra={k: v for k, v in d.items() if k not in _SAMPLE_KEYS},
@@ -369,13 +417,34 @@ def from_dict(doc: Any, file: str = "<document>") -> list[Sample]:
     return out
 
 
+def _channel_fit(c: dict[str, Any]) -> ChannelFit:
+    return ChannelFit(float(c["face"]), float(c["flop"]), float(c["theta_c_deg"]), float(c["A"]),
+                      float(c["B"]), float(c["C"]), float(c["rss"]), str(c.get("status", "ok")))
+
+
 def _float_or_none(value: Any) -> float | None:
     return None if value is None else float(value)
 
 
 def loads(text: str, file: str = "<document>") -> list[Sample]:
-    """Parse and validate a document's text (a leading UTF-8 byte-order mark is allowed)."""
+    """Parse and validate a document's text (a leading UTF-8 byte-order mark is allowed).
+
+    orjson parses (several times faster than :mod:`json`) and refuses by itself what no
+    document may hold: NaN, numbers that overflow to inf, lone UTF-16 surrogates. Text
+    it refuses is parsed again by :func:`_parse_located`, which names the key or the
+    line and column."""
+    import orjson
+
     text = text.removeprefix("\ufeff")
+    try:
+        doc = orjson.loads(text)
+    except orjson.JSONDecodeError:
+        return from_dict(_parse_located(text, file), file)
+    return from_dict(doc, file, text=text)
+
+
+def _parse_located(text: str, file: str) -> Any:
+    """:mod:`json`'s parse, every refusal an InputError with a location."""
     constants: list[str] = []
     try:
         doc = json.loads(text, parse_constant=lambda name: constants.append(name) or float(name))
@@ -397,7 +466,7 @@ def loads(text: str, file: str = "<document>") -> list[Sample]:
         found = _unwritable_value(doc)
         if found is not None:
             raise InputError(found[1], file=file, where=found[0])
-    return from_dict(doc, file)
+    return doc
 
 
 # A 3-digit exponent, a 300-digit run of digits, or a \\uD800-\\uDFFF escape.
