@@ -523,23 +523,26 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
                       np.int64, count=len(idx))
     asp = rec.aspecular[idx]
     lines = table.row_lines[rec.row[idx]]
+    n = len(idx)
     if rec.replicate is None:
-        seen: dict[tuple, int] = {}
-        rep_list = []
-        for k in zip(gid.tolist(), asp.tolist(), strict=True):
-            seen[k] = seen.get(k, 0) + 1
-            rep_list.append(seen[k])
-        rep = np.array(rep_list, dtype=np.int64)
+        # Replicates numbered by order of appearance per (sample, angle): sorted by
+        # (sample, angle) with ties in file order, each run counted from 1.
+        by = np.lexsort((asp, gid))
+        new_run = np.ones(n, bool)
+        new_run[1:] = (gid[by][1:] != gid[by][:-1]) | (asp[by][1:] != asp[by][:-1])
+        run_start = np.maximum.accumulate(np.where(new_run, np.arange(n), 0))
+        rep = np.empty(n, dtype=np.int64)
+        rep[by] = np.arange(n) - run_start + 1
     else:
         rep = rec.replicate[idx].astype(np.int64)
-        seen_set: set[tuple] = set()
-        rc = cols.roles["replicate"] + 1
-        for k, key in enumerate(zip(gid.tolist(), asp.tolist(), rep.tolist(), strict=True)):
-            if key in seen_set:
-                raise table.error(
-                    f"duplicate reading: sample {names[k]!r} at {key[1]:g}° replicate {key[2]}",
-                    int(lines[k]), rc)
-            seen_set.add(key)
+        by = np.lexsort((np.arange(n), rep, asp, gid))
+        same = ((gid[by][1:] == gid[by][:-1]) & (asp[by][1:] == asp[by][:-1])
+                & (rep[by][1:] == rep[by][:-1]))
+        if same.any():
+            k = int(by[1:][same].min())  # the first repeated reading in file order
+            raise table.error(
+                f"duplicate reading: sample {names[k]!r} at {asp[k]:g}° replicate {rep[k]}",
+                int(lines[k]), cols.roles["replicate"] + 1)
     # Reorder everything once by sample; each sample is then a slice.
     order = np.argsort(gid, kind="stable")
     bounds = np.concatenate([[0], np.cumsum(np.bincount(gid, minlength=len(groups)))]).tolist()
@@ -547,8 +550,9 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
     asp, rep, lines = asp[order], rep[order], lines[order]
     stamps = [rec.timestamp[i] for i in idx[order].tolist()]
     prefix = f"{table.sheet}!row " if table.sheet is not None else "line "
-    where = [f"{prefix}{ln}" for ln in lines.tolist()]
-    angle_col = rec.angle_column[idx][order]
+    lines_l = lines.tolist()
+    where = [f"{prefix}{ln}" for ln in lines_l]
+    angle_col = rec.angle_column[idx][order].tolist()
     de = None if spectral_de is None else spectral_de[idx][order]
     rows_sorted = rec.row[idx][order]
     extra_cols = {table.header[c]: table.column(c) for c in cols.extra}
@@ -557,18 +561,21 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
     for g, (name, ill_g) in enumerate(groups):
         a, b = bounds[g], bounds[g + 1]
         if table.sheet is not None:
-            cell = cell_name(int(lines[a]), int(angle_col[a]))
-            location = {"file": table.file, "where": f"{table.sheet}!{cell}"}
+            location = {"file": table.file,
+                        "where": f"{table.sheet}!{cell_name(lines_l[a], angle_col[a])}"}
         else:
-            location = {"file": table.file, "line": int(lines[a]), "column": int(angle_col[a])}
-        rows_g = rows_sorted[a:b].tolist()
+            location = {"file": table.file, "line": lines_l[a], "column": angle_col[a]}
         tex = dict(texture.get(name, {}))
-        if row_texture is not None:
-            own = _texture_means([name] * len(rows_g), ["all"] * len(rows_g), row_texture[rows_g],
-                                 list(cols.texture.values())).get(name, {})
-            for g_key, values in own.items():
-                tex[g_key] = {**tex.get(g_key, {}), **values}
-        columns = {h: tuple(vals[r].strip() for r in rows_g) for h, vals in extra_cols.items()}
+        columns = {}
+        if row_texture is not None or extra_cols:
+            rows_g = rows_sorted[a:b].tolist()
+            if row_texture is not None:
+                own = _texture_means([name] * len(rows_g), ["all"] * len(rows_g),
+                                     row_texture[rows_g], list(cols.texture.values())
+                                     ).get(name, {})
+                for g_key, values in own.items():
+                    tex[g_key] = {**tex.get(g_key, {}), **values}
+            columns = {h: tuple(vals[r].strip() for r in rows_g) for h, vals in extra_cols.items()}
         out.append(Measurement(
             name=name, source=table.file, illumination_deg=ill_g, illuminant=illuminant,
             observer=observer, aspecular_deg=asp[a:b], lab=lab[a:b], replicate=rep[a:b],

@@ -1,0 +1,39 @@
+"""Python's cyclic garbage collector held off while a batch builds many small objects.
+
+Reading, packing and writing 10,000 samples allocate a few million lists, dicts and
+dataclasses that all stay alive; each full collection then walks them, and every
+object JAX and numpy created at import, again and again (and runs JAX's collection
+callback). These phases create no reference cycles of their own, so the collector is
+paused for them and restored (and run as it would be) afterwards.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import gc
+from collections.abc import Iterator
+
+__all__ = ["gc_paused", "without_gc"]
+
+
+@contextlib.contextmanager
+def gc_paused() -> Iterator[None]:
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def without_gc(fn):
+    """Decorator: ``fn`` runs inside :func:`gc_paused`."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with gc_paused():
+            return fn(*args, **kwargs)
+
+    return wrapper
