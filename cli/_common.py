@@ -44,20 +44,42 @@ class Terminated(BaseException):
     """Raised by the SIGTERM handler; a BaseException so no ``except Exception`` eats it."""
 
 
+#: Packages whose import an exception must not cut through: jaxlib's native start-up
+#: does not survive a KeyboardInterrupt raised inside it (a crash, not a clean exit).
+_UNINTERRUPTIBLE_IMPORTS = ("jax", "jaxlib", "ml_dtypes")
+
+
+def _importing_jax(frame) -> bool:
+    """Whether the interrupted code is (inside) the import of JAX: a module-level frame of
+    one of :data:`_UNINTERRUPTIBLE_IMPORTS` is on the stack."""
+    while frame is not None:
+        if frame.f_code.co_name == "<module>" and str(
+                frame.f_globals.get("__name__", "")).split(".")[0] in _UNINTERRUPTIBLE_IMPORTS:
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _on_sigint(signum, frame) -> None:
     atomic.note_interrupt("SIGINT")
+    if _importing_jax(frame):
+        return  # recorded: honoured once the import is done (raise_if_interrupted, exit 130)
     raise KeyboardInterrupt
 
 
 def _on_sigterm(signum, frame) -> None:
     atomic.note_interrupt("SIGTERM")
+    if _importing_jax(frame):
+        return
     raise Terminated
 
 
 def install_signal_handlers() -> None:
     """SIGINT and SIGTERM record the interrupt (so a KeyboardInterrupt swallowed inside a
     JAX callback is still honoured, :func:`gonio_fit.io.atomic.raise_if_interrupted`)
-    and raise, so temporary files are removed on the way out."""
+    and raise, so temporary files are removed on the way out -- except while JAX is
+    being imported, where the recorded interrupt is acted on right after the import
+    (the commands call ``raise_if_interrupted`` after each phase)."""
     signal.signal(signal.SIGINT, _on_sigint)
     signal.signal(signal.SIGTERM, _on_sigterm)
 

@@ -16,7 +16,7 @@ import os
 import time
 
 import typer
-from gonio_fit.cli._common import envelope, print_json
+from gonio_fit.cli._common import envelope, fail, print_json
 
 FAMILIES = ("interior", "near_bound", "flat")
 
@@ -193,6 +193,7 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1,
     from distributed import LocalCluster
 
     from gonio_fit.uncertainty import bands_for_samples
+    from gonio_fit.uncertainty.cluster import task_size
 
     counts = [len(range(k, n_samples, len(FAMILIES))) for k in range(len(FAMILIES))]
     samples = [s for k, f in enumerate(FAMILIES) for _, s in simulate(f, counts[k], seed + k)]
@@ -216,6 +217,7 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1,
         task_s = statistics.median(b.diagnostics["seconds"] for b in warm)
         rows.append({
             "workers": k,
+            "samples_per_task": task_size(n_samples, k),
             "cold_s": cold_s,
             "warm_s": warm_s,
             "tasks_per_s_per_worker": n_samples / warm_s / k,
@@ -247,12 +249,14 @@ def _dask_table(result: dict) -> str:
         f"emcee bands of {result['samples']} simulated panels, serial "
         f"{result['serial_s']:.1f} s ({result['serial_s_per_sample']:.3f} s/sample, in-task "
         f"median {result['serial_task_s_median']:.3f} s); {result['cores']} cores",
-        f"{'workers':>7} {'cold s':>8} {'warm s':>8} {'speed-up':>8} {'tasks/s/worker':>15} "
+        f"{'workers':>7} {'per task':>8} {'cold s':>8} {'warm s':>8} {'speed-up':>8} "
+        f"{'tasks/s/worker':>15} "
         f"{'overhead/task':>14} {'overhead':>9} {'task s':>7} {'same':>5}",
     ]
     for r in result["rows"]:
         lines.append(
-            f"{r['workers']:>7} {r['cold_s']:>8.1f} {r['warm_s']:>8.1f} {r['speedup']:>8.2f} "
+            f"{r['workers']:>7} {r['samples_per_task']:>8} {r['cold_s']:>8.1f} "
+            f"{r['warm_s']:>8.1f} {r['speedup']:>8.2f} "
             f"{r['tasks_per_s_per_worker']:>15.2f} {1e3 * r['overhead_per_task_s']:>11.1f} ms "
             f"{r['overhead_pct']:>8.1f}% {r['task_s_median']:>7.3f} "
             f"{'yes' if r['identical_to_serial'] else 'NO':>5}")
@@ -271,10 +275,18 @@ def register(bench_app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", help="Seed of the simulated panels and chains."),
         dask: int = typer.Option(0, "--dask", metavar="N", help="Instead: emcee bands of N "
                                  "samples serial vs Dask LocalClusters of 1 and 2 workers."),
+        workers: str = typer.Option("1,2", "--workers", metavar="K,...", help="With --dask: "
+                                    "the cluster sizes measured."),
     ) -> None:
         """Uncertainty bands: emcee at several chain lengths and Laplace vs a long chain."""
         if dask:
-            result = run_dask_bench(dask, seed)
+            try:
+                sizes = tuple(int(k) for k in workers.split(","))
+            except ValueError:
+                sizes = ()
+            if not sizes or min(sizes) < 1:
+                raise fail(f"--workers: expected positive whole numbers K,..., got {workers!r}")
+            result = run_dask_bench(dask, seed, sizes)
             if json_out:
                 print_json(envelope("gonio-fit.bench-bands-dask", 1, **result))
             else:

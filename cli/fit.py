@@ -200,6 +200,7 @@ def register(app: typer.Typer) -> None:
         sigma_value = _parse_sigma(sigma)
 
         from gonio_fit import pipeline
+        from gonio_fit.io import atomic
 
         skipped: list[str] = []
         notes: list[str] = []
@@ -222,9 +223,11 @@ def register(app: typer.Typer) -> None:
             if len(notes) > NOTES_SHOWN:
                 sys.stderr.write(f"gonio: note: ... and {len(notes) - NOTES_SHOWN} more notes "
                                  "like these\n")
+            atomic.raise_if_interrupted()
             samples = pipeline.fit_measurements(
                 measurements, clamp=clamp, negative=negative, keep_going=keep_going,
                 on_skip=on_skip)
+            atomic.raise_if_interrupted()  # one that came while JAX was being imported
         except InputError as exc:
             raise fail(str(exc)) from None
         if not samples:

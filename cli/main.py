@@ -36,6 +36,11 @@ from gonio_fit.cli._common import ExitCode, Terminated, install_signal_handlers 
 
 from gonio_fit._version import __version__  # noqa: E402
 
+try:  # typer >= 0.20 carries its own click; older ones use click's
+    from typer._click import exceptions as _click  # noqa: E402
+except ImportError:  # pragma: no cover - depends on the installed typer
+    from click import exceptions as _click  # noqa: E402
+
 app = typer.Typer(
     name="gonio",
     help="Fit, check and render goniochromatic (metallic, pearlescent, colour-shifting) paints.",
@@ -97,8 +102,24 @@ def _main() -> int:
     install_signal_handlers()
     try:
         try:
-            app()
-            code = int(ExitCode.OK)
+            # Not standalone: usage errors come here as exceptions, to be said in one line.
+            result = app(prog_name="gonio", standalone_mode=False)
+            code = result if isinstance(result, int) else int(ExitCode.OK)
+        except _click.NoArgsIsHelpError as exc:  # `gonio fit` alone: its help
+            from typer import rich_utils
+
+            rich_utils.rich_format_error(exc)
+            code = int(ExitCode.BAD_INPUT)
+        except _click.UsageError as exc:  # bad option, missing argument ...
+            path = exc.ctx.command_path if exc.ctx is not None else "gonio"
+            message = " ".join(exc.format_message().split())
+            _say(f"error: {message} (see '{path} --help')")
+            code = int(ExitCode.BAD_INPUT)
+        except _click.Abort:  # click's word for an interrupted prompt or read
+            code = int(ExitCode.INTERRUPTED)
+        except _click.ClickException as exc:
+            _say(f"error: {' '.join(exc.format_message().split())}")
+            code = exc.exit_code
         except SystemExit as exc:
             code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
         except InputError as exc:

@@ -47,3 +47,24 @@ def test_cluster_gives_the_serial_bands_even_when_a_worker_is_killed():
     assert workers_after == 1  # the other worker finished its samples
     assert calls == [(k, 4) for k in range(1, 5)]  # each sample reported once
     assert all(_same(a, b) for a, b in zip(serial, out, strict=True))
+
+
+def test_many_samples_go_in_tasks_of_a_few():
+    from gonio_fit.uncertainty.cluster import MAX_SAMPLES_PER_TASK, task_size
+
+    assert task_size(4, 2) == 1  # small jobs: one sample per task
+    assert task_size(1000, 2) == MAX_SAMPLES_PER_TASK
+    assert task_size(160, 2) == 10
+    assert task_size(100_000, 64) == MAX_SAMPLES_PER_TASK
+
+
+def test_tasks_of_several_samples_give_the_serial_bands():
+    samples = [s for _, s in simulated_panels("interior", 20, 8)]
+    serial = bands_for_samples(samples, seed=1, **FAST)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        seen = []
+        out = bands_for_samples(samples, seed=1, scheduler=cluster.scheduler_address,
+                                progress=lambda done, total: seen.append(done), **FAST)
+    assert seen == list(range(1, 21))
+    assert all(_same(a, b) for a, b in zip(serial, out, strict=True))

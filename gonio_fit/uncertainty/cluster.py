@@ -1,14 +1,17 @@
 """Many samples' bands on a Dask distributed cluster (``--scheduler``).
 
-One task per sample, submitted to the cluster's scheduler; each task is the
+Samples are submitted to the cluster's scheduler in tasks of a few samples each
+(:func:`task_size`: about eight tasks per worker thread, at most
+:data:`MAX_SAMPLES_PER_TASK` samples each, one sample per task for small jobs), so the
+scheduler's per-task cost is paid once per few samples; each sample is the
 in-process computation itself (:func:`gonio_fit.uncertainty.bands_for_sample`
 with the sample's own seed), so the result does not depend on the cluster, the
-number of workers or the order tasks run in. Results are fetched as they finish
+number of workers, the task size or the order tasks run in. Results are fetched as they finish
 (``distributed.as_completed``) and their futures released, so a worker lost
-mid-run costs only the tasks it was running or holding unfetched: the scheduler
-reruns those on the other workers (and on the one its nanny restarts). Progress is
-Dask's completion count, passed to the caller's callback; nothing here writes to
-stderr.
+mid-run costs only the tasks it was running or holding unfetched (a few samples
+each): the scheduler reruns those on the other workers (and on the one its nanny
+restarts). Progress is Dask's completion count, in samples, passed to the caller's
+callback; nothing here writes to stderr.
 
 The workers need gonio-fit installed; ``scheduler="local"`` starts a
 ``distributed.LocalCluster`` with one single-threaded worker process per core (the
@@ -21,7 +24,26 @@ import logging
 import os
 from collections.abc import Callable, Sequence
 
-__all__ = ["map_bands"]
+__all__ = ["MAX_SAMPLES_PER_TASK", "map_bands", "task_size"]
+
+#: Most samples in one task: a lost worker costs at most this many samples per task
+#: it held, and a task of emcee samples still takes seconds, far above the scheduler's
+#: per-task cost (milliseconds).
+MAX_SAMPLES_PER_TASK = 16
+#: Tasks per worker thread aimed at, so the last tasks do not leave workers idle.
+TASKS_PER_THREAD = 8
+
+
+def task_size(n_samples: int, threads: int) -> int:
+    """Samples per task for ``n_samples`` on a cluster of ``threads`` worker threads."""
+    per = n_samples // max(1, TASKS_PER_THREAD * threads)
+    return int(min(MAX_SAMPLES_PER_TASK, max(1, per)))
+
+
+def _run_samples(compute: Callable, samples: Sequence, seeds: Sequence[int], options: dict):
+    """One task: the samples in order, each exactly as the serial path computes it."""
+    return [compute(s, seed=int(seed), **options) for s, seed in zip(samples, seeds,
+                                                                     strict=True)]
 
 
 def _client(scheduler: str):
@@ -54,17 +76,24 @@ def map_bands(
 
     client, cluster = _client(scheduler)
     try:
-        futures = [client.submit(compute, s, seed=int(seed), pure=False, **options)
-                   for s, seed in zip(samples, seeds, strict=True)]
-        index = {f.key: i for i, f in enumerate(futures)}
-        out: list = [None] * len(futures)
+        size = task_size(len(samples), sum(client.nthreads().values()) or 1)
+        starts = range(0, len(samples), size)
+        futures = [client.submit(_run_samples, compute, list(samples[a:a + size]),
+                                 list(seeds[a:a + size]), options, pure=False)
+                   for a in starts]
+        index = {f.key: a for f, a in zip(futures, starts, strict=True)}
+        out: list = [None] * len(samples)
         pending = as_completed(futures, loop=client.loop, with_results=True)
         del futures  # as_completed holds them; each is dropped once fetched
-        for done, (future, result) in enumerate(pending, start=1):
-            out[index[future.key]] = result
+        done = 0
+        for future, results in pending:
+            a = index[future.key]
+            out[a:a + len(results)] = results
             future.release()
-            if progress is not None:
-                progress(done, len(out))
+            for _ in results:
+                done += 1
+                if progress is not None:
+                    progress(done, len(out))
         return out
     finally:
         client.close()

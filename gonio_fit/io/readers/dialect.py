@@ -76,7 +76,11 @@ def decode(data: bytes, file: str) -> tuple[str, str]:
         text = body.decode(encoding)
     except UnicodeDecodeError as exc:
         if encoding == "utf-16":
-            raise InputError(f"invalid UTF-16 text: {exc.reason}", file=file) from None
+            # The text before the bad code unit decodes: its lines place the error.
+            good = body[:exc.start - exc.start % 2].decode("utf-16", errors="replace")
+            line, col = _position(good.lstrip("\ufeff"), len(good.lstrip("\ufeff")))
+            raise InputError(f"invalid UTF-16 text ({exc.reason})", file=file, line=line,
+                             column=col) from None
         line, col = _position(body, exc.start)
         raise InputError(
             f"not UTF-8 text (byte 0x{body[exc.start]:02x}); save the export as UTF-8 or "
