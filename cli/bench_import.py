@@ -134,6 +134,13 @@ def bench_xlsx(tmp: Path, n_files: int, env: dict, gonio: list[str]) -> list[tup
     sec = _timed(lambda: [read(path) for _ in range(reps)]) / reps
     out.append(("xlsx: gonio reader (tables, spectra -> Lab check, texture)", sec, "per file",
                 base / sec))
+    from gonio_fit.pipeline import read_paths
+
+    workers = min(os.cpu_count() or 1, n_files)
+    out.append((f"xlsx: read_paths, {n_files} files, in this process", _timed(
+        lambda: read_paths([folder], workers=1)), "total", None))
+    out.append((f"xlsx: read_paths, {n_files} files, {workers} worker processes", _timed(
+        lambda: read_paths([folder], workers=workers)), "total", None))
     cmd = [*gonio, "fit", str(folder), "-o", str(tmp / "exports.json"), "-q"]
     out.append((f"xlsx: process gonio fit DIR, {n_files} files, cold XLA cache",
                 _wall(cmd, env), "total", None))
