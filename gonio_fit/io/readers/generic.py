@@ -518,9 +518,18 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
     ill = rec.illumination[idx]
     ill_key = [None if x != x else x for x in ill.tolist()]
     names = rec.name if len(idx) == len(rec.name) else [rec.name[i] for i in idx.tolist()]
+    # Samples (name, illumination) numbered in order of first appearance, by sorting.
     groups: dict[tuple, int] = {}
-    gid = np.fromiter((groups.setdefault(k, len(groups)) for k in zip(names, ill_key, strict=True)),
-                      np.int64, count=len(idx))
+    gid = np.zeros(len(idx), np.int64)
+    if len(idx):
+        name_code = np.unique(np.array(names, dtype=str), return_inverse=True)[1].reshape(-1)
+        ill_code = np.unique(ill, return_inverse=True)[1].reshape(-1)  # NaNs: one code
+        pair = name_code.astype(np.int64) * (int(ill_code.max()) + 1) + ill_code
+        _, first, inverse = np.unique(pair, return_index=True, return_inverse=True)
+        rank = np.empty(len(first), np.int64)
+        rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+        gid = rank[inverse.reshape(-1)]
+        groups = {(names[i], ill_key[i]): g for g, i in enumerate(np.sort(first).tolist())}
     asp = rec.aspecular[idx]
     lines = table.row_lines[rec.row[idx]]
     n = len(idx)
