@@ -40,6 +40,8 @@ try:  # typer >= 0.20 carries its own click; older ones use click's
     from typer._click import exceptions as _click  # noqa: E402
 except ImportError:  # pragma: no cover - depends on the installed typer
     from click import exceptions as _click  # noqa: E402
+#: click >= 8.2 raises this for a command given no arguments that shows its help instead
+_NO_ARGS_IS_HELP = getattr(_click, "NoArgsIsHelpError", ())
 
 app = typer.Typer(
     name="gonio",
@@ -105,7 +107,7 @@ def _main() -> int:
             # Not standalone: usage errors come here as exceptions, to be said in one line.
             result = app(prog_name="gonio", standalone_mode=False)
             code = result if isinstance(result, int) else int(ExitCode.OK)
-        except _click.NoArgsIsHelpError as exc:  # `gonio fit` alone: its help
+        except _NO_ARGS_IS_HELP as exc:  # `gonio fit` alone: its help
             from typer import rich_utils
 
             rich_utils.rich_format_error(exc)
@@ -115,7 +117,7 @@ def _main() -> int:
             message = " ".join(exc.format_message().split())
             _say(f"error: {message} (see '{path} --help')")
             code = int(ExitCode.BAD_INPUT)
-        except _click.Abort:  # click's word for an interrupted prompt or read
+        except typer.Abort:  # click's word for an interrupted prompt or read
             code = int(ExitCode.INTERRUPTED)
         except _click.ClickException as exc:
             _say(f"error: {' '.join(exc.format_message().split())}")

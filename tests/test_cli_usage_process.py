@@ -35,6 +35,9 @@ def test_usage_errors_are_one_line_and_exit_2(tmp_path):
     for args, said in cases.items():
         line = _one_error_line(_run(list(args), tmp_path))
         assert said in line and "--help" in line, line
+    # bad input raised inside a command passes the usage-error handling on its way out
+    line = _one_error_line(_run(["export", str(tmp_path / "missing.json")], tmp_path))
+    assert "missing.json: cannot read" in line
     # a command that needs an argument, given none, shows its help (and still exits 2)
     done = _run(["check"], tmp_path)
     assert done.returncode == 2 and "Usage: gonio check" in done.stdout + done.stderr
