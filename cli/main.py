@@ -38,8 +38,10 @@ from gonio_fit._version import __version__  # noqa: E402
 
 try:  # typer >= 0.20 carries its own click; older ones use click's
     from typer._click import exceptions as _click  # noqa: E402
-except ImportError:  # pragma: no cover - depends on the installed typer
-    from click import exceptions as _click  # noqa: E402
+except ImportError:  # pragma: no cover - an older typer, built on the click it depends on
+    import typer.core  # noqa: E402
+
+    _click = typer.core.click.exceptions
 #: click >= 8.2 raises this for a command given no arguments that shows its help instead
 _NO_ARGS_IS_HELP = getattr(_click, "NoArgsIsHelpError", ())
 

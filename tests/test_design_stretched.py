@@ -16,7 +16,7 @@ from gonio_fit.measured import ResidualLayer
 ANGLES = (15.0, 25.0, 45.0, 75.0, 110.0)
 FACE = np.array([92.0, -4.0, 30.0])
 FLOP = np.array([38.0, 6.0, 12.0])
-TAU, P = 28.0, 1.4
+TAU, P = 28.0, 0.7
 
 
 def truth(angles) -> np.ndarray:
@@ -84,8 +84,8 @@ def test_handles_move_the_stretched_curve(sexp_design):
     assert moved.stretched.flop[2] == 5.0 and moved.stretched.tau_deg == 40.0
     np.testing.assert_allclose(moved.handles()[:, 2], 40.0)
     assert D.set_travel(d, 55.0).stretched.tau_deg == 55.0
-    sharp = D.set_sharpness(d, 2.5)
-    assert sharp.stretched.sharpness == 2.5 and "travel_clamped" not in sharp.flags
+    sharp = D.set_sharpness(d, 0.4)
+    assert sharp.stretched.sharpness == 0.4 and "travel_clamped" not in sharp.flags
     # the sharpness changes the shape between the face and the flop, not the ends
     mid = sharp.curve([35.0])[0] - d.curve([35.0])[0]
     assert np.abs(mid).max() > 0.5
@@ -138,7 +138,7 @@ def test_variations_and_export_keep_the_stretched_model(sexp_design):
 
 
 def test_saved_and_loaded_with_its_model(sexp_design, tmp_path):
-    d = D.set_sharpness(sexp_design, 1.9)
+    d = D.set_sharpness(sexp_design, 0.45)
     path = tmp_path / "sexp.json"
     D.save_designs(path, [d])
     back = D.load_designs(path)[0]

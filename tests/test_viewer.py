@@ -482,8 +482,8 @@ def test_stretched_model_handles_in_the_window(win, qapp, start):
     moved = win.history.present
     assert moved.model == "sexp" and moved.stretched.face[0] < d.stretched.face[0] - 5.0
     assert moved.stretched.tau_deg == d.stretched.tau_deg
-    panel.sharpness_spin.setValue(2.5)
-    assert win.history.present.stretched.sharpness == pytest.approx(2.5)
+    panel.sharpness_spin.setValue(0.4)
+    assert win.history.present.stretched.sharpness == pytest.approx(0.4)
     x, y = win.editor.curve_items[0].getData()
     np.testing.assert_allclose(y, win.history.present.curve(x)[:, 0], atol=1e-12)
     combo.activated.emit(combo.findData("clamped"))
