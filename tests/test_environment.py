@@ -136,3 +136,9 @@ def test_make_ladder_makes_every_level_once_and_a_new_process_reads_them(gonio_c
         assert np.allclose(again.level(k), env.level(k), atol=1e-6)
     blended, (lo, hi, mix) = again.blend(2.0**6.5)
     assert (lo, hi) == (6, 7) and blended is not None
+
+
+def test_booth_mirrored_quarter_equals_the_full_computation():
+    for width in (64, 72):
+        full = E._generate_booth(width, symmetric=False)
+        assert np.array_equal(E._generate_booth(width), full)

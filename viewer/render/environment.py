@@ -145,17 +145,27 @@ def _booth_radiance(d: np.ndarray) -> np.ndarray:
     return out + (14.0 * ceiling + 8.0 * walls)[..., None]
 
 
-def _generate_booth(width: int) -> np.ndarray:
+def _generate_booth(width: int, *, symmetric: bool = True) -> np.ndarray:
+    """The booth at 2 x 2 supersampling. The booth is mirror-symmetric in x and in z,
+    and so is the sample pattern (column offsets 1/4 and 3/4 swap under either mirror),
+    so for a width divisible by 4 one quarter of the columns (longitudes 0 to pi/2) is
+    computed and mirrored: column i mirrors to W-1-i (x) and to W/2-1-i mod W (z)."""
     height = width // 2
-    acc = np.zeros((height, width, 3), dtype=np.float64)
+    quarter = symmetric and width % 4 == 0
+    columns = np.arange(width // 2, 3 * width // 4) if quarter else np.arange(width)
+    acc = np.zeros((height, len(columns), 3), dtype=np.float64)
     offsets = ((0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75))  # 2 x 2 supersampling
     for oy, ox in offsets:
         theta = (np.arange(height) + oy) / height * np.pi
-        phi = ((np.arange(width) + ox) / width - 0.5) * 2.0 * np.pi
+        phi = ((columns + ox) / width - 0.5) * 2.0 * np.pi
         t, p = np.meshgrid(theta, phi, indexing="ij")
         d = np.stack([np.sin(t) * np.sin(p), np.cos(t), -np.sin(t) * np.cos(p)], -1)
         acc += _booth_radiance(d)
-    return (acc / len(offsets)).astype(np.float32)
+    image = (acc / len(offsets)).astype(np.float32)
+    if quarter:
+        right = np.concatenate([image, image[:, ::-1]], axis=1)  # longitudes 0..pi
+        image = np.concatenate([right[:, ::-1], right], axis=1)
+    return np.ascontiguousarray(image)
 
 
 def booth(width: int = BOOTH_WIDTH, *, use_cache: bool = True) -> np.ndarray:
