@@ -142,3 +142,32 @@ def test_booth_mirrored_quarter_equals_the_full_computation():
     for width in (64, 72):
         full = E._generate_booth(width, symmetric=False)
         assert np.array_equal(E._generate_booth(width), full)
+
+
+@pytest.fixture(scope="module")
+def gl_ctx():
+    from gonio_fit.viewer.render import context as gl
+
+    return gl.standalone_context()
+
+
+@pytest.mark.parametrize("n", [1.0, 64.0, 4096.0])
+def test_gl_prefilter_matches_numpy(gl_ctx, n):
+    # The accepted difference of the two implementations sharing one cache key:
+    # 2e-3 relative on average and 2 % in the worst texel (booth strip edges).
+    img = E.booth(144, use_cache=False)
+    width, samples = E._level_width(n, 144), E._samples_for(n)
+    cpu = E._prefilter_compute(img, n, width, samples)
+    gpu = E._prefilter_gl(gl_ctx, img, n, width, samples)
+    rel = np.abs(gpu - cpu) / np.maximum(np.abs(cpu), 1e-3)
+    assert gpu.shape == cpu.shape and rel.mean() < 2e-3 and rel.max() < 2e-2
+
+
+def test_gl_prefilter_furnace_and_linear_map(gl_ctx):
+    c = np.full((16, 32, 3), 0.37, dtype=np.float32)
+    assert np.allclose(E.prefilter(c, 16.0, use_cache=False, ctx=gl_ctx), 0.37, rtol=1e-5)
+    n = 16.0
+    out = E.prefilter(linear_map(), n, use_cache=False, ctx=gl_ctx)
+    r = E.directions(*out.shape[:2])
+    want = 1.0 + (n + 1) / (n + 2) * (0.5 * r[..., 1:2] + 0.3 * r[..., 0:1] * [1.0, 0.5, 0.2])
+    assert np.abs(out - want).max() < 0.01

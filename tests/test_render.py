@@ -85,7 +85,7 @@ def test_every_shader_compiles(gl_context):
     gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl",
                {"ENV_PAIR": 1, "EXACT": 1, "ENCODE": 1})
     used.add("display.glsl")
-    for frag in ("composite_frag.glsl", "upsample_frag.glsl"):
+    for frag in ("composite_frag.glsl", "upsample_frag.glsl", "prefilter_frag.glsl"):
         gl.program(gl_context, "fullscreen_vert.glsl", frag)
         used.add(frag)
     for frag in ("background_frag.glsl",):

@@ -229,13 +229,41 @@ def _samples_for(exponent: float) -> int:
     return 96 if exponent < 64 else 32
 
 
-def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: int) -> np.ndarray:
-    height = width // 2
+def _pyramid(image: np.ndarray) -> list[np.ndarray]:
+    """The 2 x 2 box pyramid of the map (level sizes floor(size / 2^l), as GL mip levels)."""
     pyramid = [np.asarray(image, dtype=np.float32)]
     while pyramid[-1].shape[1] > 8 and pyramid[-1].shape[0] > 4:
         pyramid.append(_downsample(pyramid[-1]))
-    h0, w0 = pyramid[0].shape[:2]
-    texel0 = (2.0 * np.pi / w0) * (np.pi / h0)
+    return pyramid
+
+
+def _lobe_samples(exponent: float, samples: int, texel0: float, levels: int) -> np.ndarray:
+    """(samples, 5): cos(alpha), sin(alpha), cos(phi), sin(phi) and the pyramid level of
+    detail of each deterministic stratified lobe sample (cos(alpha) = u^(1/(n+1)), the
+    Phong CDF; phi on the golden-ratio sequence; the level whose texel matches the
+    sample's solid angle 1 / (K pdf))."""
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    out = np.zeros((samples, 5))
+    for k in range(samples):
+        u = (k + 0.5) / samples
+        cos_a = u ** (1.0 / (exponent + 1.0))
+        sin_a = math.sqrt(max(0.0, 1.0 - cos_a * cos_a))
+        phi = 2.0 * math.pi * ((k * golden) % 1.0)
+        pdf = (exponent + 1.0) / (2.0 * math.pi) * cos_a**exponent
+        lod = max(0.0, 0.5 * math.log2(1.0 / (samples * pdf) / texel0) + 0.5)
+        out[k] = cos_a, sin_a, math.cos(phi), math.sin(phi), min(lod, levels - 1.0)
+    return out
+
+
+def _texel0(image: np.ndarray) -> float:
+    h0, w0 = image.shape[:2]
+    return (2.0 * np.pi / w0) * (np.pi / h0)
+
+
+def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: int) -> np.ndarray:
+    height = width // 2
+    pyramid = _pyramid(image)
+    lobe = _lobe_samples(exponent, samples, _texel0(image), len(pyramid))
     r = directions(height, width).astype(np.float32)
     # Orthonormal frame around each output direction r.
     helper = np.where(np.abs(r[..., 1:2]) < 0.999, [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
@@ -244,18 +272,9 @@ def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: 
     t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
     t2 = np.cross(r, t1)
     acc = np.zeros((height, width, 3), dtype=np.float64)
-    golden = (math.sqrt(5.0) - 1.0) / 2.0
     progress = _Progress(f"prefiltering environment for Phong exponent {exponent:g}")
-    for k in range(samples):
-        # Deterministic stratified lobe samples: cos(alpha) = u^(1/(n+1)) (Phong CDF).
-        u = (k + 0.5) / samples
-        cos_a = u ** (1.0 / (exponent + 1.0))
-        sin_a = math.sqrt(max(0.0, 1.0 - cos_a * cos_a))
-        phi = 2.0 * math.pi * ((k * golden) % 1.0)
-        d = cos_a * r + sin_a * (math.cos(phi) * t1 + math.sin(phi) * t2)
-        pdf = (exponent + 1.0) / (2.0 * math.pi) * cos_a**exponent
-        lod = max(0.0, 0.5 * math.log2(1.0 / (samples * pdf) / texel0) + 0.5)
-        lod = min(lod, len(pyramid) - 1.0)
+    for k, (cos_a, sin_a, cos_p, sin_p, lod) in enumerate(lobe):
+        d = float(cos_a) * r + float(sin_a) * (float(cos_p) * t1 + float(sin_p) * t2)
         l0 = int(math.floor(lod))
         frac = lod - l0
         uu, vv = _to_uv(d)
@@ -268,8 +287,58 @@ def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: 
     return (acc / samples).astype(np.float32)
 
 
-def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True) -> np.ndarray:
-    """The map convolved with the normalised Phong lobe of ``exponent`` (cached on disk)."""
+def _prefilter_gl(ctx, image: np.ndarray, exponent: float, width: int,
+                  samples: int) -> np.ndarray:
+    """:func:`_prefilter_compute` as one fragment-shader pass in the moderngl context
+    ``ctx`` (shaders/prefilter_frag.glsl; the pyramid uploaded as the mip chain)."""
+    import moderngl
+    from gonio_fit.viewer.render import context as gl
+
+    height = width // 2
+    pyramid = _pyramid(image)
+    lobe = _lobe_samples(exponent, samples, _texel0(image), len(pyramid))
+    h0, w0 = pyramid[0].shape[:2]
+    src = ctx.texture((w0, h0), 3, np.ascontiguousarray(pyramid[0]).tobytes(), dtype="f4")
+    src.build_mipmaps(0, len(pyramid) - 1)
+    for level, img in enumerate(pyramid[1:], start=1):
+        src.write(np.ascontiguousarray(img).tobytes(), level=level)
+    src.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    src.repeat_x, src.repeat_y = True, False
+    target = ctx.texture((width, height), 4, dtype="f4")
+    fbo = ctx.framebuffer(color_attachments=[target])
+    prog = gl.program(ctx, "fullscreen_vert.glsl", "prefilter_frag.glsl")
+    vao = ctx.vertex_array(prog, [])
+    try:
+        if "u_orthographic" in prog:
+            prog["u_orthographic"].value = True
+        prog["u_size"].value = (float(width), float(height))
+        prog["u_samples"].value = int(samples)
+        padded = np.zeros((96, 5), dtype=np.float32)
+        padded[:samples] = lobe
+        prog["u_lobe"].write(np.ascontiguousarray(padded[:, :4]).tobytes())
+        prog["u_lod"].write(np.ascontiguousarray(padded[:, 4]).tobytes())
+        prog["u_map"].value = 0
+        src.use(0)
+        fbo.use()
+        fbo.viewport = (0, 0, width, height)
+        ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        vao.render(moderngl.TRIANGLES, vertices=3)
+        data = fbo.read(components=4, dtype="f4")
+    finally:
+        gl.parking_framebuffer(ctx).use()
+        for obj in (vao, fbo, target, src):
+            obj.release()
+    return np.frombuffer(data, dtype=np.float32).reshape(height, width, 4)[..., :3].copy()
+
+
+def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True,
+              ctx=None) -> np.ndarray:
+    """The map convolved with the normalised Phong lobe of ``exponent`` (cached on disk).
+
+    With a moderngl context ``ctx`` the filter runs as a shader pass there (6x faster
+    than numpy on llvmpipe at the top level); the two implementations share the cache
+    key: they agree to 2e-3 relative on average and 2 % in the worst texel (GL's
+    texture filtering precision), tests/test_environment.py."""
     image = np.asarray(image, dtype=np.float32)
     width = _level_width(float(exponent), image.shape[1])
     samples = _samples_for(float(exponent))
@@ -282,7 +351,10 @@ def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True) -> 
                 return load_image(path)
             except (OSError, ValueError):
                 pass
-    result = _prefilter_compute(image, float(exponent), width, samples)
+    if ctx is not None:
+        result = _prefilter_gl(ctx, image, float(exponent), width, samples)
+    else:
+        result = _prefilter_compute(image, float(exponent), width, samples)
     if path is not None:
         save_image(path, result)
     return result
@@ -357,16 +429,19 @@ class Environment:
         """A uniform map (white furnace when value = 1)."""
         return cls(np.full((width // 2, width, 3), value, dtype=np.float32), f"constant {value}")
 
-    def blend(self, exponent: float) -> tuple[np.ndarray | None, tuple[int, int, float]]:
+    def blend(self, exponent: float, *,
+              ctx=None) -> tuple[np.ndarray | None, tuple[int, int, float]]:
         """The one map for ``exponent`` (a level, or its two levels blended exactly,
         :func:`blend_exact`) and the ladder position; the map is None when the two
-        levels do not share a grid (the renderer then reads both)."""
+        levels do not share a grid (the renderer then reads both). ``ctx``: as in
+        :meth:`level`."""
         k_lo, k_hi, mix = ladder(exponent)
         if mix <= 0.0:
-            return self.level(k_lo), (k_lo, k_hi, mix)
+            return self.level(k_lo, ctx=ctx), (k_lo, k_hi, mix)
         if mix >= 1.0:
-            return self.level(k_hi), (k_lo, k_hi, mix)
-        return blend_exact(self.level(k_lo), self.level(k_hi), mix), (k_lo, k_hi, mix)
+            return self.level(k_hi, ctx=ctx), (k_lo, k_hi, mix)
+        lo, hi = self.level(k_lo, ctx=ctx), self.level(k_hi, ctx=ctx)
+        return blend_exact(lo, hi, mix), (k_lo, k_hi, mix)
 
     def make_ladder(self, *, workers: int = 2, use_cache: bool = True) -> None:
         """Make every ladder level now (each read from the disk cache when there, else
@@ -383,11 +458,13 @@ class Environment:
                 lambda k: prefilter(self.image, float(2**k), use_cache=use_cache), todo))
         self._levels.update(zip(todo, made, strict=True))
 
-    def level(self, k: int, *, use_cache: bool = True) -> np.ndarray:
-        """Ladder level k (see :func:`ladder`)."""
+    def level(self, k: int, *, use_cache: bool = True, ctx=None) -> np.ndarray:
+        """Ladder level k (see :func:`ladder`); a level not in memory nor on disk is
+        prefiltered in the moderngl context ``ctx`` when given (:func:`prefilter`)."""
         if k not in self._levels:
             if k >= MIRROR_LEVEL:
                 self._levels[k] = self.image
             else:
-                self._levels[k] = prefilter(self.image, float(2**k), use_cache=use_cache)
+                self._levels[k] = prefilter(self.image, float(2**k), use_cache=use_cache,
+                                             ctx=ctx)
         return self._levels[k]

@@ -440,7 +440,7 @@ class Scene:
         env = self.environment()
         key = (str(self.settings.env), k)
         if key not in self._env_textures:
-            image = np.ascontiguousarray(env.level(k), dtype=np.float32)
+            image = np.ascontiguousarray(env.level(k, ctx=self.ctx), dtype=np.float32)
             h, w = image.shape[:2]
             # Half floats: half the memory traffic; 1e-3 relative, below display steps.
             tex = self.ctx.texture((w, h), 3, image.astype(np.float16).tobytes(), dtype="f2")
@@ -457,7 +457,7 @@ class Scene:
         key = (str(self.settings.env), float(exponent))
         if key in self._blends:
             return self._blends[key][0]
-        blended, (k_lo, k_hi, mix) = env.blend(exponent)
+        blended, (k_lo, k_hi, mix) = env.blend(exponent, ctx=self.ctx)
         owned = None
         if mix <= 0.0 or mix >= 1.0:
             result = (self._env_texture(k_lo if mix <= 0.0 else k_hi), None, 0.0)
