@@ -192,7 +192,8 @@ def booth(width: int = BOOTH_WIDTH, *, use_cache: bool = True) -> np.ndarray:
 
 def _downsample(image: np.ndarray) -> np.ndarray:
     h, w = image.shape[:2]
-    return image[: h // 2 * 2, : w // 2 * 2].reshape(h // 2, 2, w // 2, 2, 3).mean(axis=(1, 3))
+    a = image[: h // 2 * 2, : w // 2 * 2]
+    return ((a[0::2, 0::2] + a[1::2, 0::2]) + (a[0::2, 1::2] + a[1::2, 1::2])) * 0.25
 
 
 def _bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -297,11 +298,16 @@ def _prefilter_gl(ctx, image: np.ndarray, exponent: float, width: int,
     height = width // 2
     pyramid = _pyramid(image)
     lobe = _lobe_samples(exponent, samples, _texel0(image), len(pyramid))
-    h0, w0 = pyramid[0].shape[:2]
-    src = ctx.texture((w0, h0), 3, np.ascontiguousarray(pyramid[0]).tobytes(), dtype="f4")
-    src.build_mipmaps(0, len(pyramid) - 1)
-    for level, img in enumerate(pyramid[1:], start=1):
-        src.write(np.ascontiguousarray(img).tobytes(), level=level)
+    # Only the levels the samples read are uploaded: from the finest one in use (its
+    # texture level 0; the levels of detail shifted to match) to the coarsest.
+    base = int(math.floor(lobe[:, 4].min()))
+    top = min(int(math.ceil(lobe[:, 4].max())), len(pyramid) - 1)
+    lobe[:, 4] -= base
+    h0, w0 = pyramid[base].shape[:2]
+    src = ctx.texture((w0, h0), 3, np.ascontiguousarray(pyramid[base]).tobytes(), dtype="f4")
+    src.build_mipmaps(0, top - base)  # allocates the chain; its levels are replaced next
+    for level in range(1, top - base + 1):
+        src.write(np.ascontiguousarray(pyramid[base + level]).tobytes(), level=level)
     src.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
     src.repeat_x, src.repeat_y = True, False
     target = ctx.texture((width, height), 4, dtype="f4")
