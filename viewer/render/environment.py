@@ -199,18 +199,21 @@ def _downsample(image: np.ndarray) -> np.ndarray:
 def _bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Bilinear lookup, wrapping in u (longitude) and clamping in v."""
     h, w = image.shape[:2]
+    flat = image.reshape(h * w, image.shape[2])
     x = u * w - 0.5
     y = np.clip(v * h - 0.5, 0.0, h - 1.0)
     x0 = np.floor(x)
     y0 = np.minimum(np.floor(y), h - 2) if h > 1 else np.zeros_like(y)
     fx = (x - x0)[..., None].astype(image.dtype)
     fy = (y - y0)[..., None].astype(image.dtype)
-    x0 = x0.astype(np.int64) % w
-    x1 = (x0 + 1) % w
-    y0 = y0.astype(np.int64)
-    y1 = np.minimum(y0 + 1, h - 1)
-    top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
-    bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
+    ix0 = x0.astype(np.intp) % w
+    ix1 = ix0 + 1
+    ix1[ix1 == w] = 0
+    iy0 = y0.astype(np.intp)
+    r0 = iy0 * w
+    r1 = np.minimum(iy0 + 1, h - 1) * w
+    top = np.take(flat, r0 + ix0, axis=0) * (1 - fx) + np.take(flat, r0 + ix1, axis=0) * fx
+    bottom = np.take(flat, r1 + ix0, axis=0) * (1 - fx) + np.take(flat, r1 + ix1, axis=0) * fx
     return top * (1 - fy) + bottom * fy
 
 
