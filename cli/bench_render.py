@@ -31,7 +31,7 @@ import typer
 from gonio_fit.cli._common import envelope, print_json
 
 SCHEMA = "gonio-fit.bench-render"
-VERSION = 3
+VERSION = 4
 LUT_SIZES = (16, 32, 64, 128, 256)
 ENV_LIGHT_COUNTS = (0, 4, 8, 16, 32, 64, 128)
 
@@ -331,6 +331,54 @@ def _pass_times(scene, shape, frames):
     return out
 
 
+_FIRST_FRAME_SCRIPT = """
+import json, sys, time
+t0 = time.perf_counter()
+import numpy as np
+from gonio_fit.viewer.render import environment as E
+from gonio_fit.viewer.render.scene import Scene
+if sys.argv[1] == "numpy":  # the previous path: full-width booth, numpy prefilter
+    gen = E._generate_booth
+    E._generate_booth = lambda w, symmetric=False: gen(w, symmetric=False)
+    E._prefilter_gl = lambda ctx, *a: E._prefilter_compute(*a)
+t1 = time.perf_counter()
+scene = Scene(int(sys.argv[2]), int(sys.argv[3]))
+scene.set_design(np.array([[50.0, 20.0, -30.0], [30.0, 10.0, -20.0], [60.0, 60.0, 60.0]]),
+                 float(sys.argv[4]))
+t2 = time.perf_counter()
+scene.environment()
+t3 = time.perf_counter()
+scene.render()
+t4 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "scene_s": t2 - t1, "environment_s": t3 - t2,
+                  "render_s": t4 - t3, "first_frame_s": t4 - t1, "process_s": t4 - t0}))
+"""
+
+
+def _first_frame(width: int, height: int, gloss_gu: float) -> list[dict]:
+    """The first frame of a Scene in a fresh process, with an empty cache directory (a
+    fresh install) and again with the cache it left (warm), for the GL prefilter (now)
+    and the numpy one with the full-width booth (before). first_frame_s runs from the
+    Scene's creation to the read-back frame; process_s includes the imports."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+
+    rows = []
+    for variant in ("numpy", "gl"):
+        with tempfile.TemporaryDirectory(prefix="gonio-first-frame-") as cache:
+            env = {**os.environ, "GONIO_FIT_CACHE": cache}
+            for state in ("cold", "warm"):
+                out = subprocess.run(
+                    [sys.executable, "-c", _FIRST_FRAME_SCRIPT, variant, str(width),
+                     str(height), str(gloss_gu)], env=env, capture_output=True, text=True,
+                    check=True)
+                rows.append({"variant": variant, "cache": state,
+                             **json.loads(out.stdout.strip().splitlines()[-1])})
+    return rows
+
+
 def register(bench_app: typer.Typer) -> None:
     @bench_app.command("render")
     def bench_render(
@@ -352,6 +400,9 @@ def register(bench_app: typer.Typer) -> None:
             "--tile-size", help="Side of a Variations tile, px.")] = 160,
         mc_samples: Annotated[int, typer.Option(
             "--mc-samples", help="Monte Carlo samples per pixel of the reference.")] = 65536,
+        first_frame: Annotated[bool, typer.Option(
+            "--first-frame/--no-first-frame",
+            help="Time a fresh process's first frame, cold and warm cache.")] = True,
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
         """Frame time (sphere, car) and error against exact per-pixel evaluation."""
@@ -395,16 +446,28 @@ def register(bench_app: typer.Typer) -> None:
         finally:
             scene.release()
         curve = _lut_curve_error(designs, LUT_SIZES)
+        first = _first_frame(*frame_sizes[0], gloss_gu) if first_frame else []
         doc = envelope(SCHEMA, VERSION, renderer=renderer, frames=frames, timing=timing,
                        passes=passes, env_lights=env_rows, viewer_size=viewer_size,
                        interaction_ms=rates, preview_error=preview_error,
                        variations_ms=variations, tile_size=tile_size,
                        load_average=list(os.getloadavg()), image_error=errors,
-                       lut_curve_error=[{"lut_size": k, "max_de00": v} for k, v in curve.items()])
+                       lut_curve_error=[{"lut_size": k, "max_de00": v} for k, v in curve.items()],
+                       first_frame=first)
         if json_out:
             print_json(doc)
             return
         typer.echo(f"renderer: {renderer}")
+        if first:
+            typer.echo(f"first frame of a fresh process at {frame_sizes[0][0]}x"
+                       f"{frame_sizes[0][1]}, gloss {gloss_gu:g} GU (s; cold = empty cache)")
+            typer.echo(f"{'prefilter':10}{'cache':>6}{'first frame':>13}{'scene':>8}"
+                       f"{'env':>8}{'render':>8}{'imports':>9}{'process':>9}")
+            for r in first:
+                typer.echo(f"{r['variant']:10}{r['cache']:>6}{r['first_frame_s']:>13.2f}"
+                           f"{r['scene_s']:>8.2f}{r['environment_s']:>8.2f}"
+                           f"{r['render_s']:>8.2f}{r['import_s']:>9.2f}{r['process_s']:>9.2f}")
+            typer.echo("")
         typer.echo(f"{'shape':8}{'size':>11}{'frame ms':>10}{'(cpu)':>8}{'draw ms':>9}"
                    f"{'(cpu)':>8}{'fps':>8}")
         for t in timing:

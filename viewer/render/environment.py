@@ -341,19 +341,23 @@ def _prefilter_gl(ctx, image: np.ndarray, exponent: float, width: int,
 
 
 def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True,
-              ctx=None) -> np.ndarray:
+              ctx=None, image_key: str | None = None) -> np.ndarray:
     """The map convolved with the normalised Phong lobe of ``exponent`` (cached on disk).
 
     With a moderngl context ``ctx`` the filter runs as a shader pass there (6x faster
     than numpy on llvmpipe at the top level); the two implementations share the cache
     key: they agree to 2e-3 relative on average and 2 % in the worst texel (GL's
-    texture filtering precision), tests/test_environment.py."""
+    texture filtering precision), tests/test_environment.py. ``image_key``: the image's
+    :func:`content_hash` when known (:attr:`Environment.key`), so that the map is
+    hashed once per environment, not once per level."""
     image = np.asarray(image, dtype=np.float32)
     width = _level_width(float(exponent), image.shape[1])
     samples = _samples_for(float(exponent))
     path = None
     if use_cache:
-        key = content_hash(image, _ALGORITHM, float(exponent), width, samples)[:24]
+        image_key = image_key or content_hash(image)[:16]
+        key = hashlib.sha256(repr((image_key, _ALGORITHM, float(exponent), width,
+                                   samples)).encode()).hexdigest()[:24]
         path = cache_dir() / f"prefilter-{key}.exr"
         if path.exists():
             try:
@@ -464,7 +468,8 @@ class Environment:
                       key=lambda k: -_level_width(float(2**k), self.image.shape[1]))
         with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
             made = list(pool.map(
-                lambda k: prefilter(self.image, float(2**k), use_cache=use_cache), todo))
+                lambda k: prefilter(self.image, float(2**k), use_cache=use_cache,
+                                    image_key=self.key), todo))
         self._levels.update(zip(todo, made, strict=True))
 
     def level(self, k: int, *, use_cache: bool = True, ctx=None) -> np.ndarray:
@@ -475,5 +480,5 @@ class Environment:
                 self._levels[k] = self.image
             else:
                 self._levels[k] = prefilter(self.image, float(2**k), use_cache=use_cache,
-                                             ctx=ctx)
+                                             ctx=ctx, image_key=self.key)
         return self._levels[k]
