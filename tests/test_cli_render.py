@@ -94,7 +94,7 @@ def test_gloss_clamps_above_smooth_coat_and_rejects_bad_weight():
 def test_bench_render_smoke(gonio_cache):
     r = invoke("bench", "render", "--frames", "1", "--sizes", "32x24", "--error-size", "24",
                "--panels", "1", "--gloss", "5", "--mc-samples", "4096", "--viewer-size", "32x32",
-               "--env-lights", "0,4,16", "--tile-size", "24",
+               "--env-lights", "0,4,16", "--tile-size", "24", "--no-first-frame",
                "--json")
     assert r.exit_code == 0
     doc = json.loads(r.stdout)
