@@ -171,3 +171,10 @@ def test_gl_prefilter_furnace_and_linear_map(gl_ctx):
     r = E.directions(*out.shape[:2])
     want = 1.0 + (n + 1) / (n + 2) * (0.5 * r[..., 1:2] + 0.3 * r[..., 0:1] * [1.0, 0.5, 0.2])
     assert np.abs(out - want).max() < 0.01
+
+
+def test_booth_radiance_in_float32_is_within_1e3_of_float64():
+    d = E.directions(96, 192)
+    exact = E._booth_radiance(d)
+    fast = E._booth_radiance(d.astype(np.float32))
+    assert fast.dtype == np.float32 and np.max(np.abs(fast - exact) / exact) < 1e-3

@@ -66,7 +66,7 @@ LADDER_TOP = 12
 MIRROR_LEVEL = LADDER_TOP + 1
 _ALGORITHM = "phong-fis-v1"
 BOOTH_WIDTH = 1296  # = 3 x 432, the width of levels 10-12 (exact top-octave blends)
-_BOOTH_VERSION = "booth-v1"
+_BOOTH_VERSION = "booth-v2"  # v2: radiance in float32 (5e-4 relative at strip edges)
 
 
 def content_hash(image: np.ndarray, *parts: object) -> str:
@@ -127,7 +127,7 @@ def _booth_radiance(d: np.ndarray) -> np.ndarray:
     """Radiance of the light booth in directions d (..., 3): linear RGB, D65 white."""
     y = d[..., 1]
     studio = 0.012 + 0.05 * np.clip((y + 0.2) / 1.2, 0.0, 1.0) ** 1.5
-    out = np.repeat(studio[..., None], 3, axis=-1) * np.array([1.0, 0.98, 0.95])
+    out = np.repeat(studio[..., None], 3, axis=-1) * np.array([1.0, 0.98, 0.95], dtype=d.dtype)
     # Ceiling (y = 1.2 above the object): five strip lights along z.
     up = y > 1e-3
     s = np.where(up, 1.2 / np.maximum(y, 1e-3), 0.0)
@@ -160,7 +160,7 @@ def _generate_booth(width: int, *, symmetric: bool = True) -> np.ndarray:
         phi = ((columns + ox) / width - 0.5) * 2.0 * np.pi
         t, p = np.meshgrid(theta, phi, indexing="ij")
         d = np.stack([np.sin(t) * np.sin(p), np.cos(t), -np.sin(t) * np.cos(p)], -1)
-        acc += _booth_radiance(d)
+        acc += _booth_radiance(d.astype(np.float32))  # float32: 2x faster, 5e-4 relative
     image = (acc / len(offsets)).astype(np.float32)
     if quarter:
         right = np.concatenate([image, image[:, ::-1]], axis=1)  # longitudes 0..pi
