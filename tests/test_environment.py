@@ -178,3 +178,12 @@ def test_booth_radiance_in_float32_is_within_1e3_of_float64():
     exact = E._booth_radiance(d)
     fast = E._booth_radiance(d.astype(np.float32))
     assert fast.dtype == np.float32 and np.max(np.abs(fast - exact) / exact) < 1e-3
+
+
+def test_make_ladder_in_a_gl_context_matches_numpy(gl_ctx):
+    img = linear_map()
+    gpu, cpu = E.Environment(img), E.Environment(img)
+    gpu.make_ladder(use_cache=False, ctx=gl_ctx)
+    cpu.make_ladder(use_cache=False)
+    for k in range(E.MIRROR_LEVEL):
+        assert np.abs(gpu._levels[k] - cpu._levels[k]).max() < 2e-3

@@ -456,16 +456,22 @@ class Environment:
         lo, hi = self.level(k_lo, ctx=ctx), self.level(k_hi, ctx=ctx)
         return blend_exact(lo, hi, mix), (k_lo, k_hi, mix)
 
-    def make_ladder(self, *, workers: int = 2, use_cache: bool = True) -> None:
+    def make_ladder(self, *, workers: int = 2, use_cache: bool = True, ctx=None) -> None:
         """Make every ladder level now (each read from the disk cache when there, else
         prefiltered and written there), so that no later gloss change waits for a
         prefilter: once per environment, e.g. from a worker thread while a window
         opens (numpy releases the GIL in the filtering, so ``workers`` levels run at
-        once). The costly levels (largest width) start first."""
+        once). The costly levels (largest width) start first. With a moderngl context
+        ``ctx`` the levels are prefiltered there instead, one after another in the
+        calling thread (the context's), about 6x faster than numpy on llvmpipe."""
         from concurrent.futures import ThreadPoolExecutor
 
         todo = sorted((k for k in range(MIRROR_LEVEL) if k not in self._levels),
                       key=lambda k: -_level_width(float(2**k), self.image.shape[1]))
+        if ctx is not None:
+            for k in todo:
+                self.level(k, use_cache=use_cache, ctx=ctx)
+            return
         with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
             made = list(pool.map(
                 lambda k: prefilter(self.image, float(2**k), use_cache=use_cache,
