@@ -20,7 +20,10 @@ per lobe width 1/sqrt(n), and treat the unfiltered map as level 2^13 ("mirror");
 the renderer blends the two levels bracketing the design's exponent (in log2 n),
 so only the two levels in use are made. Results are cached on disk as EXR files
 keyed by a content hash of the source map and the filter parameters, in
-the one user cache directory (:mod:`gonio_fit._cache`).
+the one user cache directory (:mod:`gonio_fit._cache`). The renderer prefilters in
+its moderngl context (shaders/prefilter_frag.glsl, the same samples and pyramid; about
+6x faster than numpy on llvmpipe); numpy is the reference and the path without a
+context.
 
 Level widths are taken from the chain 48, 144, 432, 1296 (16 * 3^a; capped at the
 map's width), so the widths of two neighbouring levels differ by an odd factor m
