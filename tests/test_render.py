@@ -451,3 +451,24 @@ def test_rgba_read_back_to_rgb_top_down(size):
     img = rgba_to_rgb_top_down(rgba.tobytes(), w, h)
     assert img.shape == (h, w, 3) and img.dtype == np.uint8
     assert np.array_equal(img, rgba[::-1, :, :3])
+
+
+def test_frame_with_gl_prefiltered_levels_matches_numpy_levels(scene):
+    # The renderer prefilters in its GL context; the accepted difference of a glossy
+    # frame against the same frame from the numpy reference levels is ΔE00 < 0.5.
+    from gonio_fit.viewer.render import environment as E
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    img = E.booth(144, use_cache=False)
+    reference = Environment(img, "numpy")
+    reference.make_ladder(use_cache=False)
+    scene.set_environment("numpy", reference)
+    scene.set_environment("gl", Environment(img, "gl"))
+    scene.set_design(DESIGN, 80.0)
+    frames = {}
+    for name in ("numpy", "gl"):
+        scene.set_settings(SceneSettings(env=name, sparkle=False))
+        frames[name] = scene.render_hdr().reshape(-1, 3)
+    de = cs.delta_E(np.asarray(colour.linear_to_lab(frames["gl"])),
+                    np.asarray(colour.linear_to_lab(frames["numpy"])), method="CIE 2000")
+    assert frames["gl"].max() > 0.0 and np.max(de) < 0.5
