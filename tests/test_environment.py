@@ -136,3 +136,54 @@ def test_make_ladder_makes_every_level_once_and_a_new_process_reads_them(gonio_c
         assert np.allclose(again.level(k), env.level(k), atol=1e-6)
     blended, (lo, hi, mix) = again.blend(2.0**6.5)
     assert (lo, hi) == (6, 7) and blended is not None
+
+
+def test_booth_mirrored_quarter_equals_the_full_computation():
+    for width in (64, 72):
+        full = E._generate_booth(width, symmetric=False)
+        assert np.array_equal(E._generate_booth(width), full)
+
+
+@pytest.fixture(scope="module")
+def gl_ctx():
+    from gonio_fit.viewer.render import context as gl
+
+    return gl.standalone_context()
+
+
+@pytest.mark.parametrize("n", [1.0, 64.0, 4096.0])
+def test_gl_prefilter_matches_numpy(gl_ctx, n):
+    # The accepted difference of the two implementations sharing one cache key:
+    # 2e-3 relative on average and 2 % in the worst texel (booth strip edges).
+    img = E.booth(144, use_cache=False)
+    width, samples = E._level_width(n, 144), E._samples_for(n)
+    cpu = E._prefilter_compute(img, n, width, samples)
+    gpu = E._prefilter_gl(gl_ctx, img, n, width, samples)
+    rel = np.abs(gpu - cpu) / np.maximum(np.abs(cpu), 1e-3)
+    assert gpu.shape == cpu.shape and rel.mean() < 2e-3 and rel.max() < 2e-2
+
+
+def test_gl_prefilter_furnace_and_linear_map(gl_ctx):
+    c = np.full((16, 32, 3), 0.37, dtype=np.float32)
+    assert np.allclose(E.prefilter(c, 16.0, use_cache=False, ctx=gl_ctx), 0.37, rtol=1e-5)
+    n = 16.0
+    out = E.prefilter(linear_map(), n, use_cache=False, ctx=gl_ctx)
+    r = E.directions(*out.shape[:2])
+    want = 1.0 + (n + 1) / (n + 2) * (0.5 * r[..., 1:2] + 0.3 * r[..., 0:1] * [1.0, 0.5, 0.2])
+    assert np.abs(out - want).max() < 0.01
+
+
+def test_booth_radiance_in_float32_is_within_1e3_of_float64():
+    d = E.directions(96, 192)
+    exact = E._booth_radiance(d)
+    fast = E._booth_radiance(d.astype(np.float32))
+    assert fast.dtype == np.float32 and np.max(np.abs(fast - exact) / exact) < 1e-3
+
+
+def test_make_ladder_in_a_gl_context_matches_numpy(gl_ctx):
+    img = linear_map()
+    gpu, cpu = E.Environment(img), E.Environment(img)
+    gpu.make_ladder(use_cache=False, ctx=gl_ctx)
+    cpu.make_ladder(use_cache=False)
+    for k in range(E.MIRROR_LEVEL):
+        assert np.abs(gpu._levels[k] - cpu._levels[k]).max() < 2e-3

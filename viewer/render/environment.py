@@ -20,7 +20,10 @@ per lobe width 1/sqrt(n), and treat the unfiltered map as level 2^13 ("mirror");
 the renderer blends the two levels bracketing the design's exponent (in log2 n),
 so only the two levels in use are made. Results are cached on disk as EXR files
 keyed by a content hash of the source map and the filter parameters, in
-the one user cache directory (:mod:`gonio_fit._cache`).
+the one user cache directory (:mod:`gonio_fit._cache`). The renderer prefilters in
+its moderngl context (shaders/prefilter_frag.glsl, the same samples and pyramid; about
+6x faster than numpy on llvmpipe); numpy is the reference and the path without a
+context.
 
 Level widths are taken from the chain 48, 144, 432, 1296 (16 * 3^a; capped at the
 map's width), so the widths of two neighbouring levels differ by an odd factor m
@@ -66,7 +69,7 @@ LADDER_TOP = 12
 MIRROR_LEVEL = LADDER_TOP + 1
 _ALGORITHM = "phong-fis-v1"
 BOOTH_WIDTH = 1296  # = 3 x 432, the width of levels 10-12 (exact top-octave blends)
-_BOOTH_VERSION = "booth-v1"
+_BOOTH_VERSION = "booth-v2"  # v2: radiance in float32 (5e-4 relative at strip edges)
 
 
 def content_hash(image: np.ndarray, *parts: object) -> str:
@@ -127,7 +130,7 @@ def _booth_radiance(d: np.ndarray) -> np.ndarray:
     """Radiance of the light booth in directions d (..., 3): linear RGB, D65 white."""
     y = d[..., 1]
     studio = 0.012 + 0.05 * np.clip((y + 0.2) / 1.2, 0.0, 1.0) ** 1.5
-    out = np.repeat(studio[..., None], 3, axis=-1) * np.array([1.0, 0.98, 0.95])
+    out = np.repeat(studio[..., None], 3, axis=-1) * np.array([1.0, 0.98, 0.95], dtype=d.dtype)
     # Ceiling (y = 1.2 above the object): five strip lights along z.
     up = y > 1e-3
     s = np.where(up, 1.2 / np.maximum(y, 1e-3), 0.0)
@@ -145,17 +148,27 @@ def _booth_radiance(d: np.ndarray) -> np.ndarray:
     return out + (14.0 * ceiling + 8.0 * walls)[..., None]
 
 
-def _generate_booth(width: int) -> np.ndarray:
+def _generate_booth(width: int, *, symmetric: bool = True) -> np.ndarray:
+    """The booth at 2 x 2 supersampling. The booth is mirror-symmetric in x and in z,
+    and so is the sample pattern (column offsets 1/4 and 3/4 swap under either mirror),
+    so for a width divisible by 4 one quarter of the columns (longitudes 0 to pi/2) is
+    computed and mirrored: column i mirrors to W-1-i (x) and to W/2-1-i mod W (z)."""
     height = width // 2
-    acc = np.zeros((height, width, 3), dtype=np.float64)
+    quarter = symmetric and width % 4 == 0
+    columns = np.arange(width // 2, 3 * width // 4) if quarter else np.arange(width)
+    acc = np.zeros((height, len(columns), 3), dtype=np.float64)
     offsets = ((0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75))  # 2 x 2 supersampling
     for oy, ox in offsets:
         theta = (np.arange(height) + oy) / height * np.pi
-        phi = ((np.arange(width) + ox) / width - 0.5) * 2.0 * np.pi
+        phi = ((columns + ox) / width - 0.5) * 2.0 * np.pi
         t, p = np.meshgrid(theta, phi, indexing="ij")
         d = np.stack([np.sin(t) * np.sin(p), np.cos(t), -np.sin(t) * np.cos(p)], -1)
-        acc += _booth_radiance(d)
-    return (acc / len(offsets)).astype(np.float32)
+        acc += _booth_radiance(d.astype(np.float32))  # float32: 2x faster, 5e-4 relative
+    image = (acc / len(offsets)).astype(np.float32)
+    if quarter:
+        right = np.concatenate([image, image[:, ::-1]], axis=1)  # longitudes 0..pi
+        image = np.concatenate([right[:, ::-1], right], axis=1)
+    return np.ascontiguousarray(image)
 
 
 def booth(width: int = BOOTH_WIDTH, *, use_cache: bool = True) -> np.ndarray:
@@ -182,24 +195,28 @@ def booth(width: int = BOOTH_WIDTH, *, use_cache: bool = True) -> np.ndarray:
 
 def _downsample(image: np.ndarray) -> np.ndarray:
     h, w = image.shape[:2]
-    return image[: h // 2 * 2, : w // 2 * 2].reshape(h // 2, 2, w // 2, 2, 3).mean(axis=(1, 3))
+    a = image[: h // 2 * 2, : w // 2 * 2]
+    return ((a[0::2, 0::2] + a[1::2, 0::2]) + (a[0::2, 1::2] + a[1::2, 1::2])) * 0.25
 
 
 def _bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Bilinear lookup, wrapping in u (longitude) and clamping in v."""
     h, w = image.shape[:2]
+    flat = image.reshape(h * w, image.shape[2])
     x = u * w - 0.5
     y = np.clip(v * h - 0.5, 0.0, h - 1.0)
     x0 = np.floor(x)
     y0 = np.minimum(np.floor(y), h - 2) if h > 1 else np.zeros_like(y)
     fx = (x - x0)[..., None].astype(image.dtype)
     fy = (y - y0)[..., None].astype(image.dtype)
-    x0 = x0.astype(np.int64) % w
-    x1 = (x0 + 1) % w
-    y0 = y0.astype(np.int64)
-    y1 = np.minimum(y0 + 1, h - 1)
-    top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
-    bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
+    ix0 = x0.astype(np.intp) % w
+    ix1 = ix0 + 1
+    ix1[ix1 == w] = 0
+    iy0 = y0.astype(np.intp)
+    r0 = iy0 * w
+    r1 = np.minimum(iy0 + 1, h - 1) * w
+    top = np.take(flat, r0 + ix0, axis=0) * (1 - fx) + np.take(flat, r0 + ix1, axis=0) * fx
+    bottom = np.take(flat, r1 + ix0, axis=0) * (1 - fx) + np.take(flat, r1 + ix1, axis=0) * fx
     return top * (1 - fy) + bottom * fy
 
 
@@ -219,13 +236,41 @@ def _samples_for(exponent: float) -> int:
     return 96 if exponent < 64 else 32
 
 
-def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: int) -> np.ndarray:
-    height = width // 2
+def _pyramid(image: np.ndarray) -> list[np.ndarray]:
+    """The 2 x 2 box pyramid of the map (level sizes floor(size / 2^l), as GL mip levels)."""
     pyramid = [np.asarray(image, dtype=np.float32)]
     while pyramid[-1].shape[1] > 8 and pyramid[-1].shape[0] > 4:
         pyramid.append(_downsample(pyramid[-1]))
-    h0, w0 = pyramid[0].shape[:2]
-    texel0 = (2.0 * np.pi / w0) * (np.pi / h0)
+    return pyramid
+
+
+def _lobe_samples(exponent: float, samples: int, texel0: float, levels: int) -> np.ndarray:
+    """(samples, 5): cos(alpha), sin(alpha), cos(phi), sin(phi) and the pyramid level of
+    detail of each deterministic stratified lobe sample (cos(alpha) = u^(1/(n+1)), the
+    Phong CDF; phi on the golden-ratio sequence; the level whose texel matches the
+    sample's solid angle 1 / (K pdf))."""
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    out = np.zeros((samples, 5))
+    for k in range(samples):
+        u = (k + 0.5) / samples
+        cos_a = u ** (1.0 / (exponent + 1.0))
+        sin_a = math.sqrt(max(0.0, 1.0 - cos_a * cos_a))
+        phi = 2.0 * math.pi * ((k * golden) % 1.0)
+        pdf = (exponent + 1.0) / (2.0 * math.pi) * cos_a**exponent
+        lod = max(0.0, 0.5 * math.log2(1.0 / (samples * pdf) / texel0) + 0.5)
+        out[k] = cos_a, sin_a, math.cos(phi), math.sin(phi), min(lod, levels - 1.0)
+    return out
+
+
+def _texel0(image: np.ndarray) -> float:
+    h0, w0 = image.shape[:2]
+    return (2.0 * np.pi / w0) * (np.pi / h0)
+
+
+def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: int) -> np.ndarray:
+    height = width // 2
+    pyramid = _pyramid(image)
+    lobe = _lobe_samples(exponent, samples, _texel0(image), len(pyramid))
     r = directions(height, width).astype(np.float32)
     # Orthonormal frame around each output direction r.
     helper = np.where(np.abs(r[..., 1:2]) < 0.999, [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
@@ -234,18 +279,9 @@ def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: 
     t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
     t2 = np.cross(r, t1)
     acc = np.zeros((height, width, 3), dtype=np.float64)
-    golden = (math.sqrt(5.0) - 1.0) / 2.0
     progress = _Progress(f"prefiltering environment for Phong exponent {exponent:g}")
-    for k in range(samples):
-        # Deterministic stratified lobe samples: cos(alpha) = u^(1/(n+1)) (Phong CDF).
-        u = (k + 0.5) / samples
-        cos_a = u ** (1.0 / (exponent + 1.0))
-        sin_a = math.sqrt(max(0.0, 1.0 - cos_a * cos_a))
-        phi = 2.0 * math.pi * ((k * golden) % 1.0)
-        d = cos_a * r + sin_a * (math.cos(phi) * t1 + math.sin(phi) * t2)
-        pdf = (exponent + 1.0) / (2.0 * math.pi) * cos_a**exponent
-        lod = max(0.0, 0.5 * math.log2(1.0 / (samples * pdf) / texel0) + 0.5)
-        lod = min(lod, len(pyramid) - 1.0)
+    for k, (cos_a, sin_a, cos_p, sin_p, lod) in enumerate(lobe):
+        d = float(cos_a) * r + float(sin_a) * (float(cos_p) * t1 + float(sin_p) * t2)
         l0 = int(math.floor(lod))
         frac = lod - l0
         uu, vv = _to_uv(d)
@@ -258,21 +294,83 @@ def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: 
     return (acc / samples).astype(np.float32)
 
 
-def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True) -> np.ndarray:
-    """The map convolved with the normalised Phong lobe of ``exponent`` (cached on disk)."""
+def _prefilter_gl(ctx, image: np.ndarray, exponent: float, width: int,
+                  samples: int) -> np.ndarray:
+    """:func:`_prefilter_compute` as one fragment-shader pass in the moderngl context
+    ``ctx`` (shaders/prefilter_frag.glsl; the pyramid uploaded as the mip chain)."""
+    import moderngl
+    from gonio_fit.viewer.render import context as gl
+
+    height = width // 2
+    pyramid = _pyramid(image)
+    lobe = _lobe_samples(exponent, samples, _texel0(image), len(pyramid))
+    # Only the levels the samples read are uploaded: from the finest one in use (its
+    # texture level 0; the levels of detail shifted to match) to the coarsest.
+    base = int(math.floor(lobe[:, 4].min()))
+    top = min(int(math.ceil(lobe[:, 4].max())), len(pyramid) - 1)
+    lobe[:, 4] -= base
+    h0, w0 = pyramid[base].shape[:2]
+    src = ctx.texture((w0, h0), 3, np.ascontiguousarray(pyramid[base]).tobytes(), dtype="f4")
+    src.build_mipmaps(0, top - base)  # allocates the chain; its levels are replaced next
+    for level in range(1, top - base + 1):
+        src.write(np.ascontiguousarray(pyramid[base + level]).tobytes(), level=level)
+    src.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    src.repeat_x, src.repeat_y = True, False
+    target = ctx.texture((width, height), 4, dtype="f4")
+    fbo = ctx.framebuffer(color_attachments=[target])
+    prog = gl.program(ctx, "fullscreen_vert.glsl", "prefilter_frag.glsl")
+    vao = ctx.vertex_array(prog, [])
+    try:
+        if "u_orthographic" in prog:
+            prog["u_orthographic"].value = True
+        prog["u_size"].value = (float(width), float(height))
+        prog["u_samples"].value = int(samples)
+        padded = np.zeros((96, 5), dtype=np.float32)
+        padded[:samples] = lobe
+        prog["u_lobe"].write(np.ascontiguousarray(padded[:, :4]).tobytes())
+        prog["u_lod"].write(np.ascontiguousarray(padded[:, 4]).tobytes())
+        prog["u_map"].value = 0
+        src.use(0)
+        fbo.use()
+        fbo.viewport = (0, 0, width, height)
+        ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        vao.render(moderngl.TRIANGLES, vertices=3)
+        data = fbo.read(components=4, dtype="f4")
+    finally:
+        gl.parking_framebuffer(ctx).use()
+        for obj in (vao, fbo, target, src):
+            obj.release()
+    return np.frombuffer(data, dtype=np.float32).reshape(height, width, 4)[..., :3].copy()
+
+
+def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True,
+              ctx=None, image_key: str | None = None) -> np.ndarray:
+    """The map convolved with the normalised Phong lobe of ``exponent`` (cached on disk).
+
+    With a moderngl context ``ctx`` the filter runs as a shader pass there (6x faster
+    than numpy on llvmpipe at the top level); the two implementations share the cache
+    key: they agree to 2e-3 relative on average and 2 % in the worst texel (GL's
+    texture filtering precision), tests/test_environment.py. ``image_key``: the image's
+    :func:`content_hash` when known (:attr:`Environment.key`), so that the map is
+    hashed once per environment, not once per level."""
     image = np.asarray(image, dtype=np.float32)
     width = _level_width(float(exponent), image.shape[1])
     samples = _samples_for(float(exponent))
     path = None
     if use_cache:
-        key = content_hash(image, _ALGORITHM, float(exponent), width, samples)[:24]
+        image_key = image_key or content_hash(image)[:16]
+        key = hashlib.sha256(repr((image_key, _ALGORITHM, float(exponent), width,
+                                   samples)).encode()).hexdigest()[:24]
         path = cache_dir() / f"prefilter-{key}.exr"
         if path.exists():
             try:
                 return load_image(path)
             except (OSError, ValueError):
                 pass
-    result = _prefilter_compute(image, float(exponent), width, samples)
+    if ctx is not None:
+        result = _prefilter_gl(ctx, image, float(exponent), width, samples)
+    else:
+        result = _prefilter_compute(image, float(exponent), width, samples)
     if path is not None:
         save_image(path, result)
     return result
@@ -347,37 +445,49 @@ class Environment:
         """A uniform map (white furnace when value = 1)."""
         return cls(np.full((width // 2, width, 3), value, dtype=np.float32), f"constant {value}")
 
-    def blend(self, exponent: float) -> tuple[np.ndarray | None, tuple[int, int, float]]:
+    def blend(self, exponent: float, *,
+              ctx=None) -> tuple[np.ndarray | None, tuple[int, int, float]]:
         """The one map for ``exponent`` (a level, or its two levels blended exactly,
         :func:`blend_exact`) and the ladder position; the map is None when the two
-        levels do not share a grid (the renderer then reads both)."""
+        levels do not share a grid (the renderer then reads both). ``ctx``: as in
+        :meth:`level`."""
         k_lo, k_hi, mix = ladder(exponent)
         if mix <= 0.0:
-            return self.level(k_lo), (k_lo, k_hi, mix)
+            return self.level(k_lo, ctx=ctx), (k_lo, k_hi, mix)
         if mix >= 1.0:
-            return self.level(k_hi), (k_lo, k_hi, mix)
-        return blend_exact(self.level(k_lo), self.level(k_hi), mix), (k_lo, k_hi, mix)
+            return self.level(k_hi, ctx=ctx), (k_lo, k_hi, mix)
+        lo, hi = self.level(k_lo, ctx=ctx), self.level(k_hi, ctx=ctx)
+        return blend_exact(lo, hi, mix), (k_lo, k_hi, mix)
 
-    def make_ladder(self, *, workers: int = 2, use_cache: bool = True) -> None:
+    def make_ladder(self, *, workers: int = 2, use_cache: bool = True, ctx=None) -> None:
         """Make every ladder level now (each read from the disk cache when there, else
         prefiltered and written there), so that no later gloss change waits for a
         prefilter: once per environment, e.g. from a worker thread while a window
         opens (numpy releases the GIL in the filtering, so ``workers`` levels run at
-        once). The costly levels (largest width) start first."""
+        once). The costly levels (largest width) start first. With a moderngl context
+        ``ctx`` the levels are prefiltered there instead, one after another in the
+        calling thread (the context's), about 6x faster than numpy on llvmpipe."""
         from concurrent.futures import ThreadPoolExecutor
 
         todo = sorted((k for k in range(MIRROR_LEVEL) if k not in self._levels),
                       key=lambda k: -_level_width(float(2**k), self.image.shape[1]))
+        if ctx is not None:
+            for k in todo:
+                self.level(k, use_cache=use_cache, ctx=ctx)
+            return
         with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
             made = list(pool.map(
-                lambda k: prefilter(self.image, float(2**k), use_cache=use_cache), todo))
+                lambda k: prefilter(self.image, float(2**k), use_cache=use_cache,
+                                    image_key=self.key), todo))
         self._levels.update(zip(todo, made, strict=True))
 
-    def level(self, k: int, *, use_cache: bool = True) -> np.ndarray:
-        """Ladder level k (see :func:`ladder`)."""
+    def level(self, k: int, *, use_cache: bool = True, ctx=None) -> np.ndarray:
+        """Ladder level k (see :func:`ladder`); a level not in memory nor on disk is
+        prefiltered in the moderngl context ``ctx`` when given (:func:`prefilter`)."""
         if k not in self._levels:
             if k >= MIRROR_LEVEL:
                 self._levels[k] = self.image
             else:
-                self._levels[k] = prefilter(self.image, float(2**k), use_cache=use_cache)
+                self._levels[k] = prefilter(self.image, float(2**k), use_cache=use_cache,
+                                             ctx=ctx, image_key=self.key)
         return self._levels[k]
