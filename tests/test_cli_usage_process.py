@@ -79,8 +79,8 @@ def test_ctrl_c_while_jax_is_imported_exits_130_cleanly(tmp_path):
         f"P,45as{a},{60 - a / 4:.2f},1,2\n" for a in (15, 25, 45, 75, 110)))
     out = tmp_path / "out.json"
     done = subprocess.run([sys.executable, "-c", INTERRUPT_DURING_JAX_IMPORT, "fit", str(path),
-                           "-o", str(out), "--bands", "laplace"], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=600)
+                           "-o", str(out), "--bands", "laplace"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=600)
     assert done.returncode == 130, done.stderr
     assert "Traceback" not in done.stderr
     assert "interrupted (SIGINT)" in done.stderr.strip().splitlines()[-1]
