@@ -10,15 +10,15 @@ paused for them and restored (and run as it would be) afterwards.
 from __future__ import annotations
 
 import contextlib
-import functools
 import gc
 from collections.abc import Iterator
 
-__all__ = ["gc_paused", "without_gc"]
+__all__ = ["gc_paused"]
 
 
 @contextlib.contextmanager
 def gc_paused() -> Iterator[None]:
+    """The collector off inside the block (or the decorated call: `@gc_paused()`)."""
     was_enabled = gc.isenabled()
     gc.disable()
     try:
@@ -26,14 +26,3 @@ def gc_paused() -> Iterator[None]:
     finally:
         if was_enabled:
             gc.enable()
-
-
-def without_gc(fn):
-    """Decorator: ``fn`` runs inside :func:`gc_paused`."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        with gc_paused():
-            return fn(*args, **kwargs)
-
-    return wrapper

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gonio_fit._gc import without_gc
+from gonio_fit._gc import gc_paused
 from gonio_fit.io.document import ChannelFit
 from gonio_fit.io.errors import InputError
 from gonio_fit.io.readers import Measurement, read_collecting
@@ -119,7 +119,7 @@ def _pool(workers: int):
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method))
 
 
-@without_gc
+@gc_paused()
 def read_paths(paths, *, format=None, keep_going=False, on_skip=None, on_note=None,
                illuminant=None, observer=None, patterns=None, workers: int | None = None,
                on_progress: Callable[[int, int], None] | None = None) -> list[Measurement]:
@@ -163,7 +163,7 @@ def _gather(results, total, keep_going, skip, note, on_progress) -> list[Measure
     return measurements
 
 
-@without_gc
+@gc_paused()
 def fit_measurements(
     measurements: Sequence[Measurement],
     *,

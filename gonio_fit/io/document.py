@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from gonio_fit._gc import without_gc
+from gonio_fit._gc import gc_paused
 from gonio_fit.io.atomic import write_text
 from gonio_fit.io.errors import InputError
 
@@ -238,7 +238,7 @@ def _core_finite(core: dict[str, Any]) -> bool:
     return all(v is None or math.isfinite(v) for v in numbers)
 
 
-@without_gc
+@gc_paused()
 def dumps(samples: Iterable[Sample]) -> str:
     """The document as text: one sample per line.
 
@@ -428,7 +428,7 @@ def _float_or_none(value: Any) -> float | None:
     return None if value is None else float(value)
 
 
-@without_gc
+@gc_paused()
 def loads(text: str, file: str = "<document>") -> list[Sample]:
     """Parse and validate a document's text (a leading UTF-8 byte-order mark is allowed).
 

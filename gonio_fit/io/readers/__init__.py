@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gonio_fit._gc import without_gc
+from gonio_fit._gc import gc_paused
 from gonio_fit.io.errors import InputError
 
 __all__ = ["FORMATS", "Measurement", "read", "read_collecting"]
@@ -90,7 +90,7 @@ def _looks_like_cxf(data: bytes) -> bool:
     return data[:64].lstrip(b"\xef\xbb\xbf \t\r\n").startswith(b"<")
 
 
-@without_gc
+@gc_paused()
 def read(
     path: str | os.PathLike,
     format: str | None = None,
