@@ -45,23 +45,50 @@ def test_same_measurements_as_the_text_export(tmp_path):
 
 
 def test_agrees_with_colour_cxf_as_reference(tmp_path):
-    """The fast ElementTree reader against colour-cxf's own parser, value by value."""
+    """The ElementTree reader against colour-cxf's own parser (the reference), value by
+    value: geometry, reported Lab, spectra (through the spectral path), conditions,
+    device, object ids."""
     import colour_cxf
 
-    data = samples.cxf_many(60, spectra=False)
+    from gonio_fit.io.readers.spectral import spectra_to_lab
+
+    data = samples.cxf_many(28)
     doc = colour_cxf.read_cxf(data)
     specs = {s.id: s for s in doc.resources.color_specification_collection.color_specification}
     expected: dict[str, list] = {}
     for obj in doc.resources.object_collection.object_value:
+        geometries: dict[str, dict] = {}  # one row per geometry, in document order
         for v in obj.color_values.choice:
-            angle = specs[v.color_specification].measurement_spec.geometry_choice.choice
-            expected.setdefault(obj.name, []).append((angle.brdfangle[0].aspecular,
-                                                      (v.l, v.a, v.b)))
-    ms = read(write(tmp_path, data))
-    assert {m.name for m in ms} == set(expected)
+            spec = specs[v.color_specification]
+            (angle,) = spec.measurement_spec.geometry_choice.choice.brdfangle
+            row = geometries.setdefault(spec.id, {"id": obj.id, "aspecular": angle.aspecular})
+            if isinstance(v, colour_cxf.cxf3.ColorCielab):
+                row["lab"] = (v.l, v.a, v.b)
+            else:
+                wr = spec.measurement_spec.wavelength_range
+                row["wl"] = v.start_wl + wr.increment * np.arange(len(v.value))
+                row["spectrum"] = v.value
+            tri, device = spec.tristimulus_spec, spec.measurement_spec.device
+            row["conditions"] = (angle.illumination_angle,
+                                 tri.illuminant_or_custom_illuminant.value.value,
+                                 tri.observer.value.value.split("_")[0])
+            row["device"] = f"{device.manufacturer} {device.model}"
+        expected.setdefault(obj.name, []).extend(geometries.values())
+    path = write(tmp_path, data)
+    ms = read(path)
+    spectral = {m.name: m for m in read(path, "spectral")}
+    assert {m.name for m in ms} == set(expected) == set(spectral)
     for m in ms:
-        got = list(zip(m.aspecular_deg.tolist(), map(tuple, m.lab.tolist()), strict=True))
-        assert got == expected[m.name]
+        rows = expected[m.name]
+        assert m.aspecular_deg.tolist() == [r["aspecular"] for r in rows]
+        assert [tuple(v) for v in m.lab.tolist()] == [r["lab"] for r in rows]
+        assert {r["conditions"] for r in rows} == {(m.illumination_deg, m.illuminant,
+                                                    m.observer)}
+        assert {r["device"] for r in rows} == {m.metadata["device"]}
+        assert m.columns["cxf_object_id"] == tuple(r["id"] for r in rows)
+        np.testing.assert_allclose(
+            spectral[m.name].lab, spectra_to_lab(rows[0]["wl"], [r["spectrum"] for r in rows],
+                                                 m.illuminant, m.observer), atol=1e-12)
 
 
 def test_spectra_only_are_converted_and_checked(tmp_path):
