@@ -10,8 +10,9 @@ In one run, on files made by the project's generator (:mod:`gonio_fit.testing.sa
   tables parsed, spectra converted and checked) per file; then the whole
   ``gonio fit DIR -o out.json -q`` process, cold and warm (target: 200 files ≤ 10 s).
 - **CxF3**: one file of M multi-angle objects (six geometries, CIELAB and spectra):
-  the project's reader against colour-cxf's parser (timed on up to 1,000 objects and
-  compared per object; target: 10,000 objects ≤ 5 s).
+  the project's reader against colour-cxf's parser (timed on up to 1,000 objects, with
+  and without spectra, and compared per object); then read + fit (target: 10,000
+  objects ≤ 5 s).
 - **long CSV**: S samples x K angles, the whole ``gonio fit FILE -o out.json``
   process cold (empty XLA cache) and warm, and its phases in this process
   (target: 10,000 samples ≤ 2 s warm).
@@ -158,15 +159,23 @@ def bench_cxf(tmp: Path, n_objects: int) -> list[tuple]:
     path = tmp / "objects.cxf"
     data = samples.cxf_many(n_objects)
     path.write_bytes(data)
-    read(_small(tmp, samples))  # imports and the spectral weights outside the timing
+    from gonio_fit.pipeline import fit_measurements
+
+    fit_measurements(read(_small(tmp, samples)))  # imports, spectral weights: not timed
     sec = _timed(lambda: read(path))
+    fit_sec = _timed(lambda: fit_measurements(read(path)))
     n_ref = min(n_objects, 1000)
     ref = samples.cxf_many(n_ref)
     ref_sec = _timed(lambda: colour_cxf.read_cxf(ref))
+    lab_only = samples.cxf_many(n_ref, spectra=False)  # xsdata converts spectra token by token
     per_ref = ref_sec / n_ref
     return [(f"cxf: colour-cxf read_cxf, {n_ref} objects", ref_sec, "total", None),
-            (f"cxf: gonio reader, {n_objects} objects ({len(data) / 1e6:.0f} MB; target "
-             "10,000 ≤ 5 s)", sec, "total", per_ref / (sec / n_objects))]
+            (f"cxf: colour-cxf read_cxf, {n_ref} objects, Lab only (no spectra)",
+             _timed(lambda: colour_cxf.read_cxf(lab_only)), "total", None),
+            (f"cxf: gonio reader, {n_objects} objects ({len(data) / 1e6:.0f} MB)", sec, "total",
+             per_ref / (sec / n_objects)),
+            (f"cxf: gonio reader + fit, {n_objects} objects (target 10,000 ≤ 5 s)", fit_sec,
+             "total", None)]
 
 
 def _small(tmp: Path, samples) -> Path:
