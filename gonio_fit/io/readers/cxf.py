@@ -15,10 +15,13 @@ reported Lab is fitted and the spectra are compared with it; spectra alone (or
 Locations are element paths, e.g. ``Object[3]/ColorCIELab[2]/L`` (1-based among
 siblings of that name), and ``file:line:column`` for malformed XML.
 
-Parsed with the standard library's ElementTree, element by element: colour-cxf
-(xsdata) binds every element to a dataclass, 14x slower on multi-angle files
-(about 5 ms per object with spectra); it writes the project's fixtures and is the
-independent reference the tests compare this reader with.
+Parsed with the standard library's ElementTree, element by element. colour-cxf
+(xsdata dataclasses) writes the project's fixtures and is the reference the tests
+compare this reader with, but binding with it costs 4-6x this whole reader per
+object with spectra, two thirds of that in xsdata converting each spectrum value
+token by token; a reused parser, the lxml handler or binding only the Object
+subtrees do not close the gap, and 2 worker processes at most halve it (measured
+side by side; ``gonio bench import`` has the colour-cxf rows).
 """
 
 from __future__ import annotations
