@@ -31,8 +31,14 @@ import typer
 from gonio_fit.cli._common import envelope, print_json
 
 SCHEMA = "gonio-fit.bench-render"
-VERSION = 4
+VERSION = 5
 LUT_SIZES = (16, 32, 64, 128, 256)
+ENV_MAP_SIZES = (32, 64, 128)
+#: The viewer loops' frames: (preview, environment map, key suffix). The per-light loop
+#: (no map) is the shader path before the map; full frames are what the viewer drew
+#: before previews.
+INTERACTION_VARIANTS = ((False, False, "_loop"), (True, False, "_preview_loop"),
+                        (False, True, ""), (True, True, "_preview"))
 ENV_LIGHT_COUNTS = (0, 4, 8, 16, 32, 64, 128)
 
 
@@ -109,6 +115,7 @@ def _env_light_rows(scene, design, frames, mc_samples, counts=ENV_LIGHT_COUNTS):
     import colour as cs
     import numpy as np
     from gonio_fit.viewer.render import lights
+    from gonio_fit.viewer.render.envmap import ENV_MAP_SIZE
     from gonio_fit.viewer.render.lut import curve_lab
     from gonio_fit.viewer.render.scene import SceneSettings
 
@@ -132,13 +139,100 @@ def _env_light_rows(scene, design, frames, mc_samples, counts=ENV_LIGHT_COUNTS):
             de = cs.delta_E(lab(approx), lab(ref), method="CIE 2000")
             row.update(mean_de00=float(np.mean(de)), max_de00=float(np.max(de)))
         for shape in ("sphere", "car"):
-            for preview, name in ((False, f"{shape}_ms"), (True, f"{shape}_preview_ms")):
-                scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0,
-                                                 env_lights=k, preview=preview))
-                scene.render()
-                row[name], row[name.replace("_ms", "_cpu_ms")] = _median_ms(
-                    scene.render, frames, scene.finish)
+            for map_size, path in ((0, "_loop"), (ENV_MAP_SIZE, "")):
+                for preview, kind in ((False, ""), (True, "_preview")):
+                    name = f"{shape}{path}{kind}_ms"
+                    scene.set_settings(SceneSettings(shape=shape, yaw_deg=30.0, pitch_deg=15.0,
+                                                     env_lights=k, preview=preview,
+                                                     env_map_size=map_size))
+                    scene.render()
+                    row[name], row[name.replace("_ms", "_cpu_ms")] = _median_ms(
+                        scene.render, frames, scene.finish)
         rows.append(row)
+    return rows
+
+
+def _sphere_pixels(settings, width, height, count, seed=5):
+    """``count`` pixels well inside the unit sphere's silhouette: (rows, cols, normals,
+    views), the normal and view of the ray through each pixel centre hitting the
+    sphere (analytic, independent of the mesh and the shader)."""
+    import numpy as np
+    from gonio_fit.viewer.render.camera import camera
+
+    view_proj, eye, _ = camera(settings, width / height)
+    inv = np.linalg.inv(view_proj)
+    rng = np.random.default_rng(seed)
+    rows, cols, normals, views = [], [], [], []
+    while len(rows) < count:
+        r, c = int(rng.integers(height)), int(rng.integers(width))
+        ndc = np.array([2.0 * (c + 0.5) / width - 1.0, 1.0 - 2.0 * (r + 0.5) / height, -1.0, 1.0])
+        near = inv @ ndc
+        far = inv @ (ndc + [0.0, 0.0, 2.0, 0.0])
+        o = near[:3] / near[3]
+        d = far[:3] / far[3] - o
+        d /= np.linalg.norm(d)
+        b = o @ d
+        disc = b * b - (o @ o - 1.0)
+        if disc <= 0.0:
+            continue
+        p = o + (-b - np.sqrt(disc)) * d
+        v = eye - p
+        v /= np.linalg.norm(v)
+        if p @ v < 0.25:  # keep off the silhouette (the mesh's facets, multisampling)
+            continue
+        rows.append(r)
+        cols.append(c)
+        normals.append(p)
+        views.append(v)
+    return np.array(rows), np.array(cols), np.array(normals), np.array(views)
+
+
+def _env_map_error(scene, design, size, mc_samples, counts, map_sizes=ENV_MAP_SIZES):
+    """ΔE00 of the environment-lit subsurface map (:mod:`.envmap`) on the sphere lit
+    by the booth alone (no key light, gloss 0, no sparkle, the default camera):
+    against the per-pixel sum over the same lights (the frame's object pixels, mean /
+    p99 / max), and, at 48 pixels inside the silhouette, the per-pixel sum and the map
+    against the Monte Carlo integral of the booth (mean / max), per light count and
+    map size."""
+    import colour as cs
+    import numpy as np
+    from gonio_fit.viewer.render import lights
+    from gonio_fit.viewer.render.lut import curve_lab
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    from gonio_fit import colorimetry as colour
+
+    def colour_at(theta):
+        return np.asarray(colour.lab_to_display_linear(curve_lab(theta, design)))
+
+    def lab(rgb):
+        return np.asarray(colour.linear_to_lab(rgb))
+
+    scene.resize(size, size)
+    scene.set_design(design, 0.0)
+    base = dict(shape="sphere", key_light=False, background=0.0, sparkle=False)
+    rows_px, cols_px, normals, views = _sphere_pixels(SceneSettings(**base), size, size, 48)
+    ref = lights.monte_carlo_subsurface(scene.environment().image, colour_at, normals, views,
+                                        samples=mc_samples)
+    lab_ref = lab(ref)
+    rows = []
+    for k in [c for c in counts if c]:
+        scene.set_settings(SceneSettings(**base, env_lights=k, env_map_size=0))
+        loop = scene.render_hdr()
+        mask = loop.max(axis=-1) > 1e-4
+        lab_loop = lab(loop[mask])
+        de_loop_mc = cs.delta_E(lab(loop[rows_px, cols_px]), lab_ref, method="CIE 2000")
+        for n in map_sizes:
+            scene.set_settings(SceneSettings(**base, env_lights=k, env_map_size=n))
+            img = scene.render_hdr()
+            de = cs.delta_E(lab(img[mask]), lab_loop, method="CIE 2000")
+            de_mc = cs.delta_E(lab(img[rows_px, cols_px]), lab_ref, method="CIE 2000")
+            rows.append({"lights": k, "map_size": n, "mean_de00": float(np.mean(de)),
+                         "p99_de00": float(np.percentile(de, 99)), "max_de00": float(np.max(de)),
+                         "map_mc_mean_de00": float(np.mean(de_mc)),
+                         "map_mc_max_de00": float(np.max(de_mc)),
+                         "loop_mc_mean_de00": float(np.mean(de_loop_mc)),
+                         "loop_mc_max_de00": float(np.max(de_loop_mc))})
     return rows
 
 
@@ -150,6 +244,7 @@ def _interaction_rates(scene, frames, gloss_gu):
     gloss slider moved (new lobe and coat map, displayed frame). Wall and CPU ms."""
     import numpy as np
     from gonio_fit.viewer.render.camera import DEFAULT_DISTANCES, DEFAULT_VIEWS
+    from gonio_fit.viewer.render.envmap import ENV_MAP_SIZE
     from gonio_fit.viewer.render.scene import SceneSettings
 
     import gonio_fit
@@ -188,24 +283,28 @@ def _interaction_rates(scene, frames, gloss_gu):
             scene.set_design(scene.control_points, max(0.0, gloss_gu - 0.02 * (step[0] % 60)))
             scene.render()
 
-        for preview in (False, True):
+        for preview, map_size, variant in INTERACTION_VARIANTS:
             scene.set_settings(SceneSettings(shape=shape, yaw_deg=yaw, pitch_deg=pitch,
                                              distance=DEFAULT_DISTANCES.get(shape, 3.0),
-                                             preview=preview))
+                                             preview=preview,
+                                             env_map_size=ENV_MAP_SIZE if map_size else 0))
             drag()
             slide()
             for name, fn in (("drag_refit_render", drag), ("gloss_slider", slide)):
-                key = f"{shape}_{name}{'_preview' if preview else ''}"
+                key = f"{shape}_{name}{variant}"
                 out[f"{key}_ms"], out[f"{key}_cpu_ms"] = _median_ms(fn, frames, scene.finish)
     return out
 
 
 def _variations_grid(scene, tile, frames):
     """A Variations grid as the viewer draws it: 13 tiles of ``tile`` px, each a new
-    design and a displayed frame (the sphere). Three ways: full frames of the fine mesh
-    (as before), full frames (the coarse mesh at this size), preview frames. Median over
+    design and a displayed frame (the sphere). Full frames of the fine mesh with the
+    per-pixel light loop (two stops ago), of the coarse mesh with the loop (the last
+    stop), and with the environment map (now); preview frames; all tiles in one pass
+    (``Scene.render_tiles``, what the viewer's grid request draws). Median over
     ``frames`` grids of (wall, CPU) ms for the whole grid."""
     from gonio_fit.viewer.render import scene as scene_module
+    from gonio_fit.viewer.render.envmap import ENV_MAP_SIZE
     from gonio_fit.viewer.render.scene import SceneSettings
 
     base = _panel_designs()[0][1]
@@ -218,14 +317,24 @@ def _variations_grid(scene, tile, frames):
             scene.set_design(base + 0.1 * (i + 13 * (count[0] % 7)), 85.0)
             scene.render()
 
+    def one_pass():
+        count[0] += 1
+        scene.render_tiles([{"control_points": base + 0.1 * (i + 13 * (count[0] % 7)),
+                             "gloss_gu": 85.0} for i in range(13)])
+
     out = {}
     coarse = scene_module.COARSE_MESH_PIXELS
-    for name, preview, fine in (("full_fine_mesh", False, True), ("full", False, False),
-                                ("preview", True, False)):
+    for name, preview, fine, map_size in (("full_fine_mesh", False, True, 0),
+                                          ("full_loop", False, False, 0),
+                                          ("full", False, False, ENV_MAP_SIZE),
+                                          ("preview", True, False, ENV_MAP_SIZE),
+                                          ("one_pass", False, False, ENV_MAP_SIZE)):
         scene_module.COARSE_MESH_PIXELS = 0 if fine else coarse
         try:
-            scene.set_settings(SceneSettings(shape="sphere", preview=preview))
-            wall, cpu = _median_ms(grid, max(1, frames // 4), scene.finish)
+            scene.set_settings(SceneSettings(shape="sphere", preview=preview,
+                                             env_map_size=map_size))
+            wall, cpu = _median_ms(one_pass if name == "one_pass" else grid,
+                                   max(1, frames // 4), scene.finish)
         finally:
             scene_module.COARSE_MESH_PIXELS = coarse
         out[f"{name}_ms"], out[f"{name}_cpu_ms"] = wall, cpu
@@ -387,6 +496,9 @@ def register(bench_app: typer.Typer) -> None:
             "--sizes", help="Comma-separated WxH frame sizes.")] = "512x512,1280x720",
         error_size: Annotated[int, typer.Option(
             "--error-size", help="Square frame size for the error table.")] = 256,
+        map_error_size: Annotated[int, typer.Option(
+            "--map-error-size", help="Square frame size for the environment map's error.")
+        ] = 420,
         gloss_gu: Annotated[float, typer.Option(
             "--gloss", help="60° gloss of the timed design, GU.")] = 88.0,
         panels: Annotated[int, typer.Option(
@@ -426,6 +538,7 @@ def register(bench_app: typer.Typer) -> None:
             scene.resize(*frame_sizes[0])
             counts = [int(c) for c in env_light_counts.split(",")]
             env_rows = _env_light_rows(scene, designs[0][1], frames, mc_samples, counts)
+            map_rows = _env_map_error(scene, designs[0][1], map_error_size, mc_samples, counts)
             scene.resize(*parse_size(viewer_size))
             rates = _interaction_rates(scene, frames, gloss_gu)
             preview_error = _preview_error(scene)
@@ -448,7 +561,8 @@ def register(bench_app: typer.Typer) -> None:
         curve = _lut_curve_error(designs, LUT_SIZES)
         first = _first_frame(*frame_sizes[0], gloss_gu) if first_frame else []
         doc = envelope(SCHEMA, VERSION, renderer=renderer, frames=frames, timing=timing,
-                       passes=passes, env_lights=env_rows, viewer_size=viewer_size,
+                       passes=passes, env_lights=env_rows, env_map_error=map_rows,
+                       viewer_size=viewer_size,
                        interaction_ms=rates, preview_error=preview_error,
                        variations_ms=variations, tile_size=tile_size,
                        load_average=list(os.getloadavg()), image_error=errors,
@@ -475,38 +589,53 @@ def register(bench_app: typer.Typer) -> None:
                        f"{t['frame_cpu_ms']:>8.2f}{t['draw_ms']:>9.2f}{t['draw_cpu_ms']:>8.2f}"
                        f"{1e3 / t['frame_ms']:>8.1f}")
         typer.echo("")
-        typer.echo(f"environment lights (booth): error against a Monte Carlo integral "
-                   f"({mc_samples} samples), frame ms at {frame_sizes[0][0]}x"
+        typer.echo(f"environment lights (booth): error of the light set against a Monte Carlo "
+                   f"integral ({mc_samples} samples), frame ms at {frame_sizes[0][0]}x"
                    f"{frame_sizes[0][1]} with sparkle")
-        typer.echo("(full frames / previews; wall ms, CPU ms in brackets)")
-        typer.echo(f"{'lights':>7}{'mean dE00':>11}{'max dE00':>10}{'sphere full':>20}"
-                   f"{'preview':>18}{'car full':>20}{'preview':>18}")
-        for r in env_rows:
-            err = (f"{r['mean_de00']:>11.3f}{r['max_de00']:>10.3f}" if r["lights"]
-                   else f"{'-':>11}{'-':>10}")
-            cells = "".join(
-                f"{r[k]:>{w}.1f} ({r[k.replace('_ms', '_cpu_ms')]:>6.1f})"
-                for k, w in (("sphere_ms", 11), ("sphere_preview_ms", 9), ("car_ms", 11),
-                             ("car_preview_ms", 9)))
-            typer.echo(f"{r['lights']:>7}{err}{cells}")
+        typer.echo("(full frames / previews; per-pixel light loop (before) and environment "
+                   "map (now); wall ms, CPU ms in brackets)")
+        for shape in ("sphere", "car"):
+            typer.echo(f"{shape}:")
+            typer.echo(f"{'lights':>7}{'mean dE00':>11}{'max dE00':>10}{'full loop':>20}"
+                       f"{'full map':>18}{'preview loop':>20}{'preview map':>18}")
+            for r in env_rows:
+                err = (f"{r['mean_de00']:>11.3f}{r['max_de00']:>10.3f}" if r["lights"]
+                       else f"{'-':>11}{'-':>10}")
+                cells = "".join(
+                    f"{r[k]:>{w}.1f} ({r[k.replace('_ms', '_cpu_ms')]:>6.1f})"
+                    for k, w in ((f"{shape}_loop_ms", 11), (f"{shape}_ms", 9),
+                                 (f"{shape}_loop_preview_ms", 11), (f"{shape}_preview_ms", 9)))
+                typer.echo(f"{r['lights']:>7}{err}{cells}")
         typer.echo("")
-        typer.echo(f"viewer loops at {viewer_size}: full frames (before) and previews (now), "
-                   "median ms (CPU ms), rate /s")
+        typer.echo(f"environment map against the per-pixel light loop (sphere, booth alone, "
+                   f"{map_error_size}^2; dE00 over the object) and both against the Monte "
+                   f"Carlo integral at 48 pixels (mean / max)")
+        typer.echo(f"{'lights':>7}{'map':>5}{'mean':>8}{'p99':>8}{'max':>8}"
+                   f"{'map vs MC':>16}{'loop vs MC':>16}")
+        for r in map_rows:
+            typer.echo(f"{r['lights']:>7}{r['map_size']:>5}{r['mean_de00']:>8.3f}"
+                       f"{r['p99_de00']:>8.3f}{r['max_de00']:>8.3f}"
+                       f"{r['map_mc_mean_de00']:>9.3f} /{r['map_mc_max_de00']:>5.2f}"
+                       f"{r['loop_mc_mean_de00']:>9.3f} /{r['loop_mc_max_de00']:>5.2f}")
+        typer.echo("")
+        typer.echo(f"viewer loops at {viewer_size}: median ms (CPU ms) and rate /s; full "
+                   "frames and previews, per-pixel light loop (before) and environment map (now)")
         for shape in ("sphere", "car"):
             for name in ("drag_refit_render", "gloss_slider"):
                 key = f"{shape}_{name}"
-                old_ms, new_ms = rates[f"{key}_ms"], rates[f"{key}_preview_ms"]
-                typer.echo(f"  {key:26} full {old_ms:>8.1f} ({rates[f'{key}_cpu_ms']:>6.1f}) "
-                           f"{1e3 / old_ms:>5.1f}/s   preview {new_ms:>7.1f} "
-                           f"({rates[f'{key}_preview_cpu_ms']:>6.1f}) {1e3 / new_ms:>5.1f}/s   "
-                           f"x{old_ms / new_ms:.1f}")
+                cells = []
+                for _, _, variant in INTERACTION_VARIANTS:
+                    ms = rates[f"{key}{variant}_ms"]
+                    cells.append(f"{(variant or '_full_map')[1:]:>13} {ms:>7.1f} "
+                                 f"({rates[f'{key}{variant}_cpu_ms']:>6.1f}) {1e3 / ms:>5.1f}/s")
+                typer.echo(f"  {key:26}" + "".join(cells))
         typer.echo("preview against the full frame (ΔE00, object pixels, sparkle off): "
                    + ", ".join(f"{k} median {v['median_de00']:.2f} p95 {v['p95_de00']:.2f}"
             for k, v in preview_error.items()))
         typer.echo(f"Variations grid (13 sphere tiles of {tile_size} px), ms (CPU ms): "
                    + ", ".join(f"{k.replace('_ms', '').replace('_', ' ')} {variations[k]:.0f} "
             f"({variations[k.replace('_ms', '_cpu_ms')]:.0f})"
-            for k in ("full_fine_mesh_ms", "full_ms", "preview_ms")))
+            for k in variations if not k.endswith("_cpu_ms")))
         typer.echo("")
         typer.echo("parts of a displayed frame (median ms)")
         for p in passes:

@@ -76,6 +76,41 @@ vec3 subsurface_lut_cos(float cos_theta) {
 }
 #endif
 
+// The subsurface colour (linear display RGB) at the cosine of the aspecular angle: the
+// baked curve where LUT_SIZE is defined, else the exact curve.
+vec3 subsurface_cos(float cos_theta) {
+#ifdef LUT_SIZE
+    return subsurface_lut_cos(cos_theta);
+#else
+    return subsurface_exact(degrees(acos(clamp(cos_theta, -1.0, 1.0))));
+#endif
+}
+
+// Octahedral map of the unit sphere onto [0, 1]^2 (Engelhardt & Dachsbacher 2008;
+// Cigolle et al. 2014, "A survey of efficient representations for independent unit
+// vectors"): the upper half (z >= 0) in the inner diamond, the lower half folded
+// into the corners. gonio_fit.viewer.render.envmap has the numpy twin.
+vec2 sign_not_zero(vec2 p) {
+    return vec2(p.x >= 0.0 ? 1.0 : -1.0, p.y >= 0.0 ? 1.0 : -1.0);
+}
+
+vec2 oct_encode(vec3 d) {
+    vec2 p = d.xy / (abs(d.x) + abs(d.y) + abs(d.z));
+    if (d.z < 0.0) {
+        p = (1.0 - abs(p.yx)) * sign_not_zero(p);
+    }
+    return 0.5 * p + 0.5;
+}
+
+vec3 oct_decode(vec2 uv) {
+    vec2 p = 2.0 * uv - 1.0;
+    vec3 d = vec3(p, 1.0 - abs(p.x) - abs(p.y));
+    if (d.z < 0.0) {
+        d.xy = (1.0 - abs(d.yx)) * sign_not_zero(d.xy);
+    }
+    return normalize(d);
+}
+
 // Equirectangular lookup (convention of gonio_fit.viewer.render.environment): y up, centre along -z.
 vec2 equirect_uv(vec3 d) {
     float u = atan(d.x, -d.z) / (2.0 * PI) + 0.5;

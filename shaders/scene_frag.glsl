@@ -12,8 +12,11 @@
 // lights extracted from the environment by median cut (gonio_fit.viewer.render.lights),
 // so the booth's strips and any HDR light the goniochromatic colour, each from its own
 // aspecular angle. theta_l comes from cos theta_l = R_V . L_l (R_V: the mirror of the
-// view direction): one dot product and a LUT read per light (common.glsl). EXACT
-// evaluates the curve exactly instead; PER_VERTEX is the paper's per-vertex key light.
+// view direction): one dot product and a LUT read per light (common.glsl). With
+// ENV_MAP the sum over the environment's lights is read from a map baked once per
+// design, environment and camera (envmap_frag.glsl): three texture reads at R_V
+// instead of ENV_LIGHTS LUT reads. EXACT evaluates the curve exactly instead;
+// PER_VERTEX is the paper's per-vertex key light.
 // env_n: the environment prefiltered with the normalised Phong lobe D_n: one map (the
 // two ladder levels blended exactly on the CPU once per gloss change), or with ENV_PAIR
 // two maps blended here. NO_COAT (gloss 0) drops the first surface.
@@ -58,6 +61,14 @@ uniform float u_env_intensity;
 uniform vec3 u_env_light_dir[ENV_LIGHTS];
 uniform vec3 u_env_light_rgb[ENV_LIGHTS];
 #endif
+#ifdef ENV_MAP
+uniform mat3 u_map_to_local;  // world -> the environment map's frame (envmap_frag.glsl)
+uniform vec3 u_map_view;      // V0, the view direction the map was made for
+uniform sampler2D u_map_gx;
+uniform sampler2D u_map_gy;
+uniform sampler2D u_map_gz;
+uniform sampler2D u_map_irradiance;
+#endif
 #ifndef NO_COAT
 uniform float u_light_spec;
 uniform float u_exponent_eff;
@@ -79,14 +90,6 @@ uniform sampler2D u_env_sharp;  // the unfiltered environment
 #endif
 
 out vec4 f_color;
-
-vec3 subsurface_cos(float cos_theta) {
-#ifdef LUT_SIZE
-    return subsurface_lut_cos(cos_theta);
-#else
-    return subsurface_exact(degrees(acos(clamp(cos_theta, -1.0, 1.0))));
-#endif
-}
 
 #ifdef FLAKES
 // Metallic flakes fixed in object space: one candidate per cubic cell of side
@@ -149,7 +152,17 @@ void main() {
         sub = subsurface_cos(dot(RV, L)) * max(dot(N, L), 0.0);
 #endif
         sub *= u_light_scale;
-#if ENV_LIGHTS > 0
+#if defined(ENV_MAP)
+        vec2 map_uv = oct_encode(u_map_to_local * RV);
+        vec4 gx = textureLod(u_map_gx, map_uv, 0.0);
+        vec4 gy = textureLod(u_map_gy, map_uv, 0.0);
+        vec4 gz = textureLod(u_map_gz, map_uv, 0.0);
+        vec3 h = RV + u_map_view;
+        float agree = dot(N, h) * inversesqrt(max(dot(h, h), 1e-12));  // N . N0(R_V)
+        vec3 irradiance = textureLod(u_map_irradiance, oct_encode(u_map_to_local * N), 0.0).rgb;
+        sub += mix(vec3(gx.a, gy.a, gz.a) * irradiance,
+                   gx.rgb * N.x + gy.rgb * N.y + gz.rgb * N.z, smoothstep(0.9, 0.98, agree));
+#elif ENV_LIGHTS > 0
         for (int k = 0; k < ENV_LIGHTS; ++k) {
             float c = dot(N, u_env_light_dir[k]);
             if (c > 0.0) {
@@ -160,7 +173,9 @@ void main() {
         sub += u_ambient_rgb;
     } else {
         vec3 irradiance = vec3(u_light_scale * max(dot(N, L), 0.0));
-#if ENV_LIGHTS > 0
+#if defined(ENV_MAP)
+        irradiance += textureLod(u_map_irradiance, oct_encode(u_map_to_local * N), 0.0).rgb;
+#elif ENV_LIGHTS > 0
         for (int k = 0; k < ENV_LIGHTS; ++k) {
             irradiance += u_env_light_rgb[k] * max(dot(N, u_env_light_dir[k]), 0.0);
         }

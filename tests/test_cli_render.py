@@ -95,7 +95,7 @@ def test_bench_render_smoke(gonio_cache):
     r = invoke("bench", "render", "--frames", "1", "--sizes", "32x24", "--error-size", "24",
                "--panels", "1", "--gloss", "5", "--mc-samples", "4096", "--viewer-size", "32x32",
                "--env-lights", "0,4,16", "--tile-size", "24", "--no-first-frame",
-               "--json")
+               "--map-error-size", "32", "--json")
     assert r.exit_code == 0
     doc = json.loads(r.stdout)
     assert doc["schema"] == "gonio-fit.bench-render"
@@ -104,7 +104,11 @@ def test_bench_render_smoke(gonio_cache):
     assert doc["env_lights"][-1]["mean_de00"] < doc["env_lights"][1]["mean_de00"]
     assert set(doc["interaction_ms"]) >= {"car_drag_refit_render_ms", "car_gloss_slider_ms",
                                           "car_drag_refit_render_preview_ms"}
-    assert set(doc["variations_ms"]) >= {"full_fine_mesh_ms", "full_ms", "preview_ms"}
+    assert set(doc["variations_ms"]) >= {"full_fine_mesh_ms", "full_loop_ms", "full_ms",
+                                         "preview_ms", "one_pass_ms"}
+    assert {(r["lights"], r["map_size"]) for r in doc["env_map_error"]} == {
+        (k, n) for k in (4, 16) for n in (32, 64, 128)}
+    assert all(r["mean_de00"] < 1.0 for r in doc["env_map_error"])
     assert doc["preview_error"]["sphere"]["median_de00"] >= 0.0
     curve = {row["lut_size"]: row["max_de00"] for row in doc["lut_curve_error"]}
     assert curve[256] < 0.1 and curve[16] > curve[256]

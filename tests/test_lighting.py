@@ -278,3 +278,82 @@ def test_split_view_shows_the_standard_on_the_left(scene):
                                      env="small booth", sparkle=False))
     whole = scene.render_hdr()
     assert np.allclose(whole[:, 28:], img[:, 28:])
+
+
+def test_octahedral_map_round_trips_directions():
+    from gonio_fit.viewer.render import envmap
+
+    d = np.random.default_rng(1).normal(size=(500, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    uv = envmap.oct_encode(d)
+    assert uv.min() >= 0.0 and uv.max() <= 1.0
+    assert np.allclose(envmap.oct_decode(uv), d, atol=1e-12)
+    frame = envmap.map_frame([0.3, 0.5, 0.8])
+    assert np.allclose(frame.T @ frame, np.eye(3), atol=1e-12)
+    assert np.allclose(frame[:, 2], np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8]))
+
+
+def test_map_formula_is_the_light_sum_at_the_centre_view_and_close_off_it(small_booth):
+    """G(R_V) N (envmap) is the per-light sum exactly where the view is the map's centre
+    view, and off it only the horizon test of lights near the pixel's horizon differs:
+    views 10° from the centre view (the edge of the sphere in the default view) stay
+    within a small ΔE00 of the sum."""
+    from gonio_fit.viewer.render import envmap
+
+    ls = lights.median_cut(small_booth, 32)
+    f = colour_at(BLUE_METALLIC)
+    normals, views = _pairs()
+    exact = lights.subsurface_from_lights(ls, f, normals, views)
+    assert np.allclose(envmap.subsurface_from_map_formula(ls, f, normals, views, views), exact,
+                       rtol=1e-12, atol=1e-15)
+    axis = np.cross(views, [0.0, 1.0, 0.0])
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    a = math.radians(10.0)
+    tilted = views * math.cos(a) + np.cross(axis, views) * math.sin(a)
+    approx = envmap.subsurface_from_map_formula(ls, f, normals, views, tilted)
+    de = cs.delta_E(display_lab(approx), display_lab(exact), method="CIE 2000")
+    assert np.mean(de) < 0.5 and np.max(de) < 2.0
+
+
+def test_environment_map_frame_matches_the_per_pixel_light_loop(scene):
+    """The sphere lit by the booth alone: the frame through the baked map against the
+    same frame summing the lights per pixel (ΔE00 over the object)."""
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    scene.resize(128, 128)
+    scene.set_design(BLUE_METALLIC, 0.0)
+    base = dict(env="small booth", key_light=False, background=0.0, sparkle=False)
+    scene.set_settings(SceneSettings(**base, env_map_size=0))
+    loop = scene.render_hdr()
+    scene.set_settings(SceneSettings(**base))
+    mapped = scene.render_hdr()
+    body = loop.max(axis=-1) > 1e-4
+    assert body.mean() > 0.3
+    de = cs.delta_E(display_lab(mapped[body]), display_lab(loop[body]), method="CIE 2000")
+    assert np.mean(de) < 0.3 and np.percentile(de, 99) < 2.0
+
+
+def test_environment_map_baked_once_per_design_environment_and_camera(scene):
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    settings = SceneSettings(env="small booth")
+    scene.set_settings(settings)
+    scene.set_design(BLUE_METALLIC, 60.0)
+    scene.render()
+    assert scene.env_map_builds == 1
+    scene.set_design(BLUE_METALLIC, 30.0)  # the gloss: the coat only
+    scene.render()
+    scene.render_hdr()
+    scene.set_settings(SceneSettings(env="small booth", preview=True))
+    scene.render()
+    assert scene.env_map_builds == 1
+    scene.set_design(BLUE_METALLIC + 1.0, 30.0)
+    scene.render()
+    scene.set_settings(SceneSettings(env="small booth", yaw_deg=20.0))
+    scene.render()
+    scene.set_settings(SceneSettings(env="small booth", yaw_deg=20.0, env_lights=16))
+    scene.render()
+    assert scene.env_map_builds == 4
+    scene.set_settings(SceneSettings(env="small booth", yaw_deg=20.0, env_map_size=0))
+    scene.render()
+    assert scene.env_map_builds == 4

@@ -79,7 +79,8 @@ def test_every_shader_compiles(gl_context):
         used |= {"scene_vert.glsl", "scene_frag.glsl", "common.glsl"}
     for defines in ({"ENCODE": 1}, {"ENCODE": 1, "NO_COAT": 1}, {"NO_COAT": 1},
                     {"ENV_PAIR": 1}, {"LUT_SIZE": 16}, {"ENV_LIGHTS": 4, "FLAKES": 1},
-                    {"ENV_LIGHTS": 8, "ENCODE": 1, "FLAKES": 1}):
+                    {"ENV_LIGHTS": 8, "ENCODE": 1, "FLAKES": 1},
+                    {"ENV_MAP": 1, "ENCODE": 1, "FLAKES": 1}):
         gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl",
                    {**EVALUATIONS["lut"], **defines})
     gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl",
@@ -88,6 +89,9 @@ def test_every_shader_compiles(gl_context):
     for frag in ("composite_frag.glsl", "upsample_frag.glsl", "prefilter_frag.glsl"):
         gl.program(gl_context, "fullscreen_vert.glsl", frag)
         used.add(frag)
+    for defines in ({"LUT_SIZE": 256, "ENV_LIGHTS": 32}, {"ENV_LIGHTS": 4}):
+        gl.program(gl_context, "fullscreen_vert.glsl", "envmap_frag.glsl", defines)
+    used.add("envmap_frag.glsl")
     for frag in ("background_frag.glsl",):
         for defines in ({}, {"ENCODE": 1}):
             gl.program(gl_context, "fullscreen_vert.glsl", frag, defines)

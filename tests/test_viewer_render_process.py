@@ -124,3 +124,29 @@ def test_the_render_process_makes_each_environments_ladder_once():
         if t.name.startswith("gonio-ladder-"):
             t.join(5)
     assert sorted(made) == ["gonio-ladder-booth", "gonio-ladder-sky.hdr"]
+
+
+def test_a_grid_request_is_answered_with_one_image_per_design(gl_context):
+    """The render process's "grid" request (RenderClient.grid_args): every design drawn
+    in one pass, the images those of Scene.render_tiles in the tiles' scene."""
+    from gonio_fit.viewer.app import render_server
+    from gonio_fit.viewer.app.render_client import RenderClient
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    designs = [render_server.scene_design(D.design_from_control(f"d{i}", RED + i, ANGLES,
+                                                                gloss_gu=40.0))
+               for i in range(3)]
+    kw = {"shape": "sphere"}
+    scenes: dict = {}
+    try:
+        images = render_server._answer("grid", RenderClient.grid_args((24, 24), kw, designs),
+                                       scenes, {})
+        assert list(scenes) == ["tile"] and len(images) == 3
+        scene = scenes["tile"]
+        scene.set_settings(SceneSettings(**kw))
+        again = scene.render_tiles(designs)
+        for a, b in zip(images, again, strict=True):
+            np.testing.assert_array_equal(a, b)
+    finally:
+        for s in scenes.values():
+            s.release()

@@ -78,6 +78,17 @@ class RenderClient(QtCore.QObject):
         self._view = ("frame", args, done, time.perf_counter())
         self._pump()
 
+    @staticmethod
+    def grid_args(size, settings_kw: dict, designs: list[dict]) -> tuple:
+        """A grid request: every design at ``size`` in one pass (Variations)."""
+        return (tuple(size), settings_kw, [pickle.dumps(d) for d in designs])
+
+    def grid(self, args: tuple, done: Callback) -> None:
+        """Draw a Variations grid in one request (replaces the tiles and any grid not yet
+        sent); ``done`` gets the list of images, one per design."""
+        self._tiles = [("grid", args, done, time.perf_counter())]
+        self._pump()
+
     def wheel(self, args: tuple, done: Callback) -> None:
         self._wheel = ("wheel", args, done, time.perf_counter())
         self._pump()

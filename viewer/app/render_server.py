@@ -14,6 +14,9 @@ The protocol is three kinds of request on one :mod:`multiprocessing` connection,
   by :func:`draw_frame` (the same function the window's synchronous path uses);
   ``design``/``standard`` are pickled :func:`scene_design` dictionaries: the child
   keeps the last few unpickled, so an unchanged design keeps its colour table;
+- ``"grid"``: ``(size, settings, designs)`` -> a list of (H, W, 3) uint8 images, one
+  per pickled design, drawn in one pass by :func:`draw_grid` in the tiles' scene (a
+  Variations grid: one request instead of one frame per tile);
 - ``"wheel"``: the a*-b* wheel image (:func:`gonio_fit.viewer.design.gamut.wheel_rgb`);
 - ``None``: quit.
 
@@ -39,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["draw_frame", "scene_design", "serve", "start_method"]
+__all__ = ["draw_frame", "draw_grid", "scene_design", "serve", "start_method"]
 
 #: Unpickled designs the child keeps (by their pickled bytes).
 _DESIGN_MEMO = 8
@@ -74,6 +77,16 @@ def draw_frame(scene, size: tuple[int, int], settings, design: dict,
     return scene.render()
 
 
+def draw_grid(scene, size: tuple[int, int], settings, designs: list[dict]) -> list[np.ndarray]:
+    """Display frames of ``designs`` at ``size``, drawn together (``Scene.render_tiles``;
+    ``settings`` without split or preview)."""
+    if (scene.width, scene.height) != tuple(size):
+        scene.resize(*size)
+    scene.set_settings(settings)
+    scene.set_standard(None)
+    return scene.render_tiles(list(designs))
+
+
 def start_method() -> str:
     """``fork`` where the parent has no OpenGL context yet (Linux), else ``spawn``."""
     gl = sys.modules.get("gonio_fit.viewer.render.context")
@@ -89,9 +102,8 @@ def _answer(kind: str, args, scenes: dict, memo: dict) -> Any:
         from gonio_fit.viewer.design.gamut import wheel_rgb
 
         return wheel_rgb(*args)
-    if kind != "frame":
+    if kind not in ("frame", "grid"):
         raise ValueError(f"unknown request {kind!r}")
-    role, size, settings_kw, design_b, standard_b = args
     from gonio_fit.viewer.render.scene import Scene, SceneSettings
 
     def load(blob):
@@ -103,10 +115,18 @@ def _answer(kind: str, args, scenes: dict, memo: dict) -> Any:
             memo[blob] = pickle.loads(blob)
         return memo[blob]
 
-    scene = scenes.get(role)
-    if scene is None:
-        scene = scenes[role] = Scene(width=size[0], height=size[1])
-    return draw_frame(scene, size, SceneSettings(**settings_kw), load(design_b), load(standard_b))
+    def scene_for(role, size):
+        if role not in scenes:
+            scenes[role] = Scene(width=size[0], height=size[1])
+        return scenes[role]
+
+    if kind == "grid":
+        size, settings_kw, blobs = args
+        return draw_grid(scene_for("tile", size), size, SceneSettings(**settings_kw),
+                         [load(b) for b in blobs])
+    role, size, settings_kw, design_b, standard_b = args
+    return draw_frame(scene_for(role, size), size, SceneSettings(**settings_kw), load(design_b),
+                      load(standard_b))
 
 
 def _lower_priority() -> None:
@@ -180,5 +200,5 @@ def serve(conn, other_end=None) -> None:
             # take both cores of a small machine and the UI thread would wait for one.
             niced = True
             _lower_priority()
-        if kind == "frame":
+        if kind in ("frame", "grid"):
             _ladder_in_background(scenes, laddered)

@@ -20,7 +20,8 @@ at its energy centroid carrying the region's power,
 so the sum is the integral evaluated with the colour and the cosine taken at the
 region's centroid. Bright compact sources (the booth's strips) get many small
 regions, the dim studio a few large ones. The shader then evaluates
-``sum_k c(theta_k) E_k max(N . L_k, 0)`` against the curve LUT per pixel.
+``sum_k c(theta_k) E_k max(N . L_k, 0)`` against the curve LUT, through a map baked
+once per design, environment and camera (:mod:`.envmap`), or per pixel.
 
 :func:`monte_carlo_subsurface` is the brute-force reference of the integral on
 the CPU (stratified cosine-weighted samples of the full-resolution map), used by the
@@ -37,6 +38,7 @@ import numpy as np
 __all__ = [
     "normal_view_pairs",
     "DEFAULT_ENV_LIGHTS",
+    "aspecular_deg",
     "LightSet",
     "median_cut",
     "monte_carlo_subsurface",
@@ -154,7 +156,7 @@ def median_cut(image: np.ndarray, count: int = DEFAULT_ENV_LIGHTS) -> LightSet:
     return LightSet(np.asarray(dirs, dtype=np.float64), np.asarray(rgb, dtype=np.float64))
 
 
-def _aspecular_deg(normal: np.ndarray, view: np.ndarray, light: np.ndarray) -> np.ndarray:
+def aspecular_deg(normal: np.ndarray, view: np.ndarray, light: np.ndarray) -> np.ndarray:
     """Paper eq. 4 for (P, 3) normals and views against (..., P, 3) light directions."""
     mirror_view = 2.0 * np.sum(normal * view, -1, keepdims=True) * normal - view
     c = np.clip(np.sum(mirror_view * light, -1), -1.0, 1.0)
@@ -169,7 +171,7 @@ def subsurface_from_lights(lights: LightSet, colour_at, normal, view) -> np.ndar
     out = np.zeros(n.shape)
     for d, e in zip(lights.directions, lights.rgb, strict=True):
         cos = np.maximum(n @ d, 0.0)
-        out += colour_at(_aspecular_deg(n, v, d[None])) * e * cos[:, None]
+        out += colour_at(aspecular_deg(n, v, d[None])) * e * cos[:, None]
     return out
 
 
@@ -233,6 +235,6 @@ def monte_carlo_subsurface(image: np.ndarray, colour_at, normal, view, samples: 
         t2 = np.cross(n, t1)
         w = local[:, :1] * t1 + local[:, 1:2] * t2 + local[:, 2:] * n
         radiance = _bilinear_wrap(image, w)
-        theta = _aspecular_deg(n[None], v[None], w)
+        theta = aspecular_deg(n[None], v[None], w)
         out.append(np.mean(radiance * colour_at(theta), axis=0))
     return np.asarray(out)

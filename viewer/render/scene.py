@@ -12,7 +12,10 @@ Per frame the GPU evaluates, per pixel (``shaders/scene_frag.glsl``):
   eq. 4): the key light, an explicit light placed in the environment (drawn in
   the background where it is, so the highlight and the visible light agree), and
   ``env_lights`` directional lights extracted from the environment by median cut
-  (:func:`.lights.median_cut`), each read from the design's curve LUT;
+  (:func:`.lights.median_cut`), each read from the design's curve LUT: the
+  environment's lights summed into a map over directions once per design,
+  environment and camera (:mod:`.envmap`, ``shaders/envmap_frag.glsl``) and read per
+  pixel with three texture fetches, whatever the number of lights;
 - the Fresnel-weighted normalised Phong first surface from the key light and the
   prefiltered environment (ladder levels made once per environment, cached on
   disk, the two around the gloss blended);
@@ -38,6 +41,8 @@ whose shaded size is small (previews, thumbnails) draw the half-tessellated
 
 ``split`` with a standard set (:meth:`Scene.set_standard`) draws the standard on the
 left half and the design on the right half of the same object.
+:meth:`Scene.render_tiles` draws several designs side by side in one framebuffer (a
+Variations grid: one clear, background pass, resolve and read-back for all).
 
 Output: :meth:`Scene.render_hdr` returns the linear HDR target (float32, linear
 display RGB, unclipped, not gamut-mapped); :meth:`Scene.render` the display
@@ -55,6 +60,7 @@ import numpy as np
 from gonio_fit.viewer.render import gamut
 from gonio_fit.viewer.render.camera import DEFAULT_VIEWS, camera, gl_matrix
 from gonio_fit.viewer.render.environment import MIRROR_LEVEL, Environment, ladder
+from gonio_fit.viewer.render.envmap import ENV_MAP_SIZE, map_frame
 from gonio_fit.viewer.render.flakes import NO_FLAKES, Flakes, flakes_for
 from gonio_fit.viewer.render.lights import DEFAULT_ENV_LIGHTS, MAX_ENV_LIGHTS, LightSet, median_cut
 from gonio_fit.viewer.render.lut import (
@@ -140,7 +146,9 @@ class SceneSettings:
     the full-resolution background, and the coat reads its two ladder levels (no CPU
     blend); the same lights, flakes and colour path, so a preview differs from the
     full frame only in sharpness (``gonio bench render`` reports the ΔE00). Render
-    once more without it when the interaction stops.
+    once more without it when the interaction stops. ``env_map_size`` is the side of
+    the map the environment's lights are baked into for the LUT evaluation
+    (:mod:`.envmap`); 0 sums the lights per pixel (the reference).
     """
 
     shape: str = "sphere"
@@ -166,6 +174,7 @@ class SceneSettings:
     sparkle: bool = True
     split: bool = False
     preview: bool = False
+    env_map_size: int = ENV_MAP_SIZE
 
 
 @dataclasses.dataclass(frozen=True)
@@ -216,6 +225,10 @@ class Scene:
         self.lut_builds = 0
         self.env_blends = 0
         self.background_renders = 0
+        self.env_map_builds = 0
+        self._env_maps: dict[tuple, tuple] = {}  # key -> (textures, objects)
+        self._env_map_slots = 2  # the design's and the standard's; a tile grid's: one each
+        self._tile_targets: dict[int, tuple] = {}  # count -> (ms fbo, resolved fbo, objects)
         self._luts: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         self._lights: dict[tuple, LightSet] = {}
         self._token = next(_SCENE_TOKENS)  # marks the uniforms this scene wrote
@@ -288,6 +301,8 @@ class Scene:
             raise ValueError(
                 f"light radius must be in [0, 90) degrees, not {settings.light_radius_deg}"
             )
+        if settings.env_map_size and not (8 <= settings.env_map_size <= 1024):
+            raise ValueError("env_map_size must be 0 or in 8..1024")
         n = int(settings.env_lights)
         if n < 0 or n > MAX_ENV_LIGHTS or (n & (n - 1)):
             raise ValueError(f"env_lights must be 0 or a power of two up to {MAX_ENV_LIGHTS}")
@@ -340,10 +355,11 @@ class Scene:
             for obj in objs:
                 obj.release()
         self._targets.clear()
-        for _, _, objs in self._preview_targets.values():
+        for _, _, objs in (*self._preview_targets.values(), *self._tile_targets.values()):
             for obj in objs:
                 obj.release()
         self._preview_targets.clear()
+        self._tile_targets.clear()
 
     def preview_size(self) -> tuple[int, int]:
         """The (width, height) a preview frame is shaded at."""
@@ -370,6 +386,10 @@ class Scene:
             self._release_background(encode)
         self._release_targets()
         self._states.clear()
+        for _, owned in self._env_maps.values():
+            for obj in owned:
+                obj.release()
+        self._env_maps.clear()
         objs = [*self._fullscreen.values(), *self._vaos.values(), *self._env_textures.values(),
                 *(tex for _, tex in self._blends.values() if tex is not None)]
         for vbo, ibo in self._buffers.values():
@@ -534,10 +554,10 @@ class Scene:
             raise ValueError(f"light direction must be a non-zero vector, not {s.light_dir}")
         return light / np.linalg.norm(light), float(s.light_intensity) if s.key_light else 0.0
 
-    def _frame_key(self, encode: bool, design: _Design) -> tuple:
+    def _frame_key(self, encode: bool, design: _Design, tile: bool = False) -> tuple:
         """Everything a frame depends on; equal keys mean equal frames."""
         return (self.settings, design.key(), self._env_generation, bool(encode),
-                self.width, self.height)
+                self.width, self.height, bool(tile))
 
     def _background_key(self, encode: bool) -> tuple | None:
         """What the background depends on: camera, environment, its brightness, the key
@@ -564,10 +584,11 @@ class Scene:
             "u_exposure": float(self.settings.exposure),
         }
 
-    def _frame_state(self, encode: bool, design: _Design) -> dict:
+    def _frame_state(self, encode: bool, design: _Design, tile: bool = False) -> dict:
         """The per-change part of a frame (camera, uniforms, program, textures), made
-        once per change of its inputs and reused by every frame until then."""
-        key = self._frame_key(encode, design)
+        once per change of its inputs and reused by every frame until then. ``tile``
+        (:meth:`render_tiles`): the coat from the two ladder levels, as a preview's."""
+        key = self._frame_key(encode, design, tile)
         if key in self._states:
             return self._states[key]
         s = self.settings
@@ -577,7 +598,7 @@ class Scene:
         lut, flop = self._lut(design)
         if not coat:
             env_coat, env_hi, env_mix = None, None, 0.0
-        elif s.preview:
+        elif s.preview or tile:
             env_coat, env_hi, env_mix = self._coat_pair(lobe.exponent)
         else:
             env_coat, env_hi, env_mix = self._coat_environment(lobe.exponent)
@@ -585,7 +606,11 @@ class Scene:
         defines = dict(EVALUATIONS[s.evaluation])
         if s.evaluation == "lut":
             defines["LUT_SIZE"] = int(s.lut_size)
-        defines["ENV_LIGHTS"] = int(s.env_lights) if s.env_intensity > 0 else 0
+        n_env = int(s.env_lights) if s.env_intensity > 0 else 0
+        mapped = n_env > 0 and s.evaluation == "lut" and s.env_map_size > 0
+        defines["ENV_LIGHTS"] = 0 if mapped else n_env
+        if mapped:
+            defines["ENV_MAP"] = 1
         if encode:
             defines["ENCODE"] = 1
         if not coat:
@@ -634,10 +659,29 @@ class Scene:
             "u_material_coat": coat_weight.tobytes(),
             **self._display_values(design),
         }
-        if defines["ENV_LIGHTS"]:
+        lut_key = (design.control_points.tobytes(), design.illuminant, design.observer,
+                   s.display, int(s.lut_size), self._lut_radius(), design.curve)
+        env_map = None
+        if n_env:
             lights = self.env_light_set().scaled(s.env_intensity)
-            values["u_env_light_dir"] = lights.directions.astype(np.float32).tobytes()
-            values["u_env_light_rgb"] = lights.rgb.astype(np.float32).tobytes()
+            light_values = {"u_env_light_dir": lights.directions.astype(np.float32).tobytes(),
+                            "u_env_light_rgb": lights.rgb.astype(np.float32).tobytes()}
+            if mapped:
+                frame = map_frame(-forward)
+                size = int(s.env_map_size)
+                values.update({"u_map_to_local": gl_matrix(frame.T),
+                               "u_map_view": tuple(frame[:, 2]), "u_map_gx": 5,
+                               "u_map_gy": 6, "u_map_gz": 7, "u_map_irradiance": 8})
+                env_map = {
+                    "key": (lut_key, str(s.env), self._env_generation, n_env,
+                            float(s.env_intensity), tuple(frame[:, 2]), size),
+                    "defines": {"LUT_SIZE": int(s.lut_size), "ENV_LIGHTS": n_env},
+                    "values": {**light_values, "u_map_frame": gl_matrix(frame),
+                               "u_map_size": float(size)},
+                    "size": size,
+                }
+            else:
+                values.update(light_values)
         if flakes.on:
             face = np.maximum(lut[0].astype(np.float64), 0.0)
             tint = 0.4 + 0.6 * face / max(float(face.max()), 1e-6)
@@ -656,8 +700,8 @@ class Scene:
             "vao": vao,
             "values": values,
             "lut": np.ascontiguousarray(lut, dtype=np.float32).tobytes(),
-            "lut_key": (design.control_points.tobytes(), design.illuminant, design.observer,
-                        s.display, int(s.lut_size), self._lut_radius()),
+            "lut_key": lut_key,
+            "env_map": env_map,
             "cull": s.shape in CLOSED_SHAPES,
             "env_coat": env_coat,
             "env_hi": env_hi,
@@ -683,6 +727,51 @@ class Scene:
             prog["u_lut"].write(state["lut"])
             lut_key = state["lut_key"]
         prog.extra = (self._token, state["key"], lut_key)
+
+    def _env_map(self, state: dict) -> tuple | None:
+        """The frame's environment-lit subsurface map (:mod:`.envmap`): four textures
+        (G's columns and the irradiance), baked by ``shaders/envmap_frag.glsl`` when
+        its inputs (design's LUT, environment, light count, camera direction, size)
+        change; None when the frame sums its lights per pixel or has none."""
+        spec = state["env_map"]
+        if spec is None:
+            return None
+        key = spec["key"]
+        cached = self._env_maps.pop(key, None)
+        if cached is not None:
+            self._env_maps[key] = cached  # most recently used last
+            return cached[0]
+        ctx, mgl, size = self.ctx, self._moderngl, spec["size"]
+        objs = None
+        if len(self._env_maps) >= self._env_map_slots:
+            _, old = self._env_maps.pop(next(iter(self._env_maps)))
+            if old[1].size == (size, size):
+                objs = old
+            else:
+                self._gl.parking_framebuffer(ctx).use()
+                for obj in old:
+                    obj.release()
+        if objs is None:
+            textures = []
+            for _ in range(4):
+                tex = ctx.texture((size, size), 4, dtype="f4")
+                tex.filter = (mgl.LINEAR, mgl.LINEAR)
+                tex.repeat_x = tex.repeat_y = False
+                textures.append(tex)
+            objs = (ctx.framebuffer(color_attachments=textures), *textures)
+        fbo = objs[0]
+        fbo.use()
+        ctx.viewport = (0, 0, size, size)
+        ctx.disable(mgl.DEPTH_TEST | mgl.CULL_FACE | mgl.BLEND)
+        prog = self._gl.program(ctx, "fullscreen_vert.glsl", "envmap_frag.glsl", spec["defines"])
+        for name, value in spec["values"].items():
+            self._set(prog, name, value)
+        prog["u_lut"].write(state["lut"])
+        vao = self._fullscreen_vao(("envmap", tuple(sorted(spec["defines"].items()))), prog)
+        vao.render(mgl.TRIANGLES, vertices=3)
+        self._env_maps[key] = (objs[1:], objs)
+        self.env_map_builds += 1
+        return objs[1:]
 
     def _background_texture(self, encode: bool):
         """The cached background (a texture, one texel per pixel), rendered only when its
@@ -758,6 +847,7 @@ class Scene:
         the samples the object left empty, and the target is resolved."""
         ctx, mgl = self.ctx, self._moderngl
         states = [(self._frame_state(encode, d), box) for d, box in self._halves()]
+        maps = [self._env_map(state) if surface else None for state, _ in states]
         bg_tex = self._background_texture(encode) if background else None
         draw_target, resolved, _, _ = self._targets[encode]
         preview = self.settings.preview
@@ -780,13 +870,15 @@ class Scene:
                 ctx.enable(mgl.CULL_FACE)
             else:
                 ctx.disable(mgl.CULL_FACE)
-            for state, box in states:
+            for (state, box), env_map in zip(states, maps, strict=True):
                 ctx.scissor = box if box is None else (
                     round(box[0] * scale[0]), round(box[1] * scale[1]),
                     round(box[2] * scale[0]), round(box[3] * scale[1]))
                 for unit, name in ((2, "env_coat"), (3, "env_hi"), (4, "env_sharp")):
                     if state[name] is not None:
                         state[name].use(unit)
+                for unit, tex in enumerate(env_map or (), start=5):
+                    tex.use(unit)
                 vao = state["vao"]
                 self._upload(vao.program, state)
                 vao.render(mgl.TRIANGLES)
@@ -795,15 +887,90 @@ class Scene:
             self._upsample(encode, resolved, bg_tex)
             return
         if bg_tex is not None:
-            ctx.disable(mgl.CULL_FACE)
-            ctx.depth_func = "<="
-            comp = self._gl.program(ctx, "fullscreen_vert.glsl", "composite_frag.glsl")
-            bg_tex.use(0)
-            self._set(comp, "u_background", 0)
-            self._fullscreen_vao(("composite",), comp).render(mgl.TRIANGLES, vertices=3)
-            ctx.depth_func = "<"
+            self._composite(bg_tex)
         if draw_target is not resolved:
             ctx.copy_framebuffer(resolved, draw_target)
+
+    def render_tiles(self, designs: list[dict]) -> list[np.ndarray]:
+        """Displayed frames of several designs at this scene's size and settings (a
+        Variations grid), drawn side by side into one multisampled framebuffer: one
+        clear, one background pass, one resolve and one read-back for all of them.
+        Each design is a dict of :meth:`set_design`'s arguments (the last one stays
+        the scene's design). Each tile equals :meth:`render` of its design up to the
+        coat's map: the two ladder levels around the gloss mixed in the shader (as in
+        a preview), not blended on the CPU, so a row of new glosses costs no blend."""
+        ctx, mgl = self.ctx, self._moderngl
+        if not designs:
+            return []
+        if self.settings.split or self.settings.preview:
+            raise ValueError("tiles are full frames of one design: no split, no preview")
+        n, w, h = len(designs), self.width, self.height
+        self._env_map_slots = max(self._env_map_slots, n)
+        states = []
+        for d in designs:
+            self.set_design(**d)
+            state = self._frame_state(True, self.design, tile=True)
+            states.append((state, self._env_map(state)))
+        bg_tex = self._background_texture(True)
+        draw_target, resolved = self._tile_target(n)
+        draw_target.use()
+        ctx.viewport = (0, 0, n * w, h)
+        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        ctx.disable(mgl.BLEND)
+        ctx.enable(mgl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        if states[0][0]["cull"]:
+            ctx.front_face = "ccw"
+            ctx.enable(mgl.CULL_FACE)
+        else:
+            ctx.disable(mgl.CULL_FACE)
+        for i, (state, env_map) in enumerate(states):
+            ctx.viewport = (i * w, 0, w, h)
+            for unit, name in ((2, "env_coat"), (3, "env_hi"), (4, "env_sharp")):
+                if state[name] is not None:
+                    state[name].use(unit)
+            for unit, tex in enumerate(env_map or (), start=5):
+                tex.use(unit)
+            self._upload(state["vao"].program, state)
+            state["vao"].render(mgl.TRIANGLES)
+        ctx.viewport = (0, 0, n * w, h)
+        if bg_tex is not None:
+            self._composite(bg_tex)
+        if draw_target is not resolved:
+            ctx.copy_framebuffer(resolved, draw_target)
+        data = resolved.read(components=4, dtype="f1")
+        atlas = rgba_to_rgb_top_down(data, n * w, h)
+        return [np.ascontiguousarray(atlas[:, i * w:(i + 1) * w]) for i in range(n)]
+
+    def _tile_target(self, count: int) -> tuple:
+        """(draw target, resolved framebuffer) of a row of ``count`` tiles, 8-bit,
+        multisampled as the frame targets; kept per count, released on resize."""
+        if count not in self._tile_targets:
+            ctx, size = self.ctx, (count * self.width, self.height)
+            objs = []
+            if self.samples > 1:
+                colour_rb = ctx.renderbuffer(size, 4, samples=self.samples, dtype="f1")
+                depth_rb = ctx.depth_renderbuffer(size, samples=self.samples)
+                objs += [ctx.framebuffer(color_attachments=[colour_rb],
+                                         depth_attachment=depth_rb), colour_rb, depth_rb]
+            colour_rb = ctx.renderbuffer(size, 4, dtype="f1")
+            depth_rb = ctx.depth_renderbuffer(size)
+            resolved = ctx.framebuffer(color_attachments=[colour_rb], depth_attachment=depth_rb)
+            objs += [resolved, colour_rb, depth_rb]
+            self._tile_targets[count] = (objs[0], resolved, objs)
+        return self._tile_targets[count][:2]
+
+    def _composite(self, bg_tex) -> None:
+        """The cached background behind the object on the far plane (depth <=), tiled
+        over the viewport (``shaders/composite_frag.glsl``)."""
+        ctx, mgl = self.ctx, self._moderngl
+        ctx.disable(mgl.CULL_FACE)
+        ctx.depth_func = "<="
+        comp = self._gl.program(ctx, "fullscreen_vert.glsl", "composite_frag.glsl")
+        bg_tex.use(0)
+        self._set(comp, "u_background", 0)
+        self._fullscreen_vao(("composite",), comp).render(mgl.TRIANGLES, vertices=3)
+        ctx.depth_func = "<"
 
     def _upsample(self, encode: bool, resolved, bg_tex) -> None:
         """The preview's object, upsampled bilinearly, over the background into the
