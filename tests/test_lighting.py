@@ -344,16 +344,20 @@ def test_environment_map_baked_once_per_design_environment_and_camera(scene):
     scene.set_design(BLUE_METALLIC, 30.0)  # the gloss: the coat only
     scene.render()
     scene.render_hdr()
-    scene.set_settings(SceneSettings(env="small booth", preview=True))
-    scene.render()
     assert scene.env_map_builds == 1
+    scene.set_settings(SceneSettings(env="small booth", preview=True))  # a map of half the side
+    scene.render()
+    scene.set_design(BLUE_METALLIC, 40.0)
+    scene.render()
+    assert scene.env_map_builds == 2
+    scene.set_settings(SceneSettings(env="small booth"))
     scene.set_design(BLUE_METALLIC + 1.0, 30.0)
     scene.render()
     scene.set_settings(SceneSettings(env="small booth", yaw_deg=20.0))
     scene.render()
     scene.set_settings(SceneSettings(env="small booth", yaw_deg=20.0, env_lights=16))
     scene.render()
-    assert scene.env_map_builds == 4
+    assert scene.env_map_builds == 5
     scene.set_settings(SceneSettings(env="small booth", yaw_deg=20.0, env_map_size=0))
     scene.render()
-    assert scene.env_map_builds == 4
+    assert scene.env_map_builds == 5

@@ -32,7 +32,8 @@ from gonio_fit.viewer.render.lights import LightSet, aspecular_deg
 
 __all__ = ["ENV_MAP_SIZE", "map_frame", "oct_decode", "oct_encode", "subsurface_from_map_formula"]
 
-#: Texels per side of the map (measured against the per-light sum: ``gonio bench render``).
+#: Texels per side of the map of a full frame (previews and tiles: half); measured
+#: against the per-light sum and the Monte Carlo integral in ``gonio bench render``.
 ENV_MAP_SIZE = 64
 
 

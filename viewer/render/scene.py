@@ -148,7 +148,8 @@ class SceneSettings:
     full frame only in sharpness (``gonio bench render`` reports the ΔE00). Render
     once more without it when the interaction stops. ``env_map_size`` is the side of
     the map the environment's lights are baked into for the LUT evaluation
-    (:mod:`.envmap`); 0 sums the lights per pixel (the reference).
+    (:mod:`.envmap`; previews and tiles use half the side); 0 sums the lights per
+    pixel (the reference).
     """
 
     shape: str = "sphere"
@@ -301,8 +302,8 @@ class Scene:
             raise ValueError(
                 f"light radius must be in [0, 90) degrees, not {settings.light_radius_deg}"
             )
-        if settings.env_map_size and not (8 <= settings.env_map_size <= 1024):
-            raise ValueError("env_map_size must be 0 or in 8..1024")
+        if settings.env_map_size and not (16 <= settings.env_map_size <= 1024):
+            raise ValueError("env_map_size must be 0 or in 16..1024")
         n = int(settings.env_lights)
         if n < 0 or n > MAX_ENV_LIGHTS or (n & (n - 1)):
             raise ValueError(f"env_lights must be 0 or a power of two up to {MAX_ENV_LIGHTS}")
@@ -668,7 +669,9 @@ class Scene:
                             "u_env_light_rgb": lights.rgb.astype(np.float32).tobytes()}
             if mapped:
                 frame = map_frame(-forward)
-                size = int(s.env_map_size)
+                # interaction frames and tiles: a quarter of the texels (a quarter of the
+                # bake, made anew on every drag step or tile)
+                size = int(s.env_map_size) // (2 if s.preview or tile else 1)
                 values.update({"u_map_to_local": gl_matrix(frame.T),
                                "u_map_view": tuple(frame[:, 2]), "u_map_gx": 5,
                                "u_map_gy": 6, "u_map_gz": 7, "u_map_irradiance": 8})
