@@ -10,10 +10,14 @@ context gets (here Mesa llvmpipe, reported in the output):
    the parts of a frame at the first size (the copy of the cached background, the
    surface pass, read-back, and the background render a camera, environment or
    exposure change costs once), and the load average (the machine may be shared).
-   Frame time against the number of environment lights, full frames and previews;
-   the viewer's loops (drag -> refit -> render, gloss slider) with full frames (the
-   old path) and previews (the new one) side by side, the preview's ΔE00 against the
-   full frame, and a Variations grid (fine mesh as before, coarse mesh, previews).
+   Frame time against the number of environment lights, full frames and previews,
+   each with the lights summed per pixel (the path before the environment map) and
+   through the map (now), side by side; the map's ΔE00 against the per-pixel sum and
+   both against a Monte Carlo integral of the booth at pixels of the sphere; the
+   viewer's loops (drag -> refit -> render, gloss slider) with full frames and
+   previews, per-pixel loop and map; the preview's ΔE00 against the full frame; and
+   a Variations grid (fine mesh as two stops ago, coarse mesh with the loop, with the
+   map, previews, all tiles in one pass).
 2. Error against exact per-pixel evaluation, as CIEDE2000 between the rendered
    subsurface colour (gloss 0, no ambient) of each variant and the same frame with
    the curve evaluated exactly in the fragment shader: LUT sizes 16..256 and the
