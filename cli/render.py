@@ -107,7 +107,7 @@ def register(app: typer.Typer) -> None:
             "--key-light/--no-key-light", help="The key light, or the environment alone.")] = True,
         env_lights: Annotated[int, typer.Option(
             "--env-lights", help="Lights the environment lights the paint with (0, 1, 2, 4 ...)."
-        )] = 32,
+        )] = 64,
         sparkle: Annotated[bool, typer.Option(
             "--sparkle/--no-sparkle", help="Metallic flakes (never on solids).")] = True,
         display: Annotated[str, typer.Option("--display", help="srgb or p3.")] = "srgb",

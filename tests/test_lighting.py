@@ -65,11 +65,12 @@ def test_light_set_converges_to_the_monte_carlo_integral(small_booth):
     f = colour_at(BLUE_METALLIC)
     ref = lights.monte_carlo_subsurface(small_booth, f, normals, views, samples=40000)
     errors = {}
-    for k in (4, 32, 128):
+    for k in sorted({4, 32, lights.DEFAULT_ENV_LIGHTS, 128}):
         approx = lights.subsurface_from_lights(lights.median_cut(small_booth, k), f, normals, views)
         de = cs.delta_E(display_lab(approx), display_lab(ref), method="CIE 2000")
         errors[k] = float(np.mean(de))
     assert errors[128] < errors[32] < errors[4]
+    assert errors[lights.DEFAULT_ENV_LIGHTS] <= errors[32]
     assert errors[lights.DEFAULT_ENV_LIGHTS] < 1.0
 
 

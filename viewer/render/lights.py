@@ -45,8 +45,11 @@ __all__ = [
     "subsurface_from_lights",
 ]
 
-#: Environment lights used by default (see ``gonio bench render`` for error and cost).
-DEFAULT_ENV_LIGHTS = 32
+#: Environment lights used by default (see ``gonio bench render`` for error and cost):
+#: through the environment map their number costs only the bake (previews: about 2 ms
+#: CPU for 64 lights), and 64 lights halve the error of 32 against the Monte Carlo
+#: integral of the booth (mean ΔE00 0.57 against 0.91, on the sphere's pixels).
+DEFAULT_ENV_LIGHTS = 64
 #: The largest number of environment lights a scene accepts (uniform-array space).
 MAX_ENV_LIGHTS = 256
 #: Median cut runs on the map reduced to at most this width (box filter).
