@@ -14,7 +14,7 @@ import typer
 from gonio_fit.cli._common import envelope, print_json, stderr_is_terminal
 
 SCHEMA = "gonio-fit.bench-report"
-VERSION = 2
+VERSION = 3
 
 
 def register(bench_app: typer.Typer) -> None:
@@ -25,9 +25,9 @@ def register(bench_app: typer.Typer) -> None:
         batch: Annotated[int, typer.Option("--batch", help="Size of the large batch.")] = 200,
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
-        """Seconds per report page: today's report vs the new one (one process, with
-        kept pieces, one worker per core), warm and cold, on the bundled curves and a
-        ~200 batch; and the README main job with and without --report."""
+        """Seconds per report page: today's matplotlib report vs the SVG report, warm
+        and cold, on the bundled curves and a ~200 batch; and the README main job with
+        and without --report."""
         from gonio_fit.bench import report as engine
 
         t0 = time.perf_counter()
@@ -48,20 +48,20 @@ def register(bench_app: typer.Typer) -> None:
         table = Table(title="gonio bench report: seconds per page (target ≤ "
                             f"{result['target_s_per_page']:g}), load "
                             f"{result['load_average']:.1f}")
-        for col in ("job", "pages", "today", "new", "new, kept", "parallel", "cold today",
-                    "cold new", "cold parallel", "× faster (warm)"):
+        for col in ("job", "pages", "today", "new", "today CPU", "new CPU", "cold today",
+                    "cold new", "× faster warm", "× faster cold"):
             table.add_column(col, justify="left" if col == "job" else "right")
 
-        def f(x):
-            return "-" if x is None else f"{x:.3f}"
+        def f(x, digits=3):
+            return "-" if x is None else f"{x:.{digits}f}"
 
         for r in result["jobs"]:
             table.add_row(r["job"], str(r["pages"]),
                           f"{r['today_s_per_page']:.3f} ({r['today_pages_timed']} p.)",
-                          f(r["new_s_per_page"]), f(r["new_kept_s_per_page"]),
-                          f"{r['parallel_s_per_page']:.3f} ({r['parallel_workers']} w.)",
-                          f(r.get("today_cold_s_per_page")), f(r.get("new_cold_s_per_page")),
-                          f(r.get("parallel_cold_s_per_page")), f"{r['ratio_warm']:.1f}")
+                          f(r["new_s_per_page"], 4), f(r["today_cpu_s_per_page"]),
+                          f(r["new_cpu_s_per_page"], 4), f(r.get("today_cold_s_per_page")),
+                          f(r.get("new_cold_s_per_page"), 4), f"{r['ratio_warm']:.0f}",
+                          f(r.get("ratio_cold"), 0))
         console = Console(highlight=False)
         console.print(table)
         job = result.get("main_job")

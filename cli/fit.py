@@ -142,7 +142,7 @@ def register(app: typer.Typer) -> None:
         output: Annotated[Path | None, typer.Option(
             "-o", "--output", help="Write the control-point document here.")] = None,
         report: Annotated[Path | None, typer.Option(
-            "--report", help="Write PNG plots and index.html to this folder.")] = None,
+            "--report", help="Write an SVG page per sample and index.html to this folder.")] = None,
         keep_going: Annotated[bool, typer.Option(
             "--keep-going", help="Skip bad samples/files (say so) and fit the rest.")] = False,
         bands: Annotated[str | None, typer.Option(

@@ -130,7 +130,7 @@ def test_report_with_laplace_bands(tmp_path):
     (s,) = document.load(out)
     assert {"levels", "angles_deg", "L", "a", "b"} <= set(s.extra["bands"])
     assert "intervals" in s.extra
-    assert sorted(p.name for p in rep.iterdir()) == ["blue-metallic_45.png", "index.html"]
+    assert sorted(p.name for p in rep.iterdir()) == ["blue-metallic_45.svg", "index.html"]
 
 
 def test_bench_import_smoke(tmp_path):

@@ -1,12 +1,13 @@
-"""The fit report: a PNG per sample, an HTML index, bands shaded when present."""
+"""The fit report: an SVG page per sample and an HTML index, worst problems first; the
+swatch strip against colour-science; ``gonio bench report`` end to end."""
 
 from __future__ import annotations
 
 import dataclasses
+import xml.etree.ElementTree as ET
 from importlib import resources
 
 import numpy as np
-from matplotlib.collections import PolyCollection
 
 from gonio_fit import pipeline
 from gonio_fit.io import report
@@ -21,33 +22,27 @@ def test_report_files(tmp_path):
     samples = fitted()
     written = report.write_report(tmp_path / "rep", samples)
     names = sorted(p.name for p in written)
-    assert names == ["blue-metallic_45.png", "index.html", "silver-metallic_45.png"]
+    assert names == ["blue-metallic_45.svg", "index.html", "silver-metallic_45.svg"]
     for p in written:
-        if p.suffix == ".png":
-            assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        if p.suffix == ".svg":
+            root = ET.parse(p).getroot()  # well-formed XML
+            assert root.tag == "{http://www.w3.org/2000/svg}svg"
+            assert root.get("width") == "1100" and root.get("height") == "850"
     html = (tmp_path / "rep" / "index.html").read_text()
-    assert 'src="blue-metallic_45.png"' in html and "Silver Metallic" in html
+    assert 'src="blue-metallic_45.svg"' in html and "Silver Metallic" in html
     assert not [p for p in (tmp_path / "rep").iterdir() if p.name.startswith(".")]
 
 
-def test_figure_contents_and_bands():
-    (s,) = fitted(1)
-    fig = report.sample_figure(s)
-    axes = fig.axes
-    assert axes[1].get_ylabel().startswith("L*") and axes[1].get_xlabel().startswith("aspecular")
-    assert not any(isinstance(c, PolyCollection) for c in axes[1].collections)
-    angles = np.linspace(0, 120, 7)
-    curve = s.evaluate(angles)
-    levels = [0.025, 0.05, 0.16, 0.5, 0.84, 0.95, 0.975]
-    offsets = np.array([-3, -2, -1, 0, 1, 2, 3], float)
-    bands = {"levels": levels, "angles_deg": angles.tolist()}
-    for k, c in enumerate("Lab"):
-        bands[c] = (curve[:, k, None] + offsets[None]).tolist()
-    fig = report.sample_figure(dataclasses.replace(s, extra={**s.extra, "bands": bands}))
-    shaded = [c for c in fig.axes[1].collections if isinstance(c, PolyCollection)]
-    assert len(shaded) == 2  # 5-95 % and 16-84 %
-    outer = shaded[0].get_paths()[0].vertices[:, 1]
-    assert outer.max() == np.max(curve[:, 0] + 2) and outer.min() == np.min(curve[:, 0] - 2)
+def test_progress_wraps_the_pages(tmp_path):
+    seen = []
+
+    def progress(items, label):
+        for item in items:
+            seen.append(label)
+            yield item
+
+    report.write_report(tmp_path, fitted(), progress=progress)
+    assert seen == ["report", "report"]
 
 
 def test_file_names_are_unique_and_safe():
@@ -64,6 +59,20 @@ def test_swatch_colours():
     assert clipped.tolist() == [False, False, True]
 
 
+def _strip(svg: str) -> np.ndarray:
+    """The swatch strip's 361 colours, read back from the page's gradient stops."""
+    root = ET.fromstring(svg)
+    (gradient,) = [g for g in root.iter("{http://www.w3.org/2000/svg}linearGradient")
+                   if g.get("id") == "swatch"]
+    offsets, colours = [], []
+    for stop in gradient:
+        offsets.append(float(stop.get("offset")))
+        colours.append([int(stop.get("stop-color")[i:i + 2], 16) / 255 for i in (1, 3, 5)])
+    colours = np.array(colours)
+    at = np.linspace(0, 1, 361)
+    return np.stack([np.interp(at, offsets, colours[:, k]) for k in range(3)], axis=-1)
+
+
 def test_swatch_strip_uses_the_samples_own_illuminant_and_observer():
     import colour as cs
     from colour.colorimetry import SPECTRAL_SHAPE_ASTME308
@@ -71,9 +80,8 @@ def test_swatch_strip_uses_the_samples_own_illuminant_and_observer():
     (s,) = fitted(1)
     for illuminant, observer in (("D65", "10"), ("A", "2")):
         t = dataclasses.replace(s, illuminant=illuminant, observer=observer)
-        page = report.Page()
-        page.show(t)
-        strip = np.asarray(page.strip_image.get_array())[0]
+        svg = report.page_svg(t)
+        strip = _strip(svg)
         theta_end = max(max(t.angles_deg) + 10.0, 90.0)
         lab = t.evaluate(np.linspace(0.0, theta_end, 361))
         # independent: colour-science's Lab -> XYZ -> Bradford -> sRGB (clipped in linear)
@@ -85,8 +93,8 @@ def test_swatch_strip_uses_the_samples_own_illuminant_and_observer():
         linear = cs.XYZ_to_RGB(cs.Lab_to_XYZ(lab, xy), "sRGB", illuminant=xy,
                                chromatic_adaptation_transform="Bradford")
         ref = cs.cctf_encoding(np.clip(linear, 0, 1), function="sRGB")
-        np.testing.assert_allclose(strip, ref, atol=2e-3)
-        assert f"{illuminant}/{observer}°" in page.strip.get_xlabel()
+        np.testing.assert_allclose(strip, ref, atol=0.5 / 255 + 2e-3)  # 8-bit stops
+        assert f"(sRGB, {illuminant}/{observer}°)" in svg
 
 
 def test_index_lists_every_sample_worst_first(tmp_path):
@@ -97,18 +105,17 @@ def test_index_lists_every_sample_worst_first(tmp_path):
     texture = dataclasses.replace(a, name="Sparkly",
                                   extra={**a.extra, "texture": {"all": {"graininess": 3.5}}})
     samples = [a, texture, bad]
-    report.write_report(tmp_path, samples, workers=2)  # pages in two worker processes
+    report.write_report(tmp_path, samples)
     html = (tmp_path / "index.html").read_text()
     rows = html.split("<tr class=")[1:]
     assert len(rows) == 3
     assert rows[0].startswith('"problem"') and "Troubled" in rows[0] and "b* non_unique" in rows[0]
     assert all(r.startswith('"ok"') for r in rows[1:])
     assert "graininess 3.5" in html and "3 sample(s), 1 with fit problems" in html
-    names = report.file_names(samples)
-    one = tmp_path / "serial"
-    report.write_report(one, samples, workers=1)
-    for n in names:  # the worker processes drew the same pages
-        assert (tmp_path / f"{n}.png").read_bytes() == (one / f"{n}.png").read_bytes()
+    # each row shows and links its own page
+    for s, n in zip(samples, report.file_names(samples), strict=True):
+        (row,) = [r for r in rows if f"<b>{s.name}</b>" in r]
+        assert f'<a href="{n}.svg"><img src="{n}.svg"' in row
 
 
 def test_index_orders_problems_first_then_by_fit_rms(tmp_path):
@@ -125,9 +132,25 @@ def test_index_orders_problems_first_then_by_fit_rms(tmp_path):
     low = dataclasses.replace(b, name="Low", channels=fine, fit_rms_delta_e00=0.01)
     high = dataclasses.replace(b, name="High", channels=fine, fit_rms_delta_e00=0.5)
     samples = [low, one, high, two]
-    report.write_report(tmp_path, samples, workers=1)
+    report.write_report(tmp_path, samples)
     html = (tmp_path / "index.html").read_text()
     order = [html.index(f"<b>{s.name}</b>") for s in (two, one, high, low)]
     assert order == sorted(order)
     assert "4 sample(s), 2 with fit problems" in html
-    assert len(list(tmp_path.glob("*.png"))) == 4
+    assert len(list(tmp_path.glob("*.svg"))) == 4
+
+
+def test_index_escapes_names(tmp_path):
+    (a,) = fitted(1)
+    report.write_report(tmp_path, [dataclasses.replace(a, name='<b>"x" & y</b>')])
+    html = (tmp_path / "index.html").read_text()
+    assert "<b>&lt;b&gt;&quot;x&quot; &amp; y&lt;/b&gt;</b>" in html
+
+
+def test_bench_report_runs_side_by_side():
+    from gonio_fit.bench import report as engine
+
+    result = engine.run(batch=14, baseline_pages=1, cold=False, main_job=False)
+    rows = result["jobs"]
+    assert [r["pages"] for r in rows] == [14, 14]
+    assert all(r["today_s_per_page"] > 0 and r["new_s_per_page"] > 0 for r in rows)

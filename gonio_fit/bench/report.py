@@ -6,23 +6,19 @@ of about ``batch`` samples made of them: other names, each curve and its reading
 shifted by a few CIELAB units so that every page has its own axis limits, as a
 lab's batch would):
 
-- ``today``: :mod:`gonio_fit.bench.report_baseline`, the fixed-layout page that
-  matplotlib draws whole for every sample, saved one after another in one
+- ``today``: :mod:`gonio_fit.bench.report_baseline`, the fixed-layout matplotlib
+  page drawn whole for every sample and saved as PNG, one after another in one
   process (the report as of commit 147316e);
-- ``new``: :func:`gonio_fit.io.report.write_report` in one process
-  (``workers=1``): kept axes, glyph runs and legend tiles, PNG encoded in a thread;
-- ``parallel``: the same with one worker process per core.
+- ``new``: :func:`gonio_fit.io.report.write_report`, one SVG document per sample
+  written directly (no plotting library), in one process.
 
-Seconds per page (wall, and for the one-process runs also CPU seconds of this
-process, which a loaded machine distorts less), warm: in this process after one
-page of each was drawn (imports, fonts and the colour path loaded); the new
-report's first batch starts from a new
-:class:`~gonio_fit.io.report.Page` (nothing kept), its second ("kept") reuses it.
-Cold: a new Python process that loads the document and writes the report
-(interpreter start, imports, worker start included). The baseline is timed on at
-most ``baseline_pages`` pages. ``main_job``: the README's ``gonio fit --sample-data
--o controls.json --report DIR`` and the same without ``--report``, each run twice in
-a new process (the second is the warm one).
+Seconds per page (wall, and CPU seconds of this process, which a loaded machine
+distorts less), warm: in this process after one page of each was written (imports,
+fonts and the colour path loaded). Cold: a new Python process that loads the
+document and writes the pages (interpreter start and imports included). The
+baseline is timed on at most ``baseline_pages`` pages. ``main_job``: the README's
+``gonio fit --sample-data -o controls.json --report DIR`` and the same without
+``--report``, each run twice in a new process (the second is the warm one).
 """
 
 from __future__ import annotations
@@ -50,7 +46,7 @@ if sys.argv[3] == "today":
     report_baseline.write_pages(sys.argv[2], samples, file_names(samples))
 else:
     from gonio_fit.io import report
-    report.write_report(sys.argv[2], samples, workers=None if sys.argv[3] == "parallel" else 1)
+    report.write_report(sys.argv[2], samples)
 """
 
 
@@ -118,13 +114,12 @@ def run(*, batch: int = 200, baseline_pages: int = 14, cold: bool = True, main_j
 
     progress("fitting the bundled curves")
     base, big = bundled_samples(batch)
-    workers = max(2, report._workers(len(big), None))
     jobs = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         # warm-up: one page of each (imports, fonts, the colour path)
         report_baseline.write_pages(tmp / "w0", base[:1], ["w"])
-        report.strip_colours(base[:1])
+        report.write_report(tmp / "w1", base[:1])
         for label, samples in (("14 bundled curves", base), (f"{len(big)} samples", big)):
             row = {"job": label, "pages": len(samples)}
             names = report.file_names(samples)
@@ -136,19 +131,11 @@ def run(*, batch: int = 200, baseline_pages: int = 14, cold: bool = True, main_j
             row["today_s_per_page"] = (time.perf_counter() - t) / n_base
             row["today_cpu_s_per_page"] = (time.process_time() - cpu) / n_base
             row["today_pages_timed"] = n_base
-            for key, folder in (("new_s_per_page", "n"), ("new_kept_s_per_page", "k")):
-                if key == "new_s_per_page":
-                    report._PAGE = None  # a new page: nothing kept from earlier batches
-                progress(f"{label}: new report, one process ({key})")
-                t, cpu = time.perf_counter(), time.process_time()
-                report.write_report(tmp / f"{folder}{len(samples)}", samples, workers=1)
-                row[key] = (time.perf_counter() - t) / len(samples)
-                row[key.replace("_s_", "_cpu_s_")] = (time.process_time() - cpu) / len(samples)
-            progress(f"{label}: new report, {workers} worker processes")
-            t = time.perf_counter()
-            report.write_report(tmp / f"p{len(samples)}", samples, workers=workers)
-            row["parallel_s_per_page"] = (time.perf_counter() - t) / len(samples)
-            row["parallel_workers"] = workers
+            progress(f"{label}: new report")
+            t, cpu = time.perf_counter(), time.process_time()
+            report.write_report(tmp / f"n{len(samples)}", samples)
+            row["new_s_per_page"] = (time.perf_counter() - t) / len(samples)
+            row["new_cpu_s_per_page"] = (time.process_time() - cpu) / len(samples)
             if cold:
                 doc = tmp / f"doc{len(samples)}.json"
                 document.save(doc, samples)
@@ -156,8 +143,8 @@ def run(*, batch: int = 200, baseline_pages: int = 14, cold: bool = True, main_j
                 document.save(head, samples[:n_base])
                 progress(f"{label}: cold (new process)")
                 row["today_cold_s_per_page"] = _cold(head, "today") / n_base
-                row["new_cold_s_per_page"] = _cold(doc, "serial") / len(samples)
-                row["parallel_cold_s_per_page"] = _cold(doc, "parallel") / len(samples)
+                row["new_cold_s_per_page"] = _cold(doc, "new") / len(samples)
+                row["ratio_cold"] = row["today_cold_s_per_page"] / row["new_cold_s_per_page"]
             row["ratio_warm"] = row["today_s_per_page"] / row["new_s_per_page"]
             jobs.append(row)
         result = {"jobs": jobs, "cores": os.cpu_count(), "target_s_per_page": 0.1,

@@ -1,4 +1,4 @@
-"""The fit report: one PNG per sample and an HTML index for the batch (matplotlib).
+"""The fit report: one SVG page per sample and an HTML index for the batch.
 
 Each sample's page shows, as a colour scientist would put it in a lab report:
 
@@ -10,61 +10,77 @@ Each sample's page shows, as a colour scientist would put it in a lab report:
 - L*, a*, b* against the aspecular angle: the readings (replicates as separate
   points; excluded negative angles hollow), the fitted clamped quadratic
   (Shimizu, Meyer & Wingard, eqs. 1-3), face (θ = 0) and the clamp point
-  (θc, flop) marked, and where the sample carries uncertainty bands
-  (``extra["bands"]``) the 5-95 % and 16-84 % posterior bands shaded;
-- the a*-b* locus of data and fit;
+  (θc, flop) marked and their values in each panel's title, and where the sample
+  carries uncertainty bands (``extra["bands"]``) the 5-95 % and 16-84 % posterior
+  bands shaded;
+- the a*-b* locus of data and fit, the readings coloured by angle;
 - the texture values (sparkle, graininess) when the instrument measured them
   (``extra["texture"]``).
 
-Speed (:class:`Page`): the page is laid out once per process at fixed positions.
-Axis limits are quantised to round values, so the static part of each axes (ticks,
-tick labels, grid, axis labels, drawn by :meth:`Page._draw_rulers` rather than
-matplotlib's Axis machinery) is drawn once per limit set into a fixed cell and its
-pixels are kept; text is drawn from kept glyph bitmaps (:class:`_TextRuns`);
-legends are kept as tiles and placed where ``loc="best"`` would put them; each
-page pastes the cells and draws only the sample's artists. PNG: "Up" filter and
-zlib level 1 (:func:`png_bytes`), encoded in a thread while the next page draws.
-Larger batches are drawn in worker processes. ``index.html`` lists every sample
-with its status, worst problems first. ``gonio bench report`` measures this
-against today's report (:mod:`gonio_fit.bench.report_baseline`).
+A page is a standalone SVG 1.1 document (W3C Scalable Vector Graphics 1.1) written
+here as text: vector, so it prints and zooms crisply; text is SVG ``<text>`` in the
+generic ``sans-serif`` family, so text widths are estimated (:func:`_text_width`)
+where the layout needs them (legends, the y labels' offset). The layout is fixed:
+11 × 8.5 in at 100 user units per inch, the positions of the matplotlib page this
+replaced. Axis limits are round (:func:`nice_limits`, :func:`equal_limits`) and
+enclose everything drawn (bands are cut at the x range, a θc past it is left out),
+so nothing needs clipping;
+ticks are on matplotlib's default steps (1, 2, 2.5, 5 × 10^k); every number is
+written with a fixed format, so a page is a function of its sample. A page costs a
+few milliseconds and no plotting library is imported. ``index.html`` lists every
+sample with its status, worst problems first, and shows its page. ``gonio bench
+report`` measures this against the matplotlib report
+(:mod:`gonio_fit.bench.report_baseline`).
 """
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import html
 import math
-import multiprocessing
 import os
 import re
-import struct
-import zlib
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from gonio_fit.io.atomic import write_bytes, write_text
+from gonio_fit.io.atomic import write_text
 from gonio_fit.io.document import CHANNELS, Sample
 
-__all__ = ["Page", "equal_limits", "file_names", "lab_to_srgb", "nice_limits", "png_bytes",
-           "problems", "sample_figure", "write_report"]
+__all__ = ["equal_limits", "file_names", "lab_to_srgb", "nice_limits", "page_svg", "problems",
+           "strip_colours", "texture_lines", "write_report"]
 
 _BAND_ALPHAS = (0.18, 0.35)  # of the 5-95 % and the 16-84 % band
-_CHANNEL_COLOURS = {"L": "0.15", "a": "#b2182b", "b": "#2166ac"}
+_CHANNEL_COLOURS = {"L": "#262626", "a": "#b2182b", "b": "#2166ac"}
 #: Fit statuses that are problems on the index page (``ok`` and ``flat`` are not).
 PROBLEM_STATUSES = ("non_unique", "at_bound")
-#: Pages per worker process below which the report is drawn in this process: a
-#: worker costs an interpreter start and the imports (about a second), a page
-#: about 0.1 s.
-MIN_PAGES_PER_WORKER = 24
-#: Pixels (left, bottom, right, top) beyond an axes that its static cell takes: the
-#: tick labels and axis labels (10 pt) on the left and below, half a tick label
-#: at the right and top ends of the axes.
-_CELL_MARGINS = (66, 48, 20, 9)
 _TEXTURE_NAMES = {"sparkle_grade": "sparkle grade", "sparkle_intensity": "sparkle intensity",
                   "sparkle_area": "sparkle area", "graininess": "graininess"}
+
+_WIDTH, _HEIGHT = 1100, 850  # user units: 1/100 in
+_PT = 100 / 72  # user units per typographic point
+#: Plot boxes (left, top, right, bottom) in user units: the matplotlib page's gridspec
+#: (3 × 2, height ratios 0.16 : 1 : 1, left 0.07, right 0.96, top 0.885, bottom 0.065,
+#: hspace 0.42, wspace 0.2) with the colour bar taking 20 % of the locus cell.
+_STRIP_BOX = (77.0, 97.75, 1056.0, 138.09)
+_CHANNEL_BOXES = ((77.0, 214.32, 522.0, 466.42), (611.0, 214.32, 1056.0, 466.42),
+                  (77.0, 543.35, 522.0, 794.75))
+_LOCUS_BOX = (611.0, 543.35, 967.0, 794.75)
+_COLORBAR_BOX = (989.25, 543.35, 1001.82, 794.75)
+_TICK = 3.5 * _PT  # tick length and the gap to its label
+_LABEL_PAD = 4 * _PT  # tick labels to axis label
+_LINE = 0.8 * _PT  # spines, ticks, grid
+#: viridis (matplotlib's default map, which the locus used) at 0, 1/8, ..., 1; colours
+#: between are interpolated in sRGB
+_VIRIDIS = np.array([(0x44, 0x01, 0x54), (0x47, 0x2D, 0x7B), (0x3B, 0x52, 0x8B),
+                     (0x2C, 0x72, 0x8E), (0x21, 0x90, 0x8C), (0x27, 0xAD, 0x81),
+                     (0x5D, 0xC8, 0x63), (0xAA, 0xDC, 0x32), (0xFD, 0xE7, 0x25)], float)
+_FACE_COLOUR, _CLAMP_COLOUR = "#000000", "#f4a582"
+#: legend locations in the order matplotlib's ``loc="best"`` tries them, as (x, y)
+#: fractions of the free space in the axes (from the left, from the bottom)
+_LEGEND_ANCHORS = ((1, 1), (0, 1), (0, 0), (1, 0), (1, 0.5), (0, 0.5), (1, 0.5),
+                   (0.5, 0), (0.5, 1), (0.5, 0.5))
 
 
 def lab_to_srgb(lab, illuminant="D65", observer="10") -> tuple[np.ndarray, np.ndarray]:
@@ -117,8 +133,7 @@ def _curve(sample: Sample) -> tuple[float, np.ndarray, np.ndarray]:
 
 def strip_colours(samples: Sequence[Sample]) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per sample, the swatch strip: :func:`lab_to_srgb` of its fitted curve in its own
-    illuminant and observer; one conversion per (illuminant, observer) for the batch
-    (here, so that report workers need not load the colour path)."""
+    illuminant and observer; one conversion per (illuminant, observer) for the batch."""
     curves = [_curve(s)[2] for s in samples]
     out: list = [None] * len(samples)
     groups: dict[tuple, list[int]] = {}
@@ -158,8 +173,7 @@ def _nice_step(span: float) -> float:
 
 def nice_limits(lo: float, hi: float) -> tuple[float, float]:
     """Axis limits on a round grid (a step of 1, 2, 2.5 or 5 × 10^k, at least a fifth
-    of the span) around ``[lo, hi]`` with a small margin. Quantised limits make few distinct
-    axes, so each is drawn once and its pixels reused (:class:`Page`)."""
+    of the span) around ``[lo, hi]`` with a small margin."""
     lo, hi = _pad(lo, hi, 0.03)
     step = _nice_step((hi - lo) / 5)
     return _round(math.floor(lo / step) * step), _round(math.ceil(hi / step) * step)
@@ -185,187 +199,273 @@ def _round(v: float) -> float:
     return round(v, 9) + 0.0  # one key per limit (no -0.0, no float dust)
 
 
-class _TextRuns:
-    """Agg text drawn from kept glyph bitmaps.
-
-    Installed as a renderer's ``draw_text``: the text's origin is snapped to a whole
-    pixel (at most half a pixel from where matplotlib puts it), the first drawing of
-    each (string, font, angle) is recorded as the glyph bitmaps Agg composites, and
-    later drawings composite the same bitmaps, moved by whole pixels -- the same
-    pixels as rendering the glyphs again, without FreeType's layout and
-    rasterisation (most of a page's cost: tick labels, legends, titles)."""
-
-    LIMIT = 20_000  # kept strings; past it the store starts again
-
-    def __init__(self, renderer):
-        self.renderer = renderer
-        self.draw_text = renderer.draw_text
-        self.runs: dict[tuple, list | None] = {}
-        renderer.draw_text = self
-
-    def __call__(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
-        x, y = round(x), round(y)
-        if ismath:
-            return self.draw_text(gc, x, y, s, prop, angle, ismath, mtext)
-        features = (getattr(mtext, "get_fontfeatures", lambda: None)(),
-                    getattr(mtext, "get_language", lambda: None)())
-        key = (s, hash(prop), angle, gc.get_antialiased(),
-               tuple(features[0] or ()), features[1])
-        runs = self.runs.get(key)
-        agg = self.renderer._renderer
-        if runs is None:
-            recorder = _Recorder(agg, x, y)
-            self.renderer._renderer = recorder
-            try:
-                self.draw_text(gc, x, y, s, prop, angle, ismath, mtext)
-            finally:
-                self.renderer._renderer = agg
-            if len(self.runs) >= self.LIMIT:
-                self.runs.clear()
-            if recorder.runs is not None:
-                self.runs[key] = recorder.runs
-            return None
-        for bitmap, dx, dy, a in runs:
-            agg.draw_text_image(bitmap, x + dx, y + dy, a, gc)
-        return None
-
-
-class _Recorder:
-    """Stands in for the Agg renderer while one text is drawn: forwards every call and
-    keeps the glyph bitmaps relative to the text's origin (``runs`` None when the
-    text drew anything else, so it is not replayed)."""
-
-    def __init__(self, agg, x: int, y: int):
-        self.agg, self.x, self.y = agg, x, y
-        self.runs: list | None = []
-
-    def draw_text_image(self, bitmap, px, py, angle, gc):
-        if self.runs is not None and isinstance(bitmap, np.ndarray):
-            self.runs.append((bitmap.copy(), px - self.x, py - self.y, angle))
-        else:
-            self.runs = None
-        return self.agg.draw_text_image(bitmap, px, py, angle, gc)
-
-    def __getattr__(self, name):
-        self.runs = None
-        return getattr(self.agg, name)
-
-
-#: matplotlib's legend location codes 1-10 ("best" tries them in this order) as
-#: (x, y) fractions of the free space of the axes (the axes less the border pad).
-_LEGEND_ANCHORS = ((1, 1), (0, 1), (0, 0), (1, 0), (1, 0.5), (0, 0.5), (1, 0.5),
-                   (0.5, 0), (0.5, 1), (0.5, 0.5))
+# --- drawing primitives ------------------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
-class _LegendTile:
-    """A legend drawn once on a transparent background (straight-alpha RGBA, rows top
-    down) and where its box lies in the tile (pixels from the tile's lower left)."""
+class _Axes:
+    """A plot box in user units (y down) and the data limits it shows."""
 
-    pixels: np.ndarray
-    box_x: float
-    box_y: float
-    width: float
-    height: float
+    left: float
+    top: float
+    right: float
+    bottom: float
+    xlim: tuple[float, float] = (0.0, 1.0)
+    ylim: tuple[float, float] = (0.0, 1.0)
+
+    def x(self, v):
+        (a, b) = self.xlim
+        return self.left + (np.asarray(v, float) - a) * ((self.right - self.left) / (b - a))
+
+    def y(self, v):
+        (a, b) = self.ylim
+        return self.bottom - (np.asarray(v, float) - a) * ((self.bottom - self.top) / (b - a))
 
 
-def _composite(dst: np.ndarray, src: np.ndarray) -> None:
-    """``src`` (straight-alpha RGBA) over the opaque ``dst``, in place."""
-    alpha = src[..., 3:4].astype(np.uint16)
-    dst[..., :3] = (src[..., :3] * alpha + dst[..., :3] * (255 - alpha) + 127) // 255
+def _n(v: float) -> str:
+    """A coordinate or length, two decimals (a hundredth of a user unit)."""
+    return f"{v:.2f}"
 
 
-def _best_anchor(ax, tile: _LegendTile, pad: float) -> tuple[float, float]:
-    """Where matplotlib's ``loc="best"`` puts a legend of the tile's size in ``ax``: the
-    first of the ten locations that covers the fewest data vertices, scatter points
-    and line crossings (as :meth:`matplotlib.legend.Legend._find_best_position`)."""
-    from matplotlib.collections import PathCollection
-    from matplotlib.transforms import Bbox
+def _points(x: np.ndarray, y: np.ndarray) -> str:
+    return " ".join(map("%.2f,%.2f".__mod__, zip(np.ravel(x).tolist(), np.ravel(y).tolist(),
+                                                 strict=True)))
 
-    x0, y0, x1, y1 = ax.bbox.extents
-    free_w, free_h = x1 - x0 - 2 * pad - tile.width, y1 - y0 - 2 * pad - tile.height
-    paths = [line.get_transform().transform_path(line.get_path()) for line in ax.lines
-             if line.get_visible() and len(line.get_xydata())]
-    offsets = [c.get_offset_transform().transform(c.get_offsets()) for c in ax.collections
-               if isinstance(c, PathCollection) and len(c.get_offsets())]
-    points = np.concatenate(offsets) if offsets else np.zeros((0, 2))
+
+def _hexes(rgb) -> list[str]:
+    """'#rrggbb' of sRGB (..., 3) in [0, 1] (clipped)."""
+    levels = np.rint(np.clip(np.asarray(rgb, float), 0.0, 1.0) * 255).astype(int)
+    return [f"#{r:02x}{g:02x}{b:02x}" for r, g, b in levels.reshape(-1, 3).tolist()]
+
+
+def _text(x: float, y: float, s: str, size_pt: float, anchor: str = "start",
+          fill: str | None = None, rotate: bool = False, cls: str | None = None) -> str:
+    """``s`` with its baseline at ``y`` (``rotate``: reading upwards, baseline at x)."""
+    attrs = f' x="{_n(x)}" y="{_n(y)}" font-size="{_n(size_pt * _PT)}"'
+    if anchor != "start":
+        attrs += f' text-anchor="{anchor}"'
+    if fill:
+        attrs += f' fill="{fill}"'
+    if rotate:
+        attrs += f' transform="rotate(-90 {_n(x)} {_n(y)})"'
+    if cls:
+        attrs += f' class="{cls}"'
+    if "  " in s:
+        attrs += ' xml:space="preserve"'
+    return f"<text{attrs}>{html.escape(s)}</text>"
+
+
+_NARROW = set("ijlrtf.,:;'|!()[]Iı·°")
+_WIDE = set("mwMW%")
+
+
+def _text_width(s: str, size_pt: float) -> float:
+    """An estimate (a little generous) of the width of ``s`` in a sans-serif font."""
+    em = 0.0
+    for ch in s:
+        if ch in _NARROW or ch == " ":
+            em += 0.34
+        elif ch in _WIDE:
+            em += 0.9
+        elif ch.isupper():
+            em += 0.7
+        else:
+            em += 0.6
+    return em * size_pt * _PT
+
+
+def _tick_values(lo: float, hi: float, length: float, label_pt: float) -> tuple[list, float]:
+    """Ticks on [lo, hi] as matplotlib's default locator puts them: at most one per
+    ``label_pt`` points of axis length (at most 9 intervals), on the smallest step of
+    1, 2, 2.5, 5 × 10^k that needs no more; (values, step)."""
+    intervals = max(1, min(9, int(length / _PT / label_pt)))
+    step = _nice_step((hi - lo) / intervals)
+    first, last = math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9)
+    return [_round(k * step) for k in range(first, last + 1)], step
+
+
+def _tick_label(v: float, step: float) -> str:
+    """Plain decimal: as many decimals as the step needs, a true minus sign."""
+    decimals = 0
+    while decimals < 6 and abs(step * 10 ** decimals - round(step * 10 ** decimals)) > 1e-6:
+        decimals += 1
+    text = f"{v + 0.0:.{decimals}f}"
+    if float(text) == 0:
+        text = text.lstrip("-")
+    return text.replace("-", "\u2212")
+
+
+def _rulers(ax: _Axes, out: list, xlabel: str | None, ylabel: str | None, *,
+            y_ticks: bool = True, grid: bool = True, xlabel_pt: float = 10) -> list:
+    """``ax``'s grid (into ``out`` now, under the data); returns its ticks, tick labels
+    and axis labels (drawn over the data with the spines)."""
+    size = 10 * _PT
+    x_values, x_step = _tick_values(*ax.xlim, ax.right - ax.left, 30)
+    axes = [("x", x_values, x_step)]
+    if y_ticks:
+        y_values, y_step = _tick_values(*ax.ylim, ax.bottom - ax.top, 20)
+        axes.append(("y", y_values, y_step))
+    grid_d, tick_d, labels = [], [], []
+    widest = 0.0
+    for which, values, step in axes:
+        for v in values:
+            s = _tick_label(v, step)
+            if which == "x":
+                p = float(ax.x(v))
+                grid_d.append(f"M{_n(p)} {_n(ax.top)}V{_n(ax.bottom)}")
+                tick_d.append(f"M{_n(p)} {_n(ax.bottom)}v{_n(_TICK)}")
+                labels.append(_text(p, ax.bottom + 2 * _TICK + 0.76 * size, s, 10, "middle",
+                                    cls="xtick"))
+            else:
+                p = float(ax.y(v))
+                grid_d.append(f"M{_n(ax.left)} {_n(p)}H{_n(ax.right)}")
+                tick_d.append(f"M{_n(ax.left)} {_n(p)}h{_n(-_TICK)}")
+                labels.append(_text(ax.left - 2 * _TICK, p + 0.36 * size, s, 10, "end",
+                                    cls="ytick"))
+                widest = max(widest, _text_width(s, 10))
+    if grid and grid_d:
+        out.append(f'<path d="{"".join(grid_d)}" stroke="#b0b0b0" stroke-opacity="0.3" '
+                   f'stroke-width="{_n(_LINE)}" fill="none"/>')
+    over = [f'<path d="{"".join(tick_d)}" stroke="#000" stroke-width="{_n(_LINE)}" '
+            'fill="none"/>', *labels]
+    if xlabel:
+        y = ax.bottom + 2 * _TICK + 1.17 * size + _LABEL_PAD + 0.76 * xlabel_pt * _PT
+        over.append(_text((ax.left + ax.right) / 2, y, xlabel, xlabel_pt, "middle"))
+    if ylabel:
+        x = ax.left - 2 * _TICK - widest - _LABEL_PAD - 0.24 * size
+        over.append(_text(x, (ax.top + ax.bottom) / 2, ylabel, 10, "middle", rotate=True))
+    return over
+
+
+def _spines(ax: _Axes) -> str:
+    return (f'<rect x="{_n(ax.left)}" y="{_n(ax.top)}" width="{_n(ax.right - ax.left)}" '
+            f'height="{_n(ax.bottom - ax.top)}" fill="none" stroke="#000" '
+            f'stroke-width="{_n(_LINE)}"/>')
+
+
+#: marker sizes in points, as the matplotlib page had them: readings "o" 4.5, excluded
+#: hollow "o" 5, face "s" 6, clamp point "D" 7, the locus's readings a scatter of
+#: 18 pt² and its flop end "D" 6
+_MARKER_PT = {"reading": 4.5, "excluded": 5.0, "dot": 18 ** 0.5, "face": 6.0, "clamp": 7.0,
+              "end": 6.0}
+
+
+def _marker(kind: str, x: float, y: float) -> str:
+    """One marker of ``kind`` (:data:`_MARKER_PT`) centred at (x, y)."""
+    size = _MARKER_PT[kind] * _PT
+    if kind in ("reading", "excluded", "dot"):
+        return f'<circle cx="{_n(x)}" cy="{_n(y)}" r="{_n(size / 2)}"/>'
+    if kind == "face":
+        h = size / 2
+        return f'<rect x="{_n(x - h)}" y="{_n(y - h)}" width="{_n(2 * h)}" height="{_n(2 * h)}"/>'
+    h = size * 0.5 ** 0.5  # the diamond: a square of side ``size`` turned 45°
+    return (f'<path d="M{_n(x)} {_n(y - h)}L{_n(x + h)} {_n(y)}L{_n(x)} {_n(y + h)}'
+            f'L{_n(x - h)} {_n(y)}Z"/>')
+
+
+_MARKER_STYLE = {
+    "face": f'fill="{_FACE_COLOUR}" stroke="{_FACE_COLOUR}" stroke-width="{_n(_PT)}"',
+    "clamp": f'fill="{_CLAMP_COLOUR}" stroke="#000" stroke-width="{_n(_PT)}"',
+}
+
+
+def _reading_style(colour: str) -> str:
+    return (f'fill="{colour}" stroke="{colour}" fill-opacity="0.8" stroke-opacity="0.8" '
+            f'stroke-width="{_n(_PT)}"')
+
+
+def _excluded_style(colour: str) -> str:
+    return f'fill="none" stroke="{colour}" stroke-width="{_n(_PT)}"'
+
+
+def _curve_style(colour: str, width_pt: float) -> str:
+    return (f'fill="none" stroke="{colour}" stroke-width="{_n(width_pt * _PT)}" '
+            'stroke-linejoin="round" stroke-linecap="round"')
+
+
+def _side(o: np.ndarray, e: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The sign of the turn o -> e -> p (positive: counter-clockwise), arrays of (..., 2)."""
+    return ((e[..., 0] - o[..., 0]) * (p[..., 1] - o[..., 1])
+            - (e[..., 1] - o[..., 1]) * (p[..., 0] - o[..., 0]))
+
+
+def _crosses(path: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> bool:
+    """Whether the polyline ``path`` (N, 2) enters the box [x0, x1] × [y0, y1]: a vertex
+    inside, or a segment crossing one of its edges."""
+    inside = (path[:, 0] >= x0) & (path[:, 0] <= x1) & (path[:, 1] >= y0) & (path[:, 1] <= y1)
+    if inside.any():
+        return True
+    a, b = path[:-1], path[1:]
+    corners = np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+    for p, q in zip(corners, np.roll(corners, -1, axis=0), strict=True):
+        if np.any((_side(a, b, p) * _side(a, b, q) <= 0) & (_side(p, q, a) * _side(p, q, b) <= 0)):
+            return True
+    return False
+
+
+def _legend(ax: _Axes, entries: list[tuple[str, str]], lines: Sequence[np.ndarray],
+            points: np.ndarray | None = None) -> str:
+    """A legend of ``entries`` (handle SVG drawn in a 1 × 1 em box at the origin,
+    label) at 7 pt with matplotlib's spacings, where its ``loc="best"`` would put it:
+    the first of the ten locations with the least badness, which is the number of
+    vertices of the ``lines`` (each (N, 2), page units) and of the scatter ``points``
+    in the box plus one for each line that enters it."""
+    fs = 7 * _PT
+    pad, row, spacing = 0.4 * fs, 1.1 * fs, 0.5 * fs
+    text_x = pad + 2.0 * fs + 0.8 * fs
+    width = text_x + max(_text_width(label, 7) for _, label in entries) + pad
+    height = 2 * pad + len(entries) * row + (len(entries) - 1) * spacing
+    margin = 0.5 * fs
+    free_w = ax.right - ax.left - 2 * margin - width
+    free_h = ax.bottom - ax.top - 2 * margin - height
+    vertices = np.concatenate([*lines, *([] if points is None else [points])])
     best = None
     for fx, fy in _LEGEND_ANCHORS:
-        left, bottom = x0 + pad + fx * free_w, y0 + pad + fy * free_h
-        box = Bbox.from_bounds(left, bottom, tile.width, tile.height)
-        badness = (sum(box.count_contains(p.vertices) + p.intersects_bbox(box, filled=False)
-                       for p in paths) + box.count_contains(points))
+        x0 = ax.left + margin + fx * free_w
+        y0 = ax.bottom - margin - fy * free_h - height
+        x1, y1 = x0 + width, y0 + height
+        badness = int(np.count_nonzero((vertices[:, 0] >= x0) & (vertices[:, 0] <= x1)
+                                       & (vertices[:, 1] >= y0) & (vertices[:, 1] <= y1)))
+        badness += sum(_crosses(line, x0, y0, x1, y1) for line in lines)
         if best is None or badness < best[0]:
-            best = (badness, left, bottom)
+            best = (badness, x0, y0)
         if badness == 0:
             break
-    return best[1], best[2]
+    _, x0, y0 = best
+    parts = [f'<g class="legend" transform="translate({_n(x0)} {_n(y0)})">',
+             f'<rect width="{_n(width)}" height="{_n(height)}" rx="{_n(0.2 * fs)}" fill="#fff" '
+             'fill-opacity="0.8" stroke="#cccccc" stroke-width="1"/>']
+    for k, (handle, label) in enumerate(entries):
+        top = pad + k * (row + spacing)
+        parts.append(f'<g transform="translate({_n(pad)} {_n(top + 0.5 * row)})">{handle}</g>')
+        parts.append(_text(text_x, top + 0.8 * row, label, 7))
+    parts.append("</g>")
+    return "".join(parts)
 
 
-@dataclasses.dataclass(frozen=True)
-class _Cell:
-    """A fixed pixel rectangle of the page holding the static parts of ``axes``
-    (axes patch, grid, ticks, tick labels, axis labels)."""
-
-    name: str
-    axes: tuple
-    rows: slice
-    cols: slice
+def _line_handle(style: str) -> str:
+    return f'<path d="M0 0H{_n(2 * 7 * _PT)}" {style}/>'
 
 
-def _title(ax):
-    """A title text of ``ax`` where matplotlib puts the title (6 pt above the top),
-    at a fixed place: drawn per page, never laid out again."""
-    from matplotlib.transforms import ScaledTranslation
-
-    pad = ScaledTranslation(0.0, 6.0 / 72.0, ax.get_figure().dpi_scale_trans)
-    return ax.text(0.5, 1.0, "", transform=ax.transAxes + pad, ha="center", va="baseline",
-                   fontsize=10, clip_on=False)
+def _marker_handle(kind: str, style: str) -> str:
+    return f"<g {style}>{_marker(kind, 7 * _PT, 0.0)}</g>"
 
 
-def _add_plots(page, fig, face_label: str, clamp_label: str) -> None:
-    """The page's fixed layout and its empty data artists, set on ``page`` (shared with
-    the baseline, :mod:`gonio_fit.bench.report_baseline`)."""
-    grid = fig.add_gridspec(3, 2, height_ratios=[0.16, 1, 1], left=0.07, right=0.96,
-                            top=0.885, bottom=0.065, hspace=0.42, wspace=0.2)
-    page.fig = fig
-    page.strip = fig.add_subplot(grid[0, :])
-    page.strip.set_yticks([])
-    page.strip_image = page.strip.imshow(np.zeros((1, 2, 3)), aspect="auto",
-                                         extent=(0.0, 1.0, 0, 1), interpolation="bilinear")
-    page.channel_axes = [fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1]),
-                         fig.add_subplot(grid[2, 0])]
-    page.lines = []
-    for ax, c in zip(page.channel_axes, CHANNELS, strict=True):
-        colour_ = _CHANNEL_COLOURS[c]
-        page.lines.append({
-            "curve": ax.plot([], [], color=colour_, linewidth=1.8,
-                             label="fitted clamped quadratic")[0],
-            "readings": ax.plot([], [], "o", color=colour_, markersize=4.5, alpha=0.8,
-                                label="readings (all replicates)")[0],
-            "excluded": ax.plot([], [], "o", markerfacecolor="none", color=colour_,
-                                markersize=5, label="excluded (negative aspecular)")[0],
-            "face": ax.plot([], [], "s", color="k", markersize=6, label=face_label)[0],
-            "clamp": ax.plot([], [], "D", color="#f4a582", markeredgecolor="k",
-                             markersize=7, label=clamp_label)[0],
-            "tc": ax.axvline(0.0, color="0.5", linestyle=":", linewidth=1),
-        })
-        ax.set_xlabel("aspecular angle θ (°)")
-        ax.grid(alpha=0.3)
-    page.bands = []
-    page.locus = fig.add_subplot(grid[2, 1])
-    page.locus_curve = page.locus.plot([], [], color="0.2", linewidth=1.5, label="fit")[0]
-    page.locus_points = page.locus.scatter(np.zeros(1), np.zeros(1), c=np.zeros(1),
-                                           cmap="viridis", s=18, zorder=3, label="readings")
-    page.locus_face = page.locus.plot([], [], "s", color="k", label="face (θ = 0)")[0]
-    page.locus_far = page.locus.plot([], [], "D", color="#f4a582", markeredgecolor="k",
-                                     label="flop end")[0]
-    page.locus.set_xlabel("a* (CIELAB)")
-    page.locus.set_ylabel("b* (CIELAB)")
-    page.locus.grid(alpha=0.3)
-    page.title = fig.suptitle("", fontsize=12)
-    page.texture = fig.text(0.5, 0.905, "", ha="center", va="bottom", fontsize=8,
-                            color="0.25")
+def _band_handle(colour: str, alpha: float) -> str:
+    h = 0.35 * 7 * _PT
+    return (f'<rect y="{_n(-h)}" width="{_n(2 * 7 * _PT)}" height="{_n(2 * h)}" '
+            f'fill="{colour}" fill-opacity="{alpha:g}"/>')
+
+
+def _cut_x(x: np.ndarray, rows: Sequence[np.ndarray], lo: float, hi: float):
+    """``rows`` sampled at ``x`` (increasing), cut to [lo, hi] (interpolated at the ends)."""
+    inside = (x > lo) & (x < hi)
+    ends = [v for v in (lo, hi) if x[0] <= v <= x[-1]]
+    grid = np.unique(np.concatenate([x[inside], ends]))
+    return grid, [np.interp(grid, x, r) for r in rows]
+
+
+# --- the page ------------------------------------------------------------------------
 
 
 def _readings(sample: Sample) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -378,390 +478,206 @@ def _readings(sample: Sample) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
             excluded, excluded_lab)
 
 
-def _set_strip(page, strip: tuple, x_lo: float, theta_end: float, conditions: str) -> None:
-    """The swatch strip: ``strip`` = (sRGB along the curve, clipped mask)."""
-    rgb, clipped = strip
-    page.strip_image.set_data(rgb[None])
-    page.strip_image.set_extent((0.0, theta_end, 0, 1))
-    page.strip.set_xlim(x_lo, theta_end)
-    page.strip.set_xlabel(
-        f"aspecular angle θ (°) — colour of the fitted curve (sRGB, {conditions})"
-        + ("; out-of-gamut colours clipped" if clipped.any() else ""), fontsize=9)
+def _gradient(name: str, colours: np.ndarray, vertical: bool = False) -> str:
+    """A linear gradient through ``colours`` (evenly spaced), only the stops where the
+    8-bit colour changes (interpolating the others gives them back)."""
+    hexes = _hexes(colours)
+    n = len(hexes)
+    keep = [i for i in range(n) if i in (0, n - 1) or not hexes[i - 1] == hexes[i] == hexes[i + 1]]
+    stops = "".join(f'<stop offset="{i / (n - 1):.4f}" stop-color="{hexes[i]}"/>' for i in keep)
+    direction = ' x1="0" y1="1" x2="0" y2="0"' if vertical else ""
+    return f'<linearGradient id="{name}"{direction}>{stops}</linearGradient>'
 
 
-def _set_channels(page, sample: Sample, theta: np.ndarray, curve: np.ndarray,
-                  x_lo: float, theta_end: float) -> list[tuple]:
-    """Each channel's data on its axes (curve, readings, excluded, face, clamp point,
-    bands); per channel (axes, channel, legend handles, the values its range must hold,
-    (face, flop, θc))."""
+def _viridis(t: np.ndarray) -> np.ndarray:
+    t = np.clip(np.asarray(t, float), 0.0, 1.0) * (len(_VIRIDIS) - 1)
+    return np.stack([np.interp(t, np.arange(len(_VIRIDIS)), _VIRIDIS[:, k]) for k in range(3)],
+                    axis=-1) / 255.0
+
+
+def _channel_panel(k: int, sample: Sample, theta, curve, x_lo: float, theta_end: float,
+                   conditions: str, bands: dict | None) -> list[str]:
+    """One channel's panel: grid, bands, curve, θc line, readings, excluded, face,
+    clamp point, spines, rulers, title, legend."""
+    c = CHANNELS[k]
+    colour = _CHANNEL_COLOURS[c]
     angles, lab, excluded, excluded_lab = _readings(sample)
-    cp = sample.control_points()
-    for band in page.bands:
-        band.remove()
-    page.bands = []
-    bands = sample.extra.get("bands")
-    out = []
-    for k, (ax, c, lines) in enumerate(zip(page.channel_axes, CHANNELS, page.lines,
-                                            strict=True)):
-        y = [curve[:, k], lab[:, k]]
-        handles = []
-        if bands:
-            y += _shade_bands(page, ax, c, bands, handles)
-        lines["curve"].set_data(theta, curve[:, k])
-        lines["readings"].set_data(angles, lab[:, k])
-        lines["excluded"].set_data(excluded, excluded_lab[:, k])
-        face, flop, tc = cp[k]
-        lines["face"].set_data([0.0], [face])
-        lines["clamp"].set_data([tc], [flop])
-        lines["tc"].set_xdata([tc, tc])
-        handles += [lines["curve"], lines["readings"]]
-        if len(excluded):
-            handles.append(lines["excluded"])
-            y.append(excluded_lab[:, k])
-        handles += [lines["face"], lines["clamp"]]
-        ax.set_xlim(x_lo, theta_end)
-        values = np.concatenate([np.ravel(v) for v in y] + [[face, flop]])
-        out.append((ax, c, handles, values, (face, flop, tc)))
+    face, flop, tc = sample.control_points()[k]
+    shaded = []
+    if bands:
+        band_x = np.asarray(bands["angles_deg"], float)
+        for (lo, hi), alpha in zip(_band_pairs(), _BAND_ALPHAS, strict=True):
+            rows = _band_rows(bands, c, lo, hi)
+            if rows is not None and len(band_x) > 1:
+                grid, (low, high) = _cut_x(band_x, rows, x_lo, theta_end)
+                if len(grid) > 1:
+                    shaded.append((f"{lo * 100:g}–{hi * 100:g} % band", alpha, grid, low, high))
+    values = np.concatenate([curve[:, k], lab[:, k], excluded_lab[:, k], [face, flop],
+                             *[np.concatenate([b[3], b[4]]) for b in shaded]])
+    ax = _Axes(*_CHANNEL_BOXES[k], xlim=(x_lo, theta_end),
+               ylim=nice_limits(float(values.min()), float(values.max())))
+    out = [f'<g id="panel-{c}">']
+    over = _rulers(ax, out, "aspecular angle θ (°)", f"{c}* (CIELAB, {conditions})")
+    legend = []
+    for label, alpha, grid, low, high in shaded:
+        xs = ax.x(np.concatenate([grid, grid[::-1]]))
+        ys = ax.y(np.concatenate([low, high[::-1]]))
+        out.append(f'<polygon class="band" points="{_points(xs, ys)}" fill="{colour}" '
+                   f'fill-opacity="{alpha:g}"/>')
+        legend.append((_band_handle(colour, alpha), label))
+    curve_x, curve_y = ax.x(theta), ax.y(curve[:, k])
+    lines = [np.column_stack([curve_x, curve_y])]  # in matplotlib's order, for the legend
+    style = _curve_style(colour, 1.8)
+    out.append(f'<polyline id="curve-{c}" points="{_points(curve_x, curve_y)}" {style}/>')
+    legend.append((_line_handle(style), "fitted clamped quadratic"))
+    show_clamp = x_lo <= tc <= theta_end
+    if show_clamp:
+        x = float(ax.x(tc))
+        out.append(f'<path d="M{_n(x)} {_n(ax.top)}V{_n(ax.bottom)}" stroke="#808080" '
+                   f'stroke-width="{_n(_PT)}" stroke-dasharray="{_n(_PT)} {_n(1.65 * _PT)}"/>')
+        lines.append(np.array([[x, ax.top], [x, ax.bottom]]))
+    for name, kind, xs, ys, style, label in (
+            ("readings", "reading", angles, lab[:, k], _reading_style(colour),
+             "readings (all replicates)"),
+            ("excluded", "excluded", excluded, excluded_lab[:, k], _excluded_style(colour),
+             "excluded (negative aspecular)")):
+        px, py = ax.x(xs), ax.y(ys)
+        lines.append(np.column_stack([px, py]))
+        marks = "".join(_marker(kind, x, y) for x, y in zip(px.tolist(), py.tolist(),
+                                                            strict=True))
+        out.append(f'<g id="{name}-{c}" {style}>{marks}</g>')
+        if name == "readings" or len(xs):
+            legend.append((_marker_handle(kind, style), label))
+    fx, fy = float(ax.x(0.0)), float(ax.y(face))
+    out.append(f'<g id="face-{c}" {_MARKER_STYLE["face"]}>{_marker("face", fx, fy)}</g>')
+    lines.append(np.array([[fx, fy]]))
+    legend.append((_marker_handle("face", _MARKER_STYLE["face"]), "face (θ = 0)"))
+    if show_clamp:
+        cx, cy = float(ax.x(tc)), float(ax.y(flop))
+        out.append(f'<g id="clamp-{c}" {_MARKER_STYLE["clamp"]}>{_marker("clamp", cx, cy)}</g>')
+        lines.append(np.array([[cx, cy]]))
+    legend.append((_marker_handle("clamp", _MARKER_STYLE["clamp"]), "clamp point (θc, flop)"))
+    out.append(_spines(ax))
+    out += over
+    ch = sample.channels[c]
+    out.append(_text((ax.left + ax.right) / 2, ax.top - 6 * _PT,
+                     f"{c}*  {ch.status}, RSS {ch.rss:.3g} · face {face:.2f} · θc {tc:.1f}°, "
+                     f"flop {flop:.2f}", 10, "middle", cls="title"))
+    out.append(_legend(ax, legend, lines))
+    out.append("</g>")
     return out
 
 
-def _shade_bands(page, ax, channel: str, bands: dict, handles: list) -> list:
-    """Shade ``channel``'s 5-95 % and 16-84 % bands on ``ax`` (kept in ``page.bands``,
-    appended to ``handles``); returns their rows (for the axis range)."""
-    angles = np.asarray(bands["angles_deg"], float)
-    out = []
-    for (lo, hi), alpha in zip(_band_pairs(), _BAND_ALPHAS, strict=True):
-        rows = _band_rows(bands, channel, lo, hi)
-        if rows is not None:
-            band = ax.fill_between(angles, rows[0], rows[1], color=_CHANNEL_COLOURS[channel],
-                                   alpha=alpha, linewidth=0,
-                                   label=f"{lo * 100:g}–{hi * 100:g} % band")
-            page.bands.append(band)
-            handles.append(band)
-            out += list(rows)
+def _locus_panel(sample: Sample, curve: np.ndarray, theta_end: float) -> list[str]:
+    """The a*-b* locus (equal scales) and its colour bar of the readings' angles."""
+    angles, lab, _, _ = _readings(sample)
+    ab = np.concatenate([curve[:, 1:], lab[:, 1:]])
+    box = _LOCUS_BOX
+    xlim, ylim = equal_limits(ab[:, 0], ab[:, 1], box[2] - box[0], box[3] - box[1])
+    ax = _Axes(*box, xlim=xlim, ylim=ylim)
+    out = ['<g id="panel-locus">']
+    over = _rulers(ax, out, "a* (CIELAB)", "b* (CIELAB)")
+    curve_x, curve_y = ax.x(curve[:, 1]), ax.y(curve[:, 2])
+    style = _curve_style("#333333", 1.5)
+    out.append(f'<polyline id="curve-locus" points="{_points(curve_x, curve_y)}" {style}/>')
+    lo, hi = (float(angles.min()), float(angles.max()) + 1e-9) if len(angles) else (0.0, 1.0)
+    if hi - lo < 1e-6:  # one angle: a range around it
+        lo, hi = lo - 1.0, hi + 1.0
+    colours = _viridis((angles - lo) / (hi - lo))
+    px, py = ax.x(lab[:, 1]), ax.y(lab[:, 2])
+    face_x, face_y = float(ax.x(curve[0, 1])), float(ax.y(curve[0, 2]))
+    far_x, far_y = float(ax.x(curve[-1, 1])), float(ax.y(curve[-1, 2]))
+    out.append(f'<g {_MARKER_STYLE["face"]}>{_marker("face", face_x, face_y)}</g>')
+    out.append(f'<g {_MARKER_STYLE["clamp"]}>{_marker("end", far_x, far_y)}</g>')
+    # the readings over the curve and markers (matplotlib's scatter was at zorder 3)
+    dots = "".join(f'<g fill="{fill}" stroke="{fill}">{_marker("dot", x, y)}</g>'
+                   for x, y, fill in zip(px.tolist(), py.tolist(), _hexes(colours), strict=True))
+    out.append(f'<g id="readings-locus" stroke-width="{_n(_PT)}">{dots}</g>')
+    out.append(_spines(ax))
+    out += over
+    out.append(_text((ax.left + ax.right) / 2, ax.top - 6 * _PT, "a*–b* locus", 10, "middle",
+                     cls="title"))
+    lines = [np.column_stack([curve_x, curve_y]), np.array([[face_x, face_y]]),
+             np.array([[far_x, far_y]])]
+    middle = _hexes(_viridis(0.5))[0]
+    out.append(_legend(ax, [
+        (_line_handle(style), f"fit, θ = 0 … {theta_end:g}°"),
+        (_marker_handle("dot", f'fill="{middle}" stroke="{middle}" stroke-width="{_n(_PT)}"'),
+         "readings"),
+        (_marker_handle("face", _MARKER_STYLE["face"]), "face (θ = 0)"),
+        (_marker_handle("end", _MARKER_STYLE["clamp"]), "flop end")], lines,
+        np.column_stack([px, py])))
+    out.append("</g>")
+    # the colour bar: the readings' angle range, ticks and label on the right
+    bar = _Axes(*_COLORBAR_BOX, ylim=(lo, hi))
+    out.append('<g id="colorbar">')
+    out.append(_gradient("viridis", _VIRIDIS / 255.0, vertical=True))
+    out.append(f'<rect x="{_n(bar.left)}" y="{_n(bar.top)}" width="{_n(bar.right - bar.left)}" '
+               f'height="{_n(bar.bottom - bar.top)}" fill="url(#viridis)"/>')
+    values, step = _tick_values(lo, hi, bar.bottom - bar.top, 20)
+    ticks, widest = [], 0.0
+    for v in values:
+        p = float(bar.y(v))
+        s = _tick_label(v, step)
+        ticks.append(f"M{_n(bar.right)} {_n(p)}h{_n(_TICK)}")
+        out.append(_text(bar.right + 2 * _TICK, p + 0.36 * 10 * _PT, s, 10))
+        widest = max(widest, _text_width(s, 10))
+    out.append(f'<path d="{"".join(ticks)}" stroke="#000" stroke-width="{_n(_LINE)}"/>')
+    out.append(_spines(bar))
+    out.append(_text(bar.right + 2 * _TICK + widest + _LABEL_PAD + 0.76 * 10 * _PT,
+                     (bar.top + bar.bottom) / 2, "aspecular angle θ (°)", 10, "middle",
+                     rotate=True))
+    out.append("</g>")
     return out
 
 
-def _set_locus_and_texts(page, sample: Sample, curve: np.ndarray, theta_end: float) -> None:
-    """The a*-b* locus artists' data, the page title and the texture line."""
-    angles = np.asarray(sample.angles_deg, float)
-    lab = np.asarray(sample.lab, float).reshape(-1, 3)
-    cp = sample.control_points()
-    page.locus_curve.set_data(curve[:, 1], curve[:, 2])
-    page.locus_curve.set_label(f"fit, θ = 0 … {theta_end:g}°")
-    page.locus_points.set_offsets(lab[:, 1:] if len(lab) else np.zeros((0, 2)))
-    page.locus_points.set_array(angles)
-    if len(angles):
-        page.locus_points.set_clim(float(angles.min()), float(angles.max()) + 1e-9)
-    page.locus_face.set_data([cp[1, 0]], [cp[2, 0]])
-    far = sample.evaluate(np.array([theta_end]))[0]
-    page.locus_far.set_data([far[1]], [far[2]])
+def page_svg(sample: Sample, strip: tuple | None = None) -> str:
+    """The report page of ``sample``: a standalone SVG document. ``strip``: its
+    :func:`strip_colours` when already made (the batch converts them at once)."""
+    rgb, clipped = strip if strip is not None else strip_colours([sample])[0]
+    _, _, excluded, _ = _readings(sample)
+    theta_end, theta, curve = _curve(sample)
+    x_lo = min(0.0, float(excluded.min()) - 5.0) if len(excluded) else -3.0
+    conditions = f"{sample.illuminant}/{sample.observer}°"
+    e = html.escape
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" version="1.1" width="{_WIDTH}" '
+           f'height="{_HEIGHT}" viewBox="0 0 {_WIDTH} {_HEIGHT}" font-family="sans-serif">',
+           f"<title>{e(sample.name)}</title>",
+           f'<rect width="{_WIDTH}" height="{_HEIGHT}" fill="#fff"/>']
+    # the title block
     ill = ("" if sample.illumination_deg is None
            else f", {sample.illumination_deg:g}° illumination")
-    rms = sample.fit_rms_delta_e00
-    rms_text = "-" if rms is None else f"{rms:.3f}"
-    page.title.set_text(
-        f"{sample.name}{ill}\n{os.path.basename(sample.source)} · clamp {sample.clamp} · "
-        f"fit RMS ΔE00 {rms_text} over {len(angles)} readings")
+    rms = "-" if sample.fit_rms_delta_e00 is None else f"{sample.fit_rms_delta_e00:.3f}"
+    out.append(_text(_WIDTH / 2, 30.5, f"{sample.name}{ill}", 12, "middle", cls="title"))
+    out.append(_text(_WIDTH / 2, 50.5, f"{os.path.basename(sample.source)} · clamp "
+                     f"{sample.clamp} · fit RMS ΔE00 {rms} over {len(sample.angles_deg)} "
+                     "readings", 12, "middle", cls="title"))
     texture = texture_lines(sample)
-    page.texture.set_text(("texture — " + "; ".join(texture)) if texture else "")
+    if texture:
+        out.append(_text(_WIDTH / 2, 78.0, "texture — " + "; ".join(texture), 8, "middle",
+                         "#404040", cls="texture"))
+    # the swatch strip
+    strip_ax = _Axes(*_STRIP_BOX, xlim=(x_lo, theta_end))
+    out.append('<g id="strip">')
+    out.append(_gradient("swatch", rgb))
+    x0, x1 = float(strip_ax.x(0.0)), float(strip_ax.x(theta_end))
+    out.append(f'<rect x="{_n(x0)}" y="{_n(strip_ax.top)}" width="{_n(x1 - x0)}" '
+               f'height="{_n(strip_ax.bottom - strip_ax.top)}" fill="url(#swatch)"/>')
+    label = (f"aspecular angle θ (°) — colour of the fitted curve (sRGB, {conditions})"
+             + ("; out-of-gamut colours clipped" if np.any(clipped) else ""))
+    over = _rulers(strip_ax, [], label, None, y_ticks=False, grid=False, xlabel_pt=9)
+    out.append(_spines(strip_ax))
+    out += over
+    out.append("</g>")
+    bands = sample.extra.get("bands")
+    for k in range(len(CHANNELS)):
+        out += _channel_panel(k, sample, theta, curve, x_lo, theta_end, conditions, bands)
+    out += _locus_panel(sample, curve, theta_end)
+    out.append("</svg>\n")
+    return "\n".join(out)
 
 
-class Page:
-    """The report page, laid out once; :meth:`render` draws one sample on it.
-
-    Fixed positions (no constrained layout), every artist made once and updated.
-    The static part of each axes -- patch, grid, ticks, tick labels, axis labels,
-    the colour bar -- depends only on its limits and labels, which are quantised
-    (:func:`nice_limits`, :func:`equal_limits`): it is drawn once per distinct set
-    into its fixed cell and the cell's pixels are kept. A page pastes the cells and
-    draws only the per-sample artists on them (data, bands, spines, titles,
-    legends, figure texts): the blitting of matplotlib's animation guide, with the
-    backgrounds kept per limit set."""
-
-    def __init__(self):
-        from matplotlib import rcParams
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.cm import ScalarMappable
-        from matplotlib.figure import Figure
-        from matplotlib.font_manager import FontProperties
-        from matplotlib.lines import Line2D
-
-        fig = Figure(figsize=(11.0, 8.5), dpi=100)
-        FigureCanvasAgg(fig)
-        _add_plots(self, fig, "face (θ = 0)", "clamp point (θc, flop)")
-        self.titles = [_title(ax) for ax in self.channel_axes]
-        # the legend's marker for the readings: one colour (the scatter's colours change)
-        self.locus_readings = Line2D([], [], marker="o", linestyle="", markersize=18 ** 0.5,
-                                     color=self.locus_points.get_cmap()(0.5), label="readings")
-        # the colour bar has its own mappable: it redraws itself on every change of
-        # limits, so it changes only when its cell is drawn (:meth:`_draw_static`)
-        self.colorbar = fig.colorbar(ScalarMappable(cmap=self.locus_points.get_cmap()),
-                                     ax=self.locus, label="aspecular angle θ (°)")
-        _title(self.locus).set_text("a*–b* locus")
-        self.renderer = fig.canvas.get_renderer()
-        _TextRuns(self.renderer)
-        self.tick_font = FontProperties(size=rcParams["xtick.labelsize"])
-        self.text_sizes: dict[str, tuple[float, float, float]] = {}
-        for ax in (self.strip, *self.channel_axes, self.locus):
-            # plain tick labels: the rulers draw no offset text (round limits need none)
-            ax.ticklabel_format(useOffset=False)
-        self.legend_tiles: dict[tuple, _LegendTile] = {}
-        self.legend_entries: list[tuple] = []  # (axes, labels, handles) of the page shown
-        self.cells = self._cells()
-        self.backgrounds: dict[tuple, np.ndarray] = {}
-
-    def _cells(self) -> list[_Cell]:
-        height = int(self.renderer.height)
-        width = int(self.renderer.width)
-
-        def cell(name, axes, left, bottom, right, top):
-            x0, y0, x1, y1 = axes[0].bbox.extents
-            for ax in axes[1:]:
-                e = ax.bbox.extents
-                x0, y0, x1, y1 = min(x0, e[0]), min(y0, e[1]), max(x1, e[2]), max(y1, e[3])
-            c0, c1 = max(0, math.floor(x0 - left)), min(width, math.ceil(x1 + right))
-            r0, r1 = max(0, math.floor(height - y1 - top)), min(height,
-                                                                  math.ceil(height - y0 + bottom))
-            return _Cell(name, tuple(axes), slice(r0, r1), slice(c0, c1))
-
-        cax = self.colorbar.ax
-        left, bottom, right, top = _CELL_MARGINS
-        # cells reach the page's edges where they can (long tick labels push the axis
-        # label out; a tick label at an axis end); the locus stops at the colour bar
-        cells = [cell("strip", [self.strip], width, bottom, width, top)]
-        cells += [cell(c, [ax], left if c == "a" else width, bottom,
-                       width if c == "a" else right, top)
-                  for c, ax in zip(CHANNELS, self.channel_axes, strict=True)]
-        gap = cax.bbox.x0 - self.locus.bbox.x1
-        cells.append(cell("locus", [self.locus], left, bottom, gap - 4, top))
-        cells.append(cell("colorbar", [cax], 3, bottom, width, top))
-        occupied = np.zeros((height, width), bool)
-        for c in cells:  # pasting one cell must never cover another
-            assert not occupied[c.rows, c.cols].any(), c.name
-            occupied[c.rows, c.cols] = True
-        return cells
-
-    def _draw_rulers(self, ax) -> None:
-        """``ax``'s ticks, tick labels, grid and axis labels, drawn straight on the
-        renderer in matplotlib's default look (ticks 3.5 pt out, labels 3.5 pt beyond,
-        axis labels 4 pt beyond those, grid alpha 0.3): Axis.draw's tick machinery
-        and text layout cost several times the page's other drawing."""
-        from matplotlib.path import Path as MplPath
-        from matplotlib.transforms import IdentityTransform
-
-        r = self.renderer
-        height = r.height
-        tick = pad = r.points_to_pixels(3.5)
-        labelpad = r.points_to_pixels(4)
-        x0, y0, x1, y1 = ax.bbox.extents
-        grid, ticks, lefts, bottoms = [], [], [x0], [y0]
-        gc = r.new_gc()
-        gc.set_foreground("k")
-        for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
-            eps = 1e-9 * (hi - lo)
-            locs = [v for v in axis.get_major_locator().tick_values(lo, hi)
-                    if lo - eps <= v <= hi + eps]
-            if not locs:
-                continue
-            labels = axis.get_major_formatter().format_ticks(locs)
-            if axis is ax.xaxis:
-                px = ax.transData.transform(np.column_stack([locs, np.full(len(locs), lo)]))[:, 0]
-                for p, s in zip(px, labels, strict=True):
-                    grid.append([(p, y0), (p, y1)])
-                    ticks.append([(p, y0), (p, y0 - tick)])
-                    w, h, d = self._text_size(s)
-                    top = y0 - tick - pad
-                    r.draw_text(gc, p - w / 2, height - (top - (h - d)), s, self.tick_font, 0)
-                    bottoms.append(top - h)
-            else:
-                py = ax.transData.transform(np.column_stack([np.full(len(locs), lo), locs]))[:, 1]
-                for p, s in zip(py, labels, strict=True):
-                    grid.append([(x0, p), (x1, p)])
-                    ticks.append([(x0, p), (x0 - tick, p)])
-                    w, h, d = self._text_size(s)
-                    right = x0 - tick - pad
-                    r.draw_text(gc, right - w, height - (p - (h - d) / 2), s, self.tick_font, 0)
-                    lefts.append(right - w)
-        if ax is self.strip:  # the strip has no grid
-            grid = []
-        for segments, colour, alpha in ((grid, "#b0b0b0", 0.3), (ticks, "k", 1.0)):
-            if segments:
-                gc.set_foreground(colour)
-                gc.set_alpha(alpha)
-                gc.set_linewidth(0.8)
-                vertices = np.asarray(segments, float).reshape(-1, 2)
-                codes = np.tile([MplPath.MOVETO, MplPath.LINETO], len(segments))
-                r.draw_path(gc, MplPath(vertices, codes), IdentityTransform())
-        gc.restore()
-        if ax.get_xlabel():
-            ax.xaxis.label.set_position((0.5, min(bottoms) - labelpad))
-            ax.xaxis.label.draw(r)
-        if ax.get_ylabel():
-            ax.yaxis.label.set_position((min(lefts) - labelpad, 0.5))
-            ax.yaxis.label.draw(r)
-
-    def _text_size(self, s: str) -> tuple[float, float, float]:
-        """(width, line height, line descent) of a tick label, as matplotlib lays out a
-        line (at least the height and descent of "lp")."""
-        size = self.text_sizes.get(s)
-        if size is None:
-            r = self.renderer
-            w, h, d = r.get_text_width_height_descent(s, self.tick_font, False)
-            _, lp_h, lp_d = r.get_text_width_height_descent("lp", self.tick_font, False)
-            size = self.text_sizes[s] = (w, max(h, lp_h), max(d, lp_d))
-        return size
-
-    def _dynamic(self, ax) -> list:
-        """The artists of ``ax`` drawn on every page, in matplotlib's drawing order."""
-        if ax is self.colorbar.ax:
-            return []
-        artists = [*ax.collections, *ax.lines, *ax.images, *ax.spines.values(), *ax.texts]
-        return sorted(artists, key=lambda a: a.get_zorder())
-
-    def _key(self, cell: _Cell) -> tuple:
-        if cell.name == "colorbar":
-            return (cell.name, *self.locus_points.get_clim())
-        ax = cell.axes[0]
-        return (cell.name, *ax.get_xlim(), *ax.get_ylim(), ax.get_xlabel(), ax.get_ylabel())
-
-    def _draw_static(self, cells: Sequence[_Cell], buffer: np.ndarray) -> None:
-        hidden = [a for c in cells for ax in c.axes for a in self._dynamic(ax) if a.get_visible()]
-        for a in hidden:
-            a.set_visible(False)
-        try:
-            for c in cells:
-                if c.name == "colorbar":
-                    self.colorbar.mappable.set_clim(*self.locus_points.get_clim())
-                buffer[c.rows, c.cols] = 255
-                for ax in c.axes:
-                    if ax is self.colorbar.ax:
-                        ax.draw(self.renderer)
-                    else:
-                        ax.patch.draw(self.renderer)
-                        self._draw_rulers(ax)
-                self.backgrounds[self._key(c)] = buffer[c.rows, c.cols].copy()
-        finally:
-            for a in hidden:
-                a.set_visible(True)
-
-    def render(self, sample: Sample, strip: tuple | None = None) -> np.ndarray:
-        """The page of ``sample`` as RGBA pixels (a view of the canvas, valid until the
-        next call); ``strip``: its :func:`strip_colours` when already made."""
-        self.show(sample, strip)
-        buffer = np.asarray(self.renderer.buffer_rgba())
-        tiles = [(ax, self._legend_tile(key, handles, buffer))
-                 for ax, key, handles in self.legend_entries]
-        missing = [c for c in self.cells if self._key(c) not in self.backgrounds]
-        if missing:
-            self._draw_static(missing, buffer)
-        buffer[...] = 255
-        for c in self.cells:
-            buffer[c.rows, c.cols] = self.backgrounds[self._key(c)]
-        for c in self.cells:
-            for ax in c.axes:
-                for a in self._dynamic(ax):
-                    a.draw(self.renderer)
-        for text in (self.title, self.texture):
-            text.draw(self.renderer)
-        pad = 0.5 * self.renderer.points_to_pixels(7)  # matplotlib's borderaxespad
-        for ax, tile in tiles:
-            left, bottom = _best_anchor(ax, tile, pad)
-            c0 = round(left - tile.box_x)
-            r1 = buffer.shape[0] - round(bottom - tile.box_y)
-            h, w = tile.pixels.shape[:2]
-            _composite(buffer[r1 - h:r1, c0:c0 + w], tile.pixels)
-        return buffer
-
-    def _legend(self, ax, name: str, handles: list) -> None:
-        self.legend_entries.append((ax, (name, *(h.get_label() for h in handles)), handles))
-
-    def _legend_tile(self, key: tuple, handles: list, buffer: np.ndarray) -> _LegendTile:
-        """The legend of ``handles`` (fontsize 7, matplotlib's frame), drawn once on a
-        transparent patch of the canvas (before the page is composed) and kept."""
-        from matplotlib.legend import Legend
-        from matplotlib.transforms import IdentityTransform
-
-        tile = self.legend_tiles.get(key)
-        if tile is None:
-            legend = Legend(self.fig, handles, list(key[1:]), fontsize=7, loc="lower left",
-                            bbox_to_anchor=(20, 20), bbox_transform=IdentityTransform(),
-                            borderaxespad=0)
-            box = legend.get_window_extent(self.renderer)
-            height = buffer.shape[0]
-            c0, c1 = math.floor(box.x0) - 2, math.ceil(box.x1) + 2
-            r0, r1 = height - math.ceil(box.y1) - 2, height - math.floor(box.y0) + 2
-            buffer[r0:r1, c0:c1] = 0
-            legend.draw(self.renderer)
-            tile = self.legend_tiles[key] = _LegendTile(
-                buffer[r0:r1, c0:c1].copy(), box.x0 - c0, box.y0 - (height - r1),
-                box.width, box.height)
-        return tile
-
-    def show(self, sample: Sample, strip: tuple | None = None):
-        """Put ``sample`` on the page (data, quantised limits, texts); returns the Figure.
-        ``strip``: the sample's :func:`strip_colours` when already made."""
-        _, lab, excluded, _ = _readings(sample)
-        theta_end, theta, curve = _curve(sample)
-        x_lo = min(0.0, float(excluded.min()) - 5.0) if len(excluded) else -3.0
-        conditions = f"{sample.illuminant}/{sample.observer}°"
-        _set_strip(self, strip if strip is not None else strip_colours([sample])[0], x_lo,
-                   theta_end, conditions)
-
-        self.legend_entries = []
-        channels = _set_channels(self, sample, theta, curve, x_lo, theta_end)
-        for k, (ax, c, handles, values, (face, flop, tc)) in enumerate(channels):
-            ax.set_ylim(*nice_limits(float(values.min()), float(values.max())))
-            ax.set_ylabel(f"{c}* (CIELAB, {conditions})")
-            ch = sample.channels[c]
-            self.titles[k].set_text(f"{c}*  {ch.status}, RSS {ch.rss:.3g} · face {face:.2f} · "
-                                    f"θc {tc:.1f}°, flop {flop:.2f}")
-            self._legend(ax, c, handles)
-
-        _set_locus_and_texts(self, sample, curve, theta_end)
-        ab = np.concatenate([curve[:, 1:], lab[:, 1:]])
-        box = self.locus.bbox
-        xlim, ylim = equal_limits(ab[:, 0], ab[:, 1], box.width, box.height)
-        self.locus.set_xlim(*xlim)
-        self.locus.set_ylim(*ylim)
-        self._legend(self.locus, "locus", [self.locus_curve, self.locus_readings,
-                                           self.locus_face, self.locus_far])
-        return self.fig
-
-
-def sample_figure(sample: Sample):
-    """The report page of one sample as a matplotlib Figure of its own :class:`Page`, for
-    matplotlib to draw whole (its legends are attached as ``loc="best"`` legends; the
-    report composes the same page from kept pieces, :meth:`Page.render`)."""
-    page = Page()
-    fig = page.show(sample)
-    page.colorbar.mappable.set_clim(*page.locus_points.get_clim())
-    for ax, key, handles in page.legend_entries:
-        ax.legend(handles, list(key[1:]), fontsize=7, loc="best")
-    return fig
-
-
-def png_bytes(pixels: np.ndarray, level: int = 1) -> bytes:
-    """An 8-bit RGB PNG (ISO/IEC 15948) of ``pixels`` (H, W, 3 or 4; alpha dropped:
-    the page is opaque): every row filtered "Up", zlib ``level``. The same pixels as
-    Pillow's encoder at level 1 and a file within 3 % of its size, in a third of
-    its time (Pillow tries every filter on every row)."""
-    height, width = pixels.shape[:2]
-    # the RGB bytes of each row, gathered in one indexing pass (a strided copy is 5x slower)
-    keep = np.arange(width * pixels.shape[2]).reshape(width, -1)[:, :3].ravel()
-    rows = pixels.reshape(height, -1)[:, keep]
-    raw = np.empty((height, 3 * width + 1), np.uint8)
-    raw[:, 0] = 2  # filter type Up: each byte minus the byte above (mod 256)
-    raw[0, 1:] = rows[0]
-    np.subtract(rows[1:], rows[:-1], out=raw[1:, 1:])
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return (struct.pack(">I", len(data)) + kind + data
-                + struct.pack(">I", zlib.crc32(kind + data)))
-
-    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-            + chunk(b"IDAT", zlib.compress(raw, level)) + chunk(b"IEND", b""))
+# --- the index and the batch -------------------------------------------------------
 
 
 def problems(sample: Sample) -> list[str]:
@@ -795,7 +711,7 @@ def _index_html(samples: Sequence[Sample], names: Sequence[str]) -> str:
         rms = "-" if s.fit_rms_delta_e00 is None else f"{s.fit_rms_delta_e00:.3f}"
         texture = "<br>".join(e(t) for t in texture_lines(s)) or "-"
         rows.append(
-            f'<tr class="{cls}"><td><a href="{e(n)}.png"><img src="{e(n)}.png" width="330" '
+            f'<tr class="{cls}"><td><a href="{e(n)}.svg"><img src="{e(n)}.svg" width="330" '
             f'alt="{e(s.name)}" loading="lazy"></a></td><td><b>{e(s.name)}</b><br>{e(ill)} '
             f"illumination, {e(s.illuminant)}/{e(s.observer)}°<br>"
             f"<small>{e(s.source)}</small></td><td>{e(status)}</td><td>{rms}</td><td>"
@@ -817,76 +733,25 @@ def _index_html(samples: Sequence[Sample], names: Sequence[str]) -> str:
     )
 
 
-_PAGE: Page | None = None
-
-
-def _render(directory: str, items: Sequence[tuple[Sample, str, tuple]]) -> list[str]:
-    """Draw and save pages with this process's one :class:`Page`; each PNG is encoded
-    in a thread (zlib and numpy release the GIL) while the next page is drawn."""
-    global _PAGE
-    if _PAGE is None:
-        _PAGE = Page()
-    out, pending = [], None
-    with concurrent.futures.ThreadPoolExecutor(1) as encoder:
-        for sample, name, strip in items:
-            pixels = _PAGE.render(sample, strip).copy()
-            encoded = (Path(directory) / f"{name}.png", encoder.submit(png_bytes, pixels))
-            if pending is not None:  # files are written here: atomic writes defer signals
-                write_bytes(pending[0], pending[1].result())
-                out.append(str(pending[0]))
-            pending = encoded
-        if pending is not None:
-            write_bytes(pending[0], pending[1].result())
-            out.append(str(pending[0]))
-    return out
-
-
-def _workers(n_pages: int, workers: int | None) -> int:
-    if workers is not None:
-        return max(1, min(workers, n_pages))
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(1, min(cores or 1, n_pages // MIN_PAGES_PER_WORKER))
-
-
 def write_report(
     directory: str | os.PathLike,
     samples: Sequence[Sample],
     *,
     progress: Callable[[Iterable, str], Iterable] | None = None,
-    workers: int | None = None,
 ) -> list[Path]:
-    """Write ``<name>.png`` per sample and ``index.html``; returns the written paths.
-
-    Pages are drawn in ``workers`` processes (default: one per core when the batch
-    has at least :data:`MIN_PAGES_PER_WORKER` pages per worker, else this process),
-    in chunks, each worker laying out its page once."""
+    """Write ``<name>.svg`` per sample and ``index.html`` (each atomically); returns the
+    written paths. ``progress(items, label)`` wraps the iteration over the pages."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     samples = list(samples)
     names = file_names(samples)
-    items = list(zip(samples, names, strip_colours(samples), strict=True))
-    n_workers = _workers(len(items), workers)
-    chunk = max(1, min(16, -(-len(items) // (4 * n_workers))))
-    chunks = [items[i:i + chunk] for i in range(0, len(items), chunk)]
+    strips = strip_colours(samples)
     written: list[Path] = []
-
-    def done(results):
-        for paths in (progress(results, "report") if progress else results):
-            written.extend(Path(p) for p in paths)
-
-    if n_workers == 1:
-        done(_render(str(out), c) for c in chunks)
-    else:
-        # spawn, not fork: the parent may hold JAX's threads.
-        context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(n_workers, mp_context=context) as pool:
-            futures = [pool.submit(_render, str(out), c) for c in chunks]
-            try:
-                done(f.result() for f in futures)
-            except BaseException:
-                for f in futures:
-                    f.cancel()
-                raise
+    pages = range(len(samples))
+    for i in (progress(pages, "report") if progress else pages):
+        path = out / f"{names[i]}.svg"
+        write_text(path, page_svg(samples[i], strips[i]))
+        written.append(path)
     index = out / "index.html"
     write_text(index, _index_html(samples, names))
     written.append(index)
