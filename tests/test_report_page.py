@@ -5,6 +5,7 @@ only when present, limits on a round grid, and what a real SVG renderer (Qt) dra
 from __future__ import annotations
 
 import dataclasses
+import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -103,6 +104,22 @@ def _axis_maps(panel):
     return to_x, to_y, abs(sx), abs(sy)
 
 
+def _bezier(e, n=21) -> tuple[np.ndarray, int]:
+    """Points along the quadratic Bézier path ``e`` ("M x y Q cx cy x y Q ..."), ``n`` per
+    piece, and the number of pieces."""
+    d = e.get("d")
+    assert d.startswith("M") and set(re.sub(r"[-0-9. ]", "", d[1:])) == {"Q"}
+    start, *pieces = d[1:].split("Q")
+    p0 = np.array(start.split(), float)
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    out = []
+    for piece in pieces:
+        p1, p2 = np.array(piece.split(), float).reshape(2, 2)
+        out.append((1 - t) ** 2 * p0 + 2 * (1 - t) * t * p1 + t ** 2 * p2)
+        p0 = p2
+    return np.concatenate(out), len(pieces)
+
+
 def _polyline(e) -> np.ndarray:
     return np.array([[float(v) for v in p.split(",")] for p in e.get("points").split()])
 
@@ -126,12 +143,14 @@ def test_points_curve_and_clamp_point_read_back_through_the_axes(samples):
         for k, c in enumerate(CHANNELS):
             panel = _group(root, f"panel-{c}")
             to_x, to_y, x_scale, y_scale = _axis_maps(panel)
-            curve = _polyline(_group(root, f"panel-{c}").find(f"{SVG}polyline"))
-            assert len(curve) == 361
+            curve, pieces = _bezier(_group(root, f"curve-{c}"))
+            assert pieces == (2 if cp[k, 2] < theta_end else 1)  # the parabola, then flat
             theta, value = to_x(curve[:, 0]), to_y(curve[:, 1])
-            # coordinates are written to 0.005 units: that much error, through the scales
-            np.testing.assert_allclose(theta, np.linspace(0, theta_end, 361), atol=0.01 * x_scale)
-            slope = np.max(np.abs(np.diff(s.evaluate(theta)[:, k]) / np.diff(theta)))
+            assert theta[0] == pytest.approx(0.0, abs=0.01 * x_scale)
+            assert theta[-1] == pytest.approx(theta_end, abs=0.01 * x_scale)
+            # the drawn curve is the model everywhere along it, to the written precision
+            # (0.005 units), through the scales
+            slope = 2 * abs(cp[k, 0] - cp[k, 1]) / cp[k, 2]  # the steepest, at θ = 0
             np.testing.assert_allclose(value, s.evaluate(theta)[:, k],
                                        atol=0.01 * (y_scale + slope * x_scale))
             readings = _markers(_group(root, f"readings-{c}"))
@@ -165,10 +184,19 @@ def test_locus_points_and_curve(samples):
     panel = _group(root, "panel-locus")
     to_x, to_y, x_scale, y_scale = _axis_maps(panel)
     assert x_scale == pytest.approx(y_scale, rel=1e-3)  # one scale on both axes
-    curve = _polyline(_group(root, "curve-locus"))
-    theta = np.linspace(0, max(max(s.angles_deg) + 10.0, 90.0), 361)
-    np.testing.assert_allclose(to_x(curve[:, 0]), s.evaluate(theta)[:, 1], atol=0.01 * x_scale)
-    np.testing.assert_allclose(to_y(curve[:, 1]), s.evaluate(theta)[:, 2], atol=0.01 * y_scale)
+    # pieces between θc of a* and of b*: each a parabola in θ, so a quadratic Bézier
+    curve, pieces = _bezier(_group(root, "curve-locus"), n=401)
+    assert pieces == 3
+    theta = np.linspace(0, max(max(s.angles_deg) + 10.0, 90.0), 4001)
+    drawn = np.column_stack([to_x(curve[:, 0]), to_y(curve[:, 1])])
+    model = s.evaluate(theta)[:, 1:]
+    # every drawn point lies on the model's locus and every model point on the drawing
+    gaps = np.linalg.norm(drawn[:, None] - model[None], axis=-1)
+    def spacing(points):
+        return np.linalg.norm(np.diff(points, axis=0), axis=1).max()
+
+    assert gaps.min(axis=1).max() < spacing(model) / 2 + 0.01 * x_scale
+    assert gaps.min(axis=0).max() < spacing(drawn) / 2 + 0.01 * x_scale
     dots = _markers(_group(root, "readings-locus"))
     np.testing.assert_allclose(to_x(dots[:, 0]), np.asarray(s.lab)[:, 1], atol=0.01 * x_scale)
     colours = [g.get("fill") for g in _group(root, "readings-locus")]

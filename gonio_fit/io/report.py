@@ -232,6 +232,28 @@ def _points(x: np.ndarray, y: np.ndarray) -> str:
                                                  strict=True)))
 
 
+def _quadratic_path(f: Callable[[np.ndarray], np.ndarray], breaks: Sequence[float]) -> str:
+    """An SVG path of quadratic Bézier pieces through ``f`` (θ (M,) -> page points
+    (M, 2)) between consecutive ``breaks``: exactly the curve where ``f`` is a
+    quadratic (or linear) function of θ on each piece, as the clamped quadratic is on
+    either side of its θc and any affine image of it (the axes' transforms). A piece's
+    control point comes from its ends and middle: P1 = 2 f(mid) - (f(t0) + f(t1)) / 2."""
+    t = np.asarray(breaks, float)
+    mid = (t[:-1] + t[1:]) / 2
+    ends, middles = f(t), f(mid)
+    controls = 2 * middles - (ends[:-1] + ends[1:]) / 2
+    d = [f"M{_n(ends[0, 0])} {_n(ends[0, 1])}"]
+    for (cx, cy), (x, y) in zip(controls.tolist(), ends[1:].tolist(), strict=True):
+        d.append(f"Q{_n(cx)} {_n(cy)} {_n(x)} {_n(y)}")
+    return "".join(d)
+
+
+def _breaks(theta_end: float, theta_c: Iterable[float]) -> list[float]:
+    """0, every θc inside (0, θ end), θ end: where the curves' pieces meet."""
+    inside = {float(tc) for tc in theta_c if 0.0 < tc < theta_end}
+    return [0.0, *sorted(inside), theta_end]
+
+
 def _hexes(rgb) -> list[str]:
     """'#rrggbb' of sRGB (..., 3) in [0, 1] (clipped)."""
     levels = np.rint(np.clip(np.asarray(rgb, float), 0.0, 1.0) * 255).astype(int)
@@ -308,16 +330,15 @@ def _rulers(ax: _Axes, out: list, xlabel: str | None, ylabel: str | None, *,
     grid_d, tick_d, labels = [], [], []
     widest = 0.0
     for which, values, step in axes:
-        for v in values:
+        places = (ax.x if which == "x" else ax.y)(np.asarray(values, float)).tolist()
+        for v, p in zip(values, places, strict=True):
             s = _tick_label(v, step)
             if which == "x":
-                p = float(ax.x(v))
                 grid_d.append(f"M{_n(p)} {_n(ax.top)}V{_n(ax.bottom)}")
                 tick_d.append(f"M{_n(p)} {_n(ax.bottom)}v{_n(_TICK)}")
                 labels.append(_text(p, ax.bottom + 2 * _TICK + 0.76 * size, s, 10, "middle",
                                     cls="xtick"))
             else:
-                p = float(ax.y(v))
                 grid_d.append(f"M{_n(ax.left)} {_n(p)}H{_n(ax.right)}")
                 tick_d.append(f"M{_n(ax.left)} {_n(p)}h{_n(-_TICK)}")
                 labels.append(_text(ax.left - 2 * _TICK, p + 0.36 * size, s, 10, "end",
@@ -389,13 +410,20 @@ def _side(o: np.ndarray, e: np.ndarray, p: np.ndarray) -> np.ndarray:
             - (e[..., 1] - o[..., 1]) * (p[..., 0] - o[..., 0]))
 
 
-def _crosses(path: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> bool:
-    """Whether the polyline ``path`` (N, 2) enters the box [x0, x1] × [y0, y1]: a vertex
+def _crosses(path: np.ndarray, box: tuple[float, float, float, float]) -> bool:
+    """Whether the polyline ``path`` (N, 2) enters ``box`` (x0, y0, x1, y1): a vertex
     inside, or a segment crossing one of its edges."""
-    inside = (path[:, 0] >= x0) & (path[:, 0] <= x1) & (path[:, 1] >= y0) & (path[:, 1] <= y1)
-    if inside.any():
+    x0, y0, x1, y1 = box
+    x, y = path[:, 0], path[:, 1]
+    if np.any((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)):
         return True
     a, b = path[:-1], path[1:]
+    # only segments not wholly beyond one side can cross
+    near = ~(((a[:, 0] < x0) & (b[:, 0] < x0)) | ((a[:, 0] > x1) & (b[:, 0] > x1))
+             | ((a[:, 1] < y0) & (b[:, 1] < y0)) | ((a[:, 1] > y1) & (b[:, 1] > y1)))
+    if not near.any():
+        return False
+    a, b = a[near], b[near]
     corners = np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
     for p, q in zip(corners, np.roll(corners, -1, axis=0), strict=True):
         if np.any((_side(a, b, p) * _side(a, b, q) <= 0) & (_side(p, q, a) * _side(p, q, b) <= 0)):
@@ -419,6 +447,9 @@ def _legend(ax: _Axes, entries: list[tuple[str, str]], lines: Sequence[np.ndarra
     free_w = ax.right - ax.left - 2 * margin - width
     free_h = ax.bottom - ax.top - 2 * margin - height
     vertices = np.concatenate([*lines, *([] if points is None else [points])])
+    # (line, its extent); a line of one vertex enters the box where its vertex lies
+    paths = [(line, (*line.min(axis=0).tolist(), *line.max(axis=0).tolist()))
+             for line in lines if len(line)]
     best = None
     for fx, fy in _LEGEND_ANCHORS:
         x0 = ax.left + margin + fx * free_w
@@ -426,7 +457,9 @@ def _legend(ax: _Axes, entries: list[tuple[str, str]], lines: Sequence[np.ndarra
         x1, y1 = x0 + width, y0 + height
         badness = int(np.count_nonzero((vertices[:, 0] >= x0) & (vertices[:, 0] <= x1)
                                        & (vertices[:, 1] >= y0) & (vertices[:, 1] <= y1)))
-        badness += sum(_crosses(line, x0, y0, x1, y1) for line in lines)
+        for line, (lx0, ly0, lx1, ly1) in paths:
+            if lx0 <= x1 and lx1 >= x0 and ly0 <= y1 and ly1 >= y0:  # extents overlap
+                badness += len(line) == 1 or _crosses(line, (x0, y0, x1, y1))
         if best is None or badness < best[0]:
             best = (badness, x0, y0)
         if badness == 0:
@@ -528,7 +561,9 @@ def _channel_panel(k: int, sample: Sample, theta, curve, x_lo: float, theta_end:
     curve_x, curve_y = ax.x(theta), ax.y(curve[:, k])
     lines = [np.column_stack([curve_x, curve_y])]  # in matplotlib's order, for the legend
     style = _curve_style(colour, 1.8)
-    out.append(f'<polyline id="curve-{c}" points="{_points(curve_x, curve_y)}" {style}/>')
+    d = _quadratic_path(lambda t: np.column_stack([ax.x(t), ax.y(sample.evaluate(t)[:, k])]),
+                        _breaks(theta_end, [tc]))
+    out.append(f'<path id="curve-{c}" d="{d}" {style}/>')
     legend.append((_line_handle(style), "fitted clamped quadratic"))
     show_clamp = x_lo <= tc <= theta_end
     if show_clamp:
@@ -579,7 +614,13 @@ def _locus_panel(sample: Sample, curve: np.ndarray, theta_end: float) -> list[st
     over = _rulers(ax, out, "a* (CIELAB)", "b* (CIELAB)")
     curve_x, curve_y = ax.x(curve[:, 1]), ax.y(curve[:, 2])
     style = _curve_style("#333333", 1.5)
-    out.append(f'<polyline id="curve-locus" points="{_points(curve_x, curve_y)}" {style}/>')
+
+    def locus(t):
+        lab = sample.evaluate(t)
+        return np.column_stack([ax.x(lab[:, 1]), ax.y(lab[:, 2])])
+
+    d = _quadratic_path(locus, _breaks(theta_end, sample.control_points()[1:, 2]))
+    out.append(f'<path id="curve-locus" d="{d}" {style}/>')
     lo, hi = (float(angles.min()), float(angles.max()) + 1e-9) if len(angles) else (0.0, 1.0)
     if hi - lo < 1e-6:  # one angle: a range around it
         lo, hi = lo - 1.0, hi + 1.0
