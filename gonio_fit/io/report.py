@@ -404,40 +404,14 @@ def _curve_style(colour: str, width_pt: float) -> str:
             'stroke-linejoin="round" stroke-linecap="round"')
 
 
-def _side(o: np.ndarray, e: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """The sign of the turn o -> e -> p (positive: counter-clockwise), arrays of (..., 2)."""
-    return ((e[..., 0] - o[..., 0]) * (p[..., 1] - o[..., 1])
-            - (e[..., 1] - o[..., 1]) * (p[..., 0] - o[..., 0]))
-
-
-def _crosses(path: np.ndarray, box: tuple[float, float, float, float]) -> bool:
-    """Whether the polyline ``path`` (N, 2) enters ``box`` (x0, y0, x1, y1): a vertex
-    inside, or a segment crossing one of its edges."""
-    x0, y0, x1, y1 = box
-    x, y = path[:, 0], path[:, 1]
-    if np.any((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)):
-        return True
-    a, b = path[:-1], path[1:]
-    # only segments not wholly beyond one side can cross
-    near = ~(((a[:, 0] < x0) & (b[:, 0] < x0)) | ((a[:, 0] > x1) & (b[:, 0] > x1))
-             | ((a[:, 1] < y0) & (b[:, 1] < y0)) | ((a[:, 1] > y1) & (b[:, 1] > y1)))
-    if not near.any():
-        return False
-    a, b = a[near], b[near]
-    corners = np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
-    for p, q in zip(corners, np.roll(corners, -1, axis=0), strict=True):
-        if np.any((_side(a, b, p) * _side(a, b, q) <= 0) & (_side(p, q, a) * _side(p, q, b) <= 0)):
-            return True
-    return False
-
-
 def _legend(ax: _Axes, entries: list[tuple[str, str]], lines: Sequence[np.ndarray],
-            points: np.ndarray | None = None) -> str:
+            points: np.ndarray | None = None, verticals: Sequence[float] = ()) -> str:
     """A legend of ``entries`` (handle SVG drawn in a 1 × 1 em box at the origin,
     label) at 7 pt with matplotlib's spacings, where its ``loc="best"`` would put it:
     the first of the ten locations with the least badness, which is the number of
     vertices of the ``lines`` (each (N, 2), page units) and of the scatter ``points``
-    in the box plus one for each line that enters it."""
+    in the box plus one for each line that enters it: one with a vertex in it (the
+    curves are dense) or a full-height line at one of the x ``verticals`` through it."""
     fs = 7 * _PT
     pad, row, spacing = 0.4 * fs, 1.1 * fs, 0.5 * fs
     text_x = pad + 2.0 * fs + 0.8 * fs
@@ -446,20 +420,21 @@ def _legend(ax: _Axes, entries: list[tuple[str, str]], lines: Sequence[np.ndarra
     margin = 0.5 * fs
     free_w = ax.right - ax.left - 2 * margin - width
     free_h = ax.bottom - ax.top - 2 * margin - height
+    lines = [line for line in lines if len(line)]
     vertices = np.concatenate([*lines, *([] if points is None else [points])])
-    # (line, its extent); a line of one vertex enters the box where its vertex lies
-    paths = [(line, (*line.min(axis=0).tolist(), *line.max(axis=0).tolist()))
-             for line in lines if len(line)]
+    starts = np.cumsum([0] + [len(line) for line in lines[:-1]])
+    n_line_vertices = sum(len(line) for line in lines)
     best = None
     for fx, fy in _LEGEND_ANCHORS:
         x0 = ax.left + margin + fx * free_w
         y0 = ax.bottom - margin - fy * free_h - height
         x1, y1 = x0 + width, y0 + height
-        badness = int(np.count_nonzero((vertices[:, 0] >= x0) & (vertices[:, 0] <= x1)
-                                       & (vertices[:, 1] >= y0) & (vertices[:, 1] <= y1)))
-        for line, (lx0, ly0, lx1, ly1) in paths:
-            if lx0 <= x1 and lx1 >= x0 and ly0 <= y1 and ly1 >= y0:  # extents overlap
-                badness += len(line) == 1 or _crosses(line, (x0, y0, x1, y1))
+        inside = ((vertices[:, 0] >= x0) & (vertices[:, 0] <= x1)
+                  & (vertices[:, 1] >= y0) & (vertices[:, 1] <= y1))
+        badness = int(np.count_nonzero(inside))
+        if lines:
+            badness += int(np.count_nonzero(np.add.reduceat(inside[:n_line_vertices], starts)))
+        badness += sum(x0 <= x <= x1 for x in verticals)
         if best is None or badness < best[0]:
             best = (badness, x0, y0)
         if badness == 0:
@@ -559,7 +534,8 @@ def _channel_panel(k: int, sample: Sample, theta, curve, x_lo: float, theta_end:
                    f'fill-opacity="{alpha:g}"/>')
         legend.append((_band_handle(colour, alpha), label))
     curve_x, curve_y = ax.x(theta), ax.y(curve[:, k])
-    lines = [np.column_stack([curve_x, curve_y])]  # in matplotlib's order, for the legend
+    lines = [np.column_stack([curve_x, curve_y])]  # what the legend should not cover
+    verticals = []
     style = _curve_style(colour, 1.8)
     d = _quadratic_path(lambda t: np.column_stack([ax.x(t), ax.y(sample.evaluate(t)[:, k])]),
                         _breaks(theta_end, [tc]))
@@ -570,7 +546,7 @@ def _channel_panel(k: int, sample: Sample, theta, curve, x_lo: float, theta_end:
         x = float(ax.x(tc))
         out.append(f'<path d="M{_n(x)} {_n(ax.top)}V{_n(ax.bottom)}" stroke="#808080" '
                    f'stroke-width="{_n(_PT)}" stroke-dasharray="{_n(_PT)} {_n(1.65 * _PT)}"/>')
-        lines.append(np.array([[x, ax.top], [x, ax.bottom]]))
+        verticals.append(x)
     for name, kind, xs, ys, style, label in (
             ("readings", "reading", angles, lab[:, k], _reading_style(colour),
              "readings (all replicates)"),
@@ -598,7 +574,7 @@ def _channel_panel(k: int, sample: Sample, theta, curve, x_lo: float, theta_end:
     out.append(_text((ax.left + ax.right) / 2, ax.top - 6 * _PT,
                      f"{c}*  {ch.status}, RSS {ch.rss:.3g} · face {face:.2f} · θc {tc:.1f}°, "
                      f"flop {flop:.2f}", 10, "middle", cls="title"))
-    out.append(_legend(ax, legend, lines))
+    out.append(_legend(ax, legend, lines, verticals=verticals))
     out.append("</g>")
     return out
 
