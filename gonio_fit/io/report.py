@@ -36,6 +36,7 @@ report`` measures this against the matplotlib report
 from __future__ import annotations
 
 import dataclasses
+import functools
 import html
 import math
 import os
@@ -254,10 +255,14 @@ def _breaks(theta_end: float, theta_c: Iterable[float]) -> list[float]:
     return [0.0, *sorted(inside), theta_end]
 
 
+_HEX = [f"{v:02x}" for v in range(256)]
+
+
 def _hexes(rgb) -> list[str]:
     """'#rrggbb' of sRGB (..., 3) in [0, 1] (clipped)."""
     levels = np.rint(np.clip(np.asarray(rgb, float), 0.0, 1.0) * 255).astype(int)
-    return [f"#{r:02x}{g:02x}{b:02x}" for r, g, b in levels.reshape(-1, 3).tolist()]
+    h = _HEX
+    return ["#" + h[r] + h[g] + h[b] for r, g, b in levels.reshape(-1, 3).tolist()]
 
 
 def _text(x: float, y: float, s: str, size_pt: float, anchor: str = "start",
@@ -317,10 +322,12 @@ def _tick_label(v: float, step: float) -> str:
     return text.replace("-", "\u2212")
 
 
-def _rulers(ax: _Axes, out: list, xlabel: str | None, ylabel: str | None, *,
-            y_ticks: bool = True, grid: bool = True, xlabel_pt: float = 10) -> list:
-    """``ax``'s grid (into ``out`` now, under the data); returns its ticks, tick labels
-    and axis labels (drawn over the data with the spines)."""
+@functools.lru_cache(maxsize=4096)
+def _rulers(ax: _Axes, xlabel: str | None, ylabel: str | None, *, y_ticks: bool = True,
+            grid: bool = True, xlabel_pt: float = 10) -> tuple[str, str]:
+    """``ax``'s (grid, drawn under the data; ticks, tick labels and axis labels, drawn
+    over it with the spines). Kept per axes and labels: limits are round, so a batch
+    has few distinct ones."""
     size = 10 * _PT
     x_values, x_step = _tick_values(*ax.xlim, ax.right - ax.left, 30)
     axes = [("x", x_values, x_step)]
@@ -344,9 +351,10 @@ def _rulers(ax: _Axes, out: list, xlabel: str | None, ylabel: str | None, *,
                 labels.append(_text(ax.left - 2 * _TICK, p + 0.36 * size, s, 10, "end",
                                     cls="ytick"))
                 widest = max(widest, _text_width(s, 10))
+    under = ""
     if grid and grid_d:
-        out.append(f'<path d="{"".join(grid_d)}" stroke="#b0b0b0" stroke-opacity="0.3" '
-                   f'stroke-width="{_n(_LINE)}" fill="none"/>')
+        under = (f'<path d="{"".join(grid_d)}" stroke="#b0b0b0" stroke-opacity="0.3" '
+                 f'stroke-width="{_n(_LINE)}" fill="none"/>')
     over = [f'<path d="{"".join(tick_d)}" stroke="#000" stroke-width="{_n(_LINE)}" '
             'fill="none"/>', *labels]
     if xlabel:
@@ -355,7 +363,7 @@ def _rulers(ax: _Axes, out: list, xlabel: str | None, ylabel: str | None, *,
     if ylabel:
         x = ax.left - 2 * _TICK - widest - _LABEL_PAD - 0.24 * size
         over.append(_text(x, (ax.top + ax.bottom) / 2, ylabel, 10, "middle", rotate=True))
-    return over
+    return under, "\n".join(over)
 
 
 def _spines(ax: _Axes) -> str:
@@ -524,8 +532,8 @@ def _channel_panel(k: int, sample: Sample, theta, curve, x_lo: float, theta_end:
                              *[np.concatenate([b[3], b[4]]) for b in shaded]])
     ax = _Axes(*_CHANNEL_BOXES[k], xlim=(x_lo, theta_end),
                ylim=nice_limits(float(values.min()), float(values.max())))
-    out = [f'<g id="panel-{c}">']
-    over = _rulers(ax, out, "aspecular angle θ (°)", f"{c}* (CIELAB, {conditions})")
+    under, over = _rulers(ax, "aspecular angle θ (°)", f"{c}* (CIELAB, {conditions})")
+    out = [f'<g id="panel-{c}">', under]
     legend = []
     for label, alpha, grid, low, high in shaded:
         xs = ax.x(np.concatenate([grid, grid[::-1]]))
@@ -569,7 +577,7 @@ def _channel_panel(k: int, sample: Sample, theta, curve, x_lo: float, theta_end:
         lines.append(np.array([[cx, cy]]))
     legend.append((_marker_handle("clamp", _MARKER_STYLE["clamp"]), "clamp point (θc, flop)"))
     out.append(_spines(ax))
-    out += over
+    out.append(over)
     ch = sample.channels[c]
     out.append(_text((ax.left + ax.right) / 2, ax.top - 6 * _PT,
                      f"{c}*  {ch.status}, RSS {ch.rss:.3g} · face {face:.2f} · θc {tc:.1f}°, "
@@ -586,8 +594,8 @@ def _locus_panel(sample: Sample, curve: np.ndarray, theta_end: float) -> list[st
     box = _LOCUS_BOX
     xlim, ylim = equal_limits(ab[:, 0], ab[:, 1], box[2] - box[0], box[3] - box[1])
     ax = _Axes(*box, xlim=xlim, ylim=ylim)
-    out = ['<g id="panel-locus">']
-    over = _rulers(ax, out, "a* (CIELAB)", "b* (CIELAB)")
+    under, over = _rulers(ax, "a* (CIELAB)", "b* (CIELAB)")
+    out = ['<g id="panel-locus">', under]
     curve_x, curve_y = ax.x(curve[:, 1]), ax.y(curve[:, 2])
     style = _curve_style("#333333", 1.5)
 
@@ -611,7 +619,7 @@ def _locus_panel(sample: Sample, curve: np.ndarray, theta_end: float) -> list[st
                    for x, y, fill in zip(px.tolist(), py.tolist(), _hexes(colours), strict=True))
     out.append(f'<g id="readings-locus" stroke-width="{_n(_PT)}">{dots}</g>')
     out.append(_spines(ax))
-    out += over
+    out.append(over)
     out.append(_text((ax.left + ax.right) / 2, ax.top - 6 * _PT, "a*–b* locus", 10, "middle",
                      cls="title"))
     lines = [np.column_stack([curve_x, curve_y]), np.array([[face_x, face_y]]),
@@ -682,9 +690,9 @@ def page_svg(sample: Sample, strip: tuple | None = None) -> str:
                f'height="{_n(strip_ax.bottom - strip_ax.top)}" fill="url(#swatch)"/>')
     label = (f"aspecular angle θ (°) — colour of the fitted curve (sRGB, {conditions})"
              + ("; out-of-gamut colours clipped" if np.any(clipped) else ""))
-    over = _rulers(strip_ax, [], label, None, y_ticks=False, grid=False, xlabel_pt=9)
+    _, over = _rulers(strip_ax, label, None, y_ticks=False, grid=False, xlabel_pt=9)
     out.append(_spines(strip_ax))
-    out += over
+    out.append(over)
     out.append("</g>")
     bands = sample.extra.get("bands")
     for k in range(len(CHANNELS)):
