@@ -49,7 +49,7 @@ def register(bench_app: typer.Typer) -> None:
                             f"{result['target_s_per_page']:g}), load "
                             f"{result['load_average']:.1f}")
         for col in ("job", "pages", "today", "new", "today CPU", "new CPU", "cold today",
-                    "cold new", "× faster warm", "× faster cold"):
+                    "cold new", "× warm", "× cold"):
             table.add_column(col, justify="left" if col == "job" else "right")
 
         def f(x, digits=3):
