@@ -284,13 +284,14 @@ def write_table(path: str | Path | None = None, document: dict | None = None) ->
     return path
 
 
-# -- monotone cubic interpolation (PCHIP, scipy) -----------------------------------------
+# -- monotone cubic interpolation (PCHIP) ------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
 class _Curve:
-    """A PCHIP curve y(x) (scipy's ``PchipInterpolator``: Fritsch & Carlson 1980 with the
-    slopes of Fritsch & Butland 1984), its piecewise cubic kept as plain floats so one
+    """A PCHIP curve y(x) (:mod:`gonio_fit._pchip`, scipy's ``PchipInterpolator`` curve:
+    Fritsch & Carlson 1980 with the slopes of Fritsch & Butland 1984), its piecewise
+    cubic kept as plain floats so one
     value costs microseconds (the gloss slider calls it on every move; scipy's
     ``__call__`` costs tens of microseconds per scalar)."""
 
@@ -300,10 +301,10 @@ class _Curve:
 
     @classmethod
     def make(cls, x: np.ndarray, y: np.ndarray) -> _Curve:
-        from scipy.interpolate import PchipInterpolator
+        from gonio_fit._pchip import pchip_coefficients
 
-        pp = PchipInterpolator(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-        cells = tuple(tuple(map(float, col)) for col in np.asarray(pp.c).T)
+        c = pchip_coefficients(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        cells = tuple(tuple(map(float, col)) for col in c.T)
         return cls(tuple(map(float, x)), tuple(map(float, y)), cells)
 
     def _cell(self, keys: tuple[float, ...], v: float) -> int:

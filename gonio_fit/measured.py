@@ -47,13 +47,16 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from jaxtyping import ArrayLike, Float
 
 from gonio_fit._arrays import frozen
+from gonio_fit._pchip import Pchip
 from gonio_fit.io.errors import InputError
+
+if TYPE_CHECKING:  # jaxtyping's ArrayLike imports JAX (seconds)
+    from jaxtyping import ArrayLike, Float
 
 __all__ = [
     "MODELS",
@@ -145,10 +148,8 @@ class _EndBlended:
     def __init__(self, angles: np.ndarray, values: np.ndarray, ends: np.ndarray):
         self.angles, self.values, self.ends = angles, values, ends
         if angles.size >= 2:
-            from scipy.interpolate import PchipInterpolator
-
-            self.inner = PchipInterpolator(angles, values, axis=0)
-            d = self.inner.derivative()(angles[[0, -1]])
+            self.inner = Pchip(angles, values)
+            d = self.inner.slopes[[0, -1]]
         else:
             self.inner = None
             d = np.zeros((2, values.shape[1]))
