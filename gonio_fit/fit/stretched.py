@@ -61,11 +61,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import ArrayLike, Float
 
 from gonio_fit._arrays import frozen
+
+if TYPE_CHECKING:  # jaxtyping's ArrayLike imports JAX (seconds)
+    from jaxtyping import ArrayLike, Float
 
 __all__ = [
     "FACE_ANGLE_DEG",

@@ -14,19 +14,36 @@ The layers, one module each:
 - :mod:`~gonio_fit.uncertainty.plot` -- the corner plot.
 
 JAX runs in float64 inside these functions (:mod:`gonio_fit._x64`), whatever the
-caller's JAX mode.
+caller's JAX mode. The names load on first use: the noise model and the levels
+need no JAX, and importing JAX costs a process seconds.
 """
 
-from gonio_fit.uncertainty.bands import Bands, bands_for_sample, bands_for_samples, laplace_bands
-from gonio_fit.uncertainty.laplace import LAPLACE_FLAGS, LaplaceBatch, laplace_batch
-from gonio_fit.uncertainty.levels import BAND_PAIRS, DEFAULT_LEVELS, default_band_angles
-from gonio_fit.uncertainty.noise import (
-    DEFAULT_SIGMA_LAB,
-    NoiseModel,
-    noise_model,
-    sigma_from_replicates,
-)
-from gonio_fit.uncertainty.plot import corner_figure
+import importlib
+
+#: Each public name and the submodule defining it (loaded on first use).
+_LAZY = {
+    "Bands": "bands", "bands_for_sample": "bands", "bands_for_samples": "bands",
+    "laplace_bands": "bands",
+    "LAPLACE_FLAGS": "laplace", "LaplaceBatch": "laplace", "laplace_batch": "laplace",
+    "BAND_PAIRS": "levels", "DEFAULT_LEVELS": "levels", "default_band_angles": "levels",
+    "DEFAULT_SIGMA_LAB": "noise", "NoiseModel": "noise", "noise_model": "noise",
+    "sigma_from_replicates": "noise",
+    "corner_figure": "plot",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "BAND_PAIRS",
