@@ -8,32 +8,53 @@ move is followed by 16 ms of event processing (a 60 Hz mouse), each case by
 processing until the window is idle (no frame, wheel or tile outstanding). A
 *stall* is the longest the UI thread was busy at once: one event's dispatch, or
 one pass of the event loop (the timers, the frames and tiles arriving, what they
-trigger). Reported per case: median, 90th percentile and worst stall (wall time,
-and the process's CPU time beside it: on a shared machine wall time includes
-waiting for a core), and how long after its event the view showed the new frame.
+trigger). Reported per case: median, 90th percentile and worst stall in wall time,
+and the UI thread's own CPU time per event (``time.thread_time``: on a shared
+machine wall time includes waiting for a core, thread CPU time does not), and how
+long after its event the view showed the new frame. Every stall over the budget
+(wall or thread CPU) is listed with the event and what the UI thread was doing in
+it: a sampler thread reads the UI thread's Python stack every few milliseconds and
+names the deepest gonio-fit function (and the library call under it; "Qt" when no
+Python ran: painting, layout).
+
+``--startup`` (default) also starts ``gonio view`` as a new process, three times:
+with an empty cache folder (a fresh install), then twice more with that folder
+(warm), and reports the time from the process start to the window shown, to the
+first frame in it (a preview), and to the first full frame.
 
 ``--render process`` (default) is the window as it ships: frames drawn in its render
 process. ``--render here`` draws them on the UI thread (the window before the render
 process); ``--render both`` runs the two in one process, side by side (process first:
 it forks before this process has an OpenGL context). ``--cold`` points the cache at
-a new empty folder first (a fresh install: no compiled kernels, no prefiltered
-environments).
+a new empty folder first (a fresh install: no prefiltered environments, no values
+computed by colour-science).
 """
 
 from __future__ import annotations
 
+import collections
+import json
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
+import threading
 import time
+from pathlib import Path
 
 import typer
 from gonio_fit.cli._common import envelope, print_json
 
 STALL_BUDGET_MS = 100.0
+FIRST_FRAME_BUDGET_S = 2.0
 #: What a mouse at 60 Hz leaves between two moves.
 MOVE_INTERVAL_S = 0.016
 IDLE_TIMEOUT_S = 120.0
+#: How often the sampler reads the UI thread's stack.
+SAMPLE_S = 0.002
+#: Stalls listed in the report (the worst first).
+STALLS_LISTED = 12
 
 
 def _stats(xs: list[float]) -> dict[str, float]:
@@ -41,6 +62,72 @@ def _stats(xs: list[float]) -> dict[str, float]:
     p90 = xs[min(len(xs) - 1, int(round(0.9 * (len(xs) - 1))))]
     return {"median_ms": 1e3 * statistics.median(xs), "p90_ms": 1e3 * p90,
             "max_ms": 1e3 * xs[-1], "n": len(xs)}
+
+
+def _project_dirs() -> tuple[str, ...]:
+    """Where gonio-fit's own modules live (the package maps cli/, viewer/ ... into it)."""
+    import gonio_fit.cli
+    import gonio_fit.viewer
+
+    import gonio_fit
+
+    return tuple(str(Path(m.__file__).parent) + os.sep
+                 for m in (gonio_fit, gonio_fit.cli, gonio_fit.viewer))
+
+
+def _label(frame) -> str:
+    return f"{frame.f_globals.get('__name__', '?')}:{frame.f_code.co_qualname}"
+
+
+class StackSampler:
+    """Reads one thread's Python stack every :data:`SAMPLE_S` on a thread of its own and
+    counts where it was: ``"<deepest gonio-fit function> > <innermost function>"``, or
+    ``"Qt"`` when no gonio-fit code was on the stack (the event loop in C++: painting,
+    layout). Counts only between :meth:`begin` and :meth:`end`."""
+
+    def __init__(self, ident: int | None = None) -> None:
+        self.ident = threading.get_ident() if ident is None else ident
+        self._mine = _project_dirs()
+        self._skip = __file__
+        self._counts: collections.Counter | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="gonio-bench-sampler",
+                                        daemon=True)
+        self._thread.start()
+
+    def begin(self) -> None:
+        self._counts = collections.Counter()
+
+    def end(self) -> collections.Counter:
+        counts, self._counts = self._counts, None
+        return counts if counts is not None else collections.Counter()
+
+    def close(self) -> None:
+        self._stop.set()
+
+    def where(self, frame) -> str:
+        leaf, mine = frame, None
+        while frame is not None:  # from the innermost frame out, to the bench's own
+            name = frame.f_code.co_filename
+            if name == self._skip:
+                break
+            if name.startswith(self._mine):
+                mine = frame
+                break
+            frame = frame.f_back
+        if mine is None:
+            return "Qt" if leaf.f_code.co_filename == self._skip else f"Qt > {_label(leaf)}"
+        return _label(mine) if mine is leaf else f"{_label(mine)} > {_label(leaf)}"
+
+    def _run(self) -> None:
+        while not self._stop.wait(SAMPLE_S):
+            counts = self._counts
+            if counts is None:
+                continue
+            frame = sys._current_frames().get(self.ident)
+            if frame is not None:
+                counts[self.where(frame)] += 1
+            del frame
 
 
 def _drive(render: str, steps: int, size: int) -> dict:
@@ -62,21 +149,34 @@ def _drive(render: str, steps: int, size: int) -> dict:
     stalls: dict[str, list[float]] = {}
     cpu: dict[str, list[float]] = {}
     latency: dict[str, list[float]] = {}
+    over: list[dict] = []
     current = {"case": "open"}
     win = None
+    sampler = StackSampler()
 
-    def busy(fn) -> None:
-        """Run ``fn`` on the UI thread and book it as one stall of the current case."""
-        t0, c0 = time.perf_counter(), time.process_time()
+    def busy(fn, event: str = "event loop pass") -> None:
+        """Run ``fn`` on the UI thread and book it as one stall of the current case (wall
+        and the UI thread's CPU time); one over the budget is listed with what ran."""
+        sampler.begin()
+        t0, c0 = time.perf_counter(), time.thread_time()
         fn()
-        stalls.setdefault(current["case"], []).append(time.perf_counter() - t0)
-        cpu.setdefault(current["case"], []).append(time.process_time() - c0)
+        wall, thread_cpu = time.perf_counter() - t0, time.thread_time() - c0
+        counts = sampler.end()
+        stalls.setdefault(current["case"], []).append(wall)
+        cpu.setdefault(current["case"], []).append(thread_cpu)
+        if 1e3 * max(wall, thread_cpu) > STALL_BUDGET_MS:
+            total = max(1, sum(counts.values()))
+            over.append({"case": current["case"], "event": event, "wall_ms": 1e3 * wall,
+                         "thread_cpu_ms": 1e3 * thread_cpu,
+                         "where": [[k, round(n / total, 2)] for k, n in counts.most_common(4)]})
 
     def idle() -> bool:
         r = win.renderer
         settling = getattr(win, "_settle_timer", None)
+        colour = getattr(win, "_illuminant_timer", None)
         return (not win._render_timer.isActive() and win._pending_edit is None
                 and (settling is None or not settling.isActive())
+                and (colour is None or not colour.isActive())
                 and (r is None or not r.alive or r.idle) and win._variation_job is None
                 and not win._variations_timer.isActive())
 
@@ -94,9 +194,9 @@ def _drive(render: str, steps: int, size: int) -> dict:
         r = win.renderer
         seen = len(r.view_latency_s) if r is not None else 0
         frames, t_frames = win.frames_shown, []
-        for e in events:
+        for event, e in events:
             t0 = time.perf_counter()
-            busy(e)
+            busy(e, event)
             pump(MOVE_INTERVAL_S)
             if r is None and win.frames_shown > frames:
                 t_frames.append(time.perf_counter() - t0)
@@ -125,13 +225,13 @@ def _drive(render: str, steps: int, size: int) -> dict:
         a = plot.mapFromScene(vb.mapViewToScene(item.pos()))
         b = plot.mapFromScene(vb.mapViewToScene(QtCore.QPointF(*to)))
         vp = plot.viewport()
-        out = [lambda: QTest.mousePress(vp, LEFT, NOMOD, a)]
+        out = [("mouse press", lambda: QTest.mousePress(vp, LEFT, NOMOD, a))]
         for t in np.linspace(0.0, 1.0, n + 1)[1:]:
             p = QtCore.QPointF(a) + (QtCore.QPointF(b) - QtCore.QPointF(a)) * float(t)
             ev = QtGui.QMouseEvent(QtCore.QEvent.Type.MouseMove, p, vp.mapToGlobal(p), LEFT,
                                    LEFT, NOMOD)
-            out.append(lambda ev=ev: QtWidgets.QApplication.sendEvent(vp, ev))
-        out.append(lambda: QTest.mouseRelease(vp, LEFT, NOMOD, b))
+            out.append(("mouse move", lambda ev=ev: QtWidgets.QApplication.sendEvent(vp, ev)))
+        out.append(("mouse release", lambda: QTest.mouseRelease(vp, LEFT, NOMOD, b)))
         return out
 
     ed = win.editor
@@ -159,61 +259,65 @@ def _drive(render: str, steps: int, size: int) -> dict:
         steps))
     slider = win.view_panel.gloss_slider
     run("gloss slider (keyboard steps)", [
-        (lambda: QTest.keyClick(slider, QtCore.Qt.Key.Key_PageDown))
+        ("PageDown key", lambda: QTest.keyClick(slider, QtCore.Qt.Key.Key_PageDown))
         for _ in range(min(steps, 9))])
-    run("gloss slider drag", [lambda: slider.setSliderDown(True)]
-        + [(lambda v=v: slider.setValue(int(v))) for v in np.linspace(60, 20, steps)]
-        + [lambda: slider.setSliderDown(False)])
+    run("gloss slider drag", [("slider press", lambda: slider.setSliderDown(True))]
+        + [("slider move", lambda v=v: slider.setValue(int(v)))
+           for v in np.linspace(60, 20, steps)]
+        + [("slider release", lambda: slider.setSliderDown(False))])
     view = win.view_panel.scene_view
     centre = QtCore.QPointF(view.width() / 2, view.height() / 2)
-    orbit = [lambda: QTest.mousePress(view, LEFT, NOMOD, centre.toPoint())]
+    orbit = [("mouse press", lambda: QTest.mousePress(view, LEFT, NOMOD, centre.toPoint()))]
     for i in range(1, steps + 1):
         p = centre + QtCore.QPointF(4.0 * i, 1.0 * i)
         ev = QtGui.QMouseEvent(QtCore.QEvent.Type.MouseMove, p, view.mapToGlobal(p), LEFT,
                                LEFT, NOMOD)
-        orbit.append(lambda ev=ev: QtWidgets.QApplication.sendEvent(view, ev))
-    orbit.append(lambda: QTest.mouseRelease(view, LEFT, NOMOD, p.toPoint()))
+        orbit.append(("mouse move", lambda ev=ev: QtWidgets.QApplication.sendEvent(view, ev)))
+    orbit.append(("mouse release", lambda: QTest.mouseRelease(view, LEFT, NOMOD, p.toPoint())))
     run("orbit drag in the view", orbit)
     combo = win.view_panel.sample_combo
-    run("switch to a 3-angle sample", [lambda: combo.activated.emit(1)])
+    run("switch to a 3-angle sample", [("sample chosen", lambda: combo.activated.emit(1))])
     win.set_mode("data")
     run("3-angle data point drag (refit)", drag_events(
         ed.channel_plots[0], ed.point_handles[0][1], (45.0, 50.0), steps))
-    run("switch back", [lambda: combo.activated.emit(0)])
+    run("switch back", [("sample chosen", lambda: combo.activated.emit(0))])
     current["case"] = "setup"
-    busy(lambda: win.set_standard(D.set_face_ab(start, 20.0, 30.0)))
-    busy(lambda: win.set_view(split=True))
+    busy(lambda: win.set_standard(D.set_face_ab(start, 20.0, 30.0)), "standard set")
+    busy(lambda: win.set_view(split=True), "split view on")
     pump(None)
     run("drag with standard, split view", drag_events(
         ed.channel_plots[0], ed.point_handles[0][2], (45.0, 30.0), steps))
     ill = win.view_panel.illuminant_combo
     run("illuminant switch (A, F11, D65, data)", [
-        (lambda i=i: ill.setCurrentIndex(ill.findData(i))) for i in ("A", "F11", "D65", "data")])
+        (f"illuminant {i}", lambda i=i: ill.setCurrentIndex(ill.findData(i)))
+        for i in ("A", "F11", "D65", "data")])
     current["case"] = "setup"
-    busy(lambda: win.set_view(split=False))
+    busy(lambda: win.set_view(split=False), "split view off")
     pump(None)
     grid_ms = []
-    run("open the variations tab", [lambda: win.tabs.setCurrentIndex(1)])
+    run("open the variations tab", [("tab chosen", lambda: win.tabs.setCurrentIndex(1))])
     for cat in D.VARIATION_CATEGORIES:
         t0 = time.perf_counter()
         run("variations grid (as the window runs it)",
-            [lambda cat=cat: win.set_variation_category(cat)])
+            [(f"category {cat}", lambda cat=cat: win.set_variation_category(cat))])
         grid_ms.append(1e3 * (time.perf_counter() - t0))
     tile = win.variations_panel.buttons[(0, 0)]  # never the current design
-    run("click a variation tile", [lambda: QTest.mouseClick(tile, LEFT)])
+    run("click a variation tile", [("tile clicked", lambda: QTest.mouseClick(tile, LEFT))])
     win.tabs.setCurrentIndex(0)
     pump(None)
     warmup_s = {str(k): v for k, v in sorted(win.warmup.seconds.items())}
     tile_px = win.variations_panel.tile_px("face")
     win.close()
     qapp.processEvents()
+    sampler.close()
 
     rows = []
     for k, v in stalls.items():
         if k in ("open", "setup"):
             continue
-        row = {"case": k, **_stats(v), "cpu_median_ms": 1e3 * statistics.median(cpu[k]),
-               "cpu_max_ms": 1e3 * max(cpu[k])}
+        row = {"case": k, **_stats(v),
+               "thread_cpu_median_ms": 1e3 * statistics.median(cpu[k]),
+               "thread_cpu_max_ms": 1e3 * max(cpu[k])}
         if k in latency:
             lat = _stats(latency[k])
             row.update(frame_latency_median_ms=lat["median_ms"],
@@ -225,6 +329,7 @@ def _drive(render: str, steps: int, size: int) -> dict:
         "render": render, "size": size, "steps": steps,
         "open_to_first_frame_ms": 1e3 * open_s,
         "open_worst_stall_ms": 1e3 * max(stalls["open"]),
+        "open_worst_thread_cpu_ms": 1e3 * max(cpu["open"]),
         "kernel_warmup_s": warmup_s,
         "first_edit_applied_after_ms": 1e3 * first_edit_applied_s,
         "first_edit_held_and_applied": bool(held),
@@ -233,8 +338,110 @@ def _drive(render: str, steps: int, size: int) -> dict:
         "variation_tile_px": tile_px,
         "worst_stall_ms": worst["max_ms"],
         "worst_stall_case": worst["case"],
+        "worst_thread_cpu_ms": max(r["thread_cpu_max_ms"] for r in rows),
         "stall_budget_ms": STALL_BUDGET_MS,
+        "over_budget": sorted(over, key=lambda o: -max(o["wall_ms"], o["thread_cpu_ms"])),
     }
+
+
+#: Run as ``python -c PROBE ARGS...``: ``gonio view ARGS`` as a user starts it, with the
+#: window's class wrapped on import (nothing else changes) to print, as one JSON line,
+#: the seconds from this interpreter's start to the window shown, to the first frame
+#: in it and to the first full (not preview) frame; then the process exits.
+PROBE = """
+import importlib.abc, importlib.util, json, os, sys, time
+
+def since_start():
+    with open('/proc/self/stat') as fh:
+        ticks = int(fh.read().rsplit(')', 1)[1].split()[19])
+    with open('/proc/uptime') as fh:
+        up = float(fh.read().split()[0])
+    return up - ticks / os.sysconf('SC_CLK_TCK')
+
+T0 = time.perf_counter() - since_start()
+marks = {}
+
+def patch(mod):
+    W = mod.ViewerWindow
+    show, shown = W.show, W._show_frame
+
+    def show_(self):
+        out = show(self)
+        marks.setdefault('window_shown_s', time.perf_counter() - T0)
+        return out
+
+    def shown_(self, *args, **kw):
+        out = shown(self, *args, **kw)
+        if out is not None:
+            t = time.perf_counter() - T0
+            marks.setdefault('first_frame_s', t)
+            marks.setdefault('first_frame_preview', bool(self.showing_preview))
+            marks.setdefault('first_frame_cpu_s', time.process_time())
+            if not self.showing_preview:
+                marks['full_frame_s'] = t
+                sys.stdout.write(json.dumps(marks) + chr(10))
+                sys.stdout.flush()
+                os._exit(0)
+        return out
+
+    W.show, W._show_frame = show_, shown_
+
+class Hook(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name != 'gonio_fit.viewer.app.window':
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)
+        run = spec.loader.exec_module
+
+        def exec_module(m):
+            run(m)
+            patch(m)
+
+        spec.loader.exec_module = exec_module
+        return spec
+
+sys.meta_path.insert(0, Hook())
+sys.argv = ['gonio', 'view', *sys.argv[1:]]
+from gonio_fit.cli.main import run
+run()
+"""
+
+
+def _start_once(cache: str, args: list[str], python: str | None = None) -> dict:
+    """One ``gonio view`` process (:data:`PROBE`) with ``cache`` as its cache folder (and
+    ``python``, another interpreter: another checkout's, side by side)."""
+    env = {**os.environ, "GONIO_FIT_CACHE": cache, "QT_QPA_PLATFORM": "offscreen"}
+    r = subprocess.run([python or sys.executable, "-c", PROBE, *args], env=env,
+                       capture_output=True, text=True, timeout=IDLE_TIMEOUT_S)
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
+    if not lines:
+        tail = (r.stderr or r.stdout).strip().splitlines()[-1:] or [f"exit {r.returncode}"]
+        return {"error": tail[0]}
+    return json.loads(lines[-1])
+
+
+def _startup(args: list[str], warm_runs: int = 2) -> dict:
+    """``gonio view`` from a fresh cache folder, then ``warm_runs`` times more on it."""
+    with tempfile.TemporaryDirectory(prefix="gonio-bench-view-start-") as cache:
+        cold = _start_once(cache, args)
+        warm = [_start_once(cache, args) for _ in range(warm_runs)]
+    return {"args": args, "cold": cold, "warm": warm}
+
+
+def _print_startup(st: dict) -> None:
+    def fmt(r: dict) -> str:
+        if "error" in r:
+            return f"failed: {r['error']}"
+        first = "preview" if r.get("first_frame_preview") else "full"
+        return (f"window shown {r['window_shown_s']:.2f} s, first frame ({first}) "
+                f"{r['first_frame_s']:.2f} s, full frame {r['full_frame_s']:.2f} s")
+
+    typer.echo(f"gonio view {' '.join(st['args'])} from the process start (target first "
+               f"frame {FIRST_FRAME_BUDGET_S:g} s):")
+    typer.echo(f"  cold (empty cache folder): {fmt(st['cold'])}")
+    for i, r in enumerate(st["warm"], 1):
+        typer.echo(f"  warm, start {i + 1}: {fmt(r)}")
 
 
 def register(bench_app: typer.Typer) -> None:
@@ -246,42 +453,64 @@ def register(bench_app: typer.Typer) -> None:
             "process", "--render", help="process (as shipped), here (on the UI thread) "
             "or both, side by side in one run."),
         cold: bool = typer.Option(False, "--cold", help="Start from an empty cache folder."),
+        startup: bool = typer.Option(
+            True, "--startup/--no-startup", help="Also time `gonio view` from a new "
+            "process to its first frame: cold (empty cache folder), then warm."),
+        events: bool = typer.Option(
+            True, "--events/--no-events", help="Drive the window with events (the stalls)."),
         json_out: bool = typer.Option(False, "--json", help="Print a JSON envelope."),
     ) -> None:
-        """Time the viewer's stalls under real events (offscreen)."""
+        """Time the viewer's stalls under real events (offscreen), and its start-up."""
         if render not in ("process", "here", "both"):
             raise typer.BadParameter("--render must be process, here or both")
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+        # First, before this process has a window or a cache folder of its own.
+        start = _startup([]) if startup else None
         if cold:
             os.environ["GONIO_FIT_CACHE"] = tempfile.mkdtemp(prefix="gonio-bench-viewer-")
         modes = ("process", "here") if render == "both" else (render,)
-        runs = [_drive(m, steps, size) for m in modes]
+        runs = [_drive(m, steps, size) for m in modes] if events else []
         if json_out:
-            print_json(envelope("gonio-fit.bench-viewer", 3, cold=cold, runs=runs))
+            print_json(envelope("gonio-fit.bench-viewer", 4, cold=cold, runs=runs,
+                                startup=start))
             return
-        from rich.console import Console
-        from rich.table import Table
+        if start is not None:
+            _print_startup(start)
+        if runs:
+            _print_runs(runs, size)
 
-        table = Table(title=f"viewer stalls under real events, {size}x{size} view (ms)")
-        table.add_column("case")
+
+def _print_runs(runs: list[dict], size: int) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"viewer stalls under real events, {size}x{size} view (ms; CPU: "
+                        "the UI thread's own)")
+    table.add_column("case")
+    for r in runs:
+        for col in ("worst", "median", "CPU worst", "CPU median", "frame after"):
+            table.add_column(f"{r['render']}: {col}")
+    for i, row in enumerate(runs[0]["cases"]):
+        cells = [row["case"]]
         for r in runs:
-            for col in ("worst", "median", "CPU worst", "frame after"):
-                table.add_column(f"{r['render']}: {col}")
-        for i, row in enumerate(runs[0]["cases"]):
-            cells = [row["case"]]
-            for r in runs:
-                c = r["cases"][i]
-                lat = c.get("frame_latency_max_ms")
-                cells += [f"{c['max_ms']:.0f}", f"{c['median_ms']:.0f}", f"{c['cpu_max_ms']:.0f}",
-                          "–" if lat is None else f"{lat:.0f}"]
-            table.add_row(*cells)
-        Console().print(table)
-        for r in runs:
-            warm = ", ".join(f"{k} angles {v:.1f} s" for k, v in r["kernel_warmup_s"].items())
-            typer.echo(
-                f"[{r['render']}] open -> first frame {r['open_to_first_frame_ms']:.0f} ms "
-                f"(worst stall meanwhile {r['open_worst_stall_ms']:.0f} ms); kernel warm-up in "
-                f"the background: {warm}; first edit applied after "
-                f"{r['first_edit_applied_after_ms']:.0f} ms; worst stall "
-                f"{r['worst_stall_ms']:.0f} ms ({r['worst_stall_case']}; budget "
-                f"{STALL_BUDGET_MS:.0f} ms)")
+            c = r["cases"][i]
+            lat = c.get("frame_latency_max_ms")
+            cells += [f"{c['max_ms']:.0f}", f"{c['median_ms']:.0f}",
+                      f"{c['thread_cpu_max_ms']:.0f}", f"{c['thread_cpu_median_ms']:.0f}",
+                      "–" if lat is None else f"{lat:.0f}"]
+        table.add_row(*cells)
+    Console().print(table)
+    for r in runs:
+        warm = ", ".join(f"{k} angles {v:.1f} s" for k, v in r["kernel_warmup_s"].items())
+        typer.echo(
+            f"[{r['render']}] open -> first frame {r['open_to_first_frame_ms']:.0f} ms "
+            f"(worst stall meanwhile {r['open_worst_stall_ms']:.0f} ms, UI thread CPU "
+            f"{r['open_worst_thread_cpu_ms']:.0f} ms); kernel warm-up in the background: "
+            f"{warm}; first edit applied after {r['first_edit_applied_after_ms']:.0f} ms; "
+            f"worst stall {r['worst_stall_ms']:.0f} ms ({r['worst_stall_case']}), worst UI "
+            f"thread CPU in one event {r['worst_thread_cpu_ms']:.0f} ms (budget "
+            f"{STALL_BUDGET_MS:.0f} ms)")
+        for o in r["over_budget"][:STALLS_LISTED]:
+            where = "; ".join(f"{k} {100 * f:.0f} %" for k, f in o["where"]) or "(no sample)"
+            typer.echo(f"  {o['wall_ms']:.0f} ms wall / {o['thread_cpu_ms']:.0f} ms CPU: "
+                       f"{o['case']}, {o['event']}: {where}")

@@ -74,12 +74,22 @@ def register(app: typer.Typer) -> None:
                 raise fail(f"no sample named {sample!r} (have: {', '.join(names)})")
             designs = [designs[names.index(sample)]] + [d for d in designs if d.name != sample]
 
+        renderer = None
+        if screenshot is None:
+            # The render process starts now and draws the first frame while this process
+            # imports the widgets and builds the window (the child needs no widgets).
+            from gonio_fit.viewer.app.startup import start_renderer
+
+            try:
+                renderer = start_renderer(designs[0], shape)
+            except Exception:  # the window starts its own, or draws here
+                renderer = None
         from gonio_fit.viewer.app import ViewerWindow, ensure_app
 
         qapp = ensure_app()
         # A screenshot is drawn here, once; the live window draws in its render process.
-        win = ViewerWindow(designs, path=file, background_render=screenshot is None)
-        win.view_panel.shape_combo.setCurrentText(shape)
+        win = ViewerWindow(designs, path=file, background_render=screenshot is None,
+                           shape=shape, renderer=renderer)
         if standards:
             win.extra_standards = standards
             win.set_standard(standards[0])

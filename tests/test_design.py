@@ -42,6 +42,20 @@ def test_design_module_imports_no_qt():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+def test_opening_the_bundled_designs_loads_no_heavy_library():
+    """What ``gonio view`` does before its window: read the designs, and the second time
+    prepare the illuminant switch, from the value cache: no JAX (seconds), no
+    scipy.interpolate (0.8 s), no colour-science (the Bradford matrices are cached)."""
+    code = (
+        "import sys, gonio_fit.viewer.design as D; D.load_designs_any(None); "
+        "D.prepare_illuminants(('10', '2'), ('D65',)); "
+        "print(sorted(m for m in ('jax', 'scipy.interpolate', 'colour') if m in sys.modules))"
+    )
+    runs = [subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                           text=True).stdout.strip() for _ in range(2)]
+    assert runs[1] == "[]", runs
+
+
 def test_three_representations_in_sync():
     d = red()
     lab = d.lab_array()

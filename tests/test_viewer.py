@@ -490,3 +490,41 @@ def test_stretched_model_handles_in_the_window(win, qapp, start):
     while win._model_job is not None:
         qapp.processEvents()
     assert win.history.present.model == "clamped"
+
+
+def test_a_first_frame_asked_for_early_is_kept_until_the_window_takes_it():
+    from gonio_fit.viewer.app.startup import PendingFrame
+
+    pending = PendingFrame(preview=True)
+    pending("early", 0.1, "")
+    shown = []
+    assert pending.take(lambda *answer: shown.append(answer)) == ("early", 0.1, "")
+    pending("later", 0.2, "")
+    assert shown == [("later", 0.2, "")] and pending.answer is None
+
+
+def test_first_frame_asked_before_the_window_is_a_preview_then_the_full_frame(qapp, start,
+                                                                             qtbot):
+    """``gonio view`` starts the render process before it builds the window; the window
+    shows that preview first, then its own full frame (issue 13, item 5)."""
+    from gonio_fit.viewer.app.startup import start_renderer
+
+    client, pending = start_renderer(start, "car", size=(48, 48))
+    asked = client._in_flight[4]  # (role, size, settings, design, standard) on its way
+    w = ViewerWindow([start], render_size=(48, 48), shape="car", renderer=(client, pending))
+    w.view_panel.scene_view.resized.disconnect(w.view_resized)
+    assert w.renderer is client and w.view_panel.shape_combo.currentText() == "car"
+    assert asked[:3] == ("view", (48, 48), {**w._settings_kw(), "preview": True})
+    previews = []
+    show = w._show_frame
+
+    def recorded(img, seconds, error, captions, preview=False):
+        previews.append(preview)
+        return show(img, seconds, error, captions, preview)
+
+    w._show_frame = recorded
+    w.show()
+    qtbot.waitUntil(lambda: False in previews and client.idle, timeout=120_000)
+    assert previews[0] is True and not w.showing_preview and not w.last_error
+    np.testing.assert_array_equal(w.view_panel.scene_view.image, w.render_now())
+    w.close()

@@ -58,8 +58,7 @@ FACE_COLOUR = "#ffd400"  # control points in yellow, as the paper's figure 1
 
 
 def _plot(title_left: str, title_bottom: str, units: str | None = None) -> pg.PlotWidget:
-    p = pg.PlotWidget()
-    p.setMenuEnabled(False)
+    p = pg.PlotWidget(enableMenu=False)  # never made: a tenth of a second per plot
     p.setMouseEnabled(x=False, y=False)
     p.hideButtons()
     p.setLabel("left", title_left)
@@ -99,6 +98,10 @@ class EditorPanel(QtWidgets.QWidget):
         self.readout = QtWidgets.QLabel(" ")
         self.readout.setToolTip("The value being dragged, and the curve it gives")
         self.readout.setStyleSheet("font-family: monospace;")
+        # Its text changes on every drag move: it must never resize the plots (their
+        # axes would be laid out and drawn again each time).
+        self.readout.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored,
+                                   QtWidgets.QSizePolicy.Policy.Fixed)
         v.addWidget(self.readout)
         grid = QtWidgets.QGridLayout()
         v.addLayout(grid, 1)

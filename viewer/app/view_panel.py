@@ -92,6 +92,7 @@ class ViewPanel(QtWidgets.QWidget):
         self.shape_combo = QtWidgets.QComboBox()
         self.shape_combo.addItems(SHAPES)
         self.shape_combo.setToolTip("Object the paint is shown on")
+        self.shape_combo.setCurrentText(win.view["shape"])
         self.shape_combo.currentTextChanged.connect(lambda s: win.set_view(shape=s))
         row.addWidget(self.shape_combo)
         self.env_combo = QtWidgets.QComboBox()
@@ -163,6 +164,10 @@ class ViewPanel(QtWidgets.QWidget):
         self.flags_label.setWordWrap(True)
         self.flags_label.setStyleSheet("color: #d04020;")
         self.flags_label.setToolTip("What was clamped or is degenerate in the current design")
+        # A warning that comes or goes during a drag must not resize the 3-D view (a
+        # new render size is a new full frame): room for four lines, always.
+        self.flags_label.setAlignment(QtCore.Qt.AlignmentFlag.AlignTop)
+        self.flags_label.setFixedHeight(4 * self.flags_label.fontMetrics().lineSpacing() + 4)
         lv.addWidget(self.flags_label)
 
     def _build_values(self) -> QtWidgets.QWidget:

@@ -6,12 +6,11 @@ dummy fit per angle count the editor can reach (every opened design's, the expor
 on a background thread; the window asks :meth:`ready` before a refit on the UI
 thread and, while a count is still compiling, holds the edit until it is.
 
-Then it imports colour-science (through one :func:`gonio_fit.qc.delta_e00`): the
-variations' ΔE00 steps and the comparison with a standard use it, and its first
-import (it pulls in scipy and matplotlib) took 3-40 s on the UI thread at the first
-variations grid on the project's loaded machine. Last it runs ``then`` (the window
-passes the illuminant switch's white points and adaptation matrices, 0.1 s of
-colour-science at the first switch otherwise).
+Then it loads the ΔE00 path (one :func:`gonio_fit.qc.delta_e00`: the variations'
+steps and the comparison with a standard use it). Last it runs ``then`` (the window
+passes the illuminant switch's white points, adaptation and display matrices: from
+the value cache, else computed by colour-science, whose import costs seconds) and
+sets :attr:`FitWarmup.prepared`; the window shows the data's own light until then.
 """
 
 from __future__ import annotations
@@ -39,6 +38,9 @@ class FitWarmup:
         #: How long importing the colour reference took (None until done).
         self.colour_s: float | None = None
         self.error = ""
+        #: Set once the colour reference and ``then`` are done (an illuminant switch
+        #: waits for it rather than computing on the UI thread).
+        self.prepared = threading.Event()
         self._thread: threading.Thread | None = None
         self.add(angle_counts)
 
@@ -71,6 +73,7 @@ class FitWarmup:
                 if self.colour_s is None:
                     self._prepare_colour()
                     self._run_then()
+                    self.prepared.set()
                 with self._lock:
                     if not self._queue:
                         return

@@ -32,7 +32,6 @@ freezing the window.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -47,6 +46,14 @@ from gonio_fit.viewer.app.menus import Menus
 from gonio_fit.viewer.app.palette_panel import PalettePanel
 from gonio_fit.viewer.app.render_client import RenderClient
 from gonio_fit.viewer.app.render_server import draw_frame, scene_design
+from gonio_fit.viewer.app.startup import (
+    DEFAULT_RENDER_SIZE,
+    PendingFrame,
+    initial_view,
+    settings_kw,
+    shape_view,
+    start_renderer,
+)
 from gonio_fit.viewer.app.variations_panel import VariationsPanel
 from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, ViewPanel, slider_to_sharpness
 from gonio_fit.viewer.app.warmup import FitWarmup
@@ -90,22 +97,6 @@ def _scene_settings(**kw):
     return SceneSettings(**kw)
 
 
-def _shape_view(shape: str) -> dict[str, float]:
-    """The camera a shape is first seen from (:data:`camera.DEFAULT_VIEWS` and
-    ``DEFAULT_DISTANCES``: the car from the front three-quarter above, closer)."""
-    from gonio_fit.viewer.render.camera import DEFAULT_DISTANCES, DEFAULT_VIEWS
-    from gonio_fit.viewer.render.scene import SceneSettings
-
-    yaw, pitch = DEFAULT_VIEWS.get(shape, (SceneSettings.yaw_deg, SceneSettings.pitch_deg))
-    return {"yaw_deg": float(yaw), "pitch_deg": float(pitch),
-            "distance": float(DEFAULT_DISTANCES.get(shape, SceneSettings.distance))}
-
-
-def _light_dir(azimuth_deg: float, elevation_deg: float) -> tuple[float, float, float]:
-    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
-    return (math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az))
-
-
 class ViewerWindow(QtWidgets.QMainWindow):
     """The design window. ``designs`` are the opened samples; the first is current."""
 
@@ -118,11 +109,16 @@ class ViewerWindow(QtWidgets.QMainWindow):
         scene_factory: Callable[[int, int], Any] | None = None,
         strip_fn: Callable[..., np.ndarray] | None = None,
         settings_fn: Callable[..., Any] | None = None,
-        render_size: tuple[int, int] = (420, 420),
+        render_size: tuple[int, int] = DEFAULT_RENDER_SIZE,
         thumb_size: int | None = None,
         path: str | Path | None = None,
         background_render: bool = True,
+        shape: str = "sphere",
+        renderer: tuple[RenderClient, PendingFrame] | None = None,
     ) -> None:
+        """``renderer``: a render process already started, asked for the first frame
+        (:func:`.startup.start_renderer`, which ``gonio view`` calls before it imports
+        the widgets); else one is started here (``background_render``)."""
         super().__init__()
         pg.setConfigOptions(antialias=True, background="w", foreground="k")
         if not designs:
@@ -149,10 +145,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.render_size = render_size
         #: Fixed variation tile size (tests); None: the size that fills the tab.
         self.thumb_size = thumb_size
-        self.view = {
-            "shape": "sphere", "env": "booth", **_shape_view("sphere"), "light_az": 30.0,
-            "light_el": 40.0, "display": "srgb", "debug_gamut": False, "split": False,
-        }
+        self.view = initial_view(shape)
         self.variation_category = "face"
         self.variation_steps = D.VariationSteps()
         self.variation_cells: dict[tuple[int, int], D.Variation] = {}
@@ -167,9 +160,14 @@ class ViewerWindow(QtWidgets.QMainWindow):
         #: The render process (None: every frame is drawn here, synchronously). Started
         #: before the warm-up thread, so that a forked child copies no running thread.
         self.renderer: RenderClient | None = None
-        if background_render and scene_factory is None:
+        pending = None
+        if renderer is not None:
+            self.renderer, pending = renderer
+        elif background_render and scene_factory is None:
             try:
-                self.renderer = RenderClient()
+                # The first frame (a preview) is asked for now: the child draws it while
+                # this process builds the window; the full frame follows.
+                self.renderer, pending = start_renderer(self.design, shape, render_size)
             except Exception as exc:  # drawn here instead: slower, never broken
                 self.last_error = f"render process failed to start: {exc}"
         observers = sorted({d.observer for d in self.samples})
@@ -178,17 +176,12 @@ class ViewerWindow(QtWidgets.QMainWindow):
                                 + [len(D.MANUFACTURE_ANGLES_DEG)],
                                 then=lambda: D.prepare_illuminants(observers, sources),
                                 start=self.renderer is None)
-        if self.renderer is not None:
-            # The first frame is asked for now: the child draws it while this process
-            # builds the window (seconds of widgets), and its answer is shown once the
-            # event loop runs; the window's own first request is then the same frame.
-            try:
-                size, kw, design, standard, _ = self._frame(False)
-                self.renderer.view(RenderClient.frame_args("view", size, kw, design, standard),
-                                   lambda img, seconds, error: self._show_frame(
-                                       img, seconds, error, None))
-            except Exception:  # the window's own request reports it
-                pass
+        if pending is not None:
+            early = pending.take(lambda img, seconds, error: self._show_frame(
+                img, seconds, error, None, pending.preview))
+            if early is not None:
+                QtCore.QTimer.singleShot(0, lambda: self._show_frame(*early, None,
+                                                                     pending.preview))
 
         self.setWindowTitle("gonio view")
         self._build_ui()
@@ -208,6 +201,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._model_timer.timeout.connect(self._model_done)
         self._warmup_timer = QtCore.QTimer(self, interval=WARMUP_POLL_MS)
         self._warmup_timer.timeout.connect(self._apply_pending)
+        self._illuminant_timer = QtCore.QTimer(self, interval=WARMUP_POLL_MS)
+        self._illuminant_timer.timeout.connect(self._illuminant_prepared)
         # With a render process, the kernel warm-up waits for the first frame (both want
         # the cores; the frame is what a designer sees first), at most this long.
         QtCore.QTimer.singleShot(WARMUP_DELAY_MS, self.warmup.start)
@@ -413,22 +408,25 @@ class ViewerWindow(QtWidgets.QMainWindow):
         key = (d, ill)
         hit = self._seen_cache.get(key)
         if hit is None:
-            if not self.warmup.ready(len(d.angles_deg)):
-                return d, d  # the refit kernel is compiling: show the data's light meanwhile
+            if not (self.warmup.ready(len(d.angles_deg)) and self.warmup.prepared.is_set()):
+                # The colour values are still being prepared off this thread: the data's
+                # light meanwhile, the chosen one when they are there.
+                self.warmup.start()
+                self._illuminant_timer.start()
+                return d, d
             hit = D.under_illuminant(d, ill)
             if len(self._seen_cache) > 64:
                 self._seen_cache.clear()
             self._seen_cache[key] = hit
         return hit
 
+    def _illuminant_prepared(self) -> None:
+        if self.warmup.prepared.is_set():
+            self._illuminant_timer.stop()
+            self.refresh()
+
     def _settings_kw(self, thumb: bool = False) -> dict[str, Any]:
-        v = self.view
-        return dict(
-            shape=v["shape"], env=v["env"], light_dir=_light_dir(v["light_az"], v["light_el"]),
-            yaw_deg=v["yaw_deg"], pitch_deg=v["pitch_deg"], distance=v["distance"],
-            display=v["display"], debug_gamut=False if thumb else v["debug_gamut"],
-            split=not thumb and bool(v["split"]) and self.standard is not None,
-        )
+        return settings_kw(self.view, split=self.standard is not None, thumb=thumb)
 
     def _settings(self, thumb: bool = False):
         return self._settings_fn(**self._settings_kw(thumb))
@@ -776,10 +774,10 @@ class ViewerWindow(QtWidgets.QMainWindow):
     def set_view(self, interactive: bool = False, **changes: Any) -> None:
         """Change what the view shows. ``interactive`` (an orbit, zoom or light move
         step): previews until :data:`SETTLE_MS` after the last step, then a full frame.
-        A new shape is seen from its own default camera (:func:`_shape_view`)."""
+        A new shape is seen from its own default camera (:func:`.startup.shape_view`)."""
         shape = changes.get("shape")
         if shape is not None and shape != self.view["shape"]:
-            changes = {**_shape_view(shape), **changes}
+            changes = {**shape_view(shape), **changes}
         self.view.update(changes)
         self.menus.gamut_action.setChecked(bool(self.view["debug_gamut"]))
         self.menus.p3_action.setChecked(self.view["display"] == "p3")

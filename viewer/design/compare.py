@@ -46,22 +46,37 @@ def compare_to_standard(design: Design, standard: Design):
 
 @functools.lru_cache(maxsize=32)
 def _adaptation(source: str, target: str, observer: str) -> np.ndarray:
-    from gonio_fit.colorimetry import adaptation_matrix, white_xyz
+    """colour-science's Bradford matrix, kept in the value cache with the whites
+    (:func:`gonio_fit.colorimetry.derived`): computing it imports colour (seconds),
+    which the first illuminant switch of every window would otherwise pay."""
+    from gonio_fit.colorimetry import (
+        adaptation_matrix,
+        derived,
+        file_key,
+        parse_illuminant,
+        parse_observer,
+        white_xyz,
+    )
 
-    return adaptation_matrix(white_xyz(source, observer), white_xyz(target, observer))
+    src, tgt, obs = parse_illuminant(source), parse_illuminant(target), parse_observer(observer)
+    return derived(f"bradford-{file_key(src)}-{file_key(tgt)}-{obs}",
+                   lambda: adaptation_matrix(white_xyz(src, obs), white_xyz(tgt, obs)))
 
 
 def prepare_illuminants(observers=("10",), sources=("D65",)) -> None:
-    """Compute (and cache) the white points and adaptation matrices an illuminant switch
-    between ``sources`` and :data:`VIEW_ILLUMINANTS` needs (the viewer's warm-up runs it
-    off the UI thread)."""
-    from gonio_fit.colorimetry import white_xyz
+    """Compute (and cache) what an illuminant switch between ``sources`` and
+    :data:`VIEW_ILLUMINANTS` needs: white points, adaptation matrices and the display
+    matrices of the gamut test (the viewer's warm-up runs it off the UI thread; with an
+    empty value cache each of them imports colour-science, seconds)."""
+    from gonio_fit.colorimetry import DISPLAYS, display_matrix, white_xyz
 
     for observer in observers:
         for source in sources:
             for target in VIEW_ILLUMINANTS:
                 white_xyz(target, observer)
                 _adaptation(source, target, observer)
+                for display in DISPLAYS:
+                    display_matrix(target, observer, display)
 
 
 def _relabel(design: Design, adapt, white_name: str, **changes) -> Design:
