@@ -528,3 +528,20 @@ def test_first_frame_asked_before_the_window_is_a_preview_then_the_full_frame(qa
     assert previews[0] is True and not w.showing_preview and not w.last_error
     np.testing.assert_array_equal(w.view_panel.scene_view.image, w.render_now())
     w.close()
+
+
+def test_an_illuminant_switch_waits_for_the_warm_ups_colour_values(win, qtbot, monkeypatch):
+    """Until the warm-up has the whites and matrices (colour-science on an empty value
+    cache: seconds), the view keeps the data's light; then it shows the chosen one."""
+    import threading
+
+    not_yet = threading.Event()
+    monkeypatch.setattr(win.warmup, "prepared", not_yet)
+    d = win.history.present
+    win.set_illuminant("A")
+    assert win.seen(d) == (d, d) and win._illuminant_timer.isActive()
+    not_yet.set()
+    qtbot.waitUntil(lambda: not win._illuminant_timer.isActive(), timeout=10_000)
+    report, render = win.seen(d)
+    assert report.illuminant == "A" and render.illuminant == "D65" and render != d
+    win.set_illuminant("data")
