@@ -165,9 +165,9 @@ class ViewPanel(QtWidgets.QWidget):
         self.flags_label.setStyleSheet("color: #d04020;")
         self.flags_label.setToolTip("What was clamped or is degenerate in the current design")
         # A warning that comes or goes during a drag must not resize the 3-D view (a
-        # new render size is a new full frame): room for four lines, always.
+        # new render size is a new full frame): room for three lines, always.
         self.flags_label.setAlignment(QtCore.Qt.AlignmentFlag.AlignTop)
-        self.flags_label.setFixedHeight(4 * self.flags_label.fontMetrics().lineSpacing() + 4)
+        self.flags_label.setFixedHeight(3 * self.flags_label.fontMetrics().lineSpacing() + 4)
         lv.addWidget(self.flags_label)
 
     def _build_values(self) -> QtWidgets.QWidget:
