@@ -22,6 +22,7 @@ import importlib
 import sys
 import types
 
+from gonio_fit._lazy import lazy_attribute
 from gonio_fit._version import __version__
 
 __all__ = [
@@ -50,12 +51,7 @@ _LAZY = {
 
 
 def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'gonio_fit' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+    return lazy_attribute(globals(), _LAZY, name)
 
 
 def __dir__():

@@ -18,27 +18,24 @@ caller's JAX mode. The names load on first use: the noise model and the levels
 need no JAX, and importing JAX costs a process seconds.
 """
 
-import importlib
+from gonio_fit._lazy import lazy_attribute
 
-#: Each public name and the submodule defining it (loaded on first use).
+#: Each public name and the module defining it (loaded on first use).
 _LAZY = {
-    "Bands": "bands", "bands_for_sample": "bands", "bands_for_samples": "bands",
-    "laplace_bands": "bands",
-    "LAPLACE_FLAGS": "laplace", "LaplaceBatch": "laplace", "laplace_batch": "laplace",
-    "BAND_PAIRS": "levels", "DEFAULT_LEVELS": "levels", "default_band_angles": "levels",
-    "DEFAULT_SIGMA_LAB": "noise", "NoiseModel": "noise", "noise_model": "noise",
-    "sigma_from_replicates": "noise",
-    "corner_figure": "plot",
+    name: f"gonio_fit.uncertainty.{module}"
+    for module, names in {
+        "bands": ("Bands", "bands_for_sample", "bands_for_samples", "laplace_bands"),
+        "laplace": ("LAPLACE_FLAGS", "LaplaceBatch", "laplace_batch"),
+        "levels": ("BAND_PAIRS", "DEFAULT_LEVELS", "default_band_angles"),
+        "noise": ("DEFAULT_SIGMA_LAB", "NoiseModel", "noise_model", "sigma_from_replicates"),
+        "plot": ("corner_figure",),
+    }.items()
+    for name in names
 }
 
 
 def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
+    return lazy_attribute(globals(), _LAZY, name)
 
 
 def __dir__():
