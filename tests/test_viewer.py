@@ -399,10 +399,33 @@ def test_bench_viewer_smoke(qapp):
     from typer.testing import CliRunner
 
     result = CliRunner().invoke(app, ["bench", "viewer", "--steps", "2", "--size", "48",
-                                      "--render", "here",
-                                      "--json"])
+                                      "--render", "here", "--no-startup", "--json"])
     assert result.exit_code == 0, result.output
-    assert '"gonio-fit.bench-viewer"' in result.output
+    assert '"gonio-fit.bench-viewer"' in result.output and '"thread_cpu_max_ms"' in result.output
+
+
+def test_bench_viewer_names_what_the_ui_thread_was_doing():
+    from gonio_fit.cli.bench_viewer import StackSampler
+
+    sampler = StackSampler()
+    design = D.design_from_control("x", RED, ANGLES)
+    sampler.begin()
+    for _ in range(100_000):  # until sampled at least once: a count, not a time
+        D.variations(design, "face")
+        if any(k.startswith("gonio_fit.") for k in list(sampler._counts)):
+            break
+    counts = sampler.end()
+    sampler.close()
+    assert any(k.startswith("gonio_fit.") for k in counts), counts
+
+
+def test_bench_viewer_times_gonio_view_from_its_process_start(design_document):
+    from gonio_fit.cli.bench_viewer import _start_once
+
+    r = _start_once(os.environ["GONIO_FIT_CACHE"], [str(design_document)])
+    assert "error" not in r, r
+    assert r["first_frame_preview"] is True
+    assert 0 < r["window_shown_s"] <= r["first_frame_s"] <= r["full_frame_s"]
 
 
 def test_measured_sample_keeps_its_readings_and_fades(win, qapp, tmp_path):
