@@ -399,10 +399,33 @@ def test_bench_viewer_smoke(qapp):
     from typer.testing import CliRunner
 
     result = CliRunner().invoke(app, ["bench", "viewer", "--steps", "2", "--size", "48",
-                                      "--render", "here",
-                                      "--json"])
+                                      "--render", "here", "--no-startup", "--json"])
     assert result.exit_code == 0, result.output
-    assert '"gonio-fit.bench-viewer"' in result.output
+    assert '"gonio-fit.bench-viewer"' in result.output and '"thread_cpu_max_ms"' in result.output
+
+
+def test_bench_viewer_names_what_the_ui_thread_was_doing():
+    from gonio_fit.cli.bench_viewer import StackSampler
+
+    sampler = StackSampler()
+    design = D.design_from_control("x", RED, ANGLES)
+    sampler.begin()
+    for _ in range(100_000):  # until sampled at least once: a count, not a time
+        D.variations(design, "face")
+        if any(k.startswith("gonio_fit.") for k in list(sampler._counts)):
+            break
+    counts = sampler.end()
+    sampler.close()
+    assert any(k.startswith("gonio_fit.") for k in counts), counts
+
+
+def test_bench_viewer_times_gonio_view_from_its_process_start(design_document):
+    from gonio_fit.cli.bench_viewer import _start_once
+
+    r = _start_once(os.environ["GONIO_FIT_CACHE"], [str(design_document)])
+    assert "error" not in r, r
+    assert r["first_frame_preview"] is True
+    assert 0 < r["window_shown_s"] <= r["first_frame_s"] <= r["full_frame_s"]
 
 
 def test_measured_sample_keeps_its_readings_and_fades(win, qapp, tmp_path):
@@ -490,3 +513,58 @@ def test_stretched_model_handles_in_the_window(win, qapp, start):
     while win._model_job is not None:
         qapp.processEvents()
     assert win.history.present.model == "clamped"
+
+
+def test_a_first_frame_asked_for_early_is_kept_until_the_window_takes_it():
+    from gonio_fit.viewer.app.startup import PendingFrame
+
+    pending = PendingFrame(preview=True)
+    pending("early", 0.1, "")
+    shown = []
+    assert pending.take(lambda *answer: shown.append(answer)) == ("early", 0.1, "")
+    pending("later", 0.2, "")
+    assert shown == [("later", 0.2, "")] and pending.answer is None
+
+
+def test_first_frame_asked_before_the_window_is_a_preview_then_the_full_frame(qapp, start,
+                                                                             qtbot):
+    """``gonio view`` starts the render process before it builds the window; the window
+    shows that preview first, then its own full frame (issue 13, item 5)."""
+    from gonio_fit.viewer.app.startup import start_renderer
+
+    client, pending = start_renderer(start, "car", size=(48, 48))
+    asked = client._in_flight[4]  # (role, size, settings, design, standard) on its way
+    w = ViewerWindow([start], render_size=(48, 48), shape="car", renderer=(client, pending))
+    w.view_panel.scene_view.resized.disconnect(w.view_resized)
+    assert w.renderer is client and w.view_panel.shape_combo.currentText() == "car"
+    assert asked[:3] == ("view", (48, 48), {**w._settings_kw(), "preview": True})
+    previews = []
+    show = w._show_frame
+
+    def recorded(img, seconds, error, captions, preview=False):
+        previews.append(preview)
+        return show(img, seconds, error, captions, preview)
+
+    w._show_frame = recorded
+    w.show()
+    qtbot.waitUntil(lambda: False in previews and client.idle, timeout=120_000)
+    assert previews[0] is True and not w.showing_preview and not w.last_error
+    np.testing.assert_array_equal(w.view_panel.scene_view.image, w.render_now())
+    w.close()
+
+
+def test_an_illuminant_switch_waits_for_the_warm_ups_colour_values(win, qtbot, monkeypatch):
+    """Until the warm-up has the whites and matrices (colour-science on an empty value
+    cache: seconds), the view keeps the data's light; then it shows the chosen one."""
+    import threading
+
+    not_yet = threading.Event()
+    monkeypatch.setattr(win.warmup, "prepared", not_yet)
+    d = win.history.present
+    win.set_illuminant("A")
+    assert win.seen(d) == (d, d) and win._illuminant_timer.isActive()
+    not_yet.set()
+    qtbot.waitUntil(lambda: not win._illuminant_timer.isActive(), timeout=10_000)
+    report, render = win.seen(d)
+    assert report.illuminant == "A" and render.illuminant == "D65" and render != d
+    win.set_illuminant("data")

@@ -14,19 +14,33 @@ The layers, one module each:
 - :mod:`~gonio_fit.uncertainty.plot` -- the corner plot.
 
 JAX runs in float64 inside these functions (:mod:`gonio_fit._x64`), whatever the
-caller's JAX mode.
+caller's JAX mode. The names load on first use: the noise model and the levels
+need no JAX, and importing JAX costs a process seconds.
 """
 
-from gonio_fit.uncertainty.bands import Bands, bands_for_sample, bands_for_samples, laplace_bands
-from gonio_fit.uncertainty.laplace import LAPLACE_FLAGS, LaplaceBatch, laplace_batch
-from gonio_fit.uncertainty.levels import BAND_PAIRS, DEFAULT_LEVELS, default_band_angles
-from gonio_fit.uncertainty.noise import (
-    DEFAULT_SIGMA_LAB,
-    NoiseModel,
-    noise_model,
-    sigma_from_replicates,
-)
-from gonio_fit.uncertainty.plot import corner_figure
+from gonio_fit._lazy import lazy_attribute
+
+#: Each public name and the module defining it (loaded on first use).
+_LAZY = {
+    name: f"gonio_fit.uncertainty.{module}"
+    for module, names in {
+        "bands": ("Bands", "bands_for_sample", "bands_for_samples", "laplace_bands"),
+        "laplace": ("LAPLACE_FLAGS", "LaplaceBatch", "laplace_batch"),
+        "levels": ("BAND_PAIRS", "DEFAULT_LEVELS", "default_band_angles"),
+        "noise": ("DEFAULT_SIGMA_LAB", "NoiseModel", "noise_model", "sigma_from_replicates"),
+        "plot": ("corner_figure",),
+    }.items()
+    for name in names
+}
+
+
+def __getattr__(name: str):
+    return lazy_attribute(globals(), _LAZY, name)
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "BAND_PAIRS",
