@@ -17,22 +17,20 @@ specular direction) and keeps the signed angles in ``extra["measured_angles_deg"
 
 from __future__ import annotations
 
+import dataclasses
 import fnmatch
 import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gonio_fit._gc import gc_paused
-from gonio_fit.io.document import ChannelFit
+from gonio_fit._records import build
+from gonio_fit.io.document import ChannelFit, Sample
 from gonio_fit.io.errors import InputError
 from gonio_fit.io.readers import Measurement, read_collecting
-
-if TYPE_CHECKING:
-    from gonio_fit.io.document import Sample
 
 __all__ = ["EXPORT_SUFFIXES", "delta_e00", "expand_paths", "fit_measurements", "fit_paths",
            "read_paths"]
@@ -41,6 +39,7 @@ EXPORT_SUFFIXES = (".csv", ".txt", ".tsv", ".xlsx", ".cxf", ".xml")
 MIN_ANGLES = 3
 #: Files at which reading is spread over processes (below it a pool costs more than it saves)
 PARALLEL_MIN_FILES = 16
+_CHANNEL_FIELDS = tuple(f.name for f in dataclasses.fields(ChannelFit))
 
 
 def _is_export(path: Path, patterns: Sequence[str] | None) -> bool:
@@ -254,8 +253,9 @@ def fit_measurements(
     finite = np.isfinite(rms)
     for k in ("face", "flop", "theta_c_deg", "A", "B", "C", "rss"):
         finite &= np.all(np.isfinite(np.asarray(getattr(result, k))), axis=-1)
-    keys = ("face", "flop", "theta_c_deg", "A", "B", "C", "rss", "status")
-    columns = [np.asarray(getattr(result, k)).tolist() for k in keys]  # 8 x (S, 3)
+    numbers = np.stack([np.asarray(getattr(result, k)) for k in _CHANNEL_FIELDS[:-1]],
+                       axis=-1).tolist()  # (S, 3, 7)
+    statuses = np.asarray(result.status).tolist()  # (S, 3)
     theta_l, lab_l, rms_l, finite_l = theta.tolist(), lab.tolist(), rms.tolist(), finite.tolist()
     bounds = np.concatenate([[0], np.cumsum(lens)]).tolist()
     out = []
@@ -269,8 +269,9 @@ def fit_measurements(
             if on_skip is not None:
                 on_skip(f"skipped sample {m.name!r}: {err}")
             continue
-        face, flop, tc, A, B, C, rss, status = (col[s_] for col in columns)
-        channels = {c: ChannelFit(face[j], flop[j], tc[j], A[j], B[j], C[j], rss[j], status[j])
+        values, status = numbers[s_], statuses[s_]
+        channels = {c: build(ChannelFit, zip(_CHANNEL_FIELDS, [*values[j], status[j]],
+                                             strict=True))
                     for j, c in enumerate(("L", "a", "b"))}
         k = int(n_kept[i])
         used = keep[bounds[i]:bounds[i + 1]] if has_negative[i] else None
@@ -282,8 +283,6 @@ def fit_measurements(
 def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, channels,
             rms: float, clamp: str, negative: str) -> Sample:
     """A Sample of one measurement; ``used`` None: every reading was fitted."""
-    from gonio_fit.io.document import Sample
-
     if used is None:
         stamps = [t or None for t in m.timestamps]
         extra = {"kind": "measured", "replicate": m.replicate.tolist(), "timestamps": stamps,
@@ -323,12 +322,12 @@ def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, ch
             "delta_e00_mean": float(de[have].mean()) if have.any() else None,
             "delta_e00_max": float(de[have].max()) if have.any() else None,
         }
-    return Sample(
+    return build(Sample, dict(
         name=m.name, source=m.source, illumination_deg=m.illumination_deg,
         illuminant=m.illuminant, observer=m.observer, angles_deg=tuple(angles),
         lab=tuple(map(tuple, lab)), excluded_angles_deg=excluded,
         clamp=clamp, channels=channels, fit_rms_delta_e00=rms, extra=extra,
-    )
+    ))
 
 
 def delta_e00(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:

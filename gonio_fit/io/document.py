@@ -71,6 +71,7 @@ _SAMPLE_KEYS = (
     "channels",
     "fit_rms_delta_e00",
 )
+_SAMPLE_KEY_SET = frozenset(_SAMPLE_KEYS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -209,24 +210,34 @@ def _sample_line(sample: Sample) -> str:
     """One sample as compact JSON: the optional keys by :mod:`json` (which refuses NaN and
     inf), the required ones -- 42 floats, nearly all of the document's numbers -- by
     orjson (its float formatting is several times faster; its shortest round-trip
-    text reads back to the same float). orjson writes NaN and inf as ``null``: where
-    that part holds a ``null``, its numbers are checked one by one."""
+    text reads back to the same float), from the sample's own tuples and channel
+    dataclasses, which orjson writes as lists and objects (nothing is copied first).
+    orjson writes NaN and inf as ``null``: where that part holds a ``null``, its numbers
+    are checked one by one."""
     import orjson
 
+    own = sample.extra
+    if own.keys() & _SAMPLE_KEY_SET:
+        own = _extra(sample)
     try:
-        extra = _COMPACT.encode(_extra(sample))
+        extra = _COMPACT.encode(own)
     except ValueError:
         raise _non_finite(sample) from None
-    core = _core(sample)
+    s = sample
     try:
-        text = orjson.dumps(core).decode()
+        text = orjson.dumps(dict(
+            name=s.name, source=s.source, illumination_deg=s.illumination_deg,
+            illuminant=s.illuminant, observer=s.observer, angles_deg=s.angles_deg, lab=s.lab,
+            excluded_angles_deg=s.excluded_angles_deg, clamp=s.clamp,
+            channels={c: s.channels[c] for c in CHANNELS},
+            fit_rms_delta_e00=s.fit_rms_delta_e00)).decode()
     except TypeError:  # a value orjson does not take as is (a numpy scalar, a subclass)
         try:
-            text = _COMPACT.encode(core)
+            text = _COMPACT.encode(_core(sample))
         except ValueError:
             raise _non_finite(sample) from None
     else:
-        if "null" in text and not _core_finite(core):
+        if "null" in text and not _core_finite(_core(sample)):
             raise _non_finite(sample)
     return text if extra == "{}" else extra[:-1] + "," + text[1:]
 

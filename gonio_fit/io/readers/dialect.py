@@ -33,7 +33,7 @@ import numpy as np
 
 from gonio_fit.io.errors import InputError
 
-__all__ = ["DELIMITERS", "Table", "cell_name", "decode", "split_table"]
+__all__ = ["DELIMITERS", "Table", "cell_name", "decode", "plain_columns", "split_table"]
 
 DELIMITERS = (",", ";", "\t")
 _DELIMITER_NAMES = {",": "comma", ";": "semicolon", "\t": "tab"}
@@ -45,6 +45,7 @@ _NUMBER = re.compile(r"[+-]?(?:\d+(?:[.,]\d*)?|[.,]\d+)(?:[eE][+-]?\d+)?")
 #: 1e5000 would read as inf).
 _LARGEST = 1e100
 _CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")
+_CONTROL_BYTES = bytes([*range(0x09), 0x0b, 0x0c, *range(0x0e, 0x20), 0x7f])
 
 
 def _position(data: bytes | str, index: int) -> tuple[int, int]:
@@ -86,7 +87,10 @@ def decode(data: bytes, file: str) -> tuple[str, str]:
             f"not UTF-8 text (byte 0x{body[exc.start]:02x}); save the export as UTF-8 or "
             "UTF-16 (or it is binary data)", file=file, line=line, column=col,
         ) from None
-    bad = _CONTROL.search(text)
+    # The byte test first (a table lookup, several times faster than the pattern on
+    # the text); in UTF-8 a control character is its own byte.
+    bad = (_CONTROL.search(text) if encoding == "utf-16"
+           or len(body.translate(None, _CONTROL_BYTES)) != len(body) else None)
     if bad:
         line, col = _position(text, bad.start())
         raise InputError(
@@ -274,19 +278,9 @@ def _rows_with_lines(text: str, delimiter: str) -> tuple[list[list[str]], list[i
     return rows, lines
 
 
-def split_table(
-    text: str,
-    file: str,
-    is_header: Callable[[list[str]], bool],
-    *,
-    encoding: str = "utf-8",
-) -> Table:
-    """Find delimiter and header row of a text export and split it into a Table.
-
-    ``is_header(cells)`` says whether a row of (stripped) cells is a header with
-    recognisable colour columns.
-    """
-    text = text.lstrip("\ufeff")
+def _find_header(text: str, file: str, is_header: Callable[[list[str]], bool]
+                 ) -> tuple[str, int]:
+    """(delimiter, 1-based header line) of a text export (see :func:`split_table`)."""
     head = "\n".join(text.splitlines()[:_HEADER_SEARCH_LINES])
     found: dict[str, int] = {}
     malformed: InputError | None = None
@@ -316,15 +310,36 @@ def split_table(
                              for d, ln in found.items())
         raise InputError(f"ambiguous delimiter: the file reads as {names}", file=file, line=1,
                          column=1)
-    delim, header_line = next(iter(found.items()))
+    return next(iter(found.items()))
+
+
+def _header_cells(row: list[str]) -> list[str]:
+    header = [c.strip().lstrip("\ufeff") for c in row]
+    while header and not header[-1]:
+        header.pop()
+    return header
+
+
+def split_table(
+    text: str,
+    file: str,
+    is_header: Callable[[list[str]], bool],
+    *,
+    encoding: str = "utf-8",
+) -> Table:
+    """Find delimiter and header row of a text export and split it into a Table.
+
+    ``is_header(cells)`` says whether a row of (stripped) cells is a header with
+    recognisable colour columns.
+    """
+    text = text.lstrip("\ufeff")
+    delim, header_line = _find_header(text, file, is_header)
     try:
         rows, lines = _rows_with_lines(text, delim)
     except InputError as exc:
         raise InputError(exc.message, file=file, line=exc.line, column=1) from None
     h = lines.index(header_line)
-    header = [c.strip().lstrip("\ufeff") for c in rows[h]]
-    while header and not header[-1]:
-        header.pop()
+    header = _header_cells(rows[h])
     data = rows[h + 1:]
     data_lines = np.array(lines[h + 1:], dtype=np.int64)
     return Table(
@@ -333,6 +348,88 @@ def split_table(
         row_lengths=_checked_lengths(data, data_lines, len(header), file),
         delimiter=delim, decimal="." if delim == "," else None, encoding=encoding,
     )
+
+
+#: Characters that end a line for :meth:`str.splitlines` but not for the csv module,
+#: and quotes: text holding any of them is split by :func:`split_table` only.
+_NOT_PLAIN = ('"', "\r", "\x85", "\u2028", "\u2029")
+
+
+def plain_columns(
+    text: str,
+    file: str,
+    is_header: Callable[[list[str]], bool],
+    numeric: Callable[[list[str]], Sequence[int] | None],
+    *,
+    encoding: str = "utf-8",
+) -> tuple[Table, dict[int, np.ndarray | list[str]]] | None:
+    """A plain comma-delimited export read column-wise by pyarrow's CSV reader.
+
+    Plain: comma delimiters, no quotes, ``\n`` (or ``\r\n``) line ends, every data row
+    with exactly the header's fields, no blank lines, and every cell of the columns
+    ``numeric(header)`` names a finite number within the accepted range. Returns the
+    header (a :class:`Table` with its ``row_lines`` and no ``rows``) and the columns
+    (float64 arrays for the numeric ones, lists of strings for the others), or None
+    for anything else, which :func:`split_table` then reads and locates cell by cell.
+    ``numeric`` returns None where the header is not one for this path.
+    """
+    text = text.lstrip("\ufeff")
+    body_text = text.replace("\r\n", "\n") if "\r\n" in text else text
+    if any(c in body_text for c in _NOT_PLAIN):
+        return None
+    delim, header_line = _find_header(text, file, is_header)
+    if delim != ",":
+        return None
+    start = 0
+    for _ in range(header_line - 1):
+        start = body_text.index("\n", start) + 1
+    end = body_text.find("\n", start)
+    if end < 0:
+        return None
+    raw = body_text[start:end].split(",")
+    header = _header_cells(raw)
+    wanted = numeric(header)
+    if wanted is None or len(header) != len(raw):
+        return None
+    body = body_text[end + 1:]
+    if not body.strip() or max(map(len, body.split("\n"))) > csv.field_size_limit():
+        return None  # no rows, or a field the csv module refuses (and locates)
+    preamble = [r for r in (line.split(",") for line in body_text[:start].split("\n"))
+                if any(c.strip() for c in r)]
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    names = [f"f{i}" for i in range(len(header))]
+    types = {n: (pa.float64() if i in wanted else pa.string()) for i, n in enumerate(names)}
+    try:
+        arrow = pacsv.read_csv(
+            pa.py_buffer(body.encode("utf-8")),
+            read_options=pacsv.ReadOptions(column_names=names),
+            parse_options=pacsv.ParseOptions(delimiter=",", quote_char=False,
+                                             ignore_empty_lines=False),
+            convert_options=pacsv.ConvertOptions(column_types=types, strings_can_be_null=False,
+                                                 null_values=[""]))
+    except (pa.ArrowException, ValueError):
+        return None
+    columns: dict[int, np.ndarray | list[str]] = {}
+    for i, name in enumerate(names):
+        col = arrow.column(name)
+        if i in wanted:
+            if col.null_count:
+                return None
+            values = col.to_numpy()
+            if not np.all(np.abs(values) <= _LARGEST):  # NaN and inf fail too
+                return None
+            columns[i] = values
+        else:
+            columns[i] = col.to_pylist()
+    n = arrow.num_rows
+    table = Table(
+        file=file, header=header, header_line=header_line, rows=[],
+        row_lines=np.arange(header_line + 1, header_line + 1 + n, dtype=np.int64),
+        preamble=preamble, row_lengths=np.full(n, len(header), dtype=np.int64),
+        delimiter=",", decimal=".", encoding=encoding)
+    return table, columns
 
 
 def _checked_lengths(rows: list[list[str]], lines: np.ndarray, width: int, file: str,

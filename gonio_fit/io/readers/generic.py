@@ -15,12 +15,13 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from gonio_fit._records import build
 from gonio_fit.io.errors import InputError
 from gonio_fit.io.readers import ASPECULAR_RANGE_DEG, Measurement
 from gonio_fit.io.readers.columns import Columns, classify, is_header
-from gonio_fit.io.readers.dialect import Table, cell_name, decode, split_table
+from gonio_fit.io.readers.dialect import Table, cell_name, decode, plain_columns, split_table
 
-__all__ = ["Options", "parse_conditions", "read_table", "read_text"]
+__all__ = ["Options", "parse_conditions", "read_plain_long", "read_table", "read_text"]
 
 _GEOMETRY = re.compile(r"\s*(\d+(?:\.\d+)?)\s*as\s*([+-]?\d+(?:\.\d+)?)\s*", re.IGNORECASE)
 _CONDITIONS = re.compile(r"\s*([A-Za-z][A-Za-z0-9]*)\s*[/\- ]\s*(2|10)\s*(?:°|deg)?\s*")
@@ -57,10 +58,105 @@ def parse_conditions(text: str) -> tuple[str, str] | None:
     return m[1].upper(), m[2]
 
 
+#: Text exports from this size on try the column-wise path (:func:`read_plain_long`)
+#: first: below it, importing pyarrow costs more than it saves (measured).
+PLAIN_MIN_BYTES = 1 << 18
+
+
 def read_text(data: bytes, file: str, options: Options) -> list[Measurement]:
     text, encoding = decode(data, file)
+    if len(data) >= PLAIN_MIN_BYTES:
+        found = read_plain_long(text, file, options, encoding=encoding)
+        if found is not None:
+            return found
     table = split_table(text, file, is_header, encoding=encoding)
     return read_table(table, options)
+
+
+#: Header roles the column-wise path reads (any other column: the table path)
+_PLAIN_ROLES = {"name", "geometry", "aspecular", "illumination", "replicate", "timestamp"}
+
+
+def _plain_numeric(header: list[str]) -> list[int] | None:
+    """The numeric columns of a long table with nothing but colour data, else None."""
+    cols = classify(header)
+    if (cols.duplicate or cols.ambiguous or cols.demoted or cols.extra or cols.texture
+            or cols.wavelengths or cols.wide or set(cols.lab) != {"L", "a", "b"}
+            or not set(cols.roles) <= _PLAIN_ROLES):
+        return None
+    r = cols.roles
+    return [cols.lab[c] for c in "Lab"] + [r[k] for k in ("aspecular", "illumination",
+                                                          "replicate") if k in r]
+
+
+def read_plain_long(text: str, file: str, options: Options, *,
+                    encoding: str = "utf-8") -> list[Measurement] | None:
+    """A plain long table (:func:`~.dialect.plain_columns`: comma-delimited, unquoted,
+    a name, an angle, L*, a*, b* and optionally illumination, replicate and timestamp
+    columns, nothing else) read column-wise: the same measurements as
+    :func:`read_table`, or None where any cell or row needs a look (a bad cell, a
+    range, a duplicate), which the table path then reads and locates."""
+    if options.format not in (None, "long", "xrite"):
+        return None
+    found = plain_columns(text, file, is_header, _plain_numeric, encoding=encoding)
+    if found is None:
+        return None
+    table, columns = found
+    cols = classify(table.header)
+    r = cols.roles
+    if "name" not in r or ("geometry" not in r and "aspecular" not in r):
+        return None
+    if options.format == "xrite" and "geometry" not in r:
+        return None
+    meta = preamble_metadata(table)
+    conditions = _table_conditions(table, cols, meta) or (DEFAULT_ILLUMINANT, DEFAULT_OBSERVER)
+    n = len(table.row_lines)
+    lab = np.column_stack([columns[cols.lab[c]] for c in "Lab"])
+    ill = np.full(n, np.nan)
+    asp = np.full(n, np.nan)
+    if "geometry" in r:
+        angles = _plain_geometry(columns[r["geometry"]])
+        if angles is None:
+            return None
+        ill, asp = angles
+    for key, from_geometry in (("aspecular", asp), ("illumination", ill)):
+        if key in r:
+            given = columns[r[key]]
+            if "geometry" in r and np.any(np.isfinite(from_geometry) & (given != from_geometry)):
+                return None
+            if "geometry" not in r:
+                if key == "aspecular":
+                    asp = given
+                else:
+                    ill = given
+    names = [s.strip() for s in columns[r["name"]]]
+    rec = _Records(
+        row=np.arange(n), name=names, illumination=ill, aspecular=asp, lab=lab,
+        replicate=columns[r["replicate"]] if "replicate" in r else None,
+        timestamp=[s.strip() for s in columns[r["timestamp"]]] if "timestamp" in r
+        else [""] * n,
+        angle_column=np.full(n, r.get("geometry", r.get("aspecular")) + 1),
+    )
+    bad: list[InputError] = []
+    _check_values(table, cols, rec, lambda i, err: bad.append(err))
+    if bad:
+        return None
+    meta["layout"] = "long"
+    return _group(table, rec, np.ones(n, bool), conditions, meta, None, cols, None, {})
+
+
+def _plain_geometry(cells: list[str]) -> tuple[np.ndarray, np.ndarray] | None:
+    """(illumination, aspecular) per cell of a geometry column; None if one is not a
+    geometry (the table path says where)."""
+    index = {s: k for k, s in enumerate(dict.fromkeys(cells))}
+    codes = np.fromiter(map(index.__getitem__, cells), np.int64, count=len(cells))
+    parsed = np.empty((len(index), 2))
+    for k, s in enumerate(index):
+        m = _GEOMETRY.fullmatch(s) if len(s) <= 40 else None
+        if m is None:
+            return None
+        parsed[k] = float(m[1]), float(m[2])
+    return parsed[codes, 0], parsed[codes, 1]
 
 
 def preamble_metadata(table: Table) -> dict[str, str]:
@@ -516,20 +612,27 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
            texture: dict[str, dict[str, dict[str, float]]]) -> list[Measurement]:
     idx = np.flatnonzero(keep)
     ill = rec.illumination[idx]
-    ill_key = [None if x != x else x for x in ill.tolist()]
     names = rec.name if len(idx) == len(rec.name) else [rec.name[i] for i in idx.tolist()]
-    # Samples (name, illumination) numbered in order of first appearance, by sorting.
-    groups: dict[tuple, int] = {}
+    # Samples (name, illumination) numbered in order of first appearance.
+    keys: list[tuple[str, float | None]] = []
     gid = np.zeros(len(idx), np.int64)
     if len(idx):
-        name_code = np.unique(np.array(names, dtype=str), return_inverse=True)[1].reshape(-1)
+        first_seen = {s: k for k, s in enumerate(dict.fromkeys(names))}
+        name_code = np.fromiter(map(first_seen.__getitem__, names), np.int64, count=len(names))
         ill_code = np.unique(ill, return_inverse=True)[1].reshape(-1)  # NaNs: one code
-        pair = name_code.astype(np.int64) * (int(ill_code.max()) + 1) + ill_code
-        _, first, inverse = np.unique(pair, return_index=True, return_inverse=True)
-        rank = np.empty(len(first), np.int64)
-        rank[np.argsort(first, kind="stable")] = np.arange(len(first))
-        gid = rank[inverse.reshape(-1)]
-        groups = {(names[i], ill_key[i]): g for g, i in enumerate(np.sort(first).tolist())}
+        if ill_code.max() == 0:  # one illumination: the names' order is the samples'
+            gid = name_code
+            first = np.unique(gid, return_index=True)[1]
+        else:
+            pair = name_code * (int(ill_code.max()) + 1) + ill_code
+            _, first, inverse = np.unique(pair, return_index=True, return_inverse=True)
+            rank = np.empty(len(first), np.int64)
+            rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+            gid = rank[inverse.reshape(-1)]
+            first = np.sort(first)
+        first_l = first.tolist()
+        keys = list(zip([names[i] for i in first_l],
+                        [None if x != x else x for x in ill[first].tolist()], strict=True))
     asp = rec.aspecular[idx]
     lines = table.row_lines[rec.row[idx]]
     n = len(idx)
@@ -554,10 +657,10 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
                 int(lines[k]), cols.roles["replicate"] + 1)
     # Reorder everything once by sample; each sample is then a slice.
     order = np.argsort(gid, kind="stable")
-    bounds = np.concatenate([[0], np.cumsum(np.bincount(gid, minlength=len(groups)))]).tolist()
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(gid, minlength=len(keys)))]).tolist()
     lab = rec.lab[idx][order]
     asp, rep, lines = asp[order], rep[order], lines[order]
-    stamps = [rec.timestamp[i] for i in idx[order].tolist()]
+    stamps = list(map(rec.timestamp.__getitem__, idx[order].tolist()))
     prefix = f"{table.sheet}!row " if table.sheet is not None else "line "
     lines_l = lines.tolist()
     where = [f"{prefix}{ln}" for ln in lines_l]
@@ -567,7 +670,7 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
     extra_cols = {table.header[c]: table.column(c) for c in cols.extra}
     out = []
     illuminant, observer = conditions
-    for g, (name, ill_g) in enumerate(groups):
+    for g, (name, ill_g) in enumerate(keys):
         a, b = bounds[g], bounds[g + 1]
         if table.sheet is not None:
             location = {"file": table.file,
@@ -585,13 +688,13 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
                 for g_key, values in own.items():
                     tex[g_key] = {**tex.get(g_key, {}), **values}
             columns = {h: tuple(vals[r].strip() for r in rows_g) for h, vals in extra_cols.items()}
-        out.append(Measurement(
+        out.append(build(Measurement, dict(
             name=name, source=table.file, illumination_deg=ill_g, illuminant=illuminant,
             observer=observer, aspecular_deg=asp[a:b], lab=lab[a:b], replicate=rep[a:b],
             timestamps=tuple(stamps[a:b]), source_rows=tuple(where[a:b]),
             location=location, metadata=meta, spectral_delta_e00=None if de is None else de[a:b],
             texture=tex, columns=columns,
-        ))
+        )))
     return out
 
 
