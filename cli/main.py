@@ -45,23 +45,12 @@ except ImportError:  # pragma: no cover - an older typer, built on the click it 
 #: click >= 8.2 raises this for a command given no arguments that shows its help instead
 _NO_ARGS_IS_HELP = getattr(_click, "NoArgsIsHelpError", ())
 
-app = typer.Typer(
-    name="gonio",
-    help="Fit, check and render goniochromatic (metallic, pearlescent, colour-shifting) paints.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode="markdown",
-)
-
-
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"gonio-fit {__version__}")
         raise typer.Exit(0)
 
 
-@app.callback()
 def _root(
     version: bool = typer.Option(
         False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
@@ -70,17 +59,48 @@ def _root(
     """Fit, check and render goniochromatic (metallic, pearlescent, colour-shifting) paints."""
 
 
-def _register_subcommands() -> None:
+def subcommand_modules() -> list[str]:
+    """Names of the modules that add subcommands (``gonio_fit.cli.<name>``)."""
     from gonio_fit import cli
 
-    for info in sorted(pkgutil.iter_modules(cli.__path__), key=lambda m: m.name):
-        if info.name.startswith("_") or info.name.startswith("bench_") or info.name == "main":
-            continue
-        module = importlib.import_module(f"gonio_fit.cli.{info.name}")
-        module.register(app)
+    return sorted(info.name for info in pkgutil.iter_modules(cli.__path__)
+                  if not (info.name.startswith(("_", "bench_")) or info.name == "main"))
 
 
-_register_subcommands()
+def build_app(only: str | None = None) -> typer.Typer:
+    """The ``gonio`` app with every subcommand, or with subcommand module ``only``: a
+    command's process imports its own module, not the other commands' (and typer
+    builds only its parameters; measured with ``gonio bench latency``)."""
+    app = typer.Typer(
+        name="gonio",
+        help="Fit, check and render goniochromatic (metallic, pearlescent, colour-shifting) "
+        "paints.",
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+        # click's plain help: typer's rich help imports rich's markdown, syntax and
+        # traceback modules, 40 % of `gonio --help`'s CPU time (measured side by side).
+        rich_markup_mode=None,
+    )
+    app.callback()(_root)
+    for name in [only] if only is not None else subcommand_modules():
+        importlib.import_module(f"gonio_fit.cli.{name}").register(app)
+    return app
+
+
+def __getattr__(name: str):
+    if name == "app":  # the whole app, for callers that import it (tests, CliRunner)
+        globals()["app"] = value = build_app()
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _app_for(argv: list[str]) -> typer.Typer:
+    """The app a command line needs: its subcommand's alone when the first argument
+    names one (``gonio fit ...``), else all (``gonio``, ``--help``, a typo)."""
+    if argv and argv[0] in subcommand_modules():
+        return build_app(argv[0])
+    return build_app()
 
 
 def _say(message: str) -> None:
@@ -107,12 +127,10 @@ def _main() -> int:
     try:
         try:
             # Not standalone: usage errors come here as exceptions, to be said in one line.
-            result = app(prog_name="gonio", standalone_mode=False)
+            result = _app_for(sys.argv[1:])(prog_name="gonio", standalone_mode=False)
             code = result if isinstance(result, int) else int(ExitCode.OK)
         except _NO_ARGS_IS_HELP as exc:  # `gonio fit` alone: its help
-            from typer import rich_utils
-
-            rich_utils.rich_format_error(exc)
+            exc.show()
             code = int(ExitCode.BAD_INPUT)
         except _click.UsageError as exc:  # bad option, missing argument ...
             path = exc.ctx.command_path if exc.ctx is not None else "gonio"

@@ -182,3 +182,143 @@ def test_an_illuminant_the_colour_path_does_not_know_is_refused_at_its_header(tm
                     "x,15,50,1,2\nx,45,40,1,2\nx,110,30,1,2\n", encoding="utf-8")
     with pytest.raises(InputError, match=r"d93\.csv:1:3: unknown illuminant/observer"):
         read(path)
+
+
+# ------------------------------------------------- the column-wise path of plain long CSVs
+
+def _both_paths(path):
+    """(plain path's measurements or None, table path's) of one text file."""
+    from gonio_fit.io.readers import dialect, generic
+    from gonio_fit.io.readers.columns import is_header
+
+    text, encoding = dialect.decode(path.read_bytes(), str(path))
+    options = generic.Options()
+    plain = generic.read_plain_long(text, str(path), options, encoding=encoding)
+    table = generic.read_table(dialect.split_table(text, str(path), is_header), options)
+    return plain, table
+
+
+def assert_same_measurements(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        for field in ("name", "source", "illumination_deg", "illuminant", "observer",
+                      "timestamps", "source_rows", "location", "metadata", "texture",
+                      "columns", "spectral_delta_e00"):
+            assert getattr(x, field) == getattr(y, field), field
+        for field in ("aspecular_deg", "lab", "replicate"):
+            u, v = getattr(x, field), getattr(y, field)
+            assert u.dtype == v.dtype and u.shape == v.shape, field
+            np.testing.assert_array_equal(u, v)
+            np.testing.assert_array_equal(np.signbit(u), np.signbit(v))
+
+
+def _generated(tmp_path):
+    """The bundled long and X-Rite text exports and the benches' generated CSVs."""
+    from importlib import resources
+
+    from gonio_fit.bench.latency import big_csv
+
+    data = resources.files("gonio_fit.data")
+    paths = []
+    for name in ("sample_panels_long.csv", "sample_panels_iqc.csv"):
+        paths.append(tmp_path / name)
+        paths[-1].write_bytes(data.joinpath(name).read_bytes())
+    paths.append(big_csv(tmp_path / "latency.csv", 300))
+    # `gonio bench import`'s layout (its generator imports the uncertainty package: JAX)
+    rng = np.random.default_rng(5)
+    angles = np.linspace(15.0, 110.0, 7)
+    paths.append(write(tmp_path, "sample,geometry,L*,a*,b*\n" + "".join(
+        f"S{s:06d},45as{a:g},{L:.2f},{A:.2f},{B:.2f}\n" for s in range(300) for a in angles
+        for L, A, B in [rng.uniform(-60, 110, 3)]), "import.csv"))
+    crlf = tmp_path / "crlf.csv"
+    crlf.write_bytes(paths[0].read_bytes().replace(b"\n", b"\r\n"))
+    return [*paths, crlf]
+
+
+def test_plain_path_reads_what_the_table_path_reads(tmp_path):
+    for path in _generated(tmp_path):
+        plain, table = _both_paths(path)
+        assert plain is not None, path
+        assert_same_measurements(plain, table)
+
+
+def test_read_takes_the_plain_path_from_its_size_on(tmp_path, monkeypatch):
+    from gonio_fit.bench.latency import big_csv
+    from gonio_fit.io.readers import generic
+
+    path = big_csv(tmp_path / "latency.csv", 300)
+    taken = []
+    real = generic.read_plain_long
+    monkeypatch.setattr(generic, "read_plain_long",
+                        lambda *a, **k: taken.append(a[1]) or real(*a, **k))
+    monkeypatch.setattr(generic, "PLAIN_MIN_BYTES", path.stat().st_size + 1)
+    small = read(path)
+    assert taken == []
+    monkeypatch.setattr(generic, "PLAIN_MIN_BYTES", path.stat().st_size)
+    assert_same_measurements(read(path), small)
+    assert taken == [str(path)]
+
+
+PLAIN = "sample,replicate,geometry,aspecular_deg,L*,a*,b*\n" + "".join(
+    f"P{s},1,45as{a},{a},{60 - a / 4 + s:.2f},{-3 + a / 50:.2f},{8 - a / 30:.2f}\n"
+    for s in range(3) for a in (15, 25, 45, 75, 110))
+
+
+@pytest.mark.parametrize("change", [
+    ("P1,1,45as45,45,", "P1,1,45as45,45,x"),  # a bad cell
+    ("P1,1,45as45,45,", "P1,1,45as45,45,NaN"),  # NaN
+    ("P2,1,45as75,75,", "P2,1,45as75,75,,"),  # an extra field
+    ("P0,1,45as25,25,", "P0,1,45as25,25,1e400"),  # overflow
+    ("P0,1,45as25,25,", "P0,1,45as25,25,2000"),  # outside the CIELAB range
+    ("P1,1,45as45,45,", "P1,1,45as45,40,"),  # angle and geometry disagree
+    ("P1,1,45as45,45,", "P1,1,45as190,190,"),  # an aspecular angle outside the range
+    ("P1,1,45as45,45,", "P1,1,d/8,45,"),  # not a geometry
+    ("P1,1,45as45,45,", "P1,1.5,45as45,45,"),  # a replicate index
+    ("P1,1,45as45,45,", "P1,1,45as15,15,"),  # a duplicate reading
+    ("P1,1,45as45,45,", ",1,45as45,45,"),  # an empty name
+    ("P2,1,45as15,15,", "\nP2,1,45as15,15,"),  # a blank line
+    ("P2,1,45as15,15,", '"P2",1,45as15,15,'),  # quotes
+    ("sample,", "sample,comment,"),  # a column that is no colour data (and rows short)
+    ("L*,a*,b*", "L* (D65/10),a* (D50/2),b*"),  # conditions that disagree
+])
+def test_anything_that_needs_a_look_is_read_and_located_as_before(tmp_path, change,
+                                                                  monkeypatch):
+    from gonio_fit.io.readers import generic
+
+    old, new = change
+    assert old in PLAIN
+    path = write(tmp_path, PLAIN.replace(old, new, 1))
+    outcomes = []
+    for size in (1 << 40, 0):  # the table path alone, then the plain path first
+        monkeypatch.setattr(generic, "PLAIN_MIN_BYTES", size)
+        try:
+            outcomes.append(read(path))
+        except InputError as exc:
+            outcomes.append(str(exc))
+    if isinstance(outcomes[0], str):
+        assert outcomes[1] == outcomes[0]
+    else:
+        assert_same_measurements(outcomes[1], outcomes[0])
+
+
+def test_a_bad_cell_deep_in_a_big_file_is_located_by_the_real_process(tmp_path):
+    import subprocess
+    import sys
+
+    from gonio_fit.io.readers import generic
+
+    rows = PLAIN.splitlines(keepends=True)
+    body = rows[1:] * (generic.PLAIN_MIN_BYTES // len("".join(rows[1:])) + 2)
+    line = len(body) - 3  # 1-based line of body[-5] (the header is line 1)
+    body[-5] = body[-5].replace(",1,45as", ",1,45az", 1)
+    path = write(tmp_path, rows[0] + "".join(body))
+    assert path.stat().st_size >= generic.PLAIN_MIN_BYTES
+    out = tmp_path / "out.json"
+    done = subprocess.run([sys.executable, "-m", "gonio_fit.cli", "fit", str(path), "-o",
+                           str(out)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2, done.stderr
+    geometry = body[-5].split(",")[2]
+    assert done.stderr.splitlines() == [
+        f"gonio: error: {path}:{line}:3: unknown geometry {geometry!r} (expected "
+        "<illumination>as<aspecular>, e.g. 45as15 or 15as-45)"]
+    assert not out.exists() and done.stdout == ""

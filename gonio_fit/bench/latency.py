@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Entry", "Row", "entries", "make_inputs", "measure", "table_text"]
+__all__ = ["Entry", "Row", "big_csv", "entries", "make_inputs", "measure", "table_text"]
 
 SCHEMA = "gonio-fit.bench.latency"
 VERSION = 1
@@ -87,14 +87,11 @@ FIRST_FIT_PLAIN = (
 )
 
 
-def make_inputs(folder: Path, big: int, batch: int, seed: int = 13) -> dict[str, Path]:
-    """The input files: the bundled .xlsx, ``big.csv`` (``big`` samples x 5 angles, long
-    CSV) and ``batch/`` (``batch`` copies of the .xlsx export)."""
+def big_csv(path: Path, big: int, seed: int = 13) -> Path:
+    """A long CSV of ``big`` synthetic samples x 5 angles (the bundled panels' curves
+    with noise), as a lab's software writes it: name, replicate, geometry, angle, Lab."""
     from gonio_fit.testing import samples
 
-    folder.mkdir(parents=True, exist_ok=True)
-    xlsx = folder / "sample_panels_iqc.xlsx"
-    xlsx.write_bytes(samples.iqc_xlsx_bytes())
     rng = np.random.default_rng(seed)
     angles = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
     lines = ["sample,replicate,geometry,aspecular_deg,L*,a*,b*"]
@@ -103,13 +100,24 @@ def make_inputs(folder: Path, big: int, batch: int, seed: int = 13) -> dict[str,
         lab = panel.lab(angles) + rng.normal(0.0, 0.3, size=(len(angles), 3))
         for a, (L, A, B) in zip(angles, lab, strict=True):
             lines.append(f"S{k:05d} {panel.name},1,45as{a:g},{a:g},{L:.2f},{A:.2f},{B:.2f}")
-    big_csv = folder / "big.csv"
-    big_csv.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def make_inputs(folder: Path, big: int, batch: int, seed: int = 13) -> dict[str, Path]:
+    """The input files: the bundled .xlsx, ``big.csv`` (:func:`big_csv`) and ``batch/``
+    (``batch`` copies of the .xlsx export)."""
+    from gonio_fit.testing import samples
+
+    folder.mkdir(parents=True, exist_ok=True)
+    xlsx = folder / "sample_panels_iqc.xlsx"
+    xlsx.write_bytes(samples.iqc_xlsx_bytes())
+    big_path = big_csv(folder / "big.csv", big, seed)
     batch_dir = folder / "batch"
     batch_dir.mkdir(exist_ok=True)
     for k in range(batch):
         (batch_dir / f"job_{k:04d}.xlsx").write_bytes(xlsx.read_bytes())
-    return {"xlsx": xlsx, "big": big_csv, "batch": batch_dir}
+    return {"xlsx": xlsx, "big": big_path, "batch": batch_dir}
 
 
 def entries(files: dict[str, Path], work: Path, big: int, batch: int) -> list[Entry]:
