@@ -155,3 +155,35 @@ def test_exit_cleanup_removes_live_temporary_files(tmp_path):
         assert not tmp.exists()
         tmp.write_bytes(b"2")  # the writer carries on; the commit still works
     assert (tmp_path / "x.bin").read_bytes() == b"2"
+
+
+def test_records_built_in_bulk_equal_and_stay_frozen():
+    import dataclasses
+
+    import numpy as np
+
+    from gonio_fit._records import build
+    from gonio_fit.io.document import ChannelFit, Sample
+    from gonio_fit.io.readers import Measurement
+
+    ch = dict(face=60.0, flop=4.0, theta_c_deg=90.0, A=1.0, B=-2.0, C=60.0, rss=0.1,
+              status="ok")
+    sample = dict(name="x", source="f.csv", illumination_deg=45.0, illuminant="D65",
+                  observer="10", angles_deg=(15.0, 45.0, 110.0), lab=((1.0, 2.0, 3.0),) * 3,
+                  excluded_angles_deg=(), clamp="per-channel",
+                  channels={c: ChannelFit(**ch) for c in "Lab"}, fit_rms_delta_e00=0.2,
+                  extra={"kind": "measured"})
+    angles = np.array([15.0, 45.0, 110.0])
+    measurement = dict(name="x", source="f.csv", illumination_deg=45.0, illuminant="D65",
+                       observer="10", aspecular_deg=angles, lab=np.ones((3, 3)),
+                       replicate=np.ones(3, int), timestamps=("",) * 3,
+                       source_rows=("line 2", "line 3", "line 4"), location={"line": 2},
+                       metadata={}, spectral_delta_e00=None, texture={}, columns={})
+    for cls, fields in ((ChannelFit, ch), (Sample, sample), (Measurement, measurement)):
+        assert set(fields) == {f.name for f in dataclasses.fields(cls)}
+        made, built = cls(**fields), build(cls, fields)
+        assert vars(made) == vars(built) and list(vars(made)) == list(vars(built))
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            built.name = "y"
+    assert build(ChannelFit, ch) == ChannelFit(**ch)
+    assert build(Sample, sample) == Sample(**sample)

@@ -149,3 +149,45 @@ def test_cache_off_computes_and_writes_nothing(fresh_colour_cache, monkeypatch):
     assert not folder.exists()
     np.testing.assert_allclose(white, [0.95047, 1.0, 1.08883], atol=2e-5)
     assert os.environ["GONIO_FIT_CACHE"] == "off"
+
+
+def test_a_first_small_fit_imports_no_scipy_jax_colour_or_matplotlib(tmp_path):
+    from gonio_fit.bench.latency import FIRST_FIT
+
+    code = FIRST_FIT + "\nimport sys\nprint(' '.join(sorted(sys.modules)))\n"
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    names = {n.split(".")[0] for n in done.stdout.split()}
+    assert {"numpy", "gonio_fit"} <= names
+    assert not names & {"scipy", "jax", "jaxlib", "colour", "matplotlib", "typer"}, names
+
+
+def _modules_after(argv: list[str], cwd: Path) -> tuple[set[str], str]:
+    """The modules a ``gonio`` command line leaves loaded (``sys.modules``: -X importtime
+    does not see modules loaded by importlib.import_module), and its stdout."""
+    code = ("import sys\n"
+            f"sys.argv = ['gonio', *{argv!r}]\n"
+            "from gonio_fit.cli.main import _main\n"
+            "code = _main()\n"
+            "print('MODULES', ' '.join(sorted(sys.modules)))\n"
+            "sys.exit(code)\n")
+    done = subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out, _, names = done.stdout.rpartition("MODULES ")
+    return set(names.split()), out
+
+
+def test_a_command_imports_its_own_subcommand_module_only(tmp_path):
+    path = tmp_path / "long.csv"
+    path.write_text(LONG_CSV)
+    modules, _ = _modules_after(["fit", str(path), "-o", str(tmp_path / "out.json"), "-q"],
+                                tmp_path)
+    assert {m for m in modules if m.startswith("gonio_fit.cli.")} == {
+        "gonio_fit.cli.main", "gonio_fit.cli._common", "gonio_fit.cli.fit"}
+    # the help still lists every command, without rich's markdown rendering
+    modules, out = _modules_after(["--help"], tmp_path)
+    for command in ("check", "export", "fit", "gloss", "predict", "render", "view", "bench"):
+        assert f"  {command} " in out, command
+    assert "markdown_it" not in modules and "typer.rich_utils" not in modules
