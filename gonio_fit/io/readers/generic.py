@@ -59,8 +59,9 @@ def parse_conditions(text: str) -> tuple[str, str] | None:
 
 
 #: Text exports from this size on try the column-wise path (:func:`read_plain_long`)
-#: first: below it, importing pyarrow costs more than it saves (measured).
-PLAIN_MIN_BYTES = 1 << 18
+#: first: below it, importing pyarrow costs about what it saves (CPU of the first read
+#: in a new process, measured: even at 0.5 MB, 10-25 % less at 1 MB, 40 % less at 2.6 MB).
+PLAIN_MIN_BYTES = 1 << 20
 
 
 def read_text(data: bytes, file: str, options: Options) -> list[Measurement]:
