@@ -114,8 +114,7 @@ def bench_xlsx(tmp: Path, n_files: int, env: dict, gonio: list[str]) -> list[tup
     from gonio_fit.io.readers import read
     from gonio_fit.testing import samples
 
-    rows = [r for r in samples.qc_job_rows() if r[0] == samples.PANELS[0].name]
-    data = samples.iqc_export_bytes(rows=rows)
+    data = samples.one_panel_export_bytes()
     folder = tmp / "exports"
     folder.mkdir()
     for k in range(n_files):

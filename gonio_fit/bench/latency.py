@@ -15,7 +15,7 @@ matplotlib ``savefig`` per sample), reading the same files, timed the same way (
 gonio is faster), from the runs of one invocation, side by side.
 
 The inputs are made here: the bundled X-Rite iQC .xlsx export (14 curves), a long
-CSV of ``big`` synthetic samples x 5 angles, and ``batch`` copies of the .xlsx export.
+CSV of ``big`` synthetic samples x 5 angles, and ``batch`` real-size exports of 2 samples.
 """
 
 from __future__ import annotations
@@ -105,8 +105,9 @@ def big_csv(path: Path, big: int, seed: int = 13) -> Path:
 
 
 def make_inputs(folder: Path, big: int, batch: int, seed: int = 13) -> dict[str, Path]:
-    """The input files: the bundled .xlsx, ``big.csv`` (:func:`big_csv`) and ``batch/``
-    (``batch`` copies of the .xlsx export)."""
+    """The input files: the bundled .xlsx, ``big.csv`` (:func:`big_csv`) and ``batch/``:
+    ``batch`` real-size instrument exports (about 2 MB with their texture images) of 2
+    samples each (one panel under 15° and 45° illumination), as issue 13 sizes the job."""
     from gonio_fit.testing import samples
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -115,8 +116,9 @@ def make_inputs(folder: Path, big: int, batch: int, seed: int = 13) -> dict[str,
     big_path = big_csv(folder / "big.csv", big, seed)
     batch_dir = folder / "batch"
     batch_dir.mkdir(exist_ok=True)
+    export = samples.one_panel_export_bytes()
     for k in range(batch):
-        (batch_dir / f"job_{k:04d}.xlsx").write_bytes(xlsx.read_bytes())
+        (batch_dir / f"job_{k:04d}.xlsx").write_bytes(export)
     return {"xlsx": xlsx, "big": big_path, "batch": batch_dir}
 
 

@@ -62,6 +62,7 @@ __all__ = [
     "iqc_semicolon_bytes",
     "iqc_xlsx_bytes",
     "long_csv_text",
+    "one_panel_export_bytes",
     "qc_job_rows",
     "reading_spectra",
     "readings",
@@ -406,6 +407,12 @@ def iqc_export_bytes(*, texture: bool = True, texture_values: bool = True, image
     wb.save(out)
     return out.getvalue()
 
+
+
+def one_panel_export_bytes() -> bytes:
+    """A real-size export (:func:`iqc_export_bytes`) of 2 samples: the first panel under
+    15° and 45° illumination, the file of the archive-scale benchmarks."""
+    return iqc_export_bytes(rows=[r for r in qc_job_rows() if r[0] == PANELS[0].name])
 
 def lab_software_csv_text(rows: list[Reading] | None = None) -> str:
     """A long CSV as lab software writes it: L*, a*, b* beside device RGB (R, G, B: the
