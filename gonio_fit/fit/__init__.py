@@ -55,6 +55,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from gonio_fit._arrays import frozen
 from gonio_fit.fit import _exact
 
 if TYPE_CHECKING:  # jaxtyping's ArrayLike imports JAX
@@ -77,12 +78,6 @@ _NUMPY_TILE = 1024
 # per batch size.
 _CHUNK = 8192
 _MIN_PAD = 4
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a = np.asarray(a)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -114,7 +109,7 @@ class FitResult:
 
     def __getitem__(self, index) -> FitResult:
         """Index the batch axes, e.g. ``result[3]`` or ``result[..., 0]``."""
-        pick = lambda a: None if a is None else _frozen(np.asarray(a)[index])  # noqa: E731
+        pick = lambda a: None if a is None else frozen(np.asarray(a)[index])  # noqa: E731
         bic_index = index
         if self.clamp == "shared" and self.bic_shared is not None:
             bic_index = None
@@ -170,6 +165,10 @@ def _layout(angles, values, weights, channel_axis: bool):
     n = values.shape[-1]
     lead = values.shape[:-2] if channel_axis else values.shape[:-1]
     nb = math.prod(lead)
+    if angles.ndim > 1 and nb:
+        rows = np.broadcast_to(angles, (*lead, n)).reshape(nb, n)
+        if (rows == rows[:1]).all():  # the same angles for every curve: shared
+            angles = rows[0]
     if angles.ndim == 1:
         order = np.argsort(angles, kind="stable")
         theta = angles[order][:, None]
@@ -405,8 +404,8 @@ def fit(
     if nb == 0:
         empty = np.zeros(vals.shape[:-1])
         return FitResult(
-            *(_frozen(empty.copy()) for _ in range(7)),
-            status=_frozen(np.zeros(vals.shape[:-1], dtype="<U10")),
+            *(frozen(empty.copy()) for _ in range(7)),
+            status=frozen(np.zeros(vals.shape[:-1], dtype="<U10")),
             clamp=clamp,
             theta_max_deg=theta_max,
         )
@@ -432,6 +431,12 @@ def fit(
             f"curve {tuple(int(i) for i in where)} has {int(counts[bad])} distinct angle(s) "
             "with positive weight; the clamped quadratic needs at least 3"
         )
+    if theta.shape[-1] == 1 and (w_common == w_common[:, :1]).all():
+        # One weight pattern for every curve (with shared angles): the kernel computes
+        # what depends on angles and weights once for the batch.
+        w_common = w_common[:, :1]
+        if not channel_axis:
+            wl = w_common
 
     tmax = np.asarray(theta_max)
     if channel_axis:
@@ -463,17 +468,17 @@ def fit(
         per_angles = angles[..., None, :] if angles.ndim > 1 else angles
         per = fit(per_angles, vals, weights=w, clamp="per-channel", theta_max_deg=theta_max)
         weighted = lambda r: np.sum(r * lam.T.reshape(*lead, 3), axis=-1)  # noqa: E731
-        bic_s = _frozen(_bic(weighted(rss), n_obs, 7))
-        bic_p = _frozen(_bic(weighted(per.rss), n_obs, 9))
+        bic_s = frozen(_bic(weighted(rss), n_obs, 7))
+        bic_p = frozen(_bic(weighted(per.rss), n_obs, 9))
     return FitResult(
-        face=_frozen(face),
-        flop=_frozen(flop),
-        theta_c_deg=_frozen(tc),
-        A=_frozen(A),
-        B=_frozen(B),
-        C=_frozen(C),
-        rss=_frozen(rss),
-        status=_frozen(_STATUS_CODES[code]),
+        face=frozen(face),
+        flop=frozen(flop),
+        theta_c_deg=frozen(tc),
+        A=frozen(A),
+        B=frozen(B),
+        C=frozen(C),
+        rss=frozen(rss),
+        status=frozen(_STATUS_CODES[code]),
         clamp=clamp,
         theta_max_deg=theta_max,
         bic_shared=bic_s,
@@ -481,12 +486,22 @@ def fit(
     )
 
 
+@functools.lru_cache(maxsize=16)
+def _one_geometry(theta: bytes, theta_max: float) -> _exact.Geometry:
+    """The kernel's angle-only part for fit_one's sorted unit-weight angles (the viewer
+    refits the same angles over and over)."""
+    t = np.frombuffer(theta)
+    bp = t[np.concatenate(([True], t[1:] != t[:-1]))]
+    return _exact.geometry(t[:, None], np.ones((t.size, 1)), bp[:, None], theta_max)
+
+
 def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180.0) -> FitResult:
     """Fast path for one colour: ``lab`` (3, n) L*, a*, b* at ``angles_deg`` (n,).
 
     Same result as ``fit`` (per-channel, unit weights), with the Python around the
     kernel cut to the minimum: this is the viewer's live refit. It runs the kernel in
-    numpy (no JAX, no compilation).
+    numpy (no JAX, no compilation), its angle-only part kept for the last few angle
+    sets.
     """
     angles = np.asarray(angles_deg, dtype=np.float64)
     vals = np.asarray(lab, dtype=np.float64)
@@ -501,21 +516,21 @@ def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180
         _validate(angles, vals, np.ones(1), theta_max)
     order = np.argsort(angles, kind="stable")
     theta = angles[order]
-    bp = theta[np.concatenate(([True], theta[1:] != theta[:-1]))]
-    if bp.size < 3:
+    distinct = np.count_nonzero(theta[1:] != theta[:-1]) + 1
+    if distinct < 3:
         raise ValueError(
-            f"{bp.size} distinct angle(s); the clamped quadratic needs at least 3"
+            f"{distinct} distinct angle(s); the clamped quadratic needs at least 3"
         )
     # Channels on the batch axis.
     y = vals[:, order].T
-    ys = _value_scale(y, np.ones(1))
-    face, flop, tc, A, B, C, rss, code = _exact.fit_per_channel(
-        theta[:, None], y / ys, np.ones_like(y), bp[:, None], np.asarray(theta_max)
+    ys = _pow2(np.max(np.abs(y), axis=0))
+    face, flop, tc, A, B, C, rss, code = _exact.fit_per_channel_values(
+        _one_geometry(theta.tobytes(), theta_max), y / ys, theta_max
     )
     with np.errstate(over="ignore"):
         face, flop, A, B, C, rss = face * ys, flop * ys, A * ys, B * ys, C * ys, rss * ys * ys
     return FitResult(
-        face=_frozen(face), flop=_frozen(flop), theta_c_deg=_frozen(tc), A=_frozen(A),
-        B=_frozen(B), C=_frozen(C), rss=_frozen(rss), status=_frozen(_STATUS_CODES[code]),
+        face=frozen(face), flop=frozen(flop), theta_c_deg=frozen(tc), A=frozen(A),
+        B=frozen(B), C=frozen(C), rss=frozen(rss), status=frozen(_STATUS_CODES[code]),
         clamp="per-channel", theta_max_deg=theta_max,
     )

@@ -18,25 +18,35 @@ Its stationary points solve 2 Q' P - Q P' = 0, whose degree-5 terms cancel: a
 quartic. The global minimum over theta_c in (0, theta_max] is therefore the best
 of: the quartic's real roots in every interval, every interval end (the data
 angles and theta_max), and the constant fit. Each candidate is scored by its
-explicit weighted residuals, not by the cancelling profile formula.
+explicit weighted residuals, not by the cancelling profile formula; then every
+interval's best point is polished by safeguarded Gauss-Newton steps on those
+residuals (where the model fits the data to round-off, the quartic's coefficients --
+differences of large products -- carry no digits, the explicit residuals do).
 
 With one theta_c shared by L*, a*, b* (weights proportional across channels,
 w_k = lambda_k w), RSS = sum_k lambda_k (Syy_k - Q_k^2 / P) and the stationary
 points are the roots of S' P - S P' with S = sum_k lambda_k Q_k^2, a sextic.
 
 Arrays are laid out with the batch axis last: points ``(n, B)``, breakpoints
-``(m, B)`` (B may be 1 when shared by the batch).
+``(m, B)``. Angles, weights and breakpoints may have width 1 (shared by the
+batch): everything that depends on them alone -- the intervals, the interval
+polynomials P and the basis at the interval ends, :class:`Geometry` -- is then
+computed once for the whole batch (:func:`geometry`; :func:`gonio_fit.fit.fit_one`
+keeps it for the angles it saw last).
 
 One definition, generic over numpy and jax.numpy (the namespace follows the
 arguments' type, :func:`gonio_fit.model.array_namespace`): numpy arrays run it
 eagerly, without importing JAX (the path of one colour and small batches); traced
-arguments give the compiled kernels of :mod:`gonio_fit.fit._kernels`.
+arguments give the compiled kernels of :mod:`gonio_fit.fit._kernels`. Eager numpy
+also skips work that cannot change the result: only the roots strictly inside their
+interval are scored in wide batches (the others sit on an interval end, which is a
+candidate of its own), and the polish loop stops once no step moves theta_c.
 """
 
 from __future__ import annotations
 
 import functools
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -52,22 +62,36 @@ if TYPE_CHECKING:
     from jax import Array
 
 __all__ = ["STATUS_AT_BOUND", "STATUS_FLAT", "STATUS_NON_UNIQUE", "STATUS_OK",
-           "fit_per_channel", "fit_shared"]
+           "Geometry", "fit_per_channel", "fit_per_channel_values", "fit_shared", "geometry"]
 
 STATUS_OK, STATUS_FLAT, STATUS_NON_UNIQUE, STATUS_AT_BOUND = 0, 1, 2, 3
 
 _EPS = float(np.finfo(np.float64).eps)
-# Candidates per curve refined by Newton steps on the explicit residuals.
-_POLISHED = 3
-_POLISH_STEPS = 6
-_GN_STEPS = 3
+# Safeguarded Gauss-Newton steps per polished candidate (the numpy path stops early
+# once no step moves theta_c).
+_POLISH_STEPS = 8
+# Eager numpy scores only the roots strictly inside their interval from this batch
+# width on (gathering them costs more than it saves on a few curves).
+_COMPACT_MIN = 64
+
+
+def _sum(xp, a: Array, axis) -> Array:
+    """``sum`` over ``axis``; numpy's ufunc reduction directly (its Python wrapper costs
+    more than the sum on the few-element arrays of one colour)."""
+    return np.add.reduce(a, axis) if xp is np else xp.sum(a, axis=axis)
+
+
+def _clip(xp, a: Array, lo, hi) -> Array:
+    """``clip`` as min(max(a, lo), hi) (what np.clip and jnp.clip compute), without
+    numpy's Python wrapper."""
+    return xp.minimum(xp.maximum(a, lo), hi)
 
 
 def _group_structure(xp, theta: Array, w: Array) -> tuple[Array, Array]:
     """Per point (sorted by angle): does it open a new distinct positive-weight angle,
     and the second distinct positive-weight angle of each curve."""
     same = theta[:, None, :] == theta[None, :, :]  # (n, n, B)
-    group_w = xp.sum(xp.where(same, w[None, :, :], 0.0), axis=1)  # (n, B)
+    group_w = _sum(xp, xp.where(same, w[None, :, :], 0.0), 1)  # (n, B)
     first_of_group = xp.concatenate(
         [xp.ones_like(theta[:1], dtype=bool), theta[1:] != theta[:-1]], axis=0
     )
@@ -94,61 +118,102 @@ def _basis(xp, tc: Array, theta: Array) -> Array:
     return s * s
 
 
+class _Basis(NamedTuple):
+    """The basis at clamp points (K, B), centred: what scoring needs besides the values."""
+
+    phibar: Array  # (K, B) weighted mean of phi
+    dev: Array  # (K, n, B) phi - phibar
+    wdev: Array  # (K, n, B) w * dev
+    sdd: Array  # (K, B) sum w dev^2
+
+
+def _centred_basis(xp, tc: Array, theta: Array, w: Array, W: Array) -> _Basis:
+    phi = _basis(xp, tc, theta)
+    phibar = _sum(xp, w[None] * phi, 1) / W
+    dev = phi - phibar[:, None]
+    wdev = w[None] * dev
+    return _Basis(phibar, dev, wdev, _sum(xp, wdev * dev, 1))
+
+
+def _score_basis(xp, b: _Basis, yc: Array, w: Array) -> tuple[Array, Array, Array]:
+    """Explicit weighted LS in (flop, D) on a centred basis: RSS from the explicit
+    residuals, D and the centred flop (K, B)."""
+    sdy = _sum(xp, b.wdev * yc[None], 1)
+    ok = b.sdd > 0
+    D = xp.where(ok, sdy / xp.where(ok, b.sdd, 1.0), 0.0)
+    res = yc[None] - D[:, None] * b.dev
+    rss = _sum(xp, w[None] * res * res, 1)
+    return rss, D, -D * b.phibar
+
+
 def _score(xp, tc: Array, theta: Array, yc: Array, w: Array, W: Array
            ) -> tuple[Array, Array, Array]:
     """Explicit weighted LS in (flop, D) at clamp points tc (K, B).
 
     Returns RSS (from the explicit residuals), D and the centred flop (K, B)."""
-    phi = _basis(xp, tc, theta)
-    wphi = w[None] * phi
-    phibar = xp.sum(wphi, axis=1) / W
-    dev = phi - phibar[:, None]
-    wdev = w[None] * dev
-    sdd = xp.sum(wdev * dev, axis=1)
-    sdy = xp.sum(wdev * yc[None], axis=1)
-    ok = sdd > 0
-    D = xp.where(ok, sdy / xp.where(ok, sdd, 1.0), 0.0)
-    res = yc[None] - D[:, None] * dev
-    rss = xp.sum(w[None] * res * res, axis=1)
-    return rss, D, -D * phibar
+    return _score_basis(xp, _centred_basis(xp, tc, theta, w, W), yc, w)
 
 
-def _centred_pieces(xp, theta: Array, lo: Array, hi: Array, active: Array, w: Array, W: Array,
-                    at_lo: bool):
-    """Per (interval, point): the deviation d_i = phi_i - phibar as a quadratic in the
-    interval's parameter (coefficients lowest first, (3, m, n, B)), phi_i = s_i^2 on the
-    active points and 0 elsewhere.
+def _score_inside(xp, tc: Array, inside: Array, theta: Array, ycs: list, w: Array, W: Array):
+    """Scores (rss inf where not ``inside``), D and centred flop at candidates tc (K, B)
+    for each channel of ``ycs`` (the clamp points shared by the channels).
 
-    ``at_lo=False``: s_i = alpha_i - beta_i v, u = 1/theta_c = 1/hi + v (1/lo - 1/hi);
-    ``at_lo=True``: s_i = gamma_i + beta_i z, u = 1/lo - z (1/lo - 1/hi), expanded at the
-    interval's low end so that an optimum a hair above a data angle (near-coincident
-    angles, an isolated first reading) is a root near z = 0, resolved to full relative
-    precision (gamma = 1 - theta/lo is exactly 0 for the angle at lo).
-    Centring the coefficients point by point (instead of forming sum w phi^2 and
-    subtracting s^2/W) keeps P = sum w d^2 free of cancellation."""
+    Eager numpy on a wide batch scores only the ``inside`` entries (gathered, then put
+    back): the same numbers as scoring everything, on a fraction of the work."""
+    K, nb = tc.shape
+    if xp is np and nb >= _COMPACT_MIN:
+        k, b = np.nonzero(inside)
+        gather = lambda a: a if a.shape[-1] == 1 else a[..., b]  # noqa: E731
+        basis = _centred_basis(np, tc[k, b][None], gather(theta), gather(w), gather(W))
+        out = []
+        for yc in ycs:
+            parts = _score_basis(np, basis, yc[:, b], gather(w))
+            full = []
+            for part, fill in zip(parts, (np.inf, 0.0, 0.0), strict=True):
+                a = np.full((K, nb), fill)
+                a[k, b] = part[0]
+                full.append(a)
+            out.append(tuple(full))
+        return out
+    basis = _centred_basis(xp, tc, theta, w, W)
+    out = []
+    for yc in ycs:
+        rss, D, flop_c = _score_basis(xp, basis, yc, w)
+        out.append((xp.where(inside, rss, xp.inf), D, flop_c))
+    return out
+
+
+def _pieces(xp, theta: Array, lo: Array, hi: Array, active: Array, w: Array, W: Array):
+    """Per (expansion, interval, point): w d_i and the coefficients of P = sum w d^2.
+
+    d_i = phi_i - phibar is a quadratic in the interval's parameter (coefficients lowest
+    first), phi_i = s_i^2 on the active points and 0 elsewhere, in two expansions:
+
+    0: s_i = alpha_i - beta_i v, u = 1/theta_c = 1/hi + v (1/lo - 1/hi);
+    1: s_i = gamma_i + beta_i z, u = 1/lo - z (1/lo - 1/hi), expanded at the interval's
+    low end so that an optimum a hair above a data angle (near-coincident angles, an
+    isolated first reading) is a root near z = 0, resolved to full relative precision
+    (gamma = 1 - theta/lo is exactly 0 for the angle at lo).
+
+    Returns w d (3, 2, m, n, B) and P (5, 2, m, B). Centring the coefficients point by
+    point (instead of forming sum w phi^2 and subtracting s^2/W) keeps P free of
+    cancellation."""
     safe_lo = xp.where(lo > 0, lo, 1.0)
     t = theta[None]  # (1, n, B)
-    beta = t / safe_lo[:, None] - t / hi[:, None]
-    if at_lo:
-        a, b = 1.0 - t / safe_lo[:, None], beta
-    else:
-        a, b = 1.0 - t / hi[:, None], -beta
-    zero = xp.zeros_like(a)
-    c = [
-        xp.where(active, a * a, zero),
-        xp.where(active, 2.0 * a * b, zero),
-        xp.where(active, b * b, zero),
-    ]
-    return xp.stack([ck - (xp.sum(w[None] * ck, axis=1) / W)[:, None] for ck in c])
-
-
-def _sum_products(xp, a: Array, b: Array, wy: Array) -> Array:
-    """Coefficients of sum_i wy_i a_i(v) b_i(v) for polynomials a, b (deg+1, m, n, B)."""
-    out = [0.0] * (a.shape[0] + b.shape[0] - 1)
-    for i in range(a.shape[0]):
-        for j in range(b.shape[0]):
-            out[i + j] = out[i + j] + xp.sum(wy * a[i] * b[j], axis=1)
-    return xp.stack(out)
+    r_lo = t / safe_lo[:, None]
+    r_hi = t / hi[:, None]
+    beta = r_lo - r_hi
+    a = xp.stack([1.0 - r_hi, 1.0 - r_lo])  # (2, m, n, B)
+    b = xp.stack([-beta, beta])
+    c = xp.where(active, xp.stack([a * a, 2.0 * a * b, b * b]), 0.0)  # (3, 2, m, n, B)
+    dev = c - (_sum(xp, w * c, 3) / W)[:, :, :, None]
+    wdev = w * dev
+    # M_ij = sum w d_i d_j; P_k = sum over i + j = k (in this order: the sums of the
+    # products' polynomial).
+    M = _sum(xp, wdev[:, None] * dev[None], 4)  # (3, 3, 2, m, B)
+    P = xp.stack([M[0, 0], M[0, 1] + M[1, 0], M[0, 2] + M[1, 1] + M[2, 0],
+                  M[1, 2] + M[2, 1], M[2, 2]])
+    return wdev, P
 
 
 def _stationary_quartic(xp, q: Array, p: Array) -> Array:
@@ -178,15 +243,158 @@ def _polyder(xp, a: Array) -> Array:
     return xp.stack([(k + 1) * a[k + 1] for k in range(a.shape[0] - 1)])
 
 
-def _finish(xp, flat, D, flop_c, tc, theta, y, w, ybar, new, second, theta_max, yc, W):
+class Geometry(NamedTuple):
+    """What the fit needs from the angles, weights and breakpoints alone (width G: 1 when
+    shared by the batch, else B). m intervals (bp_j, bp_j+1], j >= 1, carry roots."""
+
+    theta: Array  # (n, G) sorted angles
+    w: Array  # (n, G) weights
+    W: Array  # (G,) sum of weights
+    new: Array  # (n, G) opens a distinct positive-weight angle
+    second: Array  # (G,) second distinct positive-weight angle
+    ends: Array  # (m + 1, G) interval ends as clamp points
+    ends_ok: Array  # (m + 1, G)
+    ends_basis: _Basis  # the centred basis at the ends
+    lo: Array  # (m, G) root intervals
+    hi: Array
+    tlo: Array  # (m, G) lo and hi held at the model's floor
+    thi: Array
+    roots_ok: Array  # (m, G) intervals with two active distinct angles
+    u_base: Array  # (2, m, G) 1/theta_c at each expansion's origin
+    u_step: Array  # (2, m, G) and its change per unit of the expansion's parameter
+    wdev: Array  # (3, 2, m, n, G) w d of :func:`_pieces`
+    P: Array  # (5, 2, m, G)
+
+
+def _floor(xp, theta_max):
+    return xp.minimum(THETA_C_FLOOR_DEG, theta_max)
+
+
+def _geometry(xp, theta: Array, w: Array, bp: Array, theta_max: Array) -> Geometry:
+    g = max(theta.shape[-1], w.shape[-1], bp.shape[-1])
+    theta = xp.broadcast_to(theta, (theta.shape[0], g))
+    w = xp.broadcast_to(w, (w.shape[0], g))
+    bp = xp.broadcast_to(bp, (bp.shape[0], g))
+    W = _sum(xp, w, 0)
+    new, second = _group_structure(xp, theta, w)
+    floor = _floor(xp, theta_max)
+    lo, hi, valid = _interval_geometry(xp, bp, theta_max)
+    ends = xp.maximum(hi, floor)
+    ends_basis = _centred_basis(xp, ends, theta, w, W)
+    # The first interval (bp_0, bp_1] has one active angle at most: no interior
+    # stationary point to look for (its plateau is handled by the interval ends).
+    lo, hi, ends_ok, valid = lo[1:], hi[1:], valid, valid[1:]
+    active = theta[None] <= lo[:, None]  # (m, n, G)
+    n_distinct = _sum(xp, active & new[None], 1)
+    wdev, P = _pieces(xp, theta, lo, hi, active, w, W)
+    u_lo = 1.0 / hi
+    u_hi = 1.0 / xp.where(lo > 0, lo, 1.0)
+    du = u_hi - u_lo
+    return Geometry(
+        theta=theta, w=w, W=W, new=new, second=second, ends=ends, ends_ok=ends_ok,
+        ends_basis=ends_basis, lo=lo, hi=hi, tlo=xp.maximum(lo, floor),
+        thi=xp.maximum(hi, floor), roots_ok=valid & (n_distinct >= 2),
+        u_base=xp.stack([u_lo, u_hi]), u_step=xp.stack([du, -du]), wdev=wdev, P=P,
+    )
+
+
+def _root_tc(xp, g: Geometry, v: Array, theta_max) -> tuple[Array, ...]:
+    """theta_c of root candidates v (k, 2, m, B) in [0, 1] of each expansion, as
+    (2 k m, B), with their validity and interval (lo, hi) held at the floor."""
+    floor = _floor(xp, theta_max)
+    u = g.u_base[None] + v * g.u_step[None]
+    tc = xp.maximum(_clip(xp, 1.0 / u, g.lo[None, None], g.hi[None, None]), floor)
+    shape = (-1, tc.shape[-1])
+    tc = xp.moveaxis(tc, 1, 0).reshape(shape)
+    per = (2, v.shape[0], *g.lo.shape)
+    flat = lambda a: xp.broadcast_to(a[None, None], per).reshape(  # noqa: E731
+        (-1, a.shape[-1]))
+    return tc, flat(g.roots_ok), flat(g.tlo), flat(g.thi)
+
+
+def _gauss_newton_step(xp, tc, theta, yc, w, W, lam):
+    """The explicit RSS sum_k lam_k sum_i w r_ki^2 and the Gauss-Newton step in theta_c
+    at clamp points tc (K, B) for C channels sharing theta_c (variable projection,
+    Kaufman's Jacobian); yc (C, n, B) centred values, lam (C, B) channel weights.
+
+    The step is sum_k lam_k D_k sum_i w r_ki J_i / sum_k lam_k D_k^2 sum_i w J_i^2,
+    with r = yc - D (phi - phibar) and J the part of dphi/dtheta_c outside span(1, phi)
+    (J, not dphi, in the numerator: it is blind to the round-off part of r that lies in
+    span(1, phi)). Both come from the residuals themselves, so they keep their digits
+    on data that the model fits to round-off, where the stationarity condition (a
+    difference of large products) has lost them."""
+    t = theta[None]
+    tcb = tc[:, None]
+    s = 1.0 - t / tcb
+    act = s > 0
+    phi = xp.where(act, s * s, 0.0)
+    dphi = xp.where(act, 2.0 * s * t / (tcb * tcb), 0.0)
+    dev = phi - (_sum(xp, w[None] * phi, 1) / W)[:, None]
+    ddev = dphi - (_sum(xp, w[None] * dphi, 1) / W)[:, None]
+    wdev = w[None] * dev
+    sdd = _sum(xp, wdev * dev, 1)
+    okd = sdd > 0
+    inv = xp.where(okd, 1.0 / xp.where(okd, sdd, 1.0), 0.0)
+    J = ddev - (_sum(xp, wdev * ddev, 1) * inv)[:, None] * dev
+    wJ = w[None] * J
+    sjj = _sum(xp, wJ * J, 1)
+    num = den = rss = 0.0
+    for k in range(yc.shape[0]):
+        D = _sum(xp, wdev * yc[k][None], 1) * inv
+        r = yc[k][None] - D[:, None] * dev
+        num = num + lam[k][None] * D * _sum(xp, wJ * r, 1)
+        den = den + lam[k][None] * D * D * sjj
+        rss = rss + lam[k][None] * _sum(xp, w[None] * r * r, 1)
+    ok = xp.isfinite(num) & (den > 0) & xp.isfinite(den)
+    return rss, xp.where(ok, num / xp.where(ok, den, 1.0), 0.0)
+
+
+def _polish(xp, tc, lo, hi, theta, yc, w, W, lam, steps: int = _POLISH_STEPS):
+    """Safeguarded Gauss-Newton in theta_c on the explicit residuals, kept inside
+    [lo, hi] (K, B): a step is taken only where it does not raise the explicit RSS
+    (beyond round-off); else the next try lies between the point and the refused one.
+    The result is never worse than the start.
+
+    A step up from just above the interval's low end overshoots by a factor: there the
+    newly active angle's term grows as (theta_c - lo)^2, so Gauss-Newton acts like
+    Newton's method for a square root started far below it (the optimum of an isolated
+    first reading). The try after a refused step up is therefore the geometric mean of
+    the two distances from lo, which lands next to the optimum; a refused step down is
+    cut by 4."""
+    rss, step = _gauss_newton_step(xp, tc, theta, yc, w, W, lam)
+    trial = _clip(xp, tc + step, lo, hi)
+    for _ in range(steps):
+        if xp is np and bool(np.all(np.abs(trial - tc) <= 4.0 * _EPS * np.abs(tc))):
+            break  # eager: nothing left to move but round-off
+        rss_t, step_t = _gauss_newton_step(xp, trial, theta, yc, w, W, lam)
+        # A step that is not worse beyond round-off is taken: in a valley flat to
+        # round-off the steps still lead to the stationary point (on every path).
+        better = rss_t <= rss * (1.0 + 64.0 * _EPS)
+        back = xp.where(trial > tc, lo + xp.sqrt((tc - lo) * (trial - lo)),
+                        tc + 0.25 * (trial - tc))
+        tc_next = xp.where(better, trial, tc)
+        trial = xp.where(better, _clip(xp, trial + step_t, lo, hi), back)
+        rss = xp.where(better, rss_t, rss)
+        tc = tc_next
+    return tc
+
+
+def _finish(xp, flat, D, flop_c, tc, g: Geometry, y, ybar, theta_max, yc):
     """Status, plateau rule, and the final explicit RSS from the returned curve."""
+    theta, w = g.theta, g.w
     theta_c = xp.where(flat, 0.0, tc)
-    n_active = xp.sum(new & (theta < theta_c[None]), axis=0)
+    # An angle counts as active when its term D phi is above round-off of the values:
+    # theta_c a few ulp above a data angle is that angle's plateau, whichever of the
+    # two (equal to round-off) candidates the arithmetic of a path preferred.
+    s = xp.maximum(0.0, 1.0 - theta / theta_c[None])
+    ymax = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=0)
+    seen = xp.abs(D)[None] * (s * s) > 16.0 * _EPS * ymax[None]
+    n_active = _sum(xp, g.new & (theta < theta_c[None]) & seen, 0)
     plateau = (~flat) & (n_active <= 1)
     # On the one-active-angle plateau RSS does not depend on theta_c; the largest
     # theta_c there (the second distinct angle) gives the smallest |face - flop|.
-    tc_plateau = xp.minimum(second, theta_max)
-    _, D_pl, f_pl = _score(xp, tc_plateau[None], theta, yc, w, W)
+    tc_plateau = xp.minimum(g.second, theta_max)
+    _, D_pl, f_pl = _score(xp, tc_plateau[None], theta, yc, w, g.W)
     D = xp.where(plateau, D_pl[0], D)
     flop_c = xp.where(plateau, f_pl[0], flop_c)
     theta_c = xp.where(plateau, tc_plateau, theta_c)
@@ -203,240 +411,128 @@ def _finish(xp, flat, D, flop_c, tc, theta, y, w, ybar, new, second, theta_max, 
     face = flop + D
     model = evaluate(theta, face[None], flop[None], theta_c[None])
     r = y - model
-    rss = xp.sum(w * r * r, axis=0)
+    rss = _sum(xp, w * r * r, 0)
     return face, flop, theta_c, rss, status
 
 
-def _candidates(xp, theta, w, new, bp, theta_max, W):
-    """Interval pieces shared by both kernels: the intervals (bp_j, bp_j+1], j >= 1, with
-    their centred deviation polynomials (expanded at both ends) and P = sum w d^2, and
-    the interval ends as clamp points."""
-    lo, hi, valid = _interval_geometry(xp, bp, theta_max)
-    tc_ends, valid_ends = hi, valid
-    # The first interval (bp_0, bp_1] has one active angle at most: no interior
-    # stationary point to look for (its plateau is handled by the interval ends).
-    lo, hi, valid = lo[1:], hi[1:], valid[1:]
-    active = theta[None] <= lo[:, None]  # (m - 1, n, B)
-    n_distinct = xp.sum(xp.where(active, new[None], False), axis=1)  # (m - 1, B)
-    pieces = []
-    for at_lo in (False, True):
-        dev = _centred_pieces(xp, theta, lo, hi, active, w, W, at_lo)
-        pieces.append((at_lo, dev, _sum_products(xp, dev, dev, w[None])))
-    return lo, hi, valid & (n_distinct >= 2), pieces, tc_ends, valid_ends
+def _pick_polished(xp, g: Geometry, rss_e, rss_r, tc_r, tlo):
+    """Where to polish: in every root interval, its best interior root (rss_r is inf
+    elsewhere) or its high end, whichever scores better. Returns tc, validity, lo, hi
+    (m, B).
+
+    Every interval gets its descent (not only the few best candidates overall): where
+    the data are fitted to round-off the roots carry no digits and the RSS is flat
+    across whole intervals, and the best start may be any of them. A root within a few
+    ulp of its interval's low end is not a start: there the newly active angle's basis
+    has derivative 0 and no step can begin."""
+    m = g.lo.shape[0]
+    nb = tc_r.shape[-1]
+    free = xp.where(tc_r > tlo * (1.0 + 16.0 * _EPS), rss_r, xp.inf).reshape(-1, m, nb)
+    k = xp.argmin(free, axis=0)[None]
+    root_rss = xp.take_along_axis(free, k, axis=0)[0]  # (m, B)
+    root_tc = xp.take_along_axis(tc_r.reshape(-1, m, nb), k, axis=0)[0]
+    hi_rss = rss_e[1:]
+    from_root = root_rss < hi_rss
+    full = lambda a: xp.broadcast_to(a, (m, nb))  # noqa: E731
+    tc = xp.where(from_root, root_tc, full(g.thi))
+    ok = full(g.roots_ok) & xp.isfinite(xp.where(from_root, root_rss, hi_rss))
+    return tc, ok, full(g.tlo), full(g.thi)
 
 
-def _root_tc(xp, lo, hi, v, floor, at_lo):
-    """theta_c of root candidates v (k, m, B) in [0, 1] on each interval, as (k m, B)."""
-    u_lo = 1.0 / hi
-    u_hi = 1.0 / xp.where(lo > 0, lo, 1.0)
-    if at_lo:
-        u = u_hi[None] - v * (u_hi - u_lo)[None]
-    else:
-        u = u_lo[None] + v * (u_hi - u_lo)[None]
-    tc = xp.clip(1.0 / u, lo[None], hi[None])
-    return xp.maximum(tc, floor).reshape((-1, *tc.shape[2:]))
-
-
-def _polish_tc(xp, tc, lo, hi, theta, yc, w, W, steps: int = _POLISH_STEPS):
-    """Newton steps on the profile's stationarity condition g = 2 Q' P - Q P' = 0 in
-    theta_c itself, from explicit sums over the points (phi = (1 - theta/theta_c)^2 as
-    the model evaluates it), kept inside each candidate's interval [lo, hi].
-
-    The roots of the interval polynomials are only as accurate as their coefficients;
-    this puts the best candidates on the float theta_c the explicit residuals prefer."""
-    t = theta[None]
-    for _ in range(steps):
-        tcb = tc[:, None]
-        s = 1.0 - t / tcb
-        act = s > 0
-        ds = t / (tcb * tcb)
-        d2s = -2.0 * ds / tcb
-        phi = xp.where(act, s * s, 0.0)
-        dphi = xp.where(act, 2.0 * s * ds, 0.0)
-        d2phi = xp.where(act, 2.0 * (ds * ds + s * d2s), 0.0)
-        cen = [f - (xp.sum(w[None] * f, axis=1) / W)[:, None] for f in (phi, dphi, d2phi)]
-        d0, d1, d2 = cen
-        wy = w[None] * yc[None]
-        Q, Q1, Q2 = (xp.sum(wy * d, axis=1) for d in cen)
-        P = xp.sum(w[None] * d0 * d0, axis=1)
-        P1 = 2.0 * xp.sum(w[None] * d0 * d1, axis=1)
-        P2 = 2.0 * xp.sum(w[None] * (d1 * d1 + d0 * d2), axis=1)
-        g = 2.0 * Q1 * P - Q * P1
-        dg = 2.0 * Q2 * P + Q1 * P1 - Q * P2
-        ok = xp.isfinite(g) & xp.isfinite(dg) & (dg != 0)
-        step = xp.where(ok, g / xp.where(ok, dg, 1.0), 0.0)
-        tc = xp.clip(tc - step, lo, hi)
-    return tc
-
-
-def _gauss_newton_tc(xp, tc, lo, hi, theta, yc, w, W, lam, steps: int = _GN_STEPS):
-    """Gauss-Newton steps in theta_c on the explicit residuals of C channels sharing
-    theta_c (variable projection, Kaufman's Jacobian), kept inside [lo, hi].
-
-    tc, lo, hi (K, B); yc (C, n, B) centred values; lam (C, B) channel weights.
-    The step is sum_k lam_k D_k sum_i w r_ki J_i / sum_k lam_k D_k^2 sum_i w J_i^2,
-    with r = yc - D (phi - phibar) and J the part of dphi/dtheta_c outside span(1, phi)
-    (J, not dphi, in the numerator: it is blind to the round-off part of r that lies in
-    span(1, phi)). It is formed from the residuals themselves, so on data that the model
-    fits exactly it converges to the float theta_c with round-off residuals, where the stationarity
-    condition (a difference of large products) has lost its digits."""
-    t = theta[None]
-    for _ in range(steps):
-        tcb = tc[:, None]
-        s = 1.0 - t / tcb
-        act = s > 0
-        phi = xp.where(act, s * s, 0.0)
-        dphi = xp.where(act, 2.0 * s * t / (tcb * tcb), 0.0)
-        wphi = w[None] * phi
-        dev = phi - (xp.sum(wphi, axis=1) / W)[:, None]
-        ddev = dphi - (xp.sum(w[None] * dphi, axis=1) / W)[:, None]
-        wdev = w[None] * dev
-        sdd = xp.sum(wdev * dev, axis=1)
-        okd = sdd > 0
-        inv = xp.where(okd, 1.0 / xp.where(okd, sdd, 1.0), 0.0)
-        J = ddev - (xp.sum(wdev * ddev, axis=1) * inv)[:, None] * dev
-        sjj = xp.sum(w[None] * J * J, axis=1)
-        num = 0.0
-        den = 0.0
-        for k in range(yc.shape[0]):
-            D = xp.sum(wdev * yc[k][None], axis=1) * inv
-            r = yc[k][None] - D[:, None] * dev
-            num = num + lam[k][None] * D * xp.sum(w[None] * r * J, axis=1)
-            den = den + lam[k][None] * D * D * sjj
-        ok = xp.isfinite(num) & (den > 0) & xp.isfinite(den)
-        step = xp.where(ok, num / xp.where(ok, den, 1.0), 0.0)
-        tc = xp.clip(tc + step, lo, hi)
-    return tc
-
-
-def _smallest(xp, a: Array, k: int) -> Array:
-    """Indices (k, B) of the k smallest entries of each column of ``a`` (K, B), in no
-    particular order (``lax.top_k`` under JAX, ``argpartition`` for numpy)."""
-    if xp is np:
-        return np.argpartition(a, k - 1, axis=0)[:k] if k < a.shape[0] else np.indices(a.shape)[0]
-    import jax
-
-    return jax.lax.top_k(-a.T, k)[1].T
-
-
-def _floor(xp, theta_max):
-    return xp.minimum(THETA_C_FLOOR_DEG, theta_max)
-
-
-def _fit_per_channel(xp, theta: Array, y: Array, w: Array, bp: Array, theta_max: Array):
-    """Exact fit of independent curves. theta (n, B|1) sorted, y and w (n, B), bp (m, B|1).
-
-    The caller rescales y and w (powers of two) so that squares cannot overflow."""
-    theta = xp.broadcast_to(theta, y.shape)
-    bp = xp.broadcast_to(bp, (bp.shape[0], y.shape[1]))
-    W = xp.sum(w, axis=0)
-    ybar = xp.sum(w * y, axis=0) / W
+def _fit_per_channel_values(xp, g: Geometry, y: Array, theta_max: Array):
+    """Exact fit of independent curves y (n, B) on a :class:`Geometry`."""
+    theta, w, W = g.theta, g.w, g.W
+    ybar = _sum(xp, w * y, 0) / W
     yc = y - ybar[None]
     yscale = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=0)
-    rss_flat = xp.sum(w * yc * yc, axis=0)
-    new, second = _group_structure(xp, theta, w)
-    floor = _floor(xp, theta_max)
-    lo, hi, root_valid, pieces, tc_ends, valid_ends = _candidates(
-        xp, theta, w, new, bp, theta_max, W)
-    ends = xp.maximum(tc_ends, floor)
-    tcs, oks, los, his = [ends], [valid_ends], [ends], [ends]
-    for at_lo, dev, P in pieces:
-        Q = _sum_products(xp, dev, yc[None, None], w[None])[:3]
-        v = quartic_root_candidates(_stationary_quartic(xp, Q, P))  # (4, m, B)
-        tcs.append(_root_tc(xp, lo, hi, v, floor, at_lo))
-        oks.append(xp.broadcast_to(root_valid[None], v.shape).reshape(tcs[-1].shape))
-        los.append(xp.broadcast_to(xp.maximum(lo, floor)[None], v.shape).reshape(tcs[-1].shape))
-        his.append(xp.broadcast_to(xp.maximum(hi, floor)[None], v.shape).reshape(tcs[-1].shape))
-    tc, ok, tlo, thi = (xp.concatenate(a, axis=0) for a in (tcs, oks, los, his))
-    rss, D, flop_c = _score(xp, tc, theta, yc, w, W)
-    rss = xp.where(ok, rss, xp.inf)
-    # Polish the best few candidates inside their interval on the explicit residuals
-    # (Newton on the stationarity condition, then Gauss-Newton), keep the originals.
-    # Interval ends (and roots clipped to one) are left out: they are data angles,
-    # where the basis has a hinge and neither step can move, and they would crowd the
-    # few polished places with copies of one point.
-    keep = min(_POLISHED, tc.shape[0])
-    inside = xp.where((tc > tlo) & (tc < thi), rss, xp.inf)
-    top = _smallest(xp, inside, keep)  # (keep, B)
-    pick = lambda a: xp.take_along_axis(a, top, axis=0)  # noqa: E731
-    tlo, thi = pick(tlo), pick(thi)
-    newton = _polish_tc(xp, pick(tc), tlo, thi, theta, yc, w, W)
-    gauss = _gauss_newton_tc(xp, newton, tlo, thi, theta, yc[None], w, W, xp.ones_like(W)[None])
-    polished = xp.concatenate([newton, gauss])
+    rss_flat = _sum(xp, w * yc * yc, 0)
+    rss_e, D_e, flop_e = _score_basis(xp, g.ends_basis, yc, w)
+    rss_e = xp.where(g.ends_ok, rss_e, xp.inf)
+    Q = _sum(xp, g.wdev * yc[None, None, None], 3)  # (3, 2, m, B)
+    v = quartic_root_candidates(_stationary_quartic(xp, Q, g.P))  # (4, 2, m, B)
+    tc_r, ok_r, tlo, thi = _root_tc(xp, g, v, theta_max)
+    # Roots held at an interval end are that end, a candidate already.
+    inside = ok_r & (tc_r > tlo) & (tc_r < thi)
+    ((rss_r, D_r, flop_r),) = _score_inside(xp, tc_r, inside, theta, [yc], w, W)
+    # Polish every interval's best point on the explicit residuals.
+    tc_p, ok_p, tlo, thi = _pick_polished(xp, g, rss_e, rss_r, tc_r, tlo)
+    polished = _polish(xp, tc_p, tlo, thi, theta, yc[None], w, W, xp.ones_like(W)[None])
     rss_p, D_p, flop_p = _score(xp, polished, theta, yc, w, W)
-    rss_p = xp.where(xp.concatenate([pick(ok), pick(ok)]), rss_p, xp.inf)
+    rss_p = xp.where(ok_p, rss_p, xp.inf)
+    nb = y.shape[-1]
+    ends = xp.broadcast_to(g.ends, (g.ends.shape[0], nb))
     tc, rss, D, flop_c = (xp.concatenate(a) for a in (
-        (tc, polished), (rss, rss_p), (D, D_p), (flop_c, flop_p)))
+        (ends, tc_r, polished), (rss_e, rss_r, rss_p), (D_e, D_r, D_p),
+        (flop_e, flop_r, flop_p)))
     k = xp.argmin(rss, axis=0)
     take = lambda a: xp.take_along_axis(a, k[None], axis=0)[0]  # noqa: E731
     # The constant fit wins ties (smallest |face - flop|).
     tie = 1e-12 * rss_flat + W * (16.0 * _EPS * yscale) ** 2
     flat = ~(take(rss) < rss_flat - tie)
-    return _finish(xp, flat, take(D), take(flop_c), take(tc), theta, y, w, ybar, new, second,
-                   theta_max, yc, W)
+    return _finish(xp, flat, take(D), take(flop_c), take(tc), g, y, ybar, theta_max, yc)
+
+
+def _fit_per_channel(xp, theta: Array, y: Array, w: Array, bp: Array, theta_max: Array):
+    """Exact fit of independent curves. theta (n, B|1) sorted, y (n, B), w (n, B|1),
+    bp (m, B|1).
+
+    The caller rescales y and w (powers of two) so that squares cannot overflow."""
+    return _fit_per_channel_values(xp, _geometry(xp, theta, w, bp, theta_max), y, theta_max)
 
 
 def _fit_shared(xp, theta: Array, y: Array, w: Array, lam: Array, bp: Array, theta_max: Array):
     """Exact fit with one theta_c for 3 channels.
 
-    theta (n, B|1) sorted; y (3, n, B); w (n, B) the common weight pattern and lam
+    theta (n, B|1) sorted; y (3, n, B); w (n, B|1) the common weight pattern and lam
     (3, B) the per-channel factors (channel k is weighted lam_k * w).
     """
+    g = _geometry(xp, theta, w, bp, theta_max)
+    theta, w, W = g.theta, g.w, g.W
     nb = y.shape[-1]
-    theta = xp.broadcast_to(theta, y.shape[1:])
-    bp = xp.broadcast_to(bp, (bp.shape[0], nb))
-    W = xp.sum(w, axis=0)
-    ybar = xp.sum(w[None] * y, axis=1) / W  # (3, B)
+    ybar = _sum(xp, w[None] * y, 1) / W  # (3, B)
     yc = y - ybar[:, None]
-    new, second = _group_structure(xp, theta, w)
-    floor = _floor(xp, theta_max)
-    lo, hi, root_valid, pieces, tc_ends, valid_ends = _candidates(
-        xp, theta, w, new, bp, theta_max, W)
-    ends = xp.maximum(tc_ends, floor)
-    tcs, oks, los, his = [ends], [valid_ends], [ends], [ends]
-    for at_lo, dev, P in pieces:
-        S = 0.0
-        for k in range(3):
-            Qk = _sum_products(xp, dev, yc[k][None, None], w[None])[:3]
-            S = S + lam[k][None, None] * _polymul(xp, Qk, Qk)
-        # Degree 7, the leading coefficient cancels.
-        R = _polymul(xp, _polyder(xp, S), P) - _polymul(xp, S, _polyder(xp, P))
-        v = sextic_root_candidates(R[:7])  # (6, m, B)
-        tcs.append(_root_tc(xp, lo, hi, v, floor, at_lo))
-        oks.append(xp.broadcast_to(root_valid[None], v.shape).reshape(tcs[-1].shape))
-        los.append(xp.broadcast_to(xp.maximum(lo, floor)[None], v.shape).reshape(tcs[-1].shape))
-        his.append(xp.broadcast_to(xp.maximum(hi, floor)[None], v.shape).reshape(tcs[-1].shape))
-    tc, ok, tlo, thi = (xp.concatenate(a, axis=0) for a in (tcs, oks, los, his))
+    ycs = [yc[k] for k in range(3)]
+    scored_e = [_score_basis(xp, g.ends_basis, c, w) for c in ycs]
+    S = 0.0
+    for k in range(3):
+        Qk = _sum(xp, g.wdev * ycs[k][None, None, None], 3)  # (3, 2, m, B)
+        S = S + lam[k][None, None, None] * _polymul(xp, Qk, Qk)
+    # Degree 7, the leading coefficient cancels.
+    R = _polymul(xp, _polyder(xp, S), g.P) - _polymul(xp, S, _polyder(xp, g.P))
+    v = sextic_root_candidates(R[:7])  # (6, 2, m, B)
+    tc_r, ok_r, tlo, thi = _root_tc(xp, g, v, theta_max)
+    inside = ok_r & (tc_r > tlo) & (tc_r < thi)
+    scored_r = _score_inside(xp, tc_r, inside, theta, ycs, w, W)
 
-    def scores(tc, ok):
-        scored = [_score(xp, tc, theta, yc[k], w, W) for k in range(3)]
-        total = sum(lam[k][None] * scored[k][0] for k in range(3))
-        return scored, xp.where(ok, total, xp.inf)
+    def total(scored):
+        return sum(lam[k][None] * scored[k][0] for k in range(3))
 
-    scored, total = scores(tc, ok)
-    # Gauss-Newton on the best few interior candidates (as in the per-channel kernel).
-    keep = min(_POLISHED, tc.shape[0])
-    top = _smallest(xp, xp.where((tc > tlo) & (tc < thi), total, xp.inf), keep)
-    pick = lambda a: xp.take_along_axis(a, top, axis=0)  # noqa: E731
-    gauss = _gauss_newton_tc(xp, pick(tc), pick(tlo), pick(thi), theta, yc, w, W, lam)
-    scored_g, total_g = scores(gauss, pick(ok))
-    tc = xp.concatenate([tc, gauss])
-    total = xp.concatenate([total, total_g])
-    scored = [tuple(xp.concatenate([a, b]) for a, b in zip(s1, s2, strict=True))
-              for s1, s2 in zip(scored, scored_g, strict=True)]
-    kbest = xp.argmin(total, axis=0)
+    total_r = xp.where(inside, total(scored_r), xp.inf)  # a channel's lam may be 0
+    # Polish as in the per-channel kernel.
+    total_e = xp.where(g.ends_ok, total(scored_e), xp.inf)
+    tc_p, ok_p, tlo, thi = _pick_polished(xp, g, total_e, total_r, tc_r, tlo)
+    gauss = _polish(xp, tc_p, tlo, thi, theta, yc, w, W, lam)
+    basis = _centred_basis(xp, gauss, theta, w, W)
+    scored_g = [_score_basis(xp, basis, c, w) for c in ycs]
+    total_g = xp.where(ok_p, total(scored_g), xp.inf)
+    ends = xp.broadcast_to(g.ends, (g.ends.shape[0], nb))
+    tc = xp.concatenate([ends, tc_r, gauss])
+    tot = xp.concatenate([total_e, total_r, total_g])
+    scored = [tuple(xp.concatenate(parts) for parts in zip(e, r, p, strict=True))
+              for e, r, p in zip(scored_e, scored_r, scored_g, strict=True)]
+    kbest = xp.argmin(tot, axis=0)
     take = lambda a: xp.take_along_axis(a, kbest[None], axis=0)[0]  # noqa: E731
     tc_b = take(tc)
-    rss_flat = [xp.sum(w * yc[k] ** 2, axis=0) for k in range(3)]
+    rss_flat = [_sum(xp, w * c * c, 0) for c in ycs]
     total_flat = sum(lam[k] * rss_flat[k] for k in range(3))
     yscale = xp.max(xp.abs(xp.where(w[None] > 0, y, 0.0)), axis=(0, 1))
-    tie = 1e-12 * total_flat + xp.sum(lam, 0) * W * (16.0 * _EPS * yscale) ** 2
-    flat = ~(take(total) < total_flat - tie)
+    tie = 1e-12 * total_flat + _sum(xp, lam, 0) * W * (16.0 * _EPS * yscale) ** 2
+    flat = ~(take(tot) < total_flat - tie)
     outs = []
     for k in range(3):
         outs.append(
-            _finish(xp, flat, take(scored[k][1]), take(scored[k][2]), tc_b, theta, y[k], w,
-                    ybar[k], new, second, theta_max, yc[k], W)
+            _finish(xp, flat, take(scored[k][1]), take(scored[k][2]), tc_b, g, y[k],
+                    ybar[k], theta_max, yc[k])
         )
     face, flop, tc, rss, status = (xp.stack(parts) for parts in zip(*outs, strict=True))
     # A channel that is exactly constant has no travel of its own.
@@ -467,3 +563,19 @@ def _generic(kernel):
 
 fit_per_channel = _generic(_fit_per_channel)
 fit_shared = _generic(_fit_shared)
+
+
+def geometry(theta: np.ndarray, w: np.ndarray, bp: np.ndarray, theta_max) -> Geometry:
+    """:class:`Geometry` of numpy angles, weights and breakpoints (see
+    :func:`fit_per_channel_values`)."""
+    with np.errstate(all="ignore"):
+        return _geometry(np, theta, w, bp, np.asarray(theta_max))
+
+
+def fit_per_channel_values(g: Geometry, y: np.ndarray, theta_max):
+    """:func:`fit_per_channel` on a :class:`Geometry` made by :func:`geometry` (numpy):
+    the same fit, without recomputing what depends on the angles alone."""
+    with np.errstate(all="ignore"):
+        face, flop, tc, rss, status = _fit_per_channel_values(np, g, y, np.asarray(theta_max))
+    A, B, C = control_to_coefficients(face, flop, tc)
+    return face, flop, tc, A, B, C, rss, status
