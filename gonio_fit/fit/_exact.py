@@ -154,33 +154,29 @@ def _score(xp, tc: Array, theta: Array, yc: Array, w: Array, W: Array
     return _score_basis(xp, _centred_basis(xp, tc, theta, w, W), yc, w)
 
 
-def _score_inside(xp, tc: Array, inside: Array, theta: Array, ycs: list, w: Array, W: Array):
-    """Scores (rss inf where not ``inside``), D and centred flop at candidates tc (K, B)
-    for each channel of ``ycs`` (the clamp points shared by the channels).
+def _score_inside(xp, tc: Array, inside: Array, theta: Array, yc: Array, w: Array, W: Array,
+                  lam: Array) -> Array:
+    """Explicit RSS sum_k lam_k rss_k at candidates tc (K, B) shared by the channels of yc
+    (C, n, B), inf where not ``inside``.
 
     Eager numpy on a wide batch scores only the ``inside`` entries (gathered, then put
     back): the same numbers as scoring everything, on a fraction of the work."""
-    K, nb = tc.shape
+    nb = tc.shape[-1]
     if xp is np and nb >= _COMPACT_MIN:
         k, b = np.nonzero(inside)
         gather = lambda a: a if a.shape[-1] == 1 else a[..., b]  # noqa: E731
         basis = _centred_basis(np, tc[k, b][None], gather(theta), gather(w), gather(W))
-        out = []
-        for yc in ycs:
-            parts = _score_basis(np, basis, yc[:, b], gather(w))
-            full = []
-            for part, fill in zip(parts, (np.inf, 0.0, 0.0), strict=True):
-                a = np.full((K, nb), fill)
-                a[k, b] = part[0]
-                full.append(a)
-            out.append(tuple(full))
+        total = 0.0
+        for c in range(yc.shape[0]):
+            total = total + gather(lam[c]) * _score_basis(np, basis, yc[c][:, b], gather(w))[0][0]
+        out = np.full(tc.shape, np.inf)
+        out[k, b] = total
         return out
     basis = _centred_basis(xp, tc, theta, w, W)
-    out = []
-    for yc in ycs:
-        rss, D, flop_c = _score_basis(xp, basis, yc, w)
-        out.append((xp.where(inside, rss, xp.inf), D, flop_c))
-    return out
+    total = 0.0
+    for c in range(yc.shape[0]):
+        total = total + lam[c][None] * _score_basis(xp, basis, yc[c], w)[0]
+    return xp.where(inside, total, xp.inf)  # where, not a product: a lam_k may be 0
 
 
 def _pieces(xp, theta: Array, lo: Array, hi: Array, active: Array, w: Array, W: Array):
@@ -298,18 +294,18 @@ def _geometry(xp, theta: Array, w: Array, bp: Array, theta_max: Array) -> Geomet
     )
 
 
-def _root_tc(xp, g: Geometry, v: Array, theta_max) -> tuple[Array, ...]:
-    """theta_c of root candidates v (k, 2, m, B) in [0, 1] of each expansion, as
-    (2 k m, B), with their validity and interval (lo, hi) held at the floor."""
-    floor = _floor(xp, theta_max)
-    u = g.u_base[None] + v * g.u_step[None]
-    tc = xp.maximum(_clip(xp, 1.0 / u, g.lo[None, None], g.hi[None, None]), floor)
-    shape = (-1, tc.shape[-1])
-    tc = xp.moveaxis(tc, 1, 0).reshape(shape)
-    per = (2, v.shape[0], *g.lo.shape)
-    flat = lambda a: xp.broadcast_to(a[None, None], per).reshape(  # noqa: E731
-        (-1, a.shape[-1]))
-    return tc, flat(g.roots_ok), flat(g.tlo), flat(g.thi)
+def _root_tc(xp, g: Geometry, v: Array, theta_max) -> Array:
+    """theta_c (k, 2, m, B) of root candidates v in [0, 1] of each expansion, held in
+    their interval and at the floor."""
+    u = g.u_base + v * g.u_step
+    return xp.maximum(_clip(xp, 1.0 / u, g.lo, g.hi), _floor(xp, theta_max))
+
+
+def _take(xp, a: Array, k: Array) -> Array:
+    """a[k_b, b] for each column b: a (K, B|1), k (B,)."""
+    if xp is np:
+        return a[k, 0] if a.shape[-1] == 1 else a[k, np.arange(k.shape[0])]
+    return xp.take_along_axis(xp.broadcast_to(a, (a.shape[0], k.shape[0])), k[None], axis=0)[0]
 
 
 def _gauss_newton_step(xp, tc, theta, yc, w, W, lam):
@@ -349,6 +345,25 @@ def _gauss_newton_step(xp, tc, theta, yc, w, W, lam):
     return rss, xp.where(ok, num / xp.where(ok, den, 1.0), 0.0)
 
 
+def _polish_step(xp, tc, trial, rss, lo, hi, theta, yc, w, W, lam):
+    """One step of :func:`_polish`: try ``trial``, keep it where the RSS allows, and
+    choose the next try."""
+    rss_t, step_t = _gauss_newton_step(xp, trial, theta, yc, w, W, lam)
+    # A step that is not worse beyond round-off is taken: in a valley flat to
+    # round-off the steps still lead to the stationary point (on every path).
+    better = rss_t <= rss * (1.0 + 64.0 * _EPS)
+    back = xp.where(trial > tc, lo + xp.sqrt((tc - lo) * (trial - lo)),
+                    tc + 0.25 * (trial - tc))
+    tc_next = xp.where(better, trial, tc)
+    trial = xp.where(better, _clip(xp, trial + step_t, lo, hi), back)
+    return tc_next, trial, xp.where(better, rss_t, rss)
+
+
+def _moving(tc, trial) -> np.ndarray:
+    """Eager numpy: the lanes whose next try moves theta_c by more than round-off."""
+    return np.abs(trial - tc) > 4.0 * _EPS * np.abs(tc)
+
+
 def _polish(xp, tc, lo, hi, theta, yc, w, W, lam, steps: int = _POLISH_STEPS):
     """Safeguarded Gauss-Newton in theta_c on the explicit residuals, kept inside
     [lo, hi] (K, B): a step is taken only where it does not raise the explicit RSS
@@ -360,46 +375,64 @@ def _polish(xp, tc, lo, hi, theta, yc, w, W, lam, steps: int = _POLISH_STEPS):
     Newton's method for a square root started far below it (the optimum of an isolated
     first reading). The try after a refused step up is therefore the geometric mean of
     the two distances from lo, which lands next to the optimum; a refused step down is
-    cut by 4."""
+    cut by 4.
+
+    The compiled kernel takes every step on every lane; eager numpy carries on with
+    the lanes that still move only (gathered as (1, lanes))."""
     rss, step = _gauss_newton_step(xp, tc, theta, yc, w, W, lam)
     trial = _clip(xp, tc + step, lo, hi)
+    if xp is not np:
+        for _ in range(steps):
+            tc, trial, rss = _polish_step(xp, tc, trial, rss, lo, hi, theta, yc, w, W, lam)
+        return tc
+    out = tc.copy()
+    k, b = np.nonzero(_moving(tc, trial))
+    lanes = [a[k, b][None] for a in (tc, trial, rss, lo, hi)]
+    # Angles, weights and channel factors may be shared by the batch (width 1).
+    pick = lambda a, i: a[..., i] if a.shape[-1] > 1 else a  # noqa: E731
+    pts = [pick(a, b) for a in (theta, w, W, lam)] + [yc[..., b]]
     for _ in range(steps):
-        if xp is np and bool(np.all(np.abs(trial - tc) <= 4.0 * _EPS * np.abs(tc))):
-            break  # eager: nothing left to move but round-off
-        rss_t, step_t = _gauss_newton_step(xp, trial, theta, yc, w, W, lam)
-        # A step that is not worse beyond round-off is taken: in a valley flat to
-        # round-off the steps still lead to the stationary point (on every path).
-        better = rss_t <= rss * (1.0 + 64.0 * _EPS)
-        back = xp.where(trial > tc, lo + xp.sqrt((tc - lo) * (trial - lo)),
-                        tc + 0.25 * (trial - tc))
-        tc_next = xp.where(better, trial, tc)
-        trial = xp.where(better, _clip(xp, trial + step_t, lo, hi), back)
-        rss = xp.where(better, rss_t, rss)
-        tc = tc_next
-    return tc
+        if not k.size:
+            break
+        tc_l, trial_l, rss_l, lo_l, hi_l = lanes
+        th_l, w_l, W_l, lam_l, yc_l = pts
+        tc_l, trial_l, rss_l = _polish_step(np, tc_l, trial_l, rss_l, lo_l, hi_l, th_l, yc_l,
+                                            w_l, W_l, lam_l)
+        out[k, b] = tc_l[0]
+        go = _moving(tc_l, trial_l)[0]
+        if not go.all():
+            k, b = k[go], b[go]
+            tc_l, trial_l, rss_l, lo_l, hi_l = (a[:, go] for a in (tc_l, trial_l, rss_l, lo_l,
+                                                                    hi_l))
+            th_l, w_l, W_l, lam_l = (pick(a, go) for a in (th_l, w_l, W_l, lam_l))
+            yc_l = yc_l[..., go]
+        lanes = [tc_l, trial_l, rss_l, lo_l, hi_l]
+        pts = [th_l, w_l, W_l, lam_l, yc_l]
+    return out
 
 
-def _finish(xp, flat, D, flop_c, tc, g: Geometry, y, ybar, theta_max, yc):
-    """Status, plateau rule, and the final explicit RSS from the returned curve."""
+def _finish(xp, flat: Array, tc: Array, g: Geometry, y: Array, yc: Array, ybar: Array,
+            theta_max):
+    """Status, plateau rule, (face, flop) by explicit LS and the explicit RSS of the
+    returned curves; channels (C, ...) share theta_c: y, yc (C, n, B), ybar (C, B)."""
     theta, w = g.theta, g.w
+    # On the one-active-angle plateau RSS does not depend on theta_c; the largest
+    # theta_c there (the second distinct angle) gives the smallest |face - flop|.
+    tc_plateau = xp.minimum(g.second, theta_max) + 0.0 * tc
+    basis = _centred_basis(xp, xp.stack([tc, tc_plateau]), theta, w, g.W)
+    fits = [_score_basis(xp, basis, yc[c], w)[1:] for c in range(y.shape[0])]
     theta_c = xp.where(flat, 0.0, tc)
     # An angle counts as active when its term D phi is above round-off of the values:
     # theta_c a few ulp above a data angle is that angle's plateau, whichever of the
     # two (equal to round-off) candidates the arithmetic of a path preferred.
     s = xp.maximum(0.0, 1.0 - theta / theta_c[None])
-    ymax = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=0)
-    seen = xp.abs(D)[None] * (s * s) > 16.0 * _EPS * ymax[None]
+    ymax = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=1)  # (C, B)
+    seen = False
+    for c, (D, _) in enumerate(fits):
+        seen = seen | (xp.abs(D[0])[None] * (s * s) > 16.0 * _EPS * ymax[c][None])
     n_active = _sum(xp, g.new & (theta < theta_c[None]) & seen, 0)
     plateau = (~flat) & (n_active <= 1)
-    # On the one-active-angle plateau RSS does not depend on theta_c; the largest
-    # theta_c there (the second distinct angle) gives the smallest |face - flop|.
-    tc_plateau = xp.minimum(g.second, theta_max)
-    _, D_pl, f_pl = _score(xp, tc_plateau[None], theta, yc, w, g.W)
-    D = xp.where(plateau, D_pl[0], D)
-    flop_c = xp.where(plateau, f_pl[0], flop_c)
     theta_c = xp.where(plateau, tc_plateau, theta_c)
-    D = xp.where(flat, 0.0, D)
-    flop_c = xp.where(flat, 0.0, flop_c)
     at_bound = (~flat) & (~plateau) & (theta_c >= theta_max * (1.0 - 1e-12))
     theta_c = xp.where(at_bound, theta_max, theta_c)
     status = xp.where(
@@ -407,69 +440,84 @@ def _finish(xp, flat, D, flop_c, tc, g: Geometry, y, ybar, theta_max, yc):
         STATUS_FLAT,
         xp.where(plateau, STATUS_NON_UNIQUE, xp.where(at_bound, STATUS_AT_BOUND, STATUS_OK)),
     )
-    flop = ybar + flop_c
+    row = xp.where(plateau, 1, 0)
+    D = xp.stack([xp.where(flat, 0.0, _take(xp, D, row)) for D, _ in fits])
+    flop = ybar + xp.stack([xp.where(flat, 0.0, _take(xp, f, row)) for _, f in fits])
     face = flop + D
-    model = evaluate(theta, face[None], flop[None], theta_c[None])
+    model = evaluate(theta, face[:, None], flop[:, None], theta_c[None, None])
     r = y - model
-    rss = _sum(xp, w * r * r, 0)
-    return face, flop, theta_c, rss, status
+    rss = _sum(xp, w * r * r, 1)
+    return face, flop, xp.broadcast_to(theta_c, face.shape), rss, status
 
 
-def _pick_polished(xp, g: Geometry, rss_e, rss_r, tc_r, tlo):
-    """Where to polish: in every root interval, its best interior root (rss_r is inf
-    elsewhere) or its high end, whichever scores better. Returns tc, validity, lo, hi
-    (m, B).
+def _pick_polished(xp, g: Geometry, rss_e, rss_r, tc_r):
+    """Where to polish: in every root interval, its best interior root (rss_r (k, 2, m,
+    B) is inf elsewhere) or its high end, whichever scores better. Returns tc,
+    validity, lo, hi (m, B).
 
     Every interval gets its descent (not only the few best candidates overall): where
     the data are fitted to round-off the roots carry no digits and the RSS is flat
     across whole intervals, and the best start may be any of them. A root within a few
     ulp of its interval's low end is not a start: there the newly active angle's basis
     has derivative 0 and no step can begin."""
-    m = g.lo.shape[0]
-    nb = tc_r.shape[-1]
-    free = xp.where(tc_r > tlo * (1.0 + 16.0 * _EPS), rss_r, xp.inf).reshape(-1, m, nb)
+    m, nb = g.lo.shape[0], tc_r.shape[-1]
+    free = xp.where(tc_r > g.tlo * (1.0 + 16.0 * _EPS), rss_r, xp.inf).reshape(-1, m, nb)
     k = xp.argmin(free, axis=0)[None]
     root_rss = xp.take_along_axis(free, k, axis=0)[0]  # (m, B)
     root_tc = xp.take_along_axis(tc_r.reshape(-1, m, nb), k, axis=0)[0]
     hi_rss = rss_e[1:]
     from_root = root_rss < hi_rss
-    full = lambda a: xp.broadcast_to(a, (m, nb))  # noqa: E731
-    tc = xp.where(from_root, root_tc, full(g.thi))
-    ok = full(g.roots_ok) & xp.isfinite(xp.where(from_root, root_rss, hi_rss))
-    return tc, ok, full(g.tlo), full(g.thi)
+    tc = xp.where(from_root, root_tc, g.thi)
+    ok = g.roots_ok & xp.isfinite(xp.where(from_root, root_rss, hi_rss))
+    return tc, ok, g.tlo + 0.0 * tc, g.thi + 0.0 * tc
 
 
-def _fit_per_channel_values(xp, g: Geometry, y: Array, theta_max: Array):
-    """Exact fit of independent curves y (n, B) on a :class:`Geometry`."""
+def _fit_values(xp, g: Geometry, y: Array, lam: Array, theta_max, roots):
+    """The exact fit of channels y (C, n, B) sharing theta_c, channel c weighted
+    lam_c w, on a :class:`Geometry`; ``roots(Q)`` gives the candidates (k, 2, m, B)
+    from the channels' Q coefficients (3, 2, m, B) each."""
     theta, w, W = g.theta, g.w, g.W
-    ybar = _sum(xp, w * y, 0) / W
-    yc = y - ybar[None]
-    yscale = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=0)
-    rss_flat = _sum(xp, w * yc * yc, 0)
-    rss_e, D_e, flop_e = _score_basis(xp, g.ends_basis, yc, w)
-    rss_e = xp.where(g.ends_ok, rss_e, xp.inf)
-    Q = _sum(xp, g.wdev * yc[None, None, None], 3)  # (3, 2, m, B)
-    v = quartic_root_candidates(_stationary_quartic(xp, Q, g.P))  # (4, 2, m, B)
-    tc_r, ok_r, tlo, thi = _root_tc(xp, g, v, theta_max)
-    # Roots held at an interval end are that end, a candidate already.
-    inside = ok_r & (tc_r > tlo) & (tc_r < thi)
-    ((rss_r, D_r, flop_r),) = _score_inside(xp, tc_r, inside, theta, [yc], w, W)
-    # Polish every interval's best point on the explicit residuals.
-    tc_p, ok_p, tlo, thi = _pick_polished(xp, g, rss_e, rss_r, tc_r, tlo)
-    polished = _polish(xp, tc_p, tlo, thi, theta, yc[None], w, W, xp.ones_like(W)[None])
-    rss_p, D_p, flop_p = _score(xp, polished, theta, yc, w, W)
-    rss_p = xp.where(ok_p, rss_p, xp.inf)
     nb = y.shape[-1]
-    ends = xp.broadcast_to(g.ends, (g.ends.shape[0], nb))
-    tc, rss, D, flop_c = (xp.concatenate(a) for a in (
-        (ends, tc_r, polished), (rss_e, rss_r, rss_p), (D_e, D_r, D_p),
-        (flop_e, flop_r, flop_p)))
+    ybar = _sum(xp, w * y, 1) / W  # (C, B)
+    yc = y - ybar[:, None]
+    rss_e = 0.0
+    Q = []
+    for c in range(y.shape[0]):
+        rss_e = rss_e + lam[c][None] * _score_basis(xp, g.ends_basis, yc[c], w)[0]
+        Q.append(_sum(xp, g.wdev * yc[c][None, None, None], 3))  # (3, 2, m, B)
+    rss_e = xp.where(g.ends_ok, rss_e, xp.inf)
+    tc_r = _root_tc(xp, g, roots(Q), theta_max)
+    # Roots held at an interval end are that end, a candidate already.
+    inside = g.roots_ok & (tc_r > g.tlo) & (tc_r < g.thi)
+    rss_r = _score_inside(xp, tc_r.reshape(-1, nb), inside.reshape(-1, nb), theta, yc, w, W,
+                          lam).reshape(tc_r.shape)
+    # Polish every interval's best point on the explicit residuals.
+    tc_p, ok_p, tlo, thi = _pick_polished(xp, g, rss_e, rss_r, tc_r)
+    polished = _polish(xp, tc_p, tlo, thi, theta, yc, w, W, lam)
+    rss_p = _score_inside(xp, polished, ok_p, theta, yc, w, W, lam)
+    ends = xp.broadcast_to(g.ends, rss_e.shape)
+    tc = xp.concatenate([ends, tc_r.reshape(-1, nb), polished])
+    rss = xp.concatenate([rss_e, rss_r.reshape(-1, nb), rss_p])
     k = xp.argmin(rss, axis=0)
-    take = lambda a: xp.take_along_axis(a, k[None], axis=0)[0]  # noqa: E731
+    rss_flat = _sum(xp, lam * _sum(xp, w * yc * yc, 1), 0)
     # The constant fit wins ties (smallest |face - flop|).
-    tie = 1e-12 * rss_flat + W * (16.0 * _EPS * yscale) ** 2
-    flat = ~(take(rss) < rss_flat - tie)
-    return _finish(xp, flat, take(D), take(flop_c), take(tc), g, y, ybar, theta_max, yc)
+    yscale = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=(0, 1))
+    tie = 1e-12 * rss_flat + _sum(xp, lam, 0) * W * (16.0 * _EPS * yscale) ** 2
+    flat = ~(_take(xp, rss, k) < rss_flat - tie)
+    return _finish(xp, flat, _take(xp, tc, k), g, y, yc, ybar, theta_max)
+
+
+def _quartic_roots(xp, g: Geometry, Q: list) -> Array:
+    (q,) = Q
+    return quartic_root_candidates(_stationary_quartic(xp, q, g.P))  # (4, 2, m, B)
+
+
+def _fit_per_channel_values(xp, g: Geometry, y: Array, theta_max):
+    """Exact fit of independent curves y (n, B) on a :class:`Geometry`."""
+    out = _fit_values(xp, g, y[None], xp.ones_like(g.W)[None], theta_max,
+                      functools.partial(_quartic_roots, xp, g))
+    face, flop, tc, rss, status = out
+    return face[0], flop[0], tc[0], rss[0], status
 
 
 def _fit_per_channel(xp, theta: Array, y: Array, w: Array, bp: Array, theta_max: Array):
@@ -487,57 +535,21 @@ def _fit_shared(xp, theta: Array, y: Array, w: Array, lam: Array, bp: Array, the
     (3, B) the per-channel factors (channel k is weighted lam_k * w).
     """
     g = _geometry(xp, theta, w, bp, theta_max)
-    theta, w, W = g.theta, g.w, g.W
-    nb = y.shape[-1]
-    ybar = _sum(xp, w[None] * y, 1) / W  # (3, B)
-    yc = y - ybar[:, None]
-    ycs = [yc[k] for k in range(3)]
-    scored_e = [_score_basis(xp, g.ends_basis, c, w) for c in ycs]
-    S = 0.0
-    for k in range(3):
-        Qk = _sum(xp, g.wdev * ycs[k][None, None, None], 3)  # (3, 2, m, B)
-        S = S + lam[k][None, None, None] * _polymul(xp, Qk, Qk)
-    # Degree 7, the leading coefficient cancels.
-    R = _polymul(xp, _polyder(xp, S), g.P) - _polymul(xp, S, _polyder(xp, g.P))
-    v = sextic_root_candidates(R[:7])  # (6, 2, m, B)
-    tc_r, ok_r, tlo, thi = _root_tc(xp, g, v, theta_max)
-    inside = ok_r & (tc_r > tlo) & (tc_r < thi)
-    scored_r = _score_inside(xp, tc_r, inside, theta, ycs, w, W)
 
-    def total(scored):
-        return sum(lam[k][None] * scored[k][0] for k in range(3))
+    def roots(Q):
+        S = 0.0
+        for c in range(3):
+            S = S + lam[c][None, None, None] * _polymul(xp, Q[c], Q[c])
+        # Degree 7, the leading coefficient cancels.
+        R = _polymul(xp, _polyder(xp, S), g.P) - _polymul(xp, S, _polyder(xp, g.P))
+        return sextic_root_candidates(R[:7])  # (6, 2, m, B)
 
-    total_r = xp.where(inside, total(scored_r), xp.inf)  # a channel's lam may be 0
-    # Polish as in the per-channel kernel.
-    total_e = xp.where(g.ends_ok, total(scored_e), xp.inf)
-    tc_p, ok_p, tlo, thi = _pick_polished(xp, g, total_e, total_r, tc_r, tlo)
-    gauss = _polish(xp, tc_p, tlo, thi, theta, yc, w, W, lam)
-    basis = _centred_basis(xp, gauss, theta, w, W)
-    scored_g = [_score_basis(xp, basis, c, w) for c in ycs]
-    total_g = xp.where(ok_p, total(scored_g), xp.inf)
-    ends = xp.broadcast_to(g.ends, (g.ends.shape[0], nb))
-    tc = xp.concatenate([ends, tc_r, gauss])
-    tot = xp.concatenate([total_e, total_r, total_g])
-    scored = [tuple(xp.concatenate(parts) for parts in zip(e, r, p, strict=True))
-              for e, r, p in zip(scored_e, scored_r, scored_g, strict=True)]
-    kbest = xp.argmin(tot, axis=0)
-    take = lambda a: xp.take_along_axis(a, kbest[None], axis=0)[0]  # noqa: E731
-    tc_b = take(tc)
-    rss_flat = [_sum(xp, w * c * c, 0) for c in ycs]
-    total_flat = sum(lam[k] * rss_flat[k] for k in range(3))
-    yscale = xp.max(xp.abs(xp.where(w[None] > 0, y, 0.0)), axis=(0, 1))
-    tie = 1e-12 * total_flat + _sum(xp, lam, 0) * W * (16.0 * _EPS * yscale) ** 2
-    flat = ~(take(tot) < total_flat - tie)
-    outs = []
-    for k in range(3):
-        outs.append(
-            _finish(xp, flat, take(scored[k][1]), take(scored[k][2]), tc_b, g, y[k],
-                    ybar[k], theta_max, yc[k])
-        )
-    face, flop, tc, rss, status = (xp.stack(parts) for parts in zip(*outs, strict=True))
+    face, flop, tc, rss, status = _fit_values(xp, g, y, lam, theta_max, roots)
     # A channel that is exactly constant has no travel of its own.
+    w, W = g.w, g.W
+    yc = y - (_sum(xp, w * y, 1) / W)[:, None]
     ymax = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=1)  # (3, B)
-    constant = xp.stack([rss_flat[k] <= W * (16.0 * _EPS * ymax[k]) ** 2 for k in range(3)])
+    constant = _sum(xp, w * yc * yc, 1) <= W * (16.0 * _EPS * ymax) ** 2
     status = xp.where(constant, STATUS_FLAT, status)
     return face, flop, tc, rss, status
 

@@ -38,6 +38,7 @@ __all__ = [
 # full polynomial then recovers the roots that move by O(_DROP).
 _DROP = 1e-3
 _TINY = 1e-300
+_EPS = float(np.finfo(np.float64).eps)
 
 
 def switch(xp, index, branches, *args):
@@ -63,20 +64,31 @@ def polyval(c: Array, v: Array) -> Array:
     return out
 
 
+def _newton(xp, c: Array, dc: Array, scale: Array, v: Array) -> Array:
+    """One Newton step on the polynomial ``c`` (derivative ``dc``), clipped to [0, 1]."""
+    f = polyval(c, v)
+    df = polyval(dc, v)
+    ok = xp.abs(df) > 1e-14 * scale
+    step = xp.where(ok, f / xp.where(ok, df, 1.0), 0.0)
+    return xp.minimum(xp.maximum(v - step, 0.0), 1.0)
+
+
 def polish(c: Array, v: Array, steps: int) -> Array:
-    """Newton steps on the polynomial ``c``, clipped to [0, 1]; ``v``: (k, ...)."""
+    """Newton steps on the polynomial ``c``, clipped to [0, 1]; ``v``: (k, ...).
+
+    Eager numpy stops once no root moves by more than round-off (the compiled kernel
+    takes every step)."""
     xp = array_namespace(c, v)
     d = c.shape[0] - 1
-    dc = xp.stack([(k + 1) * c[k + 1] for k in range(d)])
-    cb, dcb = c[:, None], dc[:, None]
-    scale = xp.max(xp.abs(c), axis=0)[None] + _TINY
-    v = xp.clip(v, 0.0, 1.0)
+    dc = xp.stack([(k + 1) * c[k + 1] for k in range(d)])[:, None]
+    c = c[:, None]
+    scale = xp.max(xp.abs(c), axis=0) + _TINY
+    v = xp.minimum(xp.maximum(v, 0.0), 1.0)
     for _ in range(steps):
-        f = polyval(cb, v)
-        df = polyval(dcb, v)
-        ok = xp.abs(df) > 1e-14 * scale
-        step = xp.where(ok, f / xp.where(ok, df, 1.0), 0.0)
-        v = xp.clip(v - step, 0.0, 1.0)
+        vn = _newton(xp, c, dc, scale, v)
+        if xp is np and not np.any(np.abs(vn - v) > 4.0 * _EPS):
+            return vn
+        v = vn
     return v
 
 
