@@ -345,6 +345,16 @@ def _gauss_newton_step(xp, tc, theta, yc, w, W, lam):
     return rss, xp.where(ok, num / xp.where(ok, den, 1.0), 0.0)
 
 
+def _advance(xp, tc, step, lo, hi):
+    """theta_c after the Gauss-Newton step ``step`` (in theta_c) taken in u = 1/theta_c:
+    theta_c^2 / (theta_c - step), held in [lo, hi]. The basis is a quadratic in u
+    (phi = (1 - theta u)^2), so the linearisation holds much further in u: a step down
+    from a large theta_c no longer overshoots below the optimum by a factor."""
+    up_to_inf = step >= tc
+    t = tc * tc / xp.where(up_to_inf, 1.0, tc - step)
+    return _clip(xp, xp.where(up_to_inf, hi, t), lo, hi)
+
+
 def _polish_step(xp, tc, trial, rss, lo, hi, theta, yc, w, W, lam):
     """One step of :func:`_polish`: try ``trial``, keep it where the RSS allows, and
     choose the next try."""
@@ -355,7 +365,7 @@ def _polish_step(xp, tc, trial, rss, lo, hi, theta, yc, w, W, lam):
     back = xp.where(trial > tc, lo + xp.sqrt((tc - lo) * (trial - lo)),
                     tc + 0.25 * (trial - tc))
     tc_next = xp.where(better, trial, tc)
-    trial = xp.where(better, _clip(xp, trial + step_t, lo, hi), back)
+    trial = xp.where(better, _advance(xp, trial, step_t, lo, hi), back)
     return tc_next, trial, xp.where(better, rss_t, rss)
 
 
@@ -380,7 +390,7 @@ def _polish(xp, tc, lo, hi, theta, yc, w, W, lam, steps: int = _POLISH_STEPS):
     The compiled kernel takes every step on every lane; eager numpy carries on with
     the lanes that still move only (gathered as (1, lanes))."""
     rss, step = _gauss_newton_step(xp, tc, theta, yc, w, W, lam)
-    trial = _clip(xp, tc + step, lo, hi)
+    trial = _advance(xp, tc, step, lo, hi)
     if xp is not np:
         for _ in range(steps):
             tc, trial, rss = _polish_step(xp, tc, trial, rss, lo, hi, theta, yc, w, W, lam)

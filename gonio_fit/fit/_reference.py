@@ -143,7 +143,7 @@ def _reference_chunk(x, y, w, theta_max, grid, refine):
     flop = np.where(flat, ybar, ybar + fl_b) * yscale
     face = np.where(flat, ybar, ybar + fl_b + D_b) * yscale
     tc_b = np.where(flat, 0.0, tc_b)
-    rss = best * yscale**2 * wscale * W
+    rss = best * yscale * yscale * wscale * W  # yscale**2 may overflow where rss does not
     return rss, face, flop, tc_b
 
 
@@ -164,7 +164,8 @@ def curve_rss(x, y, w, face, flop, theta_c) -> np.ndarray:
                          (flop / scale)[:, None]
                          + ((face / scale) - (flop / scale))[:, None] * s * s)
         r = y / scale[:, None] - model
-        return np.sum(w * r * r, axis=1) * scale**2
+        # scale * scale, not scale**2: 2**1024 overflows where the RSS does not.
+        return np.sum(w * r * r, axis=1) * scale * scale
 
 
 def miss_mask(rss_fit, rss_ref, x, y, w, ref_face, ref_flop, ref_tc, *, rtol: float = 1e-9):
