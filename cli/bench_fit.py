@@ -48,9 +48,9 @@ SCHEMA = "gonio-fit.bench-fit"
 VERSION = 1
 
 FULL = dict(sizes=(1, 1000, 100_000), loop_sizes=(1, 200), lm_max_n=20_000, check_n=5000,
-            loop_check_n=200, adversarial_n=2000)
+            loop_check_n=200, adversarial_n=2000, numpy_samples=10_000)
 QUICK = dict(sizes=(1, 1000, 20_000), loop_sizes=(1, 50), lm_max_n=1000, check_n=1000,
-             loop_check_n=40, adversarial_n=100)
+             loop_check_n=40, adversarial_n=100, numpy_samples=1000)
 #: LM's accuracy runs go through one compiled batch size (its compile is slow).
 LM_CHUNK = 1000
 
@@ -203,6 +203,40 @@ def _time_fit_one(budget_s):
     return _per_call_seconds(
         lambda: gonio_fit.fit_one(cs.angles_deg, lab), budget_s=budget_s, max_calls=2000
     ) * 1e6
+
+
+def _time_numpy_path(budget_s, samples):
+    """The numpy path of the kernel (no JAX): fit_one steady, and the fit of a job of
+    ``samples`` samples (10,000: the 10,000-sample job's 30,000 curves, L*, a*, b* with
+    per-sample angles), wall and CPU seconds (best of 3)."""
+    import numpy as np
+
+    import gonio_fit
+    from gonio_fit.testing import synthetic
+
+    cs = synthetic.family("realistic5", 3)
+    lab = np.asarray(cs.values)
+    gonio_fit.fit_one(cs.angles_deg, lab)
+    cpu = []
+
+    def one():
+        c0 = time.process_time()
+        gonio_fit.fit_one(cs.angles_deg, lab)
+        cpu.append(time.process_time() - c0)
+
+    wall = _per_call_seconds(one, budget_s=budget_s, max_calls=2000)
+    big = synthetic.family("realistic5", 3 * samples)
+    vals = np.asarray(big.values).reshape(samples, 3, -1)
+    angles = np.broadcast_to(np.asarray(big.angles_deg), (samples, 1, vals.shape[-1]))
+    gonio_fit.fit(angles, vals)
+    walls, cpus = [], []
+    for _ in range(3):
+        t0, c0 = time.perf_counter(), time.process_time()
+        gonio_fit.fit(angles, vals)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return dict(fit_one_us=wall * 1e6, fit_one_cpu_us=float(np.median(cpu)) * 1e6,
+                samples=samples, batch_s=min(walls), batch_cpu_s=min(cpus))
 
 
 # --- accuracy ----------------------------------------------------------------------
@@ -378,7 +412,7 @@ def _latency() -> dict:
 
 def run_bench(
     *, sizes, loop_sizes, lm_max_n, check_n, loop_check_n, families=None, budget_s=0.3,
-    adversarial_n=0, latency=False,
+    adversarial_n=0, latency=False, numpy_samples=10_000,
 ) -> dict:
     """Run everything; return the JSON payload (without the envelope)."""
     import os
@@ -415,8 +449,9 @@ def run_bench(
             methods[key]["us_per_curve"].update({str(n): v for n, v in us.items()})
             methods[key]["compile_s"].update({str(n): v for n, v in comp.items()})
         if not big:
-            _progress("timing fit_one")
+            _progress("timing fit_one and the numpy path")
             fit_one_us = _time_fit_one(budget_s)
+            numpy_path = _time_numpy_path(budget_s, numpy_samples)
 
     families = tuple(families or synthetic.FAMILIES)
     acc = _accuracy(families, int(check_n), int(min(loop_check_n, check_n)))
@@ -446,6 +481,9 @@ def run_bench(
              measured=adv_misses, met=adv_misses == 0),
         dict(name="fit_one L*,a*,b* refit µs", target="<= 100",
              measured=fit_one_us, met=fit_one_us <= 100),
+        dict(name=f"fit of {numpy_samples:,} samples x 3 channels (numpy path) s",
+             target="< 1" if numpy_samples >= 10_000 else "—",
+             measured=numpy_path["batch_s"], met=numpy_path["batch_s"] < 1),
     ]
     return dict(
         machine=dict(platform=platform.platform(), cpu_count=os.cpu_count(),
@@ -463,6 +501,7 @@ def run_bench(
                              "max(1, max|y|))^2"),
         methods=list(methods.values()),
         fit_one_lab_us=fit_one_us,
+        numpy_path=numpy_path,
         speedup_exact_vs_scipy=dict(ratio=ratio, exact_n=int(largest), scipy_n=int(largest_loop),
                                     exact_us_per_curve=exact_us, scipy_us_per_curve=scipy_us),
         exact_worst_miss=_worst_exact_miss(acc),
@@ -554,6 +593,13 @@ def print_table(result: dict) -> None:
         f"same run: {_fmt(sp['ratio'])}x faster. fit_one (one L*, a*, b* refit, warm): "
         f"{_fmt(result['fit_one_lab_us'])} µs per call.",
     ]
+    npp = result.get("numpy_path") or {}
+    if npp:
+        lines.append(
+            f"numpy path (no JAX): fit_one {_fmt(npp['fit_one_us'])} µs wall "
+            f"({_fmt(npp['fit_one_cpu_us'])} µs CPU); {3 * npp['samples']:,} curves x 5 angles "
+            f"({npp['samples']:,} samples) {_fmt(npp['batch_s'])} s wall "
+            f"({_fmt(npp['batch_cpu_s'])} s CPU)")
     lat = result.get("latency") or {}
     if lat:
         lines.append(
@@ -681,6 +727,7 @@ def register(bench_app: typer.Typer) -> None:
                 budget_s=0.3 if quick else 1.0,
                 adversarial_n=base["adversarial_n"] if adversarial is None else adversarial,
                 latency=latency,
+                numpy_samples=base["numpy_samples"],
             )
         result["quick"] = bool(quick)
         if plot is not None:

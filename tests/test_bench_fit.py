@@ -38,6 +38,8 @@ def test_bench_fit_json_table_and_plot(tmp_path):
     assert doc["exact_worst_miss"] is None
     assert methods["exact-batched"]["curves_checked"] == 4 * len(doc["families"])
     assert doc["speedup_exact_vs_scipy"]["ratio"] > 0
+    npp = doc["numpy_path"]
+    assert npp["samples"] == 1000 and npp["batch_s"] > 0 and npp["fit_one_us"] > 0
     assert {t["name"] for t in doc["targets"]} and all("met" in t for t in doc["targets"])
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob(".bench*"))  # no temporary left behind
@@ -45,7 +47,7 @@ def test_bench_fit_json_table_and_plot(tmp_path):
     table = runner.invoke(app, ["bench", "fit", "--quick", *TINY])
     assert table.exit_code == 0, table.output
     for text in ("exact batched", "optx LM vmap", "scipy loop", "polyfit*", "% worse",
-                 "apex_before_0", "fit_one"):
+                 "apex_before_0", "fit_one", "numpy path (no JAX)"):
         assert text in table.stdout
 
 

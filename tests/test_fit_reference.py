@@ -74,14 +74,71 @@ def test_weights_rescaled_exactly():
     assert b.rss == a.rss * 2.0**40
 
 
+# Misses found by `gonio bench fit` and the 20,000-curve runs of the adversarial families
+# (seeds 0-2), each fixed since: (angles, values, weights, theta_max).
+FOUND = {
+    # Exact data, two angles 1.3e-10 apart: the RSS is flat to round-off over the last
+    # interval, the quartic's roots carry no digits (3e-20 instead of 5e-29).
+    "near_coincident_flat": (
+        [0.7653493588936819, 3.4785247442264655, 3.478524744693984],
+        [64.88800834877989, 115.7499249242365, 115.74992493208988], [1, 1, 1], 20.0),
+    "near_coincident_far": (
+        [0.03165849340110993, 0.9087382639202302, 0.9087382653830931],
+        [41.35889804763042, 35.89414334611651, 35.894143338345906], [1, 1, 1], 20.0),
+    "coincident_at_zero": (
+        [0.0, 1e-09, 81.06847493451428],
+        [-71.62972304163246, -71.6297230412922, -51.54445432572963], [1, 1, 1], 500.0),
+    "plateau_then_exact": (
+        [0.0, 13.816802860972796, 13.816802863936184],
+        [-81.55261073196799, -44.46621194739828, -44.46621194571354], [1, 1, 1], 20.0),
+    # An isolated first reading with 1e-10 noise on the plateau: the optimum lies a
+    # hair above the second angle (1.08x, 1.006x before).
+    "isolated_first_magnitudes": (
+        [4.34729360986541, 150.3853423365082, 198.07205089819013, 261.7682311171074,
+         465.23704105438094],
+        [296280.8800285844, 279623.32694463193, 279623.3269446586, 279623.326944554,
+         279623.32694401976], [1, 1, 1, 1, 1], 500.0),
+    "isolated_first": (
+        [2.080055216171511, 98.08526621414966, 109.85882653528239, 172.07173068623288],
+        [-38.57092814099356, 11.526544888809795, 11.526544896500532, 11.526544887711541],
+        [1, 1, 1, 1], 180.0),
+    # A one-point plateau after a zero weight; the exact fit needs the third angle active
+    # by 2e-6 relative (the plateau's 4.3e-20 instead of 0).
+    "zero_first_plateau": (
+        [2.3110933107861666, 2.9971468405721104, 13.194631887565587, 22.59372430067723],
+        [-105.02116451692825, 18.463848116074825, -50.348064373818666, -50.34806437411206],
+        [0, 1, 1, 1], 90.0),
+    # Values near 1e154: the reference's own scoring overflowed (s**2 at s = 2**512).
+    "huge_values": (
+        [2.5877924835041775, 3.551469706804057, 8.659383171121354, 17.091280030168182,
+         17.323362548677576, 21.229284808370103, 24.815796946730174],
+        [9.664780756747292e+153, 8.34198766660442e+153, 5.713669116017945e+153,
+         5.7136763470595794e+153, 5.713669779133404e+153, 5.713652805325629e+153,
+         5.713665641030239e+153], [1] * 7, 20.0),
+}
+
+
+@pytest.mark.parametrize("name", FOUND)
+def test_found_misses_stay_fixed(name):
+    x, y, w = (np.asarray(v, float) for v in FOUND[name][:3])
+    tm = FOUND[name][3]
+    r = gonio_fit.fit(x, y, weights=w, theta_max_deg=tm)
+    ref_rss, face, flop, tc = ref.reference_fit(x, y[None], w[None], tm)
+    mine = _explicit(x, y[None], w[None], r)
+    assert np.isfinite(mine).all()
+    assert not ref.miss_mask(mine, ref_rss, x, y[None], w[None], face, flop, tc)[0], (
+        r.theta_c_deg, mine, tc, ref_rss)
+
+
 def test_adversarial_families_against_the_reference():
-    """400 curves over every family (the bench counts thousands): no miss beyond 1e-9
-    relative plus the 64-ulp round-off floor of :func:`ref.miss_mask` (measured: 0 of
-    400 here, 2 of 2,000 in `gonio bench fit`, down from 20 before the Gauss-Newton
-    polish), and every reported miss would have to survive exact rational re-scoring."""
+    """2,000 curves over every family (200 each; the bench counts as many, seed 0): no
+    miss beyond 1e-9 relative plus the 64-ulp round-off floor of :func:`ref.miss_mask`
+    (measured 0 of 2,000 here and 0 of 20,000 per seed for seeds 0-2, from 2 of 2,000
+    in `gonio bench fit` before the safeguarded polish), and every reported miss would
+    have to survive exact rational re-scoring."""
     misses, total = [], 0
     for kind in ref.ADVERSARIAL:
-        for x, y, w, tm in ref.adversarial_batches(kind, 50, seed=1):
+        for x, y, w, tm in ref.adversarial_batches(kind, 200, seed=1):
             r = gonio_fit.fit(x, y, weights=w, theta_max_deg=tm)
             assert np.isfinite(r.face).all() and np.isfinite(r.theta_c_deg).all()
             assert np.all(r.theta_c_deg[r.status != "flat"] >= THETA_C_FLOOR_DEG)
@@ -95,5 +152,5 @@ def test_adversarial_families_against_the_reference():
                 re_ = ref.exact_rss(x[i], y[i], w[i], face[i], flop[i], tc[i])
                 if fe > re_:
                     misses.append((kind, x[i].tolist(), y[i].tolist(), w[i].tolist(), tm))
-    assert total >= 350
+    assert total >= 1900
     assert not misses, misses[:3]
