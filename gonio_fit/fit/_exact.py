@@ -321,10 +321,9 @@ def _gauss_newton_step(xp, tc, theta, yc, w, W, lam):
     difference of large products) has lost them."""
     t = theta[None]
     tcb = tc[:, None]
-    s = 1.0 - t / tcb
-    act = s > 0
-    phi = xp.where(act, s * s, 0.0)
-    dphi = xp.where(act, 2.0 * s * t / (tcb * tcb), 0.0)
+    s = xp.maximum(1.0 - t / tcb, 0.0)  # 0 on the plateau: phi and dphi vanish there
+    phi = s * s
+    dphi = 2.0 * s * t / (tcb * tcb)
     dev = phi - (_sum(xp, w[None] * phi, 1) / W)[:, None]
     ddev = dphi - (_sum(xp, w[None] * dphi, 1) / W)[:, None]
     wdev = w[None] * dev
@@ -422,7 +421,7 @@ def _polish(xp, tc, lo, hi, theta, yc, w, W, lam, steps: int = _POLISH_STEPS):
 
 
 def _finish(xp, flat: Array, tc: Array, g: Geometry, y: Array, yc: Array, ybar: Array,
-            theta_max):
+            lam: Array, theta_max):
     """Status, plateau rule, (face, flop) by explicit LS and the explicit RSS of the
     returned curves; channels (C, ...) share theta_c: y, yc (C, n, B), ybar (C, B)."""
     theta, w = g.theta, g.w
@@ -430,18 +429,23 @@ def _finish(xp, flat: Array, tc: Array, g: Geometry, y: Array, yc: Array, ybar: 
     # theta_c there (the second distinct angle) gives the smallest |face - flop|.
     tc_plateau = xp.minimum(g.second, theta_max) + 0.0 * tc
     basis = _centred_basis(xp, xp.stack([tc, tc_plateau]), theta, w, g.W)
-    fits = [_score_basis(xp, basis, yc[c], w)[1:] for c in range(y.shape[0])]
+    scored = [_score_basis(xp, basis, yc[c], w) for c in range(y.shape[0])]
+    fits = [f[1:] for f in scored]
     theta_c = xp.where(flat, 0.0, tc)
-    # An angle counts as active when its term D phi is above round-off of the values:
-    # theta_c a few ulp above a data angle is that angle's plateau, whichever of the
-    # two (equal to round-off) candidates the arithmetic of a path preferred.
+    # theta_c a few ulp above a data angle is that angle's plateau when the angle's term
+    # D phi is below round-off of the values and the plateau fits as well (to
+    # round-off): whichever of the two candidates the arithmetic of a path preferred.
     s = xp.maximum(0.0, 1.0 - theta / theta_c[None])
     ymax = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=1)  # (C, B)
     seen = False
-    for c, (D, _) in enumerate(fits):
+    total = 0.0
+    for c, (rss, D, _) in enumerate(scored):
         seen = seen | (xp.abs(D[0])[None] * (s * s) > 16.0 * _EPS * ymax[c][None])
-    n_active = _sum(xp, g.new & (theta < theta_c[None]) & seen, 0)
-    plateau = (~flat) & (n_active <= 1)
+        total = total + lam[c][None] * rss
+    active = g.new & (theta < theta_c[None])
+    as_good = total[1] <= total[0] * (1.0 + 64.0 * _EPS)
+    plateau = (~flat) & ((_sum(xp, active, 0) <= 1)
+                         | ((_sum(xp, active & seen, 0) <= 1) & as_good))
     theta_c = xp.where(plateau, tc_plateau, theta_c)
     at_bound = (~flat) & (~plateau) & (theta_c >= theta_max * (1.0 - 1e-12))
     theta_c = xp.where(at_bound, theta_max, theta_c)
@@ -514,7 +518,7 @@ def _fit_values(xp, g: Geometry, y: Array, lam: Array, theta_max, roots):
     yscale = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=(0, 1))
     tie = 1e-12 * rss_flat + _sum(xp, lam, 0) * W * (16.0 * _EPS * yscale) ** 2
     flat = ~(_take(xp, rss, k) < rss_flat - tie)
-    return _finish(xp, flat, _take(xp, tc, k), g, y, yc, ybar, theta_max)
+    return _finish(xp, flat, _take(xp, tc, k), g, y, yc, ybar, lam, theta_max)
 
 
 def _quartic_roots(xp, g: Geometry, Q: list) -> Array:
