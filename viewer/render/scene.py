@@ -112,12 +112,25 @@ COARSE_MESHES = {
     "sphere": lambda: sphere(n_lat=18, n_lon=36),
     "car": lambda: car_body(n_length=80, n_around=48),
 }
+#: Coarser still for frames whose smaller side is at most :data:`SMALL_MESH_PIXELS` (a
+#: Variations tile of 160 px: the sphere spans about 140 px there, and 15° steps keep its
+#: chord error at 0.6 px, which the 4x MSAA silhouette hides). Fewer triangles, fewer
+#: partly covered 4 x 4 blocks that llvmpipe shades whole (see ``gonio bench render``).
+SMALL_MESH_PIXELS = 200
+SMALL_MESHES = {"sphere": lambda: sphere(n_lat=12, n_lon=24)}
+_MESH_TABLES = (SHAPE_MESHES, COARSE_MESHES, SMALL_MESHES)
 _SCENE_TOKENS = itertools.count(1)
+_UNSET = object()
 EVALUATIONS = {
     "lut": {"LUT_SIZE": LUT_SIZE}, "exact": {"EXACT": 1}, "per_vertex": {"PER_VERTEX": 1}
 }
 #: Non-paint materials of the car (albedo, coat weight): dark glass, tyre rubber, rims.
 MATERIALS = {GLASS: (0.012, 1.0), TYRE: (0.025, 0.10), RIM: (0.28, 0.6)}
+_MATERIAL_ALBEDO = np.zeros((4, 3), dtype=np.float32)
+_MATERIAL_COAT = np.zeros(4, dtype=np.float32)
+for _material, (_albedo, _coat) in MATERIALS.items():
+    _MATERIAL_ALBEDO[_material], _MATERIAL_COAT[_material] = _albedo, _coat
+_MATERIAL_ALBEDO, _MATERIAL_COAT = _MATERIAL_ALBEDO.tobytes(), _MATERIAL_COAT.tobytes()
 #: Multisample anti-aliasing of the offscreen target (capped by the driver's maximum).
 DEFAULT_SAMPLES = 4
 #: The fraction of the width and height a preview frame is shaded at.
@@ -235,6 +248,8 @@ class Scene:
         self._token = next(_SCENE_TOKENS)  # marks the uniforms this scene wrote
         self._env_generation = 0  # bumped by set_environment
         self._states: dict[tuple, dict] = {}
+        self._display_cache: dict[tuple, dict] = {}
+        self._camera_cache: tuple | None = None  # (key, camera(), map_frame)
         self._background_cache: dict[bool, tuple] = {}  # encode -> (key, fbo, objects)
         self._meshes: dict[tuple, Mesh] = {}
         self._vaos: dict[tuple, object] = {}
@@ -512,16 +527,34 @@ class Scene:
             self._fullscreen[key] = self.ctx.vertex_array(prog, [])
         return self._fullscreen[key]
 
-    def mesh(self, shape: str, coarse: bool = False) -> Mesh:
-        """The mesh drawn for ``shape`` (``coarse``: the :data:`COARSE_MESHES` one)."""
-        table = COARSE_MESHES if coarse and shape in COARSE_MESHES else SHAPE_MESHES
-        key = (shape, table is COARSE_MESHES)
+    def mesh(self, shape: str, coarse: int = 0) -> Mesh:
+        """The mesh drawn for ``shape``: ``coarse`` 0 the fine one, 1 the
+        :data:`COARSE_MESHES` one, 2 the :data:`SMALL_MESHES` one (each where the table
+        has the shape, else the next finer)."""
+        level = self._mesh_level(shape, coarse)
+        key = (shape, level)
         if key not in self._meshes:
+            table = _MESH_TABLES[level]
             self._meshes[key] = table[shape]() if shape in table else mesh_by_name(shape)
         return self._meshes[key]
 
-    def _vao(self, shape: str, defines: dict, coarse: bool = False):
-        coarse = coarse and shape in COARSE_MESHES
+    @staticmethod
+    def _mesh_level(shape: str, coarse: int) -> int:
+        level = int(coarse)
+        while level > 0 and shape not in _MESH_TABLES[level]:
+            level -= 1
+        return level
+
+    @staticmethod
+    def _coarseness(shaded: tuple[int, int]) -> int:
+        """The mesh level (:meth:`mesh`) for a frame shaded at ``shaded`` pixels."""
+        side = min(shaded)
+        if side > COARSE_MESH_PIXELS:
+            return 0
+        return 2 if side <= SMALL_MESH_PIXELS else 1
+
+    def _vao(self, shape: str, defines: dict, coarse: int = 0):
+        coarse = self._mesh_level(shape, coarse)
         key = (shape, coarse, tuple(sorted(defines.items())))
         if key not in self._vaos:
             if (shape, coarse) not in self._buffers:
@@ -576,14 +609,31 @@ class Scene:
                 (self.design.illuminant.upper(), self.design.observer) if encode else None)
 
     def _display_values(self, design: _Design) -> dict:
-        """The display encoding's uniforms; the gamut mapping works in the design's Lab."""
-        m = gamut.rgb_to_xyz_matrix(design.illuminant, design.observer, self.settings.display)
-        return {
-            "u_rgb_to_xyz": gl_matrix(m),
-            "u_xyz_to_display": gl_matrix(np.linalg.inv(m)),
-            "u_display_white": tuple(m @ np.ones(3)),
-            "u_exposure": float(self.settings.exposure),
-        }
+        """The display encoding's uniforms; the gamut mapping works in the design's Lab.
+        Made once per (illuminant, observer, display, exposure)."""
+        key = (design.illuminant, design.observer, self.settings.display,
+               float(self.settings.exposure))
+        if key not in self._display_cache:
+            m = gamut.rgb_to_xyz_matrix(design.illuminant, design.observer,
+                                        self.settings.display)
+            self._display_cache[key] = {
+                "u_rgb_to_xyz": gl_matrix(m),
+                "u_xyz_to_display": gl_matrix(np.linalg.inv(m)),
+                "u_display_white": tuple(m @ np.ones(3)),
+                "u_exposure": key[3],
+            }
+        return self._display_cache[key]
+
+    def _camera(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`camera` of the settings at this frame's aspect, and the environment
+        map's frame for its view (:func:`map_frame`), made once per camera."""
+        s = self.settings
+        key = (float(s.yaw_deg), float(s.pitch_deg), float(s.distance), float(s.fov_deg),
+               s.projection, self.width / self.height)
+        if self._camera_cache is None or self._camera_cache[0] != key:
+            view_proj, eye, forward = camera(s, key[-1])
+            self._camera_cache = (key, (view_proj, eye, forward), map_frame(-forward))
+        return self._camera_cache[1]
 
     def _frame_state(self, encode: bool, design: _Design, tile: bool = False) -> dict:
         """The per-change part of a frame (camera, uniforms, program, textures), made
@@ -603,7 +653,7 @@ class Scene:
             env_coat, env_hi, env_mix = self._coat_pair(lobe.exponent)
         else:
             env_coat, env_hi, env_mix = self._coat_environment(lobe.exponent)
-        view_proj, eye, forward = camera(s, self.width / self.height)
+        view_proj, eye, forward = self._camera()
         defines = dict(EVALUATIONS[s.evaluation])
         if s.evaluation == "lut":
             defines["LUT_SIZE"] = int(s.lut_size)
@@ -622,15 +672,11 @@ class Scene:
         if flakes.on:
             defines["FLAKES"] = 1
         shaded = self.preview_size() if s.preview else (self.width, self.height)
-        vao = self._vao(s.shape, defines, min(shaded) <= COARSE_MESH_PIXELS)
+        vao = self._vao(s.shape, defines, self._coarseness(shaded))
         cp = design.control_points
         radius = float(s.light_radius_deg)
         n_eff = effective_exponent(lobe.exponent, radius)
         m = colour.display_matrix(design.illuminant, design.observer, s.display)
-        albedo = np.zeros((4, 3), dtype=np.float32)
-        coat_weight = np.zeros(4, dtype=np.float32)
-        for material, (a, w) in MATERIALS.items():
-            albedo[material], coat_weight[material] = a, w
         values = {
             "u_view_proj": gl_matrix(view_proj),
             "u_camera_pos": tuple(eye),
@@ -656,8 +702,8 @@ class Scene:
             "u_theta_c": tuple(cp[:, 2]),
             "u_white_xyz": tuple(colour.white_xyz(design.illuminant, design.observer)),
             "u_xyz_to_rgb": gl_matrix(m),
-            "u_material_albedo": albedo.tobytes(),
-            "u_material_coat": coat_weight.tobytes(),
+            "u_material_albedo": _MATERIAL_ALBEDO,
+            "u_material_coat": _MATERIAL_COAT,
             **self._display_values(design),
         }
         lut_key = (design.control_points.tobytes(), design.illuminant, design.observer,
@@ -668,7 +714,7 @@ class Scene:
             light_values = {"u_env_light_dir": lights.directions.astype(np.float32).tobytes(),
                             "u_env_light_rgb": lights.rgb.astype(np.float32).tobytes()}
             if mapped:
-                frame = map_frame(-forward)
+                frame = self._camera_cache[2]
                 # interaction frames and tiles: a quarter of the texels (a quarter of the
                 # bake, made anew on every drag step or tile)
                 size = int(s.env_map_size) // (2 if s.preview or tile else 1)
@@ -718,18 +764,24 @@ class Scene:
         return state
 
     def _upload(self, prog, state: dict) -> None:
-        """Write the frame's uniforms into the (shared, cached) program only when it last
-        held another frame's: ``prog.extra`` records which scene and frame wrote them
-        (programs are shared by every scene of the context, e.g. the viewer's thumbnails)."""
-        owner = prog.extra if isinstance(prog.extra, tuple) else (None, None, None)
-        if owner[:2] != (self._token, state["key"]):
+        """Write the frame's uniforms into the (shared, cached) program: nothing when it
+        last held this scene's same frame, else only the values that differ from what it
+        holds. ``prog.extra`` records which scene and frame wrote them and the values
+        written (programs are shared by every scene of the context, e.g. the viewer's
+        thumbnails); a Variations grid's tiles differ in a few design uniforms only."""
+        extra = prog.extra if isinstance(prog.extra, dict) else None
+        if extra is None:
+            extra = prog.extra = {"owner": None, "values": {}, "lut": None}
+        if extra["owner"] != (self._token, state["key"]):
+            held = extra["values"]
             for name, value in state["values"].items():
-                self._set(prog, name, value)
-        lut_key = owner[2] if owner[0] == self._token else None
-        if "u_lut" in prog and lut_key != state["lut_key"]:
+                if held.get(name, _UNSET) != value:
+                    self._set(prog, name, value)
+                    held[name] = value
+            extra["owner"] = (self._token, state["key"])
+        if "u_lut" in prog and extra["lut"] != state["lut_key"]:
             prog["u_lut"].write(state["lut"])
-            lut_key = state["lut_key"]
-        prog.extra = (self._token, state["key"], lut_key)
+            extra["lut"] = state["lut_key"]
 
     def _env_map(self, state: dict) -> tuple | None:
         """The frame's environment-lit subsurface map (:mod:`.envmap`): four textures
@@ -803,8 +855,7 @@ class Scene:
                               {"ENCODE": 1} if encode else None)
         vao = self._fullscreen_vao(("background", encode), bg)
         self._env_texture(MIRROR_LEVEL).use(0)
-        _, view_proj_forward = None, camera(s, self.width / self.height)
-        view_proj, _, forward = view_proj_forward
+        view_proj, _, forward = self._camera()
         light, intensity = self._key_light()
         draw_radius = math.radians(max(float(s.light_radius_deg), _KEY_DRAW_MIN_DEG))
         solid_angle = 2.0 * math.pi * (1.0 - math.cos(draw_radius))
