@@ -271,9 +271,13 @@ def car_body(n_length: int = 160, n_around: int = 96) -> Mesh:
     faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
                       [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
     parts.append((corners, _oriented(corners, faces), np.full(8, TYRE)))
+    # the wheels' tessellation follows the body's (40 x 24 at the default 96 around):
+    # at the coarse meshes' sizes they would otherwise be most of the triangles
+    wheel_around = max(16, round(40 * n_around / 96))
+    wheel_section = max(8, round(24 * n_around / 96))
     for xw in _WHEEL_X:
         for side in (-1.0, 1.0):
-            tp, ti, rp, ri = _wheel(xw, side)
+            tp, ti, rp, ri = _wheel(xw, side, wheel_around, wheel_section)
             parts.append((tp, ti, np.full(len(tp), TYRE)))
             parts.append((rp, ri, np.full(len(rp), RIM)))
     positions, indices, normals, materials, offset = [], [], [], [], 0
