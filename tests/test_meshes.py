@@ -36,6 +36,28 @@ def test_closed_meshes_wind_outwards_with_smooth_normals(name):
     assert np.percentile(cosines[ok], 99.0) > 0.9 and np.median(cosines[ok]) > 0.99
 
 
+@pytest.mark.parametrize("table", ["COARSE_MESHES", "SMALL_MESHES"])
+def test_coarse_meshes_wind_outwards_with_fewer_triangles(table):
+    """The tessellations drawn on small frames (previews, Variations tiles): valid,
+    outward, and coarser than the default (the car's wheels too)."""
+    from gonio_fit.viewer.render import scene
+
+    for name, make in getattr(scene, table).items():
+        m, fine = make(), meshes.mesh_by_name(name)
+        assert len(m.indices) < 0.7 * len(fine.indices)
+        assert m.indices.max() < len(m.positions)
+        assert np.allclose(np.linalg.norm(m.normals, axis=1), 1.0, atol=1e-5)
+        tri = m.positions[m.indices].astype(float)
+        face = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        ok = np.linalg.norm(face, axis=1) > 1e-10
+        inwards = np.einsum("ij,ij->i", face[ok], m.normals[m.indices].mean(axis=1)[ok]) <= 0
+        assert inwards.sum() <= 2e-3 * ok.sum()
+        if name == "car":
+            wheels = np.isin(m.materials, (meshes.TYRE, meshes.RIM))
+            fine_wheels = np.isin(fine.materials, (meshes.TYRE, meshes.RIM))
+            assert wheels.sum() < 0.5 * fine_wheels.sum()
+
+
 def test_sphere_normals_are_radial():
     m = meshes.sphere()
     assert np.allclose(m.normals, m.positions, atol=1e-5)

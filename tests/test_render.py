@@ -444,6 +444,35 @@ def test_scenes_sharing_programs_keep_their_own_uniforms(scene):
         other.release()
 
 
+def test_uniforms_written_only_where_they_differ_give_the_frames_of_a_full_write(scene):
+    """Uniforms are written only where they differ from what the program holds: frames
+    drawn one after another (other designs, camera, exposure, no coat, a tile grid in
+    between) equal the same frames drawn after forgetting what the programs hold
+    (every uniform written)."""
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    scene.set_environment("constant 0.5", Environment.constant(0.5, width=32))
+    plain = SceneSettings(env="constant 0.5")
+    turned = SceneSettings(env="constant 0.5", yaw_deg=40.0, exposure=2.0)
+    frames = [(plain, DESIGN, 50.0), (plain, BRIGHT_FACE, 50.0), (turned, BRIGHT_FACE, 50.0),
+              (turned, DESIGN, 0.0), (plain, DESIGN, 50.0)]
+
+    def draw(settings, cp, gu):
+        scene.set_settings(settings)
+        scene.set_design(cp, gu)
+        return scene.render()
+
+    in_turn = [draw(*f) for f in frames[:3]]
+    scene.render_tiles([{"control_points": BRIGHT_FACE + k, "gloss_gu": 20.0 * k}
+                        for k in range(3)])
+    in_turn += [draw(*f) for f in frames[3:]]
+    assert not np.array_equal(in_turn[1], in_turn[2])  # the exposure and camera show
+    for frame, image in zip(frames, in_turn, strict=True):
+        for vao in scene._vaos.values():
+            vao.program.extra = None
+        assert np.array_equal(draw(*frame), image)
+
+
 @pytest.mark.parametrize("size", [(1, 1), (1, 5), (7, 1), (37, 23), (512, 512)])
 def test_rgba_read_back_to_rgb_top_down(size):
     from gonio_fit.viewer.render.scene import rgba_to_rgb_top_down
