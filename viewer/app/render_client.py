@@ -93,12 +93,6 @@ class RenderClient(QtCore.QObject):
         self._wheel = ("wheel", args, done, time.perf_counter())
         self._pump()
 
-    def tiles(self, requests: list[tuple[tuple, Callback]]) -> None:
-        """Draw these tiles in order (replaces the tiles not yet sent)."""
-        now = time.perf_counter()
-        self._tiles = [("frame", args, done, now) for args, done in requests]
-        self._pump()
-
     @property
     def idle(self) -> bool:
         return self._in_flight is None and not (self._view or self._wheel or self._tiles)

@@ -565,37 +565,34 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._variation_job = job
         client = self.renderer
         if step and client is not None and client.alive:
-            kw = self._settings_kw(thumb=True)
-            requests = []
+            # one request, every tile drawn in one framebuffer (Scene.render_tiles)
+            order = list(job["todo"])
             try:
-                for rc in job["todo"]:
-                    design = scene_design(self.seen(self.variation_cells[rc].design)[1])
-                    args = RenderClient.frame_args("tile", (side, side), kw, design, None)
-                    requests.append((args, lambda img, seconds, error, rc=rc:
-                                     self._tile_arrived(job, rc, img, seconds, error)))
+                designs = [scene_design(self.seen(self.variation_cells[rc].design)[1])
+                           for rc in order]
+                args = RenderClient.grid_args((side, side), self._settings_kw(thumb=True),
+                                              designs)
             except Exception as exc:
                 self.report_error(f"variations failed: {exc}")
                 self._variation_job = None
                 return
             job["todo"] = []
-            job["waiting"] = len(requests)
-            client.tiles(requests)
+            client.grid(args, lambda images, seconds, error:
+                        self._grid_arrived(job, order, images, seconds, error))
         elif step:
             self._variation_step_timer.start()
 
-    def _tile_arrived(self, job: dict, rc: tuple[int, int], img, seconds: float,
+    def _grid_arrived(self, job: dict, order: list, images, seconds: float,
                       error: str) -> None:
         if job is not self._variation_job:
             return  # a grid since replaced
-        if img is None:
+        if images is None:
             self.report_error(f"variation render failed: {error}")
             self._variation_job = None
             return
-        job["images"][rc] = img
+        job["images"] = dict(zip(order, images, strict=True))
         job["elapsed"] += seconds
-        job["waiting"] -= 1
-        if job["waiting"] == 0:
-            self._finish_variations(job)
+        self._finish_variations(job)
 
     def _finish_variations(self, job: dict) -> None:
         self._variation_job = None
