@@ -14,8 +14,14 @@ restarts). Progress is Dask's completion count, in samples, passed to the caller
 callback; nothing here writes to stderr.
 
 The workers need gonio-fit installed; ``scheduler="local"`` starts a
-``distributed.LocalCluster`` with one single-threaded worker process per core (the
-emcee path is Python-bound: processes, not threads) and closes it afterwards.
+``distributed.LocalCluster`` (:func:`local_cluster`) with one single-threaded worker
+process per core (the emcee path is Python-bound: processes, not threads) and closes
+it afterwards. That cluster runs with :data:`LOCAL_CLUSTER_CONFIG`: with Dask's
+defaults its own periodic work (the workers' statistical profiler every 10 ms, event
+loop ticks every 20 ms, system monitors every 500 ms, work stealing, in every worker
+and in this process, which holds the scheduler and the nannies) cost 16 % of the
+samples' CPU time on 2 cores under load, 3.6 % with it (``gonio bench bands --dask``
+measures it side by side).
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ import logging
 import os
 from collections.abc import Callable, Sequence
 
-__all__ = ["MAX_SAMPLES_PER_TASK", "map_bands", "task_size"]
+__all__ = ["LOCAL_CLUSTER_CONFIG", "MAX_SAMPLES_PER_TASK", "local_cluster", "map_bands",
+           "task_size"]
 
 #: Most samples in one task: a lost worker costs at most this many samples per task
 #: it held, and a task of emcee samples still takes seconds, far above the scheduler's
@@ -32,6 +39,27 @@ __all__ = ["MAX_SAMPLES_PER_TASK", "map_bands", "task_size"]
 MAX_SAMPLES_PER_TASK = 16
 #: Tasks per worker thread aimed at, so the last tasks do not leave workers idle.
 TASKS_PER_THREAD = 8
+
+#: Dask settings for the cluster :func:`local_cluster` starts (its scheduler, nannies
+#: and worker processes; a cluster at an address keeps its own). Each task is seconds
+#: of Python-bound emcee, so what Dask does around it is pure cost: on 2 cores every
+#: periodic callback takes CPU (and, in a worker, the GIL) from the samples.
+LOCAL_CLUSTER_CONFIG = {
+    # The profiler samples the running task's stack every 10 ms, taking the GIL from it.
+    "distributed.worker.profile.enabled": False,
+    # Tasks are alike and queued on the scheduler; stealing only moves work around.
+    "distributed.scheduler.work-stealing": False,
+    # Event-loop health checks (every 20 ms by default in every process).
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.tick.cycle": "5s",
+    "distributed.admin.tick.limit": "30s",
+    # psutil CPU/memory/network/disk samples (every 500 ms by default in every process).
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.disk": False,
+    "distributed.admin.system-monitor.gil.enabled": False,
+    # Memory limits still enforced (a runaway worker is restarted), checked less often.
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 def task_size(n_samples: int, threads: int) -> int:
@@ -46,15 +74,25 @@ def _run_samples(compute: Callable, samples: Sequence, seeds: Sequence[int], opt
                                                                      strict=True)]
 
 
+def local_cluster(n_workers: int | None = None):
+    """A started ``distributed.LocalCluster`` of ``n_workers`` (default: one per core)
+    single-threaded worker processes, with :data:`LOCAL_CLUSTER_CONFIG`."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        # (silence_logs: the nanny's shutdown warnings are not the user's business)
+        return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
+                            processes=True, dashboard_address=None,
+                            silence_logs=logging.ERROR)
+
+
 def _client(scheduler: str):
     """(client, cluster or None) for an address or ``"local"``."""
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler == "local":
-        # (silence_logs: the nanny's shutdown warnings are not the user's business)
-        cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+        cluster = local_cluster()
         return Client(cluster, set_as_default=False), cluster
     return Client(scheduler, set_as_default=False), None
 
