@@ -177,87 +177,121 @@ def _table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def _timed_bands(sample, *, seed: int, **options):
+    """:func:`bands_for_sample` with ``diagnostics["cpu_s"]``: the CPU seconds of the
+    thread that computed it (a worker's own event loop and this process's other
+    threads are not in it)."""
+    import dataclasses
+
+    from gonio_fit.uncertainty import bands_for_sample
+
+    t = time.thread_time()
+    b = bands_for_sample(sample, seed=seed, **options)
+    return dataclasses.replace(b, diagnostics={**b.diagnostics,
+                                               "cpu_s": time.thread_time() - t})
+
+
+#: Cluster configurations ``--clusters`` can name: Dask's defaults (a plain
+#: LocalCluster, the "before") and the one ``--scheduler local`` starts.
+CLUSTERS = ("defaults", "gonio")
+
+
+def _start_cluster(config: str, k: int):
+    from distributed import LocalCluster
+
+    from gonio_fit.uncertainty.cluster import local_cluster
+
+    if config == "gonio":
+        return local_cluster(k)
+    return LocalCluster(n_workers=k, threads_per_worker=1, processes=True,
+                        dashboard_address=None, silence_logs=logging.ERROR)
+
+
 def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1, 2),
-                   serial_every: int = 1) -> dict:
+                   serial_every: int = 1, clusters: tuple[str, ...] = ("gonio",)) -> dict:
     """emcee bands of ``n_samples`` simulated panels: serial against a LocalCluster of
-    each size in ``workers`` (single-threaded worker processes), side by side.
+    each size in ``workers`` (single-threaded worker processes) and each configuration
+    in ``clusters`` (:data:`CLUSTERS`), side by side.
 
     The serial path runs every ``serial_every``-th sample (every family in proportion)
     and its time is scaled to all of them: a whole serial run of 1,000 samples costs
-    ten minutes of one core. Per cluster size: ``cold_s`` from starting the cluster to
+    ten minutes of one core. Per cluster: ``cold_s`` from starting the cluster to
     the end of a first batch of two samples per worker (worker start, imports and JIT
     compiles); ``warm_s`` all samples on the warmed cluster. ``overhead_pct`` =
     (workers x warm_s - serial_s) / serial_s: the part of the cluster's core-seconds
     not spent as the serial path would; ``overhead_cpu_pct`` the same in CPU seconds
-    (the workers' processes plus this one, which holds the scheduler and the client,
-    against the serial run's), which load from other programs on the machine inflates
-    far less. It splits into ``in_task_slowdown_pct`` (the samples' own seconds inside
-    the tasks against the serial path's) and ``dask_pct`` (worker seconds outside any
-    sample: scheduling, transfer, idle ends), both relative to the serial time.
+    (the workers' processes plus this one, which holds the scheduler, the nannies and
+    the client, against the serial run's process), which load from other programs on
+    the machine inflates far less. It splits into ``in_task_slowdown_pct`` (the
+    samples' own threads' CPU seconds inside the tasks against the serial path's) and
+    ``dask_cpu_pct`` (everything else: the workers' event loops, scheduler, nannies,
+    client, transfers), both relative to the serial CPU time; ``dask_cpu_per_s`` is
+    that second part per second of the run, which a quiet machine pays per second too.
     """
     import statistics
 
     import numpy as np
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
-    from gonio_fit.uncertainty import bands_for_samples
-    from gonio_fit.uncertainty.cluster import task_size
+    from gonio_fit.uncertainty.cluster import map_bands, task_size
 
     counts = [len(range(k, n_samples, len(FAMILIES))) for k in range(len(FAMILIES))]
     samples = [s for k, f in enumerate(FAMILIES) for _, s in simulate(f, counts[k], seed + k)]
-    # seeds as bands_for_samples gives them (seed + index), so the subset's results are
-    # the same samples' results of the full runs
+    seeds = [seed + i for i in range(n_samples)]  # as bands_for_samples gives them
     subset = list(range(0, n_samples, serial_every))
     scale = n_samples / len(subset)
-    bands_for_samples(samples[:1], seed=seed)  # warm-up: JIT compiles in this process
+    _timed_bands(samples[0], seed=seed)  # warm-up: JIT compiles in this process
     t0, c0 = time.perf_counter(), time.process_time()
-    serial = [bands_for_samples([samples[i]], seed=seed + i)[0] for i in subset]
+    serial = [_timed_bands(samples[i], seed=seeds[i]) for i in subset]
     serial_s = scale * (time.perf_counter() - t0)
     serial_cpu = scale * (time.process_time() - c0)
-    serial_in_task = scale * sum(b.diagnostics["seconds"] for b in serial)
+    serial_in_task = scale * sum(b.diagnostics["cpu_s"] for b in serial)
     serial_task = statistics.median(b.diagnostics["seconds"] for b in serial)
     rows = []
-    for k in workers:
-        t0 = time.perf_counter()
-        with LocalCluster(n_workers=k, threads_per_worker=1, processes=True,
-                          dashboard_address=None, silence_logs=logging.ERROR) as cluster:
-            first = bands_for_samples(samples[:2 * k], seed=seed,
-                                      scheduler=cluster.scheduler_address)
-            cold_s = time.perf_counter() - t0
-            with Client(cluster, set_as_default=False) as client:
-                # CPU seconds, which other load on the machine inflates far less than wall
-                # time: the workers' processes and this one (scheduler and client).
-                w0, c0 = sum(client.run(time.process_time).values()), time.process_time()
-                t0 = time.perf_counter()
-                warm = bands_for_samples(samples, seed=seed,
-                                         scheduler=cluster.scheduler_address)
-                warm_s = time.perf_counter() - t0
-                workers_cpu = sum(client.run(time.process_time).values()) - w0
-                here_cpu = time.process_time() - c0
-        same = all(np.array_equal(a.curve, warm[i].curve)
-                   and np.array_equal(a.draws, warm[i].draws)
-                   for a, i in zip(serial, subset, strict=True))
-        same = same and all(np.array_equal(a.draws, b.draws)
-                            for a, b in zip(first, warm[:len(first)], strict=True))
-        in_task = sum(b.diagnostics["seconds"] for b in warm)
-        rows.append({
-            "workers": k,
-            "samples_per_task": task_size(n_samples, k),
-            "cold_s": cold_s,
-            "warm_s": warm_s,
-            "tasks_per_s_per_worker": n_samples / warm_s / k,
-            "overhead_per_sample_s": (k * warm_s - serial_s) / n_samples,
-            "overhead_pct": 100.0 * (k * warm_s - serial_s) / serial_s,
-            "in_task_slowdown_pct": 100.0 * (in_task - serial_in_task) / serial_s,
-            "dask_pct": 100.0 * (k * warm_s - in_task - (serial_s - serial_in_task))
-            / serial_s,
-            "workers_cpu_s": workers_cpu,
-            "scheduler_client_cpu_s": here_cpu,
-            "overhead_cpu_pct": 100.0 * (workers_cpu + here_cpu - serial_cpu) / serial_cpu,
-            "speedup": serial_s / warm_s,
-            "task_s_median": statistics.median(b.diagnostics["seconds"] for b in warm),
-            "identical_to_serial": same,
-        })
+    for config in clusters:
+        for k in workers:
+            t0 = time.perf_counter()
+            with _start_cluster(config, k) as cluster:
+                address = cluster.scheduler_address
+                first = map_bands(_timed_bands, samples[:2 * k], seeds[:2 * k],
+                                  scheduler=address)
+                cold_s = time.perf_counter() - t0
+                with Client(cluster, set_as_default=False) as client:
+                    # CPU seconds: the workers' processes and this one (scheduler,
+                    # nannies and client all live here with a LocalCluster).
+                    w0, c0 = sum(client.run(time.process_time).values()), time.process_time()
+                    t0 = time.perf_counter()
+                    warm = map_bands(_timed_bands, samples, seeds, scheduler=address)
+                    warm_s = time.perf_counter() - t0
+                    workers_cpu = sum(client.run(time.process_time).values()) - w0
+                    here_cpu = time.process_time() - c0
+            same = all(np.array_equal(a.curve, warm[i].curve)
+                       and np.array_equal(a.draws, warm[i].draws)
+                       for a, i in zip(serial, subset, strict=True))
+            same = same and all(np.array_equal(a.draws, b.draws)
+                                for a, b in zip(first, warm[:len(first)], strict=True))
+            in_task = sum(b.diagnostics["cpu_s"] for b in warm)
+            cpu = workers_cpu + here_cpu
+            rows.append({
+                "config": config,
+                "workers": k,
+                "samples_per_task": task_size(n_samples, k),
+                "cold_s": cold_s,
+                "warm_s": warm_s,
+                "tasks_per_s_per_worker": n_samples / warm_s / k,
+                "overhead_per_sample_s": (k * warm_s - serial_s) / n_samples,
+                "overhead_pct": 100.0 * (k * warm_s - serial_s) / serial_s,
+                "workers_cpu_s": workers_cpu,
+                "scheduler_client_cpu_s": here_cpu,
+                "overhead_cpu_pct": 100.0 * (cpu - serial_cpu) / serial_cpu,
+                "in_task_slowdown_pct": 100.0 * (in_task - serial_in_task) / serial_cpu,
+                "dask_cpu_pct": 100.0 * (cpu - in_task - (serial_cpu - serial_in_task))
+                / serial_cpu,
+                "dask_cpu_per_s": (cpu - in_task) / warm_s,
+                "speedup": serial_s / warm_s,
+                "task_s_median": statistics.median(b.diagnostics["seconds"] for b in warm),
+                "identical_to_serial": same,
+            })
     per_sample = serial_s / n_samples
     best = min(rows, key=lambda r: r["overhead_pct"])
     return {
@@ -270,7 +304,7 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1,
         "serial_task_s_median": serial_task,
         "rows": rows,
         # 100,000 samples on 64 single-threaded workers, at this machine's serial
-        # speed per core and the measured overhead of the best cluster size here.
+        # speed per core and the measured overhead of the best cluster here.
         "estimate_64_cores_100k_h": 1e5 * per_sample * (1 + max(best["overhead_pct"], 0) / 100)
         / 64 / 3600.0,
         "target_overhead_pct": 10.0,
@@ -283,25 +317,28 @@ def _dask_table(result: dict) -> str:
     lines = [
         f"emcee bands of {result['samples']} simulated panels, {serial} "
         f"{result['serial_s']:.1f} s ({result['serial_s_per_sample']:.3f} s/sample, in-task "
-        f"median {result['serial_task_s_median']:.3f} s); {result['cores']} cores",
-        f"{'workers':>7} {'per task':>8} {'cold s':>7} {'warm s':>7} {'speed-up':>8} "
-        f"{'tasks/s/worker':>14} {'overhead/sample':>15} {'overhead':>8} {'CPU':>6} "
-        f"{'in task':>7} {'dask':>6} {'task s':>6} {'same':>4}",
+        f"median {result['serial_task_s_median']:.3f} s), {result['serial_cpu_s']:.1f} CPU s; "
+        f"{result['cores']} cores",
+        f"{'cluster':>8} {'workers':>7} {'per task':>8} {'cold s':>7} {'warm s':>7} "
+        f"{'speed-up':>8} {'tasks/s/worker':>14} {'overhead':>8} {'CPU':>6} {'in task':>7} "
+        f"{'dask':>6} {'dask CPU/s':>10} {'same':>4}",
     ]
     for r in result["rows"]:
         lines.append(
-            f"{r['workers']:>7} {r['samples_per_task']:>8} {r['cold_s']:>7.1f} "
-            f"{r['warm_s']:>7.1f} {r['speedup']:>8.2f} {r['tasks_per_s_per_worker']:>14.2f} "
-            f"{1e3 * r['overhead_per_sample_s']:>12.1f} ms {r['overhead_pct']:>7.1f}% "
+            f"{r['config']:>8} {r['workers']:>7} {r['samples_per_task']:>8} "
+            f"{r['cold_s']:>7.1f} {r['warm_s']:>7.1f} {r['speedup']:>8.2f} "
+            f"{r['tasks_per_s_per_worker']:>14.2f} {r['overhead_pct']:>7.1f}% "
             f"{r['overhead_cpu_pct']:>5.1f}% {r['in_task_slowdown_pct']:>6.1f}% "
-            f"{r['dask_pct']:>5.1f}% {r['task_s_median']:>6.3f} "
+            f"{r['dask_cpu_pct']:>5.1f}% {r['dask_cpu_per_s']:>10.3f} "
             f"{'yes' if r['identical_to_serial'] else 'NO':>4}")
     lines.append(
+        f"cluster: 'defaults' a plain LocalCluster, 'gonio' the one --scheduler local starts. "
         f"cold: cluster start to a first batch of 2 samples per worker. overhead = (workers "
         f"x warm - serial) / serial in wall seconds; CPU: the same in CPU seconds (workers + "
-        f"scheduler and client); it splits into 'in task' (the samples' own seconds inside "
-        f"the tasks, against serial) and 'dask' (worker seconds outside any sample). Target "
-        f"<= {result['target_overhead_pct']:g} %; estimate for 100,000 samples on 64 cores: "
+        f"this process: scheduler, nannies, client); it splits into 'in task' (the samples' "
+        f"own threads, against serial) and 'dask' (all the rest), both per serial CPU "
+        f"second; dask CPU/s: that rest per second of the run. Target <= "
+        f"{result['target_overhead_pct']:g} %; estimate for 100,000 samples on 64 cores: "
         f"{result['estimate_64_cores_100k_h']:.2f} h")
     return "\n".join(lines)
 
@@ -319,6 +356,9 @@ def register(bench_app: typer.Typer) -> None:
         serial_every: int = typer.Option(1, "--serial-every", metavar="K", min=1,
                                          help="With --dask: time the serial path on every "
                                          "K-th sample and scale."),
+        clusters: str = typer.Option("gonio", "--clusters", metavar="C,...", help="With "
+                                     "--dask: 'gonio' (the LocalCluster --scheduler local "
+                                     "starts), 'defaults' (Dask's own settings), or both."),
     ) -> None:
         """Uncertainty bands: emcee at several chain lengths and Laplace vs a long chain."""
         if dask:
@@ -328,9 +368,12 @@ def register(bench_app: typer.Typer) -> None:
                 sizes = ()
             if not sizes or min(sizes) < 1:
                 raise fail(f"--workers: expected positive whole numbers K,..., got {workers!r}")
-            result = run_dask_bench(dask, seed, sizes, serial_every)
+            configs = tuple(clusters.split(","))
+            if not configs or not set(configs) <= set(CLUSTERS):
+                raise fail(f"--clusters: expected some of {','.join(CLUSTERS)}, got {clusters!r}")
+            result = run_dask_bench(dask, seed, sizes, serial_every, configs)
             if json_out:
-                print_json(envelope("gonio-fit.bench-bands-dask", 1, **result))
+                print_json(envelope("gonio-fit.bench-bands-dask", 2, **result))
             else:
                 typer.echo(_dask_table(result))
             return
