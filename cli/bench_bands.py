@@ -248,7 +248,9 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1,
     serial_in_task = scale * sum(b.diagnostics["cpu_s"] for b in serial)
     serial_task = statistics.median(b.diagnostics["seconds"] for b in serial)
     rows = []
-    for config in clusters:
+    # 'gonio' first: a default LocalCluster's nannies leave MALLOC_TRIM_THRESHOLD_ in
+    # this process's environment, which later worker processes would inherit.
+    for config in sorted(clusters, key=lambda c: c != "gonio"):
         for k in workers:
             t0 = time.perf_counter()
             with _start_cluster(config, k) as cluster:

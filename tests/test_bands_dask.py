@@ -68,3 +68,24 @@ def test_tasks_of_several_samples_give_the_serial_bands():
                                 progress=lambda done, total: seen.append(done), **FAST)
     assert seen == list(range(1, 21))
     assert all(_same(a, b) for a, b in zip(serial, out, strict=True))
+
+
+def test_the_local_cluster_runs_quiet_worker_processes_with_the_serial_bands():
+    import os
+
+    from gonio_fit.uncertainty.cluster import local_cluster
+
+    samples = [s for _, s in simulated_panels("flat", 2, 4)]
+    serial = bands_for_samples(samples, seed=2, **FAST)
+    with local_cluster(1) as cluster, Client(cluster, set_as_default=False) as client:
+        # a real worker process, with the settings that keep Dask's own work off the cores
+        (pid,) = client.run(os.getpid).values()
+        assert pid != os.getpid()
+        (callbacks,) = client.run(lambda dask_worker: list(dask_worker.periodic_callbacks)).values()
+        assert "profile" not in callbacks and "heartbeat" in callbacks
+        assert "stealing" not in cluster.scheduler.extensions
+        # no MALLOC_TRIM_THRESHOLD_ of Dask's (it costs the samples page faults)
+        trim = client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
+        assert list(trim.values()) == [os.environ.get("MALLOC_TRIM_THRESHOLD_")]
+        out = bands_for_samples(samples, seed=2, scheduler=cluster.scheduler_address, **FAST)
+    assert all(_same(a, b) for a, b in zip(serial, out, strict=True))

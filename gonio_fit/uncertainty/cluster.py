@@ -19,9 +19,10 @@ process per core (the emcee path is Python-bound: processes, not threads) and cl
 it afterwards. That cluster runs with :data:`LOCAL_CLUSTER_CONFIG`: with Dask's
 defaults its own periodic work (the workers' statistical profiler every 10 ms, event
 loop ticks every 20 ms, system monitors every 500 ms, work stealing, in every worker
-and in this process, which holds the scheduler and the nannies) cost 16 % of the
-samples' CPU time on 2 cores under load, 3.6 % with it (``gonio bench bands --dask``
-measures it side by side).
+and in this process, which holds the scheduler and the nannies) cost 0.15 CPU s per
+second, 28 % of the serial path's CPU time for 40 samples on 2 loaded cores; with it
+0.026 CPU s per second, 6 % (``gonio bench bands --dask N --clusters defaults,gonio``
+measures both side by side).
 """
 
 from __future__ import annotations
@@ -59,6 +60,10 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.admin.system-monitor.gil.enabled": False,
     # Memory limits still enforced (a runaway worker is restarted), checked less often.
     "distributed.worker.memory.monitor-interval": "1s",
+    # Dask's default environment without MALLOC_TRIM_THRESHOLD_=65536: setting it fixes
+    # glibc's mmap threshold at 128 kB, so every draws-sized numpy array is mapped and
+    # unmapped (3.4x the page faults, +5 % CPU per sample, measured in a thread).
+    "distributed.nanny.pre-spawn-environ": {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1},
 }
 
 
