@@ -58,6 +58,18 @@ def test_many_samples_go_in_tasks_of_a_few():
     assert task_size(100_000, 64) == MAX_SAMPLES_PER_TASK
 
 
+def test_the_last_tasks_are_smaller_and_all_samples_go_once():
+    from gonio_fit.uncertainty.cluster import task_bounds
+
+    for n, threads in [(1, 1), (4, 2), (20, 1), (161, 2), (1000, 2), (100_003, 64)]:
+        bounds = task_bounds(n, threads)
+        assert [a for a, _ in bounds] == [0] + [b for _, b in bounds[:-1]]
+        assert bounds[-1][1] == n
+    sizes = [b - a for a, b in task_bounds(1000, 2)]
+    assert sizes[0] == 16 and sizes[-1] == 4 and sizes == sorted(sizes, reverse=True)
+    assert sum(s for s in sizes if s < 16) <= 2 * 16  # about one task per thread, split
+
+
 def test_tasks_of_several_samples_give_the_serial_bands():
     samples = [s for _, s in simulated_panels("interior", 20, 8)]
     serial = bands_for_samples(samples, seed=1, **FAST)

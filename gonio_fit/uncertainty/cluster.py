@@ -2,8 +2,9 @@
 
 Samples are submitted to the cluster's scheduler in tasks of a few samples each
 (:func:`task_size`: about eight tasks per worker thread, at most
-:data:`MAX_SAMPLES_PER_TASK` samples each, one sample per task for small jobs), so the
-scheduler's per-task cost is paid once per few samples; each sample is the
+:data:`MAX_SAMPLES_PER_TASK` samples each, one sample per task for small jobs; the last
+ones smaller, :func:`task_bounds`), so the scheduler's per-task cost is paid once per
+few samples and the workers finish together; each sample is the
 in-process computation itself (:func:`gonio_fit.uncertainty.bands_for_sample`
 with the sample's own seed), so the result does not depend on the cluster, the
 number of workers, the task size or the order tasks run in. Results are fetched as they finish
@@ -32,7 +33,7 @@ import os
 from collections.abc import Callable, Sequence
 
 __all__ = ["LOCAL_CLUSTER_CONFIG", "MAX_SAMPLES_PER_TASK", "local_cluster", "map_bands",
-           "task_size"]
+           "task_bounds", "task_size"]
 
 #: Most samples in one task: a lost worker costs at most this many samples per task
 #: it held, and a task of emcee samples still takes seconds, far above the scheduler's
@@ -71,6 +72,21 @@ def task_size(n_samples: int, threads: int) -> int:
     """Samples per task for ``n_samples`` on a cluster of ``threads`` worker threads."""
     per = n_samples // max(1, TASKS_PER_THREAD * threads)
     return int(min(MAX_SAMPLES_PER_TASK, max(1, per)))
+
+
+def task_bounds(n_samples: int, threads: int) -> list[tuple[int, int]]:
+    """(start, stop) of each task, in submission order: tasks of :func:`task_size`
+    samples, the last ``threads`` tasks' worth split four ways, so that the workers
+    finish within a few samples of each other instead of one task (16 samples, ~9 s)."""
+    size = task_size(n_samples, threads)
+    tail = max(1, size // 4)
+    bounds: list[tuple[int, int]] = []
+    a = 0
+    while a < n_samples:
+        stop = min(n_samples, a + (size if n_samples - a > threads * size else tail))
+        bounds.append((a, stop))
+        a = stop
+    return bounds
 
 
 def _run_samples(compute: Callable, samples: Sequence, seeds: Sequence[int], options: dict):
@@ -119,12 +135,11 @@ def map_bands(
 
     client, cluster = _client(scheduler)
     try:
-        size = task_size(len(samples), sum(client.nthreads().values()) or 1)
-        starts = range(0, len(samples), size)
-        futures = [client.submit(_run_samples, compute, list(samples[a:a + size]),
-                                 list(seeds[a:a + size]), options, pure=False)
-                   for a in starts]
-        index = {f.key: a for f, a in zip(futures, starts, strict=True)}
+        bounds = task_bounds(len(samples), sum(client.nthreads().values()) or 1)
+        futures = [client.submit(_run_samples, compute, list(samples[a:b]), list(seeds[a:b]),
+                                 options, pure=False)
+                   for a, b in bounds]
+        index = {f.key: a for f, (a, _) in zip(futures, bounds, strict=True)}
         out: list = [None] * len(samples)
         pending = as_completed(futures, loop=client.loop, with_results=True)
         del futures  # as_completed holds them; each is dropped once fetched
