@@ -58,6 +58,18 @@ def test_many_samples_go_in_tasks_of_a_few():
     assert task_size(100_000, 64) == MAX_SAMPLES_PER_TASK
 
 
+def test_the_last_tasks_are_smaller_and_all_samples_go_once():
+    from gonio_fit.uncertainty.cluster import task_bounds
+
+    for n, threads in [(1, 1), (4, 2), (20, 1), (161, 2), (1000, 2), (100_003, 64)]:
+        bounds = task_bounds(n, threads)
+        assert [a for a, _ in bounds] == [0] + [b for _, b in bounds[:-1]]
+        assert bounds[-1][1] == n
+    sizes = [b - a for a, b in task_bounds(1000, 2)]
+    assert sizes[0] == 16 and sizes[-1] == 4 and sizes == sorted(sizes, reverse=True)
+    assert sum(s for s in sizes if s < 16) <= 2 * 16  # about one task per thread, split
+
+
 def test_tasks_of_several_samples_give_the_serial_bands():
     samples = [s for _, s in simulated_panels("interior", 20, 8)]
     serial = bands_for_samples(samples, seed=1, **FAST)
@@ -67,4 +79,25 @@ def test_tasks_of_several_samples_give_the_serial_bands():
         out = bands_for_samples(samples, seed=1, scheduler=cluster.scheduler_address,
                                 progress=lambda done, total: seen.append(done), **FAST)
     assert seen == list(range(1, 21))
+    assert all(_same(a, b) for a, b in zip(serial, out, strict=True))
+
+
+def test_the_local_cluster_runs_quiet_worker_processes_with_the_serial_bands():
+    import os
+
+    from gonio_fit.uncertainty.cluster import local_cluster
+
+    samples = [s for _, s in simulated_panels("flat", 2, 4)]
+    serial = bands_for_samples(samples, seed=2, **FAST)
+    with local_cluster(1) as cluster, Client(cluster, set_as_default=False) as client:
+        # a real worker process, with the settings that keep Dask's own work off the cores
+        (pid,) = client.run(os.getpid).values()
+        assert pid != os.getpid()
+        (callbacks,) = client.run(lambda dask_worker: list(dask_worker.periodic_callbacks)).values()
+        assert "profile" not in callbacks and "heartbeat" in callbacks
+        assert "stealing" not in cluster.scheduler.extensions
+        # no MALLOC_TRIM_THRESHOLD_ of Dask's (it costs the samples page faults)
+        trim = client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
+        assert list(trim.values()) == [os.environ.get("MALLOC_TRIM_THRESHOLD_")]
+        out = bands_for_samples(samples, seed=2, scheduler=cluster.scheduler_address, **FAST)
     assert all(_same(a, b) for a, b in zip(serial, out, strict=True))
