@@ -26,8 +26,8 @@ def register(bench_app: typer.Typer) -> None:
     def latency_command(
         big: Annotated[int, typer.Option("--big", help="Samples in big.csv (x 5 angles).")]
         = 10_000,
-        batch: Annotated[int, typer.Option("--batch", help="Copies of the .xlsx export "
-                                           "fitted with --report.")] = 200,
+        batch: Annotated[int, typer.Option("--batch", help="Real-size xlsx exports of "
+                                           "2 samples each, fitted with --report.")] = 200,
         repeat: Annotated[int, typer.Option("--repeat", help="Warm runs (best counts).")] = 2,
         quick: Annotated[bool, typer.Option("--quick", help="big 200, batch 2, repeat 1.")]
         = False,
