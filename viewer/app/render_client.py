@@ -63,7 +63,8 @@ class RenderClient(QtCore.QObject):
     @staticmethod
     def frame_args(role: str, size, settings_kw: dict, design: dict,
                    standard: dict | None) -> tuple:
-        """A frame request: ``role`` "view" or "tile" (each has its scene in the child)."""
+        """A frame request; ``role`` names its scene in the child ("view": Variations
+        tiles go as one :meth:`grid` request, in the tiles' own scene)."""
         return (role, tuple(size), settings_kw, pickle.dumps(design),
                 None if standard is None else pickle.dumps(standard))
 

@@ -10,7 +10,7 @@ The protocol is three kinds of request on one :mod:`multiprocessing` connection,
 ``(kind, tag, args)`` answered by ``(tag, result, seconds, error)``:
 
 - ``"frame"``: ``(role, size, settings, design, standard)`` -> (H, W, 3) uint8 image
-  in the role's own scene (the view, resized for a drag's preview, or the tiles), drawn
+  in the role's own scene (the view's, resized for a drag's preview), drawn
   by :func:`draw_frame` (the same function the window's synchronous path uses);
   ``design``/``standard`` are pickled :func:`scene_design` dictionaries: the child
   keeps the last few unpickled, so an unchanged design keeps its colour table;
