@@ -15,18 +15,20 @@ work wherever the code does not have to run inside ``jax.jit`` or a shader:
   reflectance with the illuminant's spectral distribution and the observer's
   colour-matching functions, both on the ASTM E308 shape (360-780 nm, 1 nm) --
   the computation of the readers' spectra -> CIELAB
-  (:mod:`gonio_fit.io.readers.spectral`). They agree with the ASTM E308 table 5
-  whites to 1e-4. Y of the white is 1.
+  (:mod:`gonio_fit.io.readers.spectral`, which keeps its own integrated white). They
+  agree with the ASTM E308 table 5 whites to 1e-4. Y of the white is 1. Except for
+  CIE D65 (2° and 10°), whose white is the published one (:data:`STANDARD_WHITES`,
+  within 1e-5 of the integration): the common condition needs no colour-science.
 - **CIELAB <-> XYZ** (CIE 15:2004 eq. 8.10-8.11, CIE 1976 linear segment below
   (6/29)^3), :func:`lab_to_xyz` / :func:`xyz_to_lab`.
-- **Chromatic adaptation** (:func:`adaptation_matrix`): colour-science's von
-  Kries matrix with the Bradford cone space (Lam 1985; CIE 160:2004 "linearised
-  Bradford").
+- **Chromatic adaptation** (:func:`adaptation_matrix`): the von Kries matrix with
+  the Bradford cone space (Lam 1985; CIE 160:2004 "linearised Bradford"), computed
+  here as colour-science computes it (tested equal to 1e-12).
 - **Displays** (:data:`DISPLAYS`): sRGB (IEC 61966-2-1, its published XYZ->RGB
-  matrix) and Display P3 (SMPTE EG 432-1 primaries, D65), the matrices taken from
-  ``colour.RGB_COLOURSPACES``. :func:`display_matrix` is XYZ (data white) ->
-  linear display RGB: the colourspace's matrix times Bradford from the data white
-  to the display white.
+  matrix) and Display P3 (SMPTE EG 432-1 primaries, D65), made here from the
+  standards' constants as ``colour.RGB_COLOURSPACES`` makes them (tested equal).
+  :func:`display_matrix` is XYZ (data white) -> linear display RGB: the
+  colourspace's matrix times Bradford from the data white to the display white.
 - **Gamuts**: :func:`in_display_gamut` (the one display-gamut test),
   :func:`gamut_map` (chroma reduction at constant L* and hue angle), and
   :func:`inside_object_colour_solid` (the Rösch-MacAdam solid of
@@ -34,14 +36,19 @@ work wherever the code does not have to run inside ``jax.jit`` or a shader:
 - **Differences**: :func:`delta_e00` (CIEDE2000, CIE 142-2001) and
   :func:`chroma_hue` (CIE 15:2004 eq. 8.12-8.13).
 
-Start-up: ``import colour`` costs a process about 2.8 s (its package loads
-colour.plotting and matplotlib). What the readers, the fit and the checks need from
-it -- illuminant names, whites, display matrices, the object-colour solid, the
-ASTM E308 weight tables -- is computed by colour-science once and kept in the user
-cache per colour-science version (:func:`gonio_fit._cache.stored_array`), so a run
-imports colour only to fill the cache; the tests compare the cached values with
-colour-science's own. :func:`delta_e00` is written out in numpy for the same reason
-(checked against ``colour.delta_E``).
+Start-up: ``import colour`` costs a process about 2 s (its package loads
+colour.plotting and matplotlib). The standards' defining constants the display path
+needs (:data:`STANDARD_WHITES`, the sRGB matrix, the P3 primaries, the D65 display
+white, Bradford's cone matrix) are written out once, in the section "standards'
+constants" below, so names of the CIE illuminants, the D65 whites, adaptation and
+display matrices need no colour-science at all (the viewer's first frame of D65 data
+after a fresh install, issue 13). What else the readers, the fit and the checks need
+from it -- the names of every other illuminant, their whites, the object-colour
+solid, the ASTM E308 weight tables -- is computed by colour-science once and kept in
+the user cache per colour-science version (:func:`gonio_fit._cache.stored_array`), so
+a run imports colour only to fill the cache; the tests compare the constants and the
+cached values with colour-science's own. :func:`delta_e00` is written out in numpy
+for the same reason (checked against ``colour.delta_E``).
 
 Hand-written, because they run inside ``jax.jit`` and in the shaders: the CIELAB
 <-> XYZ formula, the matrix product, the sRGB transfer curve
@@ -65,6 +72,8 @@ if TYPE_CHECKING:  # jaxtyping's Array is jax.Array: importing it would import J
 __all__ = [
     "DISPLAYS",
     "OBSERVERS",
+    "STANDARD_ILLUMINANTS",
+    "STANDARD_WHITES",
     "TONE_KNEE",
     "adaptation_matrix",
     "chroma_hue",
@@ -106,6 +115,38 @@ GAMUT_TOLERANCE = 1e-3
 
 _EPS = (6.0 / 29.0) ** 3
 _KAPPA = (29.0 / 6.0) ** 2 / 3.0  # slope of the linear segment, 841/108
+
+
+# ------------------------------------------------------- the standards' constants
+# The one place for the defining numbers of the standards; tests/test_colorimetry.py
+# checks each against colour-science's.
+
+#: Whites (Y = 100) of the perfect reflecting diffuser under CIE D65: ASTM E308-01
+#: table 5 (CIE 15:2004 table T.3 gives them to 2 decimals). They round the 1 nm
+#: integration of the other whites (:func:`white_xyz`) to the digits given (within
+#: 1e-5); D65 with either observer is what instruments report by default.
+STANDARD_WHITES: dict[tuple[str, str], tuple[float, float, float]] = {
+    ("D65", "2"): (95.047, 100.0, 108.883),
+    ("D65", "10"): (94.811, 100.0, 107.304),
+}
+
+#: CIE illuminants by their CIE 15:2004 names (section 3, tables T.1 and T.6): parsed
+#: without colour-science's list of every illuminant.
+STANDARD_ILLUMINANTS = ("A", "C", "D50", "D55", "D65", "D75",
+                        *(f"FL{i}" for i in range(1, 13)))
+
+#: D65 chromaticity of the sRGB and Display P3 white (IEC 61966-2-1; SMPTE EG 432-1).
+_DISPLAY_WHITE_XY = (0.3127, 0.3290)
+#: IEC 61966-2-1:1999 eq. 7: XYZ (D65) -> linear sRGB, as published (4 decimals).
+_SRGB_FROM_XYZ = ((3.2406, -1.5372, -0.4986),
+                  (-0.9689, 1.8758, 0.0415),
+                  (0.0557, -0.2040, 1.0570))
+#: SMPTE EG 432-1 (Display P3) primaries x, y: red, green, blue.
+_P3_PRIMARIES_XY = ((0.680, 0.320), (0.265, 0.690), (0.150, 0.060))
+#: Bradford cone response matrix (Lam 1985; CIE 160:2004).
+_BRADFORD = ((0.8951, 0.2664, -0.1614),
+             (-0.7502, 1.7135, 0.0367),
+             (0.0389, -0.0685, 1.0296))
 
 
 def _xp(*arrays):
@@ -177,6 +218,14 @@ def _illuminant_names() -> dict[str, str]:
     return names
 
 
+@functools.lru_cache(maxsize=1)
+def _standard_names() -> dict[str, str]:
+    """:data:`STANDARD_ILLUMINANTS` by upper-case spelling (and F2 for FL2 ...)."""
+    names = {k.upper(): k for k in STANDARD_ILLUMINANTS}
+    names.update({f"F{k[2:]}": k for k in STANDARD_ILLUMINANTS if k.startswith("FL")})
+    return names
+
+
 def illuminants() -> tuple[str, ...]:
     """Canonical names of every illuminant :func:`parse_illuminant` accepts."""
     return tuple(dict.fromkeys(_illuminant_names().values()))
@@ -189,6 +238,9 @@ def parse_illuminant(text) -> str:
     distribution, so whites and the object-colour solid can be computed); raises
     ``ValueError`` naming the known ones."""
     key = re.sub(r"\s+", " ", str(text).strip()).upper()
+    standard = _standard_names().get(key)
+    if standard is not None:  # no list of every illuminant needed (no colour-science)
+        return standard
     try:
         return _illuminant_names()[key]
     except KeyError:
@@ -235,6 +287,11 @@ def _white_of_colour_science(illuminant: str, observer: str) -> np.ndarray:
 
 @functools.lru_cache(maxsize=64)
 def _white(illuminant: str, observer: str) -> np.ndarray:
+    standard = STANDARD_WHITES.get((illuminant, observer))
+    if standard is not None:
+        white = np.array(standard) / 100.0
+        white.setflags(write=False)
+        return white
     return derived(f"white-{file_key(illuminant)}-{observer}",
                     lambda: _white_of_colour_science(illuminant, observer))
 
@@ -245,7 +302,8 @@ def file_key(name: str) -> str:
 
 
 def white_xyz(illuminant="D65", observer="10") -> np.ndarray:
-    """Reference white XYZ (Y = 1) of an illuminant/observer pair (ASTM E308 integration)."""
+    """Reference white XYZ (Y = 1) of an illuminant/observer pair (ASTM E308 integration;
+    for D65 the published white, :data:`STANDARD_WHITES`)."""
     return np.array(_white(parse_illuminant(illuminant), parse_observer(observer)))
 
 
@@ -273,27 +331,45 @@ def xyz_to_lab(xyz: ArrayLike, white: ArrayLike) -> Array:
 
 
 def adaptation_matrix(source_white, target_white, transform: str = "Bradford") -> np.ndarray:
-    """Von Kries adaptation XYZ(source white) -> XYZ(target white), colour-science's matrix."""
-    from colour.adaptation import matrix_chromatic_adaptation_VonKries
+    """Von Kries adaptation XYZ(source white) -> XYZ(target white).
 
-    return np.asarray(matrix_chromatic_adaptation_VonKries(
-        np.asarray(source_white, float), np.asarray(target_white, float), transform=transform))
+    Bradford (the default) is computed here, in colour-science's order of operations
+    (``matrix_chromatic_adaptation_VonKries``: M^-1 diag(M w_t / M w_s) M); any other
+    transform is colour-science's."""
+    source, target = np.asarray(source_white, float), np.asarray(target_white, float)
+    if transform != "Bradford":
+        from colour.adaptation import matrix_chromatic_adaptation_VonKries
+
+        return np.asarray(matrix_chromatic_adaptation_VonKries(source, target,
+                                                               transform=transform))
+    m = np.array(_BRADFORD)
+    gain = np.diag((m @ target) / (m @ source))
+    return np.matmul(np.matmul(np.linalg.inv(m), gain), m)
 
 
-def _display_matrix_of_colour_science(illuminant: str, observer: str,
-                                      display: str) -> np.ndarray:
-    import colour
+def _xy_to_xyz(xy) -> np.ndarray:
+    x, y = xy
+    return np.array([x / y, 1.0, (1.0 - x - y) / y])
 
-    space = colour.RGB_COLOURSPACES[DISPLAYS[display]]
-    target = colour.xy_to_XYZ(space.whitepoint)
-    return np.asarray(space.matrix_XYZ_to_RGB) @ adaptation_matrix(_white(illuminant, observer),
-                                                                    target)
+
+@functools.lru_cache(maxsize=4)
+def _display_from_xyz(display: str) -> np.ndarray:
+    """XYZ (display white) -> linear display RGB: sRGB's published matrix; P3's from its
+    primaries and white (the normalised primary matrix, SMPTE RP 177), inverted."""
+    if display == "srgb":
+        return np.array(_SRGB_FROM_XYZ)
+    xy = np.array(_P3_PRIMARIES_XY)
+    primaries = np.column_stack([xy, 1.0 - xy[:, 0] - xy[:, 1]]).T
+    scale = np.dot(np.linalg.inv(primaries), _xy_to_xyz(_DISPLAY_WHITE_XY))
+    return np.linalg.inv(np.dot(primaries, np.diagflat(scale)))
 
 
 @functools.lru_cache(maxsize=128)
 def _display_matrix(illuminant: str, observer: str, display: str) -> np.ndarray:
-    return derived(f"display-{display}-{file_key(illuminant)}-{observer}",
-                    lambda: _display_matrix_of_colour_science(illuminant, observer, display))
+    m = _display_from_xyz(display) @ adaptation_matrix(_white(illuminant, observer),
+                                                       _xy_to_xyz(_DISPLAY_WHITE_XY))
+    m.setflags(write=False)
+    return m
 
 
 def display_matrix(illuminant="D65", observer="10", display="srgb") -> np.ndarray:

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import colour as cs
 import jax
 import jax.numpy as jnp
@@ -41,8 +45,49 @@ def test_white_is_the_perfect_diffuser_as_the_readers_integrate_it(illuminant, o
     cmfs = cs.MSDS_CMFS[colour.OBSERVERS[observer]].copy().align(SPECTRAL_SHAPE_ASTME308)
     sd = cs.SDS_ILLUMINANTS[name].copy().align(SPECTRAL_SHAPE_ASTME308)
     xyz = cs.sd_to_XYZ(cs.sd_ones(SPECTRAL_SHAPE_ASTME308), cmfs, sd)
+    # D65's white is the published one: the integration to the digits given.
+    tight = (name, observer) not in colour.STANDARD_WHITES
     np.testing.assert_allclose(colour.white_xyz(illuminant, observer), xyz / xyz[1],
-                               rtol=1e-12)
+                               rtol=1e-12 if tight else 0, atol=0 if tight else 1e-5)
+
+
+def test_standard_constants_are_colour_sciences():
+    # The display matrices from the standards' constants, against colour-science's
+    # colourspaces and von Kries adaptation: the same numbers (same operations).
+    for ill, obs in PAIRS:
+        white = colour.white_xyz(ill, obs)
+        for display, space in (("srgb", "sRGB"), ("p3", "Display P3")):
+            s = cs.RGB_COLOURSPACES[space]
+            cat = cs.adaptation.matrix_chromatic_adaptation_VonKries(
+                white, cs.xy_to_XYZ(s.whitepoint), transform="Bradford")
+            ref = np.asarray(s.matrix_XYZ_to_RGB) @ cat
+            np.testing.assert_allclose(colour.display_matrix(ill, obs, display), ref,
+                                       rtol=1e-14, atol=1e-15)
+    np.testing.assert_array_equal(colour._BRADFORD, cs.adaptation.CAT_BRADFORD)
+    # the CIE names parsed without colour-science's list are its names
+    assert set(colour.STANDARD_ILLUMINANTS) <= set(cs.SDS_ILLUMINANTS)
+    names = colour._illuminant_names()
+    for key, name in colour._standard_names().items():
+        assert names[key] == name
+
+
+def test_d65_needs_no_colour_science(tmp_path):
+    # A fresh install (empty cache): D65 data's names, whites, display matrices and
+    # gamut flags import no colour-science and write nothing to the cache.
+    code = ("import sys, numpy as np\n"
+            "from gonio_fit import colorimetry as c\n"
+            "for obs in ('2', '10'):\n"
+            "    ill = c.parse_illuminant('d65'); c.parse_observer(obs)\n"
+            "    for d in c.DISPLAYS:\n"
+            "        c.in_display_gamut(np.array([50.0, 20.0, 30.0]), ill, obs, d)\n"
+            "        c.linear_to_lab(np.array([0.2, 0.3, 0.4]), ill, obs, d)\n"
+            "print('colour' in sys.modules)\n")
+    cache = tmp_path / "cache"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={**os.environ, "GONIO_FIT_CACHE": str(cache)}, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split() == ["False"]
+    assert not any(cache.rglob("*.npy"))
 
 
 def test_whites_agree_with_astm_e308_table_5():

@@ -108,7 +108,8 @@ def test_cached_values_are_colour_sciences(fresh_colour_cache):
 
     computed = values()  # by colour-science, stored on the way
     stored = sorted(p.name for p in folder.rglob("*.npy"))
-    assert len(stored) == 1 + 3 * len(PAIRS) + 1
+    computed_whites = [p for p in PAIRS if p not in colorimetry.STANDARD_WHITES]  # D65: constants
+    assert len(stored) == 1 + len(PAIRS) + len(computed_whites) + 1
     assert all(p.parent.name == cs.__version__ for p in folder.rglob("*.npy"))
     clear()
     loaded = values()  # from the files
@@ -121,7 +122,8 @@ def test_cached_values_are_colour_sciences(fresh_colour_cache):
         cmfs = cs.MSDS_CMFS[colorimetry.OBSERVERS[obs]].copy().align(SPECTRAL_SHAPE_ASTME308)
         sd = cs.SDS_ILLUMINANTS[name].copy().align(SPECTRAL_SHAPE_ASTME308)
         xyz = cs.sd_to_XYZ(cs.sd_ones(SPECTRAL_SHAPE_ASTME308), cmfs, sd)
-        np.testing.assert_allclose(loaded[1 + 3 * k], xyz / xyz[1], rtol=1e-12)
+        np.testing.assert_allclose(loaded[1 + 3 * k], xyz / xyz[1],
+                                   rtol=1e-12 if (ill, obs) in computed_whites else 1e-5)
         refl = np.random.default_rng(k).uniform(0, 1, len(wl))
         with warnings.catch_warnings():  # the standard's trimming of the tables, narrated
             warnings.simplefilter("ignore", cs.utilities.ColourRuntimeWarning)

@@ -46,21 +46,12 @@ def compare_to_standard(design: Design, standard: Design):
 
 @functools.lru_cache(maxsize=32)
 def _adaptation(source: str, target: str, observer: str) -> np.ndarray:
-    """colour-science's Bradford matrix, kept in the value cache with the whites
-    (:func:`gonio_fit.colorimetry.derived`): computing it imports colour (seconds),
-    which the first illuminant switch of every window would otherwise pay."""
-    from gonio_fit.colorimetry import (
-        adaptation_matrix,
-        derived,
-        file_key,
-        parse_illuminant,
-        parse_observer,
-        white_xyz,
-    )
+    """The Bradford matrix between the two whites (the whites may come from
+    colour-science, :func:`gonio_fit.colorimetry.white_xyz`; the matrix is computed)."""
+    from gonio_fit.colorimetry import adaptation_matrix, parse_illuminant, parse_observer, white_xyz
 
     src, tgt, obs = parse_illuminant(source), parse_illuminant(target), parse_observer(observer)
-    return derived(f"bradford-{file_key(src)}-{file_key(tgt)}-{obs}",
-                   lambda: adaptation_matrix(white_xyz(src, obs), white_xyz(tgt, obs)))
+    return adaptation_matrix(white_xyz(src, obs), white_xyz(tgt, obs))
 
 
 def prepare_illuminants(observers=("10",), sources=("D65",)) -> None:
