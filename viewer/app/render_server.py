@@ -175,6 +175,9 @@ def serve(conn, other_end=None) -> None:
         other_end.close()  # a forked child holds the window's end too: EOF needs it shut
     scenes: dict = {}
     niced = False
+    from gonio_fit.viewer.render import environment
+
+    environment.defer_writes(True)  # the first frame does not wait for its cache files
     laddered: set[str] = set()
     memo: dict = {}
     while True:
@@ -200,5 +203,7 @@ def serve(conn, other_end=None) -> None:
             # take both cores of a small machine and the UI thread would wait for one.
             niced = True
             _lower_priority()
+            threading.Thread(target=environment.defer_writes, args=(False,),
+                             name="gonio-cache-writes", daemon=True).start()
         if kind in ("frame", "grid"):
             _ladder_in_background(scenes, laddered)

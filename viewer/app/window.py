@@ -203,8 +203,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._warmup_timer.timeout.connect(self._apply_pending)
         self._illuminant_timer = QtCore.QTimer(self, interval=WARMUP_POLL_MS)
         self._illuminant_timer.timeout.connect(self._illuminant_prepared)
-        # With a render process, the kernel warm-up waits for the first frame (both want
-        # the cores; the frame is what a designer sees first), at most this long.
+        # With a render process, the kernel warm-up waits for the first full frame (both
+        # want the cores; the frame is what a designer sees first), at most this long.
         QtCore.QTimer.singleShot(WARMUP_DELAY_MS, self.warmup.start)
         self.set_mode("data")
         self.refresh()
@@ -515,7 +515,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.view_panel.scene_view.show_image(img, captions, shown_size=self.render_size)
         self.frames_shown += 1
         self.showing_preview = preview
-        self.warmup.start()
+        if not preview:  # the full frame follows a first preview: let it have the cores
+            self.warmup.start()
         kind = "preview" if preview else "render"
         self.statusBar().showMessage(f"{kind} {1e3 * seconds:.0f} ms", 3000)
         return img

@@ -72,6 +72,30 @@ BOOTH_WIDTH = 1296  # = 3 x 432, the width of levels 10-12 (exact top-octave ble
 _BOOTH_VERSION = "booth-v2"  # v2: radiance in float32 (5e-4 relative at strip edges)
 
 
+#: Cache files held back while :func:`defer_writes` is on (path, image), else None.
+_HELD: list | None = None
+
+
+def defer_writes(on: bool) -> None:
+    """Hold back the cache files made from now on (on), or write the held ones now
+    (off): a render process's first frame after a fresh install need not wait for them."""
+    global _HELD
+    if on:
+        _HELD = [] if _HELD is None else _HELD
+        return
+    held, _HELD = _HELD or [], None
+    for path, image in held:
+        save_image(path, image)
+
+
+def _store(path, image: np.ndarray) -> None:
+    held = _HELD
+    if held is None:
+        save_image(path, image)
+    else:
+        held.append((path, image))
+
+
 def content_hash(image: np.ndarray, *parts: object) -> str:
     """SHA-256 of the image's shape and float32 bytes plus extra key parts (hex)."""
     h = hashlib.sha256()
@@ -189,7 +213,7 @@ def booth(width: int = BOOTH_WIDTH, *, use_cache: bool = True) -> np.ndarray:
             pass  # a damaged cache file is remade below
     image = _generate_booth(width)
     if path is not None:
-        save_image(path, image)
+        _store(path, image)
     return image
 
 
@@ -372,7 +396,7 @@ def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True,
     else:
         result = _prefilter_compute(image, float(exponent), width, samples)
     if path is not None:
-        save_image(path, result)
+        _store(path, result)
     return result
 
 
