@@ -20,7 +20,10 @@ Python ran: painting, layout).
 ``--startup`` (default) also starts ``gonio view`` as a new process, three times:
 with an empty cache folder (a fresh install), then twice more with that folder
 (warm), and reports the time from the process start to the window shown, to the
-first frame in it (a preview), and to the first full frame.
+first frame in it (a preview), and to the first full frame, with the window
+process's CPU time to the first frame. ``--baseline DIR`` (another install of
+gonio-fit, e.g. ``pip install --no-deps --target DIR`` of the main branch) times its
+start-up beside this one's, interleaved, in the same run; ``--rounds N`` repeats.
 
 ``--render process`` (default) is the window as it ships: frames drawn in its render
 process. ``--render here`` draws them on the UI thread (the window before the render
@@ -33,6 +36,7 @@ computed by colour-science).
 from __future__ import annotations
 
 import collections
+import contextlib
 import json
 import os
 import statistics
@@ -347,7 +351,8 @@ def _drive(render: str, steps: int, size: int) -> dict:
 #: Run as ``python -c PROBE ARGS...``: ``gonio view ARGS`` as a user starts it, with the
 #: window's class wrapped on import (nothing else changes) to print, as one JSON line,
 #: the seconds from this interpreter's start to the window shown, to the first frame
-#: in it and to the first full (not preview) frame; then the process exits.
+#: in it and to the first full (not preview) frame, and the CPU time of this process
+#: and of its render process to the first frame; then the process exits.
 PROBE = """
 import importlib.abc, importlib.util, json, os, sys, time
 
@@ -360,6 +365,18 @@ def since_start():
 
 T0 = time.perf_counter() - since_start()
 marks = {}
+
+def children_cpu():
+    import multiprocessing
+    total = 0.0
+    for p in multiprocessing.active_children():
+        try:
+            with open(f'/proc/{p.pid}/stat') as fh:
+                f = fh.read().rsplit(')', 1)[1].split()
+            total += (int(f[11]) + int(f[12])) / os.sysconf('SC_CLK_TCK')
+        except (OSError, ValueError, IndexError):
+            pass
+    return total
 
 def patch(mod):
     W = mod.ViewerWindow
@@ -377,6 +394,7 @@ def patch(mod):
             marks.setdefault('first_frame_s', t)
             marks.setdefault('first_frame_preview', bool(self.showing_preview))
             marks.setdefault('first_frame_cpu_s', time.process_time())
+            marks.setdefault('first_frame_render_cpu_s', children_cpu())
             if not self.showing_preview:
                 marks['full_frame_s'] = t
                 sys.stdout.write(json.dumps(marks) + chr(10))
@@ -408,10 +426,14 @@ run()
 """
 
 
-def _start_once(cache: str, args: list[str], python: str | None = None) -> dict:
+def _start_once(cache: str, args: list[str], python: str | None = None,
+                site: str | None = None) -> dict:
     """One ``gonio view`` process (:data:`PROBE`) with ``cache`` as its cache folder (and
-    ``python``, another interpreter: another checkout's, side by side)."""
+    ``python``, another interpreter, or ``site``, a folder put first on its path: another
+    install of gonio-fit, side by side)."""
     env = {**os.environ, "GONIO_FIT_CACHE": cache, "QT_QPA_PLATFORM": "offscreen"}
+    if site is not None:
+        env["PYTHONPATH"] = os.pathsep.join([site, *filter(None, [env.get("PYTHONPATH")])])
     r = subprocess.run([python or sys.executable, "-c", PROBE, *args], env=env,
                        capture_output=True, text=True, timeout=IDLE_TIMEOUT_S)
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
@@ -421,12 +443,25 @@ def _start_once(cache: str, args: list[str], python: str | None = None) -> dict:
     return json.loads(lines[-1])
 
 
-def _startup(args: list[str], warm_runs: int = 2) -> dict:
-    """``gonio view`` from a fresh cache folder, then ``warm_runs`` times more on it."""
-    with tempfile.TemporaryDirectory(prefix="gonio-bench-view-start-") as cache:
-        cold = _start_once(cache, args)
-        warm = [_start_once(cache, args) for _ in range(warm_runs)]
-    return {"args": args, "cold": cold, "warm": warm}
+def _startup(args: list[str], warm_runs: int = 2, baseline: str | None = None,
+             rounds: int = 1) -> dict:
+    """``gonio view`` from a fresh cache folder, then ``warm_runs`` times more on it;
+    with ``baseline`` (a folder holding another install of gonio-fit, e.g. ``pip install
+    --target DIR`` of the main branch) the same for it, interleaved: a round is the
+    baseline cold, this one cold, then the warm starts of each in turn."""
+    out = {"args": args, "cold": [], "warm": [], "baseline": baseline,
+           "baseline_cold": [], "baseline_warm": []}
+    sides = [("baseline_", baseline), ("", None)] if baseline else [("", None)]
+    for _ in range(rounds):
+        with contextlib.ExitStack() as stack:
+            caches = {p: stack.enter_context(tempfile.TemporaryDirectory(
+                prefix="gonio-bench-view-start-")) for p, _ in sides}
+            for p, site in sides:
+                out[f"{p}cold"].append(_start_once(caches[p], args, site=site))
+            for _ in range(warm_runs):
+                for p, site in sides:
+                    out[f"{p}warm"].append(_start_once(caches[p], args, site=site))
+    return out
 
 
 def _print_startup(st: dict) -> None:
@@ -435,13 +470,20 @@ def _print_startup(st: dict) -> None:
             return f"failed: {r['error']}"
         first = "preview" if r.get("first_frame_preview") else "full"
         return (f"window shown {r['window_shown_s']:.2f} s, first frame ({first}) "
-                f"{r['first_frame_s']:.2f} s, full frame {r['full_frame_s']:.2f} s")
+                f"{r['first_frame_s']:.2f} s (CPU: window process "
+                f"{r['first_frame_cpu_s']:.2f} s, render process "
+                f"{r.get('first_frame_render_cpu_s', float('nan')):.2f} s), full frame "
+                f"{r['full_frame_s']:.2f} s")
 
     typer.echo(f"gonio view {' '.join(st['args'])} from the process start (target first "
                f"frame {FIRST_FRAME_BUDGET_S:g} s):")
-    typer.echo(f"  cold (empty cache folder): {fmt(st['cold'])}")
-    for i, r in enumerate(st["warm"], 1):
-        typer.echo(f"  warm, start {i + 1}: {fmt(r)}")
+    sides = [("baseline_", f"baseline {st['baseline']}: "), ("", "")] if st["baseline"] \
+        else [("", "")]
+    for p, label in sides:
+        for r in st[f"{p}cold"]:
+            typer.echo(f"  {label}cold (empty cache folder): {fmt(r)}")
+        for r in st[f"{p}warm"]:
+            typer.echo(f"  {label}warm: {fmt(r)}")
 
 
 def register(bench_app: typer.Typer) -> None:
@@ -458,6 +500,11 @@ def register(bench_app: typer.Typer) -> None:
             "process to its first frame: cold (empty cache folder), then warm."),
         events: bool = typer.Option(
             True, "--events/--no-events", help="Drive the window with events (the stalls)."),
+        baseline: Path | None = typer.Option(  # noqa: B008
+            None, "--baseline", help="A folder with another install of gonio-fit (pip "
+            "install --target DIR): its start-up timed beside this one's, interleaved."),
+        rounds: int = typer.Option(1, "--rounds", min=1, help="Start-up rounds (each: "
+                                   "cold, then two warm starts)."),
         json_out: bool = typer.Option(False, "--json", help="Print a JSON envelope."),
     ) -> None:
         """Time the viewer's stalls under real events (offscreen), and its start-up."""
@@ -465,13 +512,14 @@ def register(bench_app: typer.Typer) -> None:
             raise typer.BadParameter("--render must be process, here or both")
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
         # First, before this process has a window or a cache folder of its own.
-        start = _startup([]) if startup else None
+        start = _startup([], baseline=str(baseline) if baseline else None,
+                         rounds=rounds) if startup else None
         if cold:
             os.environ["GONIO_FIT_CACHE"] = tempfile.mkdtemp(prefix="gonio-bench-viewer-")
         modes = ("process", "here") if render == "both" else (render,)
         runs = [_drive(m, steps, size) for m in modes] if events else []
         if json_out:
-            print_json(envelope("gonio-fit.bench-viewer", 4, cold=cold, runs=runs,
+            print_json(envelope("gonio-fit.bench-viewer", 5, cold=cold, runs=runs,
                                 startup=start))
             return
         if start is not None:
