@@ -8,8 +8,9 @@ thread and, while a count is still compiling, holds the edit until it is.
 
 Then it loads the ΔE00 path (one :func:`gonio_fit.qc.delta_e00`: the variations'
 steps and the comparison with a standard use it). Last it runs ``then`` (the window
-passes the illuminant switch's white points, adaptation and display matrices: from
-the value cache, else computed by colour-science, whose import costs seconds) and
+passes the illuminant switch's white points, adaptation and display matrices: the
+whites of A and F11 from the value cache, else computed by colour-science, whose
+import costs seconds; D65's and the matrices need no colour-science) and
 sets :attr:`FitWarmup.prepared`; the window shows the data's own light until then.
 """
 

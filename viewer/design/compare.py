@@ -57,8 +57,8 @@ def _adaptation(source: str, target: str, observer: str) -> np.ndarray:
 def prepare_illuminants(observers=("10",), sources=("D65",)) -> None:
     """Compute (and cache) what an illuminant switch between ``sources`` and
     :data:`VIEW_ILLUMINANTS` needs: white points, adaptation matrices and the display
-    matrices of the gamut test (the viewer's warm-up runs it off the UI thread; with an
-    empty value cache each of them imports colour-science, seconds)."""
+    matrices of the gamut test (the viewer's warm-up runs it off the UI thread: with an
+    empty value cache the whites other than D65's import colour-science, seconds)."""
     from gonio_fit.colorimetry import DISPLAYS, display_matrix, white_xyz
 
     for observer in observers:
