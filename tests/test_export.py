@@ -67,12 +67,10 @@ def test_table_csv_values(blue):
     lab = np.array([[float(v) for v in r[2:5]] for r in body])
     np.testing.assert_allclose(lab, blue.evaluate(angles), atol=1e-6)
     # Linear sRGB by colour-science's own chain: Lab(D65/10) -> XYZ -> sRGB (Bradford), the
-    # white integrated as the readers do (ASTM E308, 360-780 nm at 1 nm).
-    shape = colour.colorimetry.SPECTRAL_SHAPE_ASTME308
-    white = colour.XYZ_to_xy(colour.sd_to_XYZ(
-        colour.sd_ones(shape),
-        colour.MSDS_CMFS["CIE 1964 10 Degree Standard Observer"].copy().align(shape),
-        colour.SDS_ILLUMINANTS["D65"].copy().align(shape)))
+    # white D65's published one (gonio_fit.colorimetry.STANDARD_WHITES, ASTM E308).
+    from gonio_fit.colorimetry import STANDARD_WHITES
+
+    white = colour.XYZ_to_xy(np.array(STANDARD_WHITES["D65", "10"]))
     ref = colour.XYZ_to_RGB(colour.Lab_to_XYZ(blue.evaluate(angles), white), "sRGB",
                             illuminant=white, chromatic_adaptation_transform="Bradford")
     rgb = np.array([[float(v) for v in r[5:8]] for r in body])
