@@ -360,19 +360,22 @@ def _adversarial(per_family: int) -> dict:
     return out
 
 
+# The caller's imports, then the first call (what the issue's target measures: the call,
+# the modules it loads included), then a new angle count and a new batch size.
 _FIRST_FIT = """
 import time
 t0 = time.perf_counter()
 import numpy as np
 import gonio_fit
 angles = np.array([15.0, 25.0, 45.0, 75.0, 110.0])
-gonio_fit.fit(angles, [61.0, 40.0, 19.0, 7.0, 4.0])
 t1 = time.perf_counter()
-gonio_fit.fit(np.append(angles, 60.0), [61.0, 40.0, 19.0, 7.0, 4.0, 12.0])
+gonio_fit.fit(angles, [61.0, 40.0, 19.0, 7.0, 4.0])
 t2 = time.perf_counter()
-gonio_fit.fit(angles, np.tile([61.0, 40.0, 19.0, 7.0, 4.0], (37, 1)))
+gonio_fit.fit(np.append(angles, 60.0), [61.0, 40.0, 19.0, 7.0, 4.0, 12.0])
 t3 = time.perf_counter()
-print(t1 - t0, t2 - t1, t3 - t2)
+gonio_fit.fit(angles, np.tile([61.0, 40.0, 19.0, 7.0, 4.0], (37, 1)))
+t4 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2, t4 - t3)
 """
 
 
@@ -400,10 +403,11 @@ def _latency() -> dict:
         warm = time_call(once, repeat=3, number=1)
         out["process_cold_s"] = cold.best_s
         out["process_warm_s"] = warm.best_s
-        out["first_fit_cold_s"] = runs[0][0]
-        out["first_fit_warm_s"] = min(r[0] for r in runs[1:])
-        out["new_angle_count_s"] = min(r[1] for r in runs[1:])
-        out["new_batch_size_s"] = min(r[2] for r in runs[1:])
+        out["imports_warm_s"] = min(r[0] for r in runs[1:])  # import numpy, gonio_fit
+        out["first_fit_cold_s"] = runs[0][1]
+        out["first_fit_warm_s"] = min(r[1] for r in runs[1:])
+        out["new_angle_count_s"] = min(r[2] for r in runs[1:])
+        out["new_batch_size_s"] = min(r[3] for r in runs[1:])
     return out
 
 
@@ -485,6 +489,13 @@ def run_bench(
              target="< 1" if numpy_samples >= 10_000 else "—",
              measured=numpy_path["batch_s"], met=numpy_path["batch_s"] < 1),
     ]
+    if lat:
+        targets += [
+            dict(name="first fit() call in a new process, warm cache s", target="<= 0.15",
+                 measured=lat["first_fit_warm_s"], met=lat["first_fit_warm_s"] <= 0.15),
+            dict(name="first fit() call in a new process, cold cache s", target="<= 3",
+                 measured=lat["first_fit_cold_s"], met=lat["first_fit_cold_s"] <= 3),
+        ]
     return dict(
         machine=dict(platform=platform.platform(), cpu_count=os.cpu_count(),
                      jax=jax.__version__, backend=jax.default_backend(),
@@ -603,9 +614,11 @@ def print_table(result: dict) -> None:
     lat = result.get("latency") or {}
     if lat:
         lines.append(
-            "first fit in a new process: cold (empty cache) "
-            f"{_fmt(lat['first_fit_cold_s'])} s, warm {_fmt(lat['first_fit_warm_s'])} s "
-            f"(whole process {_fmt(lat['process_cold_s'])} s / {_fmt(lat['process_warm_s'])} s); "
+            "first fit() call in a new process, after `import numpy, gonio_fit` "
+            f"({_fmt(lat['imports_warm_s'])} s): cold (empty cache) "
+            f"{_fmt(lat['first_fit_cold_s'])} s, warm {_fmt(lat['first_fit_warm_s'])} s; "
+            f"whole process {_fmt(lat['process_cold_s'])} s cold / "
+            f"{_fmt(lat['process_warm_s'])} s warm; "
             f"new angle count {_fmt(lat['new_angle_count_s'] * 1e3)} ms, new batch size "
             f"{_fmt(lat['new_batch_size_s'] * 1e3)} ms (same process, warm cache)")
     adv = result.get("adversarial") or {}

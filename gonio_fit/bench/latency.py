@@ -46,6 +46,9 @@ class Entry:
     plain: tuple[str, ...] | None = None
     #: Python code run with ``python -c`` instead of the CLI (a library call).
     python: bool = False
+    #: The code prints the seconds of the part it times (then reported instead of the
+    #: whole process).
+    own_time: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,18 +75,26 @@ class Row:
         return d
 
 
+# The first fit: the caller's imports, then the call, which prints its own seconds (the
+# call itself, the modules it loads included); the whole process is a row of its own.
 FIRST_FIT = (
+    "import time\n"
     "import numpy as np, gonio_fit\n"
+    "t0 = time.perf_counter()\n"
     "gonio_fit.fit(np.array([15., 25., 45., 75., 110.]),"
-    " np.array([[60., 40., 18., 7., 4.], [-3., -2., -1., -.8, -.6], [-24, -20, -15, -11, -9.]]))"
+    " np.array([[60., 40., 18., 7., 4.], [-3., -2., -1., -.8, -.6], [-24, -20, -15, -11, -9.]]))\n"
+    "print(time.perf_counter() - t0)"
 )
 FIRST_FIT_PLAIN = (
+    "import time\n"
     "import numpy as np\n"
     "from scipy.optimize import least_squares\n"
+    "t0 = time.perf_counter()\n"
     "t = np.array([15., 25., 45., 75., 110.])\n"
     "for y in ([60., 40., 18., 7., 4.], [-3., -2., -1., -.8, -.6], [-24, -20, -15, -11, -9.]):\n"
     "    least_squares(lambda p: p[1] + (p[0] - p[1]) * (1 - np.minimum(t, p[2]) / p[2])**2"
-    " - y, [y[0], y[-1], 100.], bounds=([-1e9, -1e9, 1e-3], [1e9, 1e9, 180.]))"
+    " - y, [y[0], y[-1], 100.], bounds=([-1e9, -1e9, 1e-3], [1e9, 1e9, 180.]))\n"
+    "print(time.perf_counter() - t0)"
 )
 
 
@@ -129,8 +140,10 @@ def entries(files: dict[str, Path], work: Path, big: int, batch: int) -> list[En
     return [
         Entry("gonio --help", ("--help",)),
         Entry("gonio gloss 60", ("gloss", "60")),
-        Entry("first fit() call in a new process", (FIRST_FIT,), (FIRST_FIT_PLAIN,),
-              python=True),
+        Entry("first fit() in a new process: whole process", (FIRST_FIT,),
+              (FIRST_FIT_PLAIN,), python=True),
+        Entry("first fit() in a new process: the call, after `import numpy, gonio_fit`",
+              (FIRST_FIT,), (FIRST_FIT_PLAIN,), python=True, own_time=True),
         Entry("fit sample data -o (14 curves)", ("fit", x, "-o", doc, "-q"),
               (lab, x, "-o", str(work / "plain.json"))),
         Entry("README job: fit --sample-data -o --report", (
@@ -155,11 +168,17 @@ def _environment(cache: Path) -> dict[str, str]:
     return env
 
 
-def _timed(argv: list[str], env: dict[str, str], cwd: Path, timeout: float) -> tuple[float, int]:
+def _timed(argv: list[str], env: dict[str, str], cwd: Path, timeout: float,
+           own_time: bool = False) -> tuple[float, int]:
+    """Seconds from start to exit (or, with ``own_time``, the seconds the command
+    printed last) and the exit code."""
     start = time.perf_counter()
-    proc = subprocess.run(argv, env=env, cwd=cwd, stdout=subprocess.DEVNULL,
-                          stderr=subprocess.DEVNULL, timeout=timeout)
-    return time.perf_counter() - start, proc.returncode
+    proc = subprocess.run(argv, env=env, cwd=cwd, stderr=subprocess.DEVNULL, timeout=timeout,
+                          stdout=subprocess.PIPE if own_time else subprocess.DEVNULL, text=True)
+    seconds = time.perf_counter() - start
+    if own_time and proc.returncode == 0:
+        seconds = float(proc.stdout.split()[-1])
+    return seconds, proc.returncode
 
 
 def _gonio_argv(entry: Entry) -> list[str]:
@@ -196,19 +215,20 @@ def measure(*, big: int = 10_000, batch: int = 200, repeat: int = 2, timeout: fl
                 progress(entry.name)
             cold_env = _environment(root / f"cache-cold-{k}")
             codes = []
-            cold, code = _timed(_gonio_argv(entry), cold_env, work, timeout)
+            own = entry.own_time
+            cold, code = _timed(_gonio_argv(entry), cold_env, work, timeout, own)
             codes.append(code)
             env = _environment(warm_cache)
-            _timed(_gonio_argv(entry), env, work, timeout)  # fills the warm cache
+            _timed(_gonio_argv(entry), env, work, timeout, own)  # fills the warm cache
             warm_runs = []
             for _ in range(repeat):
-                seconds, code = _timed(_gonio_argv(entry), env, work, timeout)
+                seconds, code = _timed(_gonio_argv(entry), env, work, timeout, own)
                 warm_runs.append(seconds)
                 codes.append(code)
             plain_cold = plain_warm = None
             if entry.plain is not None:
-                plain_cold, _ = _timed(_plain_argv(entry), env, work, timeout)
-                plain_warm = min(_timed(_plain_argv(entry), env, work, timeout)[0]
+                plain_cold, _ = _timed(_plain_argv(entry), env, work, timeout, own)
+                plain_warm = min(_timed(_plain_argv(entry), env, work, timeout, own)[0]
                                  for _ in range(repeat))
             rows.append(Row(entry.name, cold, min(warm_runs), plain_cold, plain_warm,
                             tuple(codes)))

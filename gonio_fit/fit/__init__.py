@@ -46,7 +46,6 @@ decides what to do with them.
 
 from __future__ import annotations
 
-import concurrent.futures
 import functools
 import math
 import os
@@ -174,7 +173,8 @@ def _layout(angles, values, weights, channel_axis: bool):
         theta = angles[order][:, None]
         y = values[..., order]
         w = weights[..., order]
-        bp = np.unique(theta[:, 0])[:, None]
+        # The distinct angles (np.unique would import numpy.ma, 25 ms, on the first call).
+        bp = theta[np.concatenate(([True], theta[1:, 0] != theta[:-1, 0]))]
         shared_angles = True
     else:
         a = np.broadcast_to(angles, (*lead, n))
@@ -244,7 +244,11 @@ _COMPILED: set = set()  # (kernel, chunk width) pairs already run once
 
 
 @functools.cache
-def _pool() -> concurrent.futures.ThreadPoolExecutor:
+def _pool():
+    """The worker threads (a batch of more than one tile only: concurrent.futures imports
+    logging, which a small fit never needs)."""
+    import concurrent.futures
+
     return concurrent.futures.ThreadPoolExecutor(
         max_workers=os.cpu_count() or 1, thread_name_prefix="gonio-fit"
     )
