@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from gonio_fit.fit._roots import quartic_root_candidates, sextic_root_candidates
+from gonio_fit.fit._roots import amax, quartic_root_candidates, sextic_root_candidates, stack
 from gonio_fit.model import (
     THETA_C_FLOOR_DEG,
     array_namespace,
@@ -428,7 +428,7 @@ def _finish(xp, flat: Array, tc: Array, g: Geometry, y: Array, yc: Array, ybar: 
     # On the one-active-angle plateau RSS does not depend on theta_c; the largest
     # theta_c there (the second distinct angle) gives the smallest |face - flop|.
     tc_plateau = xp.minimum(g.second, theta_max) + 0.0 * tc
-    basis = _centred_basis(xp, xp.stack([tc, tc_plateau]), theta, w, g.W)
+    basis = _centred_basis(xp, stack(xp, [tc, tc_plateau]), theta, w, g.W)
     scored = [_score_basis(xp, basis, yc[c], w) for c in range(y.shape[0])]
     fits = [f[1:] for f in scored]
     theta_c = xp.where(flat, 0.0, tc)
@@ -436,7 +436,7 @@ def _finish(xp, flat: Array, tc: Array, g: Geometry, y: Array, yc: Array, ybar: 
     # D phi is below round-off of the values and the plateau fits as well (to
     # round-off): whichever of the two candidates the arithmetic of a path preferred.
     s = xp.maximum(0.0, 1.0 - theta / theta_c[None])
-    ymax = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=1)  # (C, B)
+    ymax = amax(xp, xp.abs(xp.where(w > 0, y, 0.0)), 1)  # (C, B)
     seen = False
     total = 0.0
     for c, (rss, D, _) in enumerate(scored):
@@ -455,8 +455,8 @@ def _finish(xp, flat: Array, tc: Array, g: Geometry, y: Array, yc: Array, ybar: 
         xp.where(plateau, STATUS_NON_UNIQUE, xp.where(at_bound, STATUS_AT_BOUND, STATUS_OK)),
     )
     row = xp.where(plateau, 1, 0)
-    D = xp.stack([xp.where(flat, 0.0, _take(xp, D, row)) for D, _ in fits])
-    flop = ybar + xp.stack([xp.where(flat, 0.0, _take(xp, f, row)) for _, f in fits])
+    D = stack(xp, [xp.where(flat, 0.0, _take(xp, D, row)) for D, _ in fits])
+    flop = ybar + stack(xp, [xp.where(flat, 0.0, _take(xp, f, row)) for _, f in fits])
     face = flop + D
     model = evaluate(theta, face[:, None], flop[:, None], theta_c[None, None])
     r = y - model
@@ -477,8 +477,13 @@ def _pick_polished(xp, g: Geometry, rss_e, rss_r, tc_r):
     m, nb = g.lo.shape[0], tc_r.shape[-1]
     free = xp.where(tc_r > g.tlo * (1.0 + 16.0 * _EPS), rss_r, xp.inf).reshape(-1, m, nb)
     k = xp.argmin(free, axis=0)[None]
-    root_rss = xp.take_along_axis(free, k, axis=0)[0]  # (m, B)
-    root_tc = xp.take_along_axis(tc_r.reshape(-1, m, nb), k, axis=0)[0]
+    if xp is np:  # the same entries, without take_along_axis's Python-level indexing
+        root_rss = np.minimum.reduce(free, 0)  # (m, B)
+        flat_k = k.reshape(-1) * (m * nb) + np.arange(m * nb)
+        root_tc = tc_r.reshape(-1)[flat_k].reshape(m, nb)
+    else:
+        root_rss = xp.take_along_axis(free, k, axis=0)[0]  # (m, B)
+        root_tc = xp.take_along_axis(tc_r.reshape(-1, m, nb), k, axis=0)[0]
     hi_rss = rss_e[1:]
     from_root = root_rss < hi_rss
     tc = xp.where(from_root, root_tc, g.thi)
@@ -515,7 +520,7 @@ def _fit_values(xp, g: Geometry, y: Array, lam: Array, theta_max, roots):
     k = xp.argmin(rss, axis=0)
     rss_flat = _sum(xp, lam * _sum(xp, w * yc * yc, 1), 0)
     # The constant fit wins ties (smallest |face - flop|).
-    yscale = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=(0, 1))
+    yscale = amax(xp, xp.abs(xp.where(w > 0, y, 0.0)), (0, 1))
     tie = 1e-12 * rss_flat + _sum(xp, lam, 0) * W * (16.0 * _EPS * yscale) ** 2
     flat = ~(_take(xp, rss, k) < rss_flat - tie)
     return _finish(xp, flat, _take(xp, tc, k), g, y, yc, ybar, lam, theta_max)
@@ -562,7 +567,7 @@ def _fit_shared(xp, theta: Array, y: Array, w: Array, lam: Array, bp: Array, the
     # A channel that is exactly constant has no travel of its own.
     w, W = g.w, g.W
     yc = y - (_sum(xp, w * y, 1) / W)[:, None]
-    ymax = xp.max(xp.abs(xp.where(w > 0, y, 0.0)), axis=1)  # (3, B)
+    ymax = amax(xp, xp.abs(xp.where(w > 0, y, 0.0)), 1)  # (3, B)
     constant = _sum(xp, w * yc * yc, 1) <= W * (16.0 * _EPS * ymax) ** 2
     status = xp.where(constant, STATUS_FLAT, status)
     return face, flop, tc, rss, status

@@ -29,8 +29,8 @@ if TYPE_CHECKING:
     from jax import Array
 
 __all__ = [
-    "polish", "polyval", "quartic_root_candidates", "sextic_root_candidates",
-    "switch",
+    "amax", "polish", "polyval", "quartic_root_candidates", "sextic_root_candidates",
+    "stack", "switch",
 ]
 
 # Below this (relative to the largest coefficient) the leading coefficient is
@@ -51,9 +51,20 @@ def switch(xp, index, branches, *args):
     return jax.lax.switch(index, branches, *args)
 
 
+def stack(xp, arrays) -> Array:
+    """``xp.stack(arrays)``; for numpy ``np.array`` of the list (the same array, without
+    np.stack's Python-level checks, which cost more than the copy on one colour)."""
+    return np.array(arrays) if xp is np else xp.stack(arrays)
+
+
+def amax(xp, a: Array, axis) -> Array:
+    """``xp.max(a, axis)``; numpy's ufunc reduction directly (see :func:`stack`)."""
+    return np.maximum.reduce(a, axis) if xp is np else xp.max(a, axis=axis)
+
+
 def _coef_max(xp, c: Array) -> Array:
     """max |c_k| over the coefficient axis."""
-    return xp.max(xp.abs(c), axis=0)
+    return amax(xp, xp.abs(c), 0)
 
 
 def polyval(c: Array, v: Array) -> Array:
@@ -80,9 +91,9 @@ def polish(c: Array, v: Array, steps: int) -> Array:
     takes every step)."""
     xp = array_namespace(c, v)
     d = c.shape[0] - 1
-    dc = xp.stack([(k + 1) * c[k + 1] for k in range(d)])[:, None]
+    dc = stack(xp, [(k + 1) * c[k + 1] for k in range(d)])[:, None]
     c = c[:, None]
-    scale = xp.max(xp.abs(c), axis=0) + _TINY
+    scale = _coef_max(xp, c) + _TINY
     v = xp.minimum(xp.maximum(v, 0.0), 1.0)
     for _ in range(steps):
         vn = _newton(xp, c, dc, scale, v)
@@ -107,7 +118,7 @@ def _trig_roots(xp, P: Array, Q: Array) -> tuple[Array, Array, Array]:
     """Three real roots of z^3 + P z + Q (trigonometric form), largest first."""
     rr = xp.sqrt(xp.maximum(-P / 3.0, 0.0))
     rr3 = xp.maximum(rr * rr * rr, _TINY)
-    phi = xp.arccos(xp.clip(-0.5 * Q / rr3, -1.0, 1.0))
+    phi = xp.arccos(xp.minimum(xp.maximum(-0.5 * Q / rr3, -1.0), 1.0))  # clip
     t0 = 2.0 * rr * xp.cos(phi / 3.0)
     t1 = 2.0 * rr * xp.cos((phi - 2.0 * math.pi) / 3.0)
     t2 = 2.0 * rr * xp.cos((phi + 2.0 * math.pi) / 3.0)
@@ -187,7 +198,7 @@ def _monic_quartic(xp, b: Array, c: Array, d: Array, e: Array) -> tuple[Array, .
 
 def _cascade(xp, c: Array) -> Array:
     """Root candidates (4, ...) of the polynomial c (5, ...) of degree <= 4."""
-    scale = xp.max(xp.abs(c), axis=0) + _TINY
+    scale = _coef_max(xp, c) + _TINY
     n = c / scale
     lead4 = xp.abs(n[4]) >= _DROP
     lead3 = xp.abs(n[3]) >= _DROP
@@ -213,13 +224,13 @@ def _cascade(xp, c: Array) -> Array:
         v = xp.where(lead3, cubic[k], v)
         v = xp.where(lead4, q4[k], v)
         out.append(v)
-    return xp.stack(out)
+    return stack(xp, out)
 
 
 def _quartic_only(xp, c: Array) -> Array:
     """The cascade's result when every leading coefficient is kept (the common case)."""
     n = c / (_coef_max(xp, c) + _TINY)
-    return xp.stack(_monic_quartic(xp, n[3] / n[4], n[2] / n[4], n[1] / n[4], n[0] / n[4]))
+    return stack(xp, _monic_quartic(xp, n[3] / n[4], n[2] / n[4], n[1] / n[4], n[0] / n[4]))
 
 
 def quartic_root_candidates(c: Array, polish_steps: int = 4) -> Array:
