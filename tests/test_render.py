@@ -96,6 +96,13 @@ def test_every_shader_compiles(gl_context):
         for defines in ({}, {"ENCODE": 1}):
             gl.program(gl_context, "fullscreen_vert.glsl", frag, defines)
         used |= {"fullscreen_vert.glsl", frag}
+    from gonio_fit.viewer.render.tiles import sphere_tile_program
+
+    for defines in ({**EVALUATIONS["lut"], "ENV_MAP": 1, "ENCODE": 1, "FLAKES": 1,
+                     "ENV_PAIR": 1}, {"EXACT": 1, "NO_COAT": 1}):
+        sphere_tile_program(gl_context, defines)  # scene_frag.glsl + sphere_tile_frag.glsl
+    gl.program(gl_context, "tile_disk_vert.glsl", "tile_disk_frag.glsl")
+    used |= {"sphere_tile_frag.glsl", "tile_disk_vert.glsl", "tile_disk_frag.glsl"}
     assert set(gl.shader_names()) == used  # no shader file left untested
 
 

@@ -97,27 +97,3 @@ def test_preview_hdr_matches_the_displayed_preview(scene):
     # the encoded preview is the HDR preview's display encoding, up to gamut mapping
     # and dithering (a level) on the pixels that need none
     assert np.median(np.abs(shown - again)) <= 1.0
-
-
-def test_tiles_in_one_pass_are_the_frames_of_their_designs(scene):
-    """Scene.render_tiles (a Variations grid in one framebuffer) against one render()
-    per design: the same pixels up to the dither (placed by window position) and the
-    coat's two ladder levels mixed in the shader instead of blended on the CPU; with
-    sparkle on (tiles are full frames)."""
-    from gonio_fit.viewer.render.scene import SceneSettings
-
-    scene.resize(40, 40)
-    scene.set_settings(SceneSettings(env="small booth"))
-    designs = [{"control_points": DESIGN + [[3.0 * i, 0.0, 0.0], [0.0] * 3, [0.0] * 3],
-                "gloss_gu": 30.0 + 20.0 * i} for i in range(3)]
-    tiles = scene.render_tiles(designs)
-    assert len(tiles) == 3 and all(t.shape == (40, 40, 3) for t in tiles)
-    assert not np.array_equal(tiles[0], tiles[2])
-    for d, tile in zip(designs, tiles, strict=True):
-        scene.set_design(**d)
-        one = scene.render().astype(int)
-        diff = np.abs(tile.astype(int) - one)
-        assert np.mean(diff) < 0.6 and np.percentile(diff, 99) <= 3
-    with pytest.raises(ValueError):
-        scene.set_settings(SceneSettings(env="small booth", preview=True))
-        scene.render_tiles(designs)

@@ -75,6 +75,14 @@ from gonio_fit.viewer.render.lut import (
 )
 from gonio_fit.viewer.render.meshes import GLASS, RIM, TYRE, Mesh, car_body, mesh_by_name, sphere
 from gonio_fit.viewer.render.strip import STRIP_BORDER_FRACTION, strip_image
+from gonio_fit.viewer.render.tiles import (
+    DISK_MARGIN_PX,
+    DISK_SIDES,
+    MESH_ONLY_DEFINES,
+    SPHERE_RADIUS,
+    disk_radius,
+    sphere_tile_program,
+)
 
 from gonio_fit import colorimetry as colour
 from gonio_fit import gloss
@@ -232,6 +240,9 @@ class Scene:
         self.ctx = ctx if ctx is not None else gl.standalone_context()
         self._gl = gl
         self.samples = int(max(0, min(int(samples), self.ctx.max_samples)))
+        #: :meth:`render_tiles` draws the sphere without a mesh (False: from its mesh,
+        #: multisampled, as other shapes; the reference for ``gonio bench render``).
+        self.sphere_tiles = True
         self.settings = SceneSettings()
         self.design = _design(np.array([[50.0, 50.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]),
                               0.0, "D65", "10", NO_FLAKES, None)
@@ -242,7 +253,7 @@ class Scene:
         self.env_map_builds = 0
         self._env_maps: dict[tuple, tuple] = {}  # key -> (textures, objects)
         self._env_map_slots = 2  # the design's and the standard's; a tile grid's: one each
-        self._tile_targets: dict[int, tuple] = {}  # count -> (ms fbo, resolved fbo, objects)
+        self._tile_targets: dict[tuple, tuple] = {}  # (count, ms) -> (fbo, resolved, objects)
         self._luts: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         self._lights: dict[tuple, LightSet] = {}
         self._token = next(_SCENE_TOKENS)  # marks the uniforms this scene wrote
@@ -747,6 +758,7 @@ class Scene:
         state = {
             "key": key,
             "vao": vao,
+            "defines": defines,
             "values": values,
             "lut": np.ascontiguousarray(lut, dtype=np.float32).tobytes(),
             "lut_key": lut_key,
@@ -947,16 +959,21 @@ class Scene:
 
     def render_tiles(self, designs: list[dict]) -> list[np.ndarray]:
         """Displayed frames of several designs at this scene's size and settings (a
-        Variations grid), drawn side by side into one multisampled framebuffer: one
-        clear, one background pass, one resolve and one read-back for all of them.
-        Each design is a dict of :meth:`set_design`'s arguments (the last one stays
-        the scene's design). Each tile equals :meth:`render` of its design up to the
-        coat's map: the two ladder levels around the gloss mixed in the shader (as in
-        a preview), not blended on the CPU, so a row of new glosses costs no blend."""
-        ctx, mgl = self.ctx, self._moderngl
+        Variations grid), drawn side by side into one framebuffer: one background
+        pass and one read-back for all of them. Each design is a dict of
+        :meth:`set_design`'s arguments (the last one stays the scene's design). Each
+        tile equals :meth:`render` of its design up to the coat's map: the two ladder
+        levels around the gloss mixed in the shader (as in a preview), not blended on
+        the CPU, so a row of new glosses costs no blend.
+
+        The sphere (:meth:`_sphere_tiles`) is drawn without a mesh or multisampling:
+        the ray meets the sphere analytically per pixel and the silhouette is
+        anti-aliased from the distance to its edge. Other shapes draw their mesh into
+        a multisampled row, resolved once."""
         if not designs:
             return []
-        if self.settings.split or self.settings.preview:
+        s = self.settings
+        if s.split or s.preview:
             raise ValueError("tiles are full frames of one design: no split, no preview")
         n, w, h = len(designs), self.width, self.height
         self._env_map_slots = max(self._env_map_slots, n)
@@ -966,6 +983,77 @@ class Scene:
             state = self._frame_state(True, self.design, tile=True)
             states.append((state, self._env_map(state)))
         bg_tex = self._background_texture(True)
+        radius = disk_radius(s, w / h)
+        if (self.sphere_tiles and s.shape == "sphere" and radius is not None
+                and not MESH_ONLY_DEFINES & set(states[0][0]["defines"])):
+            resolved = self._sphere_tiles(states, bg_tex, radius)
+        else:
+            resolved = self._mesh_tiles(states, bg_tex)
+        data = resolved.read(components=4, dtype="f1")
+        atlas = rgba_to_rgb_top_down(data, n * w, h)
+        return [np.ascontiguousarray(atlas[:, i * w:(i + 1) * w]) for i in range(n)]
+
+    def _bind_frame_textures(self, state: dict, env_map) -> None:
+        for unit, name in ((2, "env_coat"), (3, "env_hi"), (4, "env_sharp")):
+            if state[name] is not None:
+                state[name].use(unit)
+        for unit, tex in enumerate(env_map or (), start=5):
+            tex.use(unit)
+
+    def _sphere_tiles(self, states: list, bg_tex, radius: tuple[float, float]):
+        """The tiles of the sphere (``shaders/sphere_tile_frag.glsl``, :mod:`.tiles`): the
+        background over the row; the sphere's silhouette disk (:func:`.tiles.disk_radius`
+        plus a margin) into the depth buffer; then a full-screen triangle per tile whose
+        pixels outside the disk fail the early depth test (llvmpipe skips their
+        shading: it runs every branch of a shader, so only a rejected pixel group is
+        not shaded); each covered pixel shaded once, its coverage mixed over the
+        background."""
+        ctx, mgl = self.ctx, self._moderngl
+        n, w, h = len(states), self.width, self.height
+        _, target = self._tile_target(n, multisample=False)
+        target.use()
+        ctx.viewport = (0, 0, n * w, h)
+        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        ctx.disable(mgl.CULL_FACE | mgl.BLEND)
+        if bg_tex is not None:
+            ctx.disable(mgl.DEPTH_TEST)
+            self._composite(bg_tex)
+            bg_tex.use(1)
+        ctx.enable(mgl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        disk = self._gl.program(ctx, "tile_disk_vert.glsl", "tile_disk_frag.glsl")
+        margin = (DISK_MARGIN_PX * 2.0 / w, DISK_MARGIN_PX * 2.0 / h)
+        self._set(disk, "u_radius", (radius[0] + margin[0], radius[1] + margin[1]))
+        self._set(disk, "u_sides", DISK_SIDES)
+        target.color_mask = (False, False, False, False)
+        vao = self._fullscreen_vao(("tile disk",), disk)
+        for i in range(n):
+            ctx.viewport = (i * w, 0, w, h)
+            vao.render(mgl.TRIANGLES, vertices=3 * DISK_SIDES)
+        target.color_mask = (True, True, True, True)
+        ctx.depth_func = ">"  # the tiles' triangles lie on the far plane, the disk before it
+        target.depth_mask = False
+        inv_view_proj = gl_matrix(np.linalg.inv(states[0][0]["view_proj"]))
+        for i, (state, env_map) in enumerate(states):
+            prog = sphere_tile_program(ctx, state["defines"])
+            ctx.viewport = (i * w, 0, w, h)
+            self._bind_frame_textures(state, env_map)
+            self._upload(prog, state)
+            for name, value in (("u_inv_view_proj", inv_view_proj),
+                                ("u_sphere_radius", SPHERE_RADIUS), ("u_tile_background", 1),
+                                ("u_has_background", bg_tex is not None), ("u_tile_x", i * w)):
+                self._set(prog, name, value)
+            self._fullscreen_vao(("sphere tile", id(prog)), prog).render(mgl.TRIANGLES,
+                                                                          vertices=3)
+        target.depth_mask = True
+        ctx.depth_func = "<"
+        return target
+
+    def _mesh_tiles(self, states: list, bg_tex):
+        """The tiles of a meshed shape: drawn into a multisampled row, the background
+        composited behind them on the far plane, resolved once."""
+        ctx, mgl = self.ctx, self._moderngl
+        n, w, h = len(states), self.width, self.height
         draw_target, resolved = self._tile_target(n)
         draw_target.use()
         ctx.viewport = (0, 0, n * w, h)
@@ -980,11 +1068,7 @@ class Scene:
             ctx.disable(mgl.CULL_FACE)
         for i, (state, env_map) in enumerate(states):
             ctx.viewport = (i * w, 0, w, h)
-            for unit, name in ((2, "env_coat"), (3, "env_hi"), (4, "env_sharp")):
-                if state[name] is not None:
-                    state[name].use(unit)
-            for unit, tex in enumerate(env_map or (), start=5):
-                tex.use(unit)
+            self._bind_frame_textures(state, env_map)
             self._upload(state["vao"].program, state)
             state["vao"].render(mgl.TRIANGLES)
         ctx.viewport = (0, 0, n * w, h)
@@ -992,17 +1076,18 @@ class Scene:
             self._composite(bg_tex)
         if draw_target is not resolved:
             ctx.copy_framebuffer(resolved, draw_target)
-        data = resolved.read(components=4, dtype="f1")
-        atlas = rgba_to_rgb_top_down(data, n * w, h)
-        return [np.ascontiguousarray(atlas[:, i * w:(i + 1) * w]) for i in range(n)]
+        return resolved
 
-    def _tile_target(self, count: int) -> tuple:
+    def _tile_target(self, count: int, multisample: bool = True) -> tuple:
         """(draw target, resolved framebuffer) of a row of ``count`` tiles, 8-bit,
-        multisampled as the frame targets; kept per count, released on resize."""
-        if count not in self._tile_targets:
+        multisampled as the frame targets (``multisample``) or single-sample (the
+        sphere's tiles); kept per kind, released on resize."""
+        ms = multisample and self.samples > 1
+        key = (count, ms)
+        if key not in self._tile_targets:
             ctx, size = self.ctx, (count * self.width, self.height)
             objs = []
-            if self.samples > 1:
+            if ms:
                 colour_rb = ctx.renderbuffer(size, 4, samples=self.samples, dtype="f1")
                 depth_rb = ctx.depth_renderbuffer(size, samples=self.samples)
                 objs += [ctx.framebuffer(color_attachments=[colour_rb],
@@ -1011,8 +1096,8 @@ class Scene:
             depth_rb = ctx.depth_renderbuffer(size)
             resolved = ctx.framebuffer(color_attachments=[colour_rb], depth_attachment=depth_rb)
             objs += [resolved, colour_rb, depth_rb]
-            self._tile_targets[count] = (objs[0], resolved, objs)
-        return self._tile_targets[count][:2]
+            self._tile_targets[key] = (objs[0], resolved, objs)
+        return self._tile_targets[key][:2]
 
     def _composite(self, bg_tex) -> None:
         """The cached background behind the object on the far plane (depth <=), tiled
