@@ -166,3 +166,26 @@ def test_the_tile_program_is_the_scene_program_with_a_new_entry_point():
     assert text.startswith("#version") and text.count("#version") == 1
     assert "void scene_main()" in text and text.count("void main()") == 1
     assert "in vec3 v_world;" not in text and "vec3 v_world;" in text
+
+
+@pytest.mark.parametrize("camera", [{}, {"yaw_deg": 50.0, "pitch_deg": -30.0}])
+def test_tile_maps_baked_on_the_cpu_are_the_gl_bakes(scene, camera):
+    """The grid's environment-lit subsurface maps, baked together on the CPU
+    (tile_maps.TileMapBaker), hold what envmap_frag.glsl writes for each design."""
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    scene.set_settings(SceneSettings(env="small booth", **camera))
+    states = []
+    for d in DESIGNS:
+        scene.set_design(**d)
+        states.append(scene._frame_state(True, scene.design, tile=True))
+    baked = scene._tile_env_maps(states)
+    size = states[0]["env_map"]["size"]
+    for state, textures in zip(states, baked, strict=True):
+        scene._env_map_slots = 4
+        reference = scene._env_map(state)
+        assert len(textures) == len(reference) == 4
+        for tex, ref in zip(textures, reference, strict=True):
+            got = np.frombuffer(tex.read(), dtype=np.float32).reshape(size, size, 4)
+            want = np.frombuffer(ref.read(), dtype=np.float32).reshape(size, size, 4)
+            np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-5 * np.abs(want).max())

@@ -75,6 +75,7 @@ from gonio_fit.viewer.render.lut import (
 )
 from gonio_fit.viewer.render.meshes import GLASS, RIM, TYRE, Mesh, car_body, mesh_by_name, sphere
 from gonio_fit.viewer.render.strip import STRIP_BORDER_FRACTION, strip_image
+from gonio_fit.viewer.render.tile_maps import TileMapBaker
 from gonio_fit.viewer.render.tiles import (
     DISK_MARGIN_PX,
     DISK_SIDES,
@@ -254,6 +255,7 @@ class Scene:
         self._env_maps: dict[tuple, tuple] = {}  # key -> (textures, objects)
         self._env_map_slots = 2  # the design's and the standard's; a tile grid's: one each
         self._tile_targets: dict[tuple, tuple] = {}  # (count, ms) -> (fbo, resolved, objects)
+        self._tile_bakers: dict[tuple, TileMapBaker] = {}  # the tiles' map bakers (tile_maps)
         self._luts: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         self._lights: dict[tuple, LightSet] = {}
         self._token = next(_SCENE_TOKENS)  # marks the uniforms this scene wrote
@@ -976,19 +978,24 @@ class Scene:
         if s.split or s.preview:
             raise ValueError("tiles are full frames of one design: no split, no preview")
         n, w, h = len(designs), self.width, self.height
-        self._env_map_slots = max(self._env_map_slots, n)
         states = []
         for d in designs:
             self.set_design(**d)
-            state = self._frame_state(True, self.design, tile=True)
-            states.append((state, self._env_map(state)))
-        bg_tex = self._background_texture(True)
+            states.append(self._frame_state(True, self.design, tile=True))
         radius = disk_radius(s, w / h)
-        if (self.sphere_tiles and s.shape == "sphere" and radius is not None
-                and not MESH_ONLY_DEFINES & set(states[0][0]["defines"])):
-            resolved = self._sphere_tiles(states, bg_tex, radius)
+        analytic = (self.sphere_tiles and s.shape == "sphere" and radius is not None
+                    and not MESH_ONLY_DEFINES & set(states[0]["defines"]))
+        if analytic:
+            maps = self._tile_env_maps(states)
         else:
-            resolved = self._mesh_tiles(states, bg_tex)
+            self._env_map_slots = max(self._env_map_slots, n)
+            maps = [self._env_map(state) for state in states]
+        bg_tex = self._background_texture(True)
+        tiles = list(zip(states, maps, strict=True))
+        if analytic:
+            resolved = self._sphere_tiles(tiles, bg_tex, radius)
+        else:
+            resolved = self._mesh_tiles(tiles, bg_tex)
         data = resolved.read(components=4, dtype="f1")
         atlas = rgba_to_rgb_top_down(data, n * w, h)
         return [np.ascontiguousarray(atlas[:, i * w:(i + 1) * w]) for i in range(n)]
@@ -999,6 +1006,50 @@ class Scene:
                 state[name].use(unit)
         for unit, tex in enumerate(env_map or (), start=5):
             tex.use(unit)
+
+    def _tile_env_maps(self, states: list[dict]) -> list[tuple | None]:
+        """The tiles' environment-lit subsurface maps (the textures :meth:`_env_map`
+        would bake one GL pass each), baked together on the CPU (:mod:`.tile_maps`:
+        one matrix product per colour channel for the whole grid) into textures kept
+        per grid size; None per tile when the frame has no map."""
+        spec = states[0]["env_map"]
+        if spec is None:
+            return [None] * len(states)
+        values, size = spec["values"], int(spec["size"])
+        lut_size = int(spec["defines"]["LUT_SIZE"])
+        key = (values["u_env_light_dir"], values["u_env_light_rgb"], values["u_map_frame"],
+               size, lut_size)
+        baker = self._tile_bakers.pop(key, None)
+        if baker is None:
+            lights = np.frombuffer(values["u_env_light_dir"], dtype=np.float32)
+            rgb = np.frombuffer(values["u_env_light_rgb"], dtype=np.float32)
+            frame = np.frombuffer(values["u_map_frame"], dtype=np.float32).reshape(3, 3).T
+            baker = TileMapBaker(lights, rgb, frame, size, lut_size)
+            if len(self._tile_bakers) >= 2:
+                self._tile_bakers.pop(next(iter(self._tile_bakers)))
+        self._tile_bakers[key] = baker  # most recently used last
+        tables = np.stack([np.frombuffer(st["lut"], dtype=np.float32) for st in states])
+        maps, irradiance = baker.bake(tables.reshape(len(states), lut_size, 3))
+        tkey = ("env maps", len(states), size)
+        if tkey not in self._tile_targets:
+            ctx, mgl = self.ctx, self._moderngl
+            textures = []
+            for _ in range(3 * len(states) + 1):
+                tex = ctx.texture((size, size), 4, dtype="f4")
+                tex.filter = (mgl.LINEAR, mgl.LINEAR)
+                tex.repeat_x = tex.repeat_y = False
+                textures.append(tex)
+            self._tile_targets[tkey] = (None, None, textures)
+        textures = self._tile_targets[tkey][2]
+        shared = textures[-1]
+        shared.write(irradiance.tobytes())
+        out = []
+        for i, tile_maps in enumerate(maps):
+            own = textures[3 * i:3 * i + 3]
+            for tex, data in zip(own, tile_maps, strict=True):
+                tex.write(data.tobytes())
+            out.append((*own, shared))
+        return out
 
     def _sphere_tiles(self, states: list, bg_tex, radius: tuple[float, float]):
         """The tiles of the sphere (``shaders/sphere_tile_frag.glsl``, :mod:`.tiles`): the
