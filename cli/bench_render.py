@@ -305,7 +305,8 @@ def _variations_grid(scene, tile, frames):
     design and a displayed frame (the sphere). Full frames of the fine mesh with the
     per-pixel light loop (two stops ago), of the coarse mesh with the loop (the last
     stop), and with the environment map (now); preview frames; all tiles in one pass
-    (``Scene.render_tiles``, what the viewer's grid request draws). Median over
+    (``Scene.render_tiles``, what the viewer's grid request draws: the sphere without a
+    mesh; ``one_pass_mesh``: from its mesh, multisampled, as the last stop). Median over
     ``frames`` grids of (wall, CPU) ms for the whole grid."""
     from gonio_fit.viewer.render import scene as scene_module
     from gonio_fit.viewer.render.envmap import ENV_MAP_SIZE
@@ -332,15 +333,18 @@ def _variations_grid(scene, tile, frames):
                                           ("full_loop", False, False, 0),
                                           ("full", False, False, ENV_MAP_SIZE),
                                           ("preview", True, False, ENV_MAP_SIZE),
+                                          ("one_pass_mesh", False, False, ENV_MAP_SIZE),
                                           ("one_pass", False, False, ENV_MAP_SIZE)):
         scene_module.COARSE_MESH_PIXELS = 0 if fine else coarse
+        scene.sphere_tiles = name != "one_pass_mesh"  # the last stop's one pass: the mesh
         try:
             scene.set_settings(SceneSettings(shape="sphere", preview=preview,
                                              env_map_size=map_size))
-            wall, cpu = _median_ms(one_pass if name == "one_pass" else grid,
+            wall, cpu = _median_ms(one_pass if name.startswith("one_pass") else grid,
                                    max(1, frames // 4), scene.finish)
         finally:
             scene_module.COARSE_MESH_PIXELS = coarse
+            scene.sphere_tiles = True
         out[f"{name}_ms"], out[f"{name}_cpu_ms"] = wall, cpu
     return out
 

@@ -42,7 +42,10 @@ whose shaded size is small (previews, thumbnails) draw the half-tessellated
 ``split`` with a standard set (:meth:`Scene.set_standard`) draws the standard on the
 left half and the design on the right half of the same object.
 :meth:`Scene.render_tiles` draws several designs side by side in one framebuffer (a
-Variations grid: one clear, background pass, resolve and read-back for all).
+Variations grid: one clear, background pass and read-back for all); the sphere's tiles
+without a mesh or multisampling (:mod:`.tiles`: the ray meets the sphere per pixel, the
+silhouette anti-aliased from its distance to the edge, each covered pixel shaded once)
+and their environment maps baked together on the CPU (:mod:`.tile_maps`).
 
 Output: :meth:`Scene.render_hdr` returns the linear HDR target (float32, linear
 display RGB, unclipped, not gamut-mapped); :meth:`Scene.render` the display
