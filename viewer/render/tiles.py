@@ -37,7 +37,7 @@ MESH_ONLY_DEFINES = frozenset({"PER_VERTEX"})
 #: and how far outside the silhouette it reaches (px): the coverage ramp reaches half
 #: a pixel beyond the edge.
 DISK_SIDES = 32
-DISK_MARGIN_PX = 2.0
+DISK_MARGIN_PX = 1.0
 
 _INPUT = re.compile(r"^([ \t]*)(?:flat[ \t]+)?in[ \t]+(\w+[ \t]+\w+[ \t]*;)", re.MULTILINE)
 _MAIN = re.compile(r"\bvoid[ \t]+main[ \t]*\([ \t]*\)")
