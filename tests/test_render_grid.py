@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 DESIGN = np.array([[62.0, 38.0, 34.0], [-28.0, -14.0, 30.0], [-6.0, 4.0, 40.0]])
 DESIGNS = [{"control_points": DESIGN + [[3.0 * i, 0.0, 0.0], [0.0] * 3, [0.0] * 3],
@@ -25,12 +26,7 @@ def scene(gl_context, gonio_cache):
 
 def _interior(mask, steps=2):
     """The mask shrunk by ``steps`` pixels."""
-    m = mask.copy()
-    for _ in range(steps):
-        m[1:-1, 1:-1] &= m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
-        m[[0, -1]] = False
-        m[:, [0, -1]] = False
-    return m
+    return ndimage.binary_erosion(mask, iterations=steps)
 
 
 def _object_mask(scene, settings):
