@@ -185,3 +185,8 @@ def test_tile_maps_baked_on_the_cpu_are_the_gl_bakes(scene, camera):
             got = np.frombuffer(tex.read(), dtype=np.float32).reshape(size, size, 4)
             want = np.frombuffer(ref.read(), dtype=np.float32).reshape(size, size, 4)
             np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-5 * np.abs(want).max())
+    # inputs with interpolation qualifiers become globals too
+    from gonio_fit.viewer.render.tiles import _INPUT
+
+    assert _INPUT.sub(r"\1\2", "flat in int a;\ncentroid in vec3 b;\nuniform vec3 in_c;\n") \
+        == "int a;\nvec3 b;\nuniform vec3 in_c;\n"

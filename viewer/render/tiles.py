@@ -39,7 +39,8 @@ MESH_ONLY_DEFINES = frozenset({"PER_VERTEX"})
 DISK_SIDES = 32
 DISK_MARGIN_PX = 1.0
 
-_INPUT = re.compile(r"^([ \t]*)(?:flat[ \t]+)?in[ \t]+(\w+[ \t]+\w+[ \t]*;)", re.MULTILINE)
+_INPUT = re.compile(r"^([ \t]*)(?:(?:flat|smooth|noperspective|centroid|sample)[ \t]+)*"
+                    r"in[ \t]+(\w+[ \t]+\w+[ \t]*;)", re.MULTILINE)
 _MAIN = re.compile(r"\bvoid[ \t]+main[ \t]*\([ \t]*\)")
 _PROGRAMS: dict[tuple, tuple[object, object]] = {}
 
