@@ -64,16 +64,17 @@ class TileMapBaker:
         texels = d.shape[0]
         t_idx, k_idx = np.nonzero(above)  # the (texel, light) pairs the bake sums
         rows = (t_idx[:, None] * 3 + np.arange(3)).ravel()  # row t * 3 + a of B_c
-        i0 = np.repeat(i[t_idx, k_idx], 3)
+        cell = rows * n + np.repeat(i[t_idx, k_idx], 3)
+        cell = np.concatenate([cell, cell + 1])  # the two table entries each pair reads
         f0 = np.repeat(f[t_idx, k_idx], 3)
         cells = texels * 3 * n
         padded = -(-texels * 3 // _ROW_BLOCK) * _ROW_BLOCK  # rows: a multiple of the block
         self._b = np.zeros((3, padded, n), dtype=np.float32)
         for c in range(3):
             w = (e[k_idx, c][:, None] * lights[k_idx]).ravel()  # E_kc L_ka
-            flat = np.bincount(rows * n + i0, weights=w * (1.0 - f0), minlength=cells)
-            flat += np.bincount(rows * n + i0 + 1, weights=w * f0, minlength=cells)
-            self._b[c, :texels * 3] = flat.reshape(texels * 3, n)
+            weights = np.concatenate([w * (1.0 - f0), w * f0])
+            self._b[c, :texels * 3] = np.bincount(cell, weights=weights,
+                                                  minlength=cells).reshape(texels * 3, n)
 
     def bake(self, tables: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(maps (D, 3, size, size, 4) float32: f_gx, f_gy, f_gz of each of the D tables
