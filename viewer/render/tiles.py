@@ -21,6 +21,7 @@ from gonio_fit.viewer.render import context as gl
 __all__ = [
     "DISK_MARGIN_PX",
     "DISK_SIDES",
+    "MESH_ONLY_DEFINES",
     "SPHERE_RADIUS",
     "disk_radius",
     "sphere_tile_program",
