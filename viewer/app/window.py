@@ -45,7 +45,7 @@ from gonio_fit.viewer.app.editor import MODES, EditorPanel
 from gonio_fit.viewer.app.menus import Menus
 from gonio_fit.viewer.app.palette_panel import PalettePanel
 from gonio_fit.viewer.app.render_client import RenderClient
-from gonio_fit.viewer.app.render_server import draw_frame, scene_design
+from gonio_fit.viewer.app.render_server import draw_frame, draw_grid, scene_design
 from gonio_fit.viewer.app.startup import (
     DEFAULT_RENDER_SIZE,
     PendingFrame,
@@ -538,12 +538,30 @@ class ViewerWindow(QtWidgets.QMainWindow):
             self._variations_timer.start()
 
     def render_variations(self) -> None:
-        """Render the variations grid of the current category now (paper 5.4): tests,
-        screenshots. The window itself renders it a tile per event
-        (:meth:`start_variations`)."""
+        """Render the variations grid of the current category now, here (paper 5.4):
+        tests, screenshots. The same one-pass grid (``Scene.render_tiles``) that the
+        render process draws for the window (:meth:`start_variations`)."""
         self.start_variations(step=False)
-        while self.variation_step(schedule=False):
-            pass
+        job = self._variation_job
+        if job is None or not job["todo"]:
+            return
+        t0 = time.perf_counter()
+        try:
+            side = job["side"]
+            if self._thumb_scene is None:
+                self._thumb_scene = self._scene_factory(side, side)
+            order = list(job["todo"])
+            designs = [scene_design(self.seen(self.variation_cells[rc].design)[1])
+                       for rc in order]
+            images = draw_grid(self._thumb_scene, (side, side), self._settings(True), designs)
+        except Exception as exc:
+            self.report_error(f"variation render failed: {exc}")
+            self._variation_job = None
+            return
+        job["todo"] = []
+        job["images"] = {rc: img.copy() for rc, img in zip(order, images, strict=True)}
+        job["elapsed"] += time.perf_counter() - t0
+        self._finish_variations(job)
 
     def start_variations(self, step: bool = True) -> None:
         """Begin the grid of the current category: the variations now, then one tile
