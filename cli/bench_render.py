@@ -15,9 +15,10 @@ context gets (here Mesa llvmpipe, reported in the output):
    through the map (now), side by side; the map's ΔE00 against the per-pixel sum and
    both against a Monte Carlo integral of the booth at pixels of the sphere; the
    viewer's loops (drag -> refit -> render, gloss slider) with full frames and
-   previews, per-pixel loop and map; the preview's ΔE00 against the full frame; and
-   a Variations grid (fine mesh as two stops ago, coarse mesh with the loop, with the
-   map, previews, all tiles in one pass).
+   previews, per-pixel loop and map, previews shaded forward and deferred; the
+   preview's ΔE00 against the full frame; and a Variations grid (fine mesh as two
+   stops ago, coarse mesh with the loop, with the map, previews, all tiles in one
+   pass).
 2. Error against exact per-pixel evaluation, as CIEDE2000 between the rendered
    subsurface colour (gloss 0, no ambient) of each variant and the same frame with
    the curve evaluated exactly in the fragment shader: LUT sizes 16..256 and the
@@ -38,11 +39,13 @@ SCHEMA = "gonio-fit.bench-render"
 VERSION = 5
 LUT_SIZES = (16, 32, 64, 128, 256)
 ENV_MAP_SIZES = (32, 64, 128)
-#: The viewer loops' frames: (preview, environment map, key suffix). The per-light loop
-#: (no map) is the shader path before the map; full frames are what the viewer drew
-#: before previews.
-INTERACTION_VARIANTS = ((False, False, "_loop"), (True, False, "_preview_loop"),
-                        (False, True, ""), (True, True, "_preview"))
+#: The viewer loops' frames: (preview, environment map, deferred, key suffix). The
+#: per-light loop (no map) is the shader path before the map; full frames are what the
+#: viewer drew before previews; forward previews shade while rasterising (before the
+#: deferred previews, SceneSettings.deferred).
+INTERACTION_VARIANTS = ((False, False, True, "_loop"), (True, False, True, "_preview_loop"),
+                        (False, True, True, ""), (True, True, False, "_preview_forward"),
+                        (True, True, True, "_preview"))
 ENV_LIGHT_COUNTS = (0, 4, 8, 16, 32, 64, 128)
 
 
@@ -287,10 +290,10 @@ def _interaction_rates(scene, frames, gloss_gu):
             scene.set_design(scene.control_points, max(0.0, gloss_gu - 0.02 * (step[0] % 60)))
             scene.render()
 
-        for preview, map_size, variant in INTERACTION_VARIANTS:
+        for preview, map_size, deferred, variant in INTERACTION_VARIANTS:
             scene.set_settings(SceneSettings(shape=shape, yaw_deg=yaw, pitch_deg=pitch,
                                              distance=DEFAULT_DISTANCES.get(shape, 3.0),
-                                             preview=preview,
+                                             preview=preview, deferred=deferred,
                                              env_map_size=ENV_MAP_SIZE if map_size else 0))
             drag()
             slide()
@@ -623,12 +626,13 @@ def register(bench_app: typer.Typer) -> None:
                        f"{r['loop_mc_mean_de00']:>9.3f} /{r['loop_mc_max_de00']:>5.2f}")
         typer.echo("")
         typer.echo(f"viewer loops at {viewer_size}: median ms (CPU ms) and rate /s; full "
-                   "frames and previews, per-pixel light loop (before) and environment map (now)")
+                   "frames and previews, per-pixel light loop (before) and environment map (now), "
+                   "forward (before) and deferred previews (now)")
         for shape in ("sphere", "car"):
             for name in ("drag_refit_render", "gloss_slider"):
                 key = f"{shape}_{name}"
                 cells = []
-                for _, _, variant in INTERACTION_VARIANTS:
+                for _, _, _, variant in INTERACTION_VARIANTS:
                     ms = rates[f"{key}{variant}_ms"]
                     cells.append(f"{(variant or '_full_map')[1:]:>13} {ms:>7.1f} "
                                  f"({rates[f'{key}{variant}_cpu_ms']:>6.1f}) {1e3 / ms:>5.1f}/s")

@@ -39,9 +39,19 @@
 #include "display.glsl"
 #endif
 
+#ifdef DEFERRED
+// The second pass of a deferred frame (Scene.draw of a preview): a full-screen
+// triangle reading what the geometry pass (gbuffer_frag.glsl) left per pixel, the
+// interpolated position and normal (float32, the same values the varyings carry) and
+// the material + 1 (0: no surface, nothing drawn). Each covered pixel is shaded once,
+// whatever the mesh's overdraw and triangle size.
+uniform sampler2D u_gbuffer_position;
+uniform sampler2D u_gbuffer_normal;
+#else
 in vec3 v_world;
 in vec3 v_normal;
 flat in int v_material;
+#endif
 #ifdef PER_VERTEX
 in vec3 v_subsurface;
 #endif
@@ -121,14 +131,27 @@ vec3 flake_glint(vec3 p, vec3 N, vec3 V) {
 #endif
 
 void main() {
+#ifdef DEFERRED
+    ivec2 texel = ivec2(gl_FragCoord.xy);
+    vec4 g_position = texelFetch(u_gbuffer_position, texel, 0);
+    if (g_position.w < 0.5) {
+        discard;  // no surface: the cleared (transparent) pixel stays
+    }
+    vec3 world = g_position.xyz;
+    vec3 N = normalize(texelFetch(u_gbuffer_normal, texel, 0).xyz);
+    int material = int(g_position.w + 0.5) - 1;
+#else
+    vec3 world = v_world;
     vec3 N = normalize(v_normal);
-    vec3 V = u_orthographic ? -u_view_forward : normalize(u_camera_pos - v_world);
+    int material = v_material;
+#endif
+    vec3 V = u_orthographic ? -u_view_forward : normalize(u_camera_pos - world);
     if (dot(N, V) < 0.0) {
         N = -N;  // open meshes (panels) seen from behind
     }
     vec3 L = u_light_dir;
     vec3 RV = reflect(-V, N);
-    bool paint = v_material == 0;
+    bool paint = material == 0;
     vec3 sub;
     if (paint) {
 #if defined(PER_VERTEX)
@@ -180,12 +203,12 @@ void main() {
             irradiance += u_env_light_rgb[k] * max(dot(N, u_env_light_dir[k]), 0.0);
         }
 #endif
-        sub = u_material_albedo[v_material] * irradiance;
+        sub = u_material_albedo[material] * irradiance;
     }
     vec3 radiance = sub;
 
 #ifndef NO_COAT
-    float weight = paint ? u_weight : u_material_coat[v_material];
+    float weight = paint ? u_weight : u_material_coat[material];
     float light_spec = u_light_spec * pow(max(dot(L, RV), 0.0), u_exponent_eff)
         * step(0.0, dot(N, L));
     vec2 uv = equirect_uv(RV);
@@ -200,7 +223,7 @@ void main() {
 #endif
 #ifdef FLAKES
     if (paint) {
-        radiance += flake_glint(v_world, N, V);
+        radiance += flake_glint(world, N, V);
     }
 #endif
 

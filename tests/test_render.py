@@ -86,6 +86,12 @@ def test_every_shader_compiles(gl_context):
     gl.program(gl_context, "scene_vert.glsl", "scene_frag.glsl",
                {"ENV_PAIR": 1, "EXACT": 1, "ENCODE": 1})
     used.add("display.glsl")
+    gl.program(gl_context, "scene_vert.glsl", "gbuffer_frag.glsl")
+    used.add("gbuffer_frag.glsl")
+    for defines in ({"DEFERRED": 1, "ENV_MAP": 1, "ENCODE": 1, "FLAKES": 1},
+                    {"DEFERRED": 1, "EXACT": 1, "ENV_LIGHTS": 4}):
+        gl.program(gl_context, "fullscreen_vert.glsl", "scene_frag.glsl",
+                   {**EVALUATIONS["lut"], **defines} if "EXACT" not in defines else defines)
     for frag in ("composite_frag.glsl", "upsample_frag.glsl", "prefilter_frag.glsl"):
         gl.program(gl_context, "fullscreen_vert.glsl", frag)
         used.add(frag)

@@ -86,6 +86,31 @@ def test_preview_blends_no_coat_map_on_the_cpu_and_draws_a_coarse_mesh(scene):
     assert ("sphere", False) in {key[:2] for key in scene._vaos}
 
 
+def test_deferred_preview_is_the_forward_preview(scene):
+    """A deferred preview (geometry pass, then one shading pass per covered pixel) has
+    the forward preview's pixels, bit for bit: closed and open meshes, the car's
+    materials, sparkle, a split view with a standard, displayed and HDR frames."""
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    scene.set_design(DESIGN, 60.0)
+    scene.set_standard(DESIGN + [[6.0, 0.0, 0.0], [0.0] * 3, [0.0] * 3], 20.0)
+    cases = [SceneSettings(env="small booth", preview=True, shape="car", yaw_deg=40.0,
+                           pitch_deg=25.0, distance=2.7),
+             SceneSettings(env="small booth", preview=True, shape="panel", yaw_deg=160.0),
+             SceneSettings(env="small booth", preview=True, split=True, env_map_size=0),
+             SceneSettings(env="small booth", preview=True, evaluation="exact")]
+    for settings in cases:
+        frames = []
+        for deferred in (False, True):
+            scene.set_settings(dataclasses.replace(settings, deferred=deferred))
+            frames.append((scene.render(), scene.render_hdr()))
+        (shown, hdr), (shown_deferred, hdr_deferred) = frames
+        assert hdr.max() > 0.05
+        assert np.array_equal(shown, shown_deferred), settings
+        assert np.array_equal(hdr, hdr_deferred), settings
+    assert len(scene._shading_targets) == 2  # the deferred path drew (both outputs)
+
+
 def test_preview_hdr_matches_the_displayed_preview(scene):
     from gonio_fit.viewer.render.scene import SceneSettings
 

@@ -35,9 +35,14 @@ the LUT (``lut_builds``), the light set per environment, the coat's blended map
 Interaction frames (``preview``, while a drag or slider moves): the object shaded at
 half the width and height without multisampling, upsampled bilinearly with its
 coverage over the full-resolution background, the coat from the two ladder levels
-around the gloss (no CPU blend); the same lights, flakes and colour path. Frames
-whose shaded size is small (previews, thumbnails) draw the half-tessellated
-:data:`COARSE_MESHES`: llvmpipe shades at least a 4x4 block per triangle.
+around the gloss (no CPU blend); the same lights, flakes and colour path. A preview
+is shaded deferred (``SceneSettings.deferred``): the mesh first writes position,
+normal and material per pixel (``shaders/gbuffer_frag.glsl``), then one full-screen
+pass shades each covered pixel once (llvmpipe's early depth test drops the empty
+pixel blocks), the same pixels as shading while rasterising, without the cost of the
+many partly covered pixel blocks small triangles make. Frames whose shaded size is
+small (previews, thumbnails) draw the half-tessellated :data:`COARSE_MESHES`:
+llvmpipe shades at least a 4x4 block per triangle.
 
 ``split`` with a standard set (:meth:`Scene.set_standard`) draws the standard on the
 left half and the design on the right half of the same object.
@@ -162,7 +167,11 @@ class SceneSettings:
     once more without it when the interaction stops. ``env_map_size`` is the side of
     the map the environment's lights are baked into for the LUT evaluation
     (:mod:`.envmap`; previews and tiles use half the side); 0 sums the lights per
-    pixel (the reference).
+    pixel (the reference). ``deferred`` (previews with the LUT or exact evaluation):
+    the object is drawn in two passes, its geometry (position, normal, material per
+    pixel) and then the shading once per covered pixel (:meth:`Scene.draw`); False
+    shades while rasterising (the reference: the same pixels, at the cost of every
+    pixel block the mesh's small triangles touch).
     """
 
     shape: str = "sphere"
@@ -189,6 +198,7 @@ class SceneSettings:
     split: bool = False
     preview: bool = False
     env_map_size: int = ENV_MAP_SIZE
+    deferred: bool = True
 
 
 @dataclasses.dataclass(frozen=True)
@@ -260,6 +270,8 @@ class Scene:
         self._fullscreen: dict[tuple, object] = {}
         self._targets: dict[bool, tuple] = {}
         self._preview_targets: dict[bool, tuple] = {}  # encode -> (fbo, texture, objects)
+        self._gbuffer: tuple | None = None  # (fbo, position texture, normal texture, objects)
+        self._shading_targets: dict[bool, object] = {}  # encode -> deferred shading fbo
         self.resize(width, height)
 
     # -- the design (public attributes of the main design) ---------------------------------
@@ -376,6 +388,13 @@ class Scene:
                 obj.release()
         self._preview_targets.clear()
         self._tile_targets.clear()
+        for fbo in self._shading_targets.values():
+            fbo.release()
+        self._shading_targets.clear()
+        if self._gbuffer is not None:
+            for obj in self._gbuffer[3]:
+                obj.release()
+            self._gbuffer = None
 
     def preview_size(self) -> tuple[int, int]:
         """The (width, height) a preview frame is shaded at."""
@@ -394,6 +413,34 @@ class Scene:
             fbo = self.ctx.framebuffer(color_attachments=[tex], depth_attachment=depth)
             self._preview_targets[encode] = (fbo, tex, (fbo, tex, depth))
         return self._preview_targets[encode]
+
+    def _gbuffer_target(self) -> tuple:
+        """(framebuffer, position texture, normal texture) of a deferred preview's
+        geometry pass (``shaders/gbuffer_frag.glsl``): float32 RGBA at the preview size,
+        made on first use; released with the other targets on resize."""
+        if self._gbuffer is None:
+            size = self.preview_size()
+            textures = [self.ctx.texture(size, 4, dtype="f4") for _ in range(2)]
+            for tex in textures:
+                tex.filter = (self._moderngl.NEAREST, self._moderngl.NEAREST)
+            depth = self.ctx.depth_renderbuffer(size)
+            fbo = self.ctx.framebuffer(color_attachments=textures, depth_attachment=depth)
+            self._gbuffer = (fbo, *textures, (fbo, *textures, depth))
+        return self._gbuffer[:3]
+
+    def _shading_target(self, encode: bool):
+        """The framebuffer a deferred preview is shaded into: the preview's colour
+        texture with the geometry pass's depth, read-only. The shading pass's triangle
+        lies on the far plane and passes the depth test (greater) only where the
+        geometry pass drew, so llvmpipe's early depth test drops the pixel blocks
+        without a surface before they are shaded."""
+        if encode not in self._shading_targets:
+            gbuffer = self._gbuffer_target()[0]
+            fbo = self.ctx.framebuffer(color_attachments=[self._preview_target(encode)[1]],
+                                       depth_attachment=gbuffer.depth_attachment)
+            fbo.depth_mask = False
+            self._shading_targets[encode] = fbo
+        return self._shading_targets[encode]
 
     def release(self) -> None:
         """Release every GL object this scene made (the shared context stays)."""
@@ -553,9 +600,10 @@ class Scene:
             return 0
         return 2 if side <= SMALL_MESH_PIXELS else 1
 
-    def _vao(self, shape: str, defines: dict, coarse: int = 0):
+    def _vao(self, shape: str, defines: dict, coarse: int = 0,
+             fragment: str = "scene_frag.glsl"):
         coarse = self._mesh_level(shape, coarse)
-        key = (shape, coarse, tuple(sorted(defines.items())))
+        key = (shape, coarse, tuple(sorted(defines.items())), fragment)
         if key not in self._vaos:
             if (shape, coarse) not in self._buffers:
                 mesh = self.mesh(shape, coarse)
@@ -563,7 +611,7 @@ class Scene:
                 ibo = self.ctx.buffer(mesh.indices.tobytes())
                 self._buffers[(shape, coarse)] = (vbo, ibo)
             vbo, ibo = self._buffers[(shape, coarse)]
-            prog = self._gl.program(self.ctx, "scene_vert.glsl", "scene_frag.glsl", defines)
+            prog = self._gl.program(self.ctx, "scene_vert.glsl", fragment, defines)
             self._vaos[key] = self.ctx.vertex_array(
                 prog, [(vbo, "3f 3f 1f", "in_position", "in_normal", "in_material")], ibo,
                 index_element_size=4,
@@ -672,7 +720,15 @@ class Scene:
         if flakes.on:
             defines["FLAKES"] = 1
         shaded = self.preview_size() if s.preview else (self.width, self.height)
-        vao = self._vao(s.shape, defines, self._coarseness(shaded))
+        coarse = self._coarseness(shaded)
+        if s.preview and s.deferred and s.evaluation != "per_vertex":
+            # the shading pass: a full-screen triangle over the geometry pass's pixels
+            defines["DEFERRED"] = 1
+            prog = self._gl.program(self.ctx, "fullscreen_vert.glsl", "scene_frag.glsl", defines)
+            vao = self._fullscreen_vao(("deferred", tuple(sorted(defines.items()))), prog)
+            geometry = self._vao(s.shape, {}, coarse, fragment="gbuffer_frag.glsl")
+        else:
+            vao, geometry = self._vao(s.shape, defines, coarse), None
         cp = design.control_points
         radius = float(s.light_radius_deg)
         n_eff = effective_exponent(lobe.exponent, radius)
@@ -704,6 +760,8 @@ class Scene:
             "u_xyz_to_rgb": gl_matrix(m),
             "u_material_albedo": _MATERIAL_ALBEDO,
             "u_material_coat": _MATERIAL_COAT,
+            "u_gbuffer_position": 9,
+            "u_gbuffer_normal": 10,
             **self._display_values(design),
         }
         lut_key = (design.control_points.tobytes(), design.illuminant, design.observer,
@@ -747,6 +805,7 @@ class Scene:
         state = {
             "key": key,
             "vao": vao,
+            "geometry": geometry,
             "values": values,
             "lut": np.ascontiguousarray(lut, dtype=np.float32).tobytes(),
             "lut_key": lut_key,
@@ -924,6 +983,9 @@ class Scene:
                 ctx.enable(mgl.CULL_FACE)
             else:
                 ctx.disable(mgl.CULL_FACE)
+            deferred = states[0][0]["geometry"] is not None
+            if deferred:
+                self._geometry_pass(states[0][0], self._shading_target(encode), (pw, ph))
             for (state, box), env_map in zip(states, maps, strict=True):
                 ctx.scissor = box if box is None else (
                     round(box[0] * scale[0]), round(box[1] * scale[1]),
@@ -935,8 +997,12 @@ class Scene:
                     tex.use(unit)
                 vao = state["vao"]
                 self._upload(vao.program, state)
-                vao.render(mgl.TRIANGLES)
+                if deferred:
+                    vao.render(mgl.TRIANGLES, vertices=3)
+                else:
+                    vao.render(mgl.TRIANGLES)
             ctx.scissor = None
+            ctx.depth_func = "<"
         if preview:
             self._upsample(encode, resolved, bg_tex)
             return
@@ -944,6 +1010,29 @@ class Scene:
             self._composite(bg_tex)
         if draw_target is not resolved:
             ctx.copy_framebuffer(resolved, draw_target)
+
+    def _geometry_pass(self, state: dict, shading_target, size: tuple[int, int]) -> None:
+        """A deferred frame's first pass: the mesh into the G-buffer
+        (:meth:`_gbuffer_target`, ``shaders/gbuffer_frag.glsl``), depth-tested and culled
+        as a forward frame; then ``shading_target`` (:meth:`_shading_target`) bound for
+        the shading pass, which reads the G-buffer (units 9 and 10) once per covered
+        pixel. llvmpipe runs a fragment shader on whole pixel blocks, so a mesh of small
+        triangles runs the shading many times per covered pixel when drawn forward;
+        here only the geometry pass's few instructions run that often."""
+        ctx, mgl = self.ctx, self._moderngl
+        fbo, position, normal = self._gbuffer_target()
+        fbo.use()
+        ctx.viewport = (0, 0, *size)
+        ctx.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        geometry = state["geometry"]
+        self._upload(geometry.program, state)
+        geometry.render(mgl.TRIANGLES)
+        shading_target.use()
+        ctx.viewport = (0, 0, *size)
+        ctx.disable(mgl.CULL_FACE)
+        ctx.depth_func = ">"
+        position.use(9)
+        normal.use(10)
 
     def render_tiles(self, designs: list[dict]) -> list[np.ndarray]:
         """Displayed frames of several designs at this scene's size and settings (a
