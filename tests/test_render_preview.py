@@ -111,6 +111,29 @@ def test_deferred_preview_is_the_forward_preview(scene):
     assert len(scene._shading_targets) == 2  # the deferred path drew (both outputs)
 
 
+def test_preview_upsamples_only_the_objects_box(scene, monkeypatch):
+    """The preview's upsampling pass draws only the box the object's projected mesh can
+    reach over a copy of the background: the same pixels as the pass over the whole
+    frame, on the booth and on black, the box smaller than the frame for a far object."""
+    from gonio_fit.viewer.render.scene import Scene, SceneSettings
+
+    scene.resize(100, 90)
+    scene.set_design(DESIGN, 60.0)
+    cases = [SceneSettings(env="small booth", preview=True, shape="car", yaw_deg=40.0,
+                           pitch_deg=25.0, distance=2.7),
+             SceneSettings(env="small booth", preview=True, distance=7.0, background=0.0)]
+    for settings in cases:
+        scene.set_settings(settings)
+        boxed = scene.render(), scene.render_hdr()
+        box = scene._object_box(scene._frame_state(True, scene.design))
+        assert box is not None and box[2] * box[3] < 0.8 * 100 * 90
+        with monkeypatch.context() as m:
+            m.setattr(Scene, "_object_box", lambda self, state: None)
+            whole = scene.render(), scene.render_hdr()
+        assert np.array_equal(boxed[0], whole[0]) and np.array_equal(boxed[1], whole[1])
+        assert boxed[1].max() > 0.05
+
+
 def test_preview_hdr_matches_the_displayed_preview(scene):
     from gonio_fit.viewer.render.scene import SceneSettings
 

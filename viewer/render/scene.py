@@ -108,14 +108,17 @@ SHAPE_MESHES = {
     "sphere": lambda: sphere(n_lat=36, n_lon=72),
     "car": lambda: car_body(n_length=160, n_around=96),
 }
-#: The same shapes at half the tessellation, drawn when the shaded frame's smaller
-#: side is at most :data:`COARSE_MESH_PIXELS` (previews, thumbnails): the sphere's chord
-#: error stays about 0.5 px there. llvmpipe shades at least a 4x4 pixel block per
-#: triangle, so on small frames the triangle count, not the pixel count, sets the cost.
+#: The same shapes at half the tessellation (the car at a third: 6,000 triangles),
+#: drawn when the shaded frame's smaller side is at most :data:`COARSE_MESH_PIXELS`
+#: (previews, thumbnails): the sphere's chord error stays about 0.5 px there, the car's
+#: below a pixel of the 210 px preview of the viewer's 420 px frame. Forward, llvmpipe
+#: shades at least a 4x4 pixel block per triangle; deferred (previews), the geometry
+#: pass still costs about 0.5 µs a triangle (``gonio bench render``), so on small
+#: frames the triangle count, not the pixel count, sets the cost.
 COARSE_MESH_PIXELS = 300
 COARSE_MESHES = {
     "sphere": lambda: sphere(n_lat=18, n_lon=36),
-    "car": lambda: car_body(n_length=80, n_around=48),
+    "car": lambda: car_body(n_length=56, n_around=32),
 }
 #: Coarser still for frames whose smaller side is at most :data:`SMALL_MESH_PIXELS` (a
 #: Variations tile of 160 px: the sphere spans about 140 px there, and 15° steps keep its
@@ -260,6 +263,7 @@ class Scene:
         self._states: dict[tuple, dict] = {}
         self._display_cache: dict[tuple, dict] = {}
         self._camera_cache: tuple | None = None  # (key, camera(), map_frame)
+        self._box_cache: tuple | None = None  # (key, a preview object's output box)
         self._background_cache: dict[bool, tuple] = {}  # encode -> (key, fbo, objects)
         self._meshes: dict[tuple, Mesh] = {}
         self._vaos: dict[tuple, object] = {}
@@ -815,6 +819,7 @@ class Scene:
             "env_hi": env_hi,
             "env_sharp": self._env_texture(MIRROR_LEVEL) if flakes.on else None,
             "view_proj": view_proj,
+            "mesh": (s.shape, coarse),
             "forward": forward,
         }
         if len(self._states) >= 4:
@@ -1004,7 +1009,8 @@ class Scene:
             ctx.scissor = None
             ctx.depth_func = "<"
         if preview:
-            self._upsample(encode, resolved, bg_tex)
+            self._upsample(encode, resolved, bg_tex,
+                           self._object_box(states[0][0]) if surface else (0, 0, 0, 0))
             return
         if bg_tex is not None:
             self._composite(bg_tex)
@@ -1115,12 +1121,52 @@ class Scene:
         self._fullscreen_vao(("composite",), comp).render(mgl.TRIANGLES, vertices=3)
         ctx.depth_func = "<"
 
-    def _upsample(self, encode: bool, resolved, bg_tex) -> None:
+    def _object_box(self, state: dict) -> tuple[int, int, int, int] | None:
+        """(x, y, width, height) of the output pixels a preview's object can reach: the
+        bounding box of its mesh's projected vertices in the shaded frame, widened by
+        the bilinear upsampling's reach, in output pixels; None (the whole frame) when
+        a vertex lies behind the camera. Made once per camera and mesh."""
+        shape, level = state["mesh"]
+        pw, ph = self.preview_size()
+        view_proj = state["view_proj"]
+        key = (shape, level, view_proj.tobytes(), pw, ph, self.width, self.height)
+        if self._box_cache is not None and self._box_cache[0] == key:
+            return self._box_cache[1]
+        p = self.mesh(shape, level).positions.astype(np.float64)
+        clip = p @ view_proj[:3, :3].T + view_proj[:3, 3]
+        w = p @ view_proj[3, :3] + view_proj[3, 3]
+        box = None
+        if np.all(w > 1e-6):
+            ndc = clip[:, :2] / w[:, None]
+            lo = (0.5 * ndc.min(axis=0) + 0.5) * (pw, ph)
+            hi = (0.5 * ndc.max(axis=0) + 0.5) * (pw, ph)
+            scale = np.array([self.width / pw, self.height / ph])
+            full = np.array([self.width, self.height])
+            # 1 shaded texel beyond the vertices (pixel centres, bilinear neighbours),
+            # then 2 output pixels of rounding
+            x0, y0 = np.clip(np.floor((lo - 1.0) * scale) - 2, 0, full).astype(int)
+            x1, y1 = np.clip(np.ceil((hi + 1.0) * scale) + 2, 0, full).astype(int)
+            box = (int(x0), int(y0), int(x1 - x0), int(y1 - y0))
+        self._box_cache = (key, box)
+        return box
+
+    def _upsample(self, encode: bool, resolved, bg_tex, box=None) -> None:
         """The preview's object, upsampled bilinearly, over the background into the
-        resolved output (``shaders/upsample_frag.glsl``)."""
+        resolved output (``shaders/upsample_frag.glsl``). With ``box`` (x, y, width,
+        height; :meth:`_object_box`) the output is first the background (a copy) or
+        black, and only the box is drawn: outside it the object's coverage is 0 and the
+        pass would only copy the background, at the cost of a filtered read per pixel."""
         ctx, mgl = self.ctx, self._moderngl
+        if box is not None:
+            if bg_tex is not None:
+                ctx.copy_framebuffer(resolved, self._background_cache[encode][1])
+            else:
+                resolved.use()
+                ctx.viewport = (0, 0, self.width, self.height)
+                ctx.clear(0.0, 0.0, 0.0, 1.0)
         resolved.use()
         ctx.viewport = (0, 0, self.width, self.height)
+        ctx.scissor = box
         ctx.disable(mgl.DEPTH_TEST | mgl.CULL_FACE | mgl.BLEND)
         prog = self._gl.program(ctx, "fullscreen_vert.glsl", "upsample_frag.glsl")
         self._preview_target(encode)[1].use(0)
@@ -1131,6 +1177,7 @@ class Scene:
                             ("u_size", (float(self.width), float(self.height)))):
             self._set(prog, name, value)
         self._fullscreen_vao(("upsample",), prog).render(mgl.TRIANGLES, vertices=3)
+        ctx.scissor = None
         ctx.enable(mgl.DEPTH_TEST)
 
     def render_hdr(self) -> np.ndarray:
