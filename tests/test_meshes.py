@@ -36,10 +36,10 @@ def test_closed_meshes_wind_outwards_with_smooth_normals(name):
     assert np.percentile(cosines[ok], 99.0) > 0.9 and np.median(cosines[ok]) > 0.99
 
 
-@pytest.mark.parametrize("table", ["COARSE_MESHES", "SMALL_MESHES"])
+@pytest.mark.parametrize("table", ["COARSE_MESHES", "SMALL_MESHES", "PREVIEW_MESHES"])
 def test_coarse_meshes_wind_outwards_with_fewer_triangles(table):
-    """The tessellations drawn on small frames (previews, Variations tiles): valid,
-    outward, and coarser than the default (the car's wheels too)."""
+    """The tessellations drawn on small frames (previews, Variations tiles, deferred
+    previews): valid, outward, and coarser than the default (the car's wheels too)."""
     from gonio_fit.viewer.render import scene
 
     for name, make in getattr(scene, table).items():

@@ -86,11 +86,18 @@ def test_preview_blends_no_coat_map_on_the_cpu_and_draws_a_coarse_mesh(scene):
     assert ("sphere", False) in {key[:2] for key in scene._vaos}
 
 
-def test_deferred_preview_is_the_forward_preview(scene):
+def test_deferred_preview_is_the_forward_preview(scene, monkeypatch):
     """A deferred preview (geometry pass, then one shading pass per covered pixel) has
-    the forward preview's pixels, bit for bit: closed and open meshes, the car's
-    materials, sparkle, a split view with a standard, displayed and HDR frames."""
+    the forward preview's pixels, bit for bit, on the same mesh: closed and open
+    meshes, the car's materials, sparkle, a split view with a standard, displayed and
+    HDR frames. (A deferred preview of the car draws a coarser mesh of its own.)"""
+    from gonio_fit.viewer.render import scene as scene_module
     from gonio_fit.viewer.render.scene import SceneSettings
+
+    scene.set_settings(SceneSettings(env="small booth", preview=True, shape="car"))
+    scene.render()
+    assert {key[:2] for key in scene._vaos} == {("car", scene_module._PREVIEW_LEVEL)}
+    monkeypatch.setattr(scene_module, "PREVIEW_MESHES", {})
 
     scene.set_design(DESIGN, 60.0)
     scene.set_standard(DESIGN + [[6.0, 0.0, 0.0], [0.0] * 3, [0.0] * 3], 20.0)

@@ -108,17 +108,14 @@ SHAPE_MESHES = {
     "sphere": lambda: sphere(n_lat=36, n_lon=72),
     "car": lambda: car_body(n_length=160, n_around=96),
 }
-#: The same shapes at half the tessellation (the car at a third: 6,000 triangles),
-#: drawn when the shaded frame's smaller side is at most :data:`COARSE_MESH_PIXELS`
-#: (previews, thumbnails): the sphere's chord error stays about 0.5 px there, the car's
-#: below a pixel of the 210 px preview of the viewer's 420 px frame. Forward, llvmpipe
-#: shades at least a 4x4 pixel block per triangle; deferred (previews), the geometry
-#: pass still costs about 0.5 µs a triangle (``gonio bench render``), so on small
-#: frames the triangle count, not the pixel count, sets the cost.
+#: The same shapes at half the tessellation, drawn when the shaded frame's smaller
+#: side is at most :data:`COARSE_MESH_PIXELS` (previews, thumbnails): the sphere's chord
+#: error stays about 0.5 px there. llvmpipe shades at least a 4x4 pixel block per
+#: triangle, so on small frames the triangle count, not the pixel count, sets the cost.
 COARSE_MESH_PIXELS = 300
 COARSE_MESHES = {
     "sphere": lambda: sphere(n_lat=18, n_lon=36),
-    "car": lambda: car_body(n_length=56, n_around=32),
+    "car": lambda: car_body(n_length=80, n_around=48),
 }
 #: Coarser still for frames whose smaller side is at most :data:`SMALL_MESH_PIXELS` (a
 #: Variations tile of 160 px: the sphere spans about 140 px there, and 15° steps keep its
@@ -126,7 +123,15 @@ COARSE_MESHES = {
 #: partly covered 4 x 4 blocks that llvmpipe shades whole (see ``gonio bench render``).
 SMALL_MESH_PIXELS = 200
 SMALL_MESHES = {"sphere": lambda: sphere(n_lat=12, n_lon=24)}
-_MESH_TABLES = (SHAPE_MESHES, COARSE_MESHES, SMALL_MESHES)
+#: Drawn by a deferred preview (``SceneSettings.deferred``) where a forward frame of
+#: its size would draw a coarse or small mesh: the car at a third of the default tessellation (6,000
+#: triangles, half the coarse mesh's; the wheel arches and shoulder a little softer,
+#: chord error under a pixel of the viewer's 210 px preview). Deferred, the shading no
+#: longer depends on the triangles, but the geometry pass still costs about 0.5 µs a
+#: triangle on llvmpipe (3 ms of the car's preview at 6,000; ``gonio bench render``).
+PREVIEW_MESHES = {"car": lambda: car_body(n_length=56, n_around=32)}
+_PREVIEW_LEVEL = 3
+_MESH_TABLES = (SHAPE_MESHES, COARSE_MESHES, SMALL_MESHES, PREVIEW_MESHES)
 _SCENE_TOKENS = itertools.count(1)
 _UNSET = object()
 EVALUATIONS = {
@@ -580,8 +585,9 @@ class Scene:
 
     def mesh(self, shape: str, coarse: int = 0) -> Mesh:
         """The mesh drawn for ``shape``: ``coarse`` 0 the fine one, 1 the
-        :data:`COARSE_MESHES` one, 2 the :data:`SMALL_MESHES` one (each where the table
-        has the shape, else the next finer)."""
+        :data:`COARSE_MESHES` one, 2 the :data:`SMALL_MESHES` one, 3 the
+        :data:`PREVIEW_MESHES` one (each where the table has the shape, else the next
+        finer)."""
         level = self._mesh_level(shape, coarse)
         key = (shape, level)
         if key not in self._meshes:
@@ -725,7 +731,10 @@ class Scene:
             defines["FLAKES"] = 1
         shaded = self.preview_size() if s.preview else (self.width, self.height)
         coarse = self._coarseness(shaded)
-        if s.preview and s.deferred and s.evaluation != "per_vertex":
+        deferred = s.preview and s.deferred and s.evaluation != "per_vertex"
+        if deferred and coarse >= 1 and s.shape in PREVIEW_MESHES:
+            coarse = _PREVIEW_LEVEL
+        if deferred:
             # the shading pass: a full-screen triangle over the geometry pass's pixels
             defines["DEFERRED"] = 1
             prog = self._gl.program(self.ctx, "fullscreen_vert.glsl", "scene_frag.glsl", defines)
