@@ -40,9 +40,12 @@ is shaded deferred (``SceneSettings.deferred``): the mesh first writes position,
 normal and material per pixel (``shaders/gbuffer_frag.glsl``), then one full-screen
 pass shades each covered pixel once (llvmpipe's early depth test drops the empty
 pixel blocks), the same pixels as shading while rasterising, without the cost of the
-many partly covered pixel blocks small triangles make. Frames whose shaded size is
-small (previews, thumbnails) draw the half-tessellated :data:`COARSE_MESHES`:
-llvmpipe shades at least a 4x4 block per triangle.
+many partly covered pixel blocks small triangles make; only the pixels the object's
+projected mesh can reach are upsampled, over a copy of the background. Frames whose
+shaded size is small (previews, thumbnails) draw the half-tessellated
+:data:`COARSE_MESHES` (llvmpipe shades at least a 4x4 block per triangle), deferred
+previews of the car the coarser :data:`PREVIEW_MESHES` one (its geometry pass costs
+per triangle).
 
 ``split`` with a standard set (:meth:`Scene.set_standard`) draws the standard on the
 left half and the design on the right half of the same object.
