@@ -86,6 +86,61 @@ def test_preview_blends_no_coat_map_on_the_cpu_and_draws_a_coarse_mesh(scene):
     assert ("sphere", False) in {key[:2] for key in scene._vaos}
 
 
+def test_deferred_preview_is_the_forward_preview(scene, monkeypatch):
+    """A deferred preview (geometry pass, then one shading pass per covered pixel) has
+    the forward preview's pixels, bit for bit, on the same mesh: closed and open
+    meshes, the car's materials, sparkle, a split view with a standard, displayed and
+    HDR frames. (A deferred preview of the car draws a coarser mesh of its own.)"""
+    from gonio_fit.viewer.render import scene as scene_module
+    from gonio_fit.viewer.render.scene import SceneSettings
+
+    scene.set_settings(SceneSettings(env="small booth", preview=True, shape="car"))
+    scene.render()
+    assert {key[:2] for key in scene._vaos} == {("car", scene_module._PREVIEW_LEVEL)}
+    monkeypatch.setattr(scene_module, "PREVIEW_MESHES", {})
+
+    scene.set_design(DESIGN, 60.0)
+    scene.set_standard(DESIGN + [[6.0, 0.0, 0.0], [0.0] * 3, [0.0] * 3], 20.0)
+    cases = [SceneSettings(env="small booth", preview=True, shape="car", yaw_deg=40.0,
+                           pitch_deg=25.0, distance=2.7),
+             SceneSettings(env="small booth", preview=True, shape="panel", yaw_deg=160.0),
+             SceneSettings(env="small booth", preview=True, split=True, env_map_size=0),
+             SceneSettings(env="small booth", preview=True, evaluation="exact")]
+    for settings in cases:
+        frames = []
+        for deferred in (False, True):
+            scene.set_settings(dataclasses.replace(settings, deferred=deferred))
+            frames.append((scene.render(), scene.render_hdr()))
+        (shown, hdr), (shown_deferred, hdr_deferred) = frames
+        assert hdr.max() > 0.05
+        assert np.array_equal(shown, shown_deferred), settings
+        assert np.array_equal(hdr, hdr_deferred), settings
+    assert len(scene._shading_targets) == 2  # the deferred path drew (both outputs)
+
+
+def test_preview_upsamples_only_the_objects_box(scene, monkeypatch):
+    """The preview's upsampling pass draws only the box the object's projected mesh can
+    reach over a copy of the background: the same pixels as the pass over the whole
+    frame, on the booth and on black, the box smaller than the frame for a far object."""
+    from gonio_fit.viewer.render.scene import Scene, SceneSettings
+
+    scene.resize(100, 90)
+    scene.set_design(DESIGN, 60.0)
+    cases = [SceneSettings(env="small booth", preview=True, shape="car", yaw_deg=40.0,
+                           pitch_deg=25.0, distance=2.7),
+             SceneSettings(env="small booth", preview=True, distance=7.0, background=0.0)]
+    for settings in cases:
+        scene.set_settings(settings)
+        boxed = scene.render(), scene.render_hdr()
+        box = scene._object_box(scene._frame_state(True, scene.design))
+        assert box is not None and box[2] * box[3] < 0.8 * 100 * 90
+        with monkeypatch.context() as m:
+            m.setattr(Scene, "_object_box", lambda self, state: None)
+            whole = scene.render(), scene.render_hdr()
+        assert np.array_equal(boxed[0], whole[0]) and np.array_equal(boxed[1], whole[1])
+        assert boxed[1].max() > 0.05
+
+
 def test_preview_hdr_matches_the_displayed_preview(scene):
     from gonio_fit.viewer.render.scene import SceneSettings
 

@@ -35,9 +35,17 @@ the LUT (``lut_builds``), the light set per environment, the coat's blended map
 Interaction frames (``preview``, while a drag or slider moves): the object shaded at
 half the width and height without multisampling, upsampled bilinearly with its
 coverage over the full-resolution background, the coat from the two ladder levels
-around the gloss (no CPU blend); the same lights, flakes and colour path. Frames
-whose shaded size is small (previews, thumbnails) draw the half-tessellated
-:data:`COARSE_MESHES`: llvmpipe shades at least a 4x4 block per triangle.
+around the gloss (no CPU blend); the same lights, flakes and colour path. A preview
+is shaded deferred (``SceneSettings.deferred``): the mesh first writes position,
+normal and material per pixel (``shaders/gbuffer_frag.glsl``), then one full-screen
+pass shades each covered pixel once (llvmpipe's early depth test drops the empty
+pixel blocks), the same pixels as shading while rasterising, without the cost of the
+many partly covered pixel blocks small triangles make; only the pixels the object's
+projected mesh can reach are upsampled, over a copy of the background. Frames whose
+shaded size is small (previews, thumbnails) draw the half-tessellated
+:data:`COARSE_MESHES` (llvmpipe shades at least a 4x4 block per triangle), deferred
+previews of the car the coarser :data:`PREVIEW_MESHES` one (its geometry pass costs
+per triangle).
 
 ``split`` with a standard set (:meth:`Scene.set_standard`) draws the standard on the
 left half and the design on the right half of the same object.
@@ -130,7 +138,15 @@ COARSE_MESHES = {
 #: partly covered 4 x 4 blocks that llvmpipe shades whole (see ``gonio bench render``).
 SMALL_MESH_PIXELS = 200
 SMALL_MESHES = {"sphere": lambda: sphere(n_lat=12, n_lon=24)}
-_MESH_TABLES = (SHAPE_MESHES, COARSE_MESHES, SMALL_MESHES)
+#: Drawn by a deferred preview (``SceneSettings.deferred``) where a forward frame of
+#: its size would draw a coarse or small mesh: the car at a third of the default tessellation (6,000
+#: triangles, half the coarse mesh's; the wheel arches and shoulder a little softer,
+#: chord error under a pixel of the viewer's 210 px preview). Deferred, the shading no
+#: longer depends on the triangles, but the geometry pass still costs about 0.5 µs a
+#: triangle on llvmpipe (3 ms of the car's preview at 6,000; ``gonio bench render``).
+PREVIEW_MESHES = {"car": lambda: car_body(n_length=56, n_around=32)}
+_PREVIEW_LEVEL = 3
+_MESH_TABLES = (SHAPE_MESHES, COARSE_MESHES, SMALL_MESHES, PREVIEW_MESHES)
 _SCENE_TOKENS = itertools.count(1)
 _UNSET = object()
 EVALUATIONS = {
@@ -174,7 +190,11 @@ class SceneSettings:
     once more without it when the interaction stops. ``env_map_size`` is the side of
     the map the environment's lights are baked into for the LUT evaluation
     (:mod:`.envmap`; previews and tiles use half the side); 0 sums the lights per
-    pixel (the reference).
+    pixel (the reference). ``deferred`` (previews with the LUT or exact evaluation):
+    the object is drawn in two passes, its geometry (position, normal, material per
+    pixel) and then the shading once per covered pixel (:meth:`Scene.draw`); False
+    shades while rasterising (the reference: the same pixels, at the cost of every
+    pixel block the mesh's small triangles touch).
     """
 
     shape: str = "sphere"
@@ -201,6 +221,7 @@ class SceneSettings:
     split: bool = False
     preview: bool = False
     env_map_size: int = ENV_MAP_SIZE
+    deferred: bool = True
 
 
 @dataclasses.dataclass(frozen=True)
@@ -266,6 +287,7 @@ class Scene:
         self._states: dict[tuple, dict] = {}
         self._display_cache: dict[tuple, dict] = {}
         self._camera_cache: tuple | None = None  # (key, camera(), map_frame)
+        self._box_cache: tuple | None = None  # (key, a preview object's output box)
         self._background_cache: dict[bool, tuple] = {}  # encode -> (key, fbo, objects)
         self._meshes: dict[tuple, Mesh] = {}
         self._vaos: dict[tuple, object] = {}
@@ -276,6 +298,8 @@ class Scene:
         self._fullscreen: dict[tuple, object] = {}
         self._targets: dict[bool, tuple] = {}
         self._preview_targets: dict[bool, tuple] = {}  # encode -> (fbo, texture, objects)
+        self._gbuffer: tuple | None = None  # (fbo, position texture, normal texture, objects)
+        self._shading_targets: dict[bool, object] = {}  # encode -> deferred shading fbo
         self.resize(width, height)
 
     # -- the design (public attributes of the main design) ---------------------------------
@@ -392,6 +416,13 @@ class Scene:
                 obj.release()
         self._preview_targets.clear()
         self._tile_targets.clear()
+        for fbo in self._shading_targets.values():
+            fbo.release()
+        self._shading_targets.clear()
+        if self._gbuffer is not None:
+            for obj in self._gbuffer[3]:
+                obj.release()
+            self._gbuffer = None
 
     def preview_size(self) -> tuple[int, int]:
         """The (width, height) a preview frame is shaded at."""
@@ -410,6 +441,34 @@ class Scene:
             fbo = self.ctx.framebuffer(color_attachments=[tex], depth_attachment=depth)
             self._preview_targets[encode] = (fbo, tex, (fbo, tex, depth))
         return self._preview_targets[encode]
+
+    def _gbuffer_target(self) -> tuple:
+        """(framebuffer, position texture, normal texture) of a deferred preview's
+        geometry pass (``shaders/gbuffer_frag.glsl``): float32 RGBA at the preview size,
+        made on first use; released with the other targets on resize."""
+        if self._gbuffer is None:
+            size = self.preview_size()
+            textures = [self.ctx.texture(size, 4, dtype="f4") for _ in range(2)]
+            for tex in textures:
+                tex.filter = (self._moderngl.NEAREST, self._moderngl.NEAREST)
+            depth = self.ctx.depth_renderbuffer(size)
+            fbo = self.ctx.framebuffer(color_attachments=textures, depth_attachment=depth)
+            self._gbuffer = (fbo, *textures, (fbo, *textures, depth))
+        return self._gbuffer[:3]
+
+    def _shading_target(self, encode: bool):
+        """The framebuffer a deferred preview is shaded into: the preview's colour
+        texture with the geometry pass's depth, read-only. The shading pass's triangle
+        lies on the far plane and passes the depth test (greater) only where the
+        geometry pass drew, so llvmpipe's early depth test drops the pixel blocks
+        without a surface before they are shaded."""
+        if encode not in self._shading_targets:
+            gbuffer = self._gbuffer_target()[0]
+            fbo = self.ctx.framebuffer(color_attachments=[self._preview_target(encode)[1]],
+                                       depth_attachment=gbuffer.depth_attachment)
+            fbo.depth_mask = False
+            self._shading_targets[encode] = fbo
+        return self._shading_targets[encode]
 
     def release(self) -> None:
         """Release every GL object this scene made (the shared context stays)."""
@@ -545,8 +604,9 @@ class Scene:
 
     def mesh(self, shape: str, coarse: int = 0) -> Mesh:
         """The mesh drawn for ``shape``: ``coarse`` 0 the fine one, 1 the
-        :data:`COARSE_MESHES` one, 2 the :data:`SMALL_MESHES` one (each where the table
-        has the shape, else the next finer)."""
+        :data:`COARSE_MESHES` one, 2 the :data:`SMALL_MESHES` one, 3 the
+        :data:`PREVIEW_MESHES` one (each where the table has the shape, else the next
+        finer)."""
         level = self._mesh_level(shape, coarse)
         key = (shape, level)
         if key not in self._meshes:
@@ -569,9 +629,10 @@ class Scene:
             return 0
         return 2 if side <= SMALL_MESH_PIXELS else 1
 
-    def _vao(self, shape: str, defines: dict, coarse: int = 0):
+    def _vao(self, shape: str, defines: dict, coarse: int = 0,
+             fragment: str = "scene_frag.glsl"):
         coarse = self._mesh_level(shape, coarse)
-        key = (shape, coarse, tuple(sorted(defines.items())))
+        key = (shape, coarse, tuple(sorted(defines.items())), fragment)
         if key not in self._vaos:
             if (shape, coarse) not in self._buffers:
                 mesh = self.mesh(shape, coarse)
@@ -579,7 +640,7 @@ class Scene:
                 ibo = self.ctx.buffer(mesh.indices.tobytes())
                 self._buffers[(shape, coarse)] = (vbo, ibo)
             vbo, ibo = self._buffers[(shape, coarse)]
-            prog = self._gl.program(self.ctx, "scene_vert.glsl", "scene_frag.glsl", defines)
+            prog = self._gl.program(self.ctx, "scene_vert.glsl", fragment, defines)
             self._vaos[key] = self.ctx.vertex_array(
                 prog, [(vbo, "3f 3f 1f", "in_position", "in_normal", "in_material")], ibo,
                 index_element_size=4,
@@ -688,7 +749,18 @@ class Scene:
         if flakes.on:
             defines["FLAKES"] = 1
         shaded = self.preview_size() if s.preview else (self.width, self.height)
-        vao = self._vao(s.shape, defines, self._coarseness(shaded))
+        coarse = self._coarseness(shaded)
+        deferred = s.preview and s.deferred and s.evaluation != "per_vertex"
+        if deferred and coarse >= 1 and s.shape in PREVIEW_MESHES:
+            coarse = _PREVIEW_LEVEL
+        if deferred:
+            # the shading pass: a full-screen triangle over the geometry pass's pixels
+            defines["DEFERRED"] = 1
+            prog = self._gl.program(self.ctx, "fullscreen_vert.glsl", "scene_frag.glsl", defines)
+            vao = self._fullscreen_vao(("deferred", tuple(sorted(defines.items()))), prog)
+            geometry = self._vao(s.shape, {}, coarse, fragment="gbuffer_frag.glsl")
+        else:
+            vao, geometry = self._vao(s.shape, defines, coarse), None
         cp = design.control_points
         radius = float(s.light_radius_deg)
         n_eff = effective_exponent(lobe.exponent, radius)
@@ -720,6 +792,8 @@ class Scene:
             "u_xyz_to_rgb": gl_matrix(m),
             "u_material_albedo": _MATERIAL_ALBEDO,
             "u_material_coat": _MATERIAL_COAT,
+            "u_gbuffer_position": 9,
+            "u_gbuffer_normal": 10,
             **self._display_values(design),
         }
         lut_key = (design.control_points.tobytes(), design.illuminant, design.observer,
@@ -764,6 +838,7 @@ class Scene:
             "key": key,
             "vao": vao,
             "defines": defines,
+            "geometry": geometry,
             "values": values,
             "lut": np.ascontiguousarray(lut, dtype=np.float32).tobytes(),
             "lut_key": lut_key,
@@ -773,6 +848,7 @@ class Scene:
             "env_hi": env_hi,
             "env_sharp": self._env_texture(MIRROR_LEVEL) if flakes.on else None,
             "view_proj": view_proj,
+            "mesh": (s.shape, coarse),
             "forward": forward,
         }
         if len(self._states) >= 4:
@@ -941,6 +1017,9 @@ class Scene:
                 ctx.enable(mgl.CULL_FACE)
             else:
                 ctx.disable(mgl.CULL_FACE)
+            deferred = states[0][0]["geometry"] is not None
+            if deferred:
+                self._geometry_pass(states[0][0], self._shading_target(encode), (pw, ph))
             for (state, box), env_map in zip(states, maps, strict=True):
                 ctx.scissor = box if box is None else (
                     round(box[0] * scale[0]), round(box[1] * scale[1]),
@@ -952,15 +1031,43 @@ class Scene:
                     tex.use(unit)
                 vao = state["vao"]
                 self._upload(vao.program, state)
-                vao.render(mgl.TRIANGLES)
+                if deferred:
+                    vao.render(mgl.TRIANGLES, vertices=3)
+                else:
+                    vao.render(mgl.TRIANGLES)
             ctx.scissor = None
+            ctx.depth_func = "<"
         if preview:
-            self._upsample(encode, resolved, bg_tex)
+            self._upsample(encode, resolved, bg_tex,
+                           self._object_box(states[0][0]) if surface else (0, 0, 0, 0))
             return
         if bg_tex is not None:
             self._composite(bg_tex)
         if draw_target is not resolved:
             ctx.copy_framebuffer(resolved, draw_target)
+
+    def _geometry_pass(self, state: dict, shading_target, size: tuple[int, int]) -> None:
+        """A deferred frame's first pass: the mesh into the G-buffer
+        (:meth:`_gbuffer_target`, ``shaders/gbuffer_frag.glsl``), depth-tested and culled
+        as a forward frame; then ``shading_target`` (:meth:`_shading_target`) bound for
+        the shading pass, which reads the G-buffer (units 9 and 10) once per covered
+        pixel. llvmpipe runs a fragment shader on whole pixel blocks, so a mesh of small
+        triangles runs the shading many times per covered pixel when drawn forward;
+        here only the geometry pass's few instructions run that often."""
+        ctx, mgl = self.ctx, self._moderngl
+        fbo, position, normal = self._gbuffer_target()
+        fbo.use()
+        ctx.viewport = (0, 0, *size)
+        ctx.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        geometry = state["geometry"]
+        self._upload(geometry.program, state)
+        geometry.render(mgl.TRIANGLES)
+        shading_target.use()
+        ctx.viewport = (0, 0, *size)
+        ctx.disable(mgl.CULL_FACE)
+        ctx.depth_func = ">"
+        position.use(9)
+        normal.use(10)
 
     def render_tiles(self, designs: list[dict]) -> list[np.ndarray]:
         """Displayed frames of several designs at this scene's size and settings (a
@@ -1165,12 +1272,52 @@ class Scene:
         self._fullscreen_vao(("composite",), comp).render(mgl.TRIANGLES, vertices=3)
         ctx.depth_func = "<"
 
-    def _upsample(self, encode: bool, resolved, bg_tex) -> None:
+    def _object_box(self, state: dict) -> tuple[int, int, int, int] | None:
+        """(x, y, width, height) of the output pixels a preview's object can reach: the
+        bounding box of its mesh's projected vertices in the shaded frame, widened by
+        the bilinear upsampling's reach, in output pixels; None (the whole frame) when
+        a vertex lies behind the camera. Made once per camera and mesh."""
+        shape, level = state["mesh"]
+        pw, ph = self.preview_size()
+        view_proj = state["view_proj"]
+        key = (shape, level, view_proj.tobytes(), pw, ph, self.width, self.height)
+        if self._box_cache is not None and self._box_cache[0] == key:
+            return self._box_cache[1]
+        p = self.mesh(shape, level).positions.astype(np.float64)
+        clip = p @ view_proj[:3, :3].T + view_proj[:3, 3]
+        w = p @ view_proj[3, :3] + view_proj[3, 3]
+        box = None
+        if np.all(w > 1e-6):
+            ndc = clip[:, :2] / w[:, None]
+            lo = (0.5 * ndc.min(axis=0) + 0.5) * (pw, ph)
+            hi = (0.5 * ndc.max(axis=0) + 0.5) * (pw, ph)
+            scale = np.array([self.width / pw, self.height / ph])
+            full = np.array([self.width, self.height])
+            # 1 shaded texel beyond the vertices (pixel centres, bilinear neighbours),
+            # then 2 output pixels of rounding
+            x0, y0 = np.clip(np.floor((lo - 1.0) * scale) - 2, 0, full).astype(int)
+            x1, y1 = np.clip(np.ceil((hi + 1.0) * scale) + 2, 0, full).astype(int)
+            box = (int(x0), int(y0), int(x1 - x0), int(y1 - y0))
+        self._box_cache = (key, box)
+        return box
+
+    def _upsample(self, encode: bool, resolved, bg_tex, box=None) -> None:
         """The preview's object, upsampled bilinearly, over the background into the
-        resolved output (``shaders/upsample_frag.glsl``)."""
+        resolved output (``shaders/upsample_frag.glsl``). With ``box`` (x, y, width,
+        height; :meth:`_object_box`) the output is first the background (a copy) or
+        black, and only the box is drawn: outside it the object's coverage is 0 and the
+        pass would only copy the background, at the cost of a filtered read per pixel."""
         ctx, mgl = self.ctx, self._moderngl
+        if box is not None:
+            if bg_tex is not None:
+                ctx.copy_framebuffer(resolved, self._background_cache[encode][1])
+            else:
+                resolved.use()
+                ctx.viewport = (0, 0, self.width, self.height)
+                ctx.clear(0.0, 0.0, 0.0, 1.0)
         resolved.use()
         ctx.viewport = (0, 0, self.width, self.height)
+        ctx.scissor = box
         ctx.disable(mgl.DEPTH_TEST | mgl.CULL_FACE | mgl.BLEND)
         prog = self._gl.program(ctx, "fullscreen_vert.glsl", "upsample_frag.glsl")
         self._preview_target(encode)[1].use(0)
@@ -1181,6 +1328,7 @@ class Scene:
                             ("u_size", (float(self.width), float(self.height)))):
             self._set(prog, name, value)
         self._fullscreen_vao(("upsample",), prog).render(mgl.TRIANGLES, vertices=3)
+        ctx.scissor = None
         ctx.enable(mgl.DEPTH_TEST)
 
     def render_hdr(self) -> np.ndarray:
