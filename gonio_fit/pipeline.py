@@ -3,7 +3,8 @@
 ``fit_paths(paths)`` reads every file (:mod:`gonio_fit.readers`), prepares one
 curve set per sample and illumination angle, and fits all of them with a single
 batched call of :func:`gonio_fit.fit` (ragged samples padded with weight 0, which
-leaves every exact least-squares fit unchanged). Replicate readings are fitted
+leaves every exact least-squares fit unchanged; a big batch is split between this
+process and forks of it, one per core, :func:`fit_batch`). Replicate readings are fitted
 together as repeated angles and kept as replicates in the output
 (``extra["replicate"]``), so the uncertainty code can estimate noise from them.
 
@@ -17,10 +18,14 @@ specular direction) and keeps the signed angles in ``extra["measured_angles_deg"
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import fnmatch
 import os
+import pickle
+import signal
 import sys
+import threading
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
@@ -219,7 +224,6 @@ def fit_measurements(
     fitted_idx = np.flatnonzero(good)
     if not len(fitted_idx):
         return []
-    from gonio_fit.fit import fit
     from gonio_fit.model import evaluate
 
     # Pack the fitted samples, ragged ones padded with weight 0 (at their first reading).
@@ -241,21 +245,18 @@ def fit_measurements(
     weight[rows, pos] = 1.0
     lab_t = np.moveaxis(lab, 1, 2)  # (S, 3, n)
     w3 = np.broadcast_to(weight[:, None, :], lab_t.shape)
-    if clamp == "shared":
-        result = fit(theta, lab_t, weights=w3, clamp="shared", theta_max_deg=theta_max_deg)
-    else:
-        result = fit(theta[:, None, :], lab_t, weights=w3, theta_max_deg=theta_max_deg)
-    # (S, 3) arrays; the fitted curves at the fitted angles, all samples in one call.
-    fitted = np.asarray(evaluate(theta[:, :, None], result.face[:, None, :],
-                                 result.flop[:, None, :], result.theta_c_deg[:, None, :]))
+    angles = theta if clamp == "shared" else theta[:, None, :]
+    result = fit_batch(angles, lab_t, w3, clamp, theta_max_deg)  # (S, 3) arrays
+    # The fitted curves at the fitted angles, all samples in one call.
+    fitted = np.asarray(evaluate(theta[:, :, None], result["face"][:, None, :],
+                                 result["flop"][:, None, :], result["theta_c_deg"][:, None, :]))
     de = delta_e00(lab, fitted)
     rms = np.sqrt(np.sum(de**2 * weight, axis=1) / np.sum(weight, axis=1))
     finite = np.isfinite(rms)
-    for k in ("face", "flop", "theta_c_deg", "A", "B", "C", "rss"):
-        finite &= np.all(np.isfinite(np.asarray(getattr(result, k))), axis=-1)
-    numbers = np.stack([np.asarray(getattr(result, k)) for k in _CHANNEL_FIELDS[:-1]],
-                       axis=-1).tolist()  # (S, 3, 7)
-    statuses = np.asarray(result.status).tolist()  # (S, 3)
+    for k in _CHANNEL_FIELDS[:-1]:
+        finite &= np.all(np.isfinite(result[k]), axis=-1)
+    numbers = np.stack([result[k] for k in _CHANNEL_FIELDS[:-1]], axis=-1).tolist()  # (S, 3, 7)
+    statuses = result["status"].tolist()  # (S, 3)
     theta_l, lab_l, rms_l, finite_l = theta.tolist(), lab.tolist(), rms.tolist(), finite.tolist()
     bounds = np.concatenate([[0], np.cumsum(lens)]).tolist()
     out = []
@@ -278,6 +279,115 @@ def fit_measurements(
         out.append(_sample(m, used, theta_l[s_][:k], lab_l[s_][:k], channels, rms_l[s_], clamp,
                            negative))
     return out
+
+
+#: Samples per process from which a batch is fitted in several processes (this one and
+#: forks of it, one per core): below it a fork costs more than it saves (measured)
+FORK_MIN_SAMPLES = 1024
+
+
+def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp: str,
+              theta_max_deg: float) -> dict[str, np.ndarray]:
+    """:func:`gonio_fit.fit` over a batch of samples (first axis): its fields face ...
+    status, each (S, 3).
+
+    A big batch on the kernel's numpy path is split into one part per core, fitted by
+    this process and forks of it: numpy runs one core per process (the kernel's threads
+    share one interpreter lock). The kernel fits every curve on its own, so the parts
+    are the same numbers, bit for bit, as one call (tested)."""
+    from gonio_fit.fit import _NUMPY_TILE, NUMPY_MAX_CURVES, fit
+
+    def fields(results) -> dict[str, np.ndarray]:
+        return {k: np.concatenate([np.asarray(getattr(r, k)) for r in results])
+                for k in _CHANNEL_FIELDS}
+
+    count = len(values)
+    workers = _fork_workers(count) if 3 * count <= NUMPY_MAX_CURVES else 1
+    if workers == 1:
+        return fields([fit(angles, values, weights=weights, clamp=clamp,
+                           theta_max_deg=theta_max_deg)])
+
+    def part(lo: int, hi: int, step: int) -> dict[str, np.ndarray]:
+        calls = [slice(i, min(i + step, hi)) for i in range(lo, hi, step)]
+        return fields([fit(angles[c], values[c], weights=weights[c], clamp=clamp,
+                           theta_max_deg=theta_max_deg) for c in calls])
+
+    # Where the kernel's thread pool already runs here, a child fits at most one numpy
+    # tile per call: fit() then runs in the calling thread and never gives work to the
+    # pool's copy, whose threads do not exist in the child. (Else each process fits its
+    # part in one call: 20 % less CPU than calls of one tile, measured.)
+    step = max(1, _NUMPY_TILE // 3) if threading.active_count() > 1 else count
+    bounds = [count * k // workers for k in range(workers + 1)]
+    parts = list(zip(bounds[:-1], bounds[1:], strict=True))
+    children = []
+    try:
+        for lo, hi in parts[1:]:
+            children.append(_start_forked(part, lo, hi, step))
+        lo, hi = parts[0]
+        out = [part(lo, hi, hi - lo)]  # this process: its own pool works
+        while children:
+            found = _collect_forked(*children.pop(0))
+            if found is None:  # the child failed (killed, out of memory): fitted here
+                lo, hi = parts[len(out)]
+                found = part(lo, hi, hi - lo)
+            out.append(found)
+    finally:
+        for pid, fd in children:  # interrupted: stop the children not yet collected
+            os.close(fd)
+            _stop_forked(pid)
+    return {k: np.concatenate([o[k] for o in out]) for k in _CHANNEL_FIELDS}
+
+
+def _fork_workers(count: int) -> int:
+    """Processes to fit ``count`` samples in: one per usable core, each with at least
+    :data:`FORK_MIN_SAMPLES`; 1 where forking is not safe: not Linux, JAX started (a
+    fork of a process running XLA's threads can deadlock), or threads running other than
+    the kernel's idle pool (its workers, named ``gonio-fit``, hold no lock the child needs
+    while no other thread can give them work)."""
+    if sys.platform != "linux" or _jax_started():
+        return 1
+    me = threading.current_thread()
+    if any(t is not me and not t.name.startswith("gonio-fit") for t in threading.enumerate()):
+        return 1
+    return max(1, min(len(os.sched_getaffinity(0)), count // FORK_MIN_SAMPLES))
+
+
+def _start_forked(fn: Callable, *args) -> tuple[int, int]:
+    """``fn(*args)`` in a forked child; (pid, the pipe its pickled result comes on)."""
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: it leaves through os._exit only (no atexit, no flushing)
+        status = 1
+        try:
+            os.close(read_end)
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(signum, signal.SIG_DFL)
+            data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
+            with open(write_end, "wb") as pipe:
+                pipe.write(data)
+            status = 0
+        finally:
+            os._exit(status)
+    os.close(write_end)
+    return pid, read_end
+
+
+def _collect_forked(pid: int, fd: int):
+    """The child's result (None if it failed); the pipe closed and the child reaped."""
+    try:
+        with open(fd, "rb") as pipe:
+            data = pipe.read()
+    except BaseException:
+        _stop_forked(pid)
+        raise
+    status = os.waitpid(pid, 0)[1]
+    return pickle.loads(data) if status == 0 and data else None
+
+
+def _stop_forked(pid: int) -> None:
+    with contextlib.suppress(OSError):
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
 
 
 def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, channels,

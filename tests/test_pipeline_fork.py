@@ -1,0 +1,89 @@
+"""A big batch fitted in several processes (this one and forks of it) gives the same
+numbers, bit for bit, as one fit() call; failed children, thread checks."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import threading
+
+import numpy as np
+
+from gonio_fit import pipeline
+
+# Run in a fresh process: forking the test process (JAX and other threads running) is
+# exactly what the pipeline refuses to do.
+SCRIPT = textwrap.dedent("""
+    import os
+    import numpy as np
+    from gonio_fit import pipeline
+    from gonio_fit.fit import fit
+
+    KEYS = ("face", "flop", "theta_c_deg", "A", "B", "C", "rss", "status")
+
+    def same(a, b):
+        for k in KEYS:
+            x, y = np.asarray(a[k]), np.asarray(b[k])
+            assert x.shape == y.shape and np.array_equal(x, y), k
+            if x.dtype.kind == "f":
+                assert np.array_equal(np.signbit(x), np.signbit(y)), k
+
+    rng = np.random.default_rng(5)
+    S = 1200
+    angles = np.tile(np.array([15.0, 25.0, 45.0, 75.0, 110.0]), (S, 1))
+    ragged = angles + rng.uniform(0, 4, (S, 5)).round(1) * (np.arange(S) % 3 == 0)[:, None]
+    lab = rng.normal([60, 5, -10], [20, 15, 15], (S, 5, 3)).transpose(0, 2, 1).copy()
+    lab[::11] = lab[::11, :, :1] + np.linspace(0, 1e-9, 5)  # near-flat curves
+    weights = np.ones((S, 3, 5))
+    weights[::7, :, 3] = 0.0
+    cases = [(angles[:, None], weights, "per-channel"), (ragged[:, None], weights, "per-channel"),
+             (ragged, weights, "shared")]
+    real_start = pipeline._start_forked
+    for theta, w, clamp in cases:
+        one = fit(theta, lab, weights=w, clamp=clamp)
+        for workers in (2, 3):
+            pipeline._fork_workers = lambda count, n=workers: n
+            same(pipeline.fit_batch(theta, lab, w, clamp, 180.0), vars(one))
+    # A child that dies without a result: its part is fitted here, the same numbers.
+    pipeline._start_forked = lambda fn, *args: real_start(lambda *a: os._exit(3), *args)
+    same(pipeline.fit_batch(ragged[:, None], lab, weights, "per-channel", 180.0),
+         vars(fit(ragged[:, None], lab, weights=weights)))
+    pipeline._start_forked = real_start
+    # The kernel's thread pool running here (it did the reference fits): still the same.
+    assert any(t.name.startswith("gonio-fit") for t in __import__("threading").enumerate())
+    same(pipeline.fit_batch(ragged[:, None], lab, weights, "per-channel", 180.0),
+         vars(fit(ragged[:, None], lab, weights=weights)))
+    print("same")
+""")
+
+
+def test_forked_parts_equal_one_call_bit_for_bit():
+    done = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.strip() == "same"
+
+
+def test_no_fork_for_small_batches_or_beside_other_threads():
+    assert pipeline._fork_workers(pipeline.FORK_MIN_SAMPLES - 1) == 1
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, name="someone-else")
+    other.start()
+    try:
+        assert pipeline._fork_workers(100 * pipeline.FORK_MIN_SAMPLES) == 1
+    finally:
+        stop.set()
+        other.join()
+
+
+def test_small_batch_is_one_fit_call(monkeypatch):
+    import importlib
+
+    fit_module = importlib.import_module("gonio_fit.fit")
+    calls = []
+    real = fit_module.fit
+    monkeypatch.setattr(fit_module, "fit", lambda *a, **k: calls.append(1) or real(*a, **k))
+    theta = np.tile(np.array([15.0, 45.0, 110.0]), (4, 1, 1))
+    out = pipeline.fit_batch(theta, np.ones((4, 3, 3)), np.ones((4, 3, 3)), "per-channel", 180.0)
+    assert calls == [1] and out["status"].shape == (4, 3)
