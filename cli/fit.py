@@ -11,6 +11,8 @@ from typing import Annotated
 import typer
 from gonio_fit.cli._common import ExitCode, fail, print_json, stderr_is_terminal
 
+from gonio_fit._gc import gc_paused, gc_resumed
+
 FIT_HELP = """Fit clamped-quadratic control points to multi-angle measurements.
 
 INPUT is one or more export files or folders of them (searched recursively; --glob
@@ -128,6 +130,7 @@ def _print_tables(samples, console) -> None:
 
 def register(app: typer.Typer) -> None:
     @app.command("fit", help=FIT_HELP, no_args_is_help=True)
+    @gc_paused()  # the job's few million objects live to its end: no collection walks them
     def fit_command(
         inputs: Annotated[list[Path] | None, typer.Argument(
             metavar="INPUT...", help="Export files or folders.")] = None,
@@ -240,7 +243,7 @@ def register(app: typer.Typer) -> None:
             from gonio_fit import uncertainty
 
             try:
-                with _progress_bar("bands") as tick:
+                with _progress_bar("bands") as tick, gc_resumed():  # long, with temporaries
                     found = uncertainty.bands_for_samples(
                         samples, method=bands, sigma=sigma_value, scheduler=scheduler,
                         progress=tick)

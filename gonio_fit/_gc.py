@@ -4,7 +4,9 @@ Reading, packing and writing 10,000 samples allocate a few million lists, dicts 
 dataclasses that all stay alive; each full collection then walks them, and every
 object JAX and numpy created at import, again and again (and runs JAX's collection
 callback). These phases create no reference cycles of their own, so the collector is
-paused for them and restored (and run as it would be) afterwards.
+paused for them and restored (and run as it would be) afterwards. A one-shot command
+(``gonio fit``) pauses it for the whole job, except for a long computation of its own
+(:func:`gc_resumed`).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import contextlib
 import gc
 from collections.abc import Iterator
 
-__all__ = ["gc_paused"]
+__all__ = ["gc_paused", "gc_resumed"]
 
 
 @contextlib.contextmanager
@@ -26,3 +28,15 @@ def gc_paused() -> Iterator[None]:
     finally:
         if was_enabled:
             gc.enable()
+
+
+@contextlib.contextmanager
+def gc_resumed() -> Iterator[None]:
+    """The collector on inside the block (within a paused one), as it was afterwards."""
+    was_enabled = gc.isenabled()
+    gc.enable()
+    try:
+        yield
+    finally:
+        if not was_enabled:
+            gc.disable()
