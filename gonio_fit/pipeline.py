@@ -255,10 +255,20 @@ def fit_measurements(
     finite = np.isfinite(rms)
     for k in _CHANNEL_FIELDS[:-1]:
         finite &= np.all(np.isfinite(result[k]), axis=-1)
-    numbers = np.stack([result[k] for k in _CHANNEL_FIELDS[:-1]], axis=-1).tolist()  # (S, 3, 7)
-    statuses = result["status"].tolist()  # (S, 3)
-    theta_l, lab_l, rms_l, finite_l = theta.tolist(), lab.tolist(), rms.tolist(), finite.tolist()
+    # Per sample only what is its own: every list below is made in one pass.
+    numbers = np.stack([result[k] for k in _CHANNEL_FIELDS[:-1]], axis=-1).reshape(-1, 7)
+    fits = [build(ChannelFit, zip(_CHANNEL_FIELDS, (*v, status), strict=True))
+            for v, status in zip(numbers.tolist(), result["status"].ravel().tolist(),
+                                 strict=True)]
+    lab_rows = list(map(tuple, lab.reshape(-1, 3).tolist()))
+    theta_l, rms_l, finite_l = theta.tolist(), rms.tolist(), finite.tolist()
+    n_kept_l, has_negative_l = n_kept.tolist(), has_negative.tolist()
+    replicates = np.concatenate([m.replicate for m in measurements]).tolist()
+    stamps = [t or None for m in measurements for t in m.timestamps]
+    where = [row for m in measurements for row in m.source_rows]
     bounds = np.concatenate([[0], np.cumsum(lens)]).tolist()
+    folded = (np.minimum.reduceat(asp_all, bounds[:-1]) < 0).tolist() if negative == "fold" \
+        else None
     out = []
     for s_, i in enumerate(fitted_idx.tolist()):
         m = measurements[i]
@@ -270,14 +280,27 @@ def fit_measurements(
             if on_skip is not None:
                 on_skip(f"skipped sample {m.name!r}: {err}")
             continue
-        values, status = numbers[s_], statuses[s_]
-        channels = {c: build(ChannelFit, zip(_CHANNEL_FIELDS, [*values[j], status[j]],
-                                             strict=True))
-                    for j, c in enumerate(("L", "a", "b"))}
-        k = int(n_kept[i])
-        used = keep[bounds[i]:bounds[i + 1]] if has_negative[i] else None
-        out.append(_sample(m, used, theta_l[s_][:k], lab_l[s_][:k], channels, rms_l[s_], clamp,
-                           negative))
+        a, b = bounds[i], bounds[i + 1]
+        used = None
+        if has_negative_l[i]:
+            used = keep[a:b]
+            extra = _extra_with_excluded(m, used, negative)
+            excluded = tuple(m.aspecular_deg[~used].tolist())
+        else:
+            extra = {"kind": "measured", "replicate": replicates[a:b],
+                     "timestamps": stamps[a:b], "source_rows": where[a:b], "negative": negative}
+            excluded = ()
+            if folded is not None and folded[i]:
+                extra["measured_angles_deg"] = m.aspecular_deg.tolist()
+        if m.metadata or m.texture or m.columns or m.spectral_delta_e00 is not None:
+            _add_metadata(extra, m, used)
+        k, j, r = n_kept_l[i], 3 * s_, n_max * s_
+        out.append(build(Sample, dict(
+            name=m.name, source=m.source, illumination_deg=m.illumination_deg,
+            illuminant=m.illuminant, observer=m.observer, angles_deg=tuple(theta_l[s_][:k]),
+            lab=tuple(lab_rows[r:r + k]), excluded_angles_deg=excluded, clamp=clamp,
+            channels={"L": fits[j], "a": fits[j + 1], "b": fits[j + 2]},
+            fit_rms_delta_e00=rms_l[s_], extra=extra)))
     return out
 
 
@@ -390,30 +413,25 @@ def _stop_forked(pid: int) -> None:
         os.waitpid(pid, 0)
 
 
-def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, channels,
-            rms: float, clamp: str, negative: str) -> Sample:
-    """A Sample of one measurement; ``used`` None: every reading was fitted."""
-    if used is None:
-        stamps = [t or None for t in m.timestamps]
-        extra = {"kind": "measured", "replicate": m.replicate.tolist(), "timestamps": stamps,
-                 "source_rows": list(m.source_rows), "negative": negative}
-        excluded = ()
-        if negative == "fold" and m.aspecular_deg.min() < 0:
-            extra["measured_angles_deg"] = m.aspecular_deg.tolist()
-    else:
-        idx = np.flatnonzero(used).tolist()
-        out_idx = np.flatnonzero(~used).tolist()
-        extra = {
-            "kind": "measured",
-            "replicate": m.replicate[used].tolist(),
-            "timestamps": [m.timestamps[i] or None for i in idx],
-            "source_rows": [m.source_rows[i] for i in idx],
-            "negative": negative,
-            "excluded_lab": m.lab[~used].tolist(),
-            "excluded_replicate": m.replicate[~used].tolist(),
-            "excluded_source_rows": [m.source_rows[i] for i in out_idx],
-        }
-        excluded = tuple(m.aspecular_deg[~used].tolist())
+def _extra_with_excluded(m: Measurement, used: np.ndarray, negative: str) -> dict:
+    """The fit's record of a sample with readings left out (``used`` False)."""
+    idx = np.flatnonzero(used).tolist()
+    out_idx = np.flatnonzero(~used).tolist()
+    return {
+        "kind": "measured",
+        "replicate": m.replicate[used].tolist(),
+        "timestamps": [m.timestamps[i] or None for i in idx],
+        "source_rows": [m.source_rows[i] for i in idx],
+        "negative": negative,
+        "excluded_lab": m.lab[~used].tolist(),
+        "excluded_replicate": m.replicate[~used].tolist(),
+        "excluded_source_rows": [m.source_rows[i] for i in out_idx],
+    }
+
+
+def _add_metadata(extra: dict, m: Measurement, used: np.ndarray | None) -> None:
+    """The file's metadata, texture, extra columns and spectral check of a sample (only
+    its fitted readings; ``used`` None: all)."""
     for key in ("qc_job", "standard"):
         if key in m.metadata:
             extra[key] = m.metadata[key]
@@ -432,12 +450,6 @@ def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, ch
             "delta_e00_mean": float(de[have].mean()) if have.any() else None,
             "delta_e00_max": float(de[have].max()) if have.any() else None,
         }
-    return build(Sample, dict(
-        name=m.name, source=m.source, illumination_deg=m.illumination_deg,
-        illuminant=m.illuminant, observer=m.observer, angles_deg=tuple(angles),
-        lab=tuple(map(tuple, lab)), excluded_angles_deg=excluded,
-        clamp=clamp, channels=channels, fit_rms_delta_e00=rms, extra=extra,
-    ))
 
 
 def delta_e00(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
