@@ -342,6 +342,9 @@ def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
     step = max(1, _NUMPY_TILE // 3) if threading.active_count() > 1 else count
     bounds = [count * k // workers for k in range(workers + 1)]
     parts = list(zip(bounds[:-1], bounds[1:], strict=True))
+    # The first call's lazy imports (numpy 2.4's np.unique imports numpy.ma: 60-75 ms)
+    # made once, here, before the fork, not again in every process.
+    fit(angles[:1], values[:1], weights=weights[:1], clamp=clamp, theta_max_deg=theta_max_deg)
     children = []
     try:
         for lo, hi in parts[1:]:
