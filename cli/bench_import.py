@@ -14,8 +14,9 @@ In one run, on files made by the project's generator (:mod:`gonio_fit.testing.sa
   and without spectra, and compared per object); then read + fit (target: 10,000
   objects ≤ 5 s).
 - **long CSV**: S samples x K angles, the whole ``gonio fit FILE -o out.json``
-  process cold (empty XLA cache) and warm, and its phases in this process
-  (target: 10,000 samples ≤ 2 s warm).
+  process (summary table on stdout, captured) cold (empty XLA cache) and warm (median
+  of ``--repeat`` runs), and its phases in this process (target: 10,000 samples ≤ 2 s
+  warm).
 """
 
 from __future__ import annotations
@@ -184,21 +185,27 @@ def _small(tmp: Path, samples) -> Path:
 
 
 def bench_long_csv(tmp: Path, n_samples: int, n_angles: int, env: dict,
-                   gonio: list[str]) -> list[tuple]:
+                   gonio: list[str], repeat: int = 5) -> list[tuple]:
+    import statistics
+
+    from gonio_fit.cli.fit import _print_summary
+
     from gonio_fit.io import document
     from gonio_fit.io.readers import read
     from gonio_fit.pipeline import fit_measurements
 
     csv_path = tmp / "long.csv"
     synthetic_long_csv(csv_path, n_samples, n_angles)
-    fit_cmd = [*gonio, "fit", str(csv_path), "-o", str(tmp / "out.json"), "-q"]
+    # As a lab runs it: the document written, the summary table on stdout (captured).
+    fit_cmd = [*gonio, "fit", str(csv_path), "-o", str(tmp / "out.json")]
     rows = [("process: python -c pass", _wall([sys.executable, "-c", "pass"], env), "", None),
             ("process: import gonio_fit.cli.main",
              _wall([sys.executable, "-c", "import gonio_fit.cli.main"], env), "", None),
-            (f"csv: process gonio fit, {n_samples} samples, cold XLA cache", _wall(fit_cmd, env),
-             "total", None),
-            (f"csv: process gonio fit, {n_samples} samples, warm (target 10,000 ≤ 2 s)",
+            (f"csv: process gonio fit FILE -o, {n_samples} samples, cold XLA cache",
              _wall(fit_cmd, env), "total", None)]
+    warm = statistics.median(_wall(fit_cmd, env) for _ in range(repeat))
+    rows.append((f"csv: process gonio fit FILE -o, {n_samples} samples, warm, median of "
+                 f"{repeat} (target 10,000 ≤ 2 s)", warm, "total", None))
     measurements: list = []
     rows.append(("csv phase: parse (readers.read)",
                  _timed(lambda: measurements.extend(read(csv_path))), "", None))
@@ -209,6 +216,12 @@ def bench_long_csv(tmp: Path, n_samples: int, n_angles: int, env: dict,
                  None))
     rows.append(("csv phase: write document (-o)",
                  _timed(lambda: document.save(tmp / "again.json", fitted)), "", None))
+    from rich.console import Console
+
+    with open(os.devnull, "w", encoding="utf-8") as sink:
+        console = Console(file=sink, highlight=False)
+        rows.append(("csv phase: summary table (stdout)", _timed(
+            lambda: _print_summary(fitted, console, "document: again.json")), "", None))
     return rows
 
 
@@ -222,6 +235,8 @@ def register(bench_app: typer.Typer) -> None:
             "--exports", min=0, help="Real-size xlsx exports (0: skip).")] = 200,
         objects: Annotated[int, typer.Option(
             "--objects", min=0, help="CxF3 objects (0: skip).")] = 10_000,
+        repeat: Annotated[int, typer.Option(
+            "--repeat", min=1, help="Warm runs of the long-CSV process (median).")] = 5,
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
         """Read + fit instrument files at archive scale (xlsx, CxF3, long CSV), side by side
@@ -232,7 +247,7 @@ def register(bench_app: typer.Typer) -> None:
             env = {**os.environ, "GONIO_FIT_CACHE": str(tmp_path / "cache")}
             env.pop("JAX_COMPILATION_CACHE_DIR", None)
             gonio = [sys.executable, "-m", "gonio_fit.cli"]
-            rows += bench_long_csv(tmp_path, samples, angles, env, gonio)
+            rows += bench_long_csv(tmp_path, samples, angles, env, gonio, repeat)
             if exports:
                 rows += bench_xlsx(tmp_path, exports, env, gonio)
             if objects:
