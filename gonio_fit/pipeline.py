@@ -18,12 +18,9 @@ specular direction) and keeps the signed angles in ``extra["measured_angles_deg"
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import fnmatch
 import os
-import pickle
-import signal
 import sys
 import threading
 from collections.abc import Callable, Iterable, Sequence
@@ -31,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gonio_fit import _fork
 from gonio_fit._gc import gc_paused
 from gonio_fit._records import build
 from gonio_fit.io.document import ChannelFit, Sample
@@ -105,12 +103,6 @@ def fit_paths(
                             on_skip=on_skip, theta_max_deg=theta_max_deg)
 
 
-def _jax_started() -> bool:
-    """Whether JAX has started a backend (and its threads) in this process."""
-    bridge = sys.modules.get("jax._src.xla_bridge")
-    return bool(getattr(bridge, "_backends", None))
-
-
 def _pool(workers: int):
     """A process pool for reading. Forked while JAX has not started a backend (cheap:
     the readers are already imported; a spawned worker would import everything again,
@@ -119,7 +111,7 @@ def _pool(workers: int):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    method = "fork" if sys.platform == "linux" and not _jax_started() else "spawn"
+    method = "fork" if sys.platform == "linux" and not _fork.jax_started() else "spawn"
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method))
 
 
@@ -325,7 +317,7 @@ def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
                 for k in _CHANNEL_FIELDS}
 
     count = len(values)
-    workers = _fork_workers(count) if 3 * count <= NUMPY_MAX_CURVES else 1
+    workers = _fork.workers(count, FORK_MIN_SAMPLES) if 3 * count <= NUMPY_MAX_CURVES else 1
     if workers == 1:
         return fields([fit(angles, values, weights=weights, clamp=clamp,
                            theta_max_deg=theta_max_deg)])
@@ -345,75 +337,9 @@ def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
     # The first call's lazy imports (numpy 2.4's np.unique imports numpy.ma: 60-75 ms)
     # made once, here, before the fork, not again in every process.
     fit(angles[:1], values[:1], weights=weights[:1], clamp=clamp, theta_max_deg=theta_max_deg)
-    children = []
-    try:
-        for lo, hi in parts[1:]:
-            children.append(_start_forked(part, lo, hi, step))
-        lo, hi = parts[0]
-        out = [part(lo, hi, hi - lo)]  # this process: its own pool works
-        while children:
-            found = _collect_forked(*children.pop(0))
-            if found is None:  # the child failed (killed, out of memory): fitted here
-                lo, hi = parts[len(out)]
-                found = part(lo, hi, hi - lo)
-            out.append(found)
-    finally:
-        for pid, fd in children:  # interrupted: stop the children not yet collected
-            os.close(fd)
-            _stop_forked(pid)
+    out = _fork.run_parts(lambda lo, hi: part(lo, hi, step), parts,
+                          here=lambda lo, hi: part(lo, hi, hi - lo))  # its own pool works
     return {k: np.concatenate([o[k] for o in out]) for k in _CHANNEL_FIELDS}
-
-
-def _fork_workers(count: int) -> int:
-    """Processes to fit ``count`` samples in: one per usable core, each with at least
-    :data:`FORK_MIN_SAMPLES`; 1 where forking is not safe: not Linux, JAX started (a
-    fork of a process running XLA's threads can deadlock), or threads running other than
-    the kernel's idle pool (its workers, named ``gonio-fit``, hold no lock the child needs
-    while no other thread can give them work)."""
-    if sys.platform != "linux" or _jax_started():
-        return 1
-    me = threading.current_thread()
-    if any(t is not me and not t.name.startswith("gonio-fit") for t in threading.enumerate()):
-        return 1
-    return max(1, min(len(os.sched_getaffinity(0)), count // FORK_MIN_SAMPLES))
-
-
-def _start_forked(fn: Callable, *args) -> tuple[int, int]:
-    """``fn(*args)`` in a forked child; (pid, the pipe its pickled result comes on)."""
-    read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: it leaves through os._exit only (no atexit, no flushing)
-        status = 1
-        try:
-            os.close(read_end)
-            for signum in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(signum, signal.SIG_DFL)
-            data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
-            with open(write_end, "wb") as pipe:
-                pipe.write(data)
-            status = 0
-        finally:
-            os._exit(status)
-    os.close(write_end)
-    return pid, read_end
-
-
-def _collect_forked(pid: int, fd: int):
-    """The child's result (None if it failed); the pipe closed and the child reaped."""
-    try:
-        with open(fd, "rb") as pipe:
-            data = pipe.read()
-    except BaseException:
-        _stop_forked(pid)
-        raise
-    status = os.waitpid(pid, 0)[1]
-    return pickle.loads(data) if status == 0 and data else None
-
-
-def _stop_forked(pid: int) -> None:
-    with contextlib.suppress(OSError):
-        os.kill(pid, signal.SIGKILL)
-        os.waitpid(pid, 0)
 
 
 def _extra_with_excluded(m: Measurement, used: np.ndarray, negative: str) -> dict:

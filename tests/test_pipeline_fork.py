@@ -10,14 +10,14 @@ import threading
 
 import numpy as np
 
-from gonio_fit import pipeline
+from gonio_fit import _fork, pipeline
 
 # Run in a fresh process: forking the test process (JAX and other threads running) is
 # exactly what the pipeline refuses to do.
 SCRIPT = textwrap.dedent("""
     import os
     import numpy as np
-    from gonio_fit import pipeline
+    from gonio_fit import _fork, pipeline
     from gonio_fit.fit import fit
 
     KEYS = ("face", "flop", "theta_c_deg", "A", "B", "C", "rss", "status")
@@ -39,17 +39,17 @@ SCRIPT = textwrap.dedent("""
     weights[::7, :, 3] = 0.0
     cases = [(angles[:, None], weights, "per-channel"), (ragged[:, None], weights, "per-channel"),
              (ragged, weights, "shared")]
-    real_start = pipeline._start_forked
+    real_start = _fork.start
     for theta, w, clamp in cases:
         one = fit(theta, lab, weights=w, clamp=clamp)
         for workers in (2, 3):
-            pipeline._fork_workers = lambda count, n=workers: n
+            _fork.workers = lambda count, per, n=workers: n
             same(pipeline.fit_batch(theta, lab, w, clamp, 180.0), vars(one))
     # A child that dies without a result: its part is fitted here, the same numbers.
-    pipeline._start_forked = lambda fn, *args: real_start(lambda *a: os._exit(3), *args)
+    _fork.start = lambda fn, *args: real_start(lambda *a: os._exit(3), *args)
     same(pipeline.fit_batch(ragged[:, None], lab, weights, "per-channel", 180.0),
          vars(fit(ragged[:, None], lab, weights=weights)))
-    pipeline._start_forked = real_start
+    _fork.start = real_start
     # The kernel's thread pool running here (it did the reference fits): still the same.
     assert any(t.name.startswith("gonio-fit") for t in __import__("threading").enumerate())
     same(pipeline.fit_batch(ragged[:, None], lab, weights, "per-channel", 180.0),
@@ -66,12 +66,12 @@ def test_forked_parts_equal_one_call_bit_for_bit():
 
 
 def test_no_fork_for_small_batches_or_beside_other_threads():
-    assert pipeline._fork_workers(pipeline.FORK_MIN_SAMPLES - 1) == 1
+    assert _fork.workers(pipeline.FORK_MIN_SAMPLES - 1, pipeline.FORK_MIN_SAMPLES) == 1
     stop = threading.Event()
     other = threading.Thread(target=stop.wait, name="someone-else")
     other.start()
     try:
-        assert pipeline._fork_workers(100 * pipeline.FORK_MIN_SAMPLES) == 1
+        assert _fork.workers(100, 1) == 1
     finally:
         stop.set()
         other.join()

@@ -1,0 +1,99 @@
+"""Work shared with forks of this process (one per core), for batches where numpy and
+Python run one core per process.
+
+A child is forked, runs one function, sends its pickled result on a pipe and leaves
+through ``os._exit`` (no atexit handlers, no flushing of the parent's buffers); the
+parent collects it, or stops it when interrupted. Callers redo a failed child's part
+themselves.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import pickle
+import signal
+import sys
+import threading
+from collections.abc import Callable
+
+__all__ = ["collect", "jax_started", "start", "stop", "workers"]
+
+
+def jax_started() -> bool:
+    """Whether JAX has started a backend (and its threads) in this process."""
+    bridge = sys.modules.get("jax._src.xla_bridge")
+    return bool(getattr(bridge, "_backends", None))
+
+
+def workers(count: int, per_worker: int) -> int:
+    """Processes to share ``count`` items: one per usable core, each with at least
+    ``per_worker``; 1 where forking is not safe: not Linux, JAX started (a
+    fork of a process running XLA's threads can deadlock), or threads running other than
+    the kernel's idle pool (its workers, named ``gonio-fit``, hold no lock the child needs
+    while no other thread can give them work)."""
+    if sys.platform != "linux" or jax_started():
+        return 1
+    me = threading.current_thread()
+    if any(t is not me and not t.name.startswith("gonio-fit") for t in threading.enumerate()):
+        return 1
+    return max(1, min(len(os.sched_getaffinity(0)), count // per_worker))
+
+
+def start(fn: Callable, *args) -> tuple[int, int]:
+    """``fn(*args)`` in a forked child; (pid, the pipe its pickled result comes on)."""
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: it leaves through os._exit only (no atexit, no flushing)
+        status = 1
+        try:
+            os.close(read_end)
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(signum, signal.SIG_DFL)
+            data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
+            with open(write_end, "wb") as pipe:
+                pipe.write(data)
+            status = 0
+        finally:
+            os._exit(status)
+    os.close(write_end)
+    return pid, read_end
+
+
+def collect(pid: int, fd: int):
+    """The child's result (None if it failed); the pipe closed and the child reaped."""
+    try:
+        with open(fd, "rb") as pipe:
+            data = pipe.read()
+    except BaseException:
+        stop(pid)
+        raise
+    status = os.waitpid(pid, 0)[1]
+    return pickle.loads(data) if status == 0 and data else None
+
+
+def stop(pid: int) -> None:
+    with contextlib.suppress(OSError):
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+
+
+def run_parts(fn: Callable, parts: list[tuple], here: Callable | None = None) -> list:
+    """``[fn(*p) for p in parts]`` with ``parts[1:]`` each in a forked child, run while
+    this process does ``parts[0]`` with ``here`` (default ``fn``), as it does the part
+    of any child that failed (killed, out of memory). Interrupted: the children are
+    stopped."""
+    here = here or fn
+    children = []
+    try:
+        for p in parts[1:]:
+            children.append(start(fn, *p))
+        out = [here(*parts[0])]
+        while children:
+            found = collect(*children.pop(0))
+            out.append(found if found is not None else here(*parts[len(out)]))
+    finally:
+        for pid, fd in children:  # interrupted: stop the children not yet collected
+            os.close(fd)
+            stop(pid)
+    return out
