@@ -1,5 +1,6 @@
-"""A big batch fitted in several processes (this one and forks of it) gives the same
-numbers, bit for bit, as one fit() call; failed children, thread checks."""
+"""A big batch fitted (and its document written) in several processes -- this one and
+forks of it -- gives the same numbers, bit for bit, as one process; failed children,
+thread checks."""
 
 from __future__ import annotations
 
@@ -54,6 +55,31 @@ SCRIPT = textwrap.dedent("""
     assert any(t.name.startswith("gonio-fit") for t in __import__("threading").enumerate())
     same(pipeline.fit_batch(ragged[:, None], lab, weights, "per-channel", 180.0),
          vars(fit(ragged[:, None], lab, weights=weights)))
+    # The document: the same text from one process and from several; the first
+    # non-finite sample named either way (here in a child's part).
+    import dataclasses
+    from gonio_fit.io import document
+    from gonio_fit.io.readers import Measurement
+    n = 30
+    ms = [Measurement(name=f"S{i}", source="x.csv", illumination_deg=45.0, illuminant="D65",
+                      observer="10", aspecular_deg=np.array([15.0, 45.0, 110.0]),
+                      lab=lab[i, :, :3].T.copy(), replicate=np.ones(3, int), timestamps=("",) * 3,
+                      source_rows=("line 2", "line 3", "line 4")) for i in range(n)]
+    samples = pipeline.fit_measurements(ms)
+    _fork.workers = lambda count, per: 1
+    serial = document.dumps(samples)
+    for workers in (2, 3):
+        _fork.workers = lambda count, per, n=workers: n
+        assert document.dumps(samples) == serial
+    bad = list(samples)
+    bad[25] = dataclasses.replace(bad[25], extra={**bad[25].extra, "x": float("nan")})
+    bad[28] = dataclasses.replace(bad[28], fit_rms_delta_e00=float("inf"))
+    try:
+        document.dumps(bad)
+    except ValueError as exc:
+        assert "'S25'" in str(exc), exc
+    else:
+        raise AssertionError("a NaN was written")
     print("same")
 """)
 

@@ -257,10 +257,25 @@ def dumps(samples: Iterable[Sample]) -> str:
     Python encoder, seconds for a 10,000-sample batch) and still diff line by line.
     Floats are written as their shortest round-trip text, so a loaded curve reproduces
     the fitted one bit for bit."""
+    from gonio_fit import _fork
+
+    samples = list(samples)
     head = json.dumps({"schema": SCHEMA, "version": VERSION})
-    lines = [_sample_line(s) for s in samples]
-    body = ",\n".join(lines)
-    return head[:-1] + ', "samples": [\n' + body + ("\n" if lines else "") + "]}\n"
+
+    def body(lo: int, hi: int) -> str:
+        return ",\n".join([_sample_line(s) for s in samples[lo:hi]])
+
+    # A big batch written by one process per core (the first error still comes first:
+    # a failed child's part is redone here, where it raises).
+    n, workers = len(samples), _fork.workers(len(samples), FORK_MIN_SAMPLES)
+    bounds = [n * k // workers for k in range(workers + 1)]
+    text = ",\n".join(_fork.run_parts(body, list(zip(bounds[:-1], bounds[1:], strict=True))))
+    return head[:-1] + ', "samples": [\n' + text + ("\n" if samples else "") + "]}\n"
+
+
+#: Samples per process from which a document is written by several processes (below it
+#: a fork costs more than it saves)
+FORK_MIN_SAMPLES = 2048
 
 
 def save(path: str | os.PathLike, samples: Iterable[Sample]) -> None:
