@@ -280,7 +280,8 @@ def register(app: typer.Typer) -> None:
         elif not quiet:
             from rich.console import Console
 
-            console = Console(highlight=False)
+            # Names print as they are (markup would eat a name's "[A]"; also less to load).
+            console = Console(highlight=False, markup=False, emoji=False)
             if verbose or len(samples) <= TABLES_UP_TO:
                 _print_tables(samples, console)
             else:

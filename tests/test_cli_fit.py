@@ -17,6 +17,7 @@ from gonio_fit.io import document
 
 DATA = resources.files("gonio_fit.data")
 LONG = str(DATA.joinpath("sample_panels_long.csv"))
+LONG_TEXT = DATA.joinpath("sample_panels_long.csv").read_text(encoding="utf-8")
 
 
 
@@ -34,6 +35,21 @@ def test_table_output_and_document(tmp_path):
     samples = document.load(out)
     assert len(samples) == 7
     assert [p.name for p in tmp_path.iterdir()] == ["controls.json"]
+
+
+def test_names_print_as_they_are(tmp_path):
+    # rich markup would read "[A]" as a style and drop it, ":smile:" as an emoji
+    lines = LONG_TEXT.splitlines()
+    for many in (False, True):
+        path = tmp_path / f"brackets{many}.csv"
+        rows = [x for x in lines[1:] if x.startswith("Blue")]
+        names = [f"Panel [A] :smile: {k}" for k in range(25 if many else 1)]
+        path.write_text("\n".join([lines[0]] + [r.replace("Blue Metallic", n, 1) for n in names
+                                                for r in rows]) + "\n", encoding="utf-8")
+        result = run(path)
+        assert result.exit_code == 0, result.output
+        assert "Panel [A] :smile: 0" in result.stdout
+        assert ("samples fitted" in result.stdout) == many
 
 
 def test_json_round_trip_reproduces_curves_exactly(tmp_path):
