@@ -8,7 +8,6 @@ for an internal error).
 
 from __future__ import annotations
 
-import gc
 import os
 import signal
 import sys
@@ -179,7 +178,4 @@ def run() -> None:
         sys.stdout.flush()
     except (OSError, ValueError):
         pass
-    # The interpreter's last collection would walk every object still alive (0.1-0.2 s
-    # of CPU after a 10,000-sample fit, measured); a process that ends needs none.
-    gc.freeze()
     raise SystemExit(code)
