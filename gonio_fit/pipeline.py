@@ -287,12 +287,13 @@ def fit_measurements(
         if m.metadata or m.texture or m.columns or m.spectral_delta_e00 is not None:
             _add_metadata(extra, m, used)
         k, j, r = n_kept_l[i], 3 * s_, n_max * s_
-        out.append(build(Sample, dict(
-            name=m.name, source=m.source, illumination_deg=m.illumination_deg,
-            illuminant=m.illuminant, observer=m.observer, angles_deg=tuple(theta_l[s_][:k]),
-            lab=tuple(lab_rows[r:r + k]), excluded_angles_deg=excluded, clamp=clamp,
-            channels={"L": fits[j], "a": fits[j + 1], "b": fits[j + 2]},
-            fit_rms_delta_e00=rms_l[s_], extra=extra)))
+        out.append(build(Sample, {
+            "name": m.name, "source": m.source, "illumination_deg": m.illumination_deg,
+            "illuminant": m.illuminant, "observer": m.observer,
+            "angles_deg": tuple(theta_l[s_][:k]), "lab": tuple(lab_rows[r:r + k]),
+            "excluded_angles_deg": excluded, "clamp": clamp,
+            "channels": {"L": fits[j], "a": fits[j + 1], "b": fits[j + 2]},
+            "fit_rms_delta_e00": rms_l[s_], "extra": extra}))
     return out
 
 

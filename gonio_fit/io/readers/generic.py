@@ -661,26 +661,27 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
     bounds = np.concatenate([[0], np.cumsum(np.bincount(gid, minlength=len(keys)))]).tolist()
     lab = rec.lab[idx][order]
     asp, rep, lines = asp[order], rep[order], lines[order]
-    stamps = list(map(rec.timestamp.__getitem__, idx[order].tolist()))
+    stamps = tuple(map(rec.timestamp.__getitem__, idx[order].tolist()))  # tuples: slices are
     prefix = f"{table.sheet}!row " if table.sheet is not None else "line "
     lines_l = lines.tolist()
-    where = [f"{prefix}{ln}" for ln in lines_l]
+    where = tuple([f"{prefix}{ln}" for ln in lines_l])
     angle_col = rec.angle_column[idx][order].tolist()
     de = None if spectral_de is None else spectral_de[idx][order]
     rows_sorted = rec.row[idx][order]
     extra_cols = {table.header[c]: table.column(c) for c in cols.extra}
+    per_row = row_texture is not None or bool(extra_cols)
     out = []
-    illuminant, observer = conditions
+    illuminant, observer, file = *conditions, table.file
     for g, (name, ill_g) in enumerate(keys):
         a, b = bounds[g], bounds[g + 1]
         if table.sheet is not None:
-            location = {"file": table.file,
+            location = {"file": file,
                         "where": f"{table.sheet}!{cell_name(lines_l[a], angle_col[a])}"}
         else:
-            location = {"file": table.file, "line": lines_l[a], "column": angle_col[a]}
-        tex = dict(texture.get(name, {}))
+            location = {"file": file, "line": lines_l[a], "column": angle_col[a]}
+        tex = dict(texture[name]) if name in texture else {}
         columns = {}
-        if row_texture is not None or extra_cols:
+        if per_row:
             rows_g = rows_sorted[a:b].tolist()
             if row_texture is not None:
                 own = _texture_means([name] * len(rows_g), ["all"] * len(rows_g),
@@ -689,13 +690,13 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
                 for g_key, values in own.items():
                     tex[g_key] = {**tex.get(g_key, {}), **values}
             columns = {h: tuple(vals[r].strip() for r in rows_g) for h, vals in extra_cols.items()}
-        out.append(build(Measurement, dict(
-            name=name, source=table.file, illumination_deg=ill_g, illuminant=illuminant,
-            observer=observer, aspecular_deg=asp[a:b], lab=lab[a:b], replicate=rep[a:b],
-            timestamps=tuple(stamps[a:b]), source_rows=tuple(where[a:b]),
-            location=location, metadata=meta, spectral_delta_e00=None if de is None else de[a:b],
-            texture=tex, columns=columns,
-        )))
+        out.append(build(Measurement, {
+            "name": name, "source": file, "illumination_deg": ill_g, "illuminant": illuminant,
+            "observer": observer, "aspecular_deg": asp[a:b], "lab": lab[a:b],
+            "replicate": rep[a:b], "timestamps": stamps[a:b], "source_rows": where[a:b],
+            "location": location, "metadata": meta,
+            "spectral_delta_e00": None if de is None else de[a:b], "texture": tex,
+            "columns": columns}))
     return out
 
 
