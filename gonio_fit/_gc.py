@@ -19,24 +19,20 @@ __all__ = ["gc_paused", "gc_resumed"]
 
 
 @contextlib.contextmanager
-def gc_paused() -> Iterator[None]:
+def _collector(enabled: bool) -> Iterator[None]:
+    was_enabled = gc.isenabled()
+    (gc.enable if enabled else gc.disable)()
+    try:
+        yield
+    finally:
+        (gc.enable if was_enabled else gc.disable)()
+
+
+def gc_paused() -> contextlib.AbstractContextManager[None]:
     """The collector off inside the block (or the decorated call: `@gc_paused()`)."""
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was_enabled:
-            gc.enable()
+    return _collector(False)
 
 
-@contextlib.contextmanager
-def gc_resumed() -> Iterator[None]:
+def gc_resumed() -> contextlib.AbstractContextManager[None]:
     """The collector on inside the block (within a paused one), as it was afterwards."""
-    was_enabled = gc.isenabled()
-    gc.enable()
-    try:
-        yield
-    finally:
-        if not was_enabled:
-            gc.disable()
+    return _collector(True)
