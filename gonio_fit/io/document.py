@@ -257,6 +257,8 @@ def dumps(samples: Iterable[Sample]) -> str:
     Python encoder, seconds for a 10,000-sample batch) and still diff line by line.
     Floats are written as their shortest round-trip text, so a loaded curve reproduces
     the fitted one bit for bit."""
+    import orjson  # noqa: F401 - loaded here, before a fork, not again in each process
+
     from gonio_fit import _fork
 
     samples = list(samples)
