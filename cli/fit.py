@@ -64,6 +64,8 @@ NOTES_SHOWN = 10
 def _worst(sample) -> str:
     order = ("flat", "at_bound", "non_unique")
     statuses = {sample.channels[c].status for c in "Lab"}
+    if statuses == {"ok"}:  # nearly every sample of a big batch
+        return "ok"
     return next((s for s in order if s in statuses),
                 next(iter(sorted(statuses - {"ok"})), "ok"))
 
@@ -288,7 +290,7 @@ def register(app: typer.Typer) -> None:
                 _print_summary(samples, console, f"document: {output}" if output is not None
                                else "no document written (use -o FILE or --json)")
         problems = [f"{s.name} {c}*: {s.channels[c].status}" for s in samples for c in "Lab"
-                    if s.channels[c].status in fail_statuses]
+                    if s.channels[c].status in fail_statuses] if fail_statuses else []
         for p in problems[:SUMMARY_ROWS]:
             sys.stderr.write(f"gonio: fit problem: {p}\n")
         if len(problems) > SUMMARY_ROWS:
