@@ -335,8 +335,8 @@ def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
     step = max(1, _NUMPY_TILE // 3) if threading.active_count() > 1 else count
     bounds = [count * k // workers for k in range(workers + 1)]
     parts = list(zip(bounds[:-1], bounds[1:], strict=True))
-    # The first call's lazy imports (numpy 2.4's np.unique imports numpy.ma: 60-75 ms)
-    # made once, here, before the fork, not again in every process.
+    # The first call's lazy imports and caches made once, here, before the fork, not
+    # again in every process (numpy 2.4's np.unique imported numpy.ma: 60-75 ms each).
     fit(angles[:1], values[:1], weights=weights[:1], clamp=clamp, theta_max_deg=theta_max_deg)
     out = _fork.run_parts(lambda lo, hi: part(lo, hi, step), parts,
                           here=lambda lo, hi: part(lo, hi, hi - lo))  # its own pool works
