@@ -11,6 +11,8 @@ from typing import Annotated
 import typer
 from gonio_fit.cli._common import ExitCode, fail, print_json, stderr_is_terminal
 
+from gonio_fit._gc import gc_paused, gc_resumed
+
 FIT_HELP = """Fit clamped-quadratic control points to multi-angle measurements.
 
 INPUT is one or more export files or folders of them (searched recursively; --glob
@@ -62,6 +64,8 @@ NOTES_SHOWN = 10
 def _worst(sample) -> str:
     order = ("flat", "at_bound", "non_unique")
     statuses = {sample.channels[c].status for c in "Lab"}
+    if statuses == {"ok"}:  # nearly every sample of a big batch
+        return "ok"
     return next((s for s in order if s in statuses),
                 next(iter(sorted(statuses - {"ok"})), "ok"))
 
@@ -128,6 +132,7 @@ def _print_tables(samples, console) -> None:
 
 def register(app: typer.Typer) -> None:
     @app.command("fit", help=FIT_HELP, no_args_is_help=True)
+    @gc_paused()  # the job's few million objects live to its end: no collection walks them
     def fit_command(
         inputs: Annotated[list[Path] | None, typer.Argument(
             metavar="INPUT...", help="Export files or folders.")] = None,
@@ -240,7 +245,7 @@ def register(app: typer.Typer) -> None:
             from gonio_fit import uncertainty
 
             try:
-                with _progress_bar("bands") as tick:
+                with _progress_bar("bands") as tick, gc_resumed():  # long, with temporaries
                     found = uncertainty.bands_for_samples(
                         samples, method=bands, sigma=sigma_value, scheduler=scheduler,
                         progress=tick)
@@ -277,14 +282,15 @@ def register(app: typer.Typer) -> None:
         elif not quiet:
             from rich.console import Console
 
-            console = Console(highlight=False)
+            # Names print as they are (markup would eat a name's "[A]"; also less to load).
+            console = Console(highlight=False, markup=False, emoji=False)
             if verbose or len(samples) <= TABLES_UP_TO:
                 _print_tables(samples, console)
             else:
                 _print_summary(samples, console, f"document: {output}" if output is not None
                                else "no document written (use -o FILE or --json)")
         problems = [f"{s.name} {c}*: {s.channels[c].status}" for s in samples for c in "Lab"
-                    if s.channels[c].status in fail_statuses]
+                    if s.channels[c].status in fail_statuses] if fail_statuses else []
         for p in problems[:SUMMARY_ROWS]:
             sys.stderr.write(f"gonio: fit problem: {p}\n")
         if len(problems) > SUMMARY_ROWS:

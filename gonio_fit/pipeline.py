@@ -3,7 +3,8 @@
 ``fit_paths(paths)`` reads every file (:mod:`gonio_fit.readers`), prepares one
 curve set per sample and illumination angle, and fits all of them with a single
 batched call of :func:`gonio_fit.fit` (ragged samples padded with weight 0, which
-leaves every exact least-squares fit unchanged). Replicate readings are fitted
+leaves every exact least-squares fit unchanged; a big batch is split between this
+process and forks of it, one per core, :func:`fit_batch`). Replicate readings are fitted
 together as repeated angles and kept as replicates in the output
 (``extra["replicate"]``), so the uncertainty code can estimate noise from them.
 
@@ -21,11 +22,13 @@ import dataclasses
 import fnmatch
 import os
 import sys
+import threading
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from gonio_fit import _fork
 from gonio_fit._gc import gc_paused
 from gonio_fit._records import build
 from gonio_fit.io.document import ChannelFit, Sample
@@ -100,12 +103,6 @@ def fit_paths(
                             on_skip=on_skip, theta_max_deg=theta_max_deg)
 
 
-def _jax_started() -> bool:
-    """Whether JAX has started a backend (and its threads) in this process."""
-    bridge = sys.modules.get("jax._src.xla_bridge")
-    return bool(getattr(bridge, "_backends", None))
-
-
 def _pool(workers: int):
     """A process pool for reading. Forked while JAX has not started a backend (cheap:
     the readers are already imported; a spawned worker would import everything again,
@@ -114,7 +111,7 @@ def _pool(workers: int):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    method = "fork" if sys.platform == "linux" and not _jax_started() else "spawn"
+    method = "fork" if sys.platform == "linux" and not _fork.jax_started() else "spawn"
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method))
 
 
@@ -219,7 +216,6 @@ def fit_measurements(
     fitted_idx = np.flatnonzero(good)
     if not len(fitted_idx):
         return []
-    from gonio_fit.fit import fit
     from gonio_fit.model import evaluate
 
     # Pack the fitted samples, ragged ones padded with weight 0 (at their first reading).
@@ -241,23 +237,30 @@ def fit_measurements(
     weight[rows, pos] = 1.0
     lab_t = np.moveaxis(lab, 1, 2)  # (S, 3, n)
     w3 = np.broadcast_to(weight[:, None, :], lab_t.shape)
-    if clamp == "shared":
-        result = fit(theta, lab_t, weights=w3, clamp="shared", theta_max_deg=theta_max_deg)
-    else:
-        result = fit(theta[:, None, :], lab_t, weights=w3, theta_max_deg=theta_max_deg)
-    # (S, 3) arrays; the fitted curves at the fitted angles, all samples in one call.
-    fitted = np.asarray(evaluate(theta[:, :, None], result.face[:, None, :],
-                                 result.flop[:, None, :], result.theta_c_deg[:, None, :]))
+    angles = theta if clamp == "shared" else theta[:, None, :]
+    result = fit_batch(angles, lab_t, w3, clamp, theta_max_deg)  # (S, 3) arrays
+    # The fitted curves at the fitted angles, all samples in one call.
+    fitted = np.asarray(evaluate(theta[:, :, None], result["face"][:, None, :],
+                                 result["flop"][:, None, :], result["theta_c_deg"][:, None, :]))
     de = delta_e00(lab, fitted)
     rms = np.sqrt(np.sum(de**2 * weight, axis=1) / np.sum(weight, axis=1))
     finite = np.isfinite(rms)
-    for k in ("face", "flop", "theta_c_deg", "A", "B", "C", "rss"):
-        finite &= np.all(np.isfinite(np.asarray(getattr(result, k))), axis=-1)
-    numbers = np.stack([np.asarray(getattr(result, k)) for k in _CHANNEL_FIELDS[:-1]],
-                       axis=-1).tolist()  # (S, 3, 7)
-    statuses = np.asarray(result.status).tolist()  # (S, 3)
-    theta_l, lab_l, rms_l, finite_l = theta.tolist(), lab.tolist(), rms.tolist(), finite.tolist()
+    for k in _CHANNEL_FIELDS[:-1]:
+        finite &= np.all(np.isfinite(result[k]), axis=-1)
+    # Per sample only what is its own: every list below is made in one pass.
+    numbers = np.stack([result[k] for k in _CHANNEL_FIELDS[:-1]], axis=-1).reshape(-1, 7)
+    fits = [build(ChannelFit, zip(_CHANNEL_FIELDS, (*v, status), strict=True))
+            for v, status in zip(numbers.tolist(), result["status"].ravel().tolist(),
+                                 strict=True)]
+    lab_rows = list(map(tuple, lab.reshape(-1, 3).tolist()))
+    theta_l, rms_l, finite_l = theta.tolist(), rms.tolist(), finite.tolist()
+    n_kept_l, has_negative_l = n_kept.tolist(), has_negative.tolist()
+    replicates = np.concatenate([m.replicate for m in measurements]).tolist()
+    stamps = [t or None for m in measurements for t in m.timestamps]
+    where = [row for m in measurements for row in m.source_rows]
     bounds = np.concatenate([[0], np.cumsum(lens)]).tolist()
+    folded = (np.minimum.reduceat(asp_all, bounds[:-1]) < 0).tolist() if negative == "fold" \
+        else None
     out = []
     for s_, i in enumerate(fitted_idx.tolist()):
         m = measurements[i]
@@ -269,41 +272,96 @@ def fit_measurements(
             if on_skip is not None:
                 on_skip(f"skipped sample {m.name!r}: {err}")
             continue
-        values, status = numbers[s_], statuses[s_]
-        channels = {c: build(ChannelFit, zip(_CHANNEL_FIELDS, [*values[j], status[j]],
-                                             strict=True))
-                    for j, c in enumerate(("L", "a", "b"))}
-        k = int(n_kept[i])
-        used = keep[bounds[i]:bounds[i + 1]] if has_negative[i] else None
-        out.append(_sample(m, used, theta_l[s_][:k], lab_l[s_][:k], channels, rms_l[s_], clamp,
-                           negative))
+        a, b = bounds[i], bounds[i + 1]
+        used = None
+        if has_negative_l[i]:
+            used = keep[a:b]
+            extra = _extra_with_excluded(m, used, negative)
+            excluded = tuple(m.aspecular_deg[~used].tolist())
+        else:
+            extra = {"kind": "measured", "replicate": replicates[a:b],
+                     "timestamps": stamps[a:b], "source_rows": where[a:b], "negative": negative}
+            excluded = ()
+            if folded is not None and folded[i]:
+                extra["measured_angles_deg"] = m.aspecular_deg.tolist()
+        if m.metadata or m.texture or m.columns or m.spectral_delta_e00 is not None:
+            _add_metadata(extra, m, used)
+        k, j, r = n_kept_l[i], 3 * s_, n_max * s_
+        out.append(build(Sample, {
+            "name": m.name, "source": m.source, "illumination_deg": m.illumination_deg,
+            "illuminant": m.illuminant, "observer": m.observer,
+            "angles_deg": tuple(theta_l[s_][:k]), "lab": tuple(lab_rows[r:r + k]),
+            "excluded_angles_deg": excluded, "clamp": clamp,
+            "channels": {"L": fits[j], "a": fits[j + 1], "b": fits[j + 2]},
+            "fit_rms_delta_e00": rms_l[s_], "extra": extra}))
     return out
 
 
-def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, channels,
-            rms: float, clamp: str, negative: str) -> Sample:
-    """A Sample of one measurement; ``used`` None: every reading was fitted."""
-    if used is None:
-        stamps = [t or None for t in m.timestamps]
-        extra = {"kind": "measured", "replicate": m.replicate.tolist(), "timestamps": stamps,
-                 "source_rows": list(m.source_rows), "negative": negative}
-        excluded = ()
-        if negative == "fold" and m.aspecular_deg.min() < 0:
-            extra["measured_angles_deg"] = m.aspecular_deg.tolist()
-    else:
-        idx = np.flatnonzero(used).tolist()
-        out_idx = np.flatnonzero(~used).tolist()
-        extra = {
-            "kind": "measured",
-            "replicate": m.replicate[used].tolist(),
-            "timestamps": [m.timestamps[i] or None for i in idx],
-            "source_rows": [m.source_rows[i] for i in idx],
-            "negative": negative,
-            "excluded_lab": m.lab[~used].tolist(),
-            "excluded_replicate": m.replicate[~used].tolist(),
-            "excluded_source_rows": [m.source_rows[i] for i in out_idx],
-        }
-        excluded = tuple(m.aspecular_deg[~used].tolist())
+#: Samples per process from which a batch is fitted in several processes (this one and
+#: forks of it, one per core): below it a fork costs more than it saves (measured)
+FORK_MIN_SAMPLES = 1024
+
+
+def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp: str,
+              theta_max_deg: float) -> dict[str, np.ndarray]:
+    """:func:`gonio_fit.fit` over a batch of samples (first axis): its fields face ...
+    status, each (S, 3).
+
+    A big batch on the kernel's numpy path is split into one part per core, fitted by
+    this process and forks of it: numpy runs one core per process (the kernel's threads
+    share one interpreter lock). The kernel fits every curve on its own, so the parts
+    are the same numbers, bit for bit, as one call (tested)."""
+    from gonio_fit.fit import _NUMPY_TILE, NUMPY_MAX_CURVES, fit
+
+    def fields(results) -> dict[str, np.ndarray]:
+        return {k: np.concatenate([np.asarray(getattr(r, k)) for r in results])
+                for k in _CHANNEL_FIELDS}
+
+    count = len(values)
+    workers = _fork.workers(count, FORK_MIN_SAMPLES) if 3 * count <= NUMPY_MAX_CURVES else 1
+    if workers == 1:
+        return fields([fit(angles, values, weights=weights, clamp=clamp,
+                           theta_max_deg=theta_max_deg)])
+
+    def part(lo: int, hi: int, step: int) -> dict[str, np.ndarray]:
+        calls = [slice(i, min(i + step, hi)) for i in range(lo, hi, step)]
+        return fields([fit(angles[c], values[c], weights=weights[c], clamp=clamp,
+                           theta_max_deg=theta_max_deg) for c in calls])
+
+    # Where the kernel's thread pool already runs here, a child fits at most one numpy
+    # tile per call: fit() then runs in the calling thread and never gives work to the
+    # pool's copy, whose threads do not exist in the child. (Else each process fits its
+    # part in one call: 20 % less CPU than calls of one tile, measured.)
+    step = max(1, _NUMPY_TILE // 3) if threading.active_count() > 1 else count
+    bounds = [count * k // workers for k in range(workers + 1)]
+    parts = list(zip(bounds[:-1], bounds[1:], strict=True))
+    # The first call's lazy imports and caches made once, here, before the fork, not
+    # again in every process (numpy 2.4's np.unique imported numpy.ma: 60-75 ms each).
+    fit(angles[:1], values[:1], weights=weights[:1], clamp=clamp, theta_max_deg=theta_max_deg)
+    out = _fork.run_parts(lambda lo, hi: part(lo, hi, step), parts,
+                          here=lambda lo, hi: part(lo, hi, hi - lo))  # its own pool works
+    return {k: np.concatenate([o[k] for o in out]) for k in _CHANNEL_FIELDS}
+
+
+def _extra_with_excluded(m: Measurement, used: np.ndarray, negative: str) -> dict:
+    """The fit's record of a sample with readings left out (``used`` False)."""
+    idx = np.flatnonzero(used).tolist()
+    out_idx = np.flatnonzero(~used).tolist()
+    return {
+        "kind": "measured",
+        "replicate": m.replicate[used].tolist(),
+        "timestamps": [m.timestamps[i] or None for i in idx],
+        "source_rows": [m.source_rows[i] for i in idx],
+        "negative": negative,
+        "excluded_lab": m.lab[~used].tolist(),
+        "excluded_replicate": m.replicate[~used].tolist(),
+        "excluded_source_rows": [m.source_rows[i] for i in out_idx],
+    }
+
+
+def _add_metadata(extra: dict, m: Measurement, used: np.ndarray | None) -> None:
+    """The file's metadata, texture, extra columns and spectral check of a sample (only
+    its fitted readings; ``used`` None: all)."""
     for key in ("qc_job", "standard"):
         if key in m.metadata:
             extra[key] = m.metadata[key]
@@ -322,12 +380,6 @@ def _sample(m: Measurement, used: np.ndarray | None, angles: list, lab: list, ch
             "delta_e00_mean": float(de[have].mean()) if have.any() else None,
             "delta_e00_max": float(de[have].max()) if have.any() else None,
         }
-    return build(Sample, dict(
-        name=m.name, source=m.source, illumination_deg=m.illumination_deg,
-        illuminant=m.illuminant, observer=m.observer, angles_deg=tuple(angles),
-        lab=tuple(map(tuple, lab)), excluded_angles_deg=excluded,
-        clamp=clamp, channels=channels, fit_rms_delta_e00=rms, extra=extra,
-    ))
 
 
 def delta_e00(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
