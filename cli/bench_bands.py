@@ -191,9 +191,11 @@ def _timed_bands(sample, *, seed: int, **options):
                                                "cpu_s": time.thread_time() - t})
 
 
-#: Cluster configurations ``--clusters`` can name: Dask's defaults (a plain
-#: LocalCluster, the "before") and the one ``--scheduler local`` starts.
-CLUSTERS = ("defaults", "gonio")
+#: Configurations ``--clusters`` can name: Dask's defaults (a plain LocalCluster, the
+#: "before"), the one ``--scheduler local`` starts, and the control: the same tasks on
+#: a plain process pool of the same size, no Dask (what k busy processes cost this
+#: machine by themselves), in the order they run.
+CLUSTERS = ("gonio", "processes", "defaults")
 
 
 def _start_cluster(config: str, k: int):
@@ -205,6 +207,78 @@ def _start_cluster(config: str, k: int):
         return local_cluster(k)
     return LocalCluster(n_workers=k, threads_per_worker=1, processes=True,
                         dashboard_address=None, silence_logs=logging.ERROR)
+
+
+def _on_cluster(config: str, k: int, samples, seeds) -> dict:
+    """One LocalCluster's run: cold (start + 2 samples per worker), then all samples."""
+    from distributed import Client
+
+    from gonio_fit.uncertainty.cluster import map_bands
+
+    t0 = time.perf_counter()
+    with _start_cluster(config, k) as cluster:
+        address = cluster.scheduler_address
+        first = map_bands(_timed_bands, samples[:2 * k], seeds[:2 * k], scheduler=address)
+        cold_s = time.perf_counter() - t0
+        with Client(cluster, set_as_default=False) as client:
+            # CPU seconds: the workers' processes and this one (scheduler, nannies and
+            # client all live here with a LocalCluster).
+            w0, c0 = sum(client.run(time.process_time).values()), time.process_time()
+            t0 = time.perf_counter()
+            warm = map_bands(_timed_bands, samples, seeds, scheduler=address)
+            warm_s = time.perf_counter() - t0
+            workers_cpu = sum(client.run(time.process_time).values()) - w0
+            here_cpu = time.process_time() - c0
+    return {"first": first, "warm": warm, "cold_s": cold_s, "warm_s": warm_s,
+            "workers_cpu": workers_cpu, "here_cpu": here_cpu}
+
+
+def _pool_task(samples, seeds):
+    """A task on the plain process pool: (its process's CPU seconds, the bands)."""
+    from gonio_fit.uncertainty.cluster import _run_samples
+
+    c = time.process_time()
+    out = _run_samples(_timed_bands, samples, seeds, {})
+    return time.process_time() - c, out
+
+
+def _on_processes(k: int, samples, seeds) -> dict:
+    """The control: the cluster's tasks (same bounds) on ``k`` plain worker processes
+    (``concurrent.futures``, spawned as Dask's are), no Dask."""
+    import concurrent.futures
+    import multiprocessing
+
+    from gonio_fit.uncertainty.cluster import task_bounds
+
+    def run(pool, n: int):
+        futures = [pool.submit(_pool_task, samples[a:b], seeds[a:b])
+                   for a, b in task_bounds(n, k)]
+        done = [f.result() for f in futures]
+        return sum(c for c, _ in done), [b for _, bands in done for b in bands]
+
+    t0 = time.perf_counter()
+    with concurrent.futures.ProcessPoolExecutor(
+            k, mp_context=multiprocessing.get_context("spawn")) as pool:
+        _, first = run(pool, 2 * k)
+        cold_s = time.perf_counter() - t0
+        t0, c0 = time.perf_counter(), time.process_time()
+        workers_cpu, warm = run(pool, len(samples))
+        warm_s = time.perf_counter() - t0
+        here_cpu = time.process_time() - c0
+    return {"first": first, "warm": warm, "cold_s": cold_s, "warm_s": warm_s,
+            "workers_cpu": workers_cpu, "here_cpu": here_cpu}
+
+
+def _against_processes(rows: list[dict]) -> None:
+    """Each cluster row's ``vs_processes``: its overheads less the plain pool's of the
+    same size (when the control was measured)."""
+    plain = {r["workers"]: r for r in rows if r["config"] == "processes"}
+    for r in rows:
+        p = plain.get(r["workers"])
+        if p is not None and r is not p:
+            r["vs_processes"] = {key: r[key] - p[key] for key in
+                                 ("overhead_pct", "overhead_cpu_pct", "in_task_slowdown_pct",
+                                  "dask_cpu_pct")}
 
 
 def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1, 2),
@@ -227,13 +301,16 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1,
     ``dask_cpu_pct`` (everything else: the workers' event loops, scheduler, nannies,
     client, transfers), both relative to the serial CPU time; ``dask_cpu_per_s`` is
     that second part per second of the run, which a quiet machine pays per second too.
+    With the ``processes`` control measured too, each Dask row's ``vs_processes``
+    gives the same figures against the plain pool of its size instead of the serial
+    run (still per serial second): what Dask costs beyond what running ``k`` busy
+    processes on this machine costs by itself.
     """
     import statistics
 
     import numpy as np
-    from distributed import Client
 
-    from gonio_fit.uncertainty.cluster import map_bands, task_size
+    from gonio_fit.uncertainty.cluster import task_size
 
     counts = [len(range(k, n_samples, len(FAMILIES))) for k in range(len(FAMILIES))]
     samples = [s for k, f in enumerate(FAMILIES) for _, s in simulate(f, counts[k], seed + k)]
@@ -250,41 +327,29 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1,
     rows = []
     # 'gonio' first: a default LocalCluster's nannies leave MALLOC_TRIM_THRESHOLD_ in
     # this process's environment, which later worker processes would inherit.
-    for config in sorted(clusters, key=lambda c: c != "gonio"):
+    for config in sorted(clusters, key=CLUSTERS.index):
         for k in workers:
-            t0 = time.perf_counter()
-            with _start_cluster(config, k) as cluster:
-                address = cluster.scheduler_address
-                first = map_bands(_timed_bands, samples[:2 * k], seeds[:2 * k],
-                                  scheduler=address)
-                cold_s = time.perf_counter() - t0
-                with Client(cluster, set_as_default=False) as client:
-                    # CPU seconds: the workers' processes and this one (scheduler,
-                    # nannies and client all live here with a LocalCluster).
-                    w0, c0 = sum(client.run(time.process_time).values()), time.process_time()
-                    t0 = time.perf_counter()
-                    warm = map_bands(_timed_bands, samples, seeds, scheduler=address)
-                    warm_s = time.perf_counter() - t0
-                    workers_cpu = sum(client.run(time.process_time).values()) - w0
-                    here_cpu = time.process_time() - c0
+            run = (_on_processes(k, samples, seeds) if config == "processes"
+                   else _on_cluster(config, k, samples, seeds))
+            first, warm, warm_s = run["first"], run["warm"], run["warm_s"]
             same = all(np.array_equal(a.curve, warm[i].curve)
                        and np.array_equal(a.draws, warm[i].draws)
                        for a, i in zip(serial, subset, strict=True))
             same = same and all(np.array_equal(a.draws, b.draws)
                                 for a, b in zip(first, warm[:len(first)], strict=True))
             in_task = sum(b.diagnostics["cpu_s"] for b in warm)
-            cpu = workers_cpu + here_cpu
+            cpu = run["workers_cpu"] + run["here_cpu"]
             rows.append({
                 "config": config,
                 "workers": k,
                 "samples_per_task": task_size(n_samples, k),
-                "cold_s": cold_s,
+                "cold_s": run["cold_s"],
                 "warm_s": warm_s,
                 "tasks_per_s_per_worker": n_samples / warm_s / k,
                 "overhead_per_sample_s": (k * warm_s - serial_s) / n_samples,
                 "overhead_pct": 100.0 * (k * warm_s - serial_s) / serial_s,
-                "workers_cpu_s": workers_cpu,
-                "scheduler_client_cpu_s": here_cpu,
+                "workers_cpu_s": run["workers_cpu"],
+                "scheduler_client_cpu_s": run["here_cpu"],
                 "overhead_cpu_pct": 100.0 * (cpu - serial_cpu) / serial_cpu,
                 "in_task_slowdown_pct": 100.0 * (in_task - serial_in_task) / serial_cpu,
                 "dask_cpu_pct": 100.0 * (cpu - in_task - (serial_cpu - serial_in_task))
@@ -294,8 +359,10 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1,
                 "task_s_median": statistics.median(b.diagnostics["seconds"] for b in warm),
                 "identical_to_serial": same,
             })
+    _against_processes(rows)
     per_sample = serial_s / n_samples
-    best = min(rows, key=lambda r: r["overhead_pct"])
+    dask_rows = [r for r in rows if r["config"] != "processes"] or rows
+    best = min(dask_rows, key=lambda r: r["overhead_pct"])
     return {
         "samples": n_samples,
         "cores": os.cpu_count(),
@@ -333,8 +400,16 @@ def _dask_table(result: dict) -> str:
             f"{r['overhead_cpu_pct']:>5.1f}% {r['in_task_slowdown_pct']:>6.1f}% "
             f"{r['dask_cpu_pct']:>5.1f}% {r['dask_cpu_per_s']:>10.3f} "
             f"{'yes' if r['identical_to_serial'] else 'NO':>4}")
+    for r in result["rows"]:
+        if "vs_processes" in r:
+            v = r["vs_processes"]
+            lines.append(
+                f"{r['config']} x {r['workers']} against plain processes x {r['workers']}: "
+                f"overhead {v['overhead_pct']:+.1f}%, CPU {v['overhead_cpu_pct']:+.1f}%, in task "
+                f"{v['in_task_slowdown_pct']:+.1f}%, dask {v['dask_cpu_pct']:+.1f}% (of serial)")
     lines.append(
-        f"cluster: 'defaults' a plain LocalCluster, 'gonio' the one --scheduler local starts. "
+        f"cluster: 'defaults' a plain LocalCluster, 'gonio' the one --scheduler local starts, "
+        f"'processes' the same tasks on a plain process pool (no Dask: the control). "
         f"cold: cluster start to a first batch of 2 samples per worker. overhead = (workers "
         f"x warm - serial) / serial in wall seconds; CPU: the same in CPU seconds (workers + "
         f"this process: scheduler, nannies, client); it splits into 'in task' (the samples' "
@@ -360,7 +435,8 @@ def register(bench_app: typer.Typer) -> None:
                                          "K-th sample and scale."),
         clusters: str = typer.Option("gonio", "--clusters", metavar="C,...", help="With "
                                      "--dask: 'gonio' (the LocalCluster --scheduler local "
-                                     "starts), 'defaults' (Dask's own settings), or both."),
+                                     "starts), 'defaults' (Dask's own settings), "
+                                     "'processes' (a plain process pool: the control)."),
     ) -> None:
         """Uncertainty bands: emcee at several chain lengths and Laplace vs a long chain."""
         if dask:
