@@ -269,6 +269,12 @@ def _on_processes(k: int, samples, seeds) -> dict:
             "workers_cpu": workers_cpu, "here_cpu": here_cpu}
 
 
+def _hours_100k_on_64(per_sample_s: float, overhead_pct: float) -> float:
+    """Hours for 100,000 samples on 64 single-threaded workers at ``per_sample_s`` a
+    sample and ``overhead_pct`` (none below 0)."""
+    return 1e5 * per_sample_s * (1 + max(overhead_pct, 0) / 100) / 64 / 3600.0
+
+
 def _against_processes(rows: list[dict]) -> None:
     """Each cluster row's ``vs_processes``: its overheads less the plain pool's of the
     same size (when the control was measured)."""
@@ -374,8 +380,11 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1,
         "rows": rows,
         # 100,000 samples on 64 single-threaded workers, at this machine's serial
         # speed per core and the measured overhead of the best cluster here.
-        "estimate_64_cores_100k_h": 1e5 * per_sample * (1 + max(best["overhead_pct"], 0) / 100)
-        / 64 / 3600.0,
+        "estimate_64_cores_100k_h": _hours_100k_on_64(per_sample, best["overhead_pct"]),
+        # ... and with only Dask's part of it (against the plain pool of the same size):
+        # what running k busy processes costs is the machine's, not Dask's.
+        "estimate_64_cores_100k_dask_only_h": _hours_100k_on_64(
+            per_sample, best["vs_processes"]["overhead_pct"]) if "vs_processes" in best else None,
         "target_overhead_pct": 10.0,
     }
 
@@ -417,6 +426,9 @@ def _dask_table(result: dict) -> str:
         f"second; dask CPU/s: that rest per second of the run. Target <= "
         f"{result['target_overhead_pct']:g} %; estimate for 100,000 samples on 64 cores: "
         f"{result['estimate_64_cores_100k_h']:.2f} h")
+    if result["estimate_64_cores_100k_dask_only_h"] is not None:
+        lines.append(f"with Dask's part of the overhead only (against plain processes): "
+                     f"{result['estimate_64_cores_100k_dask_only_h']:.2f} h")
     return "\n".join(lines)
 
 

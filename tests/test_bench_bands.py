@@ -13,10 +13,11 @@ def test_the_plain_process_control_gives_the_serial_bands():
     res = CliRunner().invoke(app, ["bench", "bands", "--dask", "1", "--workers", "1",
                                    "--clusters", "processes", "--json"])
     assert res.exit_code == 0, res.output
-    (plain,) = json.loads(res.output)["rows"]
+    doc = json.loads(res.output)
+    (plain,) = doc["rows"]
     assert plain["config"] == "processes" and plain["identical_to_serial"]
     assert plain["workers_cpu_s"] > 0  # the tasks' CPU seconds, counted in the worker
-    assert "vs_processes" not in plain
+    assert "vs_processes" not in plain and doc["estimate_64_cores_100k_dask_only_h"] is None
 
 
 def test_a_cluster_is_compared_with_the_pool_of_its_own_size():

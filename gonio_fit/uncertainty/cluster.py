@@ -23,7 +23,13 @@ loop ticks every 20 ms, system monitors every 500 ms, work stealing, in every wo
 and in this process, which holds the scheduler and the nannies) cost 0.15 CPU s per
 second, 28 % of the serial path's CPU time for 40 samples on 2 loaded cores; with it
 0.026 CPU s per second, 6 % (``gonio bench bands --dask N --clusters defaults,gonio``
-measures both side by side).
+measures both side by side). The rest of a small cluster's overhead against the serial
+path is not Dask's: a sample's own CPU time in a worker's task thread is the same as
+in a plain process of a process pool (1.01x, 96 samples each on 2 workers, the two
+interleaved in one run; no cyclic collections in the tasks, no memory growth, BLAS
+helper threads idle), and both are ~9 % above one process alone on this 2-core
+machine: two busy processes slow each other whatever runs them
+(``--clusters gonio,processes`` puts the cluster beside such a pool).
 """
 
 from __future__ import annotations
