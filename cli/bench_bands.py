@@ -381,10 +381,13 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1,
         # 100,000 samples on 64 single-threaded workers, at this machine's serial
         # speed per core and the measured overhead of the best cluster here.
         "estimate_64_cores_100k_h": _hours_100k_on_64(per_sample, best["overhead_pct"]),
-        # ... and with only Dask's part of it (against the plain pool of the same size):
-        # what running k busy processes costs is the machine's, not Dask's.
+        # ... and with only Dask's part of it (against the plain pool of the same size,
+        # the larger of wall and CPU seconds): what running k busy processes costs is
+        # the machine's, not Dask's.
         "estimate_64_cores_100k_dask_only_h": _hours_100k_on_64(
-            per_sample, best["vs_processes"]["overhead_pct"]) if "vs_processes" in best else None,
+            per_sample, max(best["vs_processes"]["overhead_pct"],
+                            best["vs_processes"]["overhead_cpu_pct"]))
+        if "vs_processes" in best else None,
         "target_overhead_pct": 10.0,
     }
 
