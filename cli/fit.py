@@ -248,7 +248,7 @@ def register(app: typer.Typer) -> None:
                 with _progress_bar("bands") as tick, gc_resumed():  # long, with temporaries
                     found = uncertainty.bands_for_samples(
                         samples, method=bands, sigma=sigma_value, scheduler=scheduler,
-                        progress=tick)
+                        progress=tick, keep_draws=corner)
             except OSError as exc:  # the scheduler cannot be reached
                 raise fail(f"--scheduler {scheduler}: {exc}") from None
             band_objects = dict(enumerate(found))

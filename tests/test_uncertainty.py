@@ -74,8 +74,12 @@ def test_emcee_bands_document_contract_and_determinism():
         assert set(ch["tau"]) and ch["ess"] >= 1000 and 0 < ch["acceptance_fraction"] < 1
         assert ch["status"] == "ok" and ch["n_steps"] >= 50 * max(ch["tau"].values())
     assert doc["band_diagnostics"]["sigma_source"] == "replicates"
-    again = bands_for_sample(s, method="emcee", seed=3)
+    # The same seed gives the same bands; without the draws (what `gonio fit --bands`
+    # keeps unless it plots corners) nothing else changes.
+    again = bands_for_sample(s, method="emcee", seed=3, keep_draws=False)
     assert np.array_equal(again.curve, b.curve)
+    assert np.array_equal(again.intervals, b.intervals)
+    assert b.draws.shape[0] >= 1000 and again.draws.shape == (0, 9)
     # The median curve passes near the exact fit.
     fitted = s.evaluate(b.angles_deg).T
     assert np.max(np.abs(b.curve[..., 3] - fitted)) < 0.1

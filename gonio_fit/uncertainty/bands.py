@@ -117,6 +117,7 @@ def bands_for_sample(
     min_steps: int = MIN_STEPS,
     max_steps: int = MAX_STEPS,
     ess_target: float = ESS_TARGET,
+    keep_draws: bool = True,
 ) -> Bands:
     """Bands of one :class:`gonio_fit.io.document.Sample`.
 
@@ -125,7 +126,9 @@ def bands_for_sample(
     channel). ``sigma``: None (replicates, else the default), three floats, or
     ``"fit"`` (:func:`~gonio_fit.uncertainty.noise.noise_model`). ``band_angles_deg``
     default: :func:`default_band_angles` of the fitted angles. Deterministic for a
-    given ``seed``.
+    given ``seed``. ``keep_draws=False``: no draws kept (S = 0; bands, intervals and
+    diagnostics unchanged): they are 288 kB a sample, which a run over an archive of
+    100,000 samples could not hold.
     """
     if method not in METHODS:
         raise ValueError(f"method must be 'emcee' or 'laplace', got {method!r}")
@@ -244,7 +247,8 @@ def bands_for_sample(
     }
     return Bands(
         method=method, levels=lv, angles_deg=band, curve=curve, intervals=intervals,
-        draws=draws9.reshape(-1, 9), diagnostics=diagnostics,
+        draws=draws9.reshape(-1, 9) if keep_draws else np.empty((0, 9)),
+        diagnostics=diagnostics,
     )
 
 
