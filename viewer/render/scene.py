@@ -1010,13 +1010,7 @@ class Scene:
         ctx.disable(mgl.BLEND)
         ctx.enable(mgl.DEPTH_TEST)
         if surface:
-            ctx.depth_func = "<"
-            if states[0][0]["cull"]:
-                # Closed meshes: skip back faces (half the triangles of a sphere).
-                ctx.front_face = "ccw"
-                ctx.enable(mgl.CULL_FACE)
-            else:
-                ctx.disable(mgl.CULL_FACE)
+            self._depth_and_culling(states[0][0])
             deferred = states[0][0]["geometry"] is not None
             if deferred:
                 self._geometry_pass(states[0][0], self._shading_target(encode), (pw, ph))
@@ -1109,6 +1103,16 @@ class Scene:
         data = resolved.read(components=4, dtype="f1")
         atlas = rgba_to_rgb_top_down(data, n * w, h)
         return [np.ascontiguousarray(atlas[:, i * w:(i + 1) * w]) for i in range(n)]
+
+    def _depth_and_culling(self, state: dict) -> None:
+        """Depth test "<"; closed meshes skip back faces (half the triangles of a sphere)."""
+        ctx, mgl = self.ctx, self._moderngl
+        ctx.depth_func = "<"
+        if state["cull"]:
+            ctx.front_face = "ccw"
+            ctx.enable(mgl.CULL_FACE)
+        else:
+            ctx.disable(mgl.CULL_FACE)
 
     def _bind_frame_textures(self, state: dict, env_map) -> None:
         for unit, name in ((2, "env_coat"), (3, "env_hi"), (4, "env_sharp")):
@@ -1221,12 +1225,7 @@ class Scene:
         ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         ctx.disable(mgl.BLEND)
         ctx.enable(mgl.DEPTH_TEST)
-        ctx.depth_func = "<"
-        if states[0][0]["cull"]:
-            ctx.front_face = "ccw"
-            ctx.enable(mgl.CULL_FACE)
-        else:
-            ctx.disable(mgl.CULL_FACE)
+        self._depth_and_culling(states[0][0])
         for i, (state, env_map) in enumerate(states):
             ctx.viewport = (i * w, 0, w, h)
             self._bind_frame_textures(state, env_map)
