@@ -17,7 +17,7 @@ import sys
 import threading
 from collections.abc import Callable
 
-__all__ = ["collect", "jax_started", "start", "stop", "workers"]
+__all__ = ["collect", "jax_started", "run_parts", "start", "stop", "workers"]
 
 
 def jax_started() -> bool:

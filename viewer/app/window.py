@@ -548,12 +548,9 @@ class ViewerWindow(QtWidgets.QMainWindow):
         t0 = time.perf_counter()
         try:
             side = job["side"]
-            if self._thumb_scene is None:
-                self._thumb_scene = self._scene_factory(side, side)
             order = list(job["todo"])
-            designs = [scene_design(self.seen(self.variation_cells[rc].design)[1])
-                       for rc in order]
-            images = draw_grid(self._thumb_scene, (side, side), self._settings(True), designs)
+            images = draw_grid(self._thumb(side), (side, side), self._settings(True),
+                               self._tile_designs(order))
         except Exception as exc:
             self.report_error(f"variation render failed: {exc}")
             self._variation_job = None
@@ -587,10 +584,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
             # one request, every tile drawn in one framebuffer (Scene.render_tiles)
             order = list(job["todo"])
             try:
-                designs = [scene_design(self.seen(self.variation_cells[rc].design)[1])
-                           for rc in order]
                 args = RenderClient.grid_args((side, side), self._settings_kw(thumb=True),
-                                              designs)
+                                              self._tile_designs(order))
             except Exception as exc:
                 self.report_error(f"variations failed: {exc}")
                 self._variation_job = None
@@ -600,6 +595,18 @@ class ViewerWindow(QtWidgets.QMainWindow):
                         self._grid_arrived(job, order, images, seconds, error))
         elif step:
             self._variation_step_timer.start()
+
+    def _tile_designs(self, order: list) -> list[dict]:
+        """The scene designs of the Variations cells ``order``, as the tiles draw them."""
+        return [scene_design(self.seen(self.variation_cells[rc].design)[1]) for rc in order]
+
+    def _thumb(self, side: int):
+        """The in-process scene of Variations tiles, ``side`` square."""
+        if self._thumb_scene is None:
+            self._thumb_scene = self._scene_factory(side, side)
+        elif self._thumb_scene.width != side:
+            self._thumb_scene.resize(side, side)
+        return self._thumb_scene
 
     def _grid_arrived(self, job: dict, order: list, images, seconds: float,
                       error: str) -> None:
@@ -627,14 +634,9 @@ class ViewerWindow(QtWidgets.QMainWindow):
             return False
         t0 = time.perf_counter()
         try:
-            side = job["side"]
-            if self._thumb_scene is None:
-                self._thumb_scene = self._scene_factory(side, side)
-            elif self._thumb_scene.width != side:
-                self._thumb_scene.resize(side, side)
             rc = job["todo"].pop(0)
-            job["images"][rc] = self._draw(self._thumb_scene, self.variation_cells[rc].design,
-                                           thumb=True).copy()
+            job["images"][rc] = self._draw(self._thumb(job["side"]),
+                                           self.variation_cells[rc].design, thumb=True).copy()
         except Exception as exc:
             self.report_error(f"variation render failed: {exc}")
             self._variation_job = None
