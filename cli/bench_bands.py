@@ -178,24 +178,28 @@ def _table(result: dict) -> str:
 
 
 def _timed_bands(sample, *, seed: int, **options):
-    """:func:`bands_for_sample` with ``diagnostics["cpu_s"]``: the CPU seconds of the
-    thread that computed it (a worker's own event loop and this process's other
-    threads are not in it)."""
+    """:func:`bands_for_sample` with, in ``diagnostics``: ``cpu_s``, the CPU seconds of
+    the thread that computed it (a worker's own event loop and this process's other
+    threads are not in it), ``t_start`` / ``t_end`` (``time.time()``) and ``pid``."""
     import dataclasses
 
     from gonio_fit.uncertainty import bands_for_sample
 
-    t = time.thread_time()
+    t, w = time.thread_time(), time.time()
     b = bands_for_sample(sample, seed=seed, **options)
-    return dataclasses.replace(b, diagnostics={**b.diagnostics,
-                                               "cpu_s": time.thread_time() - t})
+    return dataclasses.replace(b, diagnostics={
+        **b.diagnostics, "cpu_s": time.thread_time() - t, "t_start": w, "t_end": time.time(),
+        "pid": os.getpid()})
 
 
-#: Configurations ``--clusters`` can name: Dask's defaults (a plain LocalCluster, the
-#: "before"), the one ``--scheduler local`` starts, and the control: the same tasks on
-#: a plain process pool of the same size, no Dask (what k busy processes cost this
-#: machine by themselves), in the order they run.
-CLUSTERS = ("gonio", "processes", "defaults")
+#: Configurations ``--clusters`` can name: the LocalCluster ``--scheduler local``
+#: starts; the control: the same tasks on a plain process pool of the same size, no
+#: Dask (what k busy processes cost this machine by themselves); that cluster with
+#: tasks that send the posterior draws back (``gonio fit --corner``); and Dask's
+#: defaults (a plain LocalCluster, the "before"). Started in this order.
+CLUSTERS = ("gonio", "processes", "draws", "defaults")
+#: The 100,000-sample estimate's cluster: single-threaded workers.
+CORES_ESTIMATE = 64
 
 
 def _start_cluster(config: str, k: int):
@@ -203,235 +207,404 @@ def _start_cluster(config: str, k: int):
 
     from gonio_fit.uncertainty.cluster import local_cluster
 
-    if config == "gonio":
-        return local_cluster(k)
-    return LocalCluster(n_workers=k, threads_per_worker=1, processes=True,
-                        dashboard_address=None, silence_logs=logging.ERROR)
+    if config == "defaults":
+        return LocalCluster(n_workers=k, threads_per_worker=1, processes=True,
+                            dashboard_address=None, silence_logs=logging.ERROR)
+    return local_cluster(k)
 
 
-def _on_cluster(config: str, k: int, samples, seeds) -> dict:
-    """One LocalCluster's run: cold (start + 2 samples per worker), then all samples."""
-    from distributed import Client
-
-    from gonio_fit.uncertainty.cluster import map_bands
-
-    t0 = time.perf_counter()
-    with _start_cluster(config, k) as cluster:
-        address = cluster.scheduler_address
-        first = map_bands(_timed_bands, samples[:2 * k], seeds[:2 * k], scheduler=address)
-        cold_s = time.perf_counter() - t0
-        with Client(cluster, set_as_default=False) as client:
-            # CPU seconds: the workers' processes and this one (scheduler, nannies and
-            # client all live here with a LocalCluster).
-            w0, c0 = sum(client.run(time.process_time).values()), time.process_time()
-            t0 = time.perf_counter()
-            warm = map_bands(_timed_bands, samples, seeds, scheduler=address)
-            warm_s = time.perf_counter() - t0
-            workers_cpu = sum(client.run(time.process_time).values()) - w0
-            here_cpu = time.process_time() - c0
-    return {"first": first, "warm": warm, "cold_s": cold_s, "warm_s": warm_s,
-            "workers_cpu": workers_cpu, "here_cpu": here_cpu}
+def _idle_s(results, k: int, t0: float, t1: float) -> float:
+    """Worker-seconds of a block before each worker's first sample and after its last
+    (filling and draining the pipeline, which a whole run pays once, not per block)."""
+    spans: dict[int, list[float]] = {}
+    for b in results:
+        d = b.diagnostics
+        span = spans.setdefault(d["pid"], [d["t_start"], d["t_end"]])
+        span[0], span[1] = min(span[0], d["t_start"]), max(span[1], d["t_end"])
+    idle = sum(max(0.0, a - t0) + max(0.0, t1 - z) for a, z in spans.values())
+    return idle + (k - len(spans)) * (t1 - t0)
 
 
-def _pool_task(samples, seeds):
+class _ClusterArm:
+    """A LocalCluster of ``k`` workers, started once, then fed block after block through
+    :func:`~gonio_fit.uncertainty.cluster.map_bands` on one client."""
+
+    def __init__(self, config: str, k: int, options: dict, shared=None):
+        self.config, self.k, self.options = config, k, options
+        self.cluster, self.client = shared or (None, None)
+
+    def start(self, samples, seeds) -> float | None:
+        from distributed import Client
+
+        from gonio_fit.uncertainty.cluster import map_bands
+
+        if self.client is not None:
+            return None  # a cluster started by another arm
+        t0 = time.perf_counter()
+        self.cluster = _start_cluster(self.config, self.k)
+        self.client = Client(self.cluster, set_as_default=False)
+        map_bands(_timed_bands, samples, seeds, scheduler=self.client, **self.options)
+        return time.perf_counter() - t0
+
+    def _workers_cpu(self) -> float:
+        return sum(self.client.run(time.process_time).values())
+
+    def run(self, samples, seeds) -> tuple[float, float, list]:
+        """(wall seconds, CPU seconds of the workers and this process, bands)."""
+        from gonio_fit.uncertainty.cluster import map_bands
+
+        done = []
+        w0, c0, t0 = self._workers_cpu(), time.process_time(), time.time()
+        out = map_bands(_timed_bands, samples, seeds, scheduler=self.client,
+                        progress=lambda k, n: done.append(k), **self.options)
+        wall, here = time.time() - t0, time.process_time() - c0
+        return wall, self._workers_cpu() - w0 + here, out
+
+    def empty_task_ms(self, n: int = 200) -> float:
+        """Worker-milliseconds per task of ``n`` tasks that do nothing: Dask's own cost
+        of one task (submit, schedule, run, send back, release)."""
+        t0 = time.perf_counter()
+        self.client.gather(self.client.map(_nothing, range(n), pure=False))
+        return 1000.0 * self.k * (time.perf_counter() - t0) / n
+
+    def close(self) -> None:
+        if self.cluster is not None:
+            self.client.close()
+            self.cluster.close()
+
+
+def _nothing(i):
+    return i
+
+
+def _pool_task(samples, seeds, options):
     """A task on the plain process pool: (its process's CPU seconds, the bands)."""
     from gonio_fit.uncertainty.cluster import _run_samples
 
     c = time.process_time()
-    out = _run_samples(_timed_bands, samples, seeds, {})
+    out = _run_samples(_timed_bands, samples, seeds, options)
     return time.process_time() - c, out
 
 
-def _on_processes(k: int, samples, seeds) -> dict:
+class _PoolArm:
     """The control: the cluster's tasks (same bounds) on ``k`` plain worker processes
     (``concurrent.futures``, spawned as Dask's are), no Dask."""
-    import concurrent.futures
-    import multiprocessing
 
-    from gonio_fit.uncertainty.cluster import task_bounds
+    config = "processes"
 
-    def run(pool, n: int):
-        futures = [pool.submit(_pool_task, samples[a:b], seeds[a:b])
-                   for a, b in task_bounds(n, k)]
+    def __init__(self, k: int, options: dict):
+        self.k, self.options, self.pool = k, options, None
+
+    def start(self, samples, seeds) -> float:
+        import concurrent.futures
+        import multiprocessing
+
+        t0 = time.perf_counter()
+        self.pool = concurrent.futures.ProcessPoolExecutor(
+            self.k, mp_context=multiprocessing.get_context("spawn"))
+        self.run(samples, seeds)
+        return time.perf_counter() - t0
+
+    def run(self, samples, seeds) -> tuple[float, float, list]:
+        from gonio_fit.uncertainty.cluster import task_bounds
+
+        c0, t0 = time.process_time(), time.time()
+        futures = [self.pool.submit(_pool_task, samples[a:b], seeds[a:b], self.options)
+                   for a, b in task_bounds(len(samples), self.k)]
         done = [f.result() for f in futures]
-        return sum(c for c, _ in done), [b for _, bands in done for b in bands]
+        wall, here = time.time() - t0, time.process_time() - c0
+        return wall, sum(c for c, _ in done) + here, [b for _, bands in done for b in bands]
 
-    t0 = time.perf_counter()
-    with concurrent.futures.ProcessPoolExecutor(
-            k, mp_context=multiprocessing.get_context("spawn")) as pool:
-        _, first = run(pool, 2 * k)
-        cold_s = time.perf_counter() - t0
-        t0, c0 = time.perf_counter(), time.process_time()
-        workers_cpu, warm = run(pool, len(samples))
-        warm_s = time.perf_counter() - t0
-        here_cpu = time.process_time() - c0
-    return {"first": first, "warm": warm, "cold_s": cold_s, "warm_s": warm_s,
-            "workers_cpu": workers_cpu, "here_cpu": here_cpu}
+    def close(self) -> None:
+        self.pool.shutdown()
 
 
-def _hours_100k_on_64(per_sample_s: float, overhead_pct: float) -> float:
-    """Hours for 100,000 samples on 64 single-threaded workers at ``per_sample_s`` a
-    sample and ``overhead_pct`` (none below 0)."""
-    return 1e5 * per_sample_s * (1 + max(overhead_pct, 0) / 100) / 64 / 3600.0
+def _block_ratios(serial: dict, arm: dict, work: tuple[float, float]) -> dict:
+    """One block's figures of one arm against the serial arm, in %.
+
+    ``serial``: wall_s, cpu_s (this process), task_cpu (its samples' threads);
+    ``arm``: k, wall_s, cpu_s (workers + this process), idle_s (:func:`_idle_s`),
+    task_cpu (all the block's samples), task_cpu_sub (those the serial arm ran).
+    ``work``: (all the block's samples, the serial arm's) in in-task CPU seconds of the
+    other arms, so a serial arm that ran 1 sample in K is scaled by what its samples
+    weigh, not by their count. overhead = k x wall / serial - 1 (core-seconds the
+    serial path would not spend); steady: without the block's idle_s; cpu: in CPU
+    seconds; in_task: the same samples' own threads; own: the CPU outside the tasks,
+    less the serial process's own, per serial CPU second."""
+    f = work[0] / work[1]
+    s_wall, s_cpu = serial["wall_s"] * f, serial["cpu_s"] * f
+    k = arm["k"]
+    return {
+        "wall_pct": 100.0 * (k * arm["wall_s"] / s_wall - 1),
+        "steady_pct": 100.0 * ((k * arm["wall_s"] - arm["idle_s"]) / s_wall - 1),
+        "cpu_pct": 100.0 * (arm["cpu_s"] / s_cpu - 1),
+        "in_task_pct": 100.0 * (arm["task_cpu_sub"] / serial["task_cpu"] - 1),
+        "own_cpu_pct": 100.0 * ((arm["cpu_s"] - arm["task_cpu"]) / s_cpu
+                                - (serial["cpu_s"] - serial["task_cpu"]) / serial["cpu_s"]),
+    }
 
 
-def _against_processes(rows: list[dict]) -> None:
-    """Each cluster row's ``vs_processes``: its overheads less the plain pool's of the
-    same size (when the control was measured)."""
-    plain = {r["workers"]: r for r in rows if r["config"] == "processes"}
-    for r in rows:
-        p = plain.get(r["workers"])
-        if p is not None and r is not p:
-            r["vs_processes"] = {key: r[key] - p[key] for key in
-                                 ("overhead_pct", "overhead_cpu_pct", "in_task_slowdown_pct",
-                                  "dask_cpu_pct")}
+def _against_pool(arm: dict, pool: dict) -> dict:
+    """One block's figures of a Dask arm against the plain pool of its size (the same
+    samples in the same tasks), in %, and Dask's cost per task in worker-ms."""
+    return {
+        "wall_pct": 100.0 * (arm["wall_s"] / pool["wall_s"] - 1),
+        "steady_pct": 100.0 * ((arm["k"] * arm["wall_s"] - arm["idle_s"])
+                               / (pool["k"] * pool["wall_s"] - pool["idle_s"]) - 1),
+        "cpu_pct": 100.0 * (arm["cpu_s"] / pool["cpu_s"] - 1),
+        "ms_per_task": 1000.0 * arm["k"] * (arm["wall_s"] - pool["wall_s"]) / arm["tasks"],
+    }
 
 
-def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (1, 2),
-                   serial_every: int = 1, clusters: tuple[str, ...] = ("gonio",)) -> dict:
-    """emcee bands of ``n_samples`` simulated panels: serial against a LocalCluster of
-    each size in ``workers`` (single-threaded worker processes) and each configuration
-    in ``clusters`` (:data:`CLUSTERS`), side by side.
-
-    The serial path runs every ``serial_every``-th sample (every family in proportion)
-    and its time is scaled to all of them: a whole serial run of 1,000 samples costs
-    ten minutes of one core. Per cluster: ``cold_s`` from starting the cluster to
-    the end of a first batch of two samples per worker (worker start, imports and JIT
-    compiles); ``warm_s`` all samples on the warmed cluster. ``overhead_pct`` =
-    (workers x warm_s - serial_s) / serial_s: the part of the cluster's core-seconds
-    not spent as the serial path would; ``overhead_cpu_pct`` the same in CPU seconds
-    (the workers' processes plus this one, which holds the scheduler, the nannies and
-    the client, against the serial run's process), which load from other programs on
-    the machine inflates far less. It splits into ``in_task_slowdown_pct`` (the
-    samples' own threads' CPU seconds inside the tasks against the serial path's) and
-    ``dask_cpu_pct`` (everything else: the workers' event loops, scheduler, nannies,
-    client, transfers), both relative to the serial CPU time; ``dask_cpu_per_s`` is
-    that second part per second of the run, which a quiet machine pays per second too.
-    With the ``processes`` control measured too, each Dask row's ``vs_processes``
-    gives the same figures against the plain pool of its size instead of the serial
-    run (still per serial second): what Dask costs beyond what running ``k`` busy
-    processes on this machine costs by itself.
-    """
-    import statistics
-
+def _spread(values) -> dict:
+    """Median of the block figures with its spread (quartiles, extremes)."""
     import numpy as np
 
-    from gonio_fit.uncertainty.cluster import task_size
+    v = np.asarray(list(values), float)
+    q = np.percentile(v, [0, 25, 50, 75, 100])
+    return {"median": float(q[2]), "p25": float(q[1]), "p75": float(q[3]),
+            "min": float(q[0]), "max": float(q[4]), "blocks": len(v)}
+
+
+def _summaries(per_block: list[dict]) -> dict:
+    """{figure: _spread} over blocks of dicts of figures."""
+    return {key: _spread(b[key] for b in per_block) for key in per_block[0]}
+
+
+def _same(a, b) -> bool:
+    import numpy as np
+
+    return all(np.array_equal(getattr(a, key), getattr(b, key))
+               for key in ("curve", "intervals", "levels", "angles_deg"))
+
+
+def _hours_100k(per_sample_s: float, overhead_pct: float, cores: int = CORES_ESTIMATE) -> float:
+    """Hours for 100,000 samples on ``cores`` single-threaded workers at ``per_sample_s``
+    a sample and ``overhead_pct`` (none below 0)."""
+    return 1e5 * per_sample_s * (1 + max(overhead_pct, 0) / 100) / cores / 3600.0
+
+
+def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,),
+                   serial_every: int = 1, clusters: tuple[str, ...] = ("gonio", "processes"),
+                   block: int | None = None) -> dict:
+    """emcee bands of ``n_samples`` simulated panels: serial in this process against a
+    LocalCluster of each size in ``workers`` (single-threaded worker processes) and each
+    configuration in ``clusters`` (:data:`CLUSTERS`), interleaved.
+
+    Every arm is started first (``cold_s``: start to the end of a first batch of two
+    samples per worker: worker start, imports, JIT compiles). Then the samples go in
+    blocks of ``block`` (default 8 x ``serial_every``) that take turns: each block
+    through the serial path (only every ``serial_every``-th sample: a serial run of
+    1,000 samples is ten minutes of one core) and through every arm, the arms' order
+    rotating from block to block, so a change in the host's speed hits every arm
+    alike and each block's ratios compare arms under the same conditions. Each figure
+    is the median of the block ratios (:func:`_block_ratios`, :func:`_against_pool`)
+    with its quartiles. Results are compared with the serial path's (same seeds) on
+    every sample it ran, and across the arms on all samples. Tasks return no draws
+    (as ``gonio fit --bands``), except in the ``draws`` arm.
+    """
+    import pickle
+    import statistics
+
+    from gonio_fit.uncertainty.cluster import task_bounds, task_size
 
     counts = [len(range(k, n_samples, len(FAMILIES))) for k in range(len(FAMILIES))]
     samples = [s for k, f in enumerate(FAMILIES) for _, s in simulate(f, counts[k], seed + k)]
     seeds = [seed + i for i in range(n_samples)]  # as bands_for_samples gives them
-    subset = list(range(0, n_samples, serial_every))
-    scale = n_samples / len(subset)
-    _timed_bands(samples[0], seed=seed)  # warm-up: JIT compiles in this process
-    t0, c0 = time.perf_counter(), time.process_time()
-    serial = [_timed_bands(samples[i], seed=seeds[i]) for i in subset]
-    serial_s = scale * (time.perf_counter() - t0)
-    serial_cpu = scale * (time.process_time() - c0)
-    serial_in_task = scale * sum(b.diagnostics["cpu_s"] for b in serial)
-    serial_task = statistics.median(b.diagnostics["seconds"] for b in serial)
-    rows = []
-    # 'gonio' first: a default LocalCluster's nannies leave MALLOC_TRIM_THRESHOLD_ in
-    # this process's environment, which later worker processes would inherit.
-    for config in sorted(clusters, key=CLUSTERS.index):
-        for k in workers:
-            run = (_on_processes(k, samples, seeds) if config == "processes"
-                   else _on_cluster(config, k, samples, seeds))
-            first, warm, warm_s = run["first"], run["warm"], run["warm_s"]
-            same = all(np.array_equal(a.curve, warm[i].curve)
-                       and np.array_equal(a.draws, warm[i].draws)
-                       for a, i in zip(serial, subset, strict=True))
-            same = same and all(np.array_equal(a.draws, b.draws)
-                                for a, b in zip(first, warm[:len(first)], strict=True))
-            in_task = sum(b.diagnostics["cpu_s"] for b in warm)
-            cpu = run["workers_cpu"] + run["here_cpu"]
-            rows.append({
-                "config": config,
-                "workers": k,
-                "samples_per_task": task_size(n_samples, k),
-                "cold_s": run["cold_s"],
-                "warm_s": warm_s,
-                "tasks_per_s_per_worker": n_samples / warm_s / k,
-                "overhead_per_sample_s": (k * warm_s - serial_s) / n_samples,
-                "overhead_pct": 100.0 * (k * warm_s - serial_s) / serial_s,
-                "workers_cpu_s": run["workers_cpu"],
-                "scheduler_client_cpu_s": run["here_cpu"],
-                "overhead_cpu_pct": 100.0 * (cpu - serial_cpu) / serial_cpu,
-                "in_task_slowdown_pct": 100.0 * (in_task - serial_in_task) / serial_cpu,
-                "dask_cpu_pct": 100.0 * (cpu - in_task - (serial_cpu - serial_in_task))
-                / serial_cpu,
-                "dask_cpu_per_s": (cpu - in_task) / warm_s,
-                "speedup": serial_s / warm_s,
-                "task_s_median": statistics.median(b.diagnostics["seconds"] for b in warm),
-                "identical_to_serial": same,
-            })
-    _against_processes(rows)
+    block = block or 8 * serial_every
+    plain = {"keep_draws": False}
+    with_draws = _timed_bands(samples[0], seed=seed)  # warm-up: JIT compiles here
+    payload = {
+        "task_args_bytes": len(pickle.dumps((samples[:MAX_TASK], seeds[:MAX_TASK], plain))),
+        "result_bytes_per_sample": len(pickle.dumps(
+            _timed_bands(samples[0], seed=seed, **plain))),
+        "result_with_draws_bytes_per_sample": len(pickle.dumps(with_draws)),
+    }
+    arms: dict[tuple[str, int], object] = {}
+    cold: dict[tuple[str, int], float | None] = {}
+    try:
+        for config in sorted(set(clusters), key=CLUSTERS.index):
+            for k in workers:
+                if config == "processes":
+                    arm = _PoolArm(k, plain)
+                elif config == "draws":
+                    base = arms.get(("gonio", k))
+                    arm = _ClusterArm("gonio", k, {"keep_draws": True},
+                                      shared=(None, base.client) if base else None)
+                else:
+                    arm = _ClusterArm(config, k, plain)
+                arms[config, k] = arm
+                cold[config, k] = arm.start(samples[:2 * k], seeds[:2 * k])
+        names = ["serial", *arms]
+        blocks: list[dict] = []
+        results: dict = {name: [None] * n_samples for name in names}
+        for n_block, a in enumerate(range(0, n_samples, block)):
+            z = min(n_samples, a + block)
+            sub = [i for i in range(a, z) if i % serial_every == 0]
+            rec = {}
+            for name in names[n_block % len(names):] + names[:n_block % len(names)]:
+                if name == "serial":
+                    t0, c0 = time.time(), time.process_time()
+                    out = [_timed_bands(samples[i], seed=seeds[i], **plain) for i in sub]
+                    rec[name] = {"wall_s": time.time() - t0, "cpu_s": time.process_time() - c0,
+                                 "task_cpu": sum(b.diagnostics["cpu_s"] for b in out)}
+                    for i, b in zip(sub, out, strict=True):
+                        results[name][i] = b
+                    continue
+                arm = arms[name]
+                t0 = time.time()
+                wall, cpu, out = arm.run(samples[a:z], seeds[a:z])
+                results[name][a:z] = out
+                rec[name] = {"k": arm.k, "wall_s": wall, "cpu_s": cpu,
+                             "idle_s": _idle_s(out, arm.k, t0, t0 + wall),
+                             "tasks": len(task_bounds(z - a, arm.k)),
+                             "task_cpu": sum(b.diagnostics["cpu_s"] for b in out),
+                             "task_cpu_sub": sum(out[i - a].diagnostics["cpu_s"] for i in sub)}
+            work_all = sum(rec[n]["task_cpu"] for n in arms)
+            work_sub = sum(rec[n]["task_cpu_sub"] for n in arms)
+            rec["serial"]["work"] = (work_all, work_sub) if arms else (len(range(a, z)), len(sub))
+            blocks.append(rec)
+        empty_ms = {k: arm.empty_task_ms() for (c, k), arm in arms.items() if c == "gonio"}
+    finally:
+        for arm in arms.values():
+            arm.close()
+
+    serial_blocks = [b["serial"] for b in blocks]
+    scaled = [s["wall_s"] * s["work"][0] / s["work"][1] for s in serial_blocks]
+    serial_s = sum(scaled)
+    timed = sum(1 for b in results["serial"] if b is not None)
     per_sample = serial_s / n_samples
-    dask_rows = [r for r in rows if r["config"] != "processes"] or rows
-    best = min(dask_rows, key=lambda r: r["overhead_pct"])
-    return {
+    rows = []
+    for config, k in arms:
+        name = (config, k)
+        recs = [b[name] for b in blocks]
+        wall = sum(r["wall_s"] for r in recs)
+        out = results[name]
+        row = {
+            "config": config,
+            "workers": k,
+            "samples_per_task": task_size(n_samples, k),
+            "samples_per_task_in_blocks": task_size(min(block, n_samples), k),
+            "cold_s": cold[name],
+            "wall_s": wall,
+            "samples_per_s": n_samples / wall,
+            "samples_per_s_per_worker": n_samples / wall / k,
+            "tasks_per_s_per_worker": sum(r["tasks"] for r in recs) / wall / k,
+            "idle_s_per_block": statistics.median(r["idle_s"] for r in recs),
+            "vs_serial": _summaries([_block_ratios(b["serial"], b[name], b["serial"]["work"])
+                                     for b in blocks]),
+            "identical_to_serial": all(_same(s, out[i]) for i, s in
+                                       enumerate(results["serial"]) if s is not None),
+            "identical_across_arms": all(_same(a, b) for a, b in
+                                         zip(results[names[1]], out, strict=True)),
+        }
+        if config != "processes" and ("processes", k) in arms:
+            row["vs_processes"] = _summaries([_against_pool(b[name], b["processes", k])
+                                              for b in blocks])
+        rows.append(row)
+    dask_rows = [r for r in rows if r["config"] != "processes"]
+    best = min(dask_rows or rows, key=lambda r: r["vs_serial"]["steady_pct"]["median"],
+               default=None)
+    result = {
         "samples": n_samples,
         "cores": os.cpu_count(),
         "serial_every": serial_every,
+        "block": block,
+        "blocks": len(blocks),
+        "serial_samples_timed": timed,
         "serial_s": serial_s,
-        "serial_cpu_s": serial_cpu,
         "serial_s_per_sample": per_sample,
-        "serial_task_s_median": serial_task,
+        "serial_samples_per_s": n_samples / serial_s,
+        "serial_cpu_s_per_sample": sum(s["cpu_s"] * s["work"][0] / s["work"][1]
+                                       for s in serial_blocks) / n_samples,
+        "payload": payload,
+        "empty_task_ms": empty_ms.get(max(empty_ms, default=None)),
         "rows": rows,
-        # 100,000 samples on 64 single-threaded workers, at this machine's serial
-        # speed per core and the measured overhead of the best cluster here.
-        "estimate_64_cores_100k_h": _hours_100k_on_64(per_sample, best["overhead_pct"]),
-        # ... and with only Dask's part of it (against the plain pool of the same size,
-        # the larger of wall and CPU seconds): what running k busy processes costs is
-        # the machine's, not Dask's.
-        "estimate_64_cores_100k_dask_only_h": _hours_100k_on_64(
-            per_sample, max(best["vs_processes"]["overhead_pct"],
-                            best["vs_processes"]["overhead_cpu_pct"]))
-        if "vs_processes" in best else None,
+        # The cost of running k busy processes on this machine, whoever runs them.
+        "two_process_penalty": {str(r["workers"]): {key: r["vs_serial"][key] for key in
+                                                    ("wall_pct", "steady_pct", "cpu_pct",
+                                                     "in_task_pct")}
+                                for r in rows if r["config"] == "processes"},
+        "estimate_cores": CORES_ESTIMATE,
         "target_overhead_pct": 10.0,
     }
+    if best is not None:
+        # 100,000 samples on 64 single-threaded workers at this machine's serial speed
+        # per core, with the best cluster's steady overhead here; and with Dask's part
+        # of it only (against the plain pool, the larger of wall and CPU).
+        result["estimate_100k_h"] = _hours_100k(per_sample,
+                                                best["vs_serial"]["steady_pct"]["median"])
+        if "vs_processes" in best:
+            v = best["vs_processes"]
+            result["estimate_100k_dask_only_h"] = _hours_100k(
+                per_sample, max(v["steady_pct"]["median"], v["cpu_pct"]["median"]))
+    return result
+
+
+#: Samples in a task of a large run (the payload figure).
+MAX_TASK = 16
+
+
+def _cell(s: dict) -> str:
+    return f"{s['median']:+.1f} [{s['p25']:+.1f},{s['p75']:+.1f}]"
 
 
 def _dask_table(result: dict) -> str:
     every = result["serial_every"]
-    serial = "serial" if every == 1 else f"serial (1 sample in {every}, scaled)"
     lines = [
-        f"emcee bands of {result['samples']} simulated panels, {serial} "
-        f"{result['serial_s']:.1f} s ({result['serial_s_per_sample']:.3f} s/sample, in-task "
-        f"median {result['serial_task_s_median']:.3f} s), {result['serial_cpu_s']:.1f} CPU s; "
-        f"{result['cores']} cores",
-        f"{'cluster':>8} {'workers':>7} {'per task':>8} {'cold s':>7} {'warm s':>7} "
-        f"{'speed-up':>8} {'tasks/s/worker':>14} {'overhead':>8} {'CPU':>6} {'in task':>7} "
-        f"{'dask':>6} {'dask CPU/s':>10} {'same':>4}",
+        f"emcee bands of {result['samples']} simulated panels in {result['blocks']} "
+        f"interleaved blocks of {result['block']}; serial "
+        f"{'every sample' if every == 1 else f'1 sample in {every}'} "
+        f"({result['serial_samples_timed']} timed): {result['serial_s_per_sample']:.3f} s "
+        f"a sample ({result['serial_samples_per_s']:.2f}/s), "
+        f"{result['serial_cpu_s_per_sample']:.3f} CPU s; {result['cores']} cores",
+        f"{'arm':>9} {'workers':>7} {'cold s':>6} {'samples/s':>9} {'tasks/s/w':>9} "
+        f"{'overhead % (wall)':>21} {'steady %':>21} {'CPU %':>21} {'in task %':>21} "
+        f"{'own CPU %':>21} {'same':>4}",
     ]
     for r in result["rows"]:
+        v = r["vs_serial"]
+        cold = "-" if r["cold_s"] is None else f"{r['cold_s']:.1f}"
+        same = r["identical_to_serial"] and r["identical_across_arms"]
         lines.append(
-            f"{r['config']:>8} {r['workers']:>7} {r['samples_per_task']:>8} "
-            f"{r['cold_s']:>7.1f} {r['warm_s']:>7.1f} {r['speedup']:>8.2f} "
-            f"{r['tasks_per_s_per_worker']:>14.2f} {r['overhead_pct']:>7.1f}% "
-            f"{r['overhead_cpu_pct']:>5.1f}% {r['in_task_slowdown_pct']:>6.1f}% "
-            f"{r['dask_cpu_pct']:>5.1f}% {r['dask_cpu_per_s']:>10.3f} "
-            f"{'yes' if r['identical_to_serial'] else 'NO':>4}")
+            f"{r['config']:>9} {r['workers']:>7} {cold:>6} {r['samples_per_s']:>9.2f} "
+            f"{r['tasks_per_s_per_worker']:>9.3f} "
+            + " ".join(f"{_cell(v[key]):>21}" for key in
+                       ("wall_pct", "steady_pct", "cpu_pct", "in_task_pct", "own_cpu_pct"))
+            + f" {'yes' if same else 'NO':>4}")
     for r in result["rows"]:
         if "vs_processes" in r:
             v = r["vs_processes"]
             lines.append(
-                f"{r['config']} x {r['workers']} against plain processes x {r['workers']}: "
-                f"overhead {v['overhead_pct']:+.1f}%, CPU {v['overhead_cpu_pct']:+.1f}%, in task "
-                f"{v['in_task_slowdown_pct']:+.1f}%, dask {v['dask_cpu_pct']:+.1f}% (of serial)")
+                f"{r['config']} x {r['workers']} against plain processes x {r['workers']} "
+                f"(Dask's own part): wall {_cell(v['wall_pct'])} %, steady "
+                f"{_cell(v['steady_pct'])} %, CPU {_cell(v['cpu_pct'])} %, "
+                f"{v['ms_per_task']['median']:+.0f} worker-ms a task")
+    for k, v in result["two_process_penalty"].items():
+        lines.append(f"{k} busy processes (plain pool) against one: wall "
+                     f"{_cell(v['wall_pct'])} %, in task {_cell(v['in_task_pct'])} %")
+    p = result["payload"]
     lines.append(
-        f"cluster: 'defaults' a plain LocalCluster, 'gonio' the one --scheduler local starts, "
-        f"'processes' the same tasks on a plain process pool (no Dask: the control). "
-        f"cold: cluster start to a first batch of 2 samples per worker. overhead = (workers "
-        f"x warm - serial) / serial in wall seconds; CPU: the same in CPU seconds (workers + "
-        f"this process: scheduler, nannies, client); it splits into 'in task' (the samples' "
-        f"own threads, against serial) and 'dask' (all the rest), both per serial CPU "
-        f"second; dask CPU/s: that rest per second of the run. Target <= "
-        f"{result['target_overhead_pct']:g} %; estimate for 100,000 samples on 64 cores: "
-        f"{result['estimate_64_cores_100k_h']:.2f} h")
-    if result["estimate_64_cores_100k_dask_only_h"] is not None:
-        lines.append(f"with Dask's part of the overhead only (against plain processes): "
-                     f"{result['estimate_64_cores_100k_dask_only_h']:.2f} h")
+        f"a task of {MAX_TASK} samples: {p['task_args_bytes'] / 1e3:.0f} kB sent; a result "
+        f"{p['result_bytes_per_sample'] / 1e3:.1f} kB back "
+        f"({p['result_with_draws_bytes_per_sample'] / 1e3:.0f} kB with draws)"
+        + ("" if result["empty_task_ms"] is None
+           else f"; an empty task {result['empty_task_ms']:.2f} worker-ms"))
+    lines.append(
+        "Each figure: median of the block ratios [quartiles]. overhead = workers x wall / "
+        "serial - 1 (serial scaled by its samples' weight); steady: less each block's "
+        "fill and drain; CPU: workers + this process (scheduler, nannies, client); in task: "
+        "the same samples' own threads; own CPU: the rest, less the serial process's, per "
+        "serial CPU second. 'processes' is the same tasks on a plain process pool (no Dask); "
+        "'draws' the gonio cluster sending the posterior draws back. "
+        f"Target <= {result['target_overhead_pct']:g} %.")
+    if "estimate_100k_h" in result:
+        line = (f"100,000 samples on {result['estimate_cores']} single-threaded workers at "
+                f"this speed: {result['estimate_100k_h']:.2f} h")
+        if "estimate_100k_dask_only_h" in result:
+            line += (f" ({result['estimate_100k_dask_only_h']:.2f} h with only Dask's part "
+                     f"of the overhead)")
+        lines.append(line)
     return "\n".join(lines)
 
 
@@ -442,16 +615,20 @@ def register(bench_app: typer.Typer) -> None:
         json_out: bool = typer.Option(False, "--json", help="Print a JSON envelope instead."),
         seed: int = typer.Option(0, "--seed", help="Seed of the simulated panels and chains."),
         dask: int = typer.Option(0, "--dask", metavar="N", help="Instead: emcee bands of N "
-                                 "samples serial vs Dask LocalClusters of 1 and 2 workers."),
-        workers: str = typer.Option("1,2", "--workers", metavar="K,...", help="With --dask: "
+                                 "samples, serial against Dask LocalClusters and a plain "
+                                 "process pool, interleaved in blocks."),
+        workers: str = typer.Option("2", "--workers", metavar="K,...", help="With --dask: "
                                     "the cluster sizes measured."),
         serial_every: int = typer.Option(1, "--serial-every", metavar="K", min=1,
-                                         help="With --dask: time the serial path on every "
-                                         "K-th sample and scale."),
-        clusters: str = typer.Option("gonio", "--clusters", metavar="C,...", help="With "
-                                     "--dask: 'gonio' (the LocalCluster --scheduler local "
-                                     "starts), 'defaults' (Dask's own settings), "
-                                     "'processes' (a plain process pool: the control)."),
+                                         help="With --dask: the serial path runs every "
+                                         "K-th sample of each block, scaled."),
+        block: int = typer.Option(0, "--block", metavar="B", min=0, help="With --dask: "
+                                  "samples per interleaved block (0: 8 x --serial-every)."),
+        clusters: str = typer.Option("gonio,processes", "--clusters", metavar="C,...",
+                                     help="With --dask: 'gonio' (the LocalCluster "
+                                     "--scheduler local starts), 'processes' (a plain process "
+                                     "pool: the control), 'draws' (gonio, tasks sending the "
+                                     "draws back), 'defaults' (Dask's own settings)."),
     ) -> None:
         """Uncertainty bands: emcee at several chain lengths and Laplace vs a long chain."""
         if dask:
@@ -464,9 +641,9 @@ def register(bench_app: typer.Typer) -> None:
             configs = tuple(clusters.split(","))
             if not configs or not set(configs) <= set(CLUSTERS):
                 raise fail(f"--clusters: expected some of {','.join(CLUSTERS)}, got {clusters!r}")
-            result = run_dask_bench(dask, seed, sizes, serial_every, configs)
+            result = run_dask_bench(dask, seed, sizes, serial_every, configs, block or None)
             if json_out:
-                print_json(envelope("gonio-fit.bench-bands-dask", 2, **result))
+                print_json(envelope("gonio-fit.bench-bands-dask", 3, **result))
             else:
                 typer.echo(_dask_table(result))
             return

@@ -78,8 +78,13 @@ def test_tasks_of_several_samples_give_the_serial_bands():
         seen = []
         out = bands_for_samples(samples, seed=1, scheduler=cluster.scheduler_address,
                                 progress=lambda done, total: seen.append(done), **FAST)
+        with Client(cluster, set_as_default=False) as client:
+            # a connected client (the bench's blocks): used, and left open
+            again = bands_for_samples(samples[:2], seed=1, scheduler=client, **FAST)
+            assert client.status == "running"
     assert seen == list(range(1, 21))
     assert all(_same(a, b) for a, b in zip(serial, out, strict=True))
+    assert all(_same(a, b) for a, b in zip(serial[:2], again, strict=True))
 
 
 def test_the_local_cluster_runs_quiet_worker_processes_with_the_serial_bands():

@@ -1,39 +1,58 @@
-"""``gonio bench bands --dask``: the plain-process control beside the clusters."""
+"""``gonio bench bands --dask``: the arms interleaved in blocks, figures from block ratios."""
 
 from __future__ import annotations
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 
-def test_the_plain_process_control_gives_the_serial_bands():
+def test_the_interleaved_arms_give_the_serial_bands_and_block_figures():
     from gonio_fit.cli.main import app
 
-    res = CliRunner().invoke(app, ["bench", "bands", "--dask", "1", "--workers", "1",
-                                   "--clusters", "processes", "--json"])
+    res = CliRunner().invoke(app, ["bench", "bands", "--dask", "2", "--workers", "1",
+                                   "--block", "1", "--clusters", "processes,gonio", "--json"])
     assert res.exit_code == 0, res.output
     doc = json.loads(res.output)
-    (plain,) = doc["rows"]
-    assert plain["config"] == "processes" and plain["identical_to_serial"]
-    assert plain["workers_cpu_s"] > 0  # the tasks' CPU seconds, counted in the worker
-    assert "vs_processes" not in plain and doc["estimate_64_cores_100k_dask_only_h"] is None
+    assert doc["version"] == 3 and doc["blocks"] == 2 and doc["serial_samples_timed"] == 2
+    gonio, plain = doc["rows"]  # in CLUSTERS' order, whatever --clusters says
+    assert (gonio["config"], plain["config"]) == ("gonio", "processes")
+    for row in (gonio, plain):
+        assert row["identical_to_serial"] and row["identical_across_arms"]
+        assert row["vs_serial"]["wall_pct"]["blocks"] == 2
+        assert row["tasks_per_s_per_worker"] > 0 and row["cold_s"] > 0
+    assert "vs_processes" in gonio and "vs_processes" not in plain
+    assert set(doc["two_process_penalty"]) == {"1"}
+    assert doc["payload"]["result_with_draws_bytes_per_sample"] > 200_000  # the draws
+    assert doc["payload"]["result_bytes_per_sample"] < 50_000  # what tasks send back
+    assert doc["empty_task_ms"] > 0 and doc["estimate_100k_dask_only_h"] > 0
 
 
-def test_a_cluster_is_compared_with_the_pool_of_its_own_size():
-    from gonio_fit.cli.bench_bands import _against_processes
+def test_block_ratios_weigh_the_serial_subset_and_split_the_cpu():
+    from gonio_fit.cli.bench_bands import _against_pool, _block_ratios, _idle_s
 
-    keys = ("overhead_pct", "overhead_cpu_pct", "in_task_slowdown_pct", "dask_cpu_pct")
+    # The serial arm ran 1 sample of 4 that weighs a fifth of the block: 2 s wall, 2 CPU
+    # s (1.8 in the sample's thread), so 10 s and 10 CPU s for the whole block.
+    serial = {"wall_s": 2.0, "cpu_s": 2.0, "task_cpu": 1.8}
+    arm = {"k": 2, "wall_s": 5.5, "cpu_s": 11.5, "idle_s": 0.5, "tasks": 4,
+           "task_cpu": 10.0, "task_cpu_sub": 1.98}
+    r = _block_ratios(serial, arm, (5.0, 1.0))
+    assert r["wall_pct"] == pytest.approx(10.0) and r["steady_pct"] == pytest.approx(5.0)
+    assert r["cpu_pct"] == pytest.approx(15.0) and r["in_task_pct"] == pytest.approx(10.0)
+    assert r["own_cpu_pct"] == pytest.approx(100 * (1.5 / 10 - 0.2 / 2))
+    pool = {**arm, "wall_s": 5.0, "cpu_s": 10.0, "idle_s": 0.0}
+    v = _against_pool(arm, pool)
+    assert v["wall_pct"] == pytest.approx(10.0) and v["cpu_pct"] == pytest.approx(15.0)
+    assert v["steady_pct"] == pytest.approx(100 * (10.5 / 10 - 1))
+    assert v["ms_per_task"] == pytest.approx(250.0)
 
-    def row(config, k, v):
-        return {"config": config, "workers": k, **dict.fromkeys(keys, v)}
+    class B:  # a result's timestamps: worker 7 busy 1-4 s, worker 8 2-3 s, in 0-5 s
+        def __init__(self, pid, t0, t1):
+            self.diagnostics = {"pid": pid, "t_start": t0, "t_end": t1}
 
-    rows = [row("gonio", 1, 5.0), row("gonio", 2, 30.0), row("processes", 2, 25.0),
-            row("defaults", 2, 40.0)]
-    _against_processes(rows)
-    assert "vs_processes" not in rows[0] and "vs_processes" not in rows[2]
-    assert rows[1]["vs_processes"] == dict.fromkeys(keys, 5.0)
-    assert rows[3]["vs_processes"] == dict.fromkeys(keys, 15.0)
+    assert _idle_s([B(7, 1, 2), B(7, 2, 4), B(8, 2, 3)], 2, 0.0, 5.0) == pytest.approx(6.0)
+    assert _idle_s([B(7, 0, 5)], 2, 0.0, 5.0) == pytest.approx(5.0)  # one worker unused
 
 
 def test_the_dask_bench_refuses_an_unknown_configuration():

@@ -257,7 +257,7 @@ def bands_for_samples(
     *,
     method: str = "emcee",
     seed: int = 0,
-    scheduler: str | None = None,
+    scheduler=None,
     progress: Callable[[int, int], None] | None = None,
     **options,
 ) -> list[Bands]:
@@ -271,7 +271,8 @@ def bands_for_samples(
     - ``"local"``: a ``distributed.LocalCluster`` on this machine, one single-threaded
       worker process per core;
     - an address (``"tcp://host:8786"``): that Dask scheduler's workers (gonio-fit
-      installed on them).
+      installed on them);
+    - a connected ``distributed.Client``: its cluster (the client stays open).
 
     On a cluster a worker lost mid-run costs only the samples it was computing:
     results are fetched as they finish and Dask reruns the lost tasks elsewhere.

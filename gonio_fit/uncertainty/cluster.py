@@ -114,14 +114,18 @@ def local_cluster(n_workers: int | None = None):
                             silence_logs=logging.ERROR)
 
 
-def _client(scheduler: str):
-    """(client, cluster or None) for an address or ``"local"``."""
+def _client(scheduler):
+    """(client, what to close afterwards) for an address, ``"local"`` or a client."""
     from distributed import Client
 
+    if isinstance(scheduler, Client):
+        return scheduler, ()  # the caller's: left open
     if scheduler == "local":
         cluster = local_cluster()
-        return Client(cluster, set_as_default=False), cluster
-    return Client(scheduler, set_as_default=False), None
+        client = Client(cluster, set_as_default=False)
+        return client, (client, cluster)
+    client = Client(scheduler, set_as_default=False)
+    return client, (client,)
 
 
 def map_bands(
@@ -129,17 +133,18 @@ def map_bands(
     samples: Sequence,
     seeds: Sequence[int],
     *,
-    scheduler: str,
+    scheduler,
     progress: Callable[[int, int], None] | None = None,
     **options,
 ) -> list:
     """``[compute(s, seed=seed, **options) for s, seed in zip(samples, seeds)]`` on the
-    Dask cluster at ``scheduler`` (an address, or ``"local"``), in the samples' order."""
+    Dask cluster at ``scheduler`` (an address, ``"local"``, or a connected
+    ``distributed.Client``, which stays open), in the samples' order."""
     if not samples:
         return []
     from distributed import as_completed
 
-    client, cluster = _client(scheduler)
+    client, owned = _client(scheduler)
     try:
         bounds = task_bounds(len(samples), sum(client.nthreads().values()) or 1)
         futures = [client.submit(_run_samples, compute, list(samples[a:b]), list(seeds[a:b]),
@@ -160,6 +165,5 @@ def map_bands(
                     progress(done, len(out))
         return out
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        for thing in owned:
+            thing.close()
