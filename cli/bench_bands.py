@@ -288,42 +288,51 @@ def _pool_task(samples, seeds, options):
 
 class _PoolArm:
     """The control: the cluster's tasks (same bounds) on ``k`` plain worker processes
-    (``concurrent.futures``, spawned as Dask's are), no Dask."""
+    (``concurrent.futures``, spawned as Dask's are), no Dask. With ``one_task``: the
+    serial path, all of a block's samples in one task of a one-process pool, so that
+    it runs in a process of its own, as ``gonio fit --bands emcee`` does, and not here
+    beside the clusters' schedulers and nannies (an idle 2-worker cluster of
+    :func:`~gonio_fit.uncertainty.cluster.local_cluster` costs the process that holds
+    it ~12 CPU ms a second; with Dask's defaults ~80)."""
 
     config = "processes"
 
-    def __init__(self, k: int, options: dict):
-        self.k, self.options, self.pool = k, options, None
+    def __init__(self, k: int, options: dict, one_task: bool = False):
+        self.k, self.options, self.one_task, self.pool = k, options, one_task, None
 
-    def start(self, samples, seeds) -> float:
+    def start(self, samples, seeds, **options) -> float:
+        """Seconds to start and run a first batch (its bands: ``first``)."""
         import concurrent.futures
         import multiprocessing
 
         t0 = time.perf_counter()
         self.pool = concurrent.futures.ProcessPoolExecutor(
             self.k, mp_context=multiprocessing.get_context("spawn"))
-        self.run(samples, seeds)
+        self.first = self.run(samples, seeds, **options)[2]
         return time.perf_counter() - t0
 
-    def run(self, samples, seeds) -> tuple[float, float, list]:
+    def run(self, samples, seeds, **options) -> tuple[float, float, list]:
+        """(wall seconds, CPU seconds of the worker processes, bands)."""
         from gonio_fit.uncertainty.cluster import task_bounds
 
-        c0, t0 = time.process_time(), time.time()
-        futures = [self.pool.submit(_pool_task, samples[a:b], seeds[a:b], self.options)
-                   for a, b in task_bounds(len(samples), self.k)]
+        t0 = time.time()
+        bounds = [(0, len(samples))] if self.one_task else task_bounds(len(samples), self.k)
+        futures = [self.pool.submit(_pool_task, samples[a:b], seeds[a:b],
+                                    {**self.options, **options}) for a, b in bounds]
         done = [f.result() for f in futures]
-        wall, here = time.time() - t0, time.process_time() - c0
-        return wall, sum(c for c, _ in done) + here, [b for _, bands in done for b in bands]
+        return time.time() - t0, sum(c for c, _ in done), [b for _, bs in done for b in bs]
 
     def close(self) -> None:
-        self.pool.shutdown()
+        if self.pool is not None:
+            self.pool.shutdown()
 
 
 def _block_ratios(serial: dict, arm: dict, work: tuple[float, float]) -> dict:
     """One block's figures of one arm against the serial arm, in %.
 
-    ``serial``: wall_s, cpu_s (this process), task_cpu (its samples' threads);
-    ``arm``: k, wall_s, cpu_s (workers + this process), idle_s (:func:`_idle_s`),
+    ``serial``: wall_s, cpu_s (its process), task_cpu (its samples' threads);
+    ``arm``: k, wall_s, cpu_s (its worker processes; a cluster's also this process's,
+    which holds its scheduler, nannies and client), idle_s (:func:`_idle_s`),
     task_cpu (all the block's samples), task_cpu_sub (those the serial arm ran).
     ``work``: (all the block's samples, the serial arm's) in in-task CPU seconds of the
     other arms, so a serial arm that ran 1 sample in K is scaled by what its samples
@@ -394,8 +403,9 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
     Every arm is started first (``cold_s``: start to the end of a first batch of two
     samples per worker: worker start, imports, JIT compiles). Then the samples go in
     blocks of ``block`` (default 8 x ``serial_every``) that take turns: each block
-    through the serial path (only every ``serial_every``-th sample: a serial run of
-    1,000 samples is ten minutes of one core) and through every arm, the arms' order
+    through the serial path (in a process of its own, :class:`_PoolArm`; only every
+    ``serial_every``-th sample: a serial run of 1,000 samples is ten minutes of one
+    core) and through every arm, the arms' order
     rotating from block to block, so a change in the host's speed hits every arm
     alike and each block's ratios compare arms under the same conditions. Each figure
     is the median of the block ratios (:func:`_block_ratios`, :func:`_against_pool`)
@@ -403,8 +413,11 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
     every sample it ran, and across the arms on all samples. Tasks return no draws
     (as ``gonio fit --bands``), except in the ``draws`` arm.
     """
+    import dataclasses
     import pickle
     import statistics
+
+    import numpy as np
 
     from gonio_fit.uncertainty.cluster import task_bounds, task_size
 
@@ -413,16 +426,19 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
     seeds = [seed + i for i in range(n_samples)]  # as bands_for_samples gives them
     block = block or 8 * serial_every
     plain = {"keep_draws": False}
-    with_draws = _timed_bands(samples[0], seed=seed)  # warm-up: JIT compiles here
-    payload = {
-        "task_args_bytes": len(pickle.dumps((samples[:MAX_TASK], seeds[:MAX_TASK], plain))),
-        "result_bytes_per_sample": len(pickle.dumps(
-            _timed_bands(samples[0], seed=seed, **plain))),
-        "result_with_draws_bytes_per_sample": len(pickle.dumps(with_draws)),
-    }
+    serial_arm = _PoolArm(1, plain, one_task=True)
     arms: dict[tuple[str, int], object] = {}
     cold: dict[tuple[str, int], float | None] = {}
     try:
+        serial_cold = serial_arm.start(samples[:1], seeds[:1], keep_draws=True)
+        (with_draws,) = serial_arm.first
+        payload = {
+            "task_args_bytes": len(pickle.dumps((samples[:MAX_TASK], seeds[:MAX_TASK],
+                                                 plain))),
+            "result_bytes_per_sample": len(pickle.dumps(
+                dataclasses.replace(with_draws, draws=np.empty((0, 9))))),
+            "result_with_draws_bytes_per_sample": len(pickle.dumps(with_draws)),
+        }
         for config in sorted(set(clusters), key=CLUSTERS.index):
             for k in workers:
                 if config == "processes":
@@ -444,9 +460,9 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
             rec = {}
             for name in names[n_block % len(names):] + names[:n_block % len(names)]:
                 if name == "serial":
-                    t0, c0 = time.time(), time.process_time()
-                    out = [_timed_bands(samples[i], seed=seeds[i], **plain) for i in sub]
-                    rec[name] = {"wall_s": time.time() - t0, "cpu_s": time.process_time() - c0,
+                    wall, cpu, out = serial_arm.run([samples[i] for i in sub],
+                                                    [seeds[i] for i in sub])
+                    rec[name] = {"wall_s": wall, "cpu_s": cpu,
                                  "task_cpu": sum(b.diagnostics["cpu_s"] for b in out)}
                     for i, b in zip(sub, out, strict=True):
                         results[name][i] = b
@@ -466,7 +482,7 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
             blocks.append(rec)
         empty_ms = {k: arm.empty_task_ms() for (c, k), arm in arms.items() if c == "gonio"}
     finally:
-        for arm in arms.values():
+        for arm in (serial_arm, *arms.values()):
             arm.close()
 
     serial_blocks = [b["serial"] for b in blocks]
@@ -512,6 +528,7 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
         "block": block,
         "blocks": len(blocks),
         "serial_samples_timed": timed,
+        "serial_cold_s": serial_cold,
         "serial_s": serial_s,
         "serial_s_per_sample": per_sample,
         "serial_samples_per_s": n_samples / serial_s,

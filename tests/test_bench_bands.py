@@ -11,22 +11,22 @@ from typer.testing import CliRunner
 def test_the_interleaved_arms_give_the_serial_bands_and_block_figures():
     from gonio_fit.cli.main import app
 
+    # The serial path runs in a one-process pool (the 'processes' arm's code), the
+    # cluster in a worker process of its own.
     res = CliRunner().invoke(app, ["bench", "bands", "--dask", "2", "--workers", "1",
-                                   "--block", "1", "--clusters", "processes,gonio", "--json"])
+                                   "--block", "1", "--clusters", "gonio", "--json"])
     assert res.exit_code == 0, res.output
     doc = json.loads(res.output)
     assert doc["version"] == 3 and doc["blocks"] == 2 and doc["serial_samples_timed"] == 2
-    gonio, plain = doc["rows"]  # in CLUSTERS' order, whatever --clusters says
-    assert (gonio["config"], plain["config"]) == ("gonio", "processes")
-    for row in (gonio, plain):
-        assert row["identical_to_serial"] and row["identical_across_arms"]
-        assert row["vs_serial"]["wall_pct"]["blocks"] == 2
-        assert row["tasks_per_s_per_worker"] > 0 and row["cold_s"] > 0
-    assert "vs_processes" in gonio and "vs_processes" not in plain
-    assert set(doc["two_process_penalty"]) == {"1"}
+    (gonio,) = doc["rows"]
+    assert gonio["config"] == "gonio" and gonio["workers"] == 1
+    assert gonio["identical_to_serial"] and gonio["identical_across_arms"]
+    assert gonio["vs_serial"]["cpu_pct"]["blocks"] == 2 and "vs_processes" not in gonio
+    assert gonio["tasks_per_s_per_worker"] > 0 and gonio["cold_s"] > 0
+    assert doc["two_process_penalty"] == {} and "estimate_100k_dask_only_h" not in doc
     assert doc["payload"]["result_with_draws_bytes_per_sample"] > 200_000  # the draws
     assert doc["payload"]["result_bytes_per_sample"] < 50_000  # what tasks send back
-    assert doc["empty_task_ms"] > 0 and doc["estimate_100k_dask_only_h"] > 0
+    assert doc["empty_task_ms"] > 0 and doc["estimate_100k_h"] > 0
 
 
 def test_block_ratios_weigh_the_serial_subset_and_split_the_cpu():
