@@ -309,7 +309,9 @@ def _progress_bar(label: str):
     from rich.console import Console
     from rich.progress import Progress
 
-    with Progress(console=Console(stderr=True), transient=True) as bar:
+    # Refreshed twice a second: rich's default 10 cost 18-23 CPU ms a second (5 at 2), in
+    # the process that runs the serial samples or holds a local cluster's scheduler.
+    with Progress(console=Console(stderr=True), transient=True, refresh_per_second=2) as bar:
         task = bar.add_task(label, total=None)
 
         def on_progress(done: int, total: int) -> None:

@@ -29,7 +29,12 @@ in a plain process of a process pool (1.01x, 96 samples each on 2 workers, the t
 interleaved in one run; no cyclic collections in the tasks, no memory growth, BLAS
 helper threads idle), and both are ~9 % above one process alone on this 2-core
 machine: two busy processes slow each other whatever runs them
-(``--clusters gonio,processes`` puts the cluster beside such a pool).
+(``gonio bench bands --dask N`` puts the cluster beside such a pool and a serial
+process, interleaved in blocks, so the host's drift hits all three alike). Per task
+Dask adds little: a task of 16 samples sends 15 kB and gets 10 kB a sample back (the
+draws, 288 kB a sample, only for ``keep_draws``); an empty task costs 4-8 worker-ms
+against seconds of emcee; an idle 2-worker cluster costs its workers 5 CPU ms a second
+each and the process holding the scheduler and nannies 12.
 """
 
 from __future__ import annotations
