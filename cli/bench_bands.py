@@ -257,8 +257,8 @@ class _ClusterArm:
         w0, c0, t0 = self._workers_cpu(), time.process_time(), time.time()
         out = map_bands(_timed_bands, samples, seeds, scheduler=self.client,
                         progress=lambda k, n: done.append(k), **self.options)
-        wall, here = time.time() - t0, time.process_time() - c0
-        return wall, self._workers_cpu() - w0 + here, out
+        wall, self.here_cpu = time.time() - t0, time.process_time() - c0
+        return wall, self._workers_cpu() - w0 + self.here_cpu, out
 
     def empty_task_ms(self, n: int = 200) -> float:
         """Worker-milliseconds per task of ``n`` tasks that do nothing: Dask's own cost
@@ -433,6 +433,7 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
         serial_cold = serial_arm.start(samples[:1], seeds[:1], keep_draws=True)
         (with_draws,) = serial_arm.first
         payload = {
+            "task_args_samples": len(samples[:MAX_TASK]),
             "task_args_bytes": len(pickle.dumps((samples[:MAX_TASK], seeds[:MAX_TASK],
                                                  plain))),
             "result_bytes_per_sample": len(pickle.dumps(
@@ -472,6 +473,7 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
                 wall, cpu, out = arm.run(samples[a:z], seeds[a:z])
                 results[name][a:z] = out
                 rec[name] = {"k": arm.k, "wall_s": wall, "cpu_s": cpu,
+                             "here_cpu": getattr(arm, "here_cpu", 0.0),
                              "idle_s": _idle_s(out, arm.k, t0, t0 + wall),
                              "tasks": len(task_bounds(z - a, arm.k)),
                              "task_cpu": sum(b.diagnostics["cpu_s"] for b in out),
@@ -490,6 +492,8 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
     serial_s = sum(scaled)
     timed = sum(1 for b in results["serial"] if b is not None)
     per_sample = serial_s / n_samples
+    serial_cpu_per_sample = sum(s["cpu_s"] * s["work"][0] / s["work"][1]
+                                for s in serial_blocks) / n_samples
     rows = []
     for config, k in arms:
         name = (config, k)
@@ -514,6 +518,17 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
             "identical_across_arms": all(_same(a, b) for a, b in
                                          zip(results[names[1]], out, strict=True)),
         }
+        # A whole run's tasks (samples_per_task each), and the CPU outside the tasks
+        # (Dask's, for a cluster) per sample: what scales to a larger cluster.
+        row["tasks_per_s_per_worker_whole_run"] = (row["samples_per_s_per_worker"]
+                                                   / row["samples_per_task"])
+        # ... and per second of the run: in the workers (outside the tasks) and here.
+        here = sum(r["here_cpu"] for r in recs)
+        row["own_cpu_ms_per_s"] = {
+            "workers": 1000.0 * (sum(r["cpu_s"] - r["task_cpu"] for r in recs) - here) / wall,
+            "this_process": 1000.0 * here / wall}
+        row["own_cpu_ms_per_sample"] = (10.0 * row["vs_serial"]["own_cpu_pct"]["median"]
+                                        * serial_cpu_per_sample)
         if config != "processes" and ("processes", k) in arms:
             row["vs_processes"] = _summaries([_against_pool(b[name], b["processes", k])
                                               for b in blocks])
@@ -532,8 +547,7 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
         "serial_s": serial_s,
         "serial_s_per_sample": per_sample,
         "serial_samples_per_s": n_samples / serial_s,
-        "serial_cpu_s_per_sample": sum(s["cpu_s"] * s["work"][0] / s["work"][1]
-                                       for s in serial_blocks) / n_samples,
+        "serial_cpu_s_per_sample": serial_cpu_per_sample,
         "payload": payload,
         "empty_task_ms": empty_ms.get(max(empty_ms, default=None)),
         "rows": rows,
@@ -597,12 +611,22 @@ def _dask_table(result: dict) -> str:
                 f"(Dask's own part): wall {_cell(v['wall_pct'])} %, steady "
                 f"{_cell(v['steady_pct'])} %, CPU {_cell(v['cpu_pct'])} %, "
                 f"{v['ms_per_task']['median']:+.0f} worker-ms a task")
+    for r in result["rows"]:
+        if r["config"] != "processes":
+            lines.append(
+                f"{r['config']} x {r['workers']}: {r['samples_per_s_per_worker']:.3f} samples/s "
+                f"a worker = {r['tasks_per_s_per_worker_whole_run']:.4f} tasks/s of "
+                f"{r['samples_per_task']} (a whole run's); CPU outside the tasks "
+                f"{r['own_cpu_ms_per_sample']:.0f} ms a sample, "
+                f"{r['own_cpu_ms_per_s']['workers']:.0f} ms/s in the workers, "
+                f"{r['own_cpu_ms_per_s']['this_process']:.0f} ms/s here")
     for k, v in result["two_process_penalty"].items():
         lines.append(f"{k} busy processes (plain pool) against one: wall "
                      f"{_cell(v['wall_pct'])} %, in task {_cell(v['in_task_pct'])} %")
     p = result["payload"]
     lines.append(
-        f"a task of {MAX_TASK} samples: {p['task_args_bytes'] / 1e3:.0f} kB sent; a result "
+        f"a task of {p['task_args_samples']} samples: {p['task_args_bytes'] / 1e3:.0f} kB "
+        f"sent; a result "
         f"{p['result_bytes_per_sample'] / 1e3:.1f} kB back "
         f"({p['result_with_draws_bytes_per_sample'] / 1e3:.0f} kB with draws)"
         + ("" if result["empty_task_ms"] is None
