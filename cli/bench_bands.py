@@ -255,6 +255,7 @@ class _ClusterArm:
 
         done = []
         w0, c0, t0 = self._workers_cpu(), time.process_time(), time.time()
+        self.t0 = t0
         out = map_bands(_timed_bands, samples, seeds, scheduler=self.client,
                         progress=lambda k, n: done.append(k), **self.options)
         wall, self.here_cpu = time.time() - t0, time.process_time() - c0
@@ -315,7 +316,7 @@ class _PoolArm:
         """(wall seconds, CPU seconds of the worker processes, bands)."""
         from gonio_fit.uncertainty.cluster import task_bounds
 
-        t0 = time.time()
+        t0 = self.t0 = time.time()
         bounds = [(0, len(samples))] if self.one_task else task_bounds(len(samples), self.k)
         futures = [self.pool.submit(_pool_task, samples[a:b], seeds[a:b],
                                     {**self.options, **options}) for a, b in bounds]
@@ -469,18 +470,17 @@ def run_dask_bench(n_samples: int, seed: int = 0, workers: tuple[int, ...] = (2,
                         results[name][i] = b
                     continue
                 arm = arms[name]
-                t0 = time.time()
                 wall, cpu, out = arm.run(samples[a:z], seeds[a:z])
                 results[name][a:z] = out
                 rec[name] = {"k": arm.k, "wall_s": wall, "cpu_s": cpu,
                              "here_cpu": getattr(arm, "here_cpu", 0.0),
-                             "idle_s": _idle_s(out, arm.k, t0, t0 + wall),
+                             "idle_s": _idle_s(out, arm.k, arm.t0, arm.t0 + wall),
                              "tasks": len(task_bounds(z - a, arm.k)),
                              "task_cpu": sum(b.diagnostics["cpu_s"] for b in out),
                              "task_cpu_sub": sum(out[i - a].diagnostics["cpu_s"] for i in sub)}
             work_all = sum(rec[n]["task_cpu"] for n in arms)
             work_sub = sum(rec[n]["task_cpu_sub"] for n in arms)
-            rec["serial"]["work"] = (work_all, work_sub) if arms else (len(range(a, z)), len(sub))
+            rec["serial"]["work"] = (work_all, work_sub)
             blocks.append(rec)
         empty_ms = {k: arm.empty_task_ms() for (c, k), arm in arms.items() if c == "gonio"}
     finally:
