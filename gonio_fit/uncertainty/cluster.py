@@ -29,7 +29,12 @@ in a plain process of a process pool (1.01x, 96 samples each on 2 workers, the t
 interleaved in one run; no cyclic collections in the tasks, no memory growth, BLAS
 helper threads idle), and both are ~9 % above one process alone on this 2-core
 machine: two busy processes slow each other whatever runs them
-(``--clusters gonio,processes`` puts the cluster beside such a pool).
+(``gonio bench bands --dask N`` puts the cluster beside such a pool and a serial
+process, interleaved in blocks, so the host's drift hits all three alike). Per task
+Dask adds little: a task of 16 samples sends 15 kB and gets 10 kB a sample back (the
+draws, 288 kB a sample, only for ``keep_draws``); an empty task costs 4-8 worker-ms
+against seconds of emcee; an idle 2-worker cluster costs its workers 5 CPU ms a second
+each and the process holding the scheduler and nannies 12.
 """
 
 from __future__ import annotations
@@ -114,14 +119,18 @@ def local_cluster(n_workers: int | None = None):
                             silence_logs=logging.ERROR)
 
 
-def _client(scheduler: str):
-    """(client, cluster or None) for an address or ``"local"``."""
+def _client(scheduler):
+    """(client, what to close afterwards) for an address, ``"local"`` or a client."""
     from distributed import Client
 
+    if isinstance(scheduler, Client):
+        return scheduler, ()  # the caller's: left open
     if scheduler == "local":
         cluster = local_cluster()
-        return Client(cluster, set_as_default=False), cluster
-    return Client(scheduler, set_as_default=False), None
+        client = Client(cluster, set_as_default=False)
+        return client, (client, cluster)
+    client = Client(scheduler, set_as_default=False)
+    return client, (client,)
 
 
 def map_bands(
@@ -129,17 +138,18 @@ def map_bands(
     samples: Sequence,
     seeds: Sequence[int],
     *,
-    scheduler: str,
+    scheduler,
     progress: Callable[[int, int], None] | None = None,
     **options,
 ) -> list:
     """``[compute(s, seed=seed, **options) for s, seed in zip(samples, seeds)]`` on the
-    Dask cluster at ``scheduler`` (an address, or ``"local"``), in the samples' order."""
+    Dask cluster at ``scheduler`` (an address, ``"local"``, or a connected
+    ``distributed.Client``, which stays open), in the samples' order."""
     if not samples:
         return []
     from distributed import as_completed
 
-    client, cluster = _client(scheduler)
+    client, owned = _client(scheduler)
     try:
         bounds = task_bounds(len(samples), sum(client.nthreads().values()) or 1)
         futures = [client.submit(_run_samples, compute, list(samples[a:b]), list(seeds[a:b]),
@@ -160,6 +170,5 @@ def map_bands(
                     progress(done, len(out))
         return out
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        for thing in owned:
+            thing.close()
