@@ -57,6 +57,13 @@ def register(app: typer.Typer) -> None:
             raise fail(f"--shape must be sphere, panel or car, not {shape!r}")
         if mode not in ("data", "hsb", "face-flop", "variations"):
             raise fail(f"--mode must be data, hsb, face-flop or variations, not {mode!r}")
+        launched = None
+        if screenshot is None:
+            # The render process starts first: it makes the scene, the environment and
+            # its lights while this process reads the documents and imports the widgets.
+            from gonio_fit.viewer.app.startup import launch_renderer
+
+            launched = launch_renderer(shape)
         from gonio_fit.viewer.design.compare import VIEW_ILLUMINANTS
         from gonio_fit.viewer.design.library import load_designs_any
 
@@ -76,12 +83,12 @@ def register(app: typer.Typer) -> None:
 
         renderer = None
         if screenshot is None:
-            # The render process starts now and draws the first frame while this process
-            # imports the widgets and builds the window (the child needs no widgets).
+            # The first frame is asked for now and drawn while this process imports the
+            # widgets and builds the window (the child needs no widgets).
             from gonio_fit.viewer.app.startup import start_renderer
 
             try:
-                renderer = start_renderer(designs[0], shape)
+                renderer = start_renderer(designs[0], shape, launched=launched)
             except Exception:  # the window starts its own, or draws here
                 renderer = None
         from gonio_fit.viewer.app import ViewerWindow, ensure_app

@@ -173,6 +173,39 @@ def test_gl_prefilter_furnace_and_linear_map(gl_ctx):
     assert np.abs(out - want).max() < 0.01
 
 
+def test_booth_by_rows_is_bit_identical_to_the_radiance_per_direction():
+    """The fast booth (row quantities once per row, outer products, ceiling only above
+    the horizon) against :func:`_booth_radiance` on every direction: the same bits, with
+    and without the mirrored quarter (66 is not a multiple of 4)."""
+    for width in (64, 66, 216):
+        for symmetric in (True, False):
+            fast = E._generate_booth(width, symmetric=symmetric)
+            ref = E._generate_booth(width, symmetric=symmetric, fast=False)
+            assert fast.dtype == np.float32 and np.array_equal(fast, ref), (width, symmetric)
+
+
+def test_the_booth_is_named_in_the_cache_by_its_version_not_its_bytes(gonio_cache):
+    env = E.Environment.from_spec("booth")
+    assert env.key == f"booth-{E.booth_key()}" != E.Environment(env.image).key
+    assert E.Environment(env.image, key="k").key == "k"
+
+
+def test_mip_chain_defined_level_by_level_equals_gls_own_allocation(gl_ctx, monkeypatch):
+    """The prefilter's source texture made without glGenerateMipmap (context.mip_texture)
+    gives the same bits as the chain GL allocates and the levels written over it."""
+    from gonio_fit.viewer.render import context as gl
+
+    img = E.booth(144, use_cache=False)
+    assert gl._gl_calls()  # this process's EGL context: the direct path is the one tested
+    direct = [E._prefilter_gl(gl_ctx, img, n, E._level_width(n, 144), E._samples_for(n))
+              for n in (1.0, 256.0)]
+    monkeypatch.setattr(gl, "_GL_CALLS", {})
+    allocated = [E._prefilter_gl(gl_ctx, img, n, E._level_width(n, 144), E._samples_for(n))
+                 for n in (1.0, 256.0)]
+    for a, b in zip(direct, allocated, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_booth_radiance_in_float32_is_within_1e3_of_float64():
     d = E.directions(96, 192)
     exact = E._booth_radiance(d)

@@ -529,10 +529,15 @@ def test_a_first_frame_asked_for_early_is_kept_until_the_window_takes_it():
 def test_first_frame_asked_before_the_window_is_a_preview_then_the_full_frame(qapp, start,
                                                                              qtbot):
     """``gonio view`` starts the render process before it builds the window; the window
-    shows that preview first, then its own full frame (issue 13, item 5)."""
-    from gonio_fit.viewer.app.startup import start_renderer
+    shows that preview first, then its own full frame (issue 13, item 5). The process
+    was launched before the design was known and made the scene, environment and
+    lights meanwhile (``launch_renderer``); the client adopts it."""
+    from gonio_fit.viewer.app.startup import launch_renderer, start_renderer
 
-    client, pending = start_renderer(start, "car", size=(48, 48))
+    launched = launch_renderer("car", (48, 48))
+    assert launched is not None and launched[0].is_alive()
+    client, pending = start_renderer(start, "car", size=(48, 48), launched=launched)
+    assert client._proc is launched[0]
     asked = client._in_flight[4]  # (role, size, settings, design, standard) on its way
     w = ViewerWindow([start], render_size=(48, 48), shape="car", renderer=(client, pending))
     w.view_panel.scene_view.resized.disconnect(w.view_resized)

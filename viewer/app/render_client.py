@@ -11,7 +11,6 @@ a queued Qt signal, so the UI thread only ever sends and shows.
 from __future__ import annotations
 
 import itertools
-import multiprocessing
 import pickle
 import threading
 import time
@@ -31,17 +30,13 @@ class RenderClient(QtCore.QObject):
 
     _relay = QtCore.Signal(object)
 
-    def __init__(self, method: str | None = None) -> None:
+    def __init__(self, method: str | None = None, launched: tuple | None = None) -> None:
+        """``launched``: a render process already started (:func:`.render_server.launch`,
+        its (process, connection, method)), adopted instead of starting one."""
         super().__init__()
-        self.method = method or render_server.start_method()
-        mp = multiprocessing.get_context(self.method)
-        mine, theirs = mp.Pipe(duplex=True)
-        args = (theirs, mine) if self.method == "fork" else (theirs,)
-        self._proc = mp.Process(target=render_server.serve, args=args, daemon=True,
-                                name="gonio-render")
-        self._proc.start()
-        theirs.close()
-        self._conn = mine
+        if launched is None:
+            launched = render_server.launch(method=method)
+        self._proc, self._conn, self.method = launched
         self._tags = itertools.count()
         self._send_lock = threading.Lock()
         #: (tag, callback, asked at, is a view frame, args) of the request in flight.

@@ -28,6 +28,12 @@ The child is forked where that is safe (Linux, and no OpenGL context yet in the
 parent, whose driver state a fork would copy half-alive): it then starts at once,
 with every module already imported. Otherwise it is spawned and imports the renderer
 first (seconds). It exits when the window's end of the connection closes.
+
+:func:`launch` starts it without Qt, before the window's process has read its
+documents (``gonio view``), with what its first frame will need whatever the design:
+the scene of that role, size and settings, its environment and the environment's
+lights (``prepare``), made while the window's process reads the documents and
+imports the widgets; the client adopts it later (:class:`.render_client.RenderClient`).
 """
 
 from __future__ import annotations
@@ -42,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["draw_frame", "draw_grid", "scene_design", "serve", "start_method"]
+__all__ = ["draw_frame", "draw_grid", "launch", "scene_design", "serve", "start_method"]
 
 #: Unpickled designs the child keeps (by their pickled bytes).
 _DESIGN_MEMO = 8
@@ -129,6 +135,33 @@ def _answer(kind: str, args, scenes: dict, memo: dict) -> Any:
                       load(standard_b))
 
 
+def _prepare(scenes: dict, role: str, size: tuple[int, int], settings_kw: dict) -> None:
+    """Make the ``role`` scene at ``size`` with ``settings_kw``, its environment and the
+    environment's lights: what a first frame needs before it knows its design."""
+    from gonio_fit.viewer.render.scene import Scene, SceneSettings
+
+    scene = scenes[role] = Scene(width=size[0], height=size[1])
+    scene.set_settings(SceneSettings(**settings_kw))
+    scene.environment()
+    if scene.settings.env_lights:
+        scene.env_light_set()
+
+
+def launch(prepare: tuple | None = None, method: str | None = None) -> tuple:
+    """(process, the window's end of its connection, start method): the render process
+    started now, without Qt; with ``prepare`` = (role, size, settings keywords) it makes
+    that scene, its environment and lights before its first request (:func:`_prepare`)."""
+    method = method or start_method()
+    mp = multiprocessing.get_context(method)
+    mine, theirs = mp.Pipe(duplex=True)
+    args = (theirs, mine) if method == "fork" else (theirs, None)
+    proc = mp.Process(target=serve, args=args, kwargs={"prepare": prepare}, daemon=True,
+                      name="gonio-render")
+    proc.start()
+    theirs.close()
+    return proc, mine, method
+
+
 def _lower_priority() -> None:
     """Every thread of this process (llvmpipe's are made with the first context) at
     :data:`NICE`: on Linux a niceness belongs to a thread, not to the process."""
@@ -169,8 +202,9 @@ def _make_ladder(env) -> None:
         pass
 
 
-def serve(conn, other_end=None) -> None:
-    """The child's loop: answer requests until ``None`` or the connection closes."""
+def serve(conn, other_end=None, prepare: tuple | None = None) -> None:
+    """The child's loop: answer requests until ``None`` or the connection closes
+    (``prepare``: as in :func:`launch`, first)."""
     if other_end is not None:
         other_end.close()  # a forked child holds the window's end too: EOF needs it shut
     scenes: dict = {}
@@ -178,6 +212,11 @@ def serve(conn, other_end=None) -> None:
     from gonio_fit.viewer.render import environment
 
     environment.defer_writes(True)  # the first frame does not wait for its cache files
+    if prepare is not None:
+        try:
+            _prepare(scenes, *prepare)
+        except Exception:  # the first frame makes (and reports) what failed here
+            scenes.clear()
     laddered: set[str] = set()
     memo: dict = {}
     while True:

@@ -1,8 +1,10 @@
 """The window's first frame, asked for before the window exists (issue 13, item 5).
 
 No widgets here (only :mod:`.render_client`'s QtCore object): ``gonio view`` starts
-the render process and asks for the first frame as soon as the designs are read, so
-the child imports the renderer, compiles its shaders and draws while this process
+the render process before it reads its documents (:func:`launch_renderer`, no Qt:
+the child makes the scene, the environment and its lights meanwhile) and asks for
+the first frame as soon as the designs are read (:func:`start_renderer`), so the
+child imports the renderer, compiles its shaders and draws while this process
 imports the widget toolkit and builds the window (seconds on a small machine). The
 first frame is a preview (``SceneSettings.preview``: shaded at half size without
 multisampling, about half the cost of a full first frame); the window asks for the
@@ -18,8 +20,8 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["DEFAULT_RENDER_SIZE", "PendingFrame", "initial_view", "light_dir", "settings_kw",
-           "shape_view", "start_renderer"]
+__all__ = ["DEFAULT_RENDER_SIZE", "PendingFrame", "initial_view", "launch_renderer",
+           "light_dir", "settings_kw", "shape_view", "start_renderer"]
 
 #: The 3-D view's render size until the view reports its own.
 DEFAULT_RENDER_SIZE = (420, 420)
@@ -82,15 +84,32 @@ class PendingFrame:
         return answer
 
 
+def _first_settings(shape: str) -> dict[str, Any]:
+    return {**settings_kw(initial_view(shape)), "preview": True}
+
+
+def launch_renderer(shape: str = "sphere", size: tuple[int, int] = DEFAULT_RENDER_SIZE):
+    """The render process started now (no Qt, no design yet), making the first frame's
+    scene, environment and lights (:func:`.render_server.launch`); hand it to
+    :func:`start_renderer`. ``None`` where it could not start."""
+    from gonio_fit.viewer.app import render_server
+
+    try:
+        return render_server.launch(prepare=("view", tuple(size), _first_settings(shape)))
+    except Exception:  # the window starts its own
+        return None
+
+
 def start_renderer(design, shape: str = "sphere",
-                   size: tuple[int, int] = DEFAULT_RENDER_SIZE):
-    """(render client, pending first frame): the render process started and asked for
-    the preview of ``design`` as the window will first show it."""
+                   size: tuple[int, int] = DEFAULT_RENDER_SIZE, launched=None):
+    """(render client, pending first frame): the render process started (or ``launched``
+    adopted, :func:`launch_renderer`) and asked for the preview of ``design`` as the
+    window will first show it."""
     from gonio_fit.viewer.app.render_client import RenderClient
     from gonio_fit.viewer.app.render_server import scene_design
 
-    client = RenderClient()
+    client = RenderClient(launched=launched)
     pending = PendingFrame(preview=True)
-    kw = {**settings_kw(initial_view(shape)), "preview": True}
-    client.view(RenderClient.frame_args("view", size, kw, scene_design(design), None), pending)
+    client.view(RenderClient.frame_args("view", size, _first_settings(shape),
+                                        scene_design(design), None), pending)
     return client, pending

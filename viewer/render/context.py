@@ -8,18 +8,25 @@
   ``#version`` line.
 - :func:`program` compiles and links a (vertex, fragment, defines) combination once
   per context and returns the cached program afterwards.
+- :func:`mip_texture` makes a float texture from its whole mip chain, given level by
+  level (no ``glGenerateMipmap``: on llvmpipe its first call compiles a blit shader,
+  about 0.2 s of a fresh process).
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import importlib.resources
 import re
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import moderngl
+import numpy as np
 
 __all__ = [
+    "mip_texture",
     "program",
     "release_standalone_context",
     "shader_names",
@@ -117,3 +124,62 @@ def program(
     )
     _PROGRAMS[key] = (ctx, prog)
     return prog
+
+
+_GL_TEXTURE_2D, _GL_FLOAT = 0x0DE1, 0x1406
+_GL_TEXTURE_BASE_LEVEL, _GL_TEXTURE_MAX_LEVEL = 0x813C, 0x813D
+_GL_FORMATS = {1: (0x822E, 0x1903), 2: (0x8230, 0x8227), 3: (0x8815, 0x1907),
+               4: (0x8814, 0x1908)}  # components -> (R/RG/RGB/RGBA32F, R/RG/RGB/RGBA)
+_GL_CALLS: dict[str, object] | None = None
+
+
+def _gl_calls() -> dict[str, object]:
+    """glTexImage2D and glTexParameteri of the current EGL context ({} where there is no
+    EGL: then :func:`mip_texture` lets GL allocate the chain)."""
+    global _GL_CALLS
+    if _GL_CALLS is None:
+        _GL_CALLS = {}
+        egl = None
+        if sys.platform.startswith("linux"):
+            try:
+                egl = ctypes.CDLL(ctypes.util.find_library("EGL") or "libEGL.so.1")
+            except OSError:
+                pass
+        if egl is not None:
+            get = egl.eglGetProcAddress
+            get.restype, get.argtypes = ctypes.c_void_p, [ctypes.c_char_p]
+            u, i, p = ctypes.c_uint, ctypes.c_int, ctypes.c_void_p
+            sigs = {"glTexImage2D": (u, i, i, i, i, i, u, u, p), "glTexParameteri": (u, u, i)}
+            calls = {k: get(k.encode()) for k in sigs}
+            if all(calls.values()):
+                _GL_CALLS = {k: ctypes.CFUNCTYPE(None, *sigs[k])(calls[k]) for k in sigs}
+    return _GL_CALLS
+
+
+def mip_texture(ctx: moderngl.Context, levels: Sequence[np.ndarray]) -> moderngl.Texture:
+    """A float32 texture whose mip levels are ``levels`` ((h, w, c) arrays, each level's
+    size floor(previous / 2), as a GL mip chain), with trilinear filtering. In the
+    process's EGL context the levels are defined one by one (``glTexImage2D``); anywhere
+    else, or on a GL error, GL allocates the chain (``build_mipmaps``) and the levels
+    are written over it: the same texture either way (tested)."""
+    levels = [np.ascontiguousarray(a, dtype=np.float32) for a in levels]
+    h0, w0, comp = levels[0].shape
+    tex = ctx.texture((w0, h0), comp, levels[0].tobytes(), dtype="f4")
+    calls = _gl_calls() if ctx is _CONTEXT else {}
+    done = False
+    if calls:
+        internal, fmt = _GL_FORMATS[comp]
+        ctx.error  # noqa: B018 (clears an earlier error, so that ours is seen)
+        tex.use(0)  # bound to unit 0: the calls below act on it
+        for level, a in enumerate(levels[1:], start=1):
+            calls["glTexImage2D"](_GL_TEXTURE_2D, level, internal, a.shape[1], a.shape[0], 0,
+                                  fmt, _GL_FLOAT, a.ctypes.data)
+        calls["glTexParameteri"](_GL_TEXTURE_2D, _GL_TEXTURE_BASE_LEVEL, 0)
+        calls["glTexParameteri"](_GL_TEXTURE_2D, _GL_TEXTURE_MAX_LEVEL, len(levels) - 1)
+        done = ctx.error == "GL_NO_ERROR"
+    if not done:
+        tex.build_mipmaps(0, len(levels) - 1)  # allocates the chain; replaced next
+        for level, a in enumerate(levels[1:], start=1):
+            tex.write(a.tobytes(), level=level)
+    tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    return tex

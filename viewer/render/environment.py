@@ -172,11 +172,17 @@ def _booth_radiance(d: np.ndarray) -> np.ndarray:
     return out + (14.0 * ceiling + 8.0 * walls)[..., None]
 
 
-def _generate_booth(width: int, *, symmetric: bool = True) -> np.ndarray:
+def _generate_booth(width: int, *, symmetric: bool = True, fast: bool = True) -> np.ndarray:
     """The booth at 2 x 2 supersampling. The booth is mirror-symmetric in x and in z,
     and so is the sample pattern (column offsets 1/4 and 3/4 swap under either mirror),
     so for a width divisible by 4 one quarter of the columns (longitudes 0 to pi/2) is
-    computed and mirrored: column i mirrors to W-1-i (x) and to W/2-1-i mod W (z)."""
+    computed and mirrored: column i mirrors to W-1-i (x) and to W/2-1-i mod W (z).
+
+    ``fast`` (the default): :func:`_booth_radiance`'s own float32 operations, but those
+    that depend on the row alone (y, the studio gradient, the ceiling's scale and edge)
+    made once per row, the directions as outer products of the row's and the column's
+    sines and cosines, and the ceiling strips only on the rows above the horizon (below
+    it they are multiplied by 0): bit-identical to ``fast=False`` (tested), 3x faster."""
     height = width // 2
     quarter = symmetric and width % 4 == 0
     columns = np.arange(width // 2, 3 * width // 4) if quarter else np.arange(width)
@@ -185,6 +191,9 @@ def _generate_booth(width: int, *, symmetric: bool = True) -> np.ndarray:
     for oy, ox in offsets:
         theta = (np.arange(height) + oy) / height * np.pi
         phi = ((columns + ox) / width - 0.5) * 2.0 * np.pi
+        if fast:
+            acc += _booth_rows(theta, phi)
+            continue
         t, p = np.meshgrid(theta, phi, indexing="ij")
         d = np.stack([np.sin(t) * np.sin(p), np.cos(t), -np.sin(t) * np.cos(p)], -1)
         acc += _booth_radiance(d.astype(np.float32))  # float32: 2x faster, 5e-4 relative
@@ -193,6 +202,41 @@ def _generate_booth(width: int, *, symmetric: bool = True) -> np.ndarray:
         right = np.concatenate([image, image[:, ::-1]], axis=1)  # longitudes 0..pi
         image = np.concatenate([right[:, ::-1], right], axis=1)
     return np.ascontiguousarray(image)
+
+
+def _booth_rows(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """:func:`_booth_radiance` on the grid of polar angles ``theta`` (rows) and
+    longitudes ``phi`` (columns), element for element the same float32 operations."""
+    f32 = np.float32
+    st = np.sin(theta)
+    dx = np.multiply.outer(st, np.sin(phi)).astype(f32)
+    dz = np.multiply.outer(-st, np.cos(phi)).astype(f32)
+    y = np.cos(theta).astype(f32)
+    studio = 0.012 + 0.05 * np.clip((y + 0.2) / 1.2, 0.0, 1.0) ** 1.5
+    up = y > 1e-3
+    s = np.where(up, 1.2 / np.maximum(y, 1e-3), 0.0).astype(f32)
+    edge = np.maximum(0.004 * s, 0.004)
+    light = np.zeros(dx.shape, dtype=f32)
+    rows = np.flatnonzero(up)
+    if rows.size:
+        s_up, e_up = s[rows, None], edge[rows, None]
+        px, pz = dx[rows] * s_up, dz[rows] * s_up
+        strips = sum(_soft_box(px - x0, 0.06, e_up) for x0 in (-1.0, -0.5, 0.0, 0.5, 1.0))
+        light[rows] = 14.0 * (strips * _soft_box(pz, 1.6, e_up))
+    ax = np.abs(dx)
+    side = ax > 1e-3
+    w = np.where(side, 1.8 / np.maximum(ax, 1e-3), 0.0)
+    wedge = np.maximum(0.004 * w, 0.004)
+    walls = _soft_box(y[:, None] * w - 0.35, 0.04, wedge) * _soft_box(dz * w, 1.3, wedge)
+    light += 8.0 * (walls * side)
+    tint = np.array([1.0, 0.98, 0.95], dtype=f32)
+    return (studio[:, None] * tint)[:, None, :] + light[..., None]
+
+
+def booth_key(width: int = BOOTH_WIDTH) -> str:
+    """The booth's cache key: it is made by this module, so its version and width name
+    it (no content hash of its 10 MB needed to find its prefiltered levels)."""
+    return hashlib.sha256(f"{_BOOTH_VERSION}:{width}".encode()).hexdigest()[:16]
 
 
 def booth(width: int = BOOTH_WIDTH, *, use_cache: bool = True) -> np.ndarray:
@@ -204,8 +248,7 @@ def booth(width: int = BOOTH_WIDTH, *, use_cache: bool = True) -> np.ndarray:
     """
     if width < 16 or width % 2:
         raise ValueError(f"booth width must be an even number >= 16, not {width}")
-    key = hashlib.sha256(f"{_BOOTH_VERSION}:{width}".encode()).hexdigest()[:16]
-    path = cache_dir() / f"booth-{width}-{key}.exr" if use_cache else None
+    path = cache_dir() / f"booth-{width}-{booth_key(width)}.exr" if use_cache else None
     if path is not None and path.exists():
         try:
             return load_image(path)
@@ -333,12 +376,7 @@ def _prefilter_gl(ctx, image: np.ndarray, exponent: float, width: int,
     base = int(math.floor(lobe[:, 4].min()))
     top = min(int(math.ceil(lobe[:, 4].max())), len(pyramid) - 1)
     lobe[:, 4] -= base
-    h0, w0 = pyramid[base].shape[:2]
-    src = ctx.texture((w0, h0), 3, np.ascontiguousarray(pyramid[base]).tobytes(), dtype="f4")
-    src.build_mipmaps(0, top - base)  # allocates the chain; its levels are replaced next
-    for level in range(1, top - base + 1):
-        src.write(np.ascontiguousarray(pyramid[base + level]).tobytes(), level=level)
-    src.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    src = gl.mip_texture(ctx, pyramid[base:top + 1])
     src.repeat_x, src.repeat_y = True, False
     target = ctx.texture((width, height), 4, dtype="f4")
     fbo = ctx.framebuffer(color_attachments=[target])
@@ -451,17 +489,19 @@ def blend_exact(lo: np.ndarray, hi: np.ndarray, mix: float) -> np.ndarray | None
 class Environment:
     """A source map plus its prefiltered ladder levels, made on demand and kept in memory."""
 
-    def __init__(self, image: np.ndarray, name: str = "environment") -> None:
+    def __init__(self, image: np.ndarray, name: str = "environment",
+                 key: str | None = None) -> None:
+        """``key``: what names the map in the cache (default: its :func:`content_hash`)."""
         self.image = np.ascontiguousarray(image, dtype=np.float32)
         self.name = name
-        self.key = content_hash(self.image)[:16]
+        self.key = key or content_hash(self.image)[:16]
         self._levels: dict[int, np.ndarray] = {}
 
     @classmethod
     def from_spec(cls, spec: str | os.PathLike) -> Environment:
         """``"booth"`` (the procedural default) or a path to an .hdr/.exr equirect map."""
         if str(spec) == "booth":
-            return cls(booth(), "booth")
+            return cls(booth(), "booth", key=f"booth-{booth_key()}")
         return cls(load_image(spec), os.fspath(spec))
 
     @classmethod
