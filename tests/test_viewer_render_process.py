@@ -150,3 +150,26 @@ def test_a_grid_request_is_answered_with_one_image_per_design(gl_context):
     finally:
         for s in scenes.values():
             s.release()
+
+
+def test_a_launched_process_prepares_draws_and_writes_its_cache_files_on_closing(tmp_path,
+                                                                                 monkeypatch):
+    """``launch`` with ``prepare`` (the scene, environment and lights made before the first
+    request); the first frame's cache files, held back until the window is idle, are
+    written when the window closes the connection before that."""
+    import pickle
+
+    from gonio_fit.viewer.app import render_server
+    from gonio_fit.viewer.app.startup import _first_settings
+
+    monkeypatch.setenv("GONIO_FIT_CACHE", str(tmp_path))
+    kw = _first_settings("sphere")
+    proc, conn, _ = render_server.launch(prepare=("view", (32, 32), kw))
+    design = render_server.scene_design(D.design_from_control("x", RED, ANGLES))
+    conn.send(("frame", 7, ("view", (32, 32), kw, pickle.dumps(design), None)))
+    tag, img, _, error = conn.recv()
+    assert tag == 7 and not error and img.shape == (32, 32, 3)
+    conn.send(None)  # at once: the process was never idle
+    proc.join(60)
+    assert proc.exitcode == 0
+    assert list(tmp_path.glob("booth-*.exr")) and len(list(tmp_path.glob("prefilter-*.exr"))) == 2

@@ -22,7 +22,9 @@ The protocol is three kinds of request on one :mod:`multiprocessing` connection,
 
 After its first frame of an environment the child makes that environment's whole
 gloss ladder on a thread (:func:`_ladder_in_background`), so no gloss change waits
-for a prefilter.
+for a prefilter; that, and writing the cache files its first frame made, wait until
+the window has asked for nothing for :data:`BACKGROUND_IDLE_S` (the full frame and
+the wheel that follow the first preview have the process to themselves).
 
 The child is forked where that is safe (Linux, and no OpenGL context yet in the
 parent, whose driver state a fork would copy half-alive): it then starts at once,
@@ -54,6 +56,10 @@ __all__ = ["draw_frame", "draw_grid", "launch", "scene_design", "serve", "start_
 _DESIGN_MEMO = 8
 #: The child's niceness after its first frame (the window's threads keep 0).
 NICE = 10
+#: How long the window must ask for nothing before the child writes its held cache
+#: files and makes the gloss ladder (the full frame and the wheel that follow the
+#: first preview do not share the process with them).
+BACKGROUND_IDLE_S = 0.25
 
 
 def scene_design(d) -> dict[str, Any]:
@@ -219,30 +225,44 @@ def serve(conn, other_end=None, prepare: tuple | None = None) -> None:
             scenes.clear()
     laddered: set[str] = set()
     memo: dict = {}
-    while True:
-        try:
-            msg = conn.recv()
-        except (EOFError, OSError, KeyboardInterrupt):
-            return
-        if msg is None:
-            return
-        kind, tag, args = msg
-        t0 = time.perf_counter()
-        try:
-            out, error = _answer(kind, args, scenes, memo), ""
-        except Exception as exc:  # reported to the window, which keeps running
-            out, error = None, f"{type(exc).__name__}: {exc}"
-        try:
-            conn.send((tag, out, time.perf_counter() - t0, error))
-        except (OSError, BrokenPipeError, KeyboardInterrupt):
-            return
-        if not niced:
-            # After the first answer (the first frame, at full speed): yield the cores to
-            # the window whenever both want them. llvmpipe's threads would otherwise
-            # take both cores of a small machine and the UI thread would wait for one.
-            niced = True
-            _lower_priority()
-            threading.Thread(target=environment.defer_writes, args=(False,),
-                             name="gonio-cache-writes", daemon=True).start()
-        if kind in ("frame", "grid"):
-            _ladder_in_background(scenes, laddered)
+    writes_held = True
+    ladder_due = False
+    try:
+        while True:
+            if (writes_held and niced or ladder_due) and not conn.poll(BACKGROUND_IDLE_S):
+                # Idle: what waited for the first frames (the window's full frame and
+                # wheel follow its preview at once) starts now, on threads.
+                if writes_held and niced:
+                    writes_held = False
+                    threading.Thread(target=environment.defer_writes, args=(False,),
+                                     name="gonio-cache-writes", daemon=True).start()
+                if ladder_due:
+                    ladder_due = False
+                    _ladder_in_background(scenes, laddered)
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError, KeyboardInterrupt):
+                return
+            if msg is None:
+                return
+            kind, tag, args = msg
+            t0 = time.perf_counter()
+            try:
+                out, error = _answer(kind, args, scenes, memo), ""
+            except Exception as exc:  # reported to the window, which keeps running
+                out, error = None, f"{type(exc).__name__}: {exc}"
+            try:
+                conn.send((tag, out, time.perf_counter() - t0, error))
+            except (OSError, BrokenPipeError, KeyboardInterrupt):
+                return
+            if not niced:
+                # After the first answer (the first frame, at full speed): yield the
+                # cores to the window whenever both want them. llvmpipe's threads would
+                # otherwise take both cores of a small machine and the UI thread would
+                # wait for one.
+                niced = True
+                _lower_priority()
+            ladder_due = ladder_due or kind in ("frame", "grid")
+    finally:
+        if writes_held:
+            environment.defer_writes(False)  # closed before it was idle: written now
