@@ -22,9 +22,10 @@ The protocol is three kinds of request on one :mod:`multiprocessing` connection,
 
 After its first frame of an environment the child makes that environment's whole
 gloss ladder on a thread (:func:`_ladder_in_background`), so no gloss change waits
-for a prefilter; that, and writing the cache files its first frame made, wait until
-the window has asked for nothing for :data:`BACKGROUND_IDLE_S` (the full frame and
-the wheel that follow the first preview have the process to themselves).
+for a prefilter; that, and writing the cache files its first frame made, wait for
+its first full frame (or grid), then until the window has asked for nothing for
+:data:`BACKGROUND_IDLE_S` (the wheel and the full frame that follow the first
+preview have the process to themselves).
 
 The child is forked where that is safe (Linux, and no OpenGL context yet in the
 parent, whose driver state a fork would copy half-alive): it then starts at once,
@@ -56,9 +57,10 @@ __all__ = ["draw_frame", "draw_grid", "launch", "scene_design", "serve", "start_
 _DESIGN_MEMO = 8
 #: The child's niceness after its first frame (the window's threads keep 0).
 NICE = 10
-#: How long the window must ask for nothing before the child writes its held cache
-#: files and makes the gloss ladder (the full frame and the wheel that follow the
-#: first preview do not share the process with them).
+#: How long the window must ask for nothing, after the child's first full frame (or
+#: grid), before the child writes its held cache files and makes the gloss ladder
+#: (the wheel and the full frame that follow the first preview do not share the
+#: process with them).
 BACKGROUND_IDLE_S = 0.25
 
 
@@ -227,12 +229,14 @@ def serve(conn, other_end=None, prepare: tuple | None = None) -> None:
     memo: dict = {}
     writes_held = True
     ladder_due = False
+    settled = False  # a full frame or a grid answered (not only previews)
     try:
         while True:
-            if (writes_held and niced or ladder_due) and not conn.poll(BACKGROUND_IDLE_S):
+            if (settled and (writes_held or ladder_due)
+                    and not conn.poll(BACKGROUND_IDLE_S)):
                 # Idle: what waited for the first frames (the window's full frame and
                 # wheel follow its preview at once) starts now, on threads.
-                if writes_held and niced:
+                if writes_held:
                     writes_held = False
                     threading.Thread(target=environment.defer_writes, args=(False,),
                                      name="gonio-cache-writes", daemon=True).start()
@@ -263,6 +267,8 @@ def serve(conn, other_end=None, prepare: tuple | None = None) -> None:
                 niced = True
                 _lower_priority()
             ladder_due = ladder_due or kind in ("frame", "grid")
+            settled = settled or kind == "grid" or (
+                kind == "frame" and not args[2].get("preview", False))
     finally:
         if writes_held:
             environment.defer_writes(False)  # closed before it was idle: written now

@@ -206,6 +206,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         # With a render process, the kernel warm-up waits for the first full frame (both
         # want the cores; the frame is what a designer sees first), at most this long.
         QtCore.QTimer.singleShot(WARMUP_DELAY_MS, self.warmup.start)
+        #: The first full frame is asked for when the window is shown (:meth:`showEvent`).
+        self._full_frame_on_show = pending is not None
         self.set_mode("data")
         self.refresh()
 
@@ -867,6 +869,16 @@ class ViewerWindow(QtWidgets.QMainWindow):
         from gonio_fit.io.images import save_image
 
         save_image(path, self.render_hdr())
+
+    def showEvent(self, ev: QtGui.QShowEvent) -> None:  # noqa: N802
+        super().showEvent(ev)
+        if self._full_frame_on_show:
+            self._full_frame_on_show = False
+            if self._render_timer.isActive() and self.renderer is not None:
+                # The view has its size now: its full frame is asked for at once, so that
+                # it leaves as soon as the early preview is back, ahead of the wheel.
+                self._render_timer.stop()
+                self.render_scene()
 
     def closeEvent(self, ev: QtGui.QCloseEvent) -> None:  # noqa: N802
         for s in (self._scene, self._thumb_scene):
