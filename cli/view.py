@@ -91,6 +91,8 @@ def register(app: typer.Typer) -> None:
                 renderer = start_renderer(designs[0], shape, launched=launched)
             except Exception:  # the window starts its own, or draws here
                 renderer = None
+                if launched is not None:
+                    launched[0].terminate()
         from gonio_fit.viewer.app import ViewerWindow, ensure_app
 
         qapp = ensure_app()

@@ -19,7 +19,8 @@ prefiltered on a ladder n = 2^k, k = 0..12, at a resolution of at least one texe
 per lobe width 1/sqrt(n), and treat the unfiltered map as level 2^13 ("mirror");
 the renderer blends the two levels bracketing the design's exponent (in log2 n),
 so only the two levels in use are made. Results are cached on disk as EXR files
-keyed by a content hash of the source map and the filter parameters, in
+keyed by a content hash of the source map (the booth's: its version and width,
+:func:`booth_key`) and the filter parameters, in
 the one user cache directory (:mod:`gonio_fit._cache`). The renderer prefilters in
 its moderngl context (shaders/prefilter_frag.glsl, the same samples and pyramid; about
 6x faster than numpy on llvmpipe); numpy is the reference and the path without a
@@ -334,9 +335,10 @@ def _texel0(image: np.ndarray) -> float:
     return (2.0 * np.pi / w0) * (np.pi / h0)
 
 
-def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: int) -> np.ndarray:
+def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: int,
+                       pyramid=None) -> np.ndarray:
     height = width // 2
-    pyramid = _pyramid(image)
+    pyramid = pyramid or _pyramid(image)
     lobe = _lobe_samples(exponent, samples, _texel0(image), len(pyramid))
     r = directions(height, width).astype(np.float32)
     # Orthonormal frame around each output direction r.
@@ -362,14 +364,14 @@ def _prefilter_compute(image: np.ndarray, exponent: float, width: int, samples: 
 
 
 def _prefilter_gl(ctx, image: np.ndarray, exponent: float, width: int,
-                  samples: int) -> np.ndarray:
+                  samples: int, pyramid: list[np.ndarray] | None = None) -> np.ndarray:
     """:func:`_prefilter_compute` as one fragment-shader pass in the moderngl context
     ``ctx`` (shaders/prefilter_frag.glsl; the pyramid uploaded as the mip chain)."""
     import moderngl
     from gonio_fit.viewer.render import context as gl
 
     height = width // 2
-    pyramid = _pyramid(image)
+    pyramid = pyramid or _pyramid(image)
     lobe = _lobe_samples(exponent, samples, _texel0(image), len(pyramid))
     # Only the levels the samples read are uploaded: from the finest one in use (its
     # texture level 0; the levels of detail shifted to match) to the coarsest.
@@ -406,7 +408,8 @@ def _prefilter_gl(ctx, image: np.ndarray, exponent: float, width: int,
 
 
 def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True,
-              ctx=None, image_key: str | None = None) -> np.ndarray:
+              ctx=None, image_key: str | None = None,
+              pyramid=None) -> np.ndarray:
     """The map convolved with the normalised Phong lobe of ``exponent`` (cached on disk).
 
     With a moderngl context ``ctx`` the filter runs as a shader pass there (6x faster
@@ -414,7 +417,9 @@ def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True,
     key: they agree to 2e-3 relative on average and 2 % in the worst texel (GL's
     texture filtering precision), tests/test_environment.py. ``image_key``: the image's
     :func:`content_hash` when known (:attr:`Environment.key`), so that the map is
-    hashed once per environment, not once per level."""
+    hashed once per environment, not once per level; ``pyramid``: a function giving its
+    :func:`_pyramid` (:attr:`Environment.pyramid`, made once per environment, and only
+    when a level is not in the cache), likewise."""
     image = np.asarray(image, dtype=np.float32)
     width = _level_width(float(exponent), image.shape[1])
     samples = _samples_for(float(exponent))
@@ -429,10 +434,11 @@ def prefilter(image: np.ndarray, exponent: float, *, use_cache: bool = True,
                 return load_image(path)
             except (OSError, ValueError):
                 pass
+    pyramid = pyramid() if pyramid is not None else None
     if ctx is not None:
-        result = _prefilter_gl(ctx, image, float(exponent), width, samples)
+        result = _prefilter_gl(ctx, image, float(exponent), width, samples, pyramid)
     else:
-        result = _prefilter_compute(image, float(exponent), width, samples)
+        result = _prefilter_compute(image, float(exponent), width, samples, pyramid)
     if path is not None:
         _store(path, result)
     return result
@@ -496,6 +502,14 @@ class Environment:
         self.name = name
         self.key = key or content_hash(self.image)[:16]
         self._levels: dict[int, np.ndarray] = {}
+        self._pyramid: list[np.ndarray] | None = None
+
+    @property
+    def pyramid(self) -> list[np.ndarray]:
+        """The map's box pyramid (:func:`_pyramid`), made once for all its levels."""
+        if self._pyramid is None:
+            self._pyramid = _pyramid(self.image)
+        return self._pyramid
 
     @classmethod
     def from_spec(cls, spec: str | os.PathLike) -> Environment:
@@ -542,7 +556,8 @@ class Environment:
         with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
             made = list(pool.map(
                 lambda k: prefilter(self.image, float(2**k), use_cache=use_cache,
-                                    image_key=self.key), todo))
+                                    image_key=self.key, pyramid=lambda: self.pyramid),
+                todo))
         self._levels.update(zip(todo, made, strict=True))
 
     def level(self, k: int, *, use_cache: bool = True, ctx=None) -> np.ndarray:
@@ -553,5 +568,6 @@ class Environment:
                 self._levels[k] = self.image
             else:
                 self._levels[k] = prefilter(self.image, float(2**k), use_cache=use_cache,
-                                             ctx=ctx, image_key=self.key)
+                                             ctx=ctx, image_key=self.key,
+                                             pyramid=lambda: self.pyramid)
         return self._levels[k]
