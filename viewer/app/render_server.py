@@ -61,7 +61,7 @@ NICE = 10
 #: grid), before the child writes its held cache files and makes the gloss ladder
 #: (the wheel and the full frame that follow the first preview do not share the
 #: process with them).
-BACKGROUND_IDLE_S = 0.25
+BACKGROUND_IDLE_S = 0.1
 
 
 def scene_design(d) -> dict[str, Any]:
