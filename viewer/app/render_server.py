@@ -22,12 +22,21 @@ The protocol is three kinds of request on one :mod:`multiprocessing` connection,
 
 After its first frame of an environment the child makes that environment's whole
 gloss ladder on a thread (:func:`_ladder_in_background`), so no gloss change waits
-for a prefilter.
+for a prefilter; that, and writing the cache files its first frame made, wait for
+its first full frame (or grid), then until the window has asked for nothing for
+:data:`BACKGROUND_IDLE_S` (the wheel and the full frame that follow the first
+preview have the process to themselves).
 
 The child is forked where that is safe (Linux, and no OpenGL context yet in the
 parent, whose driver state a fork would copy half-alive): it then starts at once,
 with every module already imported. Otherwise it is spawned and imports the renderer
 first (seconds). It exits when the window's end of the connection closes.
+
+:func:`launch` starts it without Qt, before the window's process has read its
+documents (``gonio view``), with what its first frame will need whatever the design:
+the scene of that role, size and settings, its environment and the environment's
+lights (``prepare``), made while the window's process reads the documents and
+imports the widgets; the client adopts it later (:class:`.render_client.RenderClient`).
 """
 
 from __future__ import annotations
@@ -42,12 +51,17 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["draw_frame", "draw_grid", "scene_design", "serve", "start_method"]
+__all__ = ["draw_frame", "draw_grid", "launch", "scene_design", "serve", "start_method"]
 
 #: Unpickled designs the child keeps (by their pickled bytes).
 _DESIGN_MEMO = 8
 #: The child's niceness after its first frame (the window's threads keep 0).
 NICE = 10
+#: How long the window must ask for nothing, after the child's first full frame (or
+#: grid), before the child writes its held cache files and makes the gloss ladder
+#: (the wheel and the full frame that follow the first preview do not share the
+#: process with them).
+BACKGROUND_IDLE_S = 0.1
 
 
 def scene_design(d) -> dict[str, Any]:
@@ -129,6 +143,33 @@ def _answer(kind: str, args, scenes: dict, memo: dict) -> Any:
                       load(standard_b))
 
 
+def _prepare(scenes: dict, role: str, size: tuple[int, int], settings_kw: dict) -> None:
+    """Make the ``role`` scene at ``size`` with ``settings_kw``, its environment and the
+    environment's lights: what a first frame needs before it knows its design."""
+    from gonio_fit.viewer.render.scene import Scene, SceneSettings
+
+    scene = scenes[role] = Scene(width=size[0], height=size[1])
+    scene.set_settings(SceneSettings(**settings_kw))
+    scene.environment()
+    if scene.settings.env_lights:
+        scene.env_light_set()
+
+
+def launch(prepare: tuple | None = None, method: str | None = None) -> tuple:
+    """(process, the window's end of its connection, start method): the render process
+    started now, without Qt; with ``prepare`` = (role, size, settings keywords) it makes
+    that scene, its environment and lights before its first request (:func:`_prepare`)."""
+    method = method or start_method()
+    mp = multiprocessing.get_context(method)
+    mine, theirs = mp.Pipe(duplex=True)
+    args = (theirs, mine) if method == "fork" else (theirs, None)
+    proc = mp.Process(target=serve, args=args, kwargs={"prepare": prepare}, daemon=True,
+                      name="gonio-render")
+    proc.start()
+    theirs.close()
+    return proc, mine, method
+
+
 def _lower_priority() -> None:
     """Every thread of this process (llvmpipe's are made with the first context) at
     :data:`NICE`: on Linux a niceness belongs to a thread, not to the process."""
@@ -169,8 +210,9 @@ def _make_ladder(env) -> None:
         pass
 
 
-def serve(conn, other_end=None) -> None:
-    """The child's loop: answer requests until ``None`` or the connection closes."""
+def serve(conn, other_end=None, prepare: tuple | None = None) -> None:
+    """The child's loop: answer requests until ``None`` or the connection closes
+    (``prepare``: as in :func:`launch`, first)."""
     if other_end is not None:
         other_end.close()  # a forked child holds the window's end too: EOF needs it shut
     scenes: dict = {}
@@ -178,32 +220,55 @@ def serve(conn, other_end=None) -> None:
     from gonio_fit.viewer.render import environment
 
     environment.defer_writes(True)  # the first frame does not wait for its cache files
+    if prepare is not None:
+        try:
+            _prepare(scenes, *prepare)
+        except Exception:  # the first frame makes (and reports) what failed here
+            scenes.clear()
     laddered: set[str] = set()
     memo: dict = {}
-    while True:
-        try:
-            msg = conn.recv()
-        except (EOFError, OSError, KeyboardInterrupt):
-            return
-        if msg is None:
-            return
-        kind, tag, args = msg
-        t0 = time.perf_counter()
-        try:
-            out, error = _answer(kind, args, scenes, memo), ""
-        except Exception as exc:  # reported to the window, which keeps running
-            out, error = None, f"{type(exc).__name__}: {exc}"
-        try:
-            conn.send((tag, out, time.perf_counter() - t0, error))
-        except (OSError, BrokenPipeError, KeyboardInterrupt):
-            return
-        if not niced:
-            # After the first answer (the first frame, at full speed): yield the cores to
-            # the window whenever both want them. llvmpipe's threads would otherwise
-            # take both cores of a small machine and the UI thread would wait for one.
-            niced = True
-            _lower_priority()
-            threading.Thread(target=environment.defer_writes, args=(False,),
-                             name="gonio-cache-writes", daemon=True).start()
-        if kind in ("frame", "grid"):
-            _ladder_in_background(scenes, laddered)
+    writes_held = True
+    ladder_due = False
+    settled = False  # a full frame or a grid answered (not only previews)
+    try:
+        while True:
+            if (settled and (writes_held or ladder_due)
+                    and not conn.poll(BACKGROUND_IDLE_S)):
+                # Idle: what waited for the first frames (the window's full frame and
+                # wheel follow its preview at once) starts now, on threads.
+                if writes_held:
+                    writes_held = False
+                    threading.Thread(target=environment.defer_writes, args=(False,),
+                                     name="gonio-cache-writes", daemon=True).start()
+                if ladder_due:
+                    ladder_due = False
+                    _ladder_in_background(scenes, laddered)
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError, KeyboardInterrupt):
+                return
+            if msg is None:
+                return
+            kind, tag, args = msg
+            t0 = time.perf_counter()
+            try:
+                out, error = _answer(kind, args, scenes, memo), ""
+            except Exception as exc:  # reported to the window, which keeps running
+                out, error = None, f"{type(exc).__name__}: {exc}"
+            try:
+                conn.send((tag, out, time.perf_counter() - t0, error))
+            except (OSError, BrokenPipeError, KeyboardInterrupt):
+                return
+            if not niced:
+                # After the first answer (the first frame, at full speed): yield the
+                # cores to the window whenever both want them. llvmpipe's threads would
+                # otherwise take both cores of a small machine and the UI thread would
+                # wait for one.
+                niced = True
+                _lower_priority()
+            ladder_due = ladder_due or kind in ("frame", "grid")
+            settled = settled or kind == "grid" or (
+                kind == "frame" and not args[2].get("preview", False))
+    finally:
+        if writes_held:
+            environment.defer_writes(False)  # closed before it was idle: written now
