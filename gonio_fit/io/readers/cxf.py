@@ -15,19 +15,24 @@ reported Lab is fitted and the spectra are compared with it; spectra alone (or
 Locations are element paths, e.g. ``Object[3]/ColorCIELab[2]/L`` (1-based among
 siblings of that name), and ``file:line:column`` for malformed XML.
 
-Parsed with the standard library's ElementTree, element by element. colour-cxf
-(xsdata dataclasses) writes the project's fixtures and is the reference the tests
-compare this reader with, but binding with it costs 4-6x this whole reader per
-object with spectra, two thirds of that in xsdata converting each spectrum value
-token by token; a reused parser, the lxml handler or binding only the Object
-subtrees do not close the gap, and 2 worker processes at most halve it (measured
-side by side; ``gonio bench import`` has the colour-cxf rows).
+Parsed with the standard library's ElementTree (expat, the tree built in C), then read
+column by column: one comprehension per attribute over every value element of every
+object, every number converted in one call (the spectra joined and parsed by numpy, a
+-1 after each: reflectance is never negative), and the measurements cut as slices of
+arrays laid out sample after sample. Only when that finds something wrong (a bad
+number, an unknown specification ...) are the objects walked one by one, to name the
+first problem of each exactly. colour-cxf (xsdata dataclasses) writes the project's
+fixtures and is the reference the tests compare this reader with; binding with it
+costs several times this whole reader per object with spectra, most of it in xsdata
+converting each spectrum value token by token (``gonio bench import`` measures both,
+side by side).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -138,69 +143,285 @@ def _specs(root: ET.Element, file: str) -> dict[str, _Spec]:
     return out
 
 
+# -- the objects, column by column ------------------------------------------------------
+
+_LAB, _SPECTRUM, _VALUES, _DATE, _OBJECT, _OTHER, _L = range(7)  # _L, _L + 1, _L + 2: A, B
+_LOCAL_KINDS = {"ColorCIELab": _LAB, "ReflectanceSpectrum": _SPECTRUM, "ColorValues": _VALUES,
+                "CreationDate": _DATE, "Object": _OBJECT, "L": _L, "A": _L + 1, "B": _L + 2}
+_ABSENT = object()  # a ColorCIELab channel element that is not there (None: no text)
+
+
+class _Kinds(dict):
+    """Tag (``{namespace}local``) -> what the reader makes of it, by local name."""
+
+    def __missing__(self, tag: str) -> int:
+        kind = self[tag] = _LOCAL_KINDS.get(_local(tag), _OTHER)
+        return kind
+
+
+_KIND_OF = _Kinds()
+
+
 @dataclasses.dataclass
-class _Reading:
-    spec: _Spec
-    lab: np.ndarray | None
-    spectrum: tuple[float, float, np.ndarray] | None  # start, increment, values
-    where: str
-    spectrum_lab: np.ndarray | None = None
+class _Scan:
+    """The ``Object`` elements of the collection as raw strings, flat, in document order.
 
+    Values stay text until :func:`_numbers` converts them all at once. Per object: Name,
+    Id, CreationDate, whether it has ColorValues, and its first value and reading. Per
+    value element (``ColorCIELab`` or ``ReflectanceSpectrum``): kind, 1-based index
+    among same-named siblings, the ColorSpecification it names, its position among the
+    values of its kind, and its text (3 L, A, B texts per ColorCIELab; the spectrum and
+    its StartWL). A reading is one geometry of one object: its values merged (a later
+    value of the same kind replaces an earlier one). Built with one comprehension per
+    column: a Python statement per element would cost more than the XML parse."""
 
-def _object_readings(obj: ET.Element, where: str, specs: dict[str, _Spec], file: str):
-    values = _find(obj, "ColorValues")
-    if values is None:
-        raise InputError("object has no ColorValues", file=file, where=where)
-    by_spec: dict[str, _Reading] = {}
-    order = []
-    for name, el, path in _Paths.children(values, where + "/ColorValues"):
-        if name not in ("ColorCIELab", "ReflectanceSpectrum"):
-            continue
-        ref = el.get("ColorSpecification")
-        if not ref or ref not in specs:
-            raise InputError(f"{name} names no known ColorSpecification ({ref!r})", file=file,
-                             where=path)
-        spec = specs[ref]
-        if spec.aspecular is None:
-            raise InputError(f"ColorSpecification {ref!r} has no multi-angle geometry "
-                             "(MeasurementSpec/GeometryChoice/MultiAngle/BRDFAngle)", file=file,
-                             where=spec.where)
-        reading = by_spec.get(ref)
-        if reading is None:
-            reading = by_spec[ref] = _Reading(spec, None, None, path)
-            order.append(ref)
-        if name == "ColorCIELab":
-            lab = []
-            for ch in ("L", "A", "B"):
-                c = _find(el, ch)
-                if c is None:
-                    raise InputError(f"ColorCIELab without {ch}", file=file, where=path)
-                v = _number(c.text, file, f"{path}/{ch}", f"{ch}")
-                if abs(v) > LAB_LIMIT:
-                    raise InputError(f"{ch} = {v:g} is outside the CIELAB range ±{LAB_LIMIT:g}",
-                                     file=file, where=f"{path}/{ch}")
-                lab.append(v)
-            reading.lab = np.array(lab)
-            reading.where = path
+    names: list
+    ids: list
+    dates: list
+    has_values: list
+    first_value: list
+    first_reading: list
+    kind: list
+    index: list
+    ref: list
+    value_pos: list
+    lab_text: list
+    spectrum_text: list
+    start_text: list
+    reading_object: list
+    reading_ref: list
+    reading_first: list  # value element
+    reading_lab: list  # value element or -1
+    reading_spectrum: list
+
+    @classmethod
+    def of(cls, objects: list[ET.Element]) -> _Scan:
+        kinds = _KIND_OF
+        values, dates = [], []
+        for obj in objects:
+            found = date = None
+            for child in obj:
+                kind = kinds[child.tag]
+                if kind == _VALUES and found is None:
+                    found = child
+                elif kind == _DATE and date is None:
+                    date = (child.text or "").strip()
+            values.append(found)
+            dates.append(date or "")
+        per_object = [[c for c in v if kinds[c.tag] <= _SPECTRUM] if v is not None else []
+                      for v in values]
+        elements = [c for cs in per_object for c in cs]
+        counts = np.array([len(cs) for cs in per_object], dtype=np.int64)
+        first_value = np.cumsum(counts) - counts
+        owner = np.repeat(np.arange(len(objects)), counts)
+        kind = np.array([kinds[c.tag] for c in elements], dtype=np.int64)
+        ref = [c.get("ColorSpecification") for c in elements]
+        index = np.zeros(len(elements), dtype=np.int64)
+        value_pos = np.zeros(len(elements), dtype=np.int64)
+        of_kind = [np.flatnonzero(kind == k) for k in (_LAB, _SPECTRUM)]
+        for sel in of_kind:  # index among the object's values of that kind, from 1
+            o = owner[sel]
+            index[sel] = np.arange(len(sel)) - np.searchsorted(o, o) + 1
+            value_pos[sel] = np.arange(len(sel))
+        seen: dict = {}
+        keys = zip(owner.tolist(), ref, strict=True)
+        reading = np.array([seen.setdefault(k, len(seen)) for k in keys], dtype=np.int64)
+        new = reading > np.maximum.accumulate(np.concatenate(([-1], reading[:-1])))
+        reading_object = [o for o, _ in seen]
+        latest = [cls._latest(reading, sel, len(seen)) for sel in of_kind]
+        labs = [elements[e] for e in of_kind[0]]
+        channels = [kinds[c.tag] for lab in labs for c in lab]
+        if channels == [_L, _L + 1, _L + 2] * len(labs):
+            lab_text = [c.text for lab in labs for c in lab]
         else:
-            text = (el.text or "").split()
-            try:
-                vals = [float(t) for t in text]
-            except ValueError:
-                bad = next(t for t in text if not _is_float(t))
-                raise InputError(f"ReflectanceSpectrum: not a number ({bad[:40]!r})", file=file,
-                                 where=path) from None
-            if len(vals) < 3 or not (math.isfinite(sum(vals)) and min(vals) >= 0
-                                     and max(vals) <= 1e3):
-                raise InputError("ReflectanceSpectrum needs at least 3 finite, non-negative "
-                                 "reflectance factors", file=file, where=path)
-            start = el.get("StartWL")
-            start = _number(start, file, path, "StartWL") if start else spec.start_wl
-            if start is None:
-                raise InputError("ReflectanceSpectrum without StartWL (nor a WavelengthRange in "
-                                 "its ColorSpecification)", file=file, where=path)
-            reading.spectrum = (start, spec.increment or 10.0, vals)
-    return [by_spec[k] for k in order]
+            lab_text = [t for lab in labs for t in cls._channels(lab)]
+        spectra = [elements[e] for e in of_kind[1]]
+        return cls(
+            names=[obj.get("Name") for obj in objects], ids=[obj.get("Id") for obj in objects],
+            dates=dates, has_values=[v is not None for v in values],
+            first_value=first_value.tolist(),
+            first_reading=np.searchsorted(np.array(reading_object, dtype=np.int64),
+                                          np.arange(len(objects))).tolist(),
+            kind=kind.tolist(), index=index.tolist(), ref=ref, value_pos=value_pos.tolist(),
+            lab_text=lab_text, spectrum_text=[s.text or "" for s in spectra],
+            start_text=[s.get("StartWL") for s in spectra], reading_object=reading_object,
+            reading_ref=[r for _, r in seen], reading_first=np.flatnonzero(new).tolist(),
+            reading_lab=latest[0], reading_spectrum=latest[1])
+
+    @staticmethod
+    def _latest(reading: np.ndarray, sel: np.ndarray, n: int) -> list[int]:
+        """Per reading, the last of the elements ``sel`` that belong to it (-1: none)."""
+        out = np.full(n, -1, dtype=np.int64)
+        r = reading[sel]
+        if len(r) and np.bincount(r, minlength=n).max() > 1:
+            for e, k in zip(sel.tolist(), r.tolist(), strict=True):  # repeated: in order
+                out[k] = e
+        else:
+            out[r] = sel
+        return out.tolist()
+
+    @staticmethod
+    def _channels(lab: ET.Element) -> list:
+        texts = [_ABSENT, _ABSENT, _ABSENT]
+        for ch in lab:
+            k = _KIND_OF[ch.tag] - _L
+            if k >= 0 and texts[k] is _ABSENT:
+                texts[k] = ch.text
+        return texts
+
+
+def _parse(data: bytes, file: str) -> ET.Element:
+    try:
+        return ET.fromstring(data)
+    except ET.ParseError as exc:
+        line, col = exc.position
+        raise InputError(f"malformed CxF XML ({str(exc).split(':')[0]})", file=file, line=line,
+                         column=col + 1) from None
+
+
+@dataclasses.dataclass
+class _Values:
+    """The numbers of a scan: Lab per ColorCIELab element (NaN where not read), the
+    spectra flat with each element's offset, length and StartWL, and per object the
+    first error (None: none)."""
+
+    lab: np.ndarray
+    flat: np.ndarray
+    offset: np.ndarray
+    length: np.ndarray
+    start: list  # first wavelength of each spectrum (the specification's where not given)
+    errors: list
+
+
+def _numbers(scan: _Scan, order: list[int], paths: list[str], specs: dict[str, _Spec],
+             file: str) -> _Values:
+    """All values converted at once; where anything is off (rare), object by object
+    with the first error of each (:func:`_numbers_one_by_one`)."""
+    n_spectra = len(scan.spectrum_text)
+    try:
+        lab = np.array(list(map(float, scan.lab_text)), dtype=np.float64).reshape(-1, 3)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            # one parse of every spectrum, each ended by a -1 (reflectance is >= 0)
+            flat = np.fromstring(" -1 ".join(scan.spectrum_text), sep=" ")
+    except (TypeError, ValueError, DeprecationWarning):
+        return _numbers_one_by_one(scan, order, paths, specs, file)
+    ends = np.flatnonzero(flat < 0)
+    start = _starts(scan, specs)
+    ok = (np.all(np.abs(lab) <= LAB_LIMIT) and len(ends) == max(n_spectra - 1, 0)
+          and np.all(flat[ends] == -1) and bool(np.isfinite(flat).all())
+          and (flat.size == 0 or flat.max() <= 1e3) and start is not None
+          and all(s in specs and specs[s].aspecular is not None for s in set(scan.ref))
+          and all((scan.names[o] or "").strip() or (scan.ids[o] or "").strip() for o in order)
+          and all(scan.has_values) and _every_object_has_readings(scan))
+    if ok:
+        bounds = np.concatenate(([-1], ends, [len(flat)]))
+        offset, length = bounds[:-1] + 1, np.diff(bounds) - 1
+        if n_spectra == 0 or length.min() >= 3:
+            return _Values(lab, flat, offset, length, start, [None] * len(scan.names))
+    return _numbers_one_by_one(scan, order, paths, specs, file)
+
+
+def _starts(scan: _Scan, specs: dict[str, _Spec]) -> list[float] | None:
+    """Each spectrum's first wavelength (its StartWL, else its specification's); None
+    where one is not a number or missing (or names no known specification)."""
+    number = {}
+    for text in dict.fromkeys(scan.start_text):
+        try:
+            number[text] = _number(text, "", "", "StartWL") if text else None
+        except InputError:
+            return None
+    out = [number[t] for t in scan.start_text]
+    if None in out:
+        for k, e in enumerate(_spectrum_elements(scan)):
+            spec = specs.get(scan.ref[e])
+            out[k] = out[k] if out[k] is not None else spec and spec.start_wl
+            if out[k] is None:
+                return None
+    return out
+
+
+def _spectrum_elements(scan: _Scan) -> list[int]:
+    return [e for e, k in enumerate(scan.kind) if k == _SPECTRUM]
+
+
+def _every_object_has_readings(scan: _Scan) -> bool:
+    return all(b > a for a, b in zip(scan.first_reading, _ends(scan.first_reading,
+                                                               scan.reading_ref), strict=True))
+
+
+def _ends(firsts: list[int], items: list) -> list[int]:
+    """Where each run starting at ``firsts`` ends (the next one's start, else the end)."""
+    return [*firsts[1:], len(items)] if firsts else []
+
+
+def _numbers_one_by_one(scan: _Scan, order: list[int], paths: list[str],
+                        specs: dict[str, _Spec], file: str) -> _Values:
+    """The values element by element with the checks in document order, the first
+    failing one of each object kept as that object's error."""
+    lab = np.full((len(scan.lab_text) // 3, 3), np.nan)
+    rows: list = [None] * len(scan.spectrum_text)
+    start: list = [None] * len(scan.spectrum_text)
+    errors: list = [None] * len(scan.names)
+    ends = _ends(scan.first_value, scan.kind)
+    for o, where in zip(order, paths, strict=True):
+        try:
+            if not ((scan.names[o] or "").strip() or (scan.ids[o] or "").strip()):
+                raise InputError("object without Name or Id", file=file, where=where)
+            if not scan.has_values[o]:
+                raise InputError("object has no ColorValues", file=file, where=where)
+            for e in range(scan.first_value[o], ends[o]):
+                _check_value(scan, e, where, specs, file, lab, rows, start)
+            if scan.first_value[o] == ends[o]:
+                raise InputError("object has no ColorCIELab or ReflectanceSpectrum values",
+                                 file=file, where=where + "/ColorValues")
+        except InputError as exc:
+            errors[o] = exc
+    lengths = np.array([0 if r is None else len(r) for r in rows], dtype=np.int64)
+    offset = np.concatenate(([0], np.cumsum(lengths)[:-1])) if rows else lengths
+    flat = np.array([v for r in rows if r is not None for v in r], dtype=np.float64)
+    return _Values(lab, flat, offset, lengths, start, errors)
+
+
+def _check_value(scan, e, where, specs, file, lab, rows, start) -> None:
+    kind, pos, ref = scan.kind[e], scan.value_pos[e], scan.ref[e]
+    name = "ColorCIELab" if kind == _LAB else "ReflectanceSpectrum"
+    path = f"{where}/ColorValues/{name}[{scan.index[e]}]"
+    if not ref or ref not in specs:
+        raise InputError(f"{name} names no known ColorSpecification ({ref!r})", file=file,
+                         where=path)
+    spec = specs[ref]
+    if spec.aspecular is None:
+        raise InputError(f"ColorSpecification {ref!r} has no multi-angle geometry "
+                         "(MeasurementSpec/GeometryChoice/MultiAngle/BRDFAngle)", file=file,
+                         where=spec.where)
+    if kind == _LAB:
+        for k, ch in enumerate("LAB"):
+            text = scan.lab_text[3 * pos + k]
+            if text is _ABSENT:
+                raise InputError(f"ColorCIELab without {ch}", file=file, where=path)
+            v = _number(text, file, f"{path}/{ch}", f"{ch}")
+            if abs(v) > LAB_LIMIT:
+                raise InputError(f"{ch} = {v:g} is outside the CIELAB range ±{LAB_LIMIT:g}",
+                                 file=file, where=f"{path}/{ch}")
+            lab[pos, k] = v
+        return
+    text = scan.spectrum_text[pos].split()
+    try:
+        vals = [float(t) for t in text]
+    except ValueError:
+        bad = next(t for t in text if not _is_float(t))
+        raise InputError(f"ReflectanceSpectrum: not a number ({bad[:40]!r})", file=file,
+                         where=path) from None
+    if len(vals) < 3 or not (math.isfinite(sum(vals)) and min(vals) >= 0 and max(vals) <= 1e3):
+        raise InputError("ReflectanceSpectrum needs at least 3 finite, non-negative "
+                         "reflectance factors", file=file, where=path)
+    s = scan.start_text[pos]
+    s = _number(s, file, path, "StartWL") if s else spec.start_wl
+    if s is None:
+        raise InputError("ReflectanceSpectrum without StartWL (nor a WavelengthRange in "
+                         "its ColorSpecification)", file=file, where=path)
+    rows[pos], start[pos] = vals, s
 
 
 def _is_float(t: str) -> bool:
@@ -212,18 +433,13 @@ def _is_float(t: str) -> bool:
 
 
 def read_cxf(data: bytes, file: str, options: Options) -> list[Measurement]:
-    try:
-        root = ET.fromstring(data)
-    except ET.ParseError as exc:
-        line, col = exc.position
-        raise InputError(f"malformed CxF XML ({str(exc).split(':')[0]})", file=file, line=line,
-                         column=col + 1) from None
+    root = _parse(data, file)
     if _local(root.tag) != "CxF":
         raise InputError(f"not a CxF document (root element {_local(root.tag)!r})", file=file,
                          where=_local(root.tag))
     specs = _specs(root, file)
-    objects = _find(root, "Resources", "ObjectCollection")
-    if objects is None:
+    collection = _find(root, "Resources", "ObjectCollection")
+    if collection is None:
         raise InputError("no Resources/ObjectCollection", file=file, where="CxF/Resources")
     meta = {"layout": "cxf"}
     info = _find(root, "FileInformation")
@@ -232,142 +448,185 @@ def read_cxf(data: bytes, file: str, options: Options) -> list[Measurement]:
             text = (info.findtext("{*}" + key) or "").strip()
             if text:
                 meta[f"cxf_{key.lower()}"] = text
-    groups: dict[tuple[str, float], list] = {}
+    scan = _Scan.of([obj for obj in collection if _KIND_OF[obj.tag] == _OBJECT])
+    order = range(len(scan.names))
+    paths = [f"Object[{k}]" for k in range(1, len(order) + 1)]
+    values = _numbers(scan, order, paths, specs, file)
+    path_of = dict(zip(order, paths, strict=True))
+    groups: dict[tuple[str, float], list[int]] = {}
     bad_names: dict[str, InputError] = {}
-    for name, obj, where in _Paths.children(objects, ""):
-        if name != "Object":
-            continue
-        sample = (obj.get("Name") or obj.get("Id") or "").strip()
-        try:
-            if not sample:
-                raise InputError("object without Name or Id", file=file, where=where)
-            readings = _object_readings(obj, where, specs, file)
-            if not readings:
-                raise InputError("object has no ColorCIELab or ReflectanceSpectrum values",
-                                 file=file, where=where + "/ColorValues")
-        except InputError as exc:
+    reading_ends = _ends(scan.first_reading, scan.reading_ref)
+    for o in order:
+        sample = (scan.names[o] or scan.ids[o] or "").strip()
+        err = values.errors[o]
+        if err is not None:
             if not options.keep_going:
-                raise
-            bad_names.setdefault(sample or where, exc)
+                raise err
+            bad_names.setdefault(sample or path_of[o], err)
             continue
-        for r in readings:
-            groups.setdefault((sample, r.spec.illumination), []).append((obj, where, r))
+        for r in range(scan.first_reading[o], reading_ends[o]):
+            groups.setdefault((sample, specs[scan.reading_ref[r]].illumination), []).append(r)
     for sample, err in bad_names.items():
         options.on_skip and options.on_skip(f"skipped sample {sample!r}: {err}")
     groups = {k: v for k, v in groups.items() if k[0] not in bad_names}
-    conditions = {k: _conditions(file, k[0], items, options) for k, items in groups.items()}
-    _convert_spectra(groups, conditions)
-    out = [_measurement(file, sample, illumination, items, meta, options,
-                        conditions[(sample, illumination)])
-           for (sample, illumination), items in groups.items()]
+    readings = _Readings(scan, values, specs, path_of)
+    conditions = {k: _conditions(file, k[0], readings, items, options)
+                  for k, items in groups.items()}
+    spectra_lab = _convert_spectra(readings, groups, conditions)
+    out = _measurements(file, groups, readings, spectra_lab, meta, options, conditions)
     if not out and not bad_names:
         raise InputError("no objects with colour values", file=file,
                          where="Resources/ObjectCollection")
-    return _spectral_check(out)
+    return out
 
 
-def _conditions(file, sample, items, options) -> tuple[str, str]:
-    conds = {(r.spec.illuminant, r.spec.observer) for _, _, r in items}
+class _Readings:
+    """Per reading (one geometry of one object), parallel: its specification, aspecular
+    angle, Lab row (-1: none) and spectrum element (-1: none), and its element path (of
+    the ColorCIELab, else of the first value)."""
+
+    def __init__(self, scan: _Scan, values: _Values, specs: dict[str, _Spec], path_of):
+        self.scan, self.values = scan, values
+        self.spec = [specs.get(ref) for ref in scan.reading_ref]
+        self.aspecular = np.array([np.nan if s is None or s.aspecular is None else s.aspecular
+                                   for s in self.spec])
+        pos = scan.value_pos
+        self.lab_row = np.array([pos[e] if e >= 0 else -1 for e in scan.reading_lab],
+                                dtype=np.int64)
+        self.spectrum = scan.reading_spectrum
+        kind, index, names = scan.kind, scan.index, ("ColorCIELab", "ReflectanceSpectrum")
+        self.where = [
+            f"{path_of.get(o)}/ColorValues/{names[kind[e]]}[{index[e]}]"
+            for o, e in zip(scan.reading_object, [lab if lab >= 0 else first for lab, first in
+                                                  zip(scan.reading_lab, scan.reading_first,
+                                                      strict=True)], strict=True)]
+
+
+def _conditions(file, sample, readings: _Readings, items, options) -> tuple[str, str]:
+    conds = {(readings.spec[r].illuminant, readings.spec[r].observer) for r in items}
     if len(conds) > 1:
         raise InputError(f"sample {sample!r} mixes illuminant/observer {sorted(map(str, conds))}",
-                         file=file, where=items[0][2].where)
+                         file=file, where=readings.where[items[0]])
     spec_ill, spec_obs = next(iter(conds))
     return ((options.illuminant or spec_ill or DEFAULT_ILLUMINANT).upper(),
             options.observer or spec_obs or DEFAULT_OBSERVER)
 
 
-def _convert_spectra(groups, conditions) -> None:
-    """CIELAB of every spectrum, one colour-science call per (wavelengths, conditions)."""
+def _convert_spectra(readings: _Readings, groups, conditions) -> np.ndarray:
+    """CIELAB of every reading's spectrum (NaN: none), one colour-science call per
+    (wavelengths, conditions)."""
     from gonio_fit.io.readers.spectral import spectra_to_lab
 
-    batches: dict[tuple, list[_Reading]] = {}
+    scan, values = readings.scan, readings.values
+    out = np.full((len(readings.spec), 3), np.nan)
+    batches: dict[tuple, list[int]] = {}
     for key, items in groups.items():
-        for _, _, r in items:
-            if r.spectrum is not None:
-                start, step, vals = r.spectrum
-                batches.setdefault((start, step, len(vals), *conditions[key]), []).append(r)
-    for (start, step, n, illuminant, observer), readings in batches.items():
-        wl = start + step * np.arange(n)
-        labs = spectra_to_lab(wl, np.array([r.spectrum[2] for r in readings]), illuminant,
-                              observer)
-        for r, lab in zip(readings, labs, strict=True):
-            r.spectrum_lab = lab
-
-
-def _spectral_check(out: list[Measurement]) -> list[Measurement]:
-    """Reported Lab vs the spectra's, every reading of every sample in one call."""
-    pairs = [(k, m) for k, m in enumerate(out) if m.spectral_delta_e00 is not None]
-    if not pairs:
-        return out
-    from gonio_fit.colorimetry import delta_e00
-
-    lab = np.concatenate([m.lab for _, m in pairs])
-    other = np.concatenate([m.spectral_delta_e00 for _, m in pairs])  # holds the spectra's Lab
-    have = np.isfinite(other[:, 0])
-    de = np.full(len(lab), np.nan)
-    de[have] = delta_e00(lab[have], other[have])
-    bounds = np.cumsum([0] + [len(m.lab) for _, m in pairs])
-    for (k, m), a, b in zip(pairs, bounds[:-1], bounds[1:], strict=True):
-        out[k] = dataclasses.replace(m, spectral_delta_e00=de[a:b])
+        for r in items:
+            e = readings.spectrum[r]
+            if e >= 0:
+                pos = scan.value_pos[e]
+                batches.setdefault((values.start[pos], readings.spec[r].increment or 10.0,
+                                    int(values.length[pos]), *conditions[key]), []).append(r)
+    for (start, step, n, illuminant, observer), rs in batches.items():
+        pos = np.array([scan.value_pos[readings.spectrum[r]] for r in rs])
+        rows = values.flat[values.offset[pos][:, None] + np.arange(n)]
+        out[rs] = spectra_to_lab(start + step * np.arange(n), rows, illuminant, observer)
     return out
 
 
-def _measurement(file, sample, illumination, items, meta, options, conditions) -> Measurement:
-    """One sample at one illumination; ``spectral_delta_e00`` holds the spectra's Lab
-    (n, 3) until :func:`_spectral_check` replaces it by the colour difference."""
-    where0 = items[0][2].where
-    illuminant, observer = conditions
+def _measurements(file, groups, readings: _Readings, spectra_lab, meta, options,
+                  conditions) -> list[Measurement]:
+    """One measurement per sample and illumination, the readings of all of them laid
+    out group after group so that each measurement's arrays are slices; where the file
+    gives both, the reported Lab is checked against the spectra's (CIEDE2000) in one
+    call for every reading."""
+    if not groups:
+        return []
+    scan = readings.scan
+    sizes = np.array([len(items) for items in groups.values()], dtype=np.int64)
+    bounds = np.concatenate(([0], np.cumsum(sizes))).tolist()
+    starts = np.array(bounds[:-1])
+    perm = np.array([r for items in groups.values() for r in items], dtype=np.int64)
+    asp = readings.aspecular[perm]
+    lab_row = readings.lab_row[perm]
+    has_spectrum = np.array(readings.spectrum, dtype=np.int64)[perm] >= 0
     lo, hi = ASPECULAR_RANGE_DEG
-    asp = np.array([r.spec.aspecular for _, _, r in items])
-    for (_, _, r), a in zip(items, asp, strict=True):
+    bad_asp = np.logical_or.reduceat((asp < lo) | (asp > hi), starts)
+    any_lab = np.logical_or.reduceat(lab_row >= 0, starts)
+    all_lab = np.logical_and.reduceat(lab_row >= 0, starts)
+    any_spectrum = np.logical_or.reduceat(has_spectrum, starts)
+    all_spectra = np.logical_and.reduceat(has_spectrum, starts)
+    from_spectra = ~any_lab | (options.format == "spectral")
+    bad_illumination = np.array([ill is not None and not 0 <= ill <= 90 for _, ill in groups])
+    bad = bad_asp | bad_illumination | np.where(from_spectra, ~all_spectra, ~all_lab)
+    if bad.any():
+        g = int(np.argmax(bad))
+        _refuse(file, list(groups)[g][1], perm[bounds[g]:bounds[g + 1]].tolist(), readings,
+                bool(from_spectra[g]))
+    per_reading = np.repeat(from_spectra, sizes)
+    reported = (readings.values.lab[np.maximum(lab_row, 0)] if len(readings.values.lab)
+                else np.zeros((len(perm), 3)))
+    spectra = spectra_lab[perm]
+    lab = np.where(per_reading[:, None], spectra, reported)
+    checked = ~from_spectra & any_spectrum
+    de = np.full(len(perm), np.nan)
+    rows = np.repeat(checked, sizes)
+    if checked.any():
+        from gonio_fit.colorimetry import delta_e00
+
+        other = spectra[rows]
+        have = np.isfinite(other[:, 0])
+        de_rows = np.full(len(other), np.nan)
+        de_rows[have] = delta_e00(lab[rows][have], other[have])
+        de[rows] = de_rows
+    group = np.repeat(np.arange(len(sizes)), sizes)
+    by_angle = np.lexsort((asp, group))  # stable: the file's order within an angle
+    same = np.concatenate(([False], (group[by_angle][1:] == group[by_angle][:-1])
+                           & (asp[by_angle][1:] == asp[by_angle][:-1])))
+    run_start = np.maximum.accumulate(np.where(same, 0, np.arange(len(perm))))
+    replicate = np.empty(len(perm), dtype=np.int64)
+    replicate[by_angle] = np.arange(len(perm)) - run_start + 1
+    perm_list = perm.tolist()
+    obj = [scan.reading_object[r] for r in perm_list]
+    ids = [scan.ids[o] or "" for o in obj]
+    dates = [scan.dates[o] for o in obj]
+    where = [readings.where[r] for r in perm_list]
+    device = [readings.spec[r].device for r in perm_list]
+    out = []
+    for g, ((sample, illumination), (illuminant, observer)) in enumerate(conditions.items()):
+        a, b = bounds[g], bounds[g + 1]
+        m = dict(meta)
+        devices = sorted(d for d in set(device[a:b]) if d)
+        if devices:
+            m["device"] = ", ".join(devices)
+        if any_spectrum[g]:
+            m["spectral_conditions"] = f"{illuminant}/{observer}"
+        object_ids = tuple(ids[a:b])
+        out.append(Measurement(
+            name=sample, source=file, illumination_deg=illumination, illuminant=illuminant,
+            observer=observer, aspecular_deg=asp[a:b], lab=lab[a:b],
+            replicate=replicate[a:b], timestamps=tuple(dates[a:b]),
+            source_rows=tuple(where[a:b]), location={"file": file, "where": where[a]},
+            metadata=m, spectral_delta_e00=de[a:b] if checked[g] else None,
+            columns={"cxf_object_id": object_ids} if any(object_ids) else {}))
+    return out
+
+
+def _refuse(file, illumination, items, readings: _Readings, from_spectra: bool):
+    """The first problem of one sample at one illumination, as an error."""
+    lo, hi = ASPECULAR_RANGE_DEG
+    for r in items:
+        a = readings.aspecular[r]
         if not lo <= a <= hi:
             raise InputError(f"aspecular angle {a:g}° outside [{lo:g}, {hi:g}]", file=file,
-                             where=r.spec.where)
+                             where=readings.spec[r].where)
     if illumination is not None and not 0 <= illumination <= 90:
         raise InputError(f"illumination angle {illumination:g}° outside [0, 90]", file=file,
-                         where=items[0][2].spec.where)
-    use_spectra = options.format == "spectral" or all(r.lab is None for _, _, r in items)
-    have_spec = [r.spectrum is not None for _, _, r in items]
-    spectra_lab = np.array([r.spectrum_lab if r.spectrum_lab is not None else [np.nan] * 3
-                            for _, _, r in items])
-    spectral_de = None
-    if use_spectra:
-        missing = [r.where for (_, _, r), h in zip(items, have_spec, strict=True) if not h]
-        if missing:
-            raise InputError("no ReflectanceSpectrum for this geometry", file=file,
-                             where=missing[0])
-        lab = spectra_lab
-    else:
-        lab = np.zeros((len(items), 3))
-        for k, (_, _, r) in enumerate(items):
-            if r.lab is None:
-                raise InputError("no ColorCIELab for this geometry (the object's other "
-                                 "geometries have one)", file=file, where=r.where)
-            lab[k] = r.lab
-        if any(have_spec):
-            spectral_de = spectra_lab
-    seen: dict[float, int] = {}
-    rep = []
-    for a in asp.tolist():
-        seen[a] = seen.get(a, 0) + 1
-        rep.append(seen[a])
-    devices = sorted({r.spec.device for _, _, r in items if r.spec.device})
-    m = dict(meta)
-    if devices:
-        m["device"] = ", ".join(devices)
-    if any(have_spec):
-        m["spectral_conditions"] = f"{illuminant}/{observer}"
-    dates: dict[int, str] = {}
-    for obj, _, _ in items:
-        if id(obj) not in dates:
-            el = _find(obj, "CreationDate")
-            dates[id(obj)] = (el.text or "").strip() if el is not None else ""
-    stamps = tuple(dates[id(obj)] for obj, _, _ in items)
-    ids = tuple(obj.get("Id") or "" for obj, _, _ in items)
-    return Measurement(
-        name=sample, source=file, illumination_deg=illumination, illuminant=illuminant,
-        observer=observer, aspecular_deg=asp, lab=lab, replicate=np.array(rep, dtype=np.int64),
-        timestamps=stamps, source_rows=tuple(r.where for _, _, r in items),
-        location={"file": file, "where": where0}, metadata=m,
-        spectral_delta_e00=spectral_de, columns={"cxf_object_id": ids} if any(ids) else {},
-    )
+                         where=readings.spec[items[0]].where)
+    if from_spectra:
+        missing = [r for r in items if readings.spectrum[r] < 0]
+        raise InputError("no ReflectanceSpectrum for this geometry", file=file,
+                         where=readings.where[missing[0]])
+    missing = [r for r in items if readings.lab_row[r] < 0]
+    raise InputError("no ColorCIELab for this geometry (the object's other geometries have "
+                     "one)", file=file, where=readings.where[missing[0]])
