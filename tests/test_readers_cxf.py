@@ -134,3 +134,60 @@ def test_bad_cxf_names_file_and_element(tmp_path, data, expected):
     assert "\n" not in message
     assert message.startswith(f"{path}{expected}") or re.match(f"{re.escape(str(path))}{expected}",
                                                              message), message
+
+
+def same_measurements(a, b, rows=True):
+    assert [(m.name, m.illumination_deg) for m in a] == [(m.name, m.illumination_deg) for m in b]
+    for x, y in zip(a, b, strict=True):
+        for field in ("aspecular_deg", "lab", "replicate", "spectral_delta_e00"):
+            u, v = getattr(x, field), getattr(y, field)
+            assert (u is None) == (v is None), field
+            if u is not None:
+                assert u.dtype == v.dtype and np.array_equal(u, v, equal_nan=True), field
+        assert (x.timestamps, x.metadata, x.columns) == (y.timestamps, y.metadata, y.columns)
+        assert not rows or (x.source_rows, x.location["where"]) == (y.source_rows,
+                                                                    y.location["where"])
+
+
+def test_layouts_the_fast_path_does_not_take_read_the_same(tmp_path):
+    """Numbers or layouts that the all-at-once conversion leaves to the object-by-object
+    walk (a digit separator Python accepts, channels in another order, spectra across
+    lines, a value repeated for one geometry) give the same measurements as the plain
+    file."""
+    text = samples.cxf_bytes(illuminations=(45,)).decode()
+    plain = read(write(tmp_path, text.encode(), "plain.cxf"))
+    lab = re.compile(r"(<ns0:L>[^<]*</ns0:L>)(<ns0:A>[^<]*</ns0:A>)(<ns0:B>[^<]*</ns0:B>)")
+    variants = {
+        "underscore": text.replace("<ns0:L>61.3</ns0:L>", "<ns0:L>6_1.3</ns0:L>"),
+        "channels": lab.sub(r"\3\1\2", text),
+        "lines": re.sub(r">([\d. ]+)</ns0:ReflectanceSpectrum>",
+                        lambda m: ">\n\t" + m[1].replace(" ", "\n  ")
+                        + "\n</ns0:ReflectanceSpectrum>", text),
+        "nbsp": text.replace("0.2836 ", "0.2836\u00a0"),
+    }
+    for name, variant in variants.items():
+        assert variant != text, name
+        same_measurements(read(write(tmp_path, variant.encode(), f"{name}.cxf")), plain)
+    first = re.search(r"<ns0:ColorCIELab ColorSpecification=\"CS_45as15\">.*?</ns0:ColorCIELab>",
+                      text).group(0)
+    twice = text.replace(first, first.replace("61.3", "99.9") + first, 1)
+    same_measurements(read(write(tmp_path, twice.encode(), "twice.cxf")), plain, rows=False)
+
+
+def test_keep_going_skips_bad_objects_of_a_big_file(tmp_path):
+    """A bad object among many: without --keep-going the file is refused naming it;
+    with it, that sample is left out (said once) and the rest read as without it."""
+    text = samples.cxf_many(63, spectra=True).decode()
+    objects = re.findall(r"<ns0:Object .*?</ns0:Object>", text)
+    bad = re.sub(r"(<ns0:ReflectanceSpectrum [^>]*>[\d.]+)", r"\1x", objects[40], count=1)
+    token = re.search(r"<ns0:ReflectanceSpectrum [^>]*>([\d.]+x)", bad).group(1)
+    path = write(tmp_path, text.replace(objects[40], bad).encode(), "bad.cxf")
+    with pytest.raises(InputError, match=r"\[Object\[41\]/ColorValues/ReflectanceSpectrum\[1\]\]"
+                       rf": ReflectanceSpectrum: not a number \('{token}'\)"):
+        read(path)
+    skipped: list[str] = []
+    got = read(path, keep_going=True, on_skip=skipped.append)
+    name = re.search(r'Name="([^"]+)"', objects[40]).group(1)
+    assert len(skipped) == 1 and skipped[0].startswith(f"skipped sample {name!r}: ")
+    whole = [m for m in read(write(tmp_path, text.encode(), "good.cxf")) if m.name != name]
+    same_measurements(got, whole)
