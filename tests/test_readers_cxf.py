@@ -191,3 +191,69 @@ def test_keep_going_skips_bad_objects_of_a_big_file(tmp_path):
     assert len(skipped) == 1 and skipped[0].startswith(f"skipped sample {name!r}: ")
     whole = [m for m in read(write(tmp_path, text.encode(), "good.cxf")) if m.name != name]
     same_measurements(got, whole)
+
+
+@pytest.fixture
+def in_parts(monkeypatch):
+    """Files of any size read in 3 parts, the parts run one after another here."""
+    from gonio_fit import _fork
+    from gonio_fit.io.readers import cxf
+
+    monkeypatch.setattr(cxf, "PART_MIN_BYTES", 1)
+    monkeypatch.setattr(_fork, "workers", lambda count, per_worker: 3)
+    monkeypatch.setattr(_fork, "run_parts", lambda fn, parts, here=None: [fn(*p) for p in parts])
+    return cxf
+
+
+@pytest.mark.parametrize("spectra", [True, False])
+def test_read_in_parts_as_whole(tmp_path, in_parts, spectra):
+    """A file cut into parts between objects reads as the whole file does; where a cut
+    falls in a comment or CDATA, or deeper than the collection, the file is read whole."""
+    text = samples.cxf_many(40, spectra=spectra).decode()
+    path = write(tmp_path, text.encode())
+    assert in_parts._read_in_parts(text.encode(), str(path)) is not None
+    parts = read(path)
+    in_parts.PART_MIN_BYTES = 10**12
+    same_measurements(parts, read(path))
+    end = "</ns0:Object>"
+    body = text.index("<ns0:ObjectCollection>") + len("<ns0:ObjectCollection>")
+    for odd in (f"<!-- {end} -->", f"<ns0:Note><![CDATA[{end}]]></ns0:Note>",
+                f"<ns0:Object Name='inner'>{end}"):
+        # just before the end tag where the first cut is looked for
+        k = text.index(end, body + (len(text) + len(odd) - body) // 3)
+        tricky = (text[:k] + odd + text[k:]).encode()
+        assert in_parts._read_in_parts(tricky, "f") is None, odd
+        in_parts.PART_MIN_BYTES = 10**12
+        same_measurements(read(write(tmp_path, tricky, "tricky.cxf")), parts)
+        in_parts.PART_MIN_BYTES = 1
+    in_parts.PART_MIN_BYTES = 1
+    bad = text.replace("<ns0:L>61.3</ns0:L>", "<ns0:L>61,3</ns0:L>")
+    with pytest.raises(InputError, match=r"Object\[1\]/ColorValues/ColorCIELab\[2\]/L\]: L: not"):
+        read(write(tmp_path, bad.encode(), "bad.cxf"))
+
+
+def test_read_in_parts_in_forks(tmp_path):
+    """In a fresh process (no JAX, no threads) a big file is read by forks of it, the
+    same measurements as read whole."""
+    path = write(tmp_path, samples.cxf_many(1500))
+    code = f"""
+import numpy as np
+from gonio_fit.io.readers import cxf, read
+data = open({str(path)!r}, "rb").read()
+assert cxf._read_in_parts(data, "f") is not None
+parts = read({str(path)!r})
+cxf.PART_MIN_BYTES = 10**12
+whole = read({str(path)!r})
+assert len(parts) == len(whole) == 500
+for x, y in zip(parts, whole):
+    assert np.array_equal(x.lab, y.lab) and np.array_equal(x.spectral_delta_e00,
+                                                           y.spectral_delta_e00)
+    assert (x.name, x.source_rows, x.columns) == (y.name, y.source_rows, y.columns)
+print("same")
+"""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0 and done.stdout.strip() == "same", done.stderr

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import warnings
 import xml.etree.ElementTree as ET
 
@@ -248,6 +249,30 @@ class _Scan:
             reading_ref=[r for _, r in seen], reading_first=np.flatnonzero(new).tolist(),
             reading_lab=latest[0], reading_spectrum=latest[1])
 
+    @classmethod
+    def joined(cls, scans: list[_Scan]) -> _Scan:
+        """The scans of consecutive parts of one collection as one (texts left out)."""
+        out = {f.name: [] for f in dataclasses.fields(cls)}
+        n = dict.fromkeys(("objects", "values", "readings", "labs", "spectra"), 0)
+        for s in scans:
+            for name in ("names", "ids", "dates", "has_values", "kind", "index", "ref",
+                         "start_text", "reading_ref"):
+                out[name] += getattr(s, name)
+            out["first_value"] += [v + n["values"] for v in s.first_value]
+            out["first_reading"] += [r + n["readings"] for r in s.first_reading]
+            out["value_pos"] += [p + (n["labs"] if k == _LAB else n["spectra"])
+                                 for k, p in zip(s.kind, s.value_pos, strict=True)]
+            out["reading_object"] += [o + n["objects"] for o in s.reading_object]
+            for name in ("reading_first", "reading_lab", "reading_spectrum"):
+                out[name] += [e + n["values"] if e >= 0 else -1 for e in getattr(s, name)]
+            n["objects"] += len(s.names)
+            n["values"] += len(s.kind)
+            n["readings"] += len(s.reading_ref)
+            n["spectra"] += len(s.start_text)
+            n["labs"] += len(s.kind) - len(s.start_text)
+        out["lab_text"] = out["spectrum_text"] = None
+        return cls(**out)
+
     @staticmethod
     def _latest(reading: np.ndarray, sel: np.ndarray, n: int) -> list[int]:
         """Per reading, the last of the elements ``sel`` that belong to it (-1: none)."""
@@ -270,9 +295,13 @@ class _Scan:
         return texts
 
 
-def _parse(data: bytes, file: str) -> ET.Element:
+def _parse(chunks: list, file: str) -> ET.Element:
+    """The document given as consecutive byte chunks (bytes or memoryviews)."""
+    parser = ET.XMLParser()
     try:
-        return ET.fromstring(data)
+        for chunk in chunks:
+            parser.feed(chunk)
+        return parser.close()
     except ET.ParseError as exc:
         line, col = exc.position
         raise InputError(f"malformed CxF XML ({str(exc).split(':')[0]})", file=file, line=line,
@@ -293,19 +322,26 @@ class _Values:
     errors: list
 
 
-def _numbers(scan: _Scan, order: list[int], paths: list[str], specs: dict[str, _Spec],
-             file: str) -> _Values:
-    """All values converted at once; where anything is off (rare), object by object
-    with the first error of each (:func:`_numbers_one_by_one`)."""
-    n_spectra = len(scan.spectrum_text)
+def _converted(scan: _Scan) -> tuple[np.ndarray, np.ndarray] | None:
+    """Every Lab value (n, 3) and every spectrum, flat, each ended by a -1 (reflectance
+    is never negative), each in one call; None where a text is not a plain number."""
     try:
         lab = np.array(list(map(float, scan.lab_text)), dtype=np.float64).reshape(-1, 3)
         with warnings.catch_warnings():
             warnings.simplefilter("error")
-            # one parse of every spectrum, each ended by a -1 (reflectance is >= 0)
             flat = np.fromstring(" -1 ".join(scan.spectrum_text), sep=" ")
     except (TypeError, ValueError, DeprecationWarning):
-        return _numbers_one_by_one(scan, order, paths, specs, file)
+        return None
+    return lab, flat
+
+
+def _numbers(scan: _Scan, converted, order, specs: dict[str, _Spec]) -> _Values | None:
+    """The converted values checked all at once; None where anything is off (rare: the
+    objects are then walked one by one, :func:`_numbers_one_by_one`)."""
+    if converted is None:
+        return None
+    lab, flat = converted
+    n_spectra = len(scan.start_text)
     ends = np.flatnonzero(flat < 0)
     start = _starts(scan, specs)
     ok = (np.all(np.abs(lab) <= LAB_LIMIT) and len(ends) == max(n_spectra - 1, 0)
@@ -314,12 +350,13 @@ def _numbers(scan: _Scan, order: list[int], paths: list[str], specs: dict[str, _
           and all(s in specs and specs[s].aspecular is not None for s in set(scan.ref))
           and all((scan.names[o] or "").strip() or (scan.ids[o] or "").strip() for o in order)
           and all(scan.has_values) and _every_object_has_readings(scan))
-    if ok:
-        bounds = np.concatenate(([-1], ends, [len(flat)]))
-        offset, length = bounds[:-1] + 1, np.diff(bounds) - 1
-        if n_spectra == 0 or length.min() >= 3:
-            return _Values(lab, flat, offset, length, start, [None] * len(scan.names))
-    return _numbers_one_by_one(scan, order, paths, specs, file)
+    if not ok:
+        return None
+    bounds = np.concatenate(([-1], ends, [len(flat)]))
+    offset, length = bounds[:-1] + 1, np.diff(bounds) - 1
+    if n_spectra and length.min() < 3:
+        return None
+    return _Values(lab, flat, offset, length, start, [None] * len(scan.names))
 
 
 def _starts(scan: _Scan, specs: dict[str, _Spec]) -> list[float] | None:
@@ -432,8 +469,9 @@ def _is_float(t: str) -> bool:
     return True
 
 
-def read_cxf(data: bytes, file: str, options: Options) -> list[Measurement]:
-    root = _parse(data, file)
+def _document(chunks: list, file: str) -> tuple[dict[str, _Spec], dict, _Scan]:
+    """The specifications, the file's metadata and the objects' scan of a document."""
+    root = _parse(chunks, file)
     if _local(root.tag) != "CxF":
         raise InputError(f"not a CxF document (root element {_local(root.tag)!r})", file=file,
                          where=_local(root.tag))
@@ -448,10 +486,102 @@ def read_cxf(data: bytes, file: str, options: Options) -> list[Measurement]:
             text = (info.findtext("{*}" + key) or "").strip()
             if text:
                 meta[f"cxf_{key.lower()}"] = text
-    scan = _Scan.of([obj for obj in collection if _KIND_OF[obj.tag] == _OBJECT])
+    return specs, meta, _Scan.of([obj for obj in collection if _KIND_OF[obj.tag] == _OBJECT])
+
+
+#: Bytes per process from which a file is read in parts, one per core (measured: below
+#: it the fork and the results' trip back cost about what the part saves)
+PART_MIN_BYTES = 2_000_000
+
+
+def _read_in_parts(data: bytes, file: str):
+    """A big file read as one document per core, each the file's head and tail around
+    a share of its objects (:func:`_parts`), parsed and scanned in this process and
+    forks of it, then joined: the same scan, numbers and so the same measurements as
+    one document. None where the file does not split that way or anything in it needs
+    a closer look (an error, a number to check one by one): it is then read whole."""
+    from gonio_fit import _fork
+
+    parts = _parts(data, _fork.workers(len(data), PART_MIN_BYTES))
+    if parts is None:
+        return None
+    found = _fork.run_parts(lambda chunks: _part(chunks, file), [(doc,) for doc in parts])
+    if not all(found):
+        return None
+    specs, meta, *_ = found[-1]  # the last part holds everything around the objects
+    scan = _Scan.joined([f[2] for f in found])
+    flats = [f[3][1] for f in found if f[2].start_text]
+    converted = (np.concatenate([f[3][0] for f in found]),
+                 np.concatenate([x for k, flat in enumerate(flats)
+                                 for x in ((flat,) if k == 0 else (_END, flat))])
+                 if flats else np.zeros(0))
+    values = _numbers(scan, converted, range(len(scan.names)), specs)
+    return None if values is None else (specs, meta, scan, values)
+
+
+_END = np.array([-1.0])
+
+
+def _part(chunks: list, file: str):
+    """One part's specifications, metadata, scan (its texts left out) and numbers; False
+    where anything in it is off (None is a child that failed: redone here)."""
+    try:
+        specs, meta, scan = _document(chunks, file)
+    except InputError:
+        return False
+    converted = _converted(scan)
+    if converted is None:
+        return False
+    scan.lab_text = scan.spectrum_text = None  # converted: not sent back
+    return specs, meta, scan, converted
+
+
+_COLLECTION = re.compile(rb"<((?:[A-Za-z_][\w.-]*:)?)ObjectCollection>")
+
+
+def _parts(data: bytes, count: int) -> list[list] | None:
+    """``count`` documents, as chunks of the file: each the file's head (up to the
+    ObjectCollection start tag) with a share of its ``Object`` elements, cut after an
+    Object end tag; all but the last closed by the end tags of the collection,
+    Resources and root, the last holding the rest of the file. Only for files with one
+    ObjectCollection, one Resources before it and a root the text names plainly. A cut
+    anywhere but between two of the collection's objects (in a comment, CDATA, deeper
+    down) leaves a part that does not parse (nothing but tags holds a ``<``), and the
+    file is then read whole."""
+    if count < 2 or data.count(b"ObjectCollection") != 2:
+        return None
+    found = _COLLECTION.search(data)
+    root = re.match(rb"\s*(?:<\?[^>]*\?>)?\s*<([^\s>/]+)", data)
+    if found is None or root is None:
+        return None
+    resources = re.findall(rb"<((?:[A-Za-z_][\w.-]*:)?Resources)[\s>]", data[:found.start()])
+    if len(resources) != 1:
+        return None
+    view, prefix, body = memoryview(data), found[1], found.end()
+    end_tag = b"</" + prefix + b"Object>"
+    cuts = [body]
+    for k in range(1, count):
+        cut = data.find(end_tag, max(cuts[-1], body + (len(data) - body) * k // count))
+        if cut < 0:
+            return None
+        cuts.append(cut + len(end_tag))
+    closers = b"</" + prefix + b"ObjectCollection></" + resources[0] + b"></" + root[1] + b">"
+    head = view[:body]
+    return [*([head, view[a:b], closers] for a, b in zip(cuts[:-1], cuts[1:], strict=True)),
+            [head, view[cuts[-1]:]]]
+
+
+def read_cxf(data: bytes, file: str, options: Options) -> list[Measurement]:
+    found = _read_in_parts(data, file)
+    if found is None:
+        specs, meta, scan = _document([data], file)
+        values = _numbers(scan, _converted(scan), range(len(scan.names)), specs)
+    else:
+        specs, meta, scan, values = found
     order = range(len(scan.names))
     paths = [f"Object[{k}]" for k in range(1, len(order) + 1)]
-    values = _numbers(scan, order, paths, specs, file)
+    if values is None:
+        values = _numbers_one_by_one(scan, order, paths, specs, file)
     path_of = dict(zip(order, paths, strict=True))
     groups: dict[tuple[str, float], list[int]] = {}
     bad_names: dict[str, InputError] = {}
