@@ -10,9 +10,10 @@ In one run, on files made by the project's generator (:mod:`gonio_fit.testing.sa
   tables parsed, spectra converted and checked) per file; then the whole
   ``gonio fit DIR -o out.json -q`` process, cold and warm (target: 200 files ≤ 10 s).
 - **CxF3**: one file of M multi-angle objects (six geometries, CIELAB and spectra):
-  the project's reader against colour-cxf's parser (timed on up to 1,000 objects, with
-  and without spectra, and compared per object); then read + fit (target: 10,000
-  objects ≤ 5 s).
+  the project's reader against colour-cxf's parser on the same file of up to 1,000
+  objects (with and without spectra, and the file without its objects: what a hybrid
+  would bind), seconds per object side by side; then read + fit (target: 10,000
+  objects ≤ 5 s); best and median of ``--repeat`` runs each.
 - **long CSV**: S samples x K angles, the whole ``gonio fit FILE -o out.json``
   process (summary table on stdout, captured) cold (empty XLA cache) and warm (median
   of ``--repeat`` runs), and its phases in this process (target: 10,000 samples ≤ 2 s
@@ -150,32 +151,74 @@ def bench_xlsx(tmp: Path, n_files: int, env: dict, gonio: list[str]) -> list[tup
     return out
 
 
-def bench_cxf(tmp: Path, n_objects: int) -> list[tuple]:
+def bench_cxf(tmp: Path, n_objects: int, repeat: int = 5) -> list[tuple]:
+    """The project's reader and colour-cxf's side by side: best and median of
+    ``repeat`` runs each, and the seconds per object of both on the same file."""
     import colour_cxf
 
+    from gonio_fit.bench.timing import time_call
     from gonio_fit.io.readers import read
+    from gonio_fit.pipeline import fit_measurements
     from gonio_fit.testing import samples
 
     path = tmp / "objects.cxf"
     data = samples.cxf_many(n_objects)
     path.write_bytes(data)
-    from gonio_fit.pipeline import fit_measurements
-
-    fit_measurements(read(_small(tmp, samples)))  # imports, spectral weights: not timed
-    sec = _timed(lambda: read(path))
-    fit_sec = _timed(lambda: fit_measurements(read(path)))
     n_ref = min(n_objects, 1000)
+    ref_path = tmp / "reference.cxf"
     ref = samples.cxf_many(n_ref)
-    ref_sec = _timed(lambda: colour_cxf.read_cxf(ref))
+    ref_path.write_bytes(ref)
     lab_only = samples.cxf_many(n_ref, spectra=False)  # xsdata converts spectra token by token
-    per_ref = ref_sec / n_ref
-    return [(f"cxf: colour-cxf read_cxf, {n_ref} objects", ref_sec, "total", None),
-            (f"cxf: colour-cxf read_cxf, {n_ref} objects, Lab only (no spectra)",
-             _timed(lambda: colour_cxf.read_cxf(lab_only)), "total", None),
-            (f"cxf: gonio reader, {n_objects} objects ({len(data) / 1e6:.0f} MB)", sec, "total",
-             per_ref / (sec / n_objects)),
-            (f"cxf: gonio reader + fit, {n_objects} objects (target 10,000 ≤ 5 s)", fit_sec,
-             "total", None)]
+    fit_measurements(read(_small(tmp, samples)))  # imports, spectral weights: not timed
+    colour_cxf.read_cxf(_without_objects(lab_only))
+
+    def timed(fn):
+        return time_call(fn, repeat=repeat, number=1)
+
+    ours_ref = timed(lambda: read(ref_path))
+    theirs = timed(lambda: colour_cxf.read_cxf(ref))
+    rows = _spread(f"cxf: colour-cxf read_cxf, {n_ref} objects", theirs, repeat)
+    rows += _spread(f"cxf: colour-cxf read_cxf, {n_ref} objects, Lab only (no spectra)",
+                    timed(lambda: colour_cxf.read_cxf(lab_only)), repeat)
+    rows += _spread("cxf: colour-cxf read_cxf, the same file without its objects (what a "
+                    "hybrid would bind)", timed(lambda: colour_cxf.read_cxf(
+                        _without_objects(ref))), repeat)
+    rows += _spread(f"cxf: gonio reader, the same {n_ref} objects", ours_ref, repeat)
+    ours = timed(lambda: read(path)) if n_objects != n_ref else ours_ref
+    if n_objects != n_ref:
+        rows += _spread(f"cxf: gonio reader, {n_objects} objects ({len(data) / 1e6:.0f} MB)",
+                        ours, repeat)
+    from gonio_fit.io.readers import cxf
+
+    parts, cxf.PART_MIN_BYTES = cxf.PART_MIN_BYTES, len(data) + 1
+    try:  # the same file as one document in this process, not in parts (one per core)
+        rows += _spread(f"cxf: gonio reader, {n_objects} objects, read whole in one process",
+                        timed(lambda: read(path)), repeat)
+    finally:
+        cxf.PART_MIN_BYTES = parts
+    per_theirs = theirs.best_s / n_ref * 1000
+    rows += [(f"cxf: per 1,000 objects, colour-cxf read_cxf ({n_ref} objects)", per_theirs,
+              "per 1,000", None)]
+    for n, timing in ((n_ref, ours_ref), (n_objects, ours))[:1 + (n_objects != n_ref)]:
+        per = timing.best_s / n * 1000
+        rows.append((f"cxf: per 1,000 objects, gonio reader ({n} objects)", per, "per 1,000",
+                     per_theirs / per))
+    rows += _spread(f"cxf: gonio reader + fit, {n_objects} objects (target 10,000 ≤ 5 s)",
+                    timed(lambda: fit_measurements(read(path))), repeat)
+    return rows
+
+
+def _spread(name: str, timing, repeat: int) -> list[tuple]:
+    return [(f"{name}, best of {repeat}", timing.best_s, "total", None),
+            (f"{name}, median of {repeat}", timing.median_s, "total", None)]
+
+
+def _without_objects(data: bytes) -> bytes:
+    """The CxF document with an empty ObjectCollection: its header and specifications."""
+    import re
+
+    return re.sub(rb"(<(\w+:)?ObjectCollection>).*(</(\w+:)?ObjectCollection>)", rb"\1\3", data,
+                  count=1, flags=re.S)
 
 
 def _small(tmp: Path, samples) -> Path:
@@ -236,7 +279,8 @@ def register(bench_app: typer.Typer) -> None:
         objects: Annotated[int, typer.Option(
             "--objects", min=0, help="CxF3 objects (0: skip).")] = 10_000,
         repeat: Annotated[int, typer.Option(
-            "--repeat", min=1, help="Warm runs of the long-CSV process (median).")] = 5,
+            "--repeat", min=1, help="Warm runs of the long-CSV process (median), and runs of "
+            "each CxF timing (best and median).")] = 5,
         json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
     ) -> None:
         """Read + fit instrument files at archive scale (xlsx, CxF3, long CSV), side by side
@@ -251,7 +295,7 @@ def register(bench_app: typer.Typer) -> None:
             if exports:
                 rows += bench_xlsx(tmp_path, exports, env, gonio)
             if objects:
-                rows += bench_cxf(tmp_path, objects)
+                rows += bench_cxf(tmp_path, objects, repeat)
         if json_out:
             print_json(envelope(
                 "gonio-fit.bench-import", 2, samples=samples, angles=angles, curves=3 * samples,
