@@ -197,11 +197,11 @@ def bench_cxf(tmp: Path, n_objects: int, repeat: int = 5) -> list[tuple]:
     finally:
         cxf.PART_MIN_BYTES = parts
     per_theirs = theirs.best_s / n_ref * 1000
-    rows += [(f"cxf: per 1,000 objects, colour-cxf read_cxf ({n_ref} objects)", per_theirs,
+    rows += [(f"cxf: colour-cxf read_cxf, per 1,000 objects ({n_ref} objects)", per_theirs,
               "per 1,000", None)]
     for n, timing in ((n_ref, ours_ref), (n_objects, ours))[:1 + (n_objects != n_ref)]:
         per = timing.best_s / n * 1000
-        rows.append((f"cxf: per 1,000 objects, gonio reader ({n} objects)", per, "per 1,000",
+        rows.append((f"cxf: gonio reader, per 1,000 objects ({n} objects)", per, "per 1,000",
                      per_theirs / per))
     rows += _spread(f"cxf: gonio reader + fit, {n_objects} objects (target 10,000 ≤ 5 s)",
                     timed(lambda: fit_measurements(read(path))), repeat)
