@@ -489,8 +489,9 @@ def _document(chunks: list, file: str) -> tuple[dict[str, _Spec], dict, _Scan]:
     return specs, meta, _Scan.of([obj for obj in collection if _KIND_OF[obj.tag] == _OBJECT])
 
 
-#: Bytes per process from which a file is read in parts, one per core (measured: below
-#: it the fork and the results' trip back cost about what the part saves)
+#: Bytes per process from which a file is read in parts, one per core (about 750
+#: objects with spectra each; chosen, not tuned: at 10,000 objects the split, the fork
+#: and the results' trip back cost about 0.2 s of the parent's 2 s, on a loaded machine)
 PART_MIN_BYTES = 2_000_000
 
 
