@@ -229,7 +229,11 @@ def register(app: typer.Typer) -> None:
                 sys.stderr.write(f"gonio: note: ... and {len(notes) - NOTES_SHOWN} more notes "
                                  "like these\n")
             atomic.raise_if_interrupted()
-            samples = pipeline.fit_measurements(
+            # The document's text made with the fits, in the processes that fit (unless
+            # --bands changes the samples first).
+            with_text = output is not None and output.suffix.lower() != ".parquet" \
+                and bands is None
+            samples, text = (pipeline.fit_document if with_text else _no_text)(
                 measurements, clamp=clamp, negative=negative, keep_going=keep_going,
                 on_skip=on_skip)
             atomic.raise_if_interrupted()  # one that came while JAX was being imported
@@ -262,6 +266,8 @@ def register(app: typer.Typer) -> None:
                 from gonio_fit.io import parquet
 
                 parquet.save(output, samples)
+            elif text is not None:
+                atomic.write_text(output, text)
             else:
                 document.save(output, samples)
         if report is not None:
@@ -297,6 +303,12 @@ def register(app: typer.Typer) -> None:
             sys.stderr.write(f"gonio: ... and {len(problems) - SUMMARY_ROWS} more fit problems\n")
         if skipped or problems:
             raise typer.Exit(int(ExitCode.PROBLEMS))
+
+
+def _no_text(measurements, **options):
+    from gonio_fit import pipeline
+
+    return pipeline.fit_measurements(measurements, **options), None
 
 
 @contextlib.contextmanager

@@ -35,8 +35,8 @@ from gonio_fit.io.document import ChannelFit, Sample
 from gonio_fit.io.errors import InputError
 from gonio_fit.io.readers import Measurement, read_collecting
 
-__all__ = ["EXPORT_SUFFIXES", "delta_e00", "expand_paths", "fit_measurements", "fit_paths",
-           "read_paths"]
+__all__ = ["EXPORT_SUFFIXES", "delta_e00", "expand_paths", "fit_batch", "fit_document",
+           "fit_measurements", "fit_parts", "fit_paths", "read_paths"]
 
 EXPORT_SUFFIXES = (".csv", ".txt", ".tsv", ".xlsx", ".cxf", ".xml")
 MIN_ANGLES = 3
@@ -170,12 +170,37 @@ def fit_measurements(
     theta_max_deg: float = 180.0,
 ) -> list[Sample]:
     """Fit measurements with one batched :func:`gonio_fit.fit` call."""
+    return _fit(measurements, clamp=clamp, negative=negative, keep_going=keep_going,
+                on_skip=on_skip, theta_max_deg=theta_max_deg, text=False)[0]
+
+
+@gc_paused()
+def fit_document(
+    measurements: Sequence[Measurement],
+    *,
+    clamp: str = "per-channel",
+    negative: str = "exclude",
+    keep_going: bool = False,
+    on_skip: Callable[[str], None] | None = None,
+    theta_max_deg: float = 180.0,
+) -> tuple[list[Sample], str]:
+    """:func:`fit_measurements` and the samples' document text
+    (:func:`gonio_fit.io.document.dumps`, the same text), each part of a big batch
+    packed and written in the process that fitted it."""
+    return _fit(measurements, clamp=clamp, negative=negative, keep_going=keep_going,
+                on_skip=on_skip, theta_max_deg=theta_max_deg, text=True)
+
+
+def _fit(measurements, *, clamp, negative, keep_going, on_skip, theta_max_deg,
+         text: bool) -> tuple[list[Sample], str | None]:
+    from gonio_fit.io import document
+
     if clamp not in ("per-channel", "shared"):
         raise ValueError(f"clamp must be 'per-channel' or 'shared', got {clamp!r}")
     if negative not in ("exclude", "fold"):
         raise ValueError(f"negative must be 'exclude' or 'fold', got {negative!r}")
     if not measurements:
-        return []
+        return [], document.dumps([]) if text else None
     # Every reading of every sample in flat arrays (one numpy pass, not one per sample).
     count = len(measurements)
     lens = np.fromiter((len(m.aspecular_deg) for m in measurements), np.int64, count=count)
@@ -215,8 +240,7 @@ def fit_measurements(
             on_skip(f"skipped sample {m.name!r}: {err}")
     fitted_idx = np.flatnonzero(good)
     if not len(fitted_idx):
-        return []
-    from gonio_fit.model import evaluate
+        return [], document.dumps([]) if text else None
 
     # Pack the fitted samples, ragged ones padded with weight 0 (at their first reading).
     row_of = np.full(count, -1)
@@ -238,22 +262,6 @@ def fit_measurements(
     lab_t = np.moveaxis(lab, 1, 2)  # (S, 3, n)
     w3 = np.broadcast_to(weight[:, None, :], lab_t.shape)
     angles = theta if clamp == "shared" else theta[:, None, :]
-    result = fit_batch(angles, lab_t, w3, clamp, theta_max_deg)  # (S, 3) arrays
-    # The fitted curves at the fitted angles, all samples in one call.
-    fitted = np.asarray(evaluate(theta[:, :, None], result["face"][:, None, :],
-                                 result["flop"][:, None, :], result["theta_c_deg"][:, None, :]))
-    de = delta_e00(lab, fitted)
-    rms = np.sqrt(np.sum(de**2 * weight, axis=1) / np.sum(weight, axis=1))
-    finite = np.isfinite(rms)
-    for k in _CHANNEL_FIELDS[:-1]:
-        finite &= np.all(np.isfinite(result[k]), axis=-1)
-    # Per sample only what is its own: every list below is made in one pass.
-    numbers = np.stack([result[k] for k in _CHANNEL_FIELDS[:-1]], axis=-1).reshape(-1, 7)
-    fits = [build(ChannelFit, zip(_CHANNEL_FIELDS, (*v, status), strict=True))
-            for v, status in zip(numbers.tolist(), result["status"].ravel().tolist(),
-                                 strict=True)]
-    lab_rows = list(map(tuple, lab.reshape(-1, 3).tolist()))
-    theta_l, rms_l, finite_l = theta.tolist(), rms.tolist(), finite.tolist()
     n_kept_l, has_negative_l = n_kept.tolist(), has_negative.tolist()
     replicates = np.concatenate([m.replicate for m in measurements]).tolist()
     stamps = [t or None for m in measurements for t in m.timestamps]
@@ -261,10 +269,68 @@ def fit_measurements(
     bounds = np.concatenate([[0], np.cumsum(lens)]).tolist()
     folded = (np.minimum.reduceat(asp_all, bounds[:-1]) < 0).tolist() if negative == "fold" \
         else None
-    out = []
-    for s_, i in enumerate(fitted_idx.tolist()):
-        m = measurements[i]
-        if not finite_l[s_]:
+    fitted_l = fitted_idx.tolist()
+
+    def pack(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple[list, list | None]:
+        """Samples lo:hi from their fits (None: not finite), and their document lines
+        (None: one that :func:`document.dumps` refuses, and says why)."""
+        from gonio_fit.model import evaluate
+
+        th, lb, wt = theta[lo:hi], lab[lo:hi], weight[lo:hi]
+        # The fitted curves at the fitted angles, all of the part's samples in one call.
+        fitted = np.asarray(evaluate(th[:, :, None], result["face"][:, None, :],
+                                     result["flop"][:, None, :],
+                                     result["theta_c_deg"][:, None, :]))
+        de = delta_e00(lb, fitted)
+        rms = np.sqrt(np.sum(de**2 * wt, axis=1) / np.sum(wt, axis=1))
+        finite = np.isfinite(rms)
+        for k in _CHANNEL_FIELDS[:-1]:
+            finite &= np.all(np.isfinite(result[k]), axis=-1)
+        # Per sample only what is its own: every list below is made in one pass.
+        numbers = np.stack([result[k] for k in _CHANNEL_FIELDS[:-1]], axis=-1).reshape(-1, 7)
+        fits = [build(ChannelFit, zip(_CHANNEL_FIELDS, (*v, status), strict=True))
+                for v, status in zip(numbers.tolist(), result["status"].ravel().tolist(),
+                                     strict=True)]
+        lab_rows = list(map(tuple, lb.reshape(-1, 3).tolist()))
+        theta_l, rms_l, finite_l = th.tolist(), rms.tolist(), finite.tolist()
+        out: list[Sample | None] = []
+        for s_, i in enumerate(fitted_l[lo:hi]):
+            if not finite_l[s_]:
+                out.append(None)
+                continue
+            m = measurements[i]
+            a, b = bounds[i], bounds[i + 1]
+            used = None
+            if has_negative_l[i]:
+                used = keep[a:b]
+                extra = _extra_with_excluded(m, used, negative)
+                excluded = tuple(m.aspecular_deg[~used].tolist())
+            else:
+                extra = {"kind": "measured", "replicate": replicates[a:b],
+                         "timestamps": stamps[a:b], "source_rows": where[a:b],
+                         "negative": negative}
+                excluded = ()
+                if folded is not None and folded[i]:
+                    extra["measured_angles_deg"] = m.aspecular_deg.tolist()
+            if m.metadata or m.texture or m.columns or m.spectral_delta_e00 is not None:
+                _add_metadata(extra, m, used)
+            k, j, r = n_kept_l[i], 3 * s_, n_max * s_
+            out.append(build(Sample, {
+                "name": m.name, "source": m.source, "illumination_deg": m.illumination_deg,
+                "illuminant": m.illuminant, "observer": m.observer,
+                "angles_deg": tuple(theta_l[s_][:k]), "lab": tuple(lab_rows[r:r + k]),
+                "excluded_angles_deg": excluded, "clamp": clamp,
+                "channels": {"L": fits[j], "a": fits[j + 1], "b": fits[j + 2]},
+                "fit_rms_delta_e00": rms_l[s_], "extra": extra}))
+        return out, _lines(document, out) if text else None
+
+    parts = fit_parts(angles, lab_t, w3, clamp, theta_max_deg, pack)
+    samples = [s for part, _ in parts for s in part]
+    lines = [line for _, part_lines in parts for line in part_lines] if text else samples
+    out, kept_lines = [], []
+    for i, sample, line in zip(fitted_l, samples, lines, strict=True):
+        if sample is None:
+            m = measurements[i]
             err = m.error(f"sample {m.name!r}: the fit overflows (values too large to fit in "
                           "float64); check the file's numbers")
             if not keep_going:
@@ -272,31 +338,25 @@ def fit_measurements(
             if on_skip is not None:
                 on_skip(f"skipped sample {m.name!r}: {err}")
             continue
-        a, b = bounds[i], bounds[i + 1]
-        used = None
-        if has_negative_l[i]:
-            used = keep[a:b]
-            extra = _extra_with_excluded(m, used, negative)
-            excluded = tuple(m.aspecular_deg[~used].tolist())
-        else:
-            extra = {"kind": "measured", "replicate": replicates[a:b],
-                     "timestamps": stamps[a:b], "source_rows": where[a:b], "negative": negative}
-            excluded = ()
-            if folded is not None and folded[i]:
-                extra["measured_angles_deg"] = m.aspecular_deg.tolist()
-        if m.metadata or m.texture or m.columns or m.spectral_delta_e00 is not None:
-            _add_metadata(extra, m, used)
-        k, j, r = n_kept_l[i], 3 * s_, n_max * s_
-        out.append(build(Sample, {
-            "name": m.name, "source": m.source, "illumination_deg": m.illumination_deg,
-            "illuminant": m.illuminant, "observer": m.observer,
-            "angles_deg": tuple(theta_l[s_][:k]), "lab": tuple(lab_rows[r:r + k]),
-            "excluded_angles_deg": excluded, "clamp": clamp,
-            "channels": {"L": fits[j], "a": fits[j + 1], "b": fits[j + 2]},
-            "fit_rms_delta_e00": rms_l[s_], "extra": extra}))
+        out.append(sample)
+        kept_lines.append(line)
+    if not text:
+        return out, None
+    if any(line is None for line in kept_lines):  # dumps names the first bad sample
+        return out, document.dumps(out)
+    return out, document.join_lines(kept_lines)
+
+
+def _lines(document, samples: list) -> list[str | None]:
+    """The document lines of samples (None for a sample that is None or that the
+    document refuses: a non-finite number)."""
+    out: list[str | None] = []
+    for s in samples:
+        try:
+            out.append(None if s is None else document.sample_line(s))
+        except ValueError:
+            out.append(None)
     return out
-
-
 #: Samples per process from which a batch is fitted in several processes (this one and
 #: forks of it, one per core): below it a fork costs more than it saves (measured)
 FORK_MIN_SAMPLES = 1024
@@ -305,13 +365,25 @@ FORK_MIN_SAMPLES = 1024
 def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp: str,
               theta_max_deg: float) -> dict[str, np.ndarray]:
     """:func:`gonio_fit.fit` over a batch of samples (first axis): its fields face ...
-    status, each (S, 3).
+    status, each (S, 3) (the parts of :func:`fit_parts` put together)."""
+    out = fit_parts(angles, values, weights, clamp, theta_max_deg)
+    return {k: np.concatenate([o[k] for o in out]) for k in _CHANNEL_FIELDS}
 
-    A big batch on the kernel's numpy path is split into one part per core, fitted by
-    this process and forks of it: numpy runs one core per process (the kernel's threads
-    share one interpreter lock). The kernel fits every curve on its own, so the parts
-    are the same numbers, bit for bit, as one call (tested)."""
+
+def fit_parts(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp: str,
+              theta_max_deg: float, then: Callable | None = None) -> list:
+    """:func:`gonio_fit.fit` over a batch of samples (first axis), in parts: for each
+    part ``then(fields, lo, hi)`` of its samples lo:hi (default: the fields face ...
+    status, each (hi - lo, 3)), in the order of the samples.
+
+    A big batch on the kernel's numpy path is split into one part per core, fitted (and
+    passed to ``then``) by this process and forks of it: numpy runs one core per process
+    (the kernel's threads share one interpreter lock), and so does the Python that
+    packs the results. The kernel fits every curve on its own, so the parts are the same
+    numbers, bit for bit, as one call (tested)."""
     from gonio_fit.fit import _NUMPY_TILE, NUMPY_MAX_CURVES, fit
+
+    then = then or (lambda fields, lo, hi: fields)
 
     def fields(results) -> dict[str, np.ndarray]:
         return {k: np.concatenate([np.asarray(getattr(r, k)) for r in results])
@@ -320,13 +392,13 @@ def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
     count = len(values)
     workers = _fork.workers(count, FORK_MIN_SAMPLES) if 3 * count <= NUMPY_MAX_CURVES else 1
     if workers == 1:
-        return fields([fit(angles, values, weights=weights, clamp=clamp,
-                           theta_max_deg=theta_max_deg)])
+        return [then(fields([fit(angles, values, weights=weights, clamp=clamp,
+                                 theta_max_deg=theta_max_deg)]), 0, count)]
 
-    def part(lo: int, hi: int, step: int) -> dict[str, np.ndarray]:
+    def part(lo: int, hi: int, step: int):
         calls = [slice(i, min(i + step, hi)) for i in range(lo, hi, step)]
-        return fields([fit(angles[c], values[c], weights=weights[c], clamp=clamp,
-                           theta_max_deg=theta_max_deg) for c in calls])
+        return then(fields([fit(angles[c], values[c], weights=weights[c], clamp=clamp,
+                                theta_max_deg=theta_max_deg) for c in calls]), lo, hi)
 
     # Where the kernel's thread pool already runs here, a child fits at most one numpy
     # tile per call: fit() then runs in the calling thread and never gives work to the
@@ -337,10 +409,10 @@ def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
     parts = list(zip(bounds[:-1], bounds[1:], strict=True))
     # The first call's lazy imports and caches made once, here, before the fork, not
     # again in every process (numpy 2.4's np.unique imported numpy.ma: 60-75 ms each).
-    fit(angles[:1], values[:1], weights=weights[:1], clamp=clamp, theta_max_deg=theta_max_deg)
-    out = _fork.run_parts(lambda lo, hi: part(lo, hi, step), parts,
-                          here=lambda lo, hi: part(lo, hi, hi - lo))  # its own pool works
-    return {k: np.concatenate([o[k] for o in out]) for k in _CHANNEL_FIELDS}
+    then(fields([fit(angles[:1], values[:1], weights=weights[:1], clamp=clamp,
+                     theta_max_deg=theta_max_deg)]), 0, 1)
+    return _fork.run_parts(lambda lo, hi: part(lo, hi, step), parts,
+                           here=lambda lo, hi: part(lo, hi, hi - lo))  # its own pool works
 
 
 def _extra_with_excluded(m: Measurement, used: np.ndarray, negative: str) -> dict:

@@ -71,6 +71,25 @@ SCRIPT = textwrap.dedent("""
     for workers in (2, 3):
         _fork.workers = lambda count, per, n=workers: n
         assert document.dumps(samples) == serial
+    # Fits, packing and document lines in the same parts: the same samples and text.
+    lines = [document.sample_line(s) for s in samples]
+    huge = dataclasses.replace(ms[7], lab=ms[7].lab * 1e300)  # its fit overflows: skipped
+    odd = dataclasses.replace(ms[21], texture={"all": {"graininess": float("nan")}})
+    for workers in (1, 2, 3):
+        _fork.workers = lambda count, per, n=workers: n
+        got, text = pipeline.fit_document(ms)
+        assert text == serial and [document.sample_line(s) for s in got] == lines
+        skipped = []
+        got, text = pipeline.fit_document(ms[:7] + [huge] + ms[8:], keep_going=True,
+                                          on_skip=skipped.append)
+        assert len(skipped) == 1 and "'S7'" in skipped[0] and len(got) == n - 1
+        assert text == document.dumps(got)
+        try:
+            pipeline.fit_document(ms[:21] + [odd] + ms[22:])
+        except ValueError as exc:
+            assert "'S21'" in str(exc), exc
+        else:
+            raise AssertionError("a NaN was written")
     bad = list(samples)
     bad[25] = dataclasses.replace(bad[25], extra={**bad[25].extra, "x": float("nan")})
     bad[28] = dataclasses.replace(bad[28], fit_rms_delta_e00=float("inf"))

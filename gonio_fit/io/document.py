@@ -46,9 +46,11 @@ __all__ = [
     "Sample",
     "dumps",
     "from_dict",
+    "join_lines",
     "load",
     "loads",
     "sample_from_fit",
+    "sample_line",
     "save",
     "schema",
     "to_dict",
@@ -206,7 +208,7 @@ def _non_finite(sample: Sample) -> ValueError:
 _COMPACT = json.JSONEncoder(allow_nan=False, separators=(",", ":"))
 
 
-def _sample_line(sample: Sample) -> str:
+def sample_line(sample: Sample) -> str:
     """One sample as compact JSON: the optional keys by :mod:`json` (which refuses NaN and
     inf), the required ones -- 42 floats, nearly all of the document's numbers -- by
     orjson (its float formatting is several times faster; its shortest round-trip
@@ -262,17 +264,23 @@ def dumps(samples: Iterable[Sample]) -> str:
     from gonio_fit import _fork
 
     samples = list(samples)
-    head = json.dumps({"schema": SCHEMA, "version": VERSION})
 
     def body(lo: int, hi: int) -> str:
-        return ",\n".join([_sample_line(s) for s in samples[lo:hi]])
+        return ",\n".join([sample_line(s) for s in samples[lo:hi]])
 
     # A big batch written by one process per core (the first error still comes first:
     # a failed child's part is redone here, where it raises).
     n, workers = len(samples), _fork.workers(len(samples), FORK_MIN_SAMPLES)
     bounds = [n * k // workers for k in range(workers + 1)]
-    text = ",\n".join(_fork.run_parts(body, list(zip(bounds[:-1], bounds[1:], strict=True))))
-    return head[:-1] + ', "samples": [\n' + text + ("\n" if samples else "") + "]}\n"
+    parts = _fork.run_parts(body, list(zip(bounds[:-1], bounds[1:], strict=True)))
+    return join_lines([part for part in parts if part])
+
+
+def join_lines(lines: list[str]) -> str:
+    """The document of samples from their lines (:func:`sample_line`; or runs of lines
+    joined by ``",\\n"``), as :func:`dumps` writes it."""
+    head = json.dumps({"schema": SCHEMA, "version": VERSION})
+    return head[:-1] + ', "samples": [\n' + ",\n".join(lines) + ("\n" if lines else "") + "]}\n"
 
 
 #: Samples per process from which a document is written by several processes (below it
