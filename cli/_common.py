@@ -18,6 +18,7 @@ __all__ = [
     "envelope",
     "fail",
     "install_signal_handlers",
+    "plain_coercion",
     "print_json",
     "stderr_is_terminal",
 ]
@@ -102,3 +103,54 @@ def fail(message: str, code: ExitCode = ExitCode.BAD_INPUT) -> typer.Exit:
 def stderr_is_terminal() -> bool:
     """Progress bars go to stderr, and only when it is a terminal."""
     return sys.stderr.isatty()
+
+
+def plain_coercion(command) -> None:
+    """Give ``command``'s parameters (and its subcommands') of plain types -- str, Path,
+    lists of them, bool -- typer's own coercion without pydantic.
+
+    typer 0.29 checks every value of every parameter but a bool flag through a pydantic
+    ``TypeAdapter``, built when the command runs, whether the option was given or not:
+    importing pydantic and building the adapters is about 0.17 s of each ``gonio fit``
+    (measured), and no way of declaring a str or Path option avoids it (a bool flag's
+    adapter is built too, for its value None when not given). For those types and
+    values the adapters do no more than this: a str or bool stays as it is, and a Path
+    is made and checked by typer's own path check. Anything else keeps typer's coercion
+    (also where typer's internals are not the ones this was written for)."""
+    try:
+        from typer._coercion import RuntimeParam, build_runtime_param
+        from typer._param_types import coerce_cli_path
+    except ImportError:  # pragma: no cover - another typer: its own coercion
+        return
+    from pathlib import Path
+    from typing import get_origin
+
+    plain = {str: str, Path: Path, bool: bool, list[str]: str, list[Path]: Path}
+
+    class Plain(RuntimeParam):
+        def _coerce_value(self, value, param, ctx):
+            many = get_origin(self.annotation) is list
+            item = plain[self.annotation]
+            values = (value if isinstance(value, (list, tuple)) else [value]) if many \
+                else [value]
+            if not all(isinstance(v, item) or (item is Path and isinstance(v, str))
+                       for v in values):  # typer's own (a bool flag's "yes" from a variable)
+                return build_runtime_param(param.type_descriptor)._coerce_value(
+                    value, param, ctx)
+            if item is Path:
+                values = [coerce_cli_path(Path(v), self.parameter_info, path_type=Path,
+                                          param=param, ctx=ctx) for v in values]
+            return values if many else values[0]
+
+    # --help too: made (and kept) on first use, from a context like the command's own.
+    helper = command.get_help_option(command.context_class(command, **command.context_settings))
+    for param in [*command.params, *([helper] if helper is not None else [])]:
+        desc = getattr(param, "type_descriptor", None)
+        info = getattr(desc, "parameter_info", None)
+        if (getattr(param, "_runtime_param", True) is None and info is not None
+                and desc.annotation in plain
+                and desc.file_annotation is None and info.parser is None
+                and info.path_type is None):
+            param._runtime_param = Plain(parameter_info=info, annotation=desc.annotation)
+    for sub in getattr(command, "commands", {}).values():
+        plain_coercion(sub)

@@ -32,7 +32,12 @@ import importlib  # noqa: E402
 import pkgutil  # noqa: E402
 
 import typer  # noqa: E402
-from gonio_fit.cli._common import ExitCode, Terminated, install_signal_handlers  # noqa: E402
+from gonio_fit.cli._common import (  # noqa: E402
+    ExitCode,
+    Terminated,
+    install_signal_handlers,
+    plain_coercion,
+)
 
 from gonio_fit._version import __version__  # noqa: E402
 
@@ -127,7 +132,9 @@ def _main() -> int:
     try:
         try:
             # Not standalone: usage errors come here as exceptions, to be said in one line.
-            result = _app_for(sys.argv[1:])(prog_name="gonio", standalone_mode=False)
+            command = typer.main.get_command(_app_for(sys.argv[1:]))
+            plain_coercion(command)  # no pydantic for plain options (see there)
+            result = command(prog_name="gonio", standalone_mode=False)
             code = result if isinstance(result, int) else int(ExitCode.OK)
         except _NO_ARGS_IS_HELP as exc:  # `gonio fit` alone: its help
             exc.show()

@@ -85,3 +85,60 @@ def test_ctrl_c_while_jax_is_imported_exits_130_cleanly(tmp_path):
     assert "Traceback" not in done.stderr
     assert "interrupted (SIGINT)" in done.stderr.strip().splitlines()[-1]
     assert not out.exists() and not list(tmp_path.glob(".out.json*"))
+
+
+def test_plain_options_are_coerced_as_typer_does_without_pydantic(tmp_path):
+    """typer's own coercion (pydantic) and :func:`plain_coercion` give the same values and
+    the same errors; a real ``gonio fit`` process never imports pydantic."""
+    script = """
+import sys
+sys.argv = ["gonio", *sys.argv[1:]]
+from gonio_fit.cli.main import run
+try:
+    run()
+finally:
+    print("pydantic" in sys.modules, file=sys.stderr)
+"""
+    csv = tmp_path / "a.csv"
+    csv.write_text("sample,geometry,L*,a*,b*\n" + "".join(
+        f"P,45as{a},{60 - a / 5},{2 + a / 50},{-3 - a / 40}\n" for a in (15, 25, 45, 75, 110)))
+    done = subprocess.run([sys.executable, "-c", script, "fit", str(csv), "-o",
+                           str(tmp_path / "o.json"), "--glob", "*.csv", "-q"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.strip().splitlines()[-1] == "False"
+
+    import typer.main
+    from gonio_fit.cli._common import plain_coercion
+    from gonio_fit.cli.main import build_app
+    from typer._coercion import build_runtime_param
+
+    ours = typer.main.get_command(build_app("fit"))
+    plain_coercion(ours)
+    fit = ours.commands["fit"]
+    ctx = fit.context_class(fit)
+    missing = tmp_path / "missing"
+    values = {"inputs": [[str(csv), "x y/"], (str(csv),), ["-"], [], ("",), None],
+              "output": ["o.json", "", " a b ", str(tmp_path), csv, None],
+              "clamp": ["shared", "", " x ", None], "glob": [["*.xlsx", "a b"], None],
+              "quiet": [None, True]}
+    for param in fit.params:
+        if param.name not in values:
+            continue
+        assert type(param._runtime_param).__name__ == "Plain", param.name
+        theirs = build_runtime_param(param.type_descriptor)
+        for value in values[param.name]:
+            assert param._runtime_param.coerce(value, param, ctx) == theirs.coerce(
+                value, param, ctx), (param.name, value)
+    # Not a command-line value: typer's own coercion (and its error) either way.
+    output = next(p for p in fit.params if p.name == "output")
+    for param_value in (3, missing):
+        try:
+            mine = output._runtime_param.coerce(param_value, output, ctx)
+        except Exception as exc:  # noqa: BLE001 - the same error is expected
+            mine = repr(exc)
+        try:
+            theirs = build_runtime_param(output.type_descriptor).coerce(param_value, output, ctx)
+        except Exception as exc:  # noqa: BLE001
+            theirs = repr(exc)
+        assert mine == theirs, param_value
