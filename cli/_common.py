@@ -18,6 +18,8 @@ __all__ = [
     "envelope",
     "fail",
     "install_signal_handlers",
+    "keep_to_exit",
+    "leave_fast",
     "plain_coercion",
     "print_json",
     "stderr_is_terminal",
@@ -83,6 +85,26 @@ def install_signal_handlers() -> None:
     (the commands call ``raise_if_interrupted`` after each phase)."""
     signal.signal(signal.SIGINT, _on_sigint)
     signal.signal(signal.SIGTERM, _on_sigterm)
+
+
+_kept: list = []
+_leaving_fast = [False]
+
+
+def leave_fast(on: bool) -> None:
+    """Whether the process leaves through ``os._exit`` (set by the console script,
+    :func:`gonio_fit.cli.main.run`)."""
+    _leaving_fast[0] = on
+    if not on:
+        _kept.clear()
+
+
+def keep_to_exit(*objects: Any) -> None:
+    """Keep a command's big objects (a job's samples) alive to the end of a process that
+    leaves through ``os._exit``: it never frees them one by one (0.05-0.1 s for 10,000
+    samples, measured). Elsewhere (a command called in-process) they are freed as usual."""
+    if _leaving_fast[0]:
+        _kept.append(objects)
 
 
 def envelope(schema: str, version: int, **payload: Any) -> dict[str, Any]:

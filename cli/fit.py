@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from gonio_fit.cli._common import ExitCode, fail, print_json, stderr_is_terminal
+from gonio_fit.cli._common import ExitCode, fail, keep_to_exit, print_json, stderr_is_terminal
 
 from gonio_fit._gc import gc_paused, gc_resumed
 
@@ -301,6 +301,7 @@ def register(app: typer.Typer) -> None:
             sys.stderr.write(f"gonio: fit problem: {p}\n")
         if len(problems) > SUMMARY_ROWS:
             sys.stderr.write(f"gonio: ... and {len(problems) - SUMMARY_ROWS} more fit problems\n")
+        keep_to_exit(measurements, samples, text)
         if skipped or problems:
             raise typer.Exit(int(ExitCode.PROBLEMS))
 

@@ -89,15 +89,14 @@ def test_ctrl_c_while_jax_is_imported_exits_130_cleanly(tmp_path):
 
 def test_plain_options_are_coerced_as_typer_does_without_pydantic(tmp_path):
     """typer's own coercion (pydantic) and :func:`plain_coercion` give the same values and
-    the same errors; a real ``gonio fit`` process never imports pydantic."""
+    the same errors; a real ``gonio fit`` process never imports pydantic (and runs its
+    exit handlers, though it leaves through os._exit)."""
     script = """
-import sys
+import atexit, sys
 sys.argv = ["gonio", *sys.argv[1:]]
 from gonio_fit.cli.main import run
-try:
-    run()
-finally:
-    print("pydantic" in sys.modules, file=sys.stderr)
+atexit.register(lambda: print("pydantic" in sys.modules, file=sys.stderr))
+run()
 """
     csv = tmp_path / "a.csv"
     csv.write_text("sample,geometry,L*,a*,b*\n" + "".join(
