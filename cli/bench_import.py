@@ -216,12 +216,9 @@ def bench_long_csv(tmp: Path, n_samples: int, n_angles: int, env: dict,
                  None))
     rows.append(("csv phase: write document (-o)",
                  _timed(lambda: document.save(tmp / "again.json", fitted)), "", None))
-    from rich.console import Console
-
     with open(os.devnull, "w", encoding="utf-8") as sink:
-        console = Console(file=sink, highlight=False)
         rows.append(("csv phase: summary table (stdout)", _timed(
-            lambda: _print_summary(fitted, console, "document: again.json")), "", None))
+            lambda: _print_summary(fitted, "document: again.json", sink)), "", None))
     return rows
 
 

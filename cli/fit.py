@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -70,32 +71,105 @@ def _worst(sample) -> str:
                 next(iter(sorted(statuses - {"ok"})), "ok"))
 
 
-def _print_summary(samples, console, destination: str) -> None:
-    """One table for many samples: problem rows first, capped; totals by status."""
+def _print_summary(samples, destination: str, file=None) -> None:
+    """One table for many samples: problem rows first, capped; totals by status. Printed
+    as rich prints it, by rich or, where the text is the same, without it (rich's
+    import and layout were 0.07-0.16 s of a 10,000-sample ``gonio fit``)."""
     from collections import Counter
 
-    from rich.table import Table
-
+    file = file or sys.stdout
     status = [_worst(s) for s in samples]
     order = sorted(range(len(samples)), key=lambda i: (status[i] == "ok",
                                                        -samples[i].fit_rms_delta_e00))
     shown = order[:SUMMARY_ROWS]
-    table = Table(title=f"{len(samples)} samples fitted (problem samples first)",
-                  title_justify="left")
-    for col in ("sample", "illum.", "status", "fit RMS ΔE00", "source"):
-        table.add_column(col, justify="right" if col in ("illum.", "fit RMS ΔE00") else "left")
-    for i in shown:
-        s = samples[i]
-        table.add_row(s.name, "" if s.illumination_deg is None else f"{s.illumination_deg:g}°",
-                      status[i], f"{s.fit_rms_delta_e00:.3f}", Path(s.source).name)
-    console.print(table)
+    title = f"{len(samples)} samples fitted (problem samples first)"
+    columns = ("sample", "illum.", "status", "fit RMS ΔE00", "source")
+    right = [col in ("illum.", "fit RMS ΔE00") for col in columns]
+    rows = [(samples[i].name, "" if samples[i].illumination_deg is None
+             else f"{samples[i].illumination_deg:g}°", status[i],
+             f"{samples[i].fit_rms_delta_e00:.3f}", Path(samples[i].source).name)
+            for i in shown]
+    after = []
     if len(samples) > len(shown):
-        console.print(f"... and {len(samples) - len(shown)} more samples (--verbose shows every "
-                      "sample)", highlight=False)
+        after.append(f"... and {len(samples) - len(shown)} more samples (--verbose shows "
+                     "every sample)")
     counts = Counter(status)
-    console.print("by status: " + ", ".join(f"{k} {v}" for k, v in sorted(
-        counts.items(), key=lambda kv: (kv[0] != "ok", kv[0]))), highlight=False)
+    after.append("by status: " + ", ".join(f"{k} {v}" for k, v in sorted(
+        counts.items(), key=lambda kv: (kv[0] != "ok", kv[0]))))
+    text = _plain_table(file, title, columns, right, rows, after, destination)
+    if text is not None:
+        file.write(text)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(file=file, highlight=False, markup=False, emoji=False)
+    table = Table(title=title, title_justify="left")
+    for col, r in zip(columns, right, strict=True):
+        table.add_column(col, justify="right" if r else "left")
+    for row in rows:
+        table.add_row(*row)
+    console.print(table)
+    for line in after:
+        console.print(line, highlight=False)
     console.print(destination, highlight=False, soft_wrap=True)
+
+
+#: Characters whose width rich counts as one cell, besides printable ASCII
+_ONE_CELL = frozenset("°Δ")
+_ASCII = frozenset(chr(c) for c in range(32, 127))
+
+
+def _plain_table(file, title, columns, right, rows, after, destination) -> str | None:
+    """The text rich prints for this table (heavy-head box, one space of padding, title
+    on the left) and lines on a console ``file`` that is not a terminal, where no cell
+    or line needs more than the console's width or holds a character rich might count
+    otherwise; else None. Console width and terminal detection as rich's Console."""
+    import builtins
+
+    env = os.environ
+    tty = env.get("TTY_COMPATIBLE", "")
+    if tty == "1" or (tty != "0" and env.get("FORCE_COLOR") not in (None, "")):
+        return None
+    try:
+        if (tty != "0" and env.get("FORCE_COLOR") is None and file.isatty()) \
+                or not (getattr(file, "encoding", None) or "utf-8").lower().startswith("utf"):
+            return None
+    except (AttributeError, ValueError):
+        return None
+    if sys.platform == "win32" or hasattr(builtins, "get_ipython"):
+        return None
+    cells = [title, *columns, *after, *(c for row in rows for c in row)]
+    if not all(c.isprintable() and (c.isascii() or set(c) - _ONE_CELL <= _ASCII)
+               for c in cells) or not destination.isprintable():
+        return None
+    width = 0
+    for fd in (0, 1, 2):
+        try:
+            width = os.get_terminal_size(fd).columns
+        except (AttributeError, ValueError, OSError):
+            continue
+        break
+    columns_env = env.get("COLUMNS")
+    if columns_env is not None and columns_env.isdigit():
+        width = int(columns_env)
+    width = width or 80
+    widths = [max([len(col), *(len(row[k]) for row in rows)]) for k, col in enumerate(columns)]
+    total = sum(widths) + 3 * len(widths) + 1
+    if total > width or len(title) > total or any(len(line) > width for line in after):
+        return None
+
+    def rule(left: str, mid: str, end: str, fill: str) -> str:
+        return left + mid.join(fill * (w + 2) for w in widths) + end + "\n"
+
+    def row(cells, bar: str) -> str:
+        return bar + bar.join(f" {c.rjust(w) if r else c.ljust(w)} " for c, w, r in
+                              zip(cells, widths, right, strict=True)) + bar + "\n"
+
+    return "".join([title.ljust(total) + "\n", rule("┏", "┳", "┓", "━"), row(columns, "┃"),
+                    rule("┡", "╇", "┩", "━"), *(row(r, "│") for r in rows),
+                    rule("└", "┴", "┘", "─"), *(line + "\n" for line in after),
+                    destination + "\n"])
 
 
 def _fmt(x: float) -> str:
@@ -286,14 +360,13 @@ def register(app: typer.Typer) -> None:
         if json_out:
             print_json(document.to_dict(samples))
         elif not quiet:
-            from rich.console import Console
-
-            # Names print as they are (markup would eat a name's "[A]"; also less to load).
-            console = Console(highlight=False, markup=False, emoji=False)
             if verbose or len(samples) <= TABLES_UP_TO:
-                _print_tables(samples, console)
+                from rich.console import Console
+
+                # Names print as they are (markup would eat a name's "[A]").
+                _print_tables(samples, Console(highlight=False, markup=False, emoji=False))
             else:
-                _print_summary(samples, console, f"document: {output}" if output is not None
+                _print_summary(samples, f"document: {output}" if output is not None
                                else "no document written (use -o FILE or --json)")
         problems = [f"{s.name} {c}*: {s.channels[c].status}" for s in samples for c in "Lab"
                     if s.channels[c].status in fail_statuses] if fail_statuses else []

@@ -160,3 +160,58 @@ def test_bench_import_smoke(tmp_path):
     assert doc["schema"] == "gonio-fit.bench-import" and doc["curves"] == 120
     assert doc["seconds"]["csv phase: parse (readers.read)"] > 0
     assert any(k.startswith("cxf: gonio reader") for k in doc["speedup"])
+
+
+def _summary_samples(names, rms_step=0.01, illumination=45.0):
+    from types import SimpleNamespace
+
+    statuses = ("ok", "at_bound", "non_unique", "flat")
+    out = []
+    for k, name in enumerate(names):
+        ch = SimpleNamespace(status=statuses[k % 4] if k % 3 else "ok")
+        out.append(SimpleNamespace(
+            name=name, illumination_deg=None if k % 5 == 4 else illumination,
+            channels={"L": ch, "a": SimpleNamespace(status="ok"),
+                      "b": SimpleNamespace(status="ok")},
+            fit_rms_delta_e00=k * rms_step, source=f"/data/run {k % 2}/export.csv"))
+    return out
+
+
+def test_summary_prints_what_rich_prints(monkeypatch):
+    """The summary table written without rich is rich's text, character for character;
+    where it might not be (a narrow console, characters rich may count otherwise, a
+    terminal) rich prints it."""
+    import io
+
+    from gonio_fit.cli import fit as fit_cli
+
+    cases = [
+        ([f"S{k:06d}" for k in range(10_000)], {}),
+        ([f"Panel [A] {k}" for k in range(25)], {}),
+        (["a very long sample name " * 3 + str(k) for k in range(30)], {}),  # wider than 80
+        ([f"P{k}" for k in range(60)], {"COLUMNS": "50"}),
+        ([f"P{k}" for k in range(60)], {"COLUMNS": "200"}),
+        ([f"Bleu métallisé {k}" for k in range(30)], {}),  # not ASCII: rich
+        ([f"青 {k}" for k in range(30)], {}),
+        ([f"P{k}" for k in range(30)], {"FORCE_COLOR": "1"}),
+    ]
+    real = fit_cli._plain_table
+    for names, env in cases:
+        for key in ("COLUMNS", "FORCE_COLOR", "TTY_COMPATIBLE"):
+            monkeypatch.delenv(key, raising=False)
+        for key, value in env.items():
+            monkeypatch.setenv(key, value)
+        samples = _summary_samples(names)
+        texts = []
+        used = []
+        for plain in (real, lambda *a: None):
+            monkeypatch.setattr(fit_cli, "_plain_table", lambda *a, plain=plain, used=used:
+                                used.append(plain(*a)) or used[-1])
+            buf = io.StringIO()
+            fit_cli._print_summary(samples, "document: out dir/x.json", buf)
+            texts.append(buf.getvalue())
+        assert texts[0] == texts[1], (names[0], env)
+        plain_expected = names[0].isascii() and not env.get("FORCE_COLOR") and (
+            len(names[0]) < 40 and env.get("COLUMNS") != "50")
+        assert (used[0] is not None) == plain_expected, (names[0], env)
+    assert len(texts[0].splitlines()) <= 100
