@@ -190,9 +190,9 @@ def bench_long_csv(tmp: Path, n_samples: int, n_angles: int, env: dict,
 
     from gonio_fit.cli.fit import _print_summary
 
-    from gonio_fit.io import document
+    from gonio_fit.io import atomic
     from gonio_fit.io.readers import read
-    from gonio_fit.pipeline import fit_measurements
+    from gonio_fit.pipeline import fit_document, fit_measurements
 
     csv_path = tmp / "long.csv"
     synthetic_long_csv(csv_path, n_samples, n_angles)
@@ -209,13 +209,17 @@ def bench_long_csv(tmp: Path, n_samples: int, n_angles: int, env: dict,
     measurements: list = []
     rows.append(("csv phase: parse (readers.read)",
                  _timed(lambda: measurements.extend(read(csv_path))), "", None))
+    # As the command does it: the samples and their document text from the same processes.
     fitted: list = []
-    rows.append(("csv phase: fit, first call in process",
-                 _timed(lambda: fitted.extend(fit_measurements(measurements))), "", None))
-    rows.append(("csv phase: fit, again", _timed(lambda: fit_measurements(measurements)), "",
-                 None))
+    rows.append(("csv phase: fit + document text (pipeline.fit_document), first call",
+                 _timed(lambda: fitted.append(fit_document(measurements))), "", None))
+    rows.append(("csv phase: fit + document text, again",
+                 _timed(lambda: fit_document(measurements)), "", None))
+    rows.append(("csv phase: fit alone (pipeline.fit_measurements), again",
+                 _timed(lambda: fit_measurements(measurements)), "", None))
+    (fitted, text), = fitted
     rows.append(("csv phase: write document (-o)",
-                 _timed(lambda: document.save(tmp / "again.json", fitted)), "", None))
+                 _timed(lambda: atomic.write_text(tmp / "again.json", text)), "", None))
     with open(os.devnull, "w", encoding="utf-8") as sink:
         rows.append(("csv phase: summary table (stdout)", _timed(
             lambda: _print_summary(fitted, "document: again.json", sink)), "", None))
