@@ -63,12 +63,13 @@ NOTES_SHOWN = 10
 
 
 def _worst(sample) -> str:
-    order = ("flat", "at_bound", "non_unique")
-    statuses = {sample.channels[c].status for c in "Lab"}
-    if statuses == {"ok"}:  # nearly every sample of a big batch
+    ch = sample.channels
+    statuses = (ch["L"].status, ch["a"].status, ch["b"].status)
+    if statuses == ("ok", "ok", "ok"):  # nearly every sample of a big batch
         return "ok"
+    order = ("flat", "at_bound", "non_unique")
     return next((s for s in order if s in statuses),
-                next(iter(sorted(statuses - {"ok"})), "ok"))
+                next(iter(sorted(set(statuses) - {"ok"})), "ok"))
 
 
 def _print_summary(samples, destination: str, file=None) -> None:
@@ -78,10 +79,11 @@ def _print_summary(samples, destination: str, file=None) -> None:
     from collections import Counter
 
     file = file or sys.stdout
+    import heapq
+
     status = [_worst(s) for s in samples]
-    order = sorted(range(len(samples)), key=lambda i: (status[i] == "ok",
-                                                       -samples[i].fit_rms_delta_e00))
-    shown = order[:SUMMARY_ROWS]
+    keys = [(st == "ok", -s.fit_rms_delta_e00) for st, s in zip(status, samples, strict=True)]
+    shown = heapq.nsmallest(SUMMARY_ROWS, range(len(samples)), key=keys.__getitem__)
     title = f"{len(samples)} samples fitted (problem samples first)"
     columns = ("sample", "illum.", "status", "fit RMS ΔE00", "source")
     right = [col in ("illum.", "fit RMS ΔE00") for col in columns]
