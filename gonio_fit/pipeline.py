@@ -175,24 +175,15 @@ def fit_measurements(
 
 
 @gc_paused()
-def fit_document(
-    measurements: Sequence[Measurement],
-    *,
-    clamp: str = "per-channel",
-    negative: str = "exclude",
-    keep_going: bool = False,
-    on_skip: Callable[[str], None] | None = None,
-    theta_max_deg: float = 180.0,
-) -> tuple[list[Sample], str]:
-    """:func:`fit_measurements` and the samples' document text
+def fit_document(measurements: Sequence[Measurement], **options) -> tuple[list[Sample], str]:
+    """:func:`fit_measurements` (the same options) and the samples' document text
     (:func:`gonio_fit.io.document.dumps`, the same text), each part of a big batch
     packed and written in the process that fitted it."""
-    return _fit(measurements, clamp=clamp, negative=negative, keep_going=keep_going,
-                on_skip=on_skip, theta_max_deg=theta_max_deg, text=True)
+    return _fit(measurements, text=True, **options)
 
 
-def _fit(measurements, *, clamp, negative, keep_going, on_skip, theta_max_deg,
-         text: bool) -> tuple[list[Sample], str | None]:
+def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=False,
+         on_skip=None, theta_max_deg=180.0, text: bool) -> tuple[list[Sample], str | None]:
     from gonio_fit.io import document
 
     if clamp not in ("per-channel", "shared"):
