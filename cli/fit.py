@@ -62,9 +62,7 @@ SUMMARY_ROWS = 40
 NOTES_SHOWN = 10
 
 
-def _worst(sample) -> str:
-    ch = sample.channels
-    statuses = (ch["L"].status, ch["a"].status, ch["b"].status)
+def _worst(statuses: tuple[str, str, str]) -> str:
     if statuses == ("ok", "ok", "ok"):  # nearly every sample of a big batch
         return "ok"
     order = ("flat", "at_bound", "non_unique")
@@ -73,15 +71,19 @@ def _worst(sample) -> str:
 
 
 def _print_summary(samples, destination: str, file=None) -> None:
-    """One table for many samples: problem rows first, capped; totals by status. Printed
-    as rich prints it, by rich or, where the text is the same, without it (rich's
-    import and layout were 0.07-0.16 s of a 10,000-sample ``gonio fit``)."""
+    """One table for many samples (their :func:`gonio_fit.pipeline.briefs`: a forked
+    child's samples are not built for it): problem rows first, capped; totals by status.
+    Printed as rich prints it, by rich or, where the text is the same, without it
+    (rich's import and layout were 0.07-0.16 s of a 10,000-sample ``gonio fit``)."""
+    import heapq
     from collections import Counter
 
-    file = file or sys.stdout
-    import heapq
+    from gonio_fit.pipeline import briefs
 
-    status = [_worst(s) for s in samples]
+    file = file or sys.stdout
+    samples = briefs(samples)
+
+    status = [_worst(s.statuses) for s in samples]
     keys = [(st == "ok", -s.fit_rms_delta_e00) for st, s in zip(status, samples, strict=True)]
     shown = heapq.nsmallest(SUMMARY_ROWS, range(len(samples)), key=keys.__getitem__)
     title = f"{len(samples)} samples fitted (problem samples first)"
@@ -370,8 +372,9 @@ def register(app: typer.Typer) -> None:
             else:
                 _print_summary(samples, f"document: {output}" if output is not None
                                else "no document written (use -o FILE or --json)")
-        problems = [f"{s.name} {c}*: {s.channels[c].status}" for s in samples for c in "Lab"
-                    if s.channels[c].status in fail_statuses] if fail_statuses else []
+        problems = [f"{s.name} {c}*: {status}" for s in pipeline.briefs(samples)
+                    for c, status in zip("Lab", s.statuses, strict=True)
+                    if status in fail_statuses] if fail_statuses else []
         for p in problems[:SUMMARY_ROWS]:
             sys.stderr.write(f"gonio: fit problem: {p}\n")
         if len(problems) > SUMMARY_ROWS:

@@ -25,6 +25,7 @@ import sys
 import threading
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,8 +36,8 @@ from gonio_fit.io.document import ChannelFit, Sample
 from gonio_fit.io.errors import InputError
 from gonio_fit.io.readers import Measurement, read_collecting
 
-__all__ = ["EXPORT_SUFFIXES", "delta_e00", "expand_paths", "fit_batch", "fit_document",
-           "fit_measurements", "fit_parts", "fit_paths", "read_paths"]
+__all__ = ["EXPORT_SUFFIXES", "Brief", "FittedSamples", "briefs", "delta_e00", "expand_paths",
+           "fit_batch", "fit_document", "fit_measurements", "fit_parts", "fit_paths", "read_paths"]
 
 EXPORT_SUFFIXES = (".csv", ".txt", ".tsv", ".xlsx", ".cxf", ".xml")
 MIN_ANGLES = 3
@@ -262,9 +263,8 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
         else None
     fitted_l = fitted_idx.tolist()
 
-    def pack(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple[list, list | None]:
-        """Samples lo:hi from their fits (None: not finite), and their document lines
-        (None: one that :func:`document.dumps` refuses, and says why)."""
+    def samples_of(result: dict[str, np.ndarray], lo: int, hi: int) -> list[Sample | None]:
+        """Samples lo:hi from their fits (None: not finite)."""
         from gonio_fit.model import evaluate
 
         th, lb, wt = theta[lo:hi], lab[lo:hi], weight[lo:hi]
@@ -313,10 +313,32 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
                 "excluded_angles_deg": excluded, "clamp": clamp,
                 "channels": {"L": fits[j], "a": fits[j + 1], "b": fits[j + 2]},
                 "fit_rms_delta_e00": rms_l[s_], "extra": extra}))
+        return out
+
+    def pack(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple[list, list | None]:
+        """Samples lo:hi (None: not finite) and their document lines (None: one that
+        :func:`document.dumps` refuses, and says why)."""
+        out = samples_of(result, lo, hi)
         return out, _lines(document, out) if text else None
 
-    parts = fit_parts(angles, lab_t, w3, clamp, theta_max_deg, pack)
-    samples = [s for part, _ in parts for s in part]
+    def pack_away(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple:
+        """In a forked child: its lines and what the samples are made of again (their
+        fits), with the few fields a summary shows; not the samples, whose pickling and
+        unpickling (0.2 s for 5,000) would wait on the parent's critical path."""
+        out, lines = pack(result, lo, hi)
+        brief = [None if s is None else s.fit_rms_delta_e00 for s in out]
+        return _Away(result, lo, hi, brief, result["status"].tolist()), lines
+
+    parts = fit_parts(angles, lab_t, w3, clamp, theta_max_deg, pack,
+                      away=pack_away if text else None)
+    samples: list = []
+    for pid, (part, _) in enumerate(parts):
+        if isinstance(part, _Away):  # a child's: built here only when asked for
+            samples.extend(None if rms is None else _Pending(pid, k, rms, status)
+                           for k, (rms, status) in enumerate(zip(part.rms, part.status,
+                                                                 strict=True)))
+        else:
+            samples.extend(part)
     lines = [line for _, part_lines in parts for line in part_lines] if text else samples
     out, kept_lines = [], []
     for i, sample, line in zip(fitted_l, samples, lines, strict=True):
@@ -333,9 +355,98 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
         kept_lines.append(line)
     if not text:
         return out, None
+    away = {pid: part for pid, (part, _) in enumerate(parts) if isinstance(part, _Away)}
+    if away:
+        out = FittedSamples(out, [measurements[i] for i, s in zip(fitted_l, samples, strict=True)
+                                  if s is not None], away, samples_of)
     if any(line is None for line in kept_lines):  # dumps names the first bad sample
         return out, document.dumps(out)
     return out, document.join_lines(kept_lines)
+
+
+class Brief(NamedTuple):
+    """What a summary of a fitted sample shows (without the sample itself)."""
+
+    name: str
+    illumination_deg: float | None
+    source: str
+    statuses: tuple[str, str, str]
+    fit_rms_delta_e00: float
+
+
+def briefs(samples: Sequence[Sample]) -> list[Brief]:
+    """The summary fields of samples (those of a :class:`FittedSamples` without building
+    its samples)."""
+    if isinstance(samples, FittedSamples):
+        return samples.briefs()
+    return [_brief(s) for s in samples]
+
+
+def _brief(s: Sample) -> Brief:
+    ch = s.channels
+    return Brief(s.name, s.illumination_deg, s.source,
+                 (ch["L"].status, ch["a"].status, ch["b"].status), s.fit_rms_delta_e00)
+
+
+class _Away(NamedTuple):
+    """A forked child's part of :func:`fit_document`: its fits (samples lo:hi of the
+    batch), each sample's fit RMS (None: not finite) and channel statuses."""
+
+    result: dict
+    lo: int
+    hi: int
+    rms: list
+    status: list
+
+
+class _Pending(NamedTuple):
+    """A sample of a child's part, not built yet: the part, its place there, its fit
+    RMS and statuses."""
+
+    part: int
+    k: int
+    rms: float
+    status: list
+
+
+class FittedSamples(Sequence):
+    """The samples of :func:`fit_document`, those fitted in a forked child built in this
+    process on first access (from the child's fits: the same samples, bit for bit, as
+    :func:`fit_measurements`); :meth:`briefs` builds none."""
+
+    def __init__(self, items: list, measurements: list, away: dict, build: Callable):
+        self._items, self._measurements, self._away, self._build = items, measurements, away, build
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        item = self._items[index]
+        if isinstance(item, _Pending):
+            self._materialize(item.part)
+            item = self._items[index]
+        return item
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))
+
+    def _materialize(self, pid: int) -> None:
+        part = self._away.pop(pid)
+        built = self._build(part.result, part.lo, part.hi)
+        self._items = [built[it.k] if isinstance(it, _Pending) and it.part == pid else it
+                       for it in self._items]
+
+    def briefs(self) -> list[Brief]:
+        out = []
+        for item, m in zip(self._items, self._measurements, strict=True):
+            if isinstance(item, _Pending):
+                out.append(Brief(m.name, m.illumination_deg, m.source, tuple(item.status),
+                                 item.rms))
+            else:
+                out.append(_brief(item))
+        return out
 
 
 def _lines(document, samples: list) -> list[str | None]:
@@ -362,10 +473,12 @@ def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
 
 
 def fit_parts(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp: str,
-              theta_max_deg: float, then: Callable | None = None) -> list:
+              theta_max_deg: float, then: Callable | None = None,
+              away: Callable | None = None) -> list:
     """:func:`gonio_fit.fit` over a batch of samples (first axis), in parts: for each
     part ``then(fields, lo, hi)`` of its samples lo:hi (default: the fields face ...
-    status, each (hi - lo, 3)), in the order of the samples.
+    status, each (hi - lo, 3)), in the order of the samples; ``away`` (default ``then``)
+    instead in a forked child (a failed child's part is redone here with ``then``).
 
     A big batch on the kernel's numpy path is split into one part per core, fitted (and
     passed to ``then``) by this process and forks of it: numpy runs one core per process
@@ -386,7 +499,7 @@ def fit_parts(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
         return [then(fields([fit(angles, values, weights=weights, clamp=clamp,
                                  theta_max_deg=theta_max_deg)]), 0, count)]
 
-    def part(lo: int, hi: int, step: int):
+    def part(lo: int, hi: int, step: int, then=then):
         calls = [slice(i, min(i + step, hi)) for i in range(lo, hi, step)]
         return then(fields([fit(angles[c], values[c], weights=weights[c], clamp=clamp,
                                 theta_max_deg=theta_max_deg) for c in calls]), lo, hi)
@@ -402,7 +515,7 @@ def fit_parts(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
     # again in every process (numpy 2.4's np.unique imported numpy.ma: 60-75 ms each).
     then(fields([fit(angles[:1], values[:1], weights=weights[:1], clamp=clamp,
                      theta_max_deg=theta_max_deg)]), 0, 1)
-    return _fork.run_parts(lambda lo, hi: part(lo, hi, step), parts,
+    return _fork.run_parts(lambda lo, hi: part(lo, hi, step, away or then), parts,
                            here=lambda lo, hi: part(lo, hi, hi - lo))  # its own pool works
 
 

@@ -78,7 +78,12 @@ SCRIPT = textwrap.dedent("""
     for workers in (1, 2, 3):
         _fork.workers = lambda count, per, n=workers: n
         got, text = pipeline.fit_document(ms)
+        # A child's samples come back as fits, built here on first access; the summary
+        # fields (briefs) the same before that as the samples'.
+        assert isinstance(got, pipeline.FittedSamples) == (workers > 1)
+        assert pipeline.briefs(got) == pipeline.briefs(samples)
         assert text == serial and [document.sample_line(s) for s in got] == lines
+        assert got[-3:] == samples[-3:] and list(got) == samples
         skipped = []
         got, text = pipeline.fit_document(ms[:7] + [huge] + ms[8:], keep_going=True,
                                           on_skip=skipped.append)
