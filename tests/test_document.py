@@ -187,3 +187,24 @@ def test_records_built_in_bulk_equal_and_stay_frozen():
             built.name = "y"
     assert build(ChannelFit, ch) == ChannelFit(**ch)
     assert build(Sample, sample) == Sample(**sample)
+
+
+def test_optional_keys_by_orjson_only_where_json_writes_the_same_text():
+    import orjson
+
+    strings = [chr(c) for c in range(160)] + ["é", "Δ", "\u2028", "😀", 'a"b', "a\\b", "", "line 2"]
+    values = [*strings, 0, -7, 2**63 - 1, 2**63, 2**64, -(2**63) - 1, True, False, None, 1.5,
+              1e16, 1e-5, float("nan"), [1, "x", None], [1, 2.0], [True], ["é"], ["a\x7f"],
+              {"a": 1}, (1, 2), []]
+    plain = 0
+    for v in values:
+        for own in ({"k": v}, {"kind": "measured", "v": v, "n": [3, v]}, {v: 1} if isinstance(
+                v, (str, int, type(None))) else {"w": v}):
+            got = document._plain_text(own, orjson)
+            if got is not None:
+                plain += 1
+                assert got == document._COMPACT.encode(own), own
+    assert plain > 200
+    record = {"kind": "measured", "replicate": [1, 1, 2], "timestamps": [None, "2024-01-02"],
+              "source_rows": ["line 2", "line 3"], "negative": "exclude"}
+    assert document._plain_text(record, orjson) == document._COMPACT.encode(record)

@@ -16,7 +16,8 @@ Optional keys used by the toolkit: ``"kind"`` (``"measured"`` or ``"designed"``)
 ``"gloss_gu"`` (60° gloss units), ``"bands"``, ``"intervals"``, ``"replicates"``.
 
 Floats are written as their shortest round-trip text (orjson for the required keys,
-:mod:`json` for the rest), so a loaded curve reproduces the fitted one bit for bit.
+:mod:`json` for the rest, orjson there too where it writes the same text), so a loaded
+curve reproduces the fitted one bit for bit.
 """
 
 from __future__ import annotations
@@ -221,10 +222,12 @@ def sample_line(sample: Sample) -> str:
     own = sample.extra
     if own.keys() & _SAMPLE_KEY_SET:
         own = _extra(sample)
-    try:
-        extra = _COMPACT.encode(own)
-    except ValueError:
-        raise _non_finite(sample) from None
+    extra = _plain_text(own, orjson)
+    if extra is None:
+        try:
+            extra = _COMPACT.encode(own)
+        except ValueError:
+            raise _non_finite(sample) from None
     s = sample
     try:
         text = orjson.dumps(dict(
@@ -242,6 +245,26 @@ def sample_line(sample: Sample) -> str:
         if "null" in text and not _core_finite(_core(sample)):
             raise _non_finite(sample)
     return text if extra == "{}" else extra[:-1] + "," + text[1:]
+
+
+_PLAIN = frozenset((str, int, type(None)))
+
+
+def _plain_text(own: dict[str, Any], orjson) -> str | None:
+    """:mod:`json`'s compact text of ``own`` by orjson (several times faster), where the two
+    write the same: its values str, int or None, or lists of them (a fitted sample's
+    record: kind, replicates, timestamps, source rows; no float, which the two format
+    differently, no bool) and the text plain ASCII without escapes or DEL (json writes
+    non-ASCII and DEL as \\u escapes, orjson as they are); else None."""
+    for v in own.values():
+        if type(v) not in _PLAIN and (type(v) is not list or not _PLAIN.issuperset(map(type, v))):
+            return None
+    try:
+        text = orjson.dumps(own)
+    except TypeError:  # a key that is not a str, an int past 64 bits
+        return None
+    return text.decode() if text.isascii() and b"\\" not in text and b"\x7f" not in text \
+        else None
 
 
 def _core_finite(core: dict[str, Any]) -> bool:
