@@ -322,46 +322,54 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
         return out, _lines(document, out) if text else None
 
     def pack_away(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple:
-        """In a forked child: its lines and what the samples are made of again (their
-        fits), with the few fields a summary shows; not the samples, whose pickling and
-        unpickling (0.2 s for 5,000) would wait on the parent's critical path."""
+        """In a forked child: its lines (joined where every one is written) and what the
+        samples are made of again (their fits), with the few fields a summary shows; not
+        the samples, whose pickling and unpickling (0.2 s for 5,000) would wait on the
+        parent's critical path."""
         out, lines = pack(result, lo, hi)
         brief = [None if s is None else s.fit_rms_delta_e00 for s in out]
+        if lines and None not in lines:  # one string: 5,000 unpickled one by one cost more
+            lines = ",\n".join(lines)
         return _Away(result, lo, hi, brief, result["status"].tolist()), lines
 
     parts = fit_parts(angles, lab_t, w3, clamp, theta_max_deg, pack,
                       away=pack_away if text else None)
-    samples: list = []
-    for pid, (part, _) in enumerate(parts):
+    out, kept, chunks = [], [], []  # the samples, their indices, their document text
+    at = 0  # the first sample of the part
+    for pid, (part, part_lines) in enumerate(parts):
         if isinstance(part, _Away):  # a child's: built here only when asked for
-            samples.extend(None if rms is None else _Pending(pid, k, rms, status)
-                           for k, (rms, status) in enumerate(zip(part.rms, part.status,
-                                                                 strict=True)))
-        else:
-            samples.extend(part)
-    lines = [line for _, part_lines in parts for line in part_lines] if text else samples
-    out, kept_lines = [], []
-    for i, sample, line in zip(fitted_l, samples, lines, strict=True):
-        if sample is None:
-            m = measurements[i]
-            err = m.error(f"sample {m.name!r}: the fit overflows (values too large to fit in "
-                          "float64); check the file's numbers")
-            if not keep_going:
-                raise err
-            if on_skip is not None:
-                on_skip(f"skipped sample {m.name!r}: {err}")
-            continue
-        out.append(sample)
-        kept_lines.append(line)
+            found = [None if rms is None else _Pending(pid, k, rms, status)
+                     for k, (rms, status) in enumerate(zip(part.rms, part.status, strict=True))]
+            if isinstance(part_lines, str):  # every sample fitted and written
+                out += found
+                kept += fitted_l[at:at + len(found)]
+                chunks.append(part_lines)
+                at += len(found)
+                continue
+            part = found
+        for i, sample, line in zip(fitted_l[at:at + len(part)], part,
+                                   part_lines if text else part, strict=True):
+            if sample is None:
+                m = measurements[i]
+                err = m.error(f"sample {m.name!r}: the fit overflows (values too large to fit "
+                              "in float64); check the file's numbers")
+                if not keep_going:
+                    raise err
+                if on_skip is not None:
+                    on_skip(f"skipped sample {m.name!r}: {err}")
+                continue
+            out.append(sample)
+            kept.append(i)
+            chunks.append(line)
+        at += len(part)
     if not text:
         return out, None
     away = {pid: part for pid, (part, _) in enumerate(parts) if isinstance(part, _Away)}
     if away:
-        out = FittedSamples(out, [measurements[i] for i, s in zip(fitted_l, samples, strict=True)
-                                  if s is not None], away, samples_of)
-    if any(line is None for line in kept_lines):  # dumps names the first bad sample
+        out = FittedSamples(out, [measurements[i] for i in kept], away, samples_of)
+    if any(chunk is None for chunk in chunks):  # dumps names the first bad sample
         return out, document.dumps(out)
-    return out, document.join_lines(kept_lines)
+    return out, document.join_lines(chunks)
 
 
 class Brief(NamedTuple):
@@ -462,6 +470,9 @@ def _lines(document, samples: list) -> list[str | None]:
 #: Samples per process from which a batch is fitted in several processes (this one and
 #: forks of it, one per core): below it a fork costs more than it saves (measured)
 FORK_MIN_SAMPLES = 1024
+#: This process's part of a batch fitted in several (:func:`fit_parts`), against a
+#: child's 1 (measured on 2 cores: 10,000 samples, 0.5 and 0.6 of them here both later)
+HERE_WEIGHT = 1.2
 
 
 def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp: str,
@@ -509,7 +520,10 @@ def fit_parts(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
     # pool's copy, whose threads do not exist in the child. (Else each process fits its
     # part in one call: 20 % less CPU than calls of one tile, measured.)
     step = max(1, _NUMPY_TILE // 3) if threading.active_count() > 1 else count
-    bounds = [count * k // workers for k in range(workers + 1)]
+    # This process's part a little bigger than a child's: its kernel's thread pool takes
+    # the second core from the child for a while (measured: the two then end together).
+    here = round(count * HERE_WEIGHT / (workers - 1 + HERE_WEIGHT))
+    bounds = [0] + [here + (count - here) * k // (workers - 1) for k in range(workers)]
     parts = list(zip(bounds[:-1], bounds[1:], strict=True))
     # The first call's lazy imports and caches made once, here, before the fork, not
     # again in every process (numpy 2.4's np.unique imported numpy.ma: 60-75 ms each).
