@@ -215,3 +215,32 @@ def test_summary_prints_what_rich_prints(monkeypatch):
             len(names[0]) < 40 and env.get("COLUMNS") != "50")
         assert (used[0] is not None) == plain_expected, (names[0], env)
     assert len(texts[0].splitlines()) <= 100
+
+
+def test_forked_batch_same_outputs_with_and_without_the_document(tmp_path):
+    """A batch big enough to be fitted in two processes: the samples of the forked child
+    come back as fits and lines (built here only for --json, the summary from their
+    briefs); every output the same as from the samples of one list."""
+    from gonio_fit.cli.bench_import import synthetic_long_csv
+
+    big = tmp_path / "big.csv"
+    synthetic_long_csv(big, 2200, 3)
+    env = {**os.environ, "GONIO_FIT_CACHE": str(tmp_path / "cache")}
+
+    def gonio(*args):
+        done = subprocess.run([sys.executable, "-m", "gonio_fit.cli", "fit", str(big), *args,
+                               "--fail-on", "at_bound,non_unique,flat"], capture_output=True,
+                              text=True, env=env, timeout=600, cwd=tmp_path)
+        assert done.returncode in (0, 1), done.stderr
+        return done
+
+    with_json = gonio("-o", "a.json", "--json")
+    summary = gonio("-o", "b.json")
+    plain = gonio()
+    a, b = (tmp_path / "a.json").read_bytes(), (tmp_path / "b.json").read_bytes()
+    assert a == b and document.loads(a.decode())[-1].name.startswith("S")
+    assert json.loads(with_json.stdout) == json.loads(a)
+    assert summary.stdout.splitlines()[:-1] == plain.stdout.splitlines()[:-1]
+    assert summary.stdout.splitlines()[-1] == "document: b.json"
+    assert "2200 samples fitted" in plain.stdout
+    assert summary.stderr == plain.stderr == with_json.stderr
