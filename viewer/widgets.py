@@ -9,8 +9,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-import pyqtgraph as pg
-from PySide6 import QtCore, QtGui, QtWidgets
+from gonio_fit.viewer.app.qt import QtCore, QtGui, QtWidgets, pg
 
 __all__ = [
     "Handle",

@@ -12,10 +12,9 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pyqtgraph as pg
 from gonio_fit.viewer import design as D
+from gonio_fit.viewer.app.qt import QtCore, QtGui, QtWidgets, pg
 from gonio_fit.viewer.widgets import Handle, colour_wheel
-from PySide6 import QtCore, QtGui, QtWidgets
 
 if TYPE_CHECKING:
     from gonio_fit.viewer.app.window import ViewerWindow

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from typing import Any
 
 from gonio_fit.viewer.app import render_server
-from PySide6 import QtCore
+from gonio_fit.viewer.app.qt import QtCore
 
 __all__ = ["RenderClient"]
 

@@ -38,12 +38,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyqtgraph as pg
 from gonio_fit.viewer import design as D
 from gonio_fit.viewer.app.compare_panel import ComparePanel
 from gonio_fit.viewer.app.editor import MODES, EditorPanel
 from gonio_fit.viewer.app.menus import Menus
 from gonio_fit.viewer.app.palette_panel import PalettePanel
+from gonio_fit.viewer.app.qt import QtCore, QtGui, QtWidgets, pg
 from gonio_fit.viewer.app.render_client import RenderClient
 from gonio_fit.viewer.app.render_server import draw_frame, draw_grid, scene_design
 from gonio_fit.viewer.app.startup import (
@@ -57,7 +57,6 @@ from gonio_fit.viewer.app.startup import (
 from gonio_fit.viewer.app.variations_panel import VariationsPanel
 from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, ViewPanel, slider_to_sharpness
 from gonio_fit.viewer.app.warmup import FitWarmup
-from PySide6 import QtCore, QtGui, QtWidgets
 
 from gonio_fit.io.atomic import atomic_path
 
