@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import time
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
@@ -573,3 +574,39 @@ def test_an_illuminant_switch_waits_for_the_warm_ups_colour_values(win, qtbot, m
     report, render = win.seen(d)
     assert report.illuminant == "A" and render.illuminant == "D65" and render != d
     win.set_illuminant("data")
+
+
+def test_the_plots_paint_one_per_event_loop_pass_after_the_windows_first(qapp, start,
+                                                                           tmp_path):
+    """Opening paints the window without the editor's plots, then one plot per pass (all
+    four in one pass are one stall over the budget); a screenshot has them all."""
+    w = ViewerWindow([start], render_size=(48, 48), background_render=False)
+    plots = [*w.editor.channel_plots, w.editor.ab_plot]
+    painted: list[set[int]] = []
+
+    class Painted(QtCore.QObject):
+        def eventFilter(self, obj, ev):  # noqa: N802
+            if ev.type() == QtCore.QEvent.Type.Paint and obj in viewports:
+                painted[-1].add(viewports.index(obj))
+            return False
+
+    viewports = [p.viewport() for p in plots]
+    spy = Painted()
+    for vp in viewports:
+        vp.installEventFilter(spy)
+    w.show()
+    for _ in range(40):
+        painted.append(set())
+        qapp.processEvents()
+        time.sleep(0.002)
+        if len(set().union(*painted)) == len(plots):
+            break
+    first = [next(i for i, s in enumerate(painted) if k in s) for k in range(len(plots))]
+    assert painted[0] == set(), "the window's first pass paints no plot"
+    assert first == sorted(set(first)), first  # one new plot per pass, in order
+    w.editor.held_plots = plots[2:]
+    for p in w.editor.held_plots:
+        p.setUpdatesEnabled(False)
+    w.screenshot(tmp_path / "w.png")
+    assert not w.editor.held_plots and all(p.updatesEnabled() for p in plots)
+    w.close()

@@ -29,6 +29,8 @@ LOCUS_ANGLES = np.linspace(0.0, 110.0, 56)
 #: a*-b* plot half-widths: the smallest that holds the design (with a margin) is used.
 AB_EXTENTS = (20.0, 40.0, 60.0, 80.0, 100.0, 150.0)
 AB_LIMIT_VIEW = 255.0
+#: The widest tick label of any plot (L* to 100, a*, b* and the a*-b* axes to ±150).
+WIDEST_TICK = "-150"
 #: The wheel is drawn at the plot's pixel size, up to this many texels a side.
 WHEEL_MAX_TEXELS = 512
 #: While a drag moves L*, the wheel is redrawn when L* has moved this much, at this
@@ -60,6 +62,13 @@ def _plot(title_left: str, title_bottom: str, units: str | None = None) -> pg.Pl
     p = pg.PlotWidget(enableMenu=False)  # never made: a tenth of a second per plot
     p.setMouseEnabled(x=False, y=False)
     p.hideButtons()
+    # Tick text gets a fixed space (the widest label the plots can show): sized to the
+    # labels it draws, an axis first painted resizes its plot and paints it again, and
+    # a drag that changes the labels' width lays the plot out anew.
+    text_w = math.ceil(QtGui.QFontMetricsF(QtWidgets.QApplication.font())
+                       .horizontalAdvance(WIDEST_TICK))
+    p.getAxis("left").setStyle(autoExpandTextSpace=False, tickTextWidth=text_w)
+    p.getAxis("bottom").setStyle(autoExpandTextSpace=False)
     p.setLabel("left", title_left)
     p.setLabel("bottom", title_bottom, units=units)
     return p
@@ -108,6 +117,10 @@ class EditorPanel(QtWidgets.QWidget):
         self._build_ab_plot(grid)
         grid.setColumnStretch(0, 3)
         grid.setColumnStretch(1, 4)
+        #: Plots that do not paint yet (:meth:`paint_held_plot`).
+        self.held_plots: list[pg.PlotWidget] = [*self.channel_plots, self.ab_plot]
+        for p in self.held_plots:
+            p.setUpdatesEnabled(False)
 
     # -- building ---------------------------------------------------------------------
 
@@ -216,6 +229,15 @@ class EditorPanel(QtWidgets.QWidget):
         self.ab_plot = ab
         self.ab_handles: list[Handle] = []
         grid.addWidget(ab, 0, 1, 3, 1)
+
+    def paint_held_plot(self) -> bool:
+        """Let the next plot held back paint; whether any are still held. The window lets
+        them paint one per event-loop pass once it is on screen: a plot's first paint
+        takes 25-40 ms (its axes, ticks and handles laid out), all four at once are one
+        stall over the 100 ms budget."""
+        if self.held_plots:
+            self.held_plots.pop(0).setUpdatesEnabled(True)
+        return bool(self.held_plots)
 
     def _started(self, source: tuple) -> None:
         self.wheel_source = source

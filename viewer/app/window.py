@@ -185,6 +185,9 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.setWindowTitle("gonio view")
         self._build_ui()
         self.menus = Menus(self)
+        #: Lets the editor's plots paint, one per event-loop pass (:meth:`showEvent`).
+        self._plot_timer = QtCore.QTimer(self, interval=1)
+        self._plot_timer.timeout.connect(self._paint_next_plot)
         self._render_timer = QtCore.QTimer(self, singleShot=True, interval=0)
         self._render_timer.timeout.connect(self.render_scene)
         self._settle_timer = QtCore.QTimer(self, singleShot=True, interval=SETTLE_MS)
@@ -858,6 +861,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
     def screenshot(self, path: str | Path) -> QtGui.QPixmap:
         """Save a grab of the whole window (PNG), atomically."""
+        while self.editor.paint_held_plot():
+            pass
         pix = self.grab()
         with atomic_path(path) as tmp:
             if not pix.save(str(tmp), "PNG"):
@@ -869,8 +874,16 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
         save_image(path, self.render_hdr())
 
+    def _paint_next_plot(self) -> None:
+        if not self.editor.paint_held_plot():
+            self._plot_timer.stop()
+
     def showEvent(self, ev: QtGui.QShowEvent) -> None:  # noqa: N802
         super().showEvent(ev)
+        if self.editor.held_plots:
+            # Started in the first pass (the window's first paint, without the plots): its
+            # first tick comes in the next.
+            QtCore.QTimer.singleShot(0, self._plot_timer.start)
         if self._full_frame_on_show:
             self._full_frame_on_show = False
             if self._render_timer.isActive() and self.renderer is not None:
