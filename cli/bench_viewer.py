@@ -222,6 +222,13 @@ def _drive(render: str, steps: int, size: int) -> dict:
     open_s = time.perf_counter() - t0
     if win.frames_shown == 0:
         raise typer.Exit(1)
+    # Opening goes on while the editor's plots paint, one per pass, after the window's.
+    while getattr(win.editor, "held_plots", None) and time.perf_counter() - t0 < IDLE_TIMEOUT_S:
+        busy(qapp.processEvents)
+        time.sleep(0.001)
+    for _ in range(3):
+        busy(qapp.processEvents)
+        time.sleep(0.001)
 
     def drag_events(plot, item, to, n):
         """(press, moves..., release) as callables sending real mouse events."""
@@ -351,7 +358,8 @@ def _drive(render: str, steps: int, size: int) -> dict:
 #: Run as ``python -c PROBE ARGS...``: ``gonio view ARGS`` as a user starts it, with the
 #: window's class wrapped on import (nothing else changes) to print, as one JSON line,
 #: the seconds from this interpreter's start to the window shown, to the first frame
-#: in it and to the first full (not preview) frame, and the CPU time of this process
+#: given to it, to that frame painted on screen (the event-loop pass that paints it
+#: done) and to the first full (not preview) frame, and the CPU time of this process
 #: and of its render process to the first frame; then the process exits.
 PROBE = """
 import importlib.abc, importlib.util, json, os, sys, time
@@ -382,7 +390,27 @@ def patch(mod):
     W = mod.ViewerWindow
     show, shown = W.show, W._show_frame
 
+    def exit_():
+        sys.stdout.write(json.dumps(marks) + chr(10))
+        sys.stdout.flush()
+        os._exit(0)
+
+    def on_screen():
+        marks.setdefault('first_frame_on_screen_s', time.perf_counter() - T0)
+        if 'full_frame_s' in marks:
+            exit_()
+
     def show_(self):
+        from PySide6 import QtCore
+
+        class Painted(QtCore.QObject):
+            def eventFilter(self_, obj, ev):
+                if ev.type() == QtCore.QEvent.Type.Paint and 'first_frame_s' in marks:
+                    QtCore.QTimer.singleShot(0, on_screen)  # once this paint is done
+                return False
+
+        self._probe_painted = Painted()
+        self.view_panel.scene_view.installEventFilter(self._probe_painted)
         out = show(self)
         marks.setdefault('window_shown_s', time.perf_counter() - T0)
         return out
@@ -397,9 +425,8 @@ def patch(mod):
             marks.setdefault('first_frame_render_cpu_s', children_cpu())
             if not self.showing_preview:
                 marks['full_frame_s'] = t
-                sys.stdout.write(json.dumps(marks) + chr(10))
-                sys.stdout.flush()
-                os._exit(0)
+                if 'first_frame_on_screen_s' in marks:
+                    exit_()
         return out
 
     W.show, W._show_frame = show_, shown_
@@ -469,8 +496,10 @@ def _print_startup(st: dict) -> None:
         if "error" in r:
             return f"failed: {r['error']}"
         first = "preview" if r.get("first_frame_preview") else "full"
+        on_screen = r.get("first_frame_on_screen_s")
+        painted = "" if on_screen is None else f", on screen {on_screen:.2f} s"
         return (f"window shown {r['window_shown_s']:.2f} s, first frame ({first}) "
-                f"{r['first_frame_s']:.2f} s (CPU: window process "
+                f"{r['first_frame_s']:.2f} s{painted} (CPU: window process "
                 f"{r['first_frame_cpu_s']:.2f} s, render process "
                 f"{r.get('first_frame_render_cpu_s', float('nan')):.2f} s), full frame "
                 f"{r['full_frame_s']:.2f} s")

@@ -69,6 +69,10 @@ def _plot(title_left: str, title_bottom: str, units: str | None = None) -> pg.Pl
                        .horizontalAdvance(WIDEST_TICK))
     p.getAxis("left").setStyle(autoExpandTextSpace=False, tickTextWidth=text_w)
     p.getAxis("bottom").setStyle(autoExpandTextSpace=False)
+    for side in ("left", "bottom"):
+        # No range here needs an SI prefix (k, M); looking for one sets the label's HTML
+        # again on every range change.
+        p.getAxis(side).enableAutoSIPrefix(False)
     p.setLabel("left", title_left)
     p.setLabel("bottom", title_bottom, units=units)
     return p
