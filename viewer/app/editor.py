@@ -234,14 +234,16 @@ class EditorPanel(QtWidgets.QWidget):
         self.ab_handles: list[Handle] = []
         grid.addWidget(ab, 0, 1, 3, 1)
 
-    def paint_held_plot(self) -> bool:
-        """Let the next plot held back paint; whether any are still held. The window lets
-        them paint one per event-loop pass once it is on screen: a plot's first paint
-        takes 25-40 ms (its axes, ticks and handles laid out), all four at once are one
-        stall over the 100 ms budget."""
-        if self.held_plots:
-            self.held_plots.pop(0).setUpdatesEnabled(True)
-        return bool(self.held_plots)
+    def paint_held_plot(self) -> pg.PlotWidget | None:
+        """Let the next plot held back paint (returned; None: none was held). The window
+        lets them paint one at a time once it is on screen: a plot's first paint takes
+        25-40 ms (its axes, ticks and handles laid out), all four at once are one stall
+        over the 100 ms budget."""
+        if not self.held_plots:
+            return None
+        plot = self.held_plots.pop(0)
+        plot.setUpdatesEnabled(True)
+        return plot
 
     def _started(self, source: tuple) -> None:
         self.wheel_source = source

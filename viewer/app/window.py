@@ -185,7 +185,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.setWindowTitle("gonio view")
         self._build_ui()
         self.menus = Menus(self)
-        #: Lets the editor's plots paint, one per event-loop pass (:meth:`showEvent`).
+        #: Lets the editor's plots paint, one at a time (:meth:`showEvent`).
+        self._awaited_paint: QtWidgets.QWidget | None = None
         self._plot_timer = QtCore.QTimer(self, interval=1)
         self._plot_timer.timeout.connect(self._paint_next_plot)
         self._render_timer = QtCore.QTimer(self, singleShot=True, interval=0)
@@ -861,7 +862,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
     def screenshot(self, path: str | Path) -> QtGui.QPixmap:
         """Save a grab of the whole window (PNG), atomically."""
-        while self.editor.paint_held_plot():
+        while self.editor.paint_held_plot() is not None:
             pass
         pix = self.grab()
         with atomic_path(path) as tmp:
@@ -874,16 +875,33 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
         save_image(path, self.render_hdr())
 
+    def _await_paint(self, widget: QtWidgets.QWidget) -> None:
+        self._awaited_paint = widget
+        widget.installEventFilter(self)
+
+    def eventFilter(self, obj: QtCore.QObject, ev: QtCore.QEvent) -> bool:  # noqa: N802
+        if obj is self._awaited_paint and ev.type() == QtCore.QEvent.Type.Paint:
+            obj.removeEventFilter(self)
+            self._awaited_paint = None
+        return False
+
     def _paint_next_plot(self) -> None:
-        if not self.editor.paint_held_plot():
+        """A tick of :attr:`_plot_timer`: the next held plot let paint once what was let
+        paint before it has (first the window, by its view), so that each paints in an
+        event-loop pass of its own."""
+        if self._awaited_paint is not None:
+            return
+        plot = self.editor.paint_held_plot()
+        if plot is None:
             self._plot_timer.stop()
+        else:
+            self._await_paint(plot.viewport())
 
     def showEvent(self, ev: QtGui.QShowEvent) -> None:  # noqa: N802
         super().showEvent(ev)
-        if self.editor.held_plots:
-            # Started in the first pass (the window's first paint, without the plots): its
-            # first tick comes in the next.
-            QtCore.QTimer.singleShot(0, self._plot_timer.start)
+        if self.editor.held_plots and not self._plot_timer.isActive():
+            self._await_paint(self.view_panel.scene_view)
+            self._plot_timer.start()
         if self._full_frame_on_show:
             self._full_frame_on_show = False
             if self._render_timer.isActive() and self.renderer is not None:
