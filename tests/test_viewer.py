@@ -604,6 +604,23 @@ def test_the_plots_paint_one_per_event_loop_pass_after_the_windows_first(qapp, s
     first = [next(i for i, s in enumerate(painted) if k in s) for k in range(len(plots))]
     assert painted[0] == set(), "the window's first pass paints no plot"
     assert first == sorted(set(first)), first  # one new plot per pass, in order
+    # A standard shows the table under the plots: laid out anew, painted one at a time
+    # (also when chosen while the plots of the opening are still being let paint).
+    for when in ("settled", "opening"):
+        if when == "opening":
+            w.editor.hold_plots()
+            w._paint_next_plot()
+        w.set_standard(None if w.standard is not None else start)
+        assert len(w.editor.held_plots) == len(plots)
+        painted.clear()
+        for _ in range(40):
+            painted.append(set())
+            qapp.processEvents()
+            time.sleep(0.002)
+            if not w.editor.held_plots and not w._plot_timer.isActive():
+                break
+        first = [next(i for i, s in enumerate(painted) if k in s) for k in range(len(plots))]
+        assert first == sorted(set(first)), (when, first)
     w.editor.held_plots = plots[2:]
     for p in w.editor.held_plots:
         p.setUpdatesEnabled(False)

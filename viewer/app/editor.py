@@ -121,10 +121,9 @@ class EditorPanel(QtWidgets.QWidget):
         self._build_ab_plot(grid)
         grid.setColumnStretch(0, 3)
         grid.setColumnStretch(1, 4)
-        #: Plots that do not paint yet (:meth:`paint_held_plot`).
-        self.held_plots: list[pg.PlotWidget] = [*self.channel_plots, self.ab_plot]
-        for p in self.held_plots:
-            p.setUpdatesEnabled(False)
+        #: Plots that do not paint yet (:meth:`paint_held_plot`): at first, all.
+        self.held_plots: list[pg.PlotWidget] = []
+        self.hold_plots()
 
     # -- building ---------------------------------------------------------------------
 
@@ -233,6 +232,14 @@ class EditorPanel(QtWidgets.QWidget):
         self.ab_plot = ab
         self.ab_handles: list[Handle] = []
         grid.addWidget(ab, 0, 1, 3, 1)
+
+    def hold_plots(self) -> None:
+        """Every plot held back from painting (:meth:`paint_held_plot`): before the
+        panel is laid out anew (a standard chosen or dropped shows or hides the table
+        under it), which would otherwise repaint all four in one pass."""
+        self.held_plots = [*self.channel_plots, self.ab_plot]
+        for p in self.held_plots:
+            p.setUpdatesEnabled(False)
 
     def paint_held_plot(self) -> pg.PlotWidget | None:
         """Let the next plot held back paint (returned; None: none was held). The window
@@ -437,9 +444,21 @@ class EditorPanel(QtWidgets.QWidget):
             # one call: with the aspect locked, separate x and y calls shrink the other
             self.ab_plot.getPlotItem().vb.setRange(
                 xRange=(-extent, extent), yRange=(-extent, extent), padding=0)
+            self._settle_views()
         else:
             self.show_readout(d)
         self._update_wheel(d, preview)
+
+    def _settle_views(self) -> None:
+        """Each plot's new range applied now, not when it paints: pyqtgraph applies it
+        at the start of a paint (``ViewBox.prepareForPaint``), and the handles then
+        remake their shapes, which asks Qt for a second paint of the plot at once."""
+        for p in (*self.channel_plots, self.ab_plot):
+            vb = p.getPlotItem().vb
+            vb.updateMatrix()
+            for item in vb.addedItems:
+                if isinstance(item, pg.TargetItem) and item.isVisible():
+                    item.boundingRect()
 
     def _update_wheel(self, d: D.Design, preview: bool = False) -> None:
         """Redraw the wheel when its lightness or extent changed. While dragging it follows

@@ -354,6 +354,10 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._update_labels(d)
         t0 = time.perf_counter()
         comparison, error = self.comparison()
+        if (comparison is not None) == self.compare_panel.table.isHidden() and self.isVisible():
+            # The table under the plots appears or goes: they are laid out anew, then
+            # painted one at a time.
+            self._hold_plots()
         self.compare_panel.show_comparison(comparison, error)
         self.timings["compare_s"] = time.perf_counter() - t0
         if not preview:
@@ -884,6 +888,13 @@ class ViewerWindow(QtWidgets.QMainWindow):
             obj.removeEventFilter(self)
             self._awaited_paint = None
         return False
+
+    def _hold_plots(self) -> None:
+        if self._awaited_paint is not None:
+            self._awaited_paint.removeEventFilter(self)
+            self._awaited_paint = None
+        self.editor.hold_plots()
+        self._plot_timer.start()
 
     def _paint_next_plot(self) -> None:
         """A tick of :attr:`_plot_timer`: the next held plot let paint once what was let
