@@ -178,7 +178,9 @@ def _drive(render: str, steps: int, size: int) -> dict:
         r = win.renderer
         settling = getattr(win, "_settle_timer", None)
         colour = getattr(win, "_illuminant_timer", None)
+        plots = getattr(win, "_plot_timer", None)
         return (not win._render_timer.isActive() and win._pending_edit is None
+                and (plots is None or not plots.isActive())
                 and (settling is None or not settling.isActive())
                 and (colour is None or not colour.isActive())
                 and (r is None or not r.alive or r.idle) and win._variation_job is None
