@@ -224,8 +224,11 @@ def _drive(render: str, steps: int, size: int) -> dict:
     open_s = time.perf_counter() - t0
     if win.frames_shown == 0:
         raise typer.Exit(1)
-    # Opening goes on while the editor's plots paint, one per pass, after the window's.
-    while getattr(win.editor, "held_plots", None) and time.perf_counter() - t0 < IDLE_TIMEOUT_S:
+    # Opening goes on while the editor's plots are made and paint, a piece per pass, after
+    # the window's first paint.
+    plots = getattr(win, "_plot_timer", None)
+    while ((plots is not None and plots.isActive()) or getattr(win.editor, "held_plots", None)
+           ) and time.perf_counter() - t0 < IDLE_TIMEOUT_S:
         busy(qapp.processEvents)
         time.sleep(0.001)
     for _ in range(3):

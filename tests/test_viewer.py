@@ -627,3 +627,33 @@ def test_the_plots_paint_one_per_event_loop_pass_after_the_windows_first(qapp, s
     w.screenshot(tmp_path / "w.png")
     assert not w.editor.held_plots and all(p.updatesEnabled() for p in plots)
     w.close()
+
+
+def test_a_staged_editor_makes_its_plots_a_piece_at_a_time_then_shows_what_it_was_given(
+        win, start):
+    """The live window's editor (``staged``: the first frame does not wait for its plots)
+    keeps what it is asked to show and in which mode until its plots are made, piece by
+    piece; then it shows them as an editor made at once does."""
+    from gonio_fit.viewer.app.editor import CURVE_ANGLES, EditorPanel
+
+    ed = EditorPanel(win, staged=True)
+    assert not ed.built and ed.plots == []
+    other = D.set_face_ab(start, -15.0, 25.0)
+    ed.show_design(other, False, start)
+    ed.apply_mode("hsb")
+    pieces = 0
+    while ed.build_step():
+        pieces += 1
+    assert ed.built and pieces >= 8 and len(ed.plots) == 4
+    assert ed.held_plots == ed.plots and not any(p.updatesEnabled() for p in ed.plots)
+    assert ed.mode_buttons["hsb"].isChecked() and ed.hsb_handle.isVisible()
+    assert len(ed.point_handles[0]) == len(other.angles_deg) == len(ed.ab_handles)
+    now = EditorPanel(win)
+    now.show_design(other, False, start)
+    for a, b in zip(ed.plots, now.plots, strict=True):
+        assert a.getPlotItem().vb.viewRange() == b.getPlotItem().vb.viewRange()
+    np.testing.assert_array_equal(ed.curve_items[0].getData()[1], other.curve(CURVE_ANGLES)[:, 0])
+    np.testing.assert_array_equal(ed.standard_curves[2].getData()[1],
+                                  start.curve(CURVE_ANGLES)[:, 2])
+    for panel in (ed, now):
+        panel.deleteLater()

@@ -58,8 +58,19 @@ MODE_TIPS = {
 FACE_COLOUR = "#ffd400"  # control points in yellow, as the paper's figure 1
 
 
-def _plot(title_left: str, title_bottom: str, units: str | None = None) -> pg.PlotWidget:
-    p = pg.PlotWidget(enableMenu=False)  # never made: a tenth of a second per plot
+def _plot_item():
+    """A plot's item made in pieces (a ``yield`` after each; the first plot's pieces are
+    the dearest: PySide6 makes the classes and enums they use), then returned."""
+    vb = pg.ViewBox(enableMenu=False)  # the menus never made: a tenth of a second a plot
+    yield
+    axes = {side: pg.AxisItem(side) for side in ("left", "bottom")}
+    yield
+    return pg.PlotItem(viewBox=vb, axisItems=axes, enableMenu=False)
+
+
+def _plot(item: pg.PlotItem, title_left: str, title_bottom: str,
+          units: str | None = None) -> pg.PlotWidget:
+    p = pg.PlotWidget(plotItem=item)
     p.setMouseEnabled(x=False, y=False)
     p.hideButtons()
     # Tick text gets a fixed space (the widest label the plots can show): sized to the
@@ -81,7 +92,9 @@ def _plot(title_left: str, title_bottom: str, units: str | None = None) -> pg.Pl
 class EditorPanel(QtWidgets.QWidget):
     """The data-point editor, HSB handles and face/flop/travel θc picker."""
 
-    def __init__(self, win: ViewerWindow) -> None:
+    def __init__(self, win: ViewerWindow, staged: bool = False) -> None:
+        """``staged``: the plots are made later, a piece per :meth:`build_step` (the
+        window's first frame does not wait for them: 0.1-0.2 s of pyqtgraph)."""
         super().__init__()
         self.win = win
         self.mode = "data"
@@ -117,18 +130,68 @@ class EditorPanel(QtWidgets.QWidget):
         v.addWidget(self.readout)
         grid = QtWidgets.QGridLayout()
         v.addLayout(grid, 1)
-        self._build_channel_plots(grid)
-        self._build_ab_plot(grid)
         grid.setColumnStretch(0, 3)
         grid.setColumnStretch(1, 4)
-        #: Plots that do not paint yet (:meth:`paint_held_plot`): at first, all.
+        #: The plots made so far (L*, a*, b*, then a*-b*).
+        self.plots: list[pg.PlotWidget] = []
+        #: Plots that do not paint yet (:meth:`paint_held_plot`): each, when made.
         self.held_plots: list[pg.PlotWidget] = []
-        self.hold_plots()
+        self.built = False
+        #: What :meth:`show_design` was last asked to show before the plots were made.
+        self._pending_show: tuple | None = None
+        self._init_channel_plots()
+        self._making = self._make(grid)
+        if not staged:
+            self.build()
+
+    def _make(self, grid: QtWidgets.QGridLayout):
+        """The plots made a piece at a time (a ``yield`` after each: 10-60 ms; the first
+        plot item is the dearest, PySide6 making the classes and enums it uses)."""
+        for k, title in enumerate(CHANNEL_TITLES):
+            item = yield from _plot_item()
+            yield
+            p = _plot(item, title, "aspecular angle", "°")
+            self._add_plot(p)
+            yield
+            self._build_channel_plot(grid, k, p)
+            yield
+        item = yield from _plot_item()
+        yield
+        ab = _plot(item, "b*", "a*")
+        self._add_plot(ab)
+        yield
+        self._build_ab_plot(grid, ab)
+        yield
+        if self._pending_show is not None:
+            self._ensure_point_handles(len(self._pending_show[0].angles_deg))
+            yield
+        self._built()
+
+    def build_step(self) -> bool:
+        """Make the next piece of the plots; whether there was one."""
+        return next(self._making, False) is None  # each piece yields None
+
+    def build(self) -> None:
+        """Make what is left of the plots now."""
+        while self.build_step():
+            pass
+
+    def _built(self) -> None:
+        self.built = True
+        if self._pending_show is not None:
+            shown, self._pending_show = self._pending_show, None
+            self.show_design(*shown)
+        else:
+            self.apply_mode(self.mode)
 
     # -- building ---------------------------------------------------------------------
 
-    def _build_channel_plots(self, grid: QtWidgets.QGridLayout) -> None:
-        win = self.win
+    def _add_plot(self, p: pg.PlotWidget) -> None:
+        p.setUpdatesEnabled(False)  # until the window lets it paint
+        self.plots.append(p)
+        self.held_plots.append(p)
+
+    def _init_channel_plots(self) -> None:
         self.channel_plots: list[pg.PlotWidget] = []
         self.curve_items: list[pg.PlotDataItem] = []
         #: The data-point handles shown (the first n of the pool, n the design's angles).
@@ -142,37 +205,41 @@ class EditorPanel(QtWidgets.QWidget):
         self.control_markers: list[pg.ScatterPlotItem] = []
         self.band_items: list[list[pg.GraphicsObject]] = [[], [], []]
         self.standard_curves: list[pg.PlotDataItem] = []
-        for k, title in enumerate(CHANNEL_TITLES):
-            p = _plot(title, "aspecular angle", "°")
-            p.setXRange(*ANGLE_RANGE, padding=0)
-            p.showGrid(x=True, y=True, alpha=0.2)
-            p.setToolTip(f"{title} against aspecular angle: data points, fitted clamped curve "
-                         "(dashed: the standard)")
-            std = p.plot(pen=pg.mkPen("#7090d0", width=2, style=QtCore.Qt.PenStyle.DashLine))
-            curve = p.plot(pen=pg.mkPen(CHANNEL_COLOURS[k], width=2))
-            markers = pg.ScatterPlotItem(size=9, brush=pg.mkBrush(FACE_COLOUR), pen=None)
-            p.addItem(markers)
-            face = Handle("y", tip=f"Face {title}: drag up/down", symbol="s",
-                          pen=pg.mkPen(FACE_COLOUR, width=2))
-            face.dragStarted.connect(lambda k=k: self._started(("face",)))
-            face.dragged.connect(lambda x, y, k=k: win.drag_to(
-                lambda d: D.set_control(d, k, face=y)))
-            face.dragFinished.connect(win.end_drag)
-            flop = Handle("xy", tip=f"Flop {title} (up/down) and travel θc (sideways)",
-                          symbol="d", pen=pg.mkPen(FACE_COLOUR, width=2))
-            flop.dragStarted.connect(lambda: self._started(("flop",)))
-            flop.dragged.connect(lambda x, y, k=k: win.drag_to(
-                lambda d: D.set_control(d, k, flop=y, theta_c_deg=x)))
-            flop.dragFinished.connect(win.end_drag)
-            p.addItem(face)
-            p.addItem(flop)
-            grid.addWidget(p, k, 0)
-            self.channel_plots.append(p)
-            self.curve_items.append(curve)
-            self.standard_curves.append(std)
-            self.control_markers.append(markers)
-            self.face_handles.append(face)
-            self.flop_handles.append(flop)
+
+    def _build_channel_plot(self, grid: QtWidgets.QGridLayout, k: int, p: pg.PlotWidget) -> None:
+        win = self.win
+        title = CHANNEL_TITLES[k]
+        p.setXRange(*ANGLE_RANGE, padding=0)
+        p.showGrid(x=True, y=True, alpha=0.2)
+        p.setToolTip(f"{title} against aspecular angle: data points, fitted clamped curve "
+                     "(dashed: the standard)")
+        std = p.plot(pen=pg.mkPen("#7090d0", width=2, style=QtCore.Qt.PenStyle.DashLine))
+        curve = p.plot(pen=pg.mkPen(CHANNEL_COLOURS[k], width=2))
+        markers = pg.ScatterPlotItem(size=9, brush=pg.mkBrush(FACE_COLOUR), pen=None)
+        p.addItem(markers)
+        face = Handle("y", tip=f"Face {title}: drag up/down", symbol="s",
+                      pen=pg.mkPen(FACE_COLOUR, width=2))
+        face.dragStarted.connect(lambda k=k: self._started(("face",)))
+        face.dragged.connect(lambda x, y, k=k: win.drag_to(
+            lambda d: D.set_control(d, k, face=y)))
+        face.dragFinished.connect(win.end_drag)
+        flop = Handle("xy", tip=f"Flop {title} (up/down) and travel θc (sideways)",
+                      symbol="d", pen=pg.mkPen(FACE_COLOUR, width=2))
+        flop.dragStarted.connect(lambda: self._started(("flop",)))
+        flop.dragged.connect(lambda x, y, k=k: win.drag_to(
+            lambda d: D.set_control(d, k, flop=y, theta_c_deg=x)))
+        flop.dragFinished.connect(win.end_drag)
+        p.addItem(face)
+        p.addItem(flop)
+        grid.addWidget(p, k, 0)
+        self.channel_plots.append(p)
+        self.curve_items.append(curve)
+        self.standard_curves.append(std)
+        self.control_markers.append(markers)
+        self.face_handles.append(face)
+        self.flop_handles.append(flop)
+        if k > 0:
+            return
         self.lightness_line = pg.InfiniteLine(
             angle=0, movable=True, pen=pg.mkPen("#40a0ff", width=2),
             hoverPen=pg.mkPen("#80c0ff", width=3),
@@ -180,11 +247,10 @@ class EditorPanel(QtWidgets.QWidget):
         self.lightness_line.setToolTip("Brightness: drag the mean-L* line up or down (paper 5.2)")
         self.lightness_line.sigDragged.connect(self._lightness_dragged)
         self.lightness_line.sigPositionChangeFinished.connect(lambda _l: win.end_drag())
-        self.channel_plots[0].addItem(self.lightness_line)
+        p.addItem(self.lightness_line)
 
-    def _build_ab_plot(self, grid: QtWidgets.QGridLayout) -> None:
+    def _build_ab_plot(self, grid: QtWidgets.QGridLayout, ab: pg.PlotWidget) -> None:
         win = self.win
-        ab = _plot("b*", "a*")
         ab.setAspectLocked(True)
         ab.getPlotItem().vb.setRange(xRange=(-100, 100), yRange=(-100, 100), padding=0)
         ab.setToolTip("a*-b* plane at the L* of the point being edited (the wheel dims the "
@@ -237,7 +303,7 @@ class EditorPanel(QtWidgets.QWidget):
         """Every plot held back from painting (:meth:`paint_held_plot`): before the
         panel is laid out anew (a standard chosen or dropped shows or hides the table
         under it), which would otherwise repaint all four in one pass."""
-        self.held_plots = [*self.channel_plots, self.ab_plot]
+        self.held_plots = list(self.plots)
         for p in self.held_plots:
             p.setUpdatesEnabled(False)
 
@@ -297,6 +363,8 @@ class EditorPanel(QtWidgets.QWidget):
             b.blockSignals(True)
             b.setChecked(True)
             b.blockSignals(False)
+        if not self.built:
+            return  # applied when they are (:meth:`_built`)
         data, hsb, face_flop = (mode == m for m in MODES)
         for hs in self.point_handles:
             for h in hs:
@@ -386,6 +454,9 @@ class EditorPanel(QtWidgets.QWidget):
         item.setData(x, y)
 
     def show_design(self, d: D.Design, preview: bool, standard: D.Design | None) -> None:
+        if not self.built:
+            self._pending_show = (d, False, standard)  # shown once they are
+            return
         lab = d.lab_array()
         cp = d.handles()  # the model's face, flop, travel (θc, or the stretched τ)
         face_at = d.face_angle_deg

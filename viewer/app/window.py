@@ -311,7 +311,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         rv = QtWidgets.QVBoxLayout(right)
         rv.setContentsMargins(0, 0, 0, 0)
         self.tabs = QtWidgets.QTabWidget()
-        self.editor = EditorPanel(self)
+        # With a render process (the live window) the plots are made after the first frame.
+        self.editor = EditorPanel(self, staged=self.renderer is not None)
         self.variations_panel = VariationsPanel(self)
         self.variations_panel.resized.connect(self._schedule_variations)
         self.tabs.addTab(self.editor, "Editor")
@@ -866,6 +867,7 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
     def screenshot(self, path: str | Path) -> QtGui.QPixmap:
         """Save a grab of the whole window (PNG), atomically."""
+        self.editor.build()
         while self.editor.paint_held_plot() is not None:
             pass
         pix = self.grab()
@@ -897,10 +899,13 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._plot_timer.start()
 
     def _paint_next_plot(self) -> None:
-        """A tick of :attr:`_plot_timer`: the next held plot let paint once what was let
-        paint before it has (first the window, by its view), so that each paints in an
-        event-loop pass of its own."""
+        """A tick of :attr:`_plot_timer`: the next piece of the plots made
+        (:meth:`.EditorPanel.build_step`), else the next held plot let paint once what
+        was let paint before it has (first the window, by its view), so that each
+        paints in an event-loop pass of its own."""
         if self._awaited_paint is not None:
+            return
+        if self.editor.build_step():
             return
         plot = self.editor.paint_held_plot()
         if plot is None:
@@ -910,7 +915,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
     def showEvent(self, ev: QtGui.QShowEvent) -> None:  # noqa: N802
         super().showEvent(ev)
-        if self.editor.held_plots and not self._plot_timer.isActive():
+        if ((self.editor.held_plots or not self.editor.built)
+                and not self._plot_timer.isActive()):
             self._await_paint(self.view_panel.scene_view)
             self._plot_timer.start()
         if self._full_frame_on_show:
