@@ -121,9 +121,13 @@ class RenderClient(QtCore.QObject):
             try:
                 msg = self._conn.recv()
             except (EOFError, OSError):
-                self._relay.emit(None)
+                msg = None
+            try:
+                self._relay.emit(msg)
+            except RuntimeError:  # this object was deleted (the window closed): no one waits
                 return
-            self._relay.emit(msg)
+            if msg is None:
+                return
 
     def _arrived(self, msg) -> None:
         if msg is None:

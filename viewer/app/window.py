@@ -903,8 +903,13 @@ class ViewerWindow(QtWidgets.QMainWindow):
         (:meth:`.EditorPanel.build_step`), else the next held plot let paint once what
         was let paint before it has (first the window, by its view), so that each
         paints in an event-loop pass of its own."""
-        if self._awaited_paint is not None:
-            return
+        awaited = self._awaited_paint
+        if awaited is not None:
+            if awaited.isVisible():
+                return
+            # Hidden (the Variations tab in front): it paints when shown, not now.
+            awaited.removeEventFilter(self)
+            self._awaited_paint = None
         if self.editor.build_step():
             return
         plot = self.editor.paint_held_plot()
