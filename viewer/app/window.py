@@ -28,6 +28,12 @@ refit kernel is compiled on a background thread while the window opens
 (:class:`.warmup.FitWarmup`); a drag that arrives before it is ready is held (the
 handle follows the mouse, the curve follows when the kernel is there) instead of
 freezing the window.
+
+Opening: with a render process the window is shown before the editor's plots exist;
+they are made a piece per event-loop pass after its first paint (a 0.1-0.2 s share of
+the first frame otherwise), then let paint one at a time, as they are again when the
+standard's table appears or goes (:meth:`_paint_next_plot`): painted together, the
+four plots are one stall of 0.1-0.2 s.
 """
 
 from __future__ import annotations
