@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import time
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
@@ -573,3 +574,86 @@ def test_an_illuminant_switch_waits_for_the_warm_ups_colour_values(win, qtbot, m
     report, render = win.seen(d)
     assert report.illuminant == "A" and render.illuminant == "D65" and render != d
     win.set_illuminant("data")
+
+
+def test_the_plots_paint_one_per_event_loop_pass_after_the_windows_first(qapp, start,
+                                                                           tmp_path):
+    """Opening paints the window without the editor's plots, then one plot per pass (all
+    four in one pass are one stall over the budget); a screenshot has them all."""
+    w = ViewerWindow([start], render_size=(48, 48), background_render=False)
+    plots = [*w.editor.channel_plots, w.editor.ab_plot]
+    painted: list[set[int]] = []
+
+    class Painted(QtCore.QObject):
+        def eventFilter(self, obj, ev):  # noqa: N802
+            if ev.type() == QtCore.QEvent.Type.Paint and obj in viewports:
+                painted[-1].add(viewports.index(obj))
+            return False
+
+    viewports = [p.viewport() for p in plots]
+    spy = Painted()
+    for vp in viewports:
+        vp.installEventFilter(spy)
+    w.show()
+    for _ in range(40):
+        painted.append(set())
+        qapp.processEvents()
+        time.sleep(0.002)
+        if len(set().union(*painted)) == len(plots):
+            break
+    first = [next(i for i, s in enumerate(painted) if k in s) for k in range(len(plots))]
+    assert painted[0] == set(), "the window's first pass paints no plot"
+    assert first == sorted(set(first)), first  # one new plot per pass, in order
+    # A standard shows the table under the plots: laid out anew, painted one at a time
+    # (also when chosen while the plots of the opening are still being let paint).
+    for when in ("settled", "opening"):
+        if when == "opening":
+            w.editor.hold_plots()
+            w._paint_next_plot()
+        w.set_standard(None if w.standard is not None else start)
+        assert len(w.editor.held_plots) == len(plots)
+        painted.clear()
+        for _ in range(40):
+            painted.append(set())
+            qapp.processEvents()
+            time.sleep(0.002)
+            if not w.editor.held_plots and not w._plot_timer.isActive():
+                break
+        first = [next(i for i, s in enumerate(painted) if k in s) for k in range(len(plots))]
+        assert first == sorted(set(first)), (when, first)
+    w.editor.held_plots = plots[2:]
+    for p in w.editor.held_plots:
+        p.setUpdatesEnabled(False)
+    w.screenshot(tmp_path / "w.png")
+    assert not w.editor.held_plots and all(p.updatesEnabled() for p in plots)
+    w.close()
+
+
+def test_a_staged_editor_makes_its_plots_a_piece_at_a_time_then_shows_what_it_was_given(
+        win, start):
+    """The live window's editor (``staged``: the first frame does not wait for its plots)
+    keeps what it is asked to show and in which mode until its plots are made, piece by
+    piece; then it shows them as an editor made at once does."""
+    from gonio_fit.viewer.app.editor import CURVE_ANGLES, EditorPanel
+
+    ed = EditorPanel(win, staged=True)
+    assert not ed.built and ed.plots == []
+    other = D.set_face_ab(start, -15.0, 25.0)
+    ed.show_design(other, False, start)
+    ed.apply_mode("hsb")
+    pieces = 0
+    while ed.build_step():
+        pieces += 1
+    assert ed.built and pieces >= 8 and len(ed.plots) == 4
+    assert ed.held_plots == ed.plots and not any(p.updatesEnabled() for p in ed.plots)
+    assert ed.mode_buttons["hsb"].isChecked() and ed.hsb_handle.isVisible()
+    assert len(ed.point_handles[0]) == len(other.angles_deg) == len(ed.ab_handles)
+    now = EditorPanel(win)
+    now.show_design(other, False, start)
+    for a, b in zip(ed.plots, now.plots, strict=True):
+        assert a.getPlotItem().vb.viewRange() == b.getPlotItem().vb.viewRange()
+    np.testing.assert_array_equal(ed.curve_items[0].getData()[1], other.curve(CURVE_ANGLES)[:, 0])
+    np.testing.assert_array_equal(ed.standard_curves[2].getData()[1],
+                                  start.curve(CURVE_ANGLES)[:, 2])
+    for panel in (ed, now):
+        panel.deleteLater()

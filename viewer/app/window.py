@@ -28,6 +28,12 @@ refit kernel is compiled on a background thread while the window opens
 (:class:`.warmup.FitWarmup`); a drag that arrives before it is ready is held (the
 handle follows the mouse, the curve follows when the kernel is there) instead of
 freezing the window.
+
+Opening: with a render process the window is shown before the editor's plots exist;
+they are made a piece per event-loop pass after its first paint (a 0.1-0.2 s share of
+the first frame otherwise), then let paint one at a time, as they are again when the
+standard's table appears or goes (:meth:`_paint_next_plot`): painted together, the
+four plots are one stall of 0.1-0.2 s.
 """
 
 from __future__ import annotations
@@ -38,12 +44,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyqtgraph as pg
 from gonio_fit.viewer import design as D
 from gonio_fit.viewer.app.compare_panel import ComparePanel
 from gonio_fit.viewer.app.editor import MODES, EditorPanel
 from gonio_fit.viewer.app.menus import Menus
 from gonio_fit.viewer.app.palette_panel import PalettePanel
+from gonio_fit.viewer.app.qt import QtCore, QtGui, QtWidgets, pg
 from gonio_fit.viewer.app.render_client import RenderClient
 from gonio_fit.viewer.app.render_server import draw_frame, draw_grid, scene_design
 from gonio_fit.viewer.app.startup import (
@@ -57,7 +63,6 @@ from gonio_fit.viewer.app.startup import (
 from gonio_fit.viewer.app.variations_panel import VariationsPanel
 from gonio_fit.viewer.app.view_panel import DATA_ILLUMINANT, ViewPanel, slider_to_sharpness
 from gonio_fit.viewer.app.warmup import FitWarmup
-from PySide6 import QtCore, QtGui, QtWidgets
 
 from gonio_fit.io.atomic import atomic_path
 
@@ -186,6 +191,10 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self.setWindowTitle("gonio view")
         self._build_ui()
         self.menus = Menus(self)
+        #: Lets the editor's plots paint, one at a time (:meth:`showEvent`).
+        self._awaited_paint: QtWidgets.QWidget | None = None
+        self._plot_timer = QtCore.QTimer(self, interval=1)
+        self._plot_timer.timeout.connect(self._paint_next_plot)
         self._render_timer = QtCore.QTimer(self, singleShot=True, interval=0)
         self._render_timer.timeout.connect(self.render_scene)
         self._settle_timer = QtCore.QTimer(self, singleShot=True, interval=SETTLE_MS)
@@ -308,7 +317,8 @@ class ViewerWindow(QtWidgets.QMainWindow):
         rv = QtWidgets.QVBoxLayout(right)
         rv.setContentsMargins(0, 0, 0, 0)
         self.tabs = QtWidgets.QTabWidget()
-        self.editor = EditorPanel(self)
+        # With a render process (the live window) the plots are made after the first frame.
+        self.editor = EditorPanel(self, staged=self.renderer is not None)
         self.variations_panel = VariationsPanel(self)
         self.variations_panel.resized.connect(self._schedule_variations)
         self.tabs.addTab(self.editor, "Editor")
@@ -351,6 +361,10 @@ class ViewerWindow(QtWidgets.QMainWindow):
         self._update_labels(d)
         t0 = time.perf_counter()
         comparison, error = self.comparison()
+        if (comparison is not None) == self.compare_panel.table.isHidden() and self.isVisible():
+            # The table under the plots appears or goes: they are laid out anew, then
+            # painted one at a time.
+            self._hold_plots()
         self.compare_panel.show_comparison(comparison, error)
         self.timings["compare_s"] = time.perf_counter() - t0
         if not preview:
@@ -859,6 +873,9 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
     def screenshot(self, path: str | Path) -> QtGui.QPixmap:
         """Save a grab of the whole window (PNG), atomically."""
+        self.editor.build()
+        while self.editor.paint_held_plot() is not None:
+            pass
         pix = self.grab()
         with atomic_path(path) as tmp:
             if not pix.save(str(tmp), "PNG"):
@@ -870,8 +887,49 @@ class ViewerWindow(QtWidgets.QMainWindow):
 
         save_image(path, self.render_hdr())
 
+    def _await_paint(self, widget: QtWidgets.QWidget) -> None:
+        self._awaited_paint = widget
+        widget.installEventFilter(self)
+
+    def eventFilter(self, obj: QtCore.QObject, ev: QtCore.QEvent) -> bool:  # noqa: N802
+        if obj is self._awaited_paint and ev.type() == QtCore.QEvent.Type.Paint:
+            obj.removeEventFilter(self)
+            self._awaited_paint = None
+        return False
+
+    def _hold_plots(self) -> None:
+        if self._awaited_paint is not None:
+            self._awaited_paint.removeEventFilter(self)
+            self._awaited_paint = None
+        self.editor.hold_plots()
+        self._plot_timer.start()
+
+    def _paint_next_plot(self) -> None:
+        """A tick of :attr:`_plot_timer`: the next piece of the plots made
+        (:meth:`.EditorPanel.build_step`), else the next held plot let paint once what
+        was let paint before it has (first the window, by its view), so that each
+        paints in an event-loop pass of its own."""
+        awaited = self._awaited_paint
+        if awaited is not None:
+            if awaited.isVisible():
+                return
+            # Hidden (the Variations tab in front): it paints when shown, not now.
+            awaited.removeEventFilter(self)
+            self._awaited_paint = None
+        if self.editor.build_step():
+            return
+        plot = self.editor.paint_held_plot()
+        if plot is None:
+            self._plot_timer.stop()
+        else:
+            self._await_paint(plot.viewport())
+
     def showEvent(self, ev: QtGui.QShowEvent) -> None:  # noqa: N802
         super().showEvent(ev)
+        if ((self.editor.held_plots or not self.editor.built)
+                and not self._plot_timer.isActive()):
+            self._await_paint(self.view_panel.scene_view)
+            self._plot_timer.start()
         if self._full_frame_on_show:
             self._full_frame_on_show = False
             if self._render_timer.isActive() and self.renderer is not None:
