@@ -297,23 +297,32 @@ def register(app: typer.Typer) -> None:
             if len(notes) <= NOTES_SHOWN:
                 sys.stderr.write(f"gonio: note: {message}\n")
 
+        # The document's text made with the fits, in the processes that fit (unless
+        # --bands changes the samples first).
+        with_text = output is not None and output.suffix.lower() != ".parquet" \
+            and bands is None
         try:
-            with _progress_bar("reading") as on_progress:
-                measurements = pipeline.read_paths(
-                    paths, format=format, keep_going=keep_going, on_skip=on_skip,
-                    on_note=on_note, illuminant=illuminant, observer=observer,
-                    patterns=glob or None, on_progress=on_progress)
-            if len(notes) > NOTES_SHOWN:
-                sys.stderr.write(f"gonio: note: ... and {len(notes) - NOTES_SHOWN} more notes "
-                                 "like these\n")
-            atomic.raise_if_interrupted()
-            # The document's text made with the fits, in the processes that fit (unless
-            # --bands changes the samples first).
-            with_text = output is not None and output.suffix.lower() != ".parquet" \
-                and bands is None
-            samples, text = (pipeline.fit_document if with_text else _no_text)(
-                measurements, clamp=clamp, negative=negative, keep_going=keep_going,
-                on_skip=on_skip)
+            # One big CSV read in parts too, where only the document and a summary are
+            # asked for (what else reads the samples would build them again).
+            found = pipeline.fit_file_document(
+                paths, format=format, patterns=glob or None, clamp=clamp, negative=negative
+            ) if with_text and not json_out and report is None and not verbose else None
+            measurements: list = []
+            if found is not None:
+                samples, text = found
+            else:
+                with _progress_bar("reading") as on_progress:
+                    measurements = pipeline.read_paths(
+                        paths, format=format, keep_going=keep_going, on_skip=on_skip,
+                        on_note=on_note, illuminant=illuminant, observer=observer,
+                        patterns=glob or None, on_progress=on_progress)
+                if len(notes) > NOTES_SHOWN:
+                    sys.stderr.write(f"gonio: note: ... and {len(notes) - NOTES_SHOWN} more "
+                                     "notes like these\n")
+                atomic.raise_if_interrupted()
+                samples, text = (pipeline.fit_document if with_text else _no_text)(
+                    measurements, clamp=clamp, negative=negative, keep_going=keep_going,
+                    on_skip=on_skip)
             atomic.raise_if_interrupted()  # one that came while JAX was being imported
         except InputError as exc:
             raise fail(str(exc)) from None

@@ -13,11 +13,12 @@ import contextlib
 import os
 import pickle
 import signal
+import struct
 import sys
 import threading
 from collections.abc import Callable
 
-__all__ = ["collect", "jax_started", "run_parts", "start", "stop", "workers"]
+__all__ = ["collect", "hear", "jax_started", "run_parts", "start", "stop", "workers"]
 
 
 def jax_started() -> bool:
@@ -40,8 +41,10 @@ def workers(count: int, per_worker: int) -> int:
     return max(1, min(len(os.sched_getaffinity(0)), count // per_worker))
 
 
-def start(fn: Callable, *args) -> tuple[int, int]:
-    """``fn(*args)`` in a forked child; (pid, the pipe its pickled result comes on)."""
+def start(fn: Callable, *args, tell: bool = False) -> tuple[int, int]:
+    """``fn(*args)`` in a forked child; (pid, the pipe its pickled result comes on).
+    ``tell``: ``fn(tell, *args)``, where ``tell(value)`` sends a value ahead of the result
+    (:func:`hear` takes it)."""
     read_end, write_end = os.pipe()
     pid = os.fork()
     if pid == 0:  # the child: it leaves through os._exit only (no atexit, no flushing)
@@ -50,6 +53,8 @@ def start(fn: Callable, *args) -> tuple[int, int]:
             os.close(read_end)
             for signum in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(signum, signal.SIG_DFL)
+            if tell:
+                args = (lambda value: _send(write_end, value), *args)
             data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
             with open(write_end, "wb") as pipe:
                 pipe.write(data)
@@ -58,6 +63,34 @@ def start(fn: Callable, *args) -> tuple[int, int]:
             os._exit(status)
     os.close(write_end)
     return pid, read_end
+
+
+_SIZE = struct.Struct("<Q")
+
+
+def _send(fd: int, value) -> None:
+    data = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+    view = memoryview(_SIZE.pack(len(data)) + data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+def _read(fd: int, size: int) -> bytes | None:
+    chunks = []
+    while size:
+        chunk = os.read(fd, size)
+        if not chunk:
+            return None
+        chunks.append(chunk)
+        size -= len(chunk)
+    return b"".join(chunks)
+
+
+def hear(fd: int):
+    """The value a child started with ``tell`` sent (None: it sent none and ended)."""
+    head = _read(fd, _SIZE.size)
+    data = None if head is None else _read(fd, _SIZE.unpack(head)[0])
+    return None if data is None else pickle.loads(data)
 
 
 def collect(pid: int, fd: int):

@@ -18,8 +18,10 @@ specular direction) and keeps the signed angles in ``extra["measured_angles_deg"
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import fnmatch
+import math
 import os
 import sys
 import threading
@@ -37,7 +39,8 @@ from gonio_fit.io.errors import InputError
 from gonio_fit.io.readers import Measurement, read_collecting
 
 __all__ = ["EXPORT_SUFFIXES", "Brief", "FittedSamples", "briefs", "delta_e00", "expand_paths",
-           "fit_batch", "fit_document", "fit_measurements", "fit_parts", "fit_paths", "read_paths"]
+           "fit_batch", "fit_document", "fit_file_document", "fit_measurements", "fit_parts",
+           "fit_paths", "read_paths"]
 
 EXPORT_SUFFIXES = (".csv", ".txt", ".tsv", ".xlsx", ".cxf", ".xml")
 MIN_ANGLES = 3
@@ -180,11 +183,119 @@ def fit_document(measurements: Sequence[Measurement], **options) -> tuple[list[S
     """:func:`fit_measurements` (the same options) and the samples' document text
     (:func:`gonio_fit.io.document.dumps`, the same text), each part of a big batch
     packed and written in the process that fitted it."""
-    return _fit(measurements, text=True, **options)
+    from gonio_fit.io import document
+
+    out, lines = _fit(measurements, text=True, **options)
+    return out, document.dumps(out) if lines is None else document.join_lines(lines)
+
+
+@gc_paused()
+def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None = None,
+                      patterns: Sequence[str] | None = None, clamp: str = "per-channel",
+                      negative: str = "exclude", theta_max_deg: float = 180.0
+                      ) -> tuple[Sequence[Sample], str] | None:
+    """``fit_document(read_paths(paths))`` (the same options) for one plain long CSV big
+    enough (:func:`~gonio_fit.io.readers.generic.plain_long_parts`): cut between samples
+    into one part per core, each part read, fitted and written by its own process, so the
+    parse does not run on one core before the fork. The same samples (built on first
+    access, but for their summary fields, :func:`briefs`) and text; None where this does
+    not apply, or where any part needs the whole file (a cell to check or to place, a
+    sample in two parts, a sample that does not fit), for the caller to read and fit it
+    as usual, with the same results and errors as without this."""
+    from gonio_fit.io import document, readers
+    from gonio_fit.io.readers import generic
+
+    try:
+        files = expand_paths(paths, patterns=patterns)
+        if len(files) != 1:
+            return None
+        data = files[0].read_bytes()
+    except (InputError, OSError):
+        return None
+    workers = _fork.workers(len(data), 1)
+    if workers < 2 or data[:4] in (b"PK\x03\x04", b"\xd0\xcf\x11\xe0") \
+            or format == "cxf" or readers._looks_like_cxf(data):
+        return None
+    file, options = str(files[0]), generic.Options(format=format)
+    found = generic.plain_long_parts(data, file, options, [HERE_WEIGHT] + [1.0] * (workers - 1))
+    if found is None:
+        return None
+    parts, encoding = found
+    fit_options = dict(clamp=clamp, negative=negative, theta_max_deg=theta_max_deg)
+
+    def read_part(k: int) -> list[Measurement] | None:
+        text, before = parts[k]
+        try:
+            return generic.read_plain_long(text, file, options, encoding=encoding,
+                                           rows_before=before)
+        except InputError:  # the whole file's reading says where first
+            return None
+
+    # A child fits in calls of one tile where the kernel's pool runs here (fit_parts).
+    tiles = threading.active_count() > 1
+
+    def fitted(measurements: list[Measurement], tiles: bool = False
+               ) -> tuple[list, list[str]] | None:
+        try:
+            out, lines = _fit(measurements, text=True, processes=1, tiles=tiles,
+                              **fit_options)
+        except InputError:  # a sample that does not fit: the whole batch says which
+            return None
+        return None if lines is None else (out, lines)
+
+    def child(tell: Callable, k: int) -> tuple[str, list[Brief]] | None:
+        measurements = read_part(k)
+        tell(None if measurements is None else [m.name for m in measurements])
+        done = None if measurements is None else fitted(measurements, tiles)
+        return None if done is None else (",\n".join(done[1]), briefs(done[0]))
+
+    # The first read's and fit's imports and caches made once, here, before the fork.
+    import pyarrow.csv  # noqa: F401
+
+    _fit([_WARM], text=True, processes=1, **fit_options)
+    children = []
+    try:
+        for k in range(1, len(parts)):
+            children.append(_fork.start(child, k, tell=True))
+        mine = read_part(0)
+        if mine is None:
+            return None
+        names = {m.name for m in mine}
+        for _, fd in children:  # every part read, and no sample name in two
+            theirs = _fork.hear(fd)
+            if theirs is None or not names.isdisjoint(theirs):
+                return None
+            names.update(theirs)
+        done = fitted(mine)
+        if done is None:
+            return None
+        samples, lines = done
+        summary = briefs(samples)
+        while children:
+            got = _fork.collect(*children.pop(0))
+            if got is None:
+                return None
+            lines.append(got[0])
+            summary += got[1]
+    finally:
+        for pid, fd in children:
+            os.close(fd)
+            _fork.stop(pid)
+
+    def build() -> list[Sample]:
+        """Every sample, the other parts' read and fitted again here."""
+        return [*samples, *(s for k in range(1, len(parts))
+                            for s in fit_measurements(read_part(k), **fit_options))]
+
+    return _SplitSamples(summary, build), document.join_lines(lines)
 
 
 def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=False,
-         on_skip=None, theta_max_deg=180.0, text: bool) -> tuple[list[Sample], str | None]:
+         on_skip=None, theta_max_deg=180.0, text: bool, processes: int | None = None,
+         tiles: bool = False) -> tuple[list[Sample], list[str] | None]:
+    """The samples and (``text``) their document lines, or None where one is refused
+    (:func:`document.dumps` of the samples then says why); ``processes`` and ``tiles``
+    as :func:`fit_parts`."""
     from gonio_fit.io import document
 
     if clamp not in ("per-channel", "shared"):
@@ -192,7 +303,7 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
     if negative not in ("exclude", "fold"):
         raise ValueError(f"negative must be 'exclude' or 'fold', got {negative!r}")
     if not measurements:
-        return [], document.dumps([]) if text else None
+        return [], []
     # Every reading of every sample in flat arrays (one numpy pass, not one per sample).
     count = len(measurements)
     lens = np.fromiter((len(m.aspecular_deg) for m in measurements), np.int64, count=count)
@@ -232,7 +343,7 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
             on_skip(f"skipped sample {m.name!r}: {err}")
     fitted_idx = np.flatnonzero(good)
     if not len(fitted_idx):
-        return [], document.dumps([]) if text else None
+        return [], []
 
     # Pack the fitted samples, ragged ones padded with weight 0 (at their first reading).
     row_of = np.full(count, -1)
@@ -262,9 +373,19 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
     folded = (np.minimum.reduceat(asp_all, bounds[:-1]) < 0).tolist() if negative == "fold" \
         else None
     fitted_l = fitted_idx.tolist()
+    # Whether the strings of the fit's records are plain ASCII that neither orjson nor
+    # json escapes (their two texts of such a record are then the same).
+    try:
+        probe = "".join([*filter(None, stamps), *where]) if text else "\\"
+    except TypeError:
+        probe = "\\"
+    plain_text = probe.isascii() and probe.isprintable() and '"' not in probe \
+        and "\\" not in probe
 
-    def samples_of(result: dict[str, np.ndarray], lo: int, hi: int) -> list[Sample | None]:
-        """Samples lo:hi from their fits (None: not finite)."""
+    def fitted_fields(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple:
+        """What samples lo:hi are made of, from their fits, as lists: each channel's 7
+        numbers and status, the Lab rows and angles, each sample's fit RMS (None: not
+        finite) and whether its angles and Lab are all finite."""
         from gonio_fit.model import evaluate
 
         th, lb, wt = theta[lo:hi], lab[lo:hi], weight[lo:hi]
@@ -277,34 +398,45 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
         finite = np.isfinite(rms)
         for k in _CHANNEL_FIELDS[:-1]:
             finite &= np.all(np.isfinite(result[k]), axis=-1)
+        data_finite = np.all(np.isfinite(lb), axis=(1, 2)) & np.all(np.isfinite(th), axis=1)
         # Per sample only what is its own: every list below is made in one pass.
         numbers = np.stack([result[k] for k in _CHANNEL_FIELDS[:-1]], axis=-1).reshape(-1, 7)
+        rms_l = [r if f else None for r, f in zip(rms.tolist(), finite.tolist(), strict=True)]
+        return (numbers.tolist(), result["status"].ravel().tolist(),
+                list(map(tuple, lb.reshape(-1, 3).tolist())), th.tolist(), rms_l,
+                data_finite.tolist())
+
+    def extra_of(i: int, m: Measurement) -> tuple[dict, tuple]:
+        """The fit's record of sample i (its ``extra``) and its excluded angles."""
+        a, b = bounds[i], bounds[i + 1]
+        used = None
+        if has_negative_l[i]:
+            used = keep[a:b]
+            extra = _extra_with_excluded(m, used, negative)
+            excluded = tuple(m.aspecular_deg[~used].tolist())
+        else:
+            extra = {"kind": "measured", "replicate": replicates[a:b],
+                     "timestamps": stamps[a:b], "source_rows": where[a:b],
+                     "negative": negative}
+            excluded = ()
+            if folded is not None and folded[i]:
+                extra["measured_angles_deg"] = m.aspecular_deg.tolist()
+        if m.metadata or m.texture or m.columns or m.spectral_delta_e00 is not None:
+            _add_metadata(extra, m, used)
+        return extra, excluded
+
+    def samples_of(result: dict[str, np.ndarray], lo: int, hi: int) -> list[Sample | None]:
+        """Samples lo:hi from their fits (None: not finite)."""
+        numbers, statuses, lab_rows, theta_l, rms_l, _ = fitted_fields(result, lo, hi)
         fits = [build(ChannelFit, zip(_CHANNEL_FIELDS, (*v, status), strict=True))
-                for v, status in zip(numbers.tolist(), result["status"].ravel().tolist(),
-                                     strict=True)]
-        lab_rows = list(map(tuple, lb.reshape(-1, 3).tolist()))
-        theta_l, rms_l, finite_l = th.tolist(), rms.tolist(), finite.tolist()
+                for v, status in zip(numbers, statuses, strict=True)]
         out: list[Sample | None] = []
         for s_, i in enumerate(fitted_l[lo:hi]):
-            if not finite_l[s_]:
+            if rms_l[s_] is None:
                 out.append(None)
                 continue
             m = measurements[i]
-            a, b = bounds[i], bounds[i + 1]
-            used = None
-            if has_negative_l[i]:
-                used = keep[a:b]
-                extra = _extra_with_excluded(m, used, negative)
-                excluded = tuple(m.aspecular_deg[~used].tolist())
-            else:
-                extra = {"kind": "measured", "replicate": replicates[a:b],
-                         "timestamps": stamps[a:b], "source_rows": where[a:b],
-                         "negative": negative}
-                excluded = ()
-                if folded is not None and folded[i]:
-                    extra["measured_angles_deg"] = m.aspecular_deg.tolist()
-            if m.metadata or m.texture or m.columns or m.spectral_delta_e00 is not None:
-                _add_metadata(extra, m, used)
+            extra, excluded = extra_of(i, m)
             k, j, r = n_kept_l[i], 3 * s_, n_max * s_
             out.append(build(Sample, {
                 "name": m.name, "source": m.source, "illumination_deg": m.illumination_deg,
@@ -315,29 +447,69 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
                 "fit_rms_delta_e00": rms_l[s_], "extra": extra}))
         return out
 
-    def pack(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple[list, list | None]:
-        """Samples lo:hi (None: not finite) and their document lines (None: one that
-        :func:`document.dumps` refuses, and says why)."""
-        out = samples_of(result, lo, hi)
-        return out, _lines(document, out) if text else None
+    def lines_of(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple[list, list]:
+        """Each of samples lo:hi's fit RMS (None: not finite) and document line (None:
+        not finite, or one that :func:`document.dumps` refuses), the text that
+        :func:`document.sample_line` writes of :func:`samples_of`'s samples, without
+        building them where it is provably the same: a sample with the fit's plain
+        record (no excluded or folded angles, no metadata) of plain strings, and
+        finite numbers, is one orjson object (the record's text, orjson's, is then the
+        json text that sample_line writes); any other, from its sample."""
+        import orjson
 
-    def pack_away(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple:
-        """In a forked child: its lines (joined where every one is written) and what the
-        samples are made of again (their fits), with the few fields a summary shows; not
-        the samples, whose pickling and unpickling (0.2 s for 5,000) would wait on the
-        parent's critical path."""
-        out, lines = pack(result, lo, hi)
-        brief = [None if s is None else s.fit_rms_delta_e00 for s in out]
+        numbers, statuses, lab_rows, theta_l, rms_l, data_finite = fitted_fields(
+            result, lo, hi)
+        fits = [dict(zip(_CHANNEL_FIELDS, (*v, status), strict=True))
+                for v, status in zip(numbers, statuses, strict=True)]
+        lines: list[str | None] = []
+        built = None  # the part's samples, made for the first sample that needs its own
+        for s_, i in enumerate(fitted_l[lo:hi]):
+            rms = rms_l[s_]
+            if rms is None:
+                lines.append(None)
+                continue
+            m = measurements[i]
+            line = None
+            if plain_text and data_finite[s_] and not has_negative_l[i]:
+                extra, _ = extra_of(i, m)
+                ill = m.illumination_deg
+                if len(extra) == 5 and (ill is None or math.isfinite(ill)):
+                    k, j, r = n_kept_l[i], 3 * s_, n_max * s_
+                    extra.update(
+                        name=m.name, source=m.source, illumination_deg=ill,
+                        illuminant=m.illuminant, observer=m.observer,
+                        angles_deg=theta_l[s_][:k], lab=lab_rows[r:r + k],
+                        excluded_angles_deg=(), clamp=clamp,
+                        channels={"L": fits[j], "a": fits[j + 1], "b": fits[j + 2]},
+                        fit_rms_delta_e00=rms)
+                    with contextlib.suppress(TypeError):  # a value orjson does not take
+                        line = orjson.dumps(extra).decode()
+            if line is None:
+                built = built or samples_of(result, lo, hi)
+                line = _lines(document, [built[s_]])[0]
+            lines.append(line)
+        return rms_l, lines
+
+    def pack(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple[list, None]:
+        """Samples lo:hi (None: not finite)."""
+        return samples_of(result, lo, hi), None
+
+    def pack_lines(result: dict[str, np.ndarray], lo: int, hi: int) -> tuple:
+        """Samples lo:hi's document lines (joined where every one is written) and what
+        the samples are made of (their fits), with the few fields a summary shows; not
+        the samples, which are built only where something reads them (and from a forked
+        child, whose pickled 5,000 samples would wait on the parent's critical path)."""
+        rms, lines = lines_of(result, lo, hi)
         if lines and None not in lines:  # one string: 5,000 unpickled one by one cost more
             lines = ",\n".join(lines)
-        return _Away(result, lo, hi, brief, result["status"].tolist()), lines
+        return _Away(result, lo, hi, rms, result["status"].tolist()), lines
 
-    parts = fit_parts(angles, lab_t, w3, clamp, theta_max_deg, pack,
-                      away=pack_away if text else None)
+    parts = fit_parts(angles, lab_t, w3, clamp, theta_max_deg, pack_lines if text else pack,
+                      processes=processes, tiles=tiles)
     out, kept, chunks = [], [], []  # the samples, their indices, their document text
     at = 0  # the first sample of the part
     for pid, (part, part_lines) in enumerate(parts):
-        if isinstance(part, _Away):  # a child's: built here only when asked for
+        if isinstance(part, _Away):  # its samples built only when asked for
             found = [None if rms is None else _Pending(pid, k, rms, status)
                      for k, (rms, status) in enumerate(zip(part.rms, part.status, strict=True))]
             if isinstance(part_lines, str):  # every sample fitted and written
@@ -367,9 +539,7 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
     away = {pid: part for pid, (part, _) in enumerate(parts) if isinstance(part, _Away)}
     if away:
         out = FittedSamples(out, [measurements[i] for i in kept], away, samples_of)
-    if any(chunk is None for chunk in chunks):  # dumps names the first bad sample
-        return out, document.dumps(out)
-    return out, document.join_lines(chunks)
+    return out, None if any(chunk is None for chunk in chunks) else chunks
 
 
 class Brief(NamedTuple):
@@ -385,7 +555,7 @@ class Brief(NamedTuple):
 def briefs(samples: Sequence[Sample]) -> list[Brief]:
     """The summary fields of samples (those of a :class:`FittedSamples` without building
     its samples)."""
-    if isinstance(samples, FittedSamples):
+    if isinstance(samples, FittedSamples | _SplitSamples):
         return samples.briefs()
     return [_brief(s) for s in samples]
 
@@ -457,6 +627,33 @@ class FittedSamples(Sequence):
         return out
 
 
+#: A measurement to fit first (:func:`fit_file_document`)
+_WARM = Measurement(
+    name="warm-up", source="", illumination_deg=45.0, illuminant="D65", observer="10",
+    aspecular_deg=np.array([15.0, 45.0, 110.0]),
+    lab=np.array([[90.0, 1.0, 2.0], [60.0, 1.0, 2.0], [40.0, 1.0, 2.0]]),
+    replicate=np.ones(3, np.int64), timestamps=("", "", ""), source_rows=("", "", ""))
+
+
+class _SplitSamples(Sequence):
+    """The samples of :func:`fit_file_document`: their summary fields, and the samples
+    built on first access."""
+
+    def __init__(self, briefs: list[Brief], build: Callable[[], list[Sample]]):
+        self._briefs, self._build, self._items = briefs, build, None
+
+    def __len__(self) -> int:
+        return len(self._briefs)
+
+    def __getitem__(self, index):
+        if self._items is None:
+            self._items = self._build()
+        return self._items[index]
+
+    def briefs(self) -> list[Brief]:
+        return list(self._briefs)
+
+
 def _lines(document, samples: list) -> list[str | None]:
     """The document lines of samples (None for a sample that is None or that the
     document refuses: a non-finite number)."""
@@ -485,11 +682,14 @@ def fit_batch(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
 
 def fit_parts(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp: str,
               theta_max_deg: float, then: Callable | None = None,
-              away: Callable | None = None) -> list:
+              away: Callable | None = None, processes: int | None = None,
+              tiles: bool = False) -> list:
     """:func:`gonio_fit.fit` over a batch of samples (first axis), in parts: for each
     part ``then(fields, lo, hi)`` of its samples lo:hi (default: the fields face ...
     status, each (hi - lo, 3)), in the order of the samples; ``away`` (default ``then``)
-    instead in a forked child (a failed child's part is redone here with ``then``).
+    instead in a forked child (a failed child's part is redone here with ``then``), in at
+    most ``processes`` (``tiles``: in calls of one numpy tile, for a forked child of a
+    process whose kernel's thread pool runs).
 
     A big batch on the kernel's numpy path is split into one part per core, fitted (and
     passed to ``then``) by this process and forks of it: numpy runs one core per process
@@ -506,9 +706,7 @@ def fit_parts(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
 
     count = len(values)
     workers = _fork.workers(count, FORK_MIN_SAMPLES) if 3 * count <= NUMPY_MAX_CURVES else 1
-    if workers == 1:
-        return [then(fields([fit(angles, values, weights=weights, clamp=clamp,
-                                 theta_max_deg=theta_max_deg)]), 0, count)]
+    workers = min(workers, processes or workers)
 
     def part(lo: int, hi: int, step: int, then=then):
         calls = [slice(i, min(i + step, hi)) for i in range(lo, hi, step)]
@@ -519,7 +717,10 @@ def fit_parts(angles: np.ndarray, values: np.ndarray, weights: np.ndarray, clamp
     # tile per call: fit() then runs in the calling thread and never gives work to the
     # pool's copy, whose threads do not exist in the child. (Else each process fits its
     # part in one call: 20 % less CPU than calls of one tile, measured.)
-    step = max(1, _NUMPY_TILE // 3) if threading.active_count() > 1 else count
+    tile = max(1, _NUMPY_TILE // 3)
+    if workers == 1:
+        return [part(0, count, tile if tiles else count)]
+    step = tile if threading.active_count() > 1 else count
     # This process's part a little bigger than a child's: its kernel's thread pool takes
     # the second core from the child for a while (measured: the two then end together).
     here = round(count * HERE_WEIGHT / (workers - 1 + HERE_WEIGHT))

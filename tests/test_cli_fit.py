@@ -220,11 +220,15 @@ def test_summary_prints_what_rich_prints(monkeypatch):
 def test_forked_batch_same_outputs_with_and_without_the_document(tmp_path):
     """A batch big enough to be fitted in two processes: the samples of the forked child
     come back as fits and lines (built here only for --json, the summary from their
-    briefs); every output the same as from the samples of one list."""
+    briefs); with -o alone the file is also read in parts (big enough for it); every
+    output the same as from the samples of one list."""
     from gonio_fit.cli.bench_import import synthetic_long_csv
 
+    from gonio_fit.io.readers import generic
+
     big = tmp_path / "big.csv"
-    synthetic_long_csv(big, 2200, 3)
+    synthetic_long_csv(big, 2400, 13)
+    assert big.stat().st_size >= generic.PLAIN_MIN_BYTES
     env = {**os.environ, "GONIO_FIT_CACHE": str(tmp_path / "cache")}
 
     def gonio(*args):
@@ -242,5 +246,5 @@ def test_forked_batch_same_outputs_with_and_without_the_document(tmp_path):
     assert json.loads(with_json.stdout) == json.loads(a)
     assert summary.stdout.splitlines()[:-1] == plain.stdout.splitlines()[:-1]
     assert summary.stdout.splitlines()[-1] == "document: b.json"
-    assert "2200 samples fitted" in plain.stdout
+    assert "2400 samples fitted" in plain.stdout
     assert summary.stderr == plain.stderr == with_json.stderr

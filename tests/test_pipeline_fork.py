@@ -10,6 +10,7 @@ import textwrap
 import threading
 
 import numpy as np
+import pytest
 
 from gonio_fit import _fork, pipeline
 
@@ -78,9 +79,9 @@ SCRIPT = textwrap.dedent("""
     for workers in (1, 2, 3):
         _fork.workers = lambda count, per, n=workers: n
         got, text = pipeline.fit_document(ms)
-        # A child's samples come back as fits, built here on first access; the summary
-        # fields (briefs) the same before that as the samples'.
-        assert isinstance(got, pipeline.FittedSamples) == (workers > 1)
+        # The samples come back as fits (a child's too), built on first access; the
+        # summary fields (briefs) the same before that as the samples'.
+        assert isinstance(got, pipeline.FittedSamples)
         assert pipeline.briefs(got) == pipeline.briefs(samples)
         assert text == serial and [document.sample_line(s) for s in got] == lines
         assert got[-3:] == samples[-3:] and list(got) == samples
@@ -137,3 +138,76 @@ def test_small_batch_is_one_fit_call(monkeypatch):
     theta = np.tile(np.array([15.0, 45.0, 110.0]), (4, 1, 1))
     out = pipeline.fit_batch(theta, np.ones((4, 3, 3)), np.ones((4, 3, 3)), "per-channel", 180.0)
     assert calls == [1] and out["status"].shape == (4, 3)
+
+
+# A big plain CSV read, fitted and written in parts (pipeline.fit_file_document), in a
+# fresh process for the same reason; every case where a part needs the whole file.
+SPLIT = textwrap.dedent("""
+    import os, sys, threading
+    import numpy as np
+    from gonio_fit import _fork, pipeline
+    from gonio_fit.io import document
+    from gonio_fit.io.readers import generic
+
+    generic.PLAIN_MIN_BYTES = 1  # (a small file read as a big one is, to keep this short)
+    rng = np.random.default_rng(3)
+    ROWS = [f"S{s:05d},45as{a:g},{60 - a / 4 + L:.3f},{A:.3f},{B:.3f}\\n" for s in range(900)
+            for _ in range(1 + s % 3) for a in (15, 25, 45, 75, 110)
+            for L, A, B in [rng.uniform(-20, 20, 3)]]
+    real_workers, _fork.workers = _fork.workers, lambda count, per: 2
+
+    def csv(name, edit=lambda rows: rows):
+        path = os.path.join(sys.argv[1], name)
+        with open(path, "w") as fh:
+            fh.write("sample,geometry,L*,a*,b*\\n" + "".join(edit(list(ROWS))))
+        return path
+
+    good = csv("good.csv")
+    options = dict(negative="fold", clamp="shared") if sys.argv[2] == "options" else {}
+    split = pipeline.fit_file_document([good], **options)
+    serial, text = pipeline.fit_document(pipeline.read_paths([good]), **options)
+    assert split is not None and split[1] == text
+    assert pipeline.briefs(split[0]) == pipeline.briefs(serial) and len(split[0]) == 900
+    assert split[0][-1] == serial[-1] and list(split[0]) == list(serial)
+    # Again with the kernel's thread pool running here (a child then fits tile by tile).
+    assert any(t.name.startswith("gonio-fit") for t in threading.enumerate())
+    assert pipeline.fit_file_document([good], **options)[1] == text
+    if options:
+        print("same")
+        sys.exit()
+
+    def bad_cell(k):
+        return lambda rows: rows[:k] + [rows[k].replace(",45as", ",45az")] + rows[k + 1:]
+
+    def too_few(rows):
+        return [r for r in rows if not (r.startswith("S00800,") and "45as1" not in r)]
+
+    nones = {
+        "a name in two parts": lambda rows: rows + ["S00000,45as15,1,2,3\\n"],
+        "a bad cell in the child's part": bad_cell(len(ROWS) - 5),
+        "a bad cell in this process's part": bad_cell(5),
+        "a sample with too few angles": too_few,
+    }
+    for what, edit in nones.items():
+        assert pipeline.fit_file_document([csv("x.csv", edit)]) is None, what
+    real_start = _fork.start
+    _fork.start = lambda fn, *args, **kw: real_start(lambda *a: os._exit(3), *args, **kw)
+    assert pipeline.fit_file_document([good]) is None, "a child that died"
+    _fork.start = real_start
+    assert pipeline.fit_file_document([good, good]) is None, "two files"
+    _fork.workers = real_workers
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
+    assert pipeline.fit_file_document([good]) is None, "a thread running"
+    stop.set()
+    print("same")
+""")
+
+
+@pytest.mark.parametrize("options", ["default", "options"])
+def test_one_big_csv_read_and_fitted_in_parts(tmp_path, options):
+    done = subprocess.run([sys.executable, "-c", SPLIT, str(tmp_path), options],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.strip() == "same"

@@ -322,3 +322,47 @@ def test_a_bad_cell_deep_in_a_big_file_is_located_by_the_real_process(tmp_path):
         f"gonio: error: {path}:{line}:3: unknown geometry {geometry!r} (expected "
         "<illumination>as<aspecular>, e.g. 45as15 or 15as-45)"]
     assert not out.exists() and done.stdout == ""
+
+
+def _big_plain(tmp_path, samples: int = 700, name: str = "big.csv", edit=None):
+    """A plain long CSV of PLAIN_MIN_BYTES or more (a preamble line, replicate runs of
+    varying length; ``edit(rows)`` changes its data rows first)."""
+    from gonio_fit.io.readers import generic
+
+    rng = np.random.default_rng(7)
+    rows = [f"S{s:05d},45as{a:g},{L:.3f},{A:.3f},{B:.3f}\n" for s in range(samples)
+            for _ in range(1 + s % 3) for a in (15, 25, 45, 75, 110)
+            for L, A, B in [rng.uniform(-60, 110, 3)]]
+    rows = edit(rows) if edit is not None else rows
+    path = write(tmp_path, "QC JOB:,big\nsample,geometry,L*,a*,b*\n" + "".join(rows), name)
+    assert path.stat().st_size >= generic.PLAIN_MIN_BYTES
+    return path
+
+
+def test_plain_long_parts_read_as_the_whole_file(tmp_path):
+    from gonio_fit.io.readers import generic
+
+    path = _big_plain(tmp_path, 3600)
+    data, options = path.read_bytes(), generic.Options()
+    whole = read(path)
+    for shares in ([1.2, 1.0], [1.0, 1.0, 1.0]):
+        parts, encoding = generic.plain_long_parts(data, str(path), options, shares)
+        assert len(parts) == len(shares)
+        got = []
+        for text, before in parts:
+            assert text.startswith("QC JOB:,big\nsample,geometry,L*,a*,b*\nS")
+            got += generic.read_plain_long(text, str(path), options, encoding=encoding,
+                                           rows_before=before)
+        assert_same_measurements(got, whole)
+        sizes = [len(text) for text, _ in parts]
+        assert abs(sizes[0] / sum(sizes) - shares[0] / sum(shares)) < 0.01
+    # No part where the file is small, not plain, or one sample at the cut runs on.
+    small = write(tmp_path, PLAIN)
+    assert generic.plain_long_parts(small.read_bytes(), str(small), options, [1, 1]) is None
+    assert generic.plain_long_parts(data.replace(b"\n", b"\r\n"), "x", options, [1, 1]) is None
+    assert generic.plain_long_parts(data.replace(b"S00001,", b'"S00001",'), "x", options,
+                                    [1, 1]) is None
+    assert generic.plain_long_parts(data, "x", generic.Options(format="wide"), [1, 1]) is None
+    one = _big_plain(tmp_path, 3600, "one.csv", lambda rows: [
+        "S0," + r.split(",", 1)[1] for r in rows])
+    assert generic.plain_long_parts(one.read_bytes(), "x", options, [1, 1]) is None

@@ -19,9 +19,19 @@ from gonio_fit._records import build
 from gonio_fit.io.errors import InputError
 from gonio_fit.io.readers import ASPECULAR_RANGE_DEG, Measurement
 from gonio_fit.io.readers.columns import Columns, classify, is_header
-from gonio_fit.io.readers.dialect import Table, cell_name, decode, plain_columns, split_table
+from gonio_fit.io.readers.dialect import (
+    _NOT_PLAIN,
+    Table,
+    _find_header,
+    _header_cells,
+    cell_name,
+    decode,
+    plain_columns,
+    split_table,
+)
 
-__all__ = ["Options", "parse_conditions", "read_plain_long", "read_table", "read_text"]
+__all__ = ["Options", "parse_conditions", "plain_long_parts", "read_plain_long", "read_table",
+           "read_text"]
 
 _GEOMETRY = re.compile(r"\s*(\d+(?:\.\d+)?)\s*as\s*([+-]?\d+(?:\.\d+)?)\s*", re.IGNORECASE)
 _CONDITIONS = re.compile(r"\s*([A-Za-z][A-Za-z0-9]*)\s*[/\- ]\s*(2|10)\s*(?:°|deg)?\s*")
@@ -90,19 +100,23 @@ def _plain_numeric(header: list[str]) -> list[int] | None:
                                                           "replicate") if k in r]
 
 
-def read_plain_long(text: str, file: str, options: Options, *,
-                    encoding: str = "utf-8") -> list[Measurement] | None:
+def read_plain_long(text: str, file: str, options: Options, *, encoding: str = "utf-8",
+                    rows_before: int = 0) -> list[Measurement] | None:
     """A plain long table (:func:`~.dialect.plain_columns`: comma-delimited, unquoted,
     a name, an angle, L*, a*, b* and optionally illumination, replicate and timestamp
     columns, nothing else) read column-wise: the same measurements as
     :func:`read_table`, or None where any cell or row needs a look (a bad cell, a
-    range, a duplicate), which the table path then reads and locates."""
+    range, a duplicate), which the table path then reads and locates. ``rows_before``:
+    rows of the file above ``text``'s (a part of :func:`plain_long_parts`), which
+    number its lines."""
     if options.format not in (None, "long", "xrite"):
         return None
     found = plain_columns(text, file, is_header, _plain_numeric, encoding=encoding)
     if found is None:
         return None
     table, columns = found
+    if rows_before:
+        table = dataclasses.replace(table, row_lines=table.row_lines + rows_before)
     cols = classify(table.header)
     r = cols.roles
     if "name" not in r or ("geometry" not in r and "aspecular" not in r):
@@ -144,6 +158,69 @@ def read_plain_long(text: str, file: str, options: Options, *,
         return None
     meta["layout"] = "long"
     return _group(table, rec, np.ones(n, bool), conditions, meta, None, cols, None, {})
+
+
+#: Lines searched past a cut of :func:`plain_long_parts` for a change of sample name
+_CUT_SEARCH_LINES = 10_000
+
+
+def plain_long_parts(data: bytes, file: str, options: Options, shares: Sequence[float]
+                     ) -> tuple[list[tuple[str, int]], str] | None:
+    """A text export of :data:`PLAIN_MIN_BYTES` or more that :func:`read_plain_long`
+    may read, cut into parts of about ``shares`` of its rows, between two rows of
+    different sample names: ``([(text, rows_before), ...], encoding)``, each text the
+    file's lines down to its header and a run of its rows, which :func:`read_plain_long`
+    reads (``rows_before`` numbering its lines) as the same measurements as the whole
+    file's, provided no sample name is in two parts (the caller checks). None where it
+    cannot be cut so (or is not such a file); nothing is raised."""
+    if options.format not in (None, "long", "xrite") or len(data) < PLAIN_MIN_BYTES:
+        return None
+    try:
+        text, encoding = decode(data, file)
+        text = text.lstrip("\ufeff")
+        if any(c in text for c in _NOT_PLAIN):
+            return None
+        delim, header_line = _find_header(text, file, is_header)
+    except InputError:
+        return None
+    if delim != ",":
+        return None
+    start = 0
+    for _ in range(header_line - 1):
+        start = text.index("\n", start) + 1
+    end = text.find("\n", start)
+    if end < 0:
+        return None
+    cols = classify(_header_cells(text[start:end].split(",")))
+    if "name" not in cols.roles:
+        return None
+    field = cols.roles["name"]
+
+    def name_at(line_start: int) -> str | None:
+        cells = text[line_start:text.find("\n", line_start)].split(",")
+        return cells[field].strip() if field < len(cells) else None
+
+    head, body, cuts = text[:end + 1], end + 1, [end + 1]
+    total, done = float(sum(shares)), 0.0
+    for share in shares[:-1]:
+        done += share
+        cut = text.find("\n", body + int((len(text) - body) * done / total))
+        previous = text.rfind("\n", 0, cut) + 1
+        for _ in range(_CUT_SEARCH_LINES):
+            if cut < 0 or cut + 1 >= len(text):
+                return None
+            if name_at(cut + 1) != name_at(previous):
+                break
+            previous, cut = cut + 1, text.find("\n", cut + 1)
+        else:
+            return None
+        if cut + 1 <= cuts[-1]:
+            return None
+        cuts.append(cut + 1)
+    cuts.append(len(text))
+    parts = [(head + text[a:b], text.count("\n", body, a))
+             for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    return parts, encoding
 
 
 def _plain_geometry(cells: list[str]) -> tuple[np.ndarray, np.ndarray] | None:
