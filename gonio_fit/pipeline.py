@@ -567,8 +567,9 @@ def _brief(s: Sample) -> Brief:
 
 
 class _Away(NamedTuple):
-    """A forked child's part of :func:`fit_document`: its fits (samples lo:hi of the
-    batch), each sample's fit RMS (None: not finite) and channel statuses."""
+    """A part of :func:`fit_document` (this process's or a forked child's): its fits
+    (samples lo:hi of the batch), each sample's fit RMS (None: not finite) and channel
+    statuses."""
 
     result: dict
     lo: int
@@ -588,8 +589,8 @@ class _Pending(NamedTuple):
 
 
 class FittedSamples(Sequence):
-    """The samples of :func:`fit_document`, those fitted in a forked child built in this
-    process on first access (from the child's fits: the same samples, bit for bit, as
+    """The samples of :func:`fit_document`, each part's built in this process on first
+    access (from its fits, a forked child's too: the same samples, bit for bit, as
     :func:`fit_measurements`); :meth:`briefs` builds none."""
 
     def __init__(self, items: list, measurements: list, away: dict, build: Callable):

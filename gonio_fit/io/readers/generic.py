@@ -183,15 +183,10 @@ def plain_long_parts(data: bytes, file: str, options: Options, shares: Sequence[
         delim, header_line = _find_header(text, file, is_header)
     except InputError:
         return None
-    if delim != ",":
+    lines = text.split("\n", header_line)  # the lines down to the header, and the rest
+    if delim != "," or len(lines) <= header_line:
         return None
-    start = 0
-    for _ in range(header_line - 1):
-        start = text.index("\n", start) + 1
-    end = text.find("\n", start)
-    if end < 0:
-        return None
-    cols = classify(_header_cells(text[start:end].split(",")))
+    cols = classify(_header_cells(lines[header_line - 1].split(",")))
     if "name" not in cols.roles:
         return None
     field = cols.roles["name"]
@@ -200,7 +195,8 @@ def plain_long_parts(data: bytes, file: str, options: Options, shares: Sequence[
         cells = text[line_start:text.find("\n", line_start)].split(",")
         return cells[field].strip() if field < len(cells) else None
 
-    head, body, cuts = text[:end + 1], end + 1, [end + 1]
+    body = len(text) - len(lines[-1])
+    head, cuts = text[:body], [body]
     total, done = float(sum(shares)), 0.0
     for share in shares[:-1]:
         done += share
