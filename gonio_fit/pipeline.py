@@ -217,7 +217,8 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
             or format == "cxf" or readers._looks_like_cxf(data):
         return None
     file, options = str(files[0]), generic.Options(format=format)
-    found = generic.plain_long_parts(data, file, options, [HERE_WEIGHT] + [1.0] * (workers - 1))
+    # Equal parts: each process reads and fits its own at the same pace (measured).
+    found = generic.plain_long_parts(data, file, options, [1.0] * workers)
     if found is None:
         return None
     parts, encoding = found
