@@ -18,7 +18,7 @@ import sys
 import threading
 from collections.abc import Callable
 
-__all__ = ["collect", "hear", "jax_started", "run_parts", "start", "stop", "workers"]
+__all__ = ["collect", "pooled", "hear", "jax_started", "run_parts", "start", "stop", "workers"]
 
 
 def jax_started() -> bool:
@@ -27,13 +27,26 @@ def jax_started() -> bool:
     return bool(getattr(bridge, "_backends", None))
 
 
+#: Set in a worker of a pool that already has a process per core (pipeline.read_paths):
+#: forks of its own would only crowd the cores.
+_POOLED = False
+
+
+def pooled() -> None:
+    """A process pool's initializer: this process shares the cores already, so
+    :func:`workers` answers 1 in it."""
+    global _POOLED
+    _POOLED = True
+
+
 def workers(count: int, per_worker: int) -> int:
     """Processes to share ``count`` items: one per usable core, each with at least
-    ``per_worker``; 1 where forking is not safe: not Linux, JAX started (a
+    ``per_worker``; 1 in a pool's worker (:func:`pooled`) and where forking is not
+    safe: not Linux, JAX started (a
     fork of a process running XLA's threads can deadlock), or threads running other than
     the kernel's idle pool (its workers, named ``gonio-fit``, hold no lock the child needs
     while no other thread can give them work)."""
-    if sys.platform != "linux" or jax_started():
+    if _POOLED or sys.platform != "linux" or jax_started():
         return 1
     me = threading.current_thread()
     if any(t is not me and not t.name.startswith("gonio-fit") for t in threading.enumerate()):

@@ -111,12 +111,14 @@ def _pool(workers: int):
     """A process pool for reading. Forked while JAX has not started a backend (cheap:
     the readers are already imported; a spawned worker would import everything again,
     seconds on a loaded machine); spawned otherwise, because forking a process that
-    runs XLA's threads can deadlock."""
+    runs XLA's threads can deadlock. Its workers fork no more (a big CxF file in one of
+    them is read whole, not in a part per core: the pool has a process per core)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     method = "fork" if sys.platform == "linux" and not _fork.jax_started() else "spawn"
-    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method))
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method),
+                               initializer=_fork.pooled)
 
 
 @gc_paused()

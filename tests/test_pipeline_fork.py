@@ -128,6 +128,15 @@ def test_no_fork_for_small_batches_or_beside_other_threads():
         other.join()
 
 
+def test_read_pool_workers_fork_no_more():
+    """The read pool has a process per core: a worker reading a big CxF file must not
+    fork one more per core (in a plain fork it would: it runs one thread)."""
+    import functools
+
+    with pipeline._pool(2) as pool:
+        assert list(pool.map(functools.partial(_fork.workers, 10**9), [1, 1])) == [1, 1]
+
+
 def test_small_batch_is_one_fit_call(monkeypatch):
     import importlib
 
