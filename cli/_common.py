@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import gc
 import json
 import signal
 import sys
@@ -102,9 +103,13 @@ def leave_fast(on: bool) -> None:
 def keep_to_exit(*objects: Any) -> None:
     """Keep a command's big objects (a job's samples) alive to the end of a process that
     leaves through ``os._exit``: it never frees them one by one (0.05-0.1 s for 10,000
-    samples, measured). Elsewhere (a command called in-process) they are freed as usual."""
+    samples, measured), and no collection walks them: every object there is now is
+    frozen (the first collection after a job that paused the collector walked every
+    object the job made, 0.04 s for 10,000 samples, measured). Elsewhere (a command
+    called in-process) they are freed and collected as usual."""
     if _leaving_fast[0]:
         _kept.append(objects)
+        gc.freeze()
 
 
 def envelope(schema: str, version: int, **payload: Any) -> dict[str, Any]:
