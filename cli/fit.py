@@ -83,9 +83,17 @@ def _print_summary(samples, destination: str, file=None) -> None:
     file = file or sys.stdout
     samples = briefs(samples)
 
-    status = [_worst(s.statuses) for s in samples]
-    keys = [(st == "ok", -s.fit_rms_delta_e00) for st, s in zip(status, samples, strict=True)]
-    shown = heapq.nsmallest(SUMMARY_ROWS, range(len(samples)), key=keys.__getitem__)
+    statuses = [s.statuses for s in samples]
+    worst = {t: _worst(t) for t in set(statuses)}  # a few distinct ones in a big batch
+    status = list(map(worst.__getitem__, statuses))
+    # The rows in the order of sorted(key=(status == "ok", -RMS))[:SUMMARY_ROWS]: the
+    # problem samples (in sample order) by RMS, then as many others as fit.
+    by_rms = [-s.fit_rms_delta_e00 for s in samples].__getitem__
+    problems = [i for i, st in enumerate(status) if st != "ok"]
+    shown = heapq.nsmallest(SUMMARY_ROWS, problems, key=by_rms)
+    if len(shown) < SUMMARY_ROWS:
+        others = (i for i, st in enumerate(status) if st == "ok")
+        shown += heapq.nsmallest(SUMMARY_ROWS - len(shown), others, key=by_rms)
     title = f"{len(samples)} samples fitted (problem samples first)"
     columns = ("sample", "illum.", "status", "fit RMS ΔE00", "source")
     right = [col in ("illum.", "fit RMS ΔE00") for col in columns]

@@ -246,11 +246,15 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
             return None
         return None if lines is None else (out, lines)
 
-    def child(tell: Callable, k: int) -> tuple[str, list[Brief]] | None:
+    def child(tell: Callable, k: int) -> tuple[str, tuple] | None:
+        """Part k's document text and its samples' briefs, by field (pickled so in a
+        third of the time of the briefs themselves, measured)."""
         measurements = read_part(k)
         tell(None if measurements is None else [m.name for m in measurements])
         done = None if measurements is None else fitted(measurements, tiles)
-        return None if done is None else (",\n".join(done[1]), briefs(done[0]))
+        if done is None:
+            return None
+        return ",\n".join(done[1]), tuple(zip(*briefs(done[0]), strict=True))
 
     # The first read's and fit's imports and caches made once, here, before the fork.
     import pyarrow.csv  # noqa: F401
@@ -279,7 +283,7 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
             if got is None:
                 return None
             lines.append(got[0])
-            summary += got[1]
+            summary += map(Brief._make, zip(*got[1], strict=True))
     finally:
         for pid, fd in children:
             os.close(fd)

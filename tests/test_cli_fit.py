@@ -217,6 +217,31 @@ def test_summary_prints_what_rich_prints(monkeypatch):
     assert len(texts[0].splitlines()) <= 100
 
 
+def test_summary_rows_problems_first_by_rms():
+    """The summary's rows: sorted by (status ok, -RMS), ties in sample order, capped;
+    every mix of problem and ok samples (fewer problems than rows, none, all)."""
+    import io
+    import random
+
+    from gonio_fit.cli import fit as fit_cli
+    from gonio_fit.pipeline import Brief, _SplitSamples
+
+    statuses = ("flat", "at_bound", "non_unique")
+    for share in (0.0, 0.001, 0.05, 0.5, 1.0):
+        rng = random.Random(share)
+        briefs = [Brief(f"S{i}", 45.0, "x.csv", (
+            rng.choice(statuses) if rng.random() < share else "ok", "ok",
+            "flat" if rng.random() < 0.01 else "ok"), rng.randrange(30) / 10)
+            for i in range(2000)]
+        buf = io.StringIO()
+        fit_cli._print_summary(_SplitSamples(briefs, list), "document: x.json", buf)
+        shown = [line.split()[1] for line in buf.getvalue().splitlines()
+                 if line.startswith("│ S")]
+        key = [(fit_cli._worst(b.statuses) == "ok", -b.fit_rms_delta_e00) for b in briefs]
+        expected = sorted(range(len(briefs)), key=key.__getitem__)[:fit_cli.SUMMARY_ROWS]
+        assert shown == [briefs[i].name for i in expected], share
+
+
 def test_forked_batch_same_outputs_with_and_without_the_document(tmp_path):
     """A batch big enough to be fitted in two processes: the samples of the forked child
     come back as fits and lines (built here only for --json, the summary from their

@@ -303,9 +303,14 @@ def join_lines(lines: list[str]) -> str:
     """The document of samples from their lines (:func:`sample_line`; or runs of lines
     joined by ``",\\n"``), as :func:`dumps` writes it."""
     head = json.dumps({"schema": SCHEMA, "version": VERSION})
-    # One join: each + of a 10 MB text copies it again (15 against 32 ms, measured).
-    return "".join((head[:-1], ', "samples": [\n', ",\n".join(lines),
-                    "\n]}\n" if lines else "]}\n"))
+    # One join of every piece: each + of a 10 MB text, or a join of joins, copies it
+    # again (into memory that is new to the process, the costlier part: measured).
+    start = head[:-1] + ', "samples": [\n'
+    if not lines:
+        return start + "]}\n"
+    pieces = [",\n"] * (2 * len(lines) + 1)
+    pieces[0], pieces[1::2], pieces[-1] = start, lines, "\n]}\n"
+    return "".join(pieces)
 
 
 #: Samples per process from which a document is written by several processes (below it
