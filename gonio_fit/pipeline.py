@@ -256,7 +256,10 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
             return None
         return ",\n".join(done[1]), tuple(zip(*briefs(done[0]), strict=True))
 
-    # The first read's and fit's imports and caches made once, here, before the fork.
+    # The first read's and fit's imports and caches made once, here, before the fork
+    # (the module of the kernel's thread pool too, which its first big batch imports).
+    import concurrent.futures  # noqa: F401
+
     import pyarrow.csv  # noqa: F401
 
     _fit([_WARM], text=True, processes=1, **fit_options)

@@ -366,3 +366,20 @@ def test_plain_long_parts_read_as_the_whole_file(tmp_path):
     one = _big_plain(tmp_path, 3600, "one.csv", lambda rows: [
         "S0," + r.split(",", 1)[1] for r in rows])
     assert generic.plain_long_parts(one.read_bytes(), "x", options, [1, 1]) is None
+
+
+def test_first_lines_of_a_big_text_are_its_splitlines():
+    """The header search reads the first lines of a big export without splitting all of
+    it: the same lines as str.splitlines, every line ending, also across the prefix."""
+    import random
+
+    from gonio_fit.io.readers.dialect import _first_lines
+
+    rng = random.Random(0)
+    ends = [",", "\n", "\r", "\r\n", "\x0b", "\x0c", "\x1c", "\x85", "\u2028", " "]
+    for _ in range(300):
+        size = rng.choice([0, 1, 50, 2_000, 7_000, 30_000])
+        text = "".join(rng.choice(ends) if rng.random() < 0.3 else "x" * rng.randrange(1, 40)
+                       for _ in range(size // 10 + 1))
+        for n in (0, 1, 3, 100):
+            assert _first_lines(text, n) == text.splitlines()[:n]

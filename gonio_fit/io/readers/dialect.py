@@ -278,10 +278,21 @@ def _rows_with_lines(text: str, delimiter: str) -> tuple[list[list[str]], list[i
     return rows, lines
 
 
+def _first_lines(text: str, n: int) -> list[str]:
+    """``text.splitlines()[:n]`` without splitting all of a big text: a prefix with more
+    than n lines has the same first n (its n-th line ends inside it, "\\r\\n" too)."""
+    size = 1 << 14
+    while True:
+        lines = text[:size].splitlines()
+        if len(lines) > n or size >= len(text):
+            return lines[:n]
+        size *= 4
+
+
 def _find_header(text: str, file: str, is_header: Callable[[list[str]], bool]
                  ) -> tuple[str, int]:
     """(delimiter, 1-based header line) of a text export (see :func:`split_table`)."""
-    head = "\n".join(text.splitlines()[:_HEADER_SEARCH_LINES])
+    head = "\n".join(_first_lines(text, _HEADER_SEARCH_LINES))
     found: dict[str, int] = {}
     malformed: InputError | None = None
     for delim in DELIMITERS:
