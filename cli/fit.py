@@ -361,6 +361,9 @@ def register(app: typer.Typer) -> None:
                 from gonio_fit.io import parquet
 
                 parquet.save(output, samples)
+            elif isinstance(text, list):  # a big CSV's document, in UTF-8 pieces
+                with atomic.atomic_path(output) as tmp, open(tmp, "wb") as out:
+                    out.writelines(text)
             elif text is not None:
                 atomic.write_text(output, text)
             else:

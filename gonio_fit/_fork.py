@@ -111,11 +111,17 @@ def collect(pid: int, fd: int):
     try:
         with open(fd, "rb") as pipe:
             data = pipe.read()
+        # Unpickled while the child leaves (the exit of a big one takes a while: 10 ms,
+        # measured); what a failed child sent may not unpickle, and is not used.
+        try:
+            result = pickle.loads(data) if data else None
+        except Exception:
+            result = None
     except BaseException:
         stop(pid)
         raise
     status = os.waitpid(pid, 0)[1]
-    return pickle.loads(data) if status == 0 and data else None
+    return result if status == 0 else None
 
 
 def stop(pid: int) -> None:

@@ -195,12 +195,14 @@ def fit_document(measurements: Sequence[Measurement], **options) -> tuple[list[S
 def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None = None,
                       patterns: Sequence[str] | None = None, clamp: str = "per-channel",
                       negative: str = "exclude", theta_max_deg: float = 180.0
-                      ) -> tuple[Sequence[Sample], str] | None:
+                      ) -> tuple[Sequence[Sample], list[bytes]] | None:
     """``fit_document(read_paths(paths))`` (the same options) for one plain long CSV big
     enough (:func:`~gonio_fit.io.readers.generic.plain_long_parts`): cut between samples
     into one part per core, each part read, fitted and written by its own process, so the
     parse does not run on one core before the fork. The same samples (built on first
-    access, but for their summary fields, :func:`briefs`) and text; None where this does
+    access, but for their summary fields, :func:`briefs`), and the text in UTF-8, in
+    pieces to write one after the other (:func:`~gonio_fit.io.document.utf8_pieces`:
+    never put together in one string, nor encoded here again); None where this does
     not apply, or where any part needs the whole file (a cell to check or to place, a
     sample in two parts, a sample that does not fit), for the caller to read and fit it
     as usual, with the same results and errors as without this."""
@@ -254,7 +256,7 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
         done = None if measurements is None else fitted(measurements, tiles)
         if done is None:
             return None
-        return ",\n".join(done[1]), tuple(zip(*briefs(done[0]), strict=True))
+        return ",\n".join(done[1]).encode(), tuple(zip(*briefs(done[0]), strict=True))
 
     # The first read's and fit's imports and caches made once, here, before the fork
     # (the module of the kernel's thread pool too, which its first big batch imports).
@@ -281,11 +283,12 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
             return None
         samples, lines = done
         summary = briefs(samples)
+        runs = [",\n".join(lines).encode()]  # each part's lines, in UTF-8
         while children:
             got = _fork.collect(*children.pop(0))
             if got is None:
                 return None
-            lines.append(got[0])
+            runs.append(got[0])
             summary += map(Brief._make, zip(*got[1], strict=True))
     finally:
         for pid, fd in children:
@@ -297,7 +300,7 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
         return [*samples, *(s for k in range(1, len(parts))
                             for s in fit_measurements(read_part(k), **fit_options))]
 
-    return _SplitSamples(summary, build), document.join_lines(lines)
+    return _SplitSamples(summary, build), document.utf8_pieces(runs)
 
 
 def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=False,

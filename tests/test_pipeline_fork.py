@@ -175,12 +175,12 @@ SPLIT = textwrap.dedent("""
     options = dict(negative="fold", clamp="shared") if sys.argv[2] == "options" else {}
     split = pipeline.fit_file_document([good], **options)
     serial, text = pipeline.fit_document(pipeline.read_paths([good]), **options)
-    assert split is not None and split[1] == text
+    assert split is not None and b"".join(split[1]) == text.encode()
     assert pipeline.briefs(split[0]) == pipeline.briefs(serial) and len(split[0]) == 900
     assert split[0][-1] == serial[-1] and list(split[0]) == list(serial)
     # Again with the kernel's thread pool running here (a child then fits tile by tile).
     assert any(t.name.startswith("gonio-fit") for t in threading.enumerate())
-    assert pipeline.fit_file_document([good], **options)[1] == text
+    assert b"".join(pipeline.fit_file_document([good], **options)[1]) == text.encode()
     if options:
         print("same")
         sys.exit()

@@ -55,6 +55,7 @@ __all__ = [
     "save",
     "schema",
     "to_dict",
+    "utf8_pieces",
 ]
 
 SCHEMA = "gonio-fit.control-points"
@@ -311,6 +312,19 @@ def join_lines(lines: list[str]) -> str:
     pieces = [",\n"] * (2 * len(lines) + 1)
     pieces[0], pieces[1::2], pieces[-1] = start, lines, "\n]}\n"
     return "".join(pieces)
+
+
+def utf8_pieces(runs: list[bytes]) -> list[bytes]:
+    """The document of samples from runs of their lines (each: lines joined by ``",\\n"``,
+    in UTF-8), as pieces to write one after the other: ``b"".join(pieces)`` is
+    ``join_lines(lines).encode()``, with none of the runs copied."""
+    runs = [run for run in runs if run]
+    if not runs:
+        return [join_lines([]).encode()]
+    start, end = join_lines(["\0"]).encode().split(b"\0")
+    pieces = [b",\n"] * (2 * len(runs) + 1)
+    pieces[0], pieces[1::2], pieces[-1] = start, runs, end
+    return pieces
 
 
 #: Samples per process from which a document is written by several processes (below it
