@@ -36,7 +36,7 @@ from gonio_fit._gc import gc_paused
 from gonio_fit._records import build
 from gonio_fit.io.document import ChannelFit, Sample
 from gonio_fit.io.errors import InputError
-from gonio_fit.io.readers import Measurement, read_collecting
+from gonio_fit.io.readers import Batch, Measurement, read_collecting
 
 __all__ = ["EXPORT_SUFFIXES", "Brief", "FittedSamples", "briefs", "delta_e00", "expand_paths",
            "fit_batch", "fit_document", "fit_file_document", "fit_measurements", "fit_parts",
@@ -228,18 +228,19 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
     parts, encoding = found
     fit_options = dict(clamp=clamp, negative=negative, theta_max_deg=theta_max_deg)
 
-    def read_part(k: int) -> list[Measurement] | None:
+    def read_part(k: int) -> Sequence[Measurement] | None:
+        """Part k's measurements, as a batch (none of them made until asked for)."""
         text, before = parts[k]
         try:
             return generic.read_plain_long(text, file, options, encoding=encoding,
-                                           rows_before=before)
+                                           rows_before=before, batch=True)
         except InputError:  # the whole file's reading says where first
             return None
 
     # A child fits in calls of one tile where the kernel's pool runs here (fit_parts).
     tiles = threading.active_count() > 1
 
-    def fitted(measurements: list[Measurement], tiles: bool = False
+    def fitted(measurements: Sequence[Measurement], tiles: bool = False
                ) -> tuple[list, list[str]] | None:
         try:
             out, lines = _fit(measurements, text=True, processes=1, tiles=tiles,
@@ -252,7 +253,7 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
         """Part k's document text and its samples' briefs, by field (pickled so in a
         third of the time of the briefs themselves, measured)."""
         measurements = read_part(k)
-        tell(None if measurements is None else [m.name for m in measurements])
+        tell(None if measurements is None else _names(measurements))
         done = None if measurements is None else fitted(measurements, tiles)
         if done is None:
             return None
@@ -272,7 +273,7 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
         mine = read_part(0)
         if mine is None:
             return None
-        names = {m.name for m in mine}
+        names = set(_names(mine))
         for _, fd in children:  # every part read, and no sample name in two
             theirs = _fork.hear(fd)
             if theirs is None or not names.isdisjoint(theirs):
@@ -317,11 +318,9 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
         raise ValueError(f"negative must be 'exclude' or 'fold', got {negative!r}")
     if not measurements:
         return [], []
-    # Every reading of every sample in flat arrays (one numpy pass, not one per sample).
     count = len(measurements)
-    lens = np.fromiter((len(m.aspecular_deg) for m in measurements), np.int64, count=count)
-    asp_all = np.concatenate([m.aspecular_deg for m in measurements]).astype(float)
-    lab_all = np.concatenate([m.lab for m in measurements]).reshape(-1, 3).astype(float)
+    flat = _readings(measurements)
+    lens, asp_all, lab_all = flat.lens, flat.aspecular, flat.lab
     seg = np.repeat(np.arange(count), lens)
     if negative == "fold":
         keep = np.ones(len(asp_all), bool)
@@ -379,9 +378,7 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
     w3 = np.broadcast_to(weight[:, None, :], lab_t.shape)
     angles = theta if clamp == "shared" else theta[:, None, :]
     n_kept_l, has_negative_l = n_kept.tolist(), has_negative.tolist()
-    replicates = np.concatenate([m.replicate for m in measurements]).tolist()
-    stamps = [t or None for m in measurements for t in m.timestamps]
-    where = [row for m in measurements for row in m.source_rows]
+    replicates, stamps, where = flat.replicate, flat.timestamps, flat.source_rows
     bounds = np.concatenate([[0], np.cumsum(lens)]).tolist()
     folded = (np.minimum.reduceat(asp_all, bounds[:-1]) < 0).tolist() if negative == "fold" \
         else None
@@ -419,11 +416,13 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
                 list(map(tuple, lb.reshape(-1, 3).tolist())), th.tolist(), rms_l,
                 data_finite.tolist())
 
-    def extra_of(i: int, m: Measurement) -> tuple[dict, tuple]:
-        """The fit's record of sample i (its ``extra``) and its excluded angles."""
+    def extra_of(i: int) -> tuple[dict, tuple]:
+        """The fit's record of sample i (its ``extra``) and its excluded angles (its
+        measurement made only where the record holds more than the flat readings)."""
         a, b = bounds[i], bounds[i + 1]
         used = None
         if has_negative_l[i]:
+            m = measurements[i]
             used = keep[a:b]
             extra = _extra_with_excluded(m, used, negative)
             excluded = tuple(m.aspecular_deg[~used].tolist())
@@ -433,9 +432,9 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
                      "negative": negative}
             excluded = ()
             if folded is not None and folded[i]:
-                extra["measured_angles_deg"] = m.aspecular_deg.tolist()
-        if m.metadata or m.texture or m.columns or m.spectral_delta_e00 is not None:
-            _add_metadata(extra, m, used)
+                extra["measured_angles_deg"] = measurements[i].aspecular_deg.tolist()
+        if flat.adds_metadata[i]:
+            _add_metadata(extra, measurements[i], used)
         return extra, excluded
 
     def samples_of(result: dict[str, np.ndarray], lo: int, hi: int) -> list[Sample | None]:
@@ -449,7 +448,7 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
                 out.append(None)
                 continue
             m = measurements[i]
-            extra, excluded = extra_of(i, m)
+            extra, excluded = extra_of(i)
             k, j, r = n_kept_l[i], 3 * s_, n_max * s_
             out.append(build(Sample, {
                 "name": m.name, "source": m.source, "illumination_deg": m.illumination_deg,
@@ -481,17 +480,16 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
             if rms is None:
                 lines.append(None)
                 continue
-            m = measurements[i]
             line = None
             if plain_text and data_finite[s_] and not has_negative_l[i]:
-                extra, _ = extra_of(i, m)
-                ill = m.illumination_deg
+                extra, _ = extra_of(i)
+                ill = flat.illumination[i]
                 if len(extra) == 5 and (ill is None or math.isfinite(ill)):
-                    k, j, r = n_kept_l[i], 3 * s_, n_max * s_
+                    k, j, row = n_kept_l[i], 3 * s_, n_max * s_
                     extra.update(
-                        name=m.name, source=m.source, illumination_deg=ill,
-                        illuminant=m.illuminant, observer=m.observer,
-                        angles_deg=theta_l[s_][:k], lab=lab_rows[r:r + k],
+                        name=flat.names[i], source=flat.sources[i], illumination_deg=ill,
+                        illuminant=flat.illuminants[i], observer=flat.observers[i],
+                        angles_deg=theta_l[s_][:k], lab=lab_rows[row:row + k],
                         excluded_angles_deg=(), clamp=clamp,
                         channels={"L": fits[j], "a": fits[j + 1], "b": fits[j + 2]},
                         fit_rms_delta_e00=rms)
@@ -551,8 +549,55 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
         return out, None
     away = {pid: part for pid, (part, _) in enumerate(parts) if isinstance(part, _Away)}
     if away:
-        out = FittedSamples(out, [measurements[i] for i in kept], away, samples_of)
+        sources = [(flat.names[i], flat.illumination[i], flat.sources[i]) for i in kept]
+        out = FittedSamples(out, sources, away, samples_of)
     return out, None if any(chunk is None for chunk in chunks) else chunks
+
+
+class _Readings(NamedTuple):
+    """Every reading of a batch of samples, sample after sample, in flat arrays and
+    lists (timestamps: None where the file has none), and each sample's own fields."""
+
+    lens: np.ndarray
+    aspecular: np.ndarray
+    lab: np.ndarray
+    replicate: list
+    timestamps: list
+    source_rows: list
+    names: list
+    illumination: list
+    sources: list
+    illuminants: list
+    observers: list
+    adds_metadata: list  # whether _add_metadata adds to the sample's record
+
+
+def _names(measurements: Sequence[Measurement]) -> list[str]:
+    return measurements.names if isinstance(measurements, Batch) else [
+        m.name for m in measurements]
+
+
+def _readings(measurements: Sequence[Measurement]) -> _Readings:
+    """The readings of measurements (one numpy pass, not one per sample), from a
+    :class:`~gonio_fit.io.readers.Batch` without making its measurements."""
+    if isinstance(measurements, Batch):
+        b, n = measurements, len(measurements)
+        first = b[0]  # what every sample of a batch shares
+        return _Readings(
+            np.diff(b.bounds), b.aspecular.astype(float), b.lab.reshape(-1, 3).astype(float),
+            b.replicate.tolist(), [t or None for t in b.timestamps], list(b.source_rows),
+            b.names, b.illumination, [first.source] * n, [first.illuminant] * n,
+            [first.observer] * n, [_adds_metadata(first)] * n)
+    ms = measurements
+    return _Readings(
+        np.fromiter((len(m.aspecular_deg) for m in ms), np.int64, count=len(ms)),
+        np.concatenate([m.aspecular_deg for m in ms]).astype(float),
+        np.concatenate([m.lab for m in ms]).reshape(-1, 3).astype(float),
+        np.concatenate([m.replicate for m in ms]).tolist(),
+        [t or None for m in ms for t in m.timestamps],
+        [row for m in ms for row in m.source_rows],
+        [m.name for m in ms], [m.illumination_deg for m in ms], [m.source for m in ms],
+        [m.illuminant for m in ms], [m.observer for m in ms], list(map(_adds_metadata, ms)))
 
 
 class Brief(NamedTuple):
@@ -606,8 +651,9 @@ class FittedSamples(Sequence):
     access (from its fits, a forked child's too: the same samples, bit for bit, as
     :func:`fit_measurements`); :meth:`briefs` builds none."""
 
-    def __init__(self, items: list, measurements: list, away: dict, build: Callable):
-        self._items, self._measurements, self._away, self._build = items, measurements, away, build
+    def __init__(self, items: list, sources: list[tuple], away: dict, build: Callable):
+        """``sources``: each item's name, illumination angle and source."""
+        self._items, self._sources, self._away, self._build = items, sources, away, build
 
     def __len__(self) -> int:
         return len(self._items)
@@ -632,10 +678,9 @@ class FittedSamples(Sequence):
 
     def briefs(self) -> list[Brief]:
         out = []
-        for item, m in zip(self._items, self._measurements, strict=True):
+        for item, (name, illumination, source) in zip(self._items, self._sources, strict=True):
             if isinstance(item, _Pending):
-                out.append(Brief(m.name, m.illumination_deg, m.source, tuple(item.status),
-                                 item.rms))
+                out.append(Brief(name, illumination, source, tuple(item.status), item.rms))
             else:
                 out.append(_brief(item))
         return out
@@ -762,6 +807,12 @@ def _extra_with_excluded(m: Measurement, used: np.ndarray, negative: str) -> dic
         "excluded_replicate": m.replicate[~used].tolist(),
         "excluded_source_rows": [m.source_rows[i] for i in out_idx],
     }
+
+
+def _adds_metadata(m: Measurement) -> bool:
+    """Whether :func:`_add_metadata` adds anything to the sample's record."""
+    return bool("qc_job" in m.metadata or "standard" in m.metadata or m.texture
+                or m.columns or m.spectral_delta_e00 is not None)
 
 
 def _add_metadata(extra: dict, m: Measurement, used: np.ndarray | None) -> None:

@@ -224,6 +224,7 @@ def test_summary_rows_problems_first_by_rms():
     import random
 
     from gonio_fit.cli import fit as fit_cli
+
     from gonio_fit.pipeline import Brief, _SplitSamples
 
     statuses = ("flat", "at_bound", "non_unique")

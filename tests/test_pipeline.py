@@ -122,3 +122,26 @@ def _empty_dir(tmp_path):
     d = tmp_path / "empty"
     d.mkdir()
     return d
+
+
+@pytest.mark.parametrize("preamble", ["", "QC JOB:,j1\nSTANDARD:,s1\n"])
+def test_a_batch_fits_and_writes_as_its_measurements(tmp_path, preamble):
+    """A reader's batch (flat readings, no measurement made) gives the same samples,
+    briefs and document text as its list of measurements, every option."""
+    from test_readers_generic import _mixed_plain
+
+    from gonio_fit.io import document
+    from gonio_fit.io.readers import generic
+
+    path = tmp_path / "x.csv"
+    path.write_text(_mixed_plain(preamble), encoding="utf-8")
+    text, options = path.read_text(encoding="utf-8"), generic.Options()
+    for fit_options in ({}, {"negative": "fold"}, {"clamp": "shared"}):
+        listed = generic.read_plain_long(text, str(path), options)
+        batch = generic.read_plain_long(text, str(path), options, batch=True)
+        samples, doc = pipeline.fit_document(listed, **fit_options)
+        got, got_doc = pipeline.fit_document(batch, **fit_options)
+        assert got_doc == doc == document.dumps(samples)
+        assert pipeline.briefs(got) == pipeline.briefs(samples)
+        batch = generic.read_plain_long(text, str(path), options, batch=True)
+        assert pipeline.fit_measurements(batch, **fit_options) == list(samples)

@@ -383,3 +383,43 @@ def test_first_lines_of_a_big_text_are_its_splitlines():
                        for _ in range(size // 10 + 1))
         for n in (0, 1, 3, 100):
             assert _first_lines(text, n) == text.splitlines()[:n]
+
+
+def _mixed_plain(preamble: str = "") -> str:
+    """A plain long CSV: timestamps, a non-ASCII name, readings beyond the specular
+    direction, replicates, two illumination angles, a name again far down."""
+    rows = []
+    for s in range(40):
+        name = "Bleu métallisé" if s == 7 else f"P{s}"
+        for k, a in enumerate((-15, 15, 25, 45, 75, 110) if s % 4 == 0 else (15, 45, 110)):
+            ill = 15 if s % 5 == 0 else 45
+            rows.append(f"{name},{ill}as{a},{50 + a / 7 + s:.2f},{s / 3:.3f},{-k:.1f},"
+                        f"2024-05-0{1 + k % 9} 10:{s:02d}\n")
+    rows += ["P3,45as25,40,1,2,\n"]
+    return preamble + "sample,geometry,L*,a*,b*,timestamp\n" + "".join(rows)
+
+
+@pytest.mark.parametrize("preamble", ["", "QC JOB:,j1\nSTANDARD:,s1\n"])
+def test_plain_long_batch_holds_the_same_measurements(tmp_path, preamble):
+    """A batch of the column-wise path: the same measurements as its list, made on
+    first access, and its flat readings theirs, sample after sample."""
+    from gonio_fit.io.readers import Batch, generic
+
+    path = write(tmp_path, _mixed_plain(preamble))
+    text, options = path.read_text(encoding="utf-8"), generic.Options()
+    listed = generic.read_plain_long(text, str(path), options, rows_before=3)
+    batch = generic.read_plain_long(text, str(path), options, rows_before=3, batch=True)
+    assert isinstance(batch, Batch) and not isinstance(listed, Batch)
+    assert batch._items.count(None) == len(batch) == len(listed) == 40
+    assert_same_measurements(list(batch), listed)
+    assert_same_measurements([batch[-1], *batch[2:4]], [listed[-1], *listed[2:4]])
+    with pytest.raises(IndexError):
+        batch[len(batch)]
+    assert batch.names == [m.name for m in listed]
+    assert batch.illumination == [m.illumination_deg for m in listed]
+    for field, flat in (("aspecular_deg", batch.aspecular), ("lab", batch.lab),
+                        ("replicate", batch.replicate)):
+        np.testing.assert_array_equal(flat, np.concatenate([getattr(m, field) for m in listed]))
+    assert list(batch.timestamps) == [t for m in listed for t in m.timestamps]
+    assert list(batch.source_rows) == [r for m in listed for r in m.source_rows]
+    assert batch.bounds == np.cumsum([0] + [len(m.lab) for m in listed]).tolist()

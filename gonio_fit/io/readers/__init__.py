@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +46,7 @@ import numpy as np
 from gonio_fit._gc import gc_paused
 from gonio_fit.io.errors import InputError
 
-__all__ = ["FORMATS", "Measurement", "read", "read_collecting"]
+__all__ = ["FORMATS", "Batch", "Measurement", "read", "read_collecting"]
 
 FORMATS = ("xrite", "long", "wide", "spectral", "cxf")
 ASPECULAR_RANGE_DEG = (-90.0, 180.0)
@@ -83,6 +83,36 @@ class Measurement:
 
     def error(self, message: str) -> InputError:
         return InputError(message, **self.location)
+
+
+class Batch(Sequence):
+    """The measurements of one table read column-wise (:func:`.generic.read_plain_long`
+    with ``batch=True``), sample after sample: every reading in flat arrays and tuples
+    (sample g's are ``bounds[g]:bounds[g + 1]``), each sample's name and illumination
+    angle in lists, and one sample's :class:`Measurement` made on first access (the
+    one the reader's list holds). Its samples share their source, conditions and
+    metadata, and have no texture, extra columns or spectra."""
+
+    def __init__(self, make: Callable[[int], Measurement], *, names: list[str],
+                 illumination: list[float | None], bounds: list[int], aspecular: np.ndarray,
+                 lab: np.ndarray, replicate: np.ndarray, timestamps: Sequence[str],
+                 source_rows: Sequence[str]):
+        self._make, self._items = make, [None] * len(names)
+        self.names, self.illumination, self.bounds = names, illumination, bounds
+        self.aspecular, self.lab, self.replicate = aspecular, lab, replicate
+        self.timestamps, self.source_rows = timestamps, source_rows
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        index = range(len(self))[index]
+        item = self._items[index]
+        if item is None:
+            item = self._items[index] = self._make(index)
+        return item
 
 
 def _looks_like_cxf(data: bytes) -> bool:

@@ -17,7 +17,7 @@ import numpy as np
 
 from gonio_fit._records import build
 from gonio_fit.io.errors import InputError
-from gonio_fit.io.readers import ASPECULAR_RANGE_DEG, Measurement
+from gonio_fit.io.readers import ASPECULAR_RANGE_DEG, Batch, Measurement
 from gonio_fit.io.readers.columns import Columns, classify, is_header
 from gonio_fit.io.readers.dialect import (
     _NOT_PLAIN,
@@ -101,14 +101,16 @@ def _plain_numeric(header: list[str]) -> list[int] | None:
 
 
 def read_plain_long(text: str, file: str, options: Options, *, encoding: str = "utf-8",
-                    rows_before: int = 0) -> list[Measurement] | None:
+                    rows_before: int = 0, batch: bool = False
+                    ) -> list[Measurement] | Batch | None:
     """A plain long table (:func:`~.dialect.plain_columns`: comma-delimited, unquoted,
     a name, an angle, L*, a*, b* and optionally illumination, replicate and timestamp
     columns, nothing else) read column-wise: the same measurements as
     :func:`read_table`, or None where any cell or row needs a look (a bad cell, a
     range, a duplicate), which the table path then reads and locates. ``rows_before``:
     rows of the file above ``text``'s (a part of :func:`plain_long_parts`), which
-    number its lines."""
+    number its lines; ``batch``: the measurements as a :class:`Batch` (made on first
+    access)."""
     if options.format not in (None, "long", "xrite"):
         return None
     found = plain_columns(text, file, is_header, _plain_numeric, encoding=encoding)
@@ -157,7 +159,7 @@ def read_plain_long(text: str, file: str, options: Options, *, encoding: str = "
     if bad:
         return None
     meta["layout"] = "long"
-    return _group(table, rec, np.ones(n, bool), conditions, meta, None, cols, None, {})
+    return _group(table, rec, np.ones(n, bool), conditions, meta, None, cols, None, {}, batch)
 
 
 #: Lines searched past a cut of :func:`plain_long_parts` for a change of sample name
@@ -683,7 +685,10 @@ def _resolve_errors(table: Table, errors: list[InputError | None], rec: _Records
 def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str, str],
            meta: dict[str, str], spectral_de: np.ndarray | None,
            cols: Columns, row_texture: np.ndarray | None,
-           texture: dict[str, dict[str, dict[str, float]]]) -> list[Measurement]:
+           texture: dict[str, dict[str, dict[str, float]]], batch: bool = False
+           ) -> list[Measurement] | Batch:
+    """The table's measurements, as a :class:`~gonio_fit.io.readers.Batch` where
+    ``batch`` and its samples allow one."""
     idx = np.flatnonzero(keep)
     ill = rec.illumination[idx]
     names = rec.name if len(idx) == len(rec.name) else [rec.name[i] for i in idx.tolist()]
@@ -743,10 +748,11 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
     rows_sorted = rec.row[idx][order]
     extra_cols = {table.header[c]: table.column(c) for c in cols.extra}
     per_row = row_texture is not None or bool(extra_cols)
-    out = []
     illuminant, observer, file = *conditions, table.file
-    for g, (name, ill_g) in enumerate(keys):
-        a, b = bounds[g], bounds[g + 1]
+
+    def one(g: int) -> Measurement:
+        """Sample g."""
+        (name, ill_g), a, b = keys[g], bounds[g], bounds[g + 1]
         if table.sheet is not None:
             location = {"file": file,
                         "where": f"{table.sheet}!{cell_name(lines_l[a], angle_col[a])}"}
@@ -763,14 +769,19 @@ def _group(table: Table, rec: _Records, keep: np.ndarray, conditions: tuple[str,
                 for g_key, values in own.items():
                     tex[g_key] = {**tex.get(g_key, {}), **values}
             columns = {h: tuple(vals[r].strip() for r in rows_g) for h, vals in extra_cols.items()}
-        out.append(build(Measurement, {
+        return build(Measurement, {
             "name": name, "source": file, "illumination_deg": ill_g, "illuminant": illuminant,
             "observer": observer, "aspecular_deg": asp[a:b], "lab": lab[a:b],
             "replicate": rep[a:b], "timestamps": stamps[a:b], "source_rows": where[a:b],
             "location": location, "metadata": meta,
             "spectral_delta_e00": None if de is None else de[a:b], "texture": tex,
-            "columns": columns}))
-    return out
+            "columns": columns})
+
+    if batch and not per_row and de is None and not texture and table.sheet is None:
+        return Batch(one, names=[k[0] for k in keys], illumination=[k[1] for k in keys],
+                     bounds=bounds, aspecular=asp, lab=lab, replicate=rep, timestamps=stamps,
+                     source_rows=where)
+    return [one(g) for g in range(len(keys))]
 
 
 def _matched_spectra(table: Table, cols: Columns, spectra: Table, rec: _Records, note):
