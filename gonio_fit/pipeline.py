@@ -237,13 +237,13 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
         except InputError:  # the whole file's reading says where first
             return None
 
-    # A child fits in calls of one tile where the kernel's pool runs here (fit_parts).
-    tiles = threading.active_count() > 1
-
-    def fitted(measurements: Sequence[Measurement], tiles: bool = False
-               ) -> tuple[list, list[str]] | None:
+    def fitted(measurements: Sequence[Measurement]) -> tuple[list, list[str]] | None:
+        # In calls of one tile, which the kernel runs in the calling thread: with a
+        # process per core its thread pool only crowds the cores (measured, 10,000
+        # samples on 2 cores: 1.19 against 1.41 s wall, 1.98 against 2.16 s CPU), and
+        # a child never gives work to a copy of a pool whose threads it has not got.
         try:
-            out, lines = _fit(measurements, text=True, processes=1, tiles=tiles,
+            out, lines = _fit(measurements, text=True, processes=1, tiles=True,
                               **fit_options)
         except InputError:  # a sample that does not fit: the whole batch says which
             return None
@@ -254,7 +254,7 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
         third of the time of the briefs themselves, measured)."""
         measurements = read_part(k)
         tell(None if measurements is None else _names(measurements))
-        done = None if measurements is None else fitted(measurements, tiles)
+        done = None if measurements is None else fitted(measurements)
         if done is None:
             return None
         return ",\n".join(done[1]).encode(), tuple(zip(*briefs(done[0]), strict=True))

@@ -178,7 +178,7 @@ SPLIT = textwrap.dedent("""
     assert split is not None and b"".join(split[1]) == text.encode()
     assert pipeline.briefs(split[0]) == pipeline.briefs(serial) and len(split[0]) == 900
     assert split[0][-1] == serial[-1] and list(split[0]) == list(serial)
-    # Again with the kernel's thread pool running here (a child then fits tile by tile).
+    # Again with the kernel's thread pool running here (every part is fitted tile by tile).
     assert any(t.name.startswith("gonio-fit") for t in threading.enumerate())
     assert b"".join(pipeline.fit_file_document([good], **options)[1]) == text.encode()
     if options:
