@@ -22,7 +22,6 @@ import contextlib
 import dataclasses
 import fnmatch
 import math
-import mmap
 import os
 import sys
 import threading
@@ -196,15 +195,14 @@ def fit_document(measurements: Sequence[Measurement], **options) -> tuple[list[S
 def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None = None,
                       patterns: Sequence[str] | None = None, clamp: str = "per-channel",
                       negative: str = "exclude", theta_max_deg: float = 180.0
-                      ) -> tuple[Sequence[Sample], list] | None:
+                      ) -> tuple[Sequence[Sample], list[bytes]] | None:
     """``fit_document(read_paths(paths))`` (the same options) for one plain long CSV big
     enough (:func:`~gonio_fit.io.readers.generic.plain_long_parts`): cut between samples
     into one part per core, each part read, fitted and written by its own process, so the
     parse does not run on one core before the fork. The same samples (built on first
     access, but for their summary fields, :func:`briefs`), and the text in UTF-8, in
-    pieces to write one after the other (:func:`~gonio_fit.io.document.utf8_pieces`,
-    bytes-like: a child's text is a map of the memory file it wrote; never put together
-    in one string, nor encoded here again); None where this does
+    pieces to write one after the other (:func:`~gonio_fit.io.document.utf8_pieces`:
+    never put together in one string, nor encoded here again); None where this does
     not apply, or where any part needs the whole file (a cell to check or to place, a
     sample in two parts, a sample that does not fit), for the caller to read and fit it
     as usual, with the same results and errors as without this."""
@@ -251,20 +249,15 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
             return None
         return None if lines is None else (out, lines)
 
-    def child(tell: Callable, k: int) -> tuple[int, tuple] | None:
-        """Part k's document text written to its memory file (so it never waits on
-        the pipe to the parent, nor the parent on it: 5 MB came through in 40-80 ms,
-        measured), and the text's size and its samples' briefs, by field (pickled so
-        in a third of the time of the briefs themselves, measured)."""
+    def child(tell: Callable, k: int) -> tuple[str, tuple] | None:
+        """Part k's document text and its samples' briefs, by field (pickled so in a
+        third of the time of the briefs themselves, measured)."""
         measurements = read_part(k)
         tell(None if measurements is None else _names(measurements))
         done = None if measurements is None else fitted(measurements)
         if done is None:
             return None
-        run = ",\n".join(done[1]).encode()
-        with open(texts[k - 1], "wb", closefd=False) as out:
-            out.write(run)
-        return len(run), tuple(zip(*briefs(done[0]), strict=True))
+        return ",\n".join(done[1]).encode(), tuple(zip(*briefs(done[0]), strict=True))
 
     # The first read's and fit's imports and caches made once, here, before the fork
     # (the module of the kernel's thread pool too, which its first big batch imports).
@@ -273,14 +266,9 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
     import pyarrow.csv  # noqa: F401
 
     _fit([_WARM], text=True, processes=1, **fit_options)
-    children: list[tuple[int, int]] = []
-    texts: list[int] = []  # each child's memory file, where it writes its document text
+    children = []
     try:
         for k in range(1, len(parts)):
-            try:
-                texts.append(os.memfd_create(f"gonio-fit-part-{k}"))
-            except OSError:  # none to be had: read as usual
-                return None
             children.append(_fork.start(child, k, tell=True))
         mine = read_part(0)
         if mine is None:
@@ -296,24 +284,17 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
             return None
         samples, lines = done
         summary = briefs(samples)
-        runs: list = [",\n".join(lines).encode()]  # each part's lines, in UTF-8
+        runs = [",\n".join(lines).encode()]  # each part's lines, in UTF-8
         while children:
             got = _fork.collect(*children.pop(0))
             if got is None:
                 return None
-            # The child's text as it lies in its memory file (written from there).
-            try:
-                runs.append(mmap.mmap(texts[len(runs) - 1], got[0], access=mmap.ACCESS_READ)
-                            if got[0] else b"")
-            except OSError:
-                return None
+            runs.append(got[0])
             summary += map(Brief._make, zip(*got[1], strict=True))
     finally:
         for pid, fd in children:
             os.close(fd)
             _fork.stop(pid)
-        for fd in texts:  # a memory file's map holds its text on
-            os.close(fd)
 
     def build() -> list[Sample]:
         """Every sample, the other parts' read and fitted again here."""

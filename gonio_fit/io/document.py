@@ -314,11 +314,10 @@ def join_lines(lines: list[str]) -> str:
     return "".join(pieces)
 
 
-def utf8_pieces(runs: list) -> list:
+def utf8_pieces(runs: list[bytes]) -> list[bytes]:
     """The document of samples from runs of their lines (each: lines joined by ``",\\n"``,
-    in UTF-8, bytes or another bytes-like object), as pieces to write one after the
-    other: ``b"".join(pieces)`` is ``join_lines(lines).encode()``, with none of the runs
-    copied."""
+    in UTF-8), as pieces to write one after the other: ``b"".join(pieces)`` is
+    ``join_lines(lines).encode()``, with none of the runs copied."""
     runs = [run for run in runs if run]
     if not runs:
         return [join_lines([]).encode()]
