@@ -36,7 +36,7 @@ from gonio_fit._gc import gc_paused
 from gonio_fit._records import build
 from gonio_fit.io.document import ChannelFit, Sample
 from gonio_fit.io.errors import InputError
-from gonio_fit.io.readers import Measurement, read_collecting
+from gonio_fit.io.readers import Batch, Measurement, read_collecting
 
 __all__ = ["EXPORT_SUFFIXES", "Brief", "FittedSamples", "briefs", "delta_e00", "expand_paths",
            "fit_batch", "fit_document", "fit_file_document", "fit_measurements", "fit_parts",
@@ -195,12 +195,14 @@ def fit_document(measurements: Sequence[Measurement], **options) -> tuple[list[S
 def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None = None,
                       patterns: Sequence[str] | None = None, clamp: str = "per-channel",
                       negative: str = "exclude", theta_max_deg: float = 180.0
-                      ) -> tuple[Sequence[Sample], str] | None:
+                      ) -> tuple[Sequence[Sample], list[bytes]] | None:
     """``fit_document(read_paths(paths))`` (the same options) for one plain long CSV big
     enough (:func:`~gonio_fit.io.readers.generic.plain_long_parts`): cut between samples
     into one part per core, each part read, fitted and written by its own process, so the
     parse does not run on one core before the fork. The same samples (built on first
-    access, but for their summary fields, :func:`briefs`) and text; None where this does
+    access, but for their summary fields, :func:`briefs`), and the text in UTF-8, in
+    pieces to write one after the other (:func:`~gonio_fit.io.document.utf8_pieces`:
+    never put together in one string, nor encoded here again); None where this does
     not apply, or where any part needs the whole file (a cell to check or to place, a
     sample in two parts, a sample that does not fit), for the caller to read and fit it
     as usual, with the same results and errors as without this."""
@@ -226,33 +228,41 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
     parts, encoding = found
     fit_options = dict(clamp=clamp, negative=negative, theta_max_deg=theta_max_deg)
 
-    def read_part(k: int) -> list[Measurement] | None:
+    def read_part(k: int) -> Sequence[Measurement] | None:
+        """Part k's measurements, as a batch (none of them made until asked for)."""
         text, before = parts[k]
         try:
             return generic.read_plain_long(text, file, options, encoding=encoding,
-                                           rows_before=before)
+                                           rows_before=before, batch=True)
         except InputError:  # the whole file's reading says where first
             return None
 
-    # A child fits in calls of one tile where the kernel's pool runs here (fit_parts).
-    tiles = threading.active_count() > 1
-
-    def fitted(measurements: list[Measurement], tiles: bool = False
-               ) -> tuple[list, list[str]] | None:
+    def fitted(measurements: Sequence[Measurement]) -> tuple[list, list[str]] | None:
+        # In calls of one tile, which the kernel runs in the calling thread: with a
+        # process per core its thread pool only crowds the cores (measured, 10,000
+        # samples on 2 cores: 1.19 against 1.41 s wall, 1.98 against 2.16 s CPU), and
+        # a child never gives work to a copy of a pool whose threads it has not got.
         try:
-            out, lines = _fit(measurements, text=True, processes=1, tiles=tiles,
+            out, lines = _fit(measurements, text=True, processes=1, tiles=True,
                               **fit_options)
         except InputError:  # a sample that does not fit: the whole batch says which
             return None
         return None if lines is None else (out, lines)
 
-    def child(tell: Callable, k: int) -> tuple[str, list[Brief]] | None:
+    def child(tell: Callable, k: int) -> tuple[str, tuple] | None:
+        """Part k's document text and its samples' briefs, by field (pickled so in a
+        third of the time of the briefs themselves, measured)."""
         measurements = read_part(k)
-        tell(None if measurements is None else [m.name for m in measurements])
-        done = None if measurements is None else fitted(measurements, tiles)
-        return None if done is None else (",\n".join(done[1]), briefs(done[0]))
+        tell(None if measurements is None else _names(measurements))
+        done = None if measurements is None else fitted(measurements)
+        if done is None:
+            return None
+        return ",\n".join(done[1]).encode(), tuple(zip(*briefs(done[0]), strict=True))
 
-    # The first read's and fit's imports and caches made once, here, before the fork.
+    # The first read's and fit's imports and caches made once, here, before the fork
+    # (the module of the kernel's thread pool too, which its first big batch imports).
+    import concurrent.futures  # noqa: F401
+
     import pyarrow.csv  # noqa: F401
 
     _fit([_WARM], text=True, processes=1, **fit_options)
@@ -263,7 +273,7 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
         mine = read_part(0)
         if mine is None:
             return None
-        names = {m.name for m in mine}
+        names = set(_names(mine))
         for _, fd in children:  # every part read, and no sample name in two
             theirs = _fork.hear(fd)
             if theirs is None or not names.isdisjoint(theirs):
@@ -274,12 +284,13 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
             return None
         samples, lines = done
         summary = briefs(samples)
+        runs = [",\n".join(lines).encode()]  # each part's lines, in UTF-8
         while children:
             got = _fork.collect(*children.pop(0))
             if got is None:
                 return None
-            lines.append(got[0])
-            summary += got[1]
+            runs.append(got[0])
+            summary += map(Brief._make, zip(*got[1], strict=True))
     finally:
         for pid, fd in children:
             os.close(fd)
@@ -290,7 +301,7 @@ def fit_file_document(paths: Sequence[str | os.PathLike], *, format: str | None 
         return [*samples, *(s for k in range(1, len(parts))
                             for s in fit_measurements(read_part(k), **fit_options))]
 
-    return _SplitSamples(summary, build), document.join_lines(lines)
+    return _SplitSamples(summary, build), document.utf8_pieces(runs)
 
 
 def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=False,
@@ -307,11 +318,9 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
         raise ValueError(f"negative must be 'exclude' or 'fold', got {negative!r}")
     if not measurements:
         return [], []
-    # Every reading of every sample in flat arrays (one numpy pass, not one per sample).
     count = len(measurements)
-    lens = np.fromiter((len(m.aspecular_deg) for m in measurements), np.int64, count=count)
-    asp_all = np.concatenate([m.aspecular_deg for m in measurements]).astype(float)
-    lab_all = np.concatenate([m.lab for m in measurements]).reshape(-1, 3).astype(float)
+    flat = _readings(measurements)
+    lens, asp_all, lab_all = flat.lens, flat.aspecular, flat.lab
     seg = np.repeat(np.arange(count), lens)
     if negative == "fold":
         keep = np.ones(len(asp_all), bool)
@@ -369,9 +378,7 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
     w3 = np.broadcast_to(weight[:, None, :], lab_t.shape)
     angles = theta if clamp == "shared" else theta[:, None, :]
     n_kept_l, has_negative_l = n_kept.tolist(), has_negative.tolist()
-    replicates = np.concatenate([m.replicate for m in measurements]).tolist()
-    stamps = [t or None for m in measurements for t in m.timestamps]
-    where = [row for m in measurements for row in m.source_rows]
+    replicates, stamps, where = flat.replicate, flat.timestamps, flat.source_rows
     bounds = np.concatenate([[0], np.cumsum(lens)]).tolist()
     folded = (np.minimum.reduceat(asp_all, bounds[:-1]) < 0).tolist() if negative == "fold" \
         else None
@@ -409,11 +416,13 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
                 list(map(tuple, lb.reshape(-1, 3).tolist())), th.tolist(), rms_l,
                 data_finite.tolist())
 
-    def extra_of(i: int, m: Measurement) -> tuple[dict, tuple]:
-        """The fit's record of sample i (its ``extra``) and its excluded angles."""
+    def extra_of(i: int) -> tuple[dict, tuple]:
+        """The fit's record of sample i (its ``extra``) and its excluded angles (its
+        measurement made only where the record holds more than the flat readings)."""
         a, b = bounds[i], bounds[i + 1]
         used = None
         if has_negative_l[i]:
+            m = measurements[i]
             used = keep[a:b]
             extra = _extra_with_excluded(m, used, negative)
             excluded = tuple(m.aspecular_deg[~used].tolist())
@@ -423,9 +432,9 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
                      "negative": negative}
             excluded = ()
             if folded is not None and folded[i]:
-                extra["measured_angles_deg"] = m.aspecular_deg.tolist()
-        if m.metadata or m.texture or m.columns or m.spectral_delta_e00 is not None:
-            _add_metadata(extra, m, used)
+                extra["measured_angles_deg"] = measurements[i].aspecular_deg.tolist()
+        if flat.adds_metadata[i]:
+            _add_metadata(extra, measurements[i], used)
         return extra, excluded
 
     def samples_of(result: dict[str, np.ndarray], lo: int, hi: int) -> list[Sample | None]:
@@ -439,7 +448,7 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
                 out.append(None)
                 continue
             m = measurements[i]
-            extra, excluded = extra_of(i, m)
+            extra, excluded = extra_of(i)
             k, j, r = n_kept_l[i], 3 * s_, n_max * s_
             out.append(build(Sample, {
                 "name": m.name, "source": m.source, "illumination_deg": m.illumination_deg,
@@ -462,8 +471,12 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
 
         numbers, statuses, lab_rows, theta_l, rms_l, data_finite = fitted_fields(
             result, lo, hi)
-        fits = [dict(zip(_CHANNEL_FIELDS, (*v, status), strict=True))
-                for v, status in zip(numbers, statuses, strict=True)]
+        # Each channel's fit as orjson writes a ChannelFit (its fields in their order:
+        # _CHANNEL_FIELDS); a literal, 2.4x dict(zip(...)) for 15,000 (measured).
+        fits = [{"face": face, "flop": flop, "theta_c_deg": theta_c, "A": A, "B": B, "C": C,
+                 "rss": rss, "status": status}
+                for (face, flop, theta_c, A, B, C, rss), status in zip(
+                    numbers, statuses, strict=True)]
         lines: list[str | None] = []
         built = None  # the part's samples, made for the first sample that needs its own
         for s_, i in enumerate(fitted_l[lo:hi]):
@@ -471,17 +484,16 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
             if rms is None:
                 lines.append(None)
                 continue
-            m = measurements[i]
             line = None
             if plain_text and data_finite[s_] and not has_negative_l[i]:
-                extra, _ = extra_of(i, m)
-                ill = m.illumination_deg
+                extra, _ = extra_of(i)
+                ill = flat.illumination[i]
                 if len(extra) == 5 and (ill is None or math.isfinite(ill)):
-                    k, j, r = n_kept_l[i], 3 * s_, n_max * s_
+                    k, j, row = n_kept_l[i], 3 * s_, n_max * s_
                     extra.update(
-                        name=m.name, source=m.source, illumination_deg=ill,
-                        illuminant=m.illuminant, observer=m.observer,
-                        angles_deg=theta_l[s_][:k], lab=lab_rows[r:r + k],
+                        name=flat.names[i], source=flat.sources[i], illumination_deg=ill,
+                        illuminant=flat.illuminants[i], observer=flat.observers[i],
+                        angles_deg=theta_l[s_][:k], lab=lab_rows[row:row + k],
                         excluded_angles_deg=(), clamp=clamp,
                         channels={"L": fits[j], "a": fits[j + 1], "b": fits[j + 2]},
                         fit_rms_delta_e00=rms)
@@ -541,8 +553,55 @@ def _fit(measurements, *, clamp="per-channel", negative="exclude", keep_going=Fa
         return out, None
     away = {pid: part for pid, (part, _) in enumerate(parts) if isinstance(part, _Away)}
     if away:
-        out = FittedSamples(out, [measurements[i] for i in kept], away, samples_of)
+        sources = [(flat.names[i], flat.illumination[i], flat.sources[i]) for i in kept]
+        out = FittedSamples(out, sources, away, samples_of)
     return out, None if any(chunk is None for chunk in chunks) else chunks
+
+
+class _Readings(NamedTuple):
+    """Every reading of a batch of samples, sample after sample, in flat arrays and
+    lists (timestamps: None where the file has none), and each sample's own fields."""
+
+    lens: np.ndarray
+    aspecular: np.ndarray
+    lab: np.ndarray
+    replicate: list
+    timestamps: list
+    source_rows: list
+    names: list
+    illumination: list
+    sources: list
+    illuminants: list
+    observers: list
+    adds_metadata: list  # whether _add_metadata adds to the sample's record
+
+
+def _names(measurements: Sequence[Measurement]) -> list[str]:
+    return measurements.names if isinstance(measurements, Batch) else [
+        m.name for m in measurements]
+
+
+def _readings(measurements: Sequence[Measurement]) -> _Readings:
+    """The readings of measurements (one numpy pass, not one per sample), from a
+    :class:`~gonio_fit.io.readers.Batch` without making its measurements."""
+    if isinstance(measurements, Batch):
+        b, n = measurements, len(measurements)
+        first = b[0]  # what every sample of a batch shares
+        return _Readings(
+            np.diff(b.bounds), b.aspecular.astype(float), b.lab.reshape(-1, 3).astype(float),
+            b.replicate.tolist(), [t or None for t in b.timestamps], list(b.source_rows),
+            b.names, b.illumination, [first.source] * n, [first.illuminant] * n,
+            [first.observer] * n, [_adds_metadata(first)] * n)
+    ms = measurements
+    return _Readings(
+        np.fromiter((len(m.aspecular_deg) for m in ms), np.int64, count=len(ms)),
+        np.concatenate([m.aspecular_deg for m in ms]).astype(float),
+        np.concatenate([m.lab for m in ms]).reshape(-1, 3).astype(float),
+        np.concatenate([m.replicate for m in ms]).tolist(),
+        [t or None for m in ms for t in m.timestamps],
+        [row for m in ms for row in m.source_rows],
+        [m.name for m in ms], [m.illumination_deg for m in ms], [m.source for m in ms],
+        [m.illuminant for m in ms], [m.observer for m in ms], list(map(_adds_metadata, ms)))
 
 
 class Brief(NamedTuple):
@@ -596,8 +655,9 @@ class FittedSamples(Sequence):
     access (from its fits, a forked child's too: the same samples, bit for bit, as
     :func:`fit_measurements`); :meth:`briefs` builds none."""
 
-    def __init__(self, items: list, measurements: list, away: dict, build: Callable):
-        self._items, self._measurements, self._away, self._build = items, measurements, away, build
+    def __init__(self, items: list, sources: list[tuple], away: dict, build: Callable):
+        """``sources``: each item's name, illumination angle and source."""
+        self._items, self._sources, self._away, self._build = items, sources, away, build
 
     def __len__(self) -> int:
         return len(self._items)
@@ -622,10 +682,9 @@ class FittedSamples(Sequence):
 
     def briefs(self) -> list[Brief]:
         out = []
-        for item, m in zip(self._items, self._measurements, strict=True):
+        for item, (name, illumination, source) in zip(self._items, self._sources, strict=True):
             if isinstance(item, _Pending):
-                out.append(Brief(m.name, m.illumination_deg, m.source, tuple(item.status),
-                                 item.rms))
+                out.append(Brief(name, illumination, source, tuple(item.status), item.rms))
             else:
                 out.append(_brief(item))
         return out
@@ -752,6 +811,12 @@ def _extra_with_excluded(m: Measurement, used: np.ndarray, negative: str) -> dic
         "excluded_replicate": m.replicate[~used].tolist(),
         "excluded_source_rows": [m.source_rows[i] for i in out_idx],
     }
+
+
+def _adds_metadata(m: Measurement) -> bool:
+    """Whether :func:`_add_metadata` adds anything to the sample's record."""
+    return bool("qc_job" in m.metadata or "standard" in m.metadata or m.texture
+                or m.columns or m.spectral_delta_e00 is not None)
 
 
 def _add_metadata(extra: dict, m: Measurement, used: np.ndarray | None) -> None:
