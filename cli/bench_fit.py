@@ -192,23 +192,41 @@ def _time_method(key, angles, values, sizes, budget_s):
 
 
 def _time_fit_one(budget_s):
+    """fit_one on its compiled path: (µs per call, seconds to load the path, which
+    includes numba's compile when its cache is cold)."""
     import numpy as np
 
     import gonio_fit
+    from gonio_fit.fit import load_fit_one
     from gonio_fit.testing import synthetic
 
+    t0 = time.perf_counter()
+    load_fit_one()
+    load_s = time.perf_counter() - t0
     cs = synthetic.family("realistic5", 3)
     lab = np.asarray(cs.values)  # (3, 5): three channels of one colour
     gonio_fit.fit_one(cs.angles_deg, lab)
     return _per_call_seconds(
         lambda: gonio_fit.fit_one(cs.angles_deg, lab), budget_s=budget_s, max_calls=2000
-    ) * 1e6
+    ) * 1e6, load_s
 
 
 def _time_numpy_path(budget_s, samples):
-    """The numpy path of the kernel (no JAX): fit_one steady, and the fit of a job of
-    ``samples`` samples (10,000: the 10,000-sample job's 30,000 curves, L*, a*, b* with
-    per-sample angles), wall and CPU seconds (best of 3)."""
+    """The numpy path of the kernel (no JAX): fit_one steady (on the numpy path, as
+    before :func:`gonio_fit.fit.load_fit_one`), and the fit of a job of ``samples``
+    samples (10,000: the 10,000-sample job's 30,000 curves, L*, a*, b* with per-sample
+    angles), wall and CPU seconds (best of 3)."""
+    import importlib
+
+    fit_module = importlib.import_module("gonio_fit.fit")
+    compiled, fit_module._fit_one_compiled = fit_module._fit_one_compiled, None
+    try:
+        return _numpy_path(budget_s, samples)
+    finally:
+        fit_module._fit_one_compiled = compiled
+
+
+def _numpy_path(budget_s, samples):
     import numpy as np
 
     import gonio_fit
@@ -454,8 +472,8 @@ def run_bench(
             methods[key]["compile_s"].update({str(n): v for n, v in comp.items()})
         if not big:
             _progress("timing fit_one and the numpy path")
-            fit_one_us = _time_fit_one(budget_s)
             numpy_path = _time_numpy_path(budget_s, numpy_samples)
+            fit_one_us, fit_one_load_s = _time_fit_one(budget_s)
 
     families = tuple(families or synthetic.FAMILIES)
     acc = _accuracy(families, int(check_n), int(min(loop_check_n, check_n)))
@@ -512,6 +530,7 @@ def run_bench(
                              "max(1, max|y|))^2"),
         methods=list(methods.values()),
         fit_one_lab_us=fit_one_us,
+        fit_one_load_s=fit_one_load_s,
         numpy_path=numpy_path,
         speedup_exact_vs_scipy=dict(ratio=ratio, exact_n=int(largest), scipy_n=int(largest_loop),
                                     exact_us_per_curve=exact_us, scipy_us_per_curve=scipy_us),
@@ -601,13 +620,16 @@ def print_table(result: dict) -> None:
         "* polyfit fits an unclamped quadratic (the wrong model): its SSE is against the data "
         "as-is and may be below the clamped optimum (negative excess).",
         f"exact batched (N={sp['exact_n']:,}) vs scipy least_squares (N={sp['scipy_n']}), "
-        f"same run: {_fmt(sp['ratio'])}x faster. fit_one (one L*, a*, b* refit, warm): "
-        f"{_fmt(result['fit_one_lab_us'])} µs per call.",
+        f"same run: {_fmt(sp['ratio'])}x faster. fit_one (one L*, a*, b* refit, warm, "
+        f"compiled path): {_fmt(result['fit_one_lab_us'])} µs per call (loading the path: "
+        f"{_fmt(result['fit_one_load_s'])} s, numba's compile included when its cache is "
+        "cold).",
     ]
     npp = result.get("numpy_path") or {}
     if npp:
         lines.append(
-            f"numpy path (no JAX): fit_one {_fmt(npp['fit_one_us'])} µs wall "
+            f"numpy path (no JAX): fit_one before its compiled path is loaded "
+            f"{_fmt(npp['fit_one_us'])} µs wall "
             f"({_fmt(npp['fit_one_cpu_us'])} µs CPU); {3 * npp['samples']:,} curves x 5 angles "
             f"({npp['samples']:,} samples) {_fmt(npp['batch_s'])} s wall "
             f"({_fmt(npp['batch_cpu_s'])} s CPU)")

@@ -3,6 +3,8 @@ against an independent brute-force search (tests/brute.py)."""
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pytest
 from brute import brute_force_rss
@@ -251,7 +253,10 @@ def test_float32_input_is_upcast():
     assert r.rss == ref.rss
 
 
-def test_fit_one_matches_fit():
+def test_fit_one_matches_fit(monkeypatch):
+    """The numpy path of fit_one is fit itself, bit for bit (its compiled path is held
+    to it in test_fit_scalar)."""
+    monkeypatch.setattr(importlib.import_module("gonio_fit.fit"), "_fit_one_compiled", None)
     angles, y = family("realistic", 3, seed=4)
     a = gonio_fit.fit_one(angles, y)
     b = gonio_fit.fit(angles, y)

@@ -44,11 +44,12 @@ def test_small_fits_do_not_import_jax():
         "gonio_fit.fit_one(a, lab)\n"
         "gonio_fit.fit(a, np.tile(lab, (14, 1, 1)))\n"
         "gonio_fit.fit(a, np.tile(lab, (14, 1, 1)), clamp='shared')\n"
-        "print('jax' in sys.modules, 'jaxlib' in sys.modules)\n"
+        "print('jax' in sys.modules, 'jaxlib' in sys.modules, 'numba' in sys.modules)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
-    assert out.stdout.split() == ["False", "False"], out.stdout + out.stderr
+    # fit_one's compiled path loads only when asked (gonio_fit.fit.load_fit_one).
+    assert out.stdout.split() == ["False", "False", "False"], out.stdout + out.stderr
 
 
 # Every JAX-path call below has 8 angles (shorter curves padded with weight-0 points,

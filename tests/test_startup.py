@@ -162,7 +162,7 @@ def test_a_first_small_fit_imports_no_scipy_jax_colour_or_matplotlib(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     names = {n.split(".")[0] for n in done.stdout.split()}
     assert {"numpy", "gonio_fit"} <= names
-    assert not names & {"scipy", "jax", "jaxlib", "colour", "matplotlib", "typer"}, names
+    assert not names & {"scipy", "jax", "jaxlib", "colour", "matplotlib", "typer", "numba"}, names
 
 
 def _modules_after(argv: list[str], cwd: Path) -> tuple[set[str], str]:

@@ -49,6 +49,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import threading
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
@@ -60,7 +61,7 @@ from gonio_fit.fit import _exact
 if TYPE_CHECKING:  # jaxtyping's ArrayLike imports JAX
     from jaxtyping import ArrayLike
 
-__all__ = ["NUMPY_MAX_CURVES", "STATUS_VALUES", "FitResult", "fit", "fit_one"]
+__all__ = ["NUMPY_MAX_CURVES", "STATUS_VALUES", "FitResult", "fit", "fit_one", "load_fit_one"]
 
 STATUS_VALUES = ("ok", "flat", "non_unique", "at_bound")
 _STATUS_CODES = np.array(STATUS_VALUES)
@@ -499,14 +500,59 @@ def _one_geometry(theta: bytes, theta_max: float) -> _exact.Geometry:
     return _exact.geometry(t[:, None], np.ones((t.size, 1)), bp[:, None], theta_max)
 
 
+# fit_one's compiled path (gonio_fit.fit._scalar): None until load_fit_one loads it.
+_fit_one_compiled = None
+_LOAD_LOCK = threading.Lock()
+
+
+def load_fit_one() -> bool:
+    """Load :func:`fit_one`'s compiled path, after which ``fit_one`` runs it: the exact
+    kernel in scalar loops compiled by numba (tens of µs a colour, against milliseconds
+    for the kernel's numpy calls). Importing numba takes about half a second and loading
+    the machine code from the user cache about as long; the first time (or with
+    ``GONIO_FIT_CACHE=off``) numba compiles it, 10-20 s. For a background thread (the
+    viewer's warm-up); ``fit_one`` keeps the numpy path until this returns. False when
+    it cannot load (no numba for this platform): ``fit_one`` then stays on numpy."""
+    global _fit_one_compiled
+    with _LOAD_LOCK:
+        if _fit_one_compiled is None:
+            try:
+                from gonio_fit.fit import _scalar
+            except ImportError:
+                return False
+            compiled = _scalar.fit_one
+            compiled(np.array([15.0, 45.0, 110.0]), np.ones((3, 3)), 180.0)
+            # The one type fit_one calls it with is compiled: never compile again on
+            # the caller's thread.
+            compiled.disable_compile()
+            _fit_one_compiled = compiled
+    return True
+
+
 def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180.0) -> FitResult:
     """Fast path for one colour: ``lab`` (3, n) L*, a*, b* at ``angles_deg`` (n,).
 
     Same result as ``fit`` (per-channel, unit weights), with the Python around the
-    kernel cut to the minimum: this is the viewer's live refit. It runs the kernel in
-    numpy (no JAX, no compilation), its angle-only part kept for the last few angle
-    sets.
+    kernel cut to the minimum: this is the viewer's live refit. Once
+    :func:`load_fit_one` has loaded it, the compiled scalar kernel; before, the array
+    kernel in numpy (no JAX, no compilation), its angle-only part kept for the last few
+    angle sets. The two agree to round-off (tests/test_fit_scalar.py).
     """
+    compiled = _fit_one_compiled
+    if compiled is not None:
+        # Fresh C-ordered writable float64 arrays: the one type it was compiled for.
+        angles = np.array(angles_deg, dtype=np.float64, order="C")
+        vals = np.array(lab, dtype=np.float64, order="C")
+        if angles.ndim == 1 and vals.shape == (3, angles.size):
+            theta_max = float(theta_max_deg)
+            ok, out = compiled(angles, vals, theta_max)
+            if ok:  # else the numpy path below names the problem
+                out.setflags(write=False)
+                return FitResult(
+                    face=out[0], flop=out[1], theta_c_deg=out[2], A=out[3], B=out[4],
+                    C=out[5], rss=out[6], status=frozen(_STATUS_CODES[out[7].astype(np.intp)]),
+                    clamp="per-channel", theta_max_deg=theta_max,
+                )
     angles = np.asarray(angles_deg, dtype=np.float64)
     vals = np.asarray(lab, dtype=np.float64)
     if angles.ndim != 1 or vals.shape != (3, angles.size):

@@ -12,6 +12,12 @@ passes the illuminant switch's white points, adaptation and display matrices: th
 whites of A and F11 from the value cache, else computed by colour-science, whose
 import costs seconds; D65's and the matrices need no colour-science) and
 sets :attr:`FitWarmup.prepared`; the window shows the data's own light until then.
+
+Last of all it loads fit_one's compiled path (:func:`gonio_fit.fit.load_fit_one`:
+numba's import and the machine code from the user cache, about a second; compiled the
+first time, 10-20 s), after which each live refit takes tens of µs instead of
+milliseconds. Until then refits run on the numpy path: nothing waits for it. With
+``GONIO_FIT_CACHE=off`` it is not loaded (it would compile at every launch).
 """
 
 from __future__ import annotations
@@ -38,6 +44,8 @@ class FitWarmup:
         self.seconds: dict[int, float] = {}
         #: How long importing the colour reference took (None until done).
         self.colour_s: float | None = None
+        #: How long loading fit_one's compiled path took (None until done or skipped).
+        self.fit_one_s: float | None = None
         self.error = ""
         #: Set once the colour reference and ``then`` are done (an illuminant switch
         #: waits for it rather than computing on the UI thread).
@@ -75,6 +83,9 @@ class FitWarmup:
                     self._prepare_colour()
                     self._run_then()
                     self.prepared.set()
+                    # On a thread of its own: nothing waits for it (nor does wait()).
+                    threading.Thread(target=self._load_fit_one, name="gonio-fit-one",
+                                     daemon=True).start()
                 with self._lock:
                     if not self._queue:
                         return
@@ -100,6 +111,19 @@ class FitWarmup:
         except Exception as exc:  # only means the first grid imports it
             self.error = str(exc)
         self.colour_s = time.perf_counter() - t0
+
+    def _load_fit_one(self) -> None:
+        from gonio_fit._cache import cache_enabled
+        from gonio_fit.fit import load_fit_one
+
+        if not cache_enabled():
+            return
+        t0 = time.perf_counter()
+        try:
+            load_fit_one()
+        except Exception as exc:  # only means refits stay on the numpy path
+            self.error = str(exc)
+        self.fit_one_s = time.perf_counter() - t0
 
     def _run_then(self) -> None:
         if self._then is not None:
