@@ -6,6 +6,8 @@ the hard-case and adversarial families, through ``fit``'s own scaling and layout
 from __future__ import annotations
 
 import importlib
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +25,19 @@ fit_module = importlib.import_module("gonio_fit.fit")  # gonio_fit.fit is also t
 def scalar():
     assert fit_module.load_fit_one()
     return importlib.import_module("gonio_fit.fit._scalar")
+
+
+def test_the_compiled_path_is_compiled_in_a_child_process_and_cached(scalar):
+    """load_fit_one compiled it in a child process (its marker is in the session's
+    cache) and loaded the machine code here from numba's cache: no compile in this
+    process, whose GIL the viewer's UI thread shares."""
+    from gonio_fit.fit import _scalar_cache
+
+    marker = _scalar_cache._marker()
+    assert marker is not None and marker.is_file()
+    assert marker.parent == Path(os.environ["GONIO_FIT_CACHE"], "numba")
+    stats = scalar.fit_one.stats
+    assert stats.cache_hits and not stats.cache_misses, stats
 
 
 def _both_kernels(monkeypatch, scalar, *args, **kwargs):

@@ -508,20 +508,28 @@ _LOAD_LOCK = threading.Lock()
 def load_fit_one() -> bool:
     """Load :func:`fit_one`'s compiled path, after which ``fit_one`` runs it: the exact
     kernel in scalar loops compiled by numba (tens of µs a colour, against milliseconds
-    for the kernel's numpy calls). Importing numba takes about half a second and loading
-    the machine code from the user cache about as long; the first time (or with
-    ``GONIO_FIT_CACHE=off``) numba compiles it, 10-20 s. For a background thread (the
-    viewer's warm-up); ``fit_one`` keeps the numpy path until this returns. False when
-    it cannot load (no numba for this platform): ``fit_one`` then stays on numpy."""
+    for the kernel's numpy calls). For a background thread (the viewer's warm-up);
+    ``fit_one`` keeps the numpy path until this returns. False when it cannot load (no
+    numba for this platform): ``fit_one`` then stays on numpy.
+
+    The machine code is kept in the user cache. The first time (or after an upgrade)
+    numba compiles it, 10-20 s, in a separate process: its compiler is Python that
+    would hold this process's GIL for all that time. Here it is then imported and
+    loaded from the cache, about a second. With ``GONIO_FIT_CACHE=off`` it compiles
+    here."""
     global _fit_one_compiled
     with _LOAD_LOCK:
         if _fit_one_compiled is None:
+            from gonio_fit.fit import _scalar_cache
+
+            if not _scalar_cache.compiled_elsewhere():
+                return False
             try:
                 from gonio_fit.fit import _scalar
             except ImportError:
                 return False
             compiled = _scalar.fit_one
-            compiled(np.array([15.0, 45.0, 110.0]), np.ones((3, 3)), 180.0)
+            _scalar.warm()
             # The one type fit_one calls it with is compiled: never compile again on
             # the caller's thread.
             compiled.disable_compile()

@@ -13,10 +13,11 @@ polish here stops per root set): a step that moves nothing. The tests hold this 
 the array kernel's RSS within 1e-12 on the hard-case and adversarial families
 (tests/test_fit_scalar.py), as they hold the compiled JAX twin.
 
-This module imports numba (about half a second) and compiles on first use (seconds; the
-machine code is kept in the user cache directory, ``cache_dir("numba")``, unless
-``GONIO_FIT_CACHE=off``): :func:`gonio_fit.fit.load_fit_one` does both, and only
-then does ``fit_one`` take this path (the viewer loads it on its warm-up thread).
+This module imports numba (about half a second) and compiles on first use (10-20 s):
+:func:`gonio_fit.fit.load_fit_one` has a child process compile it into the user cache
+(``cache_dir("numba")``, see :mod:`._scalar_cache`), then imports it here and loads the
+machine code (about a second); only then does ``fit_one`` take this path (the viewer
+loads it on a thread of its own after its warm-up).
 """
 
 from __future__ import annotations
@@ -558,3 +559,8 @@ def fit_one(angles, lab, theta_max):
         out[3, c], out[4, c], out[5, c] = A * ys, B * ys, C * ys
         out[6, c], out[7, c] = rss * ys * ys, status
     return True, out
+
+
+def warm() -> None:
+    """Compile (or load from the cache) the one signature ``gonio_fit.fit_one`` calls."""
+    fit_one(np.array([15.0, 45.0, 110.0]), np.ones((3, 3)), 180.0)

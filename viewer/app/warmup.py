@@ -22,6 +22,7 @@ milliseconds. Until then refits run on the numpy path: nothing waits for it. Wit
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -29,6 +30,8 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 __all__ = ["FitWarmup"]
+
+LOAD_SWITCH_INTERVAL_S = 0.0002
 
 
 class FitWarmup:
@@ -119,10 +122,18 @@ class FitWarmup:
         if not cache_enabled():
             return
         t0 = time.perf_counter()
+        # numba's import and compiler are Python that holds the GIL for seconds; at the
+        # default 5 ms switch interval every return of the UI thread from Qt's C++ waits
+        # up to 5 ms for it, and a drag's hundreds of such returns add up to stalls of
+        # 0.2-0.7 s (measured). A short interval while it runs hands the GIL back fast.
+        interval = sys.getswitchinterval()
+        sys.setswitchinterval(min(interval, LOAD_SWITCH_INTERVAL_S))
         try:
             load_fit_one()
         except Exception as exc:  # only means refits stay on the numpy path
             self.error = str(exc)
+        finally:
+            sys.setswitchinterval(interval)
         self.fit_one_s = time.perf_counter() - t0
 
     def _run_then(self) -> None:
