@@ -5,8 +5,9 @@ numba keeps a function's machine code in ``NUMBA_CACHE_DIR`` (``cache_dir("numba
 valid while the source file keeps its modification time and size. A marker file named
 after those (of the kernel's files: ``_scalar`` bakes constants of the others in), the
 Python version and numba's says the cache was filled; without it a child process
-``python -m gonio_fit.fit._scalar_cache`` compiles and writes it (10-20 s of Python
-that would otherwise hold the caller's GIL: the viewer's UI thread would stall).
+``python -m gonio_fit.fit._scalar_cache`` compiles and writes it, at the lowest CPU
+priority (10-20 s of Python that would otherwise hold the caller's GIL: the viewer's UI
+thread would stall).
 """
 
 from __future__ import annotations
@@ -61,6 +62,13 @@ def compiled_elsewhere() -> bool:
 
 
 def _fill() -> None:
+    # At the lowest priority: the caller (the viewer's UI, the render process) goes
+    # first on the cores; an orphaned child (its viewer closed) still fills the cache
+    # for the next launch.
+    try:
+        os.nice(19)
+    except (AttributeError, OSError):
+        pass
     from gonio_fit.fit import _scalar
 
     _scalar.warm()
