@@ -199,6 +199,14 @@ def _score(tc, theta, w, W, yc):
 
 
 @_jit
+def _centred_and_tangent(t, tc, tc2, phibar, dphibar, proj):
+    """At angle t: phi - phibar, and J, the part of dphi/dtheta_c outside span(1, phi)."""
+    s = max(1.0 - t / tc, 0.0)
+    dev = s * s - phibar
+    return dev, (2.0 * s * t / tc2 - dphibar) - proj * dev
+
+
+@_jit
 def _gauss_newton_step(tc, theta, w, W, yc):
     """Explicit RSS and the variable-projection Gauss-Newton step in theta_c."""
     n = theta.size
@@ -224,18 +232,14 @@ def _gauss_newton_step(tc, theta, w, W, yc):
     sjj = 0.0
     sdy = 0.0
     for i in range(n):
-        s = max(1.0 - theta[i] / tc, 0.0)
-        dev = s * s - phibar
-        J = (2.0 * s * theta[i] / tc2 - dphibar) - proj * dev
+        dev, J = _centred_and_tangent(theta[i], tc, tc2, phibar, dphibar, proj)
         sjj += w[i] * J * J
         sdy += w[i] * dev * yc[i]
     D = sdy * inv
     sjr = 0.0
     rss = 0.0
     for i in range(n):
-        s = max(1.0 - theta[i] / tc, 0.0)
-        dev = s * s - phibar
-        J = (2.0 * s * theta[i] / tc2 - dphibar) - proj * dev
+        dev, J = _centred_and_tangent(theta[i], tc, tc2, phibar, dphibar, proj)
         r = yc[i] - D * dev
         sjr += w[i] * J * r
         rss += w[i] * r * r
