@@ -47,8 +47,10 @@ class FitWarmup:
         self.seconds: dict[int, float] = {}
         #: How long importing the colour reference took (None until done).
         self.colour_s: float | None = None
-        #: How long loading fit_one's compiled path took (None until done or skipped).
+        #: How long loading fit_one's compiled path took, and when it was done
+        #: (``time.perf_counter()``); None until loaded.
         self.fit_one_s: float | None = None
+        self.fit_one_ready_at: float | None = None
         self.error = ""
         #: Set once the colour reference and ``then`` are done (an illuminant switch
         #: waits for it rather than computing on the UI thread).
@@ -129,12 +131,15 @@ class FitWarmup:
         interval = sys.getswitchinterval()
         sys.setswitchinterval(min(interval, LOAD_SWITCH_INTERVAL_S))
         try:
-            load_fit_one()
+            loaded = load_fit_one()
         except Exception as exc:  # only means refits stay on the numpy path
             self.error = str(exc)
+            loaded = False
         finally:
             sys.setswitchinterval(interval)
-        self.fit_one_s = time.perf_counter() - t0
+        if loaded:
+            self.fit_one_ready_at = time.perf_counter()
+            self.fit_one_s = self.fit_one_ready_at - t0
 
     def _run_then(self) -> None:
         if self._then is not None:
