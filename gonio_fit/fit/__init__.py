@@ -46,10 +46,10 @@ decides what to do with them.
 
 from __future__ import annotations
 
+import _thread
 import functools
 import math
 import os
-import threading
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
@@ -502,7 +502,8 @@ def _one_geometry(theta: bytes, theta_max: float) -> _exact.Geometry:
 
 # fit_one's compiled path (gonio_fit.fit._scalar): None until load_fit_one loads it.
 _fit_one_compiled = None
-_LOAD_LOCK = threading.Lock()
+# _thread, not threading: a small fit loads no threading module (tests/test_fit_imports.py).
+_LOAD_LOCK = _thread.allocate_lock()
 
 
 def load_fit_one() -> bool:
