@@ -61,13 +61,6 @@ SAMPLE_S = 0.002
 STALLS_LISTED = 12
 
 
-def _fit_one_text(f: dict) -> str:
-    if f["load_s"] is None:
-        return "refits on fit_one's numpy path throughout (its compiled path not loaded)"
-    return (f"fit_one's compiled path loaded in the background in {f['load_s']:.1f} s, "
-            f"{f['ready_after_open_s']:.1f} s after opening (refits before that on numpy)")
-
-
 def _stats(xs: list[float]) -> dict[str, float]:
     xs = sorted(xs)
     p90 = xs[min(len(xs) - 1, int(round(0.9 * (len(xs) - 1))))]
@@ -220,7 +213,7 @@ def _drive(render: str, steps: int, size: int) -> dict:
         if t_frames:
             latency.setdefault(name, []).extend(t_frames)
 
-    t0 = t_open = time.perf_counter()
+    t0 = time.perf_counter()
     win = ViewerWindow([start, three], render_size=(size, size),
                        background_render=render == "process")
     win.view_panel.scene_view.resized.disconnect(win.view_resized)  # keep the size
@@ -329,9 +322,6 @@ def _drive(render: str, steps: int, size: int) -> dict:
     win.tabs.setCurrentIndex(0)
     pump(None)
     warmup_s = {str(k): v for k, v in sorted(win.warmup.seconds.items())}
-    ready_at = win.warmup.fit_one_ready_at
-    fit_one = {"load_s": win.warmup.fit_one_s,
-               "ready_after_open_s": None if ready_at is None else ready_at - t_open}
     tile_px = win.variations_panel.tile_px("face")
     win.close()
     qapp.processEvents()
@@ -357,7 +347,6 @@ def _drive(render: str, steps: int, size: int) -> dict:
         "open_worst_stall_ms": 1e3 * max(stalls["open"]),
         "open_worst_thread_cpu_ms": 1e3 * max(cpu["open"]),
         "kernel_warmup_s": warmup_s,
-        "fit_one_compiled": fit_one,
         "first_edit_applied_after_ms": 1e3 * first_edit_applied_s,
         "first_edit_held_and_applied": bool(held),
         "cases": rows,
@@ -599,8 +588,7 @@ def _print_runs(runs: list[dict], size: int) -> None:
             f"[{r['render']}] open -> first frame {r['open_to_first_frame_ms']:.0f} ms "
             f"(worst stall meanwhile {r['open_worst_stall_ms']:.0f} ms, UI thread CPU "
             f"{r['open_worst_thread_cpu_ms']:.0f} ms); kernel warm-up in the background: "
-            f"{warm}; {_fit_one_text(r['fit_one_compiled'])}; "
-            f"first edit applied after {r['first_edit_applied_after_ms']:.0f} ms; "
+            f"{warm}; first edit applied after {r['first_edit_applied_after_ms']:.0f} ms; "
             f"worst stall {r['worst_stall_ms']:.0f} ms ({r['worst_stall_case']}), worst UI "
             f"thread CPU in one event {r['worst_thread_cpu_ms']:.0f} ms (budget "
             f"{STALL_BUDGET_MS:.0f} ms)")

@@ -114,18 +114,3 @@ def test_fit_one_takes_the_compiled_path_once_loaded(monkeypatch, scalar):
     with pytest.raises(ValueError, match="NaN"):
         gonio_fit.fit_one(angles, np.where(y[:3] > 50, np.nan, y[:3]))
 
-
-def test_the_viewer_warm_up_loads_the_compiled_path_on_a_thread_of_its_own(scalar):
-    """After its own work (wait() does not wait for it), the viewer's warm-up loads
-    fit_one's compiled path: the live refits then take it."""
-    import time
-
-    from gonio_fit.viewer.app.warmup import FitWarmup
-
-    w = FitWarmup([5])
-    assert w.wait(120)
-    deadline = time.monotonic() + 120
-    while w.fit_one_ready_at is None and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert w.fit_one_ready_at is not None and w.fit_one_s >= 0, w.error
-    assert fit_module._fit_one_compiled is scalar.fit_one

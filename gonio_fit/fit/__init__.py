@@ -509,9 +509,9 @@ _LOAD_LOCK = _thread.allocate_lock()
 def load_fit_one() -> bool:
     """Load :func:`fit_one`'s compiled path, after which ``fit_one`` runs it: the exact
     kernel in scalar loops compiled by numba (tens of µs a colour, against milliseconds
-    for the kernel's numpy calls). For a background thread (the viewer's warm-up);
-    ``fit_one`` keeps the numpy path until this returns. False when it cannot load (no
-    numba for this platform): ``fit_one`` then stays on numpy.
+    for the kernel's numpy calls), for a caller that refits colours one by one. It may
+    run on a background thread: ``fit_one`` keeps the numpy path until it returns. False
+    when it cannot load (no numba for this platform): ``fit_one`` then stays on numpy.
 
     The machine code is kept in the user cache. The first time (or after an upgrade)
     numba compiles it, 10-20 s, in a separate process: its compiler is Python that

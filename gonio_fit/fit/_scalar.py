@@ -16,8 +16,7 @@ the array kernel's RSS within 1e-12 on the hard-case and adversarial families
 This module imports numba (about half a second) and compiles on first use (10-20 s):
 :func:`gonio_fit.fit.load_fit_one` has a child process compile it into the user cache
 (``cache_dir("numba")``, see :mod:`._scalar_cache`), then imports it here and loads the
-machine code (about a second); only then does ``fit_one`` take this path (the viewer
-loads it on a thread of its own after its warm-up).
+machine code (about a second); only then does ``fit_one`` take this path.
 """
 
 from __future__ import annotations

@@ -13,16 +13,14 @@ whites of A and F11 from the value cache, else computed by colour-science, whose
 import costs seconds; D65's and the matrices need no colour-science) and
 sets :attr:`FitWarmup.prepared`; the window shows the data's own light until then.
 
-Last of all it loads fit_one's compiled path (:func:`gonio_fit.fit.load_fit_one`:
-numba's import and the machine code from the user cache, about a second; compiled the
-first time, 10-20 s), after which each live refit takes tens of µs instead of
-milliseconds. Until then refits run on the numpy path: nothing waits for it. With
-``GONIO_FIT_CACHE=off`` it is not loaded (it would compile at every launch).
+It does not load fit_one's compiled path (:func:`gonio_fit.fit.load_fit_one`): that is
+about 1.5 s of imports (numba, its registries, scipy) holding the GIL, and done while a
+designer dragged it stalled the drag by up to 193 ms (`gonio bench viewer`, alternating
+with and without it), while the numpy refit costs about 4 ms of the 100 ms budget.
 """
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -30,8 +28,6 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 __all__ = ["FitWarmup"]
-
-LOAD_SWITCH_INTERVAL_S = 0.0002
 
 
 class FitWarmup:
@@ -47,10 +43,6 @@ class FitWarmup:
         self.seconds: dict[int, float] = {}
         #: How long importing the colour reference took (None until done).
         self.colour_s: float | None = None
-        #: How long loading fit_one's compiled path took, and when it was done
-        #: (``time.perf_counter()``); None until loaded.
-        self.fit_one_s: float | None = None
-        self.fit_one_ready_at: float | None = None
         self.error = ""
         #: Set once the colour reference and ``then`` are done (an illuminant switch
         #: waits for it rather than computing on the UI thread).
@@ -88,9 +80,6 @@ class FitWarmup:
                     self._prepare_colour()
                     self._run_then()
                     self.prepared.set()
-                    # On a thread of its own: nothing waits for it (nor does wait()).
-                    threading.Thread(target=self._load_fit_one, name="gonio-fit-one",
-                                     daemon=True).start()
                 with self._lock:
                     if not self._queue:
                         return
@@ -116,30 +105,6 @@ class FitWarmup:
         except Exception as exc:  # only means the first grid imports it
             self.error = str(exc)
         self.colour_s = time.perf_counter() - t0
-
-    def _load_fit_one(self) -> None:
-        from gonio_fit._cache import cache_enabled
-        from gonio_fit.fit import load_fit_one
-
-        if not cache_enabled():
-            return
-        t0 = time.perf_counter()
-        # numba's import and compiler are Python that holds the GIL for seconds; at the
-        # default 5 ms switch interval every return of the UI thread from Qt's C++ waits
-        # up to 5 ms for it, and a drag's hundreds of such returns add up to stalls of
-        # 0.2-0.7 s (measured). A short interval while it runs hands the GIL back fast.
-        interval = sys.getswitchinterval()
-        sys.setswitchinterval(min(interval, LOAD_SWITCH_INTERVAL_S))
-        try:
-            loaded = load_fit_one()
-        except Exception as exc:  # only means refits stay on the numpy path
-            self.error = str(exc)
-            loaded = False
-        finally:
-            sys.setswitchinterval(interval)
-        if loaded:
-            self.fit_one_ready_at = time.perf_counter()
-            self.fit_one_s = self.fit_one_ready_at - t0
 
     def _run_then(self) -> None:
         if self._then is not None:
