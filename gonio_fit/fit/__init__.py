@@ -516,8 +516,8 @@ def load_fit_one() -> bool:
     The machine code is kept in the user cache. The first time (or after an upgrade)
     numba compiles it, 10-20 s, in a separate process: its compiler is Python that
     would hold this process's GIL for all that time. Here it is then imported and
-    loaded from the cache, about a second. With ``GONIO_FIT_CACHE=off`` it compiles
-    here."""
+    loaded from the cache, 1-2 s (measured 1.3-1.9 s). With ``GONIO_FIT_CACHE=off`` it
+    compiles here."""
     global _fit_one_compiled
     with _LOAD_LOCK:
         if _fit_one_compiled is None:
@@ -542,7 +542,8 @@ def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180
     """Fast path for one colour: ``lab`` (3, n) L*, a*, b* at ``angles_deg`` (n,).
 
     Same result as ``fit`` (per-channel, unit weights), with the Python around the
-    kernel cut to the minimum: this is the viewer's live refit. Once
+    kernel cut to the minimum: this is the viewer's live refit (there on the numpy path,
+    see :mod:`gonio_fit.viewer.app.warmup`). Once
     :func:`load_fit_one` has loaded it, the compiled scalar kernel; before, the array
     kernel in numpy (no JAX, no compilation), its angle-only part kept for the last few
     angle sets. The two agree to round-off (tests/test_fit_scalar.py).
