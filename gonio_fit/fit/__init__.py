@@ -542,8 +542,8 @@ def fit_one(angles_deg: ArrayLike, lab: ArrayLike, *, theta_max_deg: float = 180
     """Fast path for one colour: ``lab`` (3, n) L*, a*, b* at ``angles_deg`` (n,).
 
     Same result as ``fit`` (per-channel, unit weights), with the Python around the
-    kernel cut to the minimum: this is the viewer's live refit (there on the numpy path,
-    see :mod:`gonio_fit.viewer.app.warmup`). Once
+    kernel cut to the minimum: this is the viewer's live refit (there on the numpy path:
+    the viewer's warm-up says why). Once
     :func:`load_fit_one` has loaded it, the compiled scalar kernel; before, the array
     kernel in numpy (no JAX, no compilation), its angle-only part kept for the last few
     angle sets. The two agree to round-off (tests/test_fit_scalar.py).
