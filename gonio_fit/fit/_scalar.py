@@ -15,7 +15,7 @@ the array kernel's RSS within 1e-12 on the hard-case and adversarial families
 
 This module imports numba (about half a second) and compiles on first use (10-20 s):
 :func:`gonio_fit.fit.load_fit_one` has a child process compile it into the user cache
-(``cache_dir("numba")``, see :mod:`._scalar_cache`), then imports it here and loads the
+(:func:`._scalar_cache.numba_cache_dir`), then imports it here and loads the
 machine code (about a second); only then does ``fit_one`` take this path.
 """
 
@@ -26,7 +26,7 @@ import os
 
 import numpy as np
 
-from gonio_fit._cache import cache_dir, cache_enabled
+from gonio_fit._cache import cache_enabled
 from gonio_fit.fit._exact import _POLISH_STEPS as POLISH_STEPS
 from gonio_fit.fit._exact import (
     STATUS_AT_BOUND,
@@ -36,13 +36,14 @@ from gonio_fit.fit._exact import (
 )
 from gonio_fit.fit._roots import _DROP as DROP
 from gonio_fit.fit._roots import _TINY as TINY
+from gonio_fit.fit._scalar_cache import numba_cache_dir
 from gonio_fit.model import THETA_C_CAP_DEG as CAP
 from gonio_fit.model import THETA_C_FLOOR_DEG as FLOOR
 
 
 def _numba():
-    if cache_enabled() and not os.environ.get("NUMBA_CACHE_DIR"):
-        os.environ["NUMBA_CACHE_DIR"] = str(cache_dir("numba"))
+    if cache_enabled():
+        os.environ["NUMBA_CACHE_DIR"] = str(numba_cache_dir())
     import numba
 
     if cache_enabled() and not numba.config.CACHE_DIR:  # numba imported before us

@@ -1,7 +1,7 @@
 """Whether fit_one's compiled path (:mod:`._scalar`) is in numba's cache, and filling
 it in a separate process, without importing numba here.
 
-numba keeps a function's machine code in ``NUMBA_CACHE_DIR`` (``cache_dir("numba")``),
+numba keeps a function's machine code in :func:`numba_cache_dir`,
 valid while the source file keeps its modification time and size. A marker file named
 after those (of the kernel's files: ``_scalar`` bakes constants of the others in), the
 Python version and numba's says the cache was filled; without it a child process
@@ -20,10 +20,17 @@ from pathlib import Path
 
 from gonio_fit._cache import cache_dir, cache_enabled
 
-__all__ = ["compiled_elsewhere"]
+__all__ = ["compiled_elsewhere", "numba_cache_dir"]
 
 _SOURCES = ("_scalar.py", "_exact.py", "_roots.py", "../model.py")
 _COMPILE_TIMEOUT_S = 600
+
+
+def numba_cache_dir() -> Path:
+    """Where numba keeps the machine code, and the marker with it: ``NUMBA_CACHE_DIR``
+    if the user set it, else ``cache_dir("numba")``."""
+    own = os.environ.get("NUMBA_CACHE_DIR")
+    return Path(own) if own else cache_dir("numba")
 
 
 def _marker() -> Path | None:
@@ -34,7 +41,7 @@ def _marker() -> Path | None:
         here = Path(__file__).parent
         stamps = [(name, os.stat(here / name).st_mtime_ns, os.stat(here / name).st_size)
                   for name in _SOURCES]
-        folder = cache_dir("numba")
+        folder = numba_cache_dir()
     except (metadata.PackageNotFoundError, OSError):
         return None
     key = repr((stamps, sys.version, numba_version)).encode()
