@@ -12,7 +12,7 @@ from gonio_fit.cli._common import fail
 
 EXPORT_HELP = """Export the fitted colour curves of FILE for renderers.
 
-FILE is a control-point document (.json) or an instrument export that the lab
+FILE is a control-point document (.json or .parquet) or an instrument export that the lab
 pipeline reads and fits.
 
 --to table-csv: one row per sample and aspecular angle 0..180° (1° steps): L*, a*, b*

@@ -15,7 +15,7 @@ VERSION = 1
 
 PREDICT_HELP = """Predict L*, a*, b* of every sample of DOC at the given aspecular angles.
 
-DOC is a control-point document (.json, e.g. from `gonio fit -o`) or an instrument
+DOC is a control-point document (.json or .parquet, e.g. from `gonio fit -o`) or an instrument
 export (read and fitted by the lab pipeline).
 
 --model measured: the measured curve, a monotone cubic Hermite through the readings

@@ -88,7 +88,7 @@ def _curve(sample, name: str, path: Path):
 def register(app: typer.Typer) -> None:
     @app.command("render", help=RENDER_HELP, no_args_is_help=True)
     def render_command(
-        file: Annotated[Path, typer.Argument(help="Control-point document (.json).")],
+        file: Annotated[Path, typer.Argument(help="Control-point document (.json or .parquet).")],
         output: Annotated[Path, typer.Option("-o", "--output", help="out.png or out.exr")],
         sample: Annotated[str | None, typer.Option("--sample", help="Sample name.")] = None,
         shape: Annotated[str, typer.Option(

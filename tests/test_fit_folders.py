@@ -87,3 +87,34 @@ def test_cli_folder_to_json_and_parquet_round_trip_exactly(tmp_path):
     back = parquet.load(out_pq)
     assert document.dumps(back) == document.dumps(from_json)
     assert json.loads(out_json.read_text())["samples"][0]["name"] == from_json[0].name
+
+
+def test_a_parquet_document_is_read_wherever_a_json_one_is(tmp_path):
+    """Through the real ``gonio`` process: ``fit -o NAME.parquet`` writes the document
+    ``-o NAME.json`` does, ``check`` gives the same report from either, and a damaged
+    Parquet file is one located line, exit 2."""
+    export = tmp_path / "panel.xlsx"
+    export.write_bytes(samples.one_panel_export_bytes())
+    gonio = [sys.executable, "-m", "gonio_fit.cli"]
+
+    def run(*args):
+        return subprocess.run([*gonio, *map(str, args)], capture_output=True, text=True,
+                              timeout=600, cwd=tmp_path)
+
+    for name in ("controls.json", "controls.parquet"):
+        done = run("fit", export.name, "-o", name, "-q")
+        assert done.returncode == 0, done.stderr
+    assert (document.dumps(document.load(tmp_path / "controls.parquet"))
+            == (tmp_path / "controls.json").read_text(encoding="utf-8"))
+    reports = [run("check", name, "--json") for name in ("controls.json", "controls.parquet")]
+    assert [r.returncode for r in reports] == [0, 0], reports[1].stderr
+    from_json, from_parquet = (json.loads(r.stdout) for r in reports)
+    assert from_parquet.pop("file") == "controls.parquet"
+    from_json.pop("file")
+    assert from_parquet == from_json and from_json["samples"]
+    damaged = tmp_path / "damaged.parquet"
+    damaged.write_bytes((tmp_path / "controls.parquet").read_bytes()[:600])
+    done = run("check", damaged.name)
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.startswith("gonio: error: damaged.parquet: not a readable Parquet file")
+    assert len(done.stderr.splitlines()) == 1 and "Traceback" not in done.stderr

@@ -41,6 +41,7 @@ from gonio_fit.io.errors import InputError
 
 __all__ = [
     "CHANNELS",
+    "DOCUMENT_SUFFIXES",
     "SCHEMA",
     "VERSION",
     "ChannelFit",
@@ -60,6 +61,11 @@ __all__ = [
 
 SCHEMA = "gonio-fit.control-points"
 VERSION = 1
+#: The files a document is written as: JSON (:func:`save`) and Parquet
+#: (:mod:`gonio_fit.io.parquet`, ``gonio fit -o NAME.parquet``). :func:`load` tells
+#: them apart by content (Parquet's leading magic bytes), not by name.
+DOCUMENT_SUFFIXES = (".json", ".parquet")
+_PARQUET_MAGIC = b"PAR1"
 CHANNELS = ("L", "a", "b")
 _CHANNEL_KEYS = ("face", "flop", "theta_c_deg", "A", "B", "C", "rss", "status")
 _SAMPLE_KEYS = (
@@ -606,11 +612,16 @@ def _line_column(text: str, offset: int) -> tuple[int, int]:
 
 
 def load(path: str | os.PathLike) -> list[Sample]:
+    """The samples of a document written as JSON or as Parquet (:data:`DOCUMENT_SUFFIXES`)."""
     p = Path(path)
     try:
         data = p.read_bytes()
     except OSError as exc:
         raise InputError(f"cannot read: {exc.strerror or exc}", file=str(p)) from None
+    if data.startswith(_PARQUET_MAGIC):
+        from gonio_fit.io import parquet
+
+        return parquet.load(p)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

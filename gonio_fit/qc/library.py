@@ -147,13 +147,14 @@ def demo_library() -> Library:
 
 
 def load_samples(path: str | os.PathLike) -> list[Sample]:
-    """Samples from a control-point document (``.json``) or an instrument export
-    (anything else: read and fitted by the lab pipeline, :func:`gonio_fit.pipeline.fit_paths`)."""
-    p = Path(path)
-    if p.suffix.lower() == ".json":
-        from gonio_fit.io.document import load
+    """Samples from a control-point document (``.json`` or ``.parquet``) or an instrument
+    export (anything else: read and fitted by the lab pipeline,
+    :func:`gonio_fit.pipeline.fit_paths`)."""
+    from gonio_fit.io import document
 
-        return load(p)
+    p = Path(path)
+    if p.suffix.lower() in document.DOCUMENT_SUFFIXES:
+        return document.load(p)
     if not p.exists():
         raise InputError("no such file", file=str(p))
     from gonio_fit.pipeline import fit_paths

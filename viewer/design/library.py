@@ -211,7 +211,7 @@ def bundled_designs() -> list[Design]:
 
 
 def _is_document(path: Path) -> bool:
-    if path.suffix.lower() == ".json":
+    if path.suffix.lower() in document.DOCUMENT_SUFFIXES:
         return True
     try:
         head = path.read_bytes()[:4096].lstrip()
