@@ -223,7 +223,7 @@ def register(app: typer.Typer) -> None:
         inputs: Annotated[list[Path] | None, typer.Argument(
             metavar="INPUT...", help="Export files or folders.")] = None,
         format: Annotated[str | None, typer.Option(
-            "--format", help="Force a format: xrite, long, wide, spectral.")] = None,
+            "--format", help="Force a format: xrite, long, wide, spectral, cxf.")] = None,
         clamp: Annotated[str, typer.Option(
             "--clamp", help="per-channel (one θc per channel) or shared.")] = "per-channel",
         negative: Annotated[str, typer.Option(

@@ -99,3 +99,11 @@ def test_plain_lab_script_does_the_same_job(tmp_path):
     for key, s in ours.items():
         # least_squares from a plain start finds the exact fit's RSS or a worse one
         assert plain[key]["channels"]["L"]["rss"] >= s.channels["L"].rss * (1 - 1e-6) - 1e-9
+
+
+def test_fit_help_names_every_format_the_readers_take():
+    from gonio_fit.io.readers import FORMATS
+
+    option = next(p for p in typer.main.get_command(app).commands["fit"].params
+                  if p.name == "format")
+    assert all(f in option.help for f in FORMATS), (option.help, FORMATS)
