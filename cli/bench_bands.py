@@ -338,7 +338,10 @@ def _block_ratios(serial: dict, arm: dict, work: tuple[float, float]) -> dict:
     ``work``: (all the block's samples, the serial arm's) in in-task CPU seconds of the
     other arms, so a serial arm that ran 1 sample in K is scaled by what its samples
     weigh, not by their count. overhead = k x wall / serial - 1 (core-seconds the
-    serial path would not spend); steady: without the block's idle_s; cpu: in CPU
+    serial path would not spend); beyond_split: the wall time beyond the serial time
+    split evenly over the k workers, per serial second (overhead / k: the time a user
+    waits beyond a perfect split, the issue's "overhead ≤ 10 % of the serial emcee
+    time" read in wall time); steady: without the block's idle_s; cpu: in CPU
     seconds; in_task: the same samples' own threads; own: the CPU outside the tasks,
     less the serial process's own, per serial CPU second."""
     f = work[0] / work[1]
@@ -346,6 +349,7 @@ def _block_ratios(serial: dict, arm: dict, work: tuple[float, float]) -> dict:
     k = arm["k"]
     return {
         "wall_pct": 100.0 * (k * arm["wall_s"] / s_wall - 1),
+        "beyond_split_pct": 100.0 * (arm["wall_s"] - s_wall / k) / s_wall,
         "steady_pct": 100.0 * ((k * arm["wall_s"] - arm["idle_s"]) / s_wall - 1),
         "cpu_pct": 100.0 * (arm["cpu_s"] / s_cpu - 1),
         "in_task_pct": 100.0 * (arm["task_cpu_sub"] / serial["task_cpu"] - 1),
@@ -620,6 +624,13 @@ def _dask_table(result: dict) -> str:
                 f"{r['own_cpu_ms_per_sample']:.0f} ms a sample, "
                 f"{r['own_cpu_ms_per_s']['workers']:.0f} ms/s in the workers, "
                 f"{r['own_cpu_ms_per_s']['this_process']:.0f} ms/s here")
+    for r in result["rows"]:
+        if r["config"] != "processes":
+            lines.append(
+                f"{r['config']} x {r['workers']}: wall beyond the serial time split over "
+                f"{r['workers']} worker(s), per serial second: "
+                f"{_cell(r['vs_serial']['beyond_split_pct'])} % (in core-seconds: "
+                f"{_cell(r['vs_serial']['wall_pct'])} %)")
     for k, v in result["two_process_penalty"].items():
         lines.append(f"{k} busy processes (plain pool) against one: wall "
                      f"{_cell(v['wall_pct'])} %, in task {_cell(v['in_task_pct'])} %")

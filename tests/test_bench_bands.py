@@ -39,6 +39,7 @@ def test_block_ratios_weigh_the_serial_subset_and_split_the_cpu():
            "task_cpu": 10.0, "task_cpu_sub": 1.98}
     r = _block_ratios(serial, arm, (5.0, 1.0))
     assert r["wall_pct"] == pytest.approx(10.0) and r["steady_pct"] == pytest.approx(5.0)
+    assert r["beyond_split_pct"] == pytest.approx(100 * (5.5 - 10 / 2) / 10)
     assert r["cpu_pct"] == pytest.approx(15.0) and r["in_task_pct"] == pytest.approx(10.0)
     assert r["own_cpu_pct"] == pytest.approx(100 * (1.5 / 10 - 0.2 / 2))
     pool = {**arm, "wall_s": 5.0, "cpu_s": 10.0, "idle_s": 0.0}
