@@ -624,8 +624,6 @@ def _dask_table(result: dict) -> str:
                 f"{r['own_cpu_ms_per_sample']:.0f} ms a sample, "
                 f"{r['own_cpu_ms_per_s']['workers']:.0f} ms/s in the workers, "
                 f"{r['own_cpu_ms_per_s']['this_process']:.0f} ms/s here")
-    for r in result["rows"]:
-        if r["config"] != "processes":
             lines.append(
                 f"{r['config']} x {r['workers']}: wall beyond the serial time split over "
                 f"{r['workers']} worker(s), per serial second: "

@@ -22,6 +22,10 @@ def test_the_interleaved_arms_give_the_serial_bands_and_block_figures():
     assert gonio["config"] == "gonio" and gonio["workers"] == 1
     assert gonio["identical_to_serial"] and gonio["identical_across_arms"]
     assert gonio["vs_serial"]["cpu_pct"]["blocks"] == 2 and "vs_processes" not in gonio
+    from gonio_fit.cli.bench_bands import _dask_table
+
+    text = _dask_table(doc)
+    assert "gonio x 1: wall beyond the serial time split over 1 worker(s)" in text
     assert gonio["tasks_per_s_per_worker"] > 0 and gonio["cold_s"] > 0
     assert doc["two_process_penalty"] == {} and "estimate_100k_dask_only_h" not in doc
     assert doc["payload"]["result_with_draws_bytes_per_sample"] > 200_000  # the draws
