@@ -16,7 +16,7 @@ VERSION = 1
 CHECK_HELP = """QC checks of every sample (design) in FILE.
 
 FILE is a control-point document (.json or .parquet, from `gonio fit -o`) or an instrument export
-that the lab pipeline reads and fits (X-Rite iQC .csv/.xlsx, long or wide CSV).
+that the lab pipeline reads and fits (X-Rite iQC .csv/.xlsx, CxF3, long or wide CSV).
 
 Per sample: the X-Rite/DuPont flop index (from the fitted L* at 15/45/110°), travel
 per channel, face and flop chroma and hue; against --standard the per-angle ΔE00,
